@@ -1,0 +1,1 @@
+"""The ``ego2hands`` command: see :mod:`ego2hands_ros.cli.main`."""

@@ -1,0 +1,1 @@
+"""canonical3d."""
