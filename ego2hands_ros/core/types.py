@@ -92,6 +92,10 @@ class HandDetection:
     score: float
     mask: "np.ndarray | None" = None  # (H, W) uint8 0/255, full image size, or None
     energy: "np.ndarray | None" = None  # (H, W) float32 in [0, 1], or None
+    # Detectors that also find landmarks (MediaPipe) pass them on so stage 2 need not run a second
+    # network: (21, 2) pixels in the full image and (21,) confidences, or None.
+    keypoints: "np.ndarray | None" = None
+    keypoint_confidence: "np.ndarray | None" = None
 
 
 @dataclass
