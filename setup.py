@@ -1,0 +1,106 @@
+"""Install ego2hands_ros (ament_python layout) and build its ego2hands_msgs interfaces.
+
+On a pip install (``make setup`` runs ``pip install --no-build-isolation -e .``) the ``build_py`` step
+also builds ``msg_defs/`` -- a normal ament_cmake interface package -- with CMake and installs the
+generated Python package into site-packages and its libraries and share/ files into the environment's
+lib/ and share/, where the ROS wheels' bootstrapper finds them at run time (no environment variables
+needed). Set EGO2HANDS_SKIP_MSGS=1 to skip that step (a colcon workspace builds msg_defs itself).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
+
+HERE = Path(__file__).resolve().parent
+PACKAGE = "ego2hands_ros"
+
+
+def _msgs_up_to_date(prefix: Path, src: Path) -> bool:
+    stamp = prefix / "share" / "ego2hands_msgs" / ".ego2hands_src_stamp"
+    if not stamp.exists():
+        return False
+    newest = max(p.stat().st_mtime for p in src.rglob("*") if p.is_file())
+    return stamp.stat().st_mtime >= newest and (prefix / "share" / "ego2hands_msgs" / "package.xml").exists()
+
+
+def build_messages(prefix: Path, log=print) -> None:
+    """Configure, build and install msg_defs/ into ``prefix`` (the virtual environment)."""
+    src = HERE / "msg_defs"
+    if _msgs_up_to_date(prefix, src):
+        log("ego2hands_msgs: up to date")
+        return
+    cmake = shutil.which("cmake", path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
+    if cmake is None:
+        raise RuntimeError("cmake not found: install it (pip install cmake) before building ego2hands_msgs")
+    import numpy
+
+    py_inc = sysconfig.get_paths()["include"]
+    inc_dirs = f"{py_inc};{numpy.get_include()}"
+    env = dict(os.environ)
+    for var in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH"):
+        env[var] = os.pathsep.join(p for p in (str(prefix), env.get(var, "")) if p)
+    jobs = str(max(1, min(4, os.cpu_count() or 1)))
+    with tempfile.TemporaryDirectory(prefix="ego2hands_msgs_build_") as build:
+        steps = [
+            [cmake, "-S", str(src), "-B", build, f"-DCMAKE_INSTALL_PREFIX={prefix}",
+             f"-DPython3_EXECUTABLE={sys.executable}", f"-DE2H_PYTHON_INCLUDE_DIRS={inc_dirs}",
+             "-DBUILD_TESTING=OFF", "-DCMAKE_BUILD_TYPE=Release"],
+            [cmake, "--build", build, "-j", jobs],
+            [cmake, "--install", build],
+        ]
+        for cmd in steps:
+            log("ego2hands_msgs: " + " ".join(cmd[:3]))
+            proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            if proc.returncode != 0:
+                sys.stderr.write(proc.stdout[-8000:])
+                raise RuntimeError(f"building ego2hands_msgs failed at: {' '.join(cmd)}")
+    (prefix / "share" / "ego2hands_msgs" / ".ego2hands_src_stamp").touch()
+
+
+class BuildPyWithMessages(build_py):
+    def run(self) -> None:
+        if not os.environ.get("EGO2HANDS_SKIP_MSGS"):
+            build_messages(Path(sys.prefix), log=lambda m: self.announce(m, level=2))
+        super().run()
+
+
+def _data_files() -> list[tuple[str, list[str]]]:
+    share = f"share/{PACKAGE}"
+    return [
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (share, ["package.xml"]),
+        (f"{share}/config", sorted(glob.glob("config/*.yaml") + glob.glob("config/*.xml"))),
+        (f"{share}/launch", sorted(glob.glob("launch/*.py"))),
+    ]
+
+
+NODES = ["segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node"]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="Two-hand 3D global pose tracking from one RGB camera as ROS 2 nodes (Ego2HandsPose pipeline)",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    package_data={PACKAGE: ["weights/*.pt", "weights/*.json", "data/*"]},
+    data_files=_data_files(),
+    zip_safe=False,
+    cmdclass={"build_py": BuildPyWithMessages},
+    entry_points={
+        "console_scripts": [
+            "ego2hands = ego2hands_ros.cli.main:main",
+            *[f"{n} = ego2hands_ros.nodes.{n}:main" for n in NODES],
+        ],
+    },
+)
