@@ -1,0 +1,152 @@
+"""Reading rosbag2 MCAP directories and bare .mcap files as raw CDR messages.
+
+We read with the ``mcap`` library directly (rosbags' reader needs metadata.yaml; bare .mcap files from
+other tools have none) and never decode unless asked, so ``play`` forwards bytes untouched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+import yaml
+
+from ..core.errors import BagError
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    msgtype: str
+    count: int = 0
+    msgdef: str = ""
+    encoding: str = "ros2msg"
+    channel_ids: list[int] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    data: bytes
+
+
+def _mcap_files(path: Path) -> list[Path]:
+    if not path.exists():
+        raise BagError(f"{path} does not exist")
+    if path.is_file():
+        if path.suffix != ".mcap":
+            raise BagError(f"{path} is not an .mcap file or a rosbag2 directory")
+        return [path]
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        raise BagError(f"{path} has no metadata.yaml: not a rosbag2 directory "
+                       "(pass the .mcap file itself to read it without metadata)")
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+    except Exception as err:  # noqa: BLE001 - any parse problem is the same user error
+        raise BagError(f"could not read metadata at {meta}: {err}") from err
+    storage = info.get("storage_identifier", "")
+    if storage != "mcap":
+        raise BagError(f"{path} uses storage {storage!r}; only mcap bags are supported")
+    files = [path / rel for rel in info.get("relative_file_paths", [])]
+    missing = [f for f in files if not f.is_file()]
+    if missing or not files:
+        raise BagError(f"{path}: metadata lists files that are missing: {[str(m) for m in missing] or 'none listed'}")
+    return files
+
+
+class BagReader:
+    """Raw access to the messages of a bag.
+
+    Opening validates every file (header, summary or a full scan), so a truncated file is reported
+    before anything is played or converted.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.files = _mcap_files(self.path)
+        self.topics: dict[str, TopicInfo] = {}
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self.message_count = 0
+        for f in self.files:
+            self._scan(f)
+
+    def _scan(self, f: Path) -> None:
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+
+        try:
+            with f.open("rb") as stream:
+                reader = make_reader(stream)
+                summary = reader.get_summary()
+                if summary is not None and summary.statistics is not None and summary.channels:
+                    st = summary.statistics
+                    for cid, ch in summary.channels.items():
+                        sch = summary.schemas.get(ch.schema_id)
+                        self._add_channel(ch.topic, sch, cid, st.channel_message_counts.get(cid, 0))
+                    if st.message_count:
+                        self._update_time(st.message_start_time, st.message_end_time)
+                    self.message_count += st.message_count
+                    return
+            # No usable summary (e.g. recording killed hard): scan all messages; raises if truncated.
+            with f.open("rb") as stream:
+                for sch, ch, msg in make_reader(stream).iter_messages(log_time_order=False):
+                    self._add_channel(ch.topic, sch, ch.id, 1)
+                    self._update_time(msg.log_time, msg.log_time)
+                    self.message_count += 1
+        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
+            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {err or type(err).__name__}") \
+                from err
+        except Exception as err:  # mcap raises assorted errors on corrupt input
+            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {err!r}") from err
+
+    def _add_channel(self, topic: str, schema, cid: int, count: int) -> None:
+        msgtype = schema.name if schema is not None else ""
+        info = self.topics.get(topic)
+        if info is None:
+            info = self.topics[topic] = TopicInfo(
+                topic, msgtype, 0, schema.data.decode(errors="replace") if schema is not None else "",
+                schema.encoding if schema is not None else "")
+        if cid not in info.channel_ids:
+            info.channel_ids.append(cid)
+        info.count += count
+
+    def _update_time(self, start: int, end: int) -> None:
+        self.start_ns = start if self.start_ns is None else min(self.start_ns, start)
+        self.end_ns = end if self.end_ns is None else max(self.end_ns, end)
+
+    @property
+    def duration_s(self) -> float:
+        if self.start_ns is None or self.end_ns is None:
+            return 0.0
+        return (self.end_ns - self.start_ns) / 1e9
+
+    def messages(self, topics: "list[str] | None" = None, start_ns: "int | None" = None) -> Iterator[RawMessage]:
+        """Raw messages in log-time order (per file), optionally filtered by topic and start time."""
+        from mcap.reader import make_reader
+
+        wanted = set(topics) if topics else None
+        for f in self.files:
+            try:
+                with f.open("rb") as stream:
+                    for sch, ch, msg in make_reader(stream).iter_messages(
+                            topics=list(wanted) if wanted else None, start_time=start_ns, log_time_order=True):
+                        yield RawMessage(ch.topic, sch.name if sch else "", msg.log_time, bytes(msg.data))
+            except BagError:
+                raise
+            except Exception as err:  # noqa: BLE001
+                raise BagError(f"{f}: read failed (truncated or corrupt?): {err!r}") from err
+
+    def decoded(self, topics: "list[str] | None" = None) -> Iterator[tuple[RawMessage, object]]:
+        """Messages decoded with the project's typestore (rosbags objects)."""
+        from .typestore import get_typestore
+
+        store = get_typestore()
+        for raw in self.messages(topics):
+            if raw.msgtype not in store.fielddefs:
+                raise BagError(f"unknown message type {raw.msgtype!r} on {raw.topic}")
+            yield raw, store.deserialize_cdr(raw.data, raw.msgtype)

@@ -1,0 +1,132 @@
+"""``ego2hands bag record``: write subscribed topics' raw CDR messages to a rosbag2 MCAP directory.
+
+Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is in
+the bag; the signal only ends the spin loop, after which the file is finalised and moved into place.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..core.errors import BagError
+from .rosutil import message_class
+from .typestore import get_typestore
+from .writer import BagWriter
+
+IGNORED_TOPICS = ("/rosout", "/parameter_events")
+
+
+@dataclass(frozen=True)
+class RecordOptions:
+    topics: tuple[str, ...] = ()
+    all_topics: bool = False
+    duration_s: "float | None" = None
+    max_messages: "int | None" = None  # stop after this many messages in total
+    qos_depth: int = 1000
+    overwrite: bool = False
+    node_name: str = "ego2hands_bag_recorder"
+    ready_file: "str | None" = None  # touched once every requested topic is subscribed (for scripts)
+
+
+@dataclass
+class RecordStats:
+    path: Path
+    counts: dict[str, int]
+    wall_s: float
+
+
+def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
+    if not opts.topics and not opts.all_topics:
+        raise BagError("give the topics to record (or --all)")
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+
+    store = get_typestore()
+    writer = BagWriter(out, overwrite=opts.overwrite)
+    stop = {"flag": False}
+
+    def on_signal(signum, frame):  # noqa: ARG001
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(opts.node_name, context=context)
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    subs = {}
+    total = {"n": 0}
+    warned: set[str] = set()
+    t_begin = time.monotonic()
+    ok = False
+    try:
+        def subscribe_new() -> None:
+            for name, types in node.get_topic_names_and_types():
+                if name in subs or name in IGNORED_TOPICS:
+                    continue
+                if not opts.all_topics and name not in opts.topics:
+                    continue
+                msgtype = types[0]
+                if msgtype not in store.fielddefs:
+                    if name not in warned:
+                        log(f"warning: {name}: unknown message type {msgtype}, not recorded")
+                        warned.add(name)
+                    continue
+                try:
+                    cls = message_class(msgtype)
+                except BagError as err:
+                    if name not in warned:
+                        log(f"warning: {name}: {err}")
+                        warned.add(name)
+                    continue
+                infos = node.get_publishers_info_by_topic(name)
+                best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
+                qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+                writer.add_topic(name, msgtype)
+
+                def callback(data: bytes, topic=name) -> None:
+                    # Stamp with the receive time, as ros2 bag record does.
+                    writer.write(topic, time.time_ns(), data)
+                    total["n"] += 1
+                    if opts.max_messages is not None and total["n"] >= opts.max_messages:
+                        stop["flag"] = True
+
+                subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
+                log(f"recording {name} [{msgtype}]")
+            if opts.ready_file and not opts.all_topics and set(opts.topics) <= set(subs):
+                Path(opts.ready_file).touch()
+
+        next_scan = 0.0
+        while not stop["flag"]:
+            now = time.monotonic()
+            if now >= next_scan:
+                subscribe_new()
+                next_scan = now + 0.2
+            if opts.duration_s is not None and now - t_begin >= opts.duration_s:
+                break
+            executor.spin_once(timeout_sec=0.05)
+        # Drain what has already arrived, then finalise.
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+        ok = True
+    finally:
+        for s in subs.values():
+            node.destroy_subscription(s)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for s, h in old.items():
+            signal.signal(s, h)
+        if ok:
+            writer.close()
+        else:
+            writer.abort()
+    return RecordStats(Path(out), dict(writer.counts), time.monotonic() - t_begin)

@@ -1,0 +1,142 @@
+"""Packing a video file or a directory of images into a bag of sensor_msgs/Image (+ CameraInfo)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ..core.errors import BagError, InputError
+from ..core.types import CameraIntrinsics
+from . import messages
+from .writer import BagWriter
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+
+
+@dataclass(frozen=True)
+class PackOptions:
+    image_topic: str = "/camera/image_raw"
+    info_topic: str = "/camera/camera_info"
+    frame_id: str = "camera_optical_frame"
+    fps: "float | None" = None  # None: the video's own rate (images: 30)
+    start_time_s: "float | None" = None  # None: now
+    width: "int | None" = None  # resize to width x height when both are given
+    height: "int | None" = None
+    max_frames: "int | None" = None
+    fx: "float | None" = None
+    fy: "float | None" = None
+    cx: "float | None" = None
+    cy: "float | None" = None
+    hfov_deg: float = 60.0  # used for the estimate when fx is not given
+
+
+@dataclass
+class PackResult:
+    path: Path
+    frames: int
+    fps: float
+    intrinsics: CameraIntrinsics
+    estimated_intrinsics: bool
+
+
+def _video_frames(path: Path) -> tuple[Iterator[np.ndarray], float]:
+    import cv2
+
+    if not path.is_file():
+        raise InputError(f"{path} does not exist")
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InputError(f"{path}: cannot open video (unknown format or not a video)")
+    ok, first = cap.read()
+    if not ok or first is None:
+        cap.release()
+        raise InputError(f"{path}: could not decode any frame")
+    fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+
+    def gen() -> Iterator[np.ndarray]:
+        try:
+            yield first[..., ::-1]
+            while True:
+                ok, frame = cap.read()
+                if not ok or frame is None:
+                    break
+                yield frame[..., ::-1]
+        finally:
+            cap.release()
+
+    return gen(), fps if fps > 0 else 30.0
+
+
+def _image_frames(directory: Path) -> Iterator[np.ndarray]:
+    import cv2
+
+    if not directory.is_dir():
+        raise InputError(f"{directory} is not a directory")
+    files = sorted(p for p in directory.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise InputError(f"{directory}: no images ({', '.join(IMAGE_SUFFIXES)})")
+    size = None
+    for f in files:
+        img = cv2.imread(str(f), cv2.IMREAD_COLOR)
+        if img is None:
+            raise InputError(f"{f}: cannot decode image")
+        if size is not None and img.shape[:2] != size:
+            img = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+        size = img.shape[:2]
+        yield img[..., ::-1]
+
+
+def _intrinsics(opts: PackOptions, w: int, h: int) -> tuple[CameraIntrinsics, bool]:
+    if opts.fx is not None:
+        fy = opts.fy if opts.fy is not None else opts.fx
+        cx = opts.cx if opts.cx is not None else w / 2.0
+        cy = opts.cy if opts.cy is not None else h / 2.0
+        return CameraIntrinsics(opts.fx, fy, cx, cy, w, h), False
+    return CameraIntrinsics.estimate(w, h, opts.hfov_deg), True
+
+
+def pack_frames(frames: Iterator[np.ndarray], fps: float, out: Path, opts: PackOptions,
+                overwrite: bool = False, progress: bool = True) -> PackResult:
+    import cv2
+    from tqdm import tqdm
+
+    if fps <= 0:
+        raise InputError(f"fps must be positive, got {fps}")
+    start_ns = int((opts.start_time_s if opts.start_time_s is not None else time.time()) * 1e9)
+    period_ns = 1e9 / fps
+    n = 0
+    K = None
+    estimated = False
+    with BagWriter(out, overwrite=overwrite) as w:
+        w.add_topic(opts.image_topic, "sensor_msgs/msg/Image")
+        w.add_topic(opts.info_topic, "sensor_msgs/msg/CameraInfo")
+        for rgb in tqdm(frames, desc="packing", unit="frame", disable=not progress,
+                        total=opts.max_frames):
+            if opts.max_frames is not None and n >= opts.max_frames:
+                break
+            if opts.width and opts.height and rgb.shape[:2] != (opts.height, opts.width):
+                rgb = cv2.resize(np.ascontiguousarray(rgb), (opts.width, opts.height), interpolation=cv2.INTER_AREA)
+            h, wd = rgb.shape[:2]
+            if K is None:
+                K, estimated = _intrinsics(opts, wd, h)
+            stamp = start_ns + int(round(n * period_ns))
+            w.write(opts.image_topic, stamp, messages.image(np.ascontiguousarray(rgb), stamp, opts.frame_id, store=w.store))
+            w.write(opts.info_topic, stamp, messages.camera_info(K, stamp, opts.frame_id, store=w.store))
+            n += 1
+        if n == 0:
+            raise BagError("no frames were written")
+    return PackResult(Path(out), n, fps, K, estimated)
+
+
+def pack_video(video: Path, out: Path, opts: PackOptions, overwrite: bool = False, progress: bool = True) -> PackResult:
+    frames, fps = _video_frames(Path(video))
+    return pack_frames(frames, opts.fps or fps, out, opts, overwrite, progress)
+
+
+def pack_images(directory: Path, out: Path, opts: PackOptions, overwrite: bool = False,
+                progress: bool = True) -> PackResult:
+    return pack_frames(_image_frames(Path(directory)), opts.fps or 30.0, out, opts, overwrite, progress)

@@ -1,0 +1,20 @@
+"""ego2hands bag from-images DIR -o OUT."""
+
+from __future__ import annotations
+
+from ._pack_args import add_pack_arguments, options_from_args, report
+
+HELP = "pack a directory of images (sorted by name) into sensor_msgs/Image + CameraInfo"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("directory", help="directory of .png/.jpg/... images")
+    add_pack_arguments(p)
+
+
+def run(args) -> int:
+    from ..bags.video import pack_images
+
+    report(pack_images(args.directory, args.output, options_from_args(args), overwrite=args.overwrite,
+                       progress=not args.quiet))
+    return 0

@@ -1,0 +1,20 @@
+"""ego2hands bag from-video VIDEO -o OUT."""
+
+from __future__ import annotations
+
+from ._pack_args import add_pack_arguments, options_from_args, report
+
+HELP = "pack a video's frames into sensor_msgs/Image + CameraInfo, stamped at the video's frame rate"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("video", help="video file readable by OpenCV (mp4, avi, mkv, ...)")
+    add_pack_arguments(p)
+
+
+def run(args) -> int:
+    from ..bags.video import pack_video
+
+    report(pack_video(args.video, args.output, options_from_args(args), overwrite=args.overwrite,
+                      progress=not args.quiet))
+    return 0

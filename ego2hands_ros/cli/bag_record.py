@@ -1,0 +1,36 @@
+"""ego2hands bag record -o OUT TOPIC..."""
+
+from __future__ import annotations
+
+HELP = "record topics to a rosbag2 MCAP directory; Ctrl-C (SIGINT) or SIGTERM finalises it"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("-o", "--output", required=True, help="output bag directory (must not exist)")
+    p.add_argument("topics", nargs="*", help="topics to record")
+    p.add_argument("-a", "--all", action="store_true", help="record every topic (except /rosout, /parameter_events)")
+    p.add_argument("--duration", type=float, metavar="SEC", help="stop after SEC seconds")
+    p.add_argument("--max-messages", type=int, metavar="N", help="stop after N messages")
+    p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
+    p.add_argument("--ready-file", help=argparse_suppress())
+
+
+def argparse_suppress():
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+def run(args) -> int:
+    import sys
+
+    from ..bags.record import RecordOptions, record
+
+    opts = RecordOptions(topics=tuple(args.topics), all_topics=args.all, duration_s=args.duration,
+                         max_messages=args.max_messages, overwrite=args.overwrite, ready_file=args.ready_file)
+    stats = record(args.output, opts, log=lambda m: print(m, file=sys.stderr, flush=True))
+    total = sum(stats.counts.values())
+    print(f"wrote {stats.path}: {total} messages in {stats.wall_s:.2f} s")
+    for t, n in sorted(stats.counts.items()):
+        print(f"  {t}: {n}")
+    return 0
