@@ -1,0 +1,116 @@
+"""Inference API of stage 3: 2D keypoints / heatmaps of a hand crop -> 3D canonical joints.
+
+Inputs are in the 56x56 heatmap pixels of the hand crop. By default they are taken as *unmirrored*
+(the real image geometry): left hands are flipped horizontally here (u -> 55 - u, or the map arrays
+flipped), run through the right-hand network, and the x of the result negated back, so the returned
+joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already in the
+right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with ``square_crop_transform(mirror=True)``);
+then only the output is un-mirrored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import InputError
+from ..geometry.heatmaps import decode_heatmaps
+from ..joints import NUM_KEYPOINTS
+from ..synth.heatmaps import HEATMAP_SIGMA, HEATMAP_SIZE, heatmaps_from_keypoints
+from .model import Canonical3DNet, normalise_canonical
+from .weights import VIEWS, default_weights_path, load_weights
+
+
+@dataclass(frozen=True)
+class Canonical3DConfig:
+    """Defaults of stage 3 (the node declares its parameters from these).
+
+    weights: .pt file; None -> the committed default of ``view``.
+    view: 'ego' (head-mounted camera) or 'third' (any orientation).
+    device: torch device string.
+    min_confidence: keypoints at or below this confidence (or heatmap peak) are treated as missing.
+    num_threads: torch intra-op threads to use (None: leave torch's setting).
+    """
+
+    weights: "str | None" = None
+    view: str = "ego"
+    device: str = "cpu"
+    min_confidence: float = 0.05
+    num_threads: "int | None" = None
+
+
+def _as_bool(is_left, b: int) -> np.ndarray:
+    if is_left is None:
+        return np.zeros(b, bool)
+    arr = np.asarray(is_left, bool).reshape(-1)
+    if arr.size == 1 and b != 1:
+        arr = np.repeat(arr, b)
+    if arr.shape != (b,):
+        raise InputError(f"is_left must have shape ({b},), got {np.asarray(is_left).shape}")
+    return arr
+
+
+class Canonical3DEstimator:
+    """Loads the network once; thread-compatible for sequential calls."""
+
+    def __init__(self, config: Canonical3DConfig = Canonical3DConfig(), net: "Canonical3DNet | None" = None) -> None:
+        if config.view not in VIEWS:
+            raise InputError(f"unknown view {config.view!r}: expected one of {VIEWS}")
+        self.config = config
+        if config.num_threads:
+            torch.set_num_threads(int(config.num_threads))
+        self.device = torch.device(config.device)
+        if net is None:
+            path = Path(config.weights) if config.weights else default_weights_path(config.view)
+            net, info = load_weights(path)
+            self.weights_path: "Path | None" = path
+            self.info = info
+        else:
+            self.weights_path, self.info = None, {"format": "in-memory", "view": config.view, "meta": {}}
+        self.net = net.to(self.device).eval()
+
+    @torch.inference_mode()
+    def _run(self, maps: torch.Tensor, is_left: np.ndarray) -> np.ndarray:
+        out = normalise_canonical(self.net(maps.to(self.device)).float()).cpu().numpy()
+        out[is_left, :, 0] *= -1.0
+        return out.astype(np.float32)
+
+    def predict_from_keypoints(self, uv56: np.ndarray, confidence: "np.ndarray | None" = None,
+                               is_left: "np.ndarray | None" = None, mirrored: bool = False) -> np.ndarray:
+        """(B, 21, 2) heatmap-pixel keypoints (+ (B, 21) confidence) -> (B, 21, 3) float32 canonical joints."""
+        uv = np.array(uv56, dtype=np.float32, copy=True)
+        if uv.ndim == 2:
+            uv = uv[None]
+        if uv.ndim != 3 or uv.shape[1:] != (NUM_KEYPOINTS, 2):
+            raise InputError(f"keypoints must have shape (B, 21, 2), got {np.asarray(uv56).shape}")
+        left = _as_bool(is_left, uv.shape[0])
+        if not mirrored:
+            uv[left, :, 0] = (HEATMAP_SIZE - 1) - uv[left, :, 0]
+        conf = None
+        if confidence is not None:
+            conf = np.asarray(confidence, np.float32).reshape(uv.shape[0], -1)
+        maps = heatmaps_from_keypoints(uv, conf, HEATMAP_SIZE, HEATMAP_SIGMA, self.config.min_confidence)
+        return self._run(maps, left)
+
+    def predict_from_heatmaps(self, heatmaps: np.ndarray, is_left: "np.ndarray | None" = None,
+                              mirrored: bool = False) -> np.ndarray:
+        """(B, 21, H, W) heatmaps of the crop -> (B, 21, 3) float32 canonical joints.
+
+        The maps are decoded (sub-pixel argmax; peak = confidence) and re-rendered as sigma-4 Gaussians
+        in 56x56, as the public pipeline does, so any stage-2 map sharpness or size works.
+        """
+        m = np.asarray(heatmaps, np.float32)
+        if m.ndim == 3:
+            m = m[None]
+        if m.ndim != 4 or m.shape[1] != NUM_KEYPOINTS:
+            raise InputError(f"heatmaps must have shape (B, 21, H, W), got {np.asarray(heatmaps).shape}")
+        if not np.all(np.isfinite(m)):
+            raise InputError("heatmaps contain NaN or inf")
+        with np.errstate(divide="ignore", invalid="ignore"):  # empty maps: masked out by decode
+            uv, score = decode_heatmaps(m)
+        h, w = m.shape[-2:]
+        uv = uv * np.array([HEATMAP_SIZE / w, HEATMAP_SIZE / h])
+        return self.predict_from_keypoints(uv, score, is_left, mirrored)

@@ -1,0 +1,176 @@
+"""Network inputs for the 3D canonical stage from 3D joints: projection, crop, jitter, noise, dropped joints.
+
+The 3D canonical network never sees pixels, only 21 Gaussian maps (sigma 4 in a 56x56 crop, as the public
+code re-renders them from decoded 2D keypoints). Training data is therefore made directly from 3D joints:
+
+1. left hands are mirrored to right hands in 3D (x -> -x in the camera frame, which is a horizontal flip
+   of the image about the principal point), so the network only ever sees right hands;
+2. joints are projected with a pinhole camera (the focal length cancels out in the crop, so normalised
+   coordinates x/z, y/z are used);
+3. a square crop is placed around the keypoints' bounding box, side = ``scale`` x its longer side
+   (``scale`` uniform in ``crop_scale``), its centre shifted by up to ``crop_shift`` of the side (the
+   detector's box jitter); keypoints are mapped to 56x56 heatmap pixels as in
+   :func:`~ego2hands_ros.core.geometry.crop.square_crop_transform` (crop centre at pixel 28);
+4. Gaussian keypoint noise (``noise_px`` std in heatmap pixels, standing in for stage-2 errors) and
+   dropped (occluded / undetected) joints, whose maps are all zero;
+5. Gaussians rendered with :func:`~ego2hands_ros.core.geometry.heatmaps.render_heatmaps_torch`.
+
+The target is the canonical pose of the (mirrored) 3D joints: middle-MCP centred, key bone = 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..errors import InputError
+from ..geometry.heatmaps import render_heatmaps_torch
+from ..joints import NUM_KEYPOINTS
+
+#: Input contract of the 3D canonical network.
+HEATMAP_SIZE = 56
+HEATMAP_SIGMA = 4.0
+
+
+@dataclass(frozen=True)
+class HeatmapAugConfig:
+    """Augmentation of synthetic network inputs (all in 56x56 heatmap pixels unless stated)."""
+
+    size: int = HEATMAP_SIZE
+    sigma: float = HEATMAP_SIGMA
+    crop_scale: tuple[float, float] = (1.2, 1.9)  # crop side / keypoint-bbox longer side
+    crop_shift: float = 0.08  # max centre shift, fraction of the crop side, uniform per axis
+    noise_px: float = 0.8  # keypoint noise std (pixels of the 56x56 map)
+    noise_prob: float = 1.0  # fraction of samples that get keypoint noise
+    drop_prob: float = 0.3  # fraction of samples with dropped joints
+    max_drop: int = 3  # a sample with drops loses 1..max_drop random joints (never joint 0 or 9)
+
+
+#: The clean setting: crop at 1.5x the keypoint box, no jitter, noise or drops.
+CLEAN = HeatmapAugConfig(crop_scale=(1.5, 1.5), crop_shift=0.0, noise_px=0.0, noise_prob=0.0, drop_prob=0.0)
+
+
+@dataclass
+class HeatmapBatch:
+    """One batch of network inputs and targets."""
+
+    heatmaps: torch.Tensor  # (B, 21, size, size) float32, right-hand view
+    uv: torch.Tensor  # (B, 21, 2) keypoints in heatmap pixels (after noise), right-hand view
+    visible: torch.Tensor  # (B, 21) bool, False for dropped joints
+    canonical: torch.Tensor  # (B, 21, 3) float32 target (mirrored for left hands)
+
+
+def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
+    """Negate x of the left hands: joints (B, 21, 3), is_left (B,) bool -> (B, 21, 3)."""
+    sign = torch.where(is_left.bool(), -1.0, 1.0).to(joints.dtype)
+    out = joints.clone()
+    out[..., 0] = out[..., 0] * sign[:, None]
+    return out
+
+
+def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:
+    """Map keypoints to a square crop around their bounding box.
+
+    Args:
+        uv: (B, K, 2) keypoints in any image units (pixels or normalised x/z, y/z).
+        size: crop side in output pixels.
+        scale: (B,) crop side / longer side of the keypoint box.
+        shift: (B, 2) crop-centre shift as a fraction of the crop side.
+    Returns:
+        (B, K, 2) keypoints in crop pixels (crop centre at size / 2).
+    """
+    lo = uv.min(dim=1).values
+    hi = uv.max(dim=1).values
+    side = (hi - lo).max(dim=-1).values.clamp_min(1e-9) * scale  # (B,)
+    centre = 0.5 * (lo + hi) + shift * side[:, None]
+    return (uv - centre[:, None]) * (size / side)[:, None, None] + size / 2.0
+
+
+def canonicalise(joints: torch.Tensor) -> torch.Tensor:
+    """(B, 21, 3) joints (any unit) -> canonical (middle-MCP centred, key bone 1)."""
+    from ..canonical3d.model import normalise_canonical
+
+    return normalise_canonical(joints)
+
+
+def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generator: torch.Generator,
+                       cfg: HeatmapAugConfig = HeatmapAugConfig()) -> HeatmapBatch:
+    """Synthetic network inputs from 3D joints in the camera frame.
+
+    Args:
+        joints_cam: (B, 21, 3) joints in the camera optical frame (z > 0), any unit.
+        is_left: (B,) bool.
+        generator: torch.Generator that drives all randomness (reproducible batches).
+        cfg: augmentation settings.
+    Returns:
+        :class:`HeatmapBatch`.
+    """
+    if joints_cam.ndim != 3 or joints_cam.shape[1:] != (NUM_KEYPOINTS, 3):
+        raise InputError(f"joints must have shape (B, 21, 3), got {tuple(joints_cam.shape)}")
+    if not bool((joints_cam[..., 2] > 0).all()):
+        raise InputError("all joints must lie in front of the camera (z > 0)")
+    j = mirror_joints(joints_cam.float(), is_left)
+    b = j.shape[0]
+    g = generator
+    uvn = j[..., :2] / j[..., 2:3]
+    lo, hi = cfg.crop_scale
+    scale = lo + (hi - lo) * torch.rand(b, generator=g)
+    shift = (torch.rand(b, 2, generator=g) * 2 - 1) * cfg.crop_shift
+    uv = crop_keypoints(uvn, cfg.size, scale, shift)
+    if cfg.noise_px > 0 and cfg.noise_prob > 0:
+        noisy = (torch.rand(b, generator=g) < cfg.noise_prob).float()[:, None, None]
+        uv = uv + torch.randn(b, NUM_KEYPOINTS, 2, generator=g) * cfg.noise_px * noisy
+    visible = torch.ones(b, NUM_KEYPOINTS, dtype=torch.bool)
+    if cfg.drop_prob > 0 and cfg.max_drop > 0:
+        has = torch.rand(b, generator=g) < cfg.drop_prob
+        count = torch.randint(1, cfg.max_drop + 1, (b,), generator=g) * has
+        # random ranks per joint; the wrist and middle MCP (which fix scale) are never dropped
+        ranks = torch.rand(b, NUM_KEYPOINTS, generator=g)
+        ranks[:, [0, 9]] = 2.0
+        order = ranks.argsort(dim=1).argsort(dim=1)
+        visible = order >= count[:, None]
+    maps = render_heatmaps_torch(uv, size=cfg.size, sigma=cfg.sigma, visible=visible)
+    return HeatmapBatch(maps.float(), uv, visible, canonicalise(j))
+
+
+def heatmaps_from_keypoints(uv: "np.ndarray | torch.Tensor", confidence: "np.ndarray | torch.Tensor | None" = None,
+                            size: int = HEATMAP_SIZE, sigma: float = HEATMAP_SIGMA,
+                            min_confidence: float = 0.0) -> torch.Tensor:
+    """Network input maps from 2D keypoints already in heatmap pixels.
+
+    Args:
+        uv: (B, 21, 2) keypoints in ``size`` x ``size`` heatmap pixels.
+        confidence: optional (B, 21); joints with confidence <= ``min_confidence`` or non-finite
+            coordinates get all-zero maps (treated as dropped).
+    Returns:
+        (B, 21, size, size) float32 maps.
+    """
+    t = torch.as_tensor(np.asarray(uv, np.float32) if not torch.is_tensor(uv) else uv).float()
+    if t.ndim != 3 or t.shape[1:] != (NUM_KEYPOINTS, 2):
+        raise InputError(f"keypoints must have shape (B, 21, 2), got {tuple(t.shape)}")
+    visible = None
+    if confidence is not None:
+        c = torch.as_tensor(np.asarray(confidence, np.float32) if not torch.is_tensor(confidence) else confidence)
+        if c.shape != t.shape[:2]:
+            raise InputError(f"confidence must have shape {tuple(t.shape[:2])}, got {tuple(c.shape)}")
+        visible = c.float() > min_confidence
+    return render_heatmaps_torch(t, size=size, sigma=sigma, visible=visible).float()
+
+
+def crop_image_keypoints(uv_px: np.ndarray, scale: float = 1.5, size: int = HEATMAP_SIZE,
+                         mirror: "np.ndarray | None" = None) -> np.ndarray:
+    """Image-pixel keypoints (B, 21, 2) -> heatmap pixels of a square crop at ``scale`` x their box.
+
+    ``mirror`` (B,) bool flips the crop horizontally (u -> size - 1 - u, the same as flipping the map
+    array), for left hands. Used for real data that comes with 2D keypoints (e.g. RHD).
+    """
+    t = torch.as_tensor(np.asarray(uv_px, np.float64))
+    b = t.shape[0]
+    out = crop_keypoints(t, size, torch.full((b,), float(scale), dtype=t.dtype), torch.zeros(b, 2, dtype=t.dtype))
+    out = out.numpy()
+    if mirror is not None:
+        m = np.asarray(mirror, bool)
+        out[m, :, 0] = (size - 1) - out[m, :, 0]
+    return out
