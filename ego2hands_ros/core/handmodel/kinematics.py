@@ -1,0 +1,141 @@
+"""Forward kinematics of MANO's tree in the project's 21 order: torch (differentiable) and numpy
+(with the analytic Jacobian used by the fast ManoFit solver).
+
+Tree: the wrist (root, rotated by the global orientation) carries five base joints (thumb CMC,
+finger MCPs), each finger is a chain base -> 2nd -> 3rd joint -> tip. Joint k's local rotation is
+``R0_k Exp(theta_k + hands_mean_k) R0_k^T`` (R0_k: its rest frame, identity for MANO itself) and moves
+every joint after it in its finger (MANO's LBS skeleton, Romero et al. 2017, Eq. 4).
+
+Positions are relative to the wrist, which sits at ``transl``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..joints import FINGERS, MANO_TO_OPENPOSE
+from .rotations import axis_angle_to_matrix, axis_angle_to_matrix_np, right_jacobian_np, skew_np
+
+#: 21-order indices per tree level: bases, 2nd joints, 3rd joints, tips (each thumb..pinky).
+LEVELS: tuple[tuple[int, ...], ...] = tuple(tuple(ch[s] for ch in FINGERS) for s in range(4))
+# MANO_TO_OPENPOSE[op] is the native index of 21-order joint op (native 16..20 being the tips).
+_OP_TO_NATIVE = {op: n for op, n in enumerate(MANO_TO_OPENPOSE)}
+#: MANO native joint id (1..15) of each articulated 21-order joint, per level (thumb..pinky).
+LEVEL_NATIVE: tuple[tuple[int, ...], ...] = tuple(tuple(_OP_TO_NATIVE[k] for k in lv) for lv in LEVELS[:3])
+#: (15,) 21-order index of MANO native joints 1..15.
+NATIVE_TO_OP: tuple[int, ...] = tuple(MANO_TO_OPENPOSE.index(n) for n in range(1, 16))
+
+
+def local_rotations(pose: torch.Tensor, hands_mean: torch.Tensor, rest_frames: torch.Tensor) -> torch.Tensor:
+    """Per-joint local rotation matrices.
+
+    Args:
+        pose: (B, 45) axis-angle offsets, MANO native order.
+        hands_mean: (45,).
+        rest_frames: (21, 3, 3) rest frames in the 21 order.
+    Returns:
+        (B, 15, 3, 3) local rotations, MANO native order (joint 1..15).
+    """
+    aa = (pose + hands_mean).reshape(-1, 15, 3)
+    r = axis_angle_to_matrix(aa)
+    f = rest_frames[list(NATIVE_TO_OP)]  # (15, 3, 3)
+    return f @ r @ f.transpose(-1, -2)
+
+
+def forward_kinematics(joints_rest: torch.Tensor, local_rot: torch.Tensor,
+                       global_rot: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Posed joints relative to the wrist.
+
+    Args:
+        joints_rest: (B, 21, 3) rest joints (21 order; tips included).
+        local_rot: (B, 15, 3, 3) local rotations, MANO native order.
+        global_rot: (B, 3, 3) global orientation.
+    Returns:
+        positions (B, 21, 3) relative to the wrist, and world rotations (B, 16, 3, 3) in MANO native
+        order (0 = wrist), the latter for skinning.
+    """
+    b = joints_rest.shape[0]
+    pos: list[torch.Tensor] = [torch.zeros(b, 5, 3, dtype=joints_rest.dtype, device=joints_rest.device)]
+    world = [global_rot[:, None].expand(b, 5, 3, 3)]
+    parent_idx = [0] * 5
+    prev_pos = pos[0]
+    for s in range(4):
+        idx = list(LEVELS[s])
+        rel = joints_rest[:, idx] - joints_rest[:, parent_idx]
+        p = prev_pos + (world[-1] @ rel[..., None])[..., 0]
+        pos.append(p)
+        if s < 3:
+            loc = local_rot[:, [n - 1 for n in LEVEL_NATIVE[s]]]
+            world.append(world[-1] @ loc)
+        prev_pos = p
+        parent_idx = idx
+    out = torch.zeros(b, 21, 3, dtype=joints_rest.dtype, device=joints_rest.device)
+    for s in range(4):
+        out[:, list(LEVELS[s])] = pos[s + 1]
+    w16 = torch.zeros(b, 16, 3, 3, dtype=joints_rest.dtype, device=joints_rest.device)
+    w16[:, 0] = global_rot
+    for s in range(3):
+        w16[:, list(LEVEL_NATIVE[s])] = world[s + 1]
+    return out, w16
+
+
+class KinematicsNP:
+    """numpy forward kinematics + analytic Jacobian for a fixed shape (the fast solver's model).
+
+    Parameters per hand: x = [global_orient (3), pose (45), transl (3)] (51 values).
+    """
+
+    N_PARAMS = 51
+
+    def __init__(self, joints_rest: np.ndarray, rest_frames: np.ndarray, hands_mean: np.ndarray) -> None:
+        """joints_rest: (21, 3) rest joints for the hand's shape; rest_frames (21, 3, 3); hands_mean (45,)."""
+        self.joints_rest = np.asarray(joints_rest, np.float64)
+        self.rest_frames = np.asarray(rest_frames, np.float64)
+        self.hands_mean = np.asarray(hands_mean, np.float64)
+        self._frames_lv = [self.rest_frames[list(LEVELS[s])] for s in range(3)]  # (5, 3, 3)
+        self._native_lv = [np.array(LEVEL_NATIVE[s]) - 1 for s in range(3)]
+        parents = [[0] * 5, list(LEVELS[0]), list(LEVELS[1]), list(LEVELS[2])]
+        self._rel = [self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)]
+
+    def forward(self, x: np.ndarray, jacobian: bool = True) -> tuple[np.ndarray, "np.ndarray | None"]:
+        """x: (B, 51) -> joints (B, 21, 3) in the camera frame (right-hand geometry) and, if asked,
+        d joints / d x as (B, 21, 3, 51)."""
+        x = np.asarray(x, np.float64)
+        b = x.shape[0]
+        g = x[:, :3]
+        aa = (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)
+        rg = axis_angle_to_matrix_np(g)                      # (B, 3, 3)
+        r_loc = axis_angle_to_matrix_np(aa)                 # (B, 15, 3, 3)
+        pos = [np.zeros((b, 5, 3))]
+        world = [np.broadcast_to(rg[:, None], (b, 5, 3, 3))]
+        axes = []
+        for s in range(4):
+            p = pos[-1] + np.einsum("bfij,fj->bfi", world[-1], self._rel[s])
+            pos.append(p)
+            if s < 3:
+                f = self._frames_lv[s]
+                loc = f @ r_loc[:, self._native_lv[s]] @ np.swapaxes(f, -1, -2)
+                w = world[-1] @ loc
+                world.append(w)
+                if jacobian:
+                    jr = right_jacobian_np(aa[:, self._native_lv[s]])
+                    axes.append(w @ f @ jr)                     # (B, 5, 3, 3) world axis per param
+        joints = np.zeros((b, 21, 3))
+        for s in range(4):
+            joints[:, list(LEVELS[s])] = pos[s + 1]
+        if not jacobian:
+            return joints + x[:, None, 48:51], None
+        jac = np.zeros((b, 21, 3, 51))
+        # global orientation: rotation about the wrist (origin of the relative positions)
+        ag = rg @ right_jacobian_np(g)
+        jac[..., 0:3] = -skew_np(joints) @ ag[:, None]
+        jpose = np.zeros((b, 21, 3, 15, 3))
+        for s in range(3):
+            for t in range(s + 1, 4):
+                d = pos[t + 1] - pos[s + 1]                     # (B, 5, 3)
+                blk = -skew_np(d) @ axes[s]                     # (B, 5, 3, 3)
+                jpose[:, list(LEVELS[t]), :, self._native_lv[s], :] = np.moveaxis(blk, 1, 0)
+        jac[..., 3:48] = jpose.reshape(b, 21, 3, 45)
+        jac[..., 48:51] = np.eye(3)
+        return joints + x[:, None, 48:51], jac
