@@ -6,6 +6,7 @@ import os
 import random
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,3 +39,23 @@ def footage(shared_dir: Path) -> Path:
     if not p.is_dir():
         pytest.skip(f"{p} is absent")
     return p
+
+
+@pytest.fixture()
+def small_bag(tmp_path: Path) -> Path:
+    """A 10-frame bag of 64x48 images + CameraInfo, stamps 0.1 s apart from t = 100 s."""
+    from ego2hands_ros.bags import BagWriter, messages
+    from ego2hands_ros.core.types import CameraIntrinsics
+
+    out = tmp_path / "small"
+    K = CameraIntrinsics(50.0, 50.0, 32.0, 24.0, 64, 48)
+    rng = np.random.default_rng(0)
+    with BagWriter(out) as w:
+        w.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        w.add_topic("/camera/camera_info", "sensor_msgs/msg/CameraInfo")
+        for i in range(10):
+            t = 100_000_000_000 + i * 100_000_000
+            img = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+            w.write("/camera/image_raw", t, messages.image(img, t, "cam", store=w.store))
+            w.write("/camera/camera_info", t, messages.camera_info(K, t, "cam", store=w.store))
+    return out

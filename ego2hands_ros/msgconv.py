@@ -1,0 +1,301 @@
+"""The one place that knows ego2hands_msgs field names: core dataclasses <-> messages.
+
+Works for both message worlds through a small factory: rclpy classes (nodes) and rosbags typestore
+classes (bag tools, no ROS runtime). Constructors always receive every field, which both accept.
+Decoding validates shapes and values and raises :class:`~ego2hands_ros.core.errors.InputError` (or
+CalibrationError) so a node can log one warning and drop the message.
+"""
+
+from __future__ import annotations
+
+import array
+import importlib
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from .core.errors import CalibrationError, InputError
+from .core.types import CameraIntrinsics, HandDetection, HandPose2D, HandPose3DCanonical, HandSide
+
+SIDE_LABEL = {HandSide.LEFT: 1, HandSide.RIGHT: 2}  # values in HandSegmentation.mask
+STATES = ("new", "tracking", "lost", "failed")  # HandTrack.STATE_* in order
+
+
+class RclpyFactory:
+    """Message classes from the installed rclpy Python packages."""
+
+    bytes_as_numpy = False
+
+    def cls(self, msgtype: str):
+        pkg, kind, name = msgtype.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+    @staticmethod
+    def f32_seq(a: np.ndarray):
+        # array.array from bytes is ~15x faster for rclpy than assigning a numpy array (ros-from-pip.md).
+        return array.array("f", np.ascontiguousarray(a, np.float32).tobytes())
+
+    @staticmethod
+    def u8_seq(a: np.ndarray):
+        return np.ascontiguousarray(a, np.uint8).tobytes()
+
+
+class RosbagsFactory:
+    """Message classes from a rosbags typestore (default: the project's, with ego2hands_msgs)."""
+
+    def __init__(self, store=None):
+        if store is None:
+            from .bags.typestore import get_typestore
+
+            store = get_typestore()
+        self.store = store
+
+    def cls(self, msgtype: str):
+        return self.store.types[msgtype]
+
+    @staticmethod
+    def f32_seq(a: np.ndarray):
+        return np.ascontiguousarray(a, np.float32).reshape(-1)
+
+    @staticmethod
+    def u8_seq(a: np.ndarray):
+        return np.ascontiguousarray(a, np.uint8).reshape(-1)
+
+
+# ---------------------------------------------------------------------------------------------- headers
+def stamp_ns(header_or_stamp) -> int:
+    st = getattr(header_or_stamp, "stamp", header_or_stamp)
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+
+
+def header(f, stamp: int, frame_id: str):
+    Time = f.cls("builtin_interfaces/msg/Time")
+    return f.cls("std_msgs/msg/Header")(stamp=Time(sec=int(stamp // 1_000_000_000), nanosec=int(stamp % 1_000_000_000)),
+                                        frame_id=str(frame_id))
+
+
+def copy_header(f, h):
+    return header(f, stamp_ns(h), h.frame_id)
+
+
+# ---------------------------------------------------------------------------------------------- images
+_CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4, "8uc1": 1, "8uc2": 2, "8uc3": 3, "8uc4": 4}
+
+
+def image_to_array(msg) -> np.ndarray:
+    """Image message -> (H, W, 3) uint8 RGB, or (H, W[, C]) for mono8/8UCn. InputError on bad input."""
+    enc = str(msg.encoding).lower()
+    channels = _CHANNELS.get(enc)
+    if channels is None:
+        raise InputError(f"unsupported image encoding {msg.encoding!r} (supported: {', '.join(_CHANNELS)})")
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h == 0 or w == 0:
+        raise InputError(f"image has zero size ({w}x{h})")
+    buf = np.frombuffer(msg.data, np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data.view(np.uint8)
+    if step < w * channels or buf.size < step * h:
+        raise InputError(f"image step/data mismatch: {w}x{h} {enc} needs step >= {w * channels} and "
+                         f"{step * h} bytes, got step={step} and {buf.size} bytes")
+    a = buf[: step * h].reshape(h, step)[:, : w * channels].reshape(h, w, channels)
+    if enc in ("bgr8", "bgra8"):
+        a = a[..., 2::-1]
+    elif enc == "rgba8":
+        a = a[..., :3]
+    if channels == 1:
+        return a[..., 0]
+    return np.ascontiguousarray(a)
+
+
+def image_msg(f, img: np.ndarray, hdr, encoding: str = "rgb8"):
+    a = np.ascontiguousarray(img, np.uint8)
+    if a.ndim not in (2, 3) or a.size == 0:
+        raise InputError(f"image must be a non-empty (H, W[, C]) array, got {a.shape}")
+    h, w = a.shape[:2]
+    c = 1 if a.ndim == 2 else a.shape[2]
+    return f.cls("sensor_msgs/msg/Image")(header=hdr, height=h, width=w, encoding=encoding, is_bigendian=0,
+                                         step=w * c, data=f.u8_seq(a.reshape(-1)))
+
+
+def empty_image(f, hdr):
+    return f.cls("sensor_msgs/msg/Image")(header=hdr, height=0, width=0, encoding="", is_bigendian=0, step=0,
+                                         data=f.u8_seq(np.zeros(0, np.uint8)))
+
+
+def camera_info_to_intrinsics(msg) -> CameraIntrinsics:
+    """CameraInfo -> CameraIntrinsics (K only). CalibrationError for a zero/singular K or zero size."""
+    if int(msg.width) <= 0 or int(msg.height) <= 0:
+        raise CalibrationError(f"CameraInfo has zero image size ({msg.width}x{msg.height})")
+    return CameraIntrinsics.from_K(np.asarray(msg.k, float), int(msg.width), int(msg.height))
+
+
+def camera_info_msg(f, K: CameraIntrinsics, hdr):
+    p = np.zeros((3, 4))
+    p[:, :3] = K.K
+    roi = f.cls("sensor_msgs/msg/RegionOfInterest")(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    return f.cls("sensor_msgs/msg/CameraInfo")(
+        header=hdr, height=K.height, width=K.width, distortion_model="plumb_bob", d=np.zeros(5),
+        k=K.K.reshape(-1), r=np.eye(3).reshape(-1), p=p.reshape(-1), binning_x=0, binning_y=0, roi=roi)
+
+
+# ---------------------------------------------------------------------------------------------- stage 1
+def _finite(a: np.ndarray, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what} contains NaN or inf")
+    return a
+
+
+def segmentation_msg(f, hdr, dets: Sequence[HandDetection], width: int, height: int):
+    """HandSegmentation from stage-1 detections; masks (if any) merged into one label image."""
+    Det = f.cls("ego2hands_msgs/msg/HandDetection")
+    hands = []
+    label = None
+    energy = None
+    for d in dets:
+        side = HandSide(d.side)
+        lab = 0
+        if d.mask is not None:
+            if label is None:
+                label = np.zeros((height, width), np.uint8)
+            if d.mask.shape != (height, width):
+                raise InputError(f"mask shape {d.mask.shape} differs from the image {height}x{width}")
+            lab = SIDE_LABEL[side]
+            label[d.mask > 0] = lab
+        if d.energy is not None:
+            if energy is None:
+                energy = np.zeros((height, width, 2), np.uint8)
+            energy[..., 0 if side == HandSide.LEFT else 1] = np.clip(np.round(d.energy * 255), 0, 255)
+        kp = np.zeros(0, np.float32) if d.keypoints is None else np.asarray(d.keypoints, np.float32).reshape(-1)
+        kc = np.zeros(0, np.float32) if d.keypoint_confidence is None else \
+            np.asarray(d.keypoint_confidence, np.float32).reshape(-1)
+        hands.append(Det(side=int(side), score=float(d.score), box=np.asarray(d.box, np.float32).reshape(4),
+                         mask_label=lab, landmarks=f.f32_seq(kp), landmark_confidence=f.f32_seq(kc)))
+    mask_msg = image_msg(f, label, hdr, "mono8") if label is not None else empty_image(f, hdr)
+    energy_msg = image_msg(f, energy, hdr, "8UC2") if energy is not None else empty_image(f, hdr)
+    return f.cls("ego2hands_msgs/msg/HandSegmentation")(header=hdr, mask=mask_msg, energy=energy_msg, hands=hands)
+
+
+def segmentation_from_msg(msg, with_masks: bool = True) -> list[HandDetection]:
+    label = None
+    if with_masks and int(msg.mask.width) > 0:
+        label = image_to_array(msg.mask)
+        if label.ndim != 2:
+            raise InputError(f"HandSegmentation.mask must be mono8, got {msg.mask.encoding}")
+    out = []
+    for h in msg.hands:
+        box = _finite(np.asarray(h.box, np.float64), "detection box")
+        kp = np.asarray(h.landmarks, np.float64)
+        kc = np.asarray(h.landmark_confidence, np.float64)
+        if kp.size not in (0, 42) or kc.size not in (0, 21):
+            raise InputError(f"detection landmarks must be 42 and 21 values, got {kp.size} and {kc.size}")
+        mask = None
+        if label is not None and h.mask_label:
+            mask = np.where(label == h.mask_label, 255, 0).astype(np.uint8)
+        out.append(HandDetection(side=HandSide(int(h.side)), box=box, score=float(h.score), mask=mask,
+                                 keypoints=_finite(kp.reshape(21, 2), "detection landmarks") if kp.size else None,
+                                 keypoint_confidence=kc if kc.size else None))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- stage 2
+def poses2d_msg(f, hdr, poses: Sequence[HandPose2D], width: int, height: int, include_heatmaps: bool = True):
+    K2 = f.cls("ego2hands_msgs/msg/HandKeypoints2D")
+    hands = []
+    for p in poses:
+        hm = p.heatmaps if include_heatmaps else None
+        size = 0 if hm is None else int(hm.shape[-1])
+        crop = np.zeros(6) if p.crop_to_image is None else np.asarray(p.crop_to_image, np.float64).reshape(6)
+        mirrored = bool(HandSide(p.side) == HandSide.LEFT and hm is not None)
+        hands.append(K2(side=int(p.side), score=float(p.score),
+                        keypoints=np.asarray(p.keypoints, np.float32).reshape(42),
+                        confidence=np.asarray(p.confidence, np.float32).reshape(21),
+                        heatmap_size=size,
+                        heatmaps=f.f32_seq(np.zeros(0) if hm is None else hm),
+                        crop_to_image=crop, mirrored=mirrored))
+    return f.cls("ego2hands_msgs/msg/HandPoses2D")(header=hdr, image_width=int(width), image_height=int(height),
+                                                  hands=hands)
+
+
+def poses2d_from_msg(msg, expect_heatmap_size: "int | None" = None) -> list[HandPose2D]:
+    out = []
+    for h in msg.hands:
+        kp = _finite(np.asarray(h.keypoints, np.float64).reshape(21, 2), "2D keypoints")
+        conf = _finite(np.asarray(h.confidence, np.float64).reshape(21), "2D keypoint confidences")
+        hm = None
+        n = len(h.heatmaps)
+        if n:
+            s = int(h.heatmap_size)
+            if s <= 0 or n != 21 * s * s:
+                raise InputError(f"heatmaps have {n} values, expected 21 x {s} x {s}")
+            if expect_heatmap_size is not None and s != expect_heatmap_size:
+                raise InputError(f"heatmaps are {s}x{s}, expected {expect_heatmap_size}x{expect_heatmap_size}")
+            hm = _finite(np.frombuffer(h.heatmaps, np.float32).reshape(21, s, s) if not isinstance(h.heatmaps, np.ndarray)
+                         else np.asarray(h.heatmaps, np.float32).reshape(21, s, s), "heatmaps")
+        crop = np.asarray(h.crop_to_image, np.float64).reshape(2, 3)
+        out.append(HandPose2D(side=HandSide(int(h.side)), keypoints=kp, confidence=conf, heatmaps=hm,
+                              crop_to_image=crop if np.any(crop) else None, score=float(h.score)))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- stage 3
+def canonical_msg(f, hdr, hands: Sequence[HandPose3DCanonical]):
+    K3 = f.cls("ego2hands_msgs/msg/HandKeypoints3D")
+    items = [K3(side=int(h.side), joints=np.asarray(h.joints, np.float32).reshape(63),
+                confidence=np.asarray(h.confidence, np.float32).reshape(21)) for h in hands]
+    return f.cls("ego2hands_msgs/msg/HandPoses3DCanonical")(header=hdr, hands=items)
+
+
+def canonical_from_msg(msg) -> list[HandPose3DCanonical]:
+    return [HandPose3DCanonical(side=HandSide(int(h.side)),
+                                joints=_finite(np.asarray(h.joints, np.float64).reshape(21, 3), "canonical joints"),
+                                confidence=np.asarray(h.confidence, np.float64).reshape(21)) for h in msg.hands]
+
+
+# ---------------------------------------------------------------------------------------------- stage 4
+@dataclass
+class TrackData:
+    """Decoded HandTrack (or anything with the same attributes, e.g. a ManoFit result)."""
+
+    side: HandSide
+    track_id: int
+    state: str
+    shape: np.ndarray
+    pose: np.ndarray
+    global_orient: np.ndarray
+    transl: np.ndarray
+    joints: np.ndarray  # (21, 3) metres, camera frame
+    residual_2d_px: float = 0.0
+    residual_3d: float = -1.0
+    iterations: int = 0
+    time_ms: float = 0.0
+
+
+def tracks_msg(f, hdr, tracks: Iterable[Any], model: str = "open"):
+    """HandTracks from objects with TrackData's attributes (ManoFit results qualify)."""
+    T = f.cls("ego2hands_msgs/msg/HandTrack")
+    Point = f.cls("geometry_msgs/msg/Point")
+    items = []
+    for t in tracks:
+        j = np.asarray(t.joints, np.float64).reshape(21, 3)
+        state = str(t.state)
+        items.append(T(side=int(t.side), track_id=int(t.track_id), state=STATES.index(state) if state in STATES else 3,
+                       shape=np.asarray(t.shape, np.float32).reshape(10), pose=np.asarray(t.pose, np.float32).reshape(45),
+                       global_orient=np.asarray(t.global_orient, np.float32).reshape(3),
+                       translation=np.asarray(t.transl, np.float32).reshape(3),
+                       joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in j],
+                       residual_2d_px=float(getattr(t, "residual_2d_px", 0.0)),
+                       residual_3d=float(getattr(t, "residual_3d", -1.0)),
+                       iterations=int(getattr(t, "iterations", 0)), fit_time_ms=float(getattr(t, "time_ms", 0.0))))
+    return f.cls("ego2hands_msgs/msg/HandTracks")(header=hdr, model=model, hands=items)
+
+
+def tracks_from_msg(msg) -> list[TrackData]:
+    out = []
+    for t in msg.hands:
+        out.append(TrackData(
+            side=HandSide(int(t.side)), track_id=int(t.track_id), state=STATES[min(int(t.state), 3)],
+            shape=np.asarray(t.shape, np.float64), pose=np.asarray(t.pose, np.float64),
+            global_orient=np.asarray(t.global_orient, np.float64), transl=np.asarray(t.translation, np.float64),
+            joints=np.array([[p.x, p.y, p.z] for p in t.joints], np.float64).reshape(21, 3),
+            residual_2d_px=float(t.residual_2d_px), residual_3d=float(t.residual_3d),
+            iterations=int(t.iterations), time_ms=float(t.fit_time_ms)))
+    return out
