@@ -124,7 +124,7 @@ def train_pose2d(data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), l
         loss.backward()
         opt.step()
         sched.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
         if log and (step % 50 == 0 or step == cfg.steps - 1):
             log(f"step {step + 1}/{cfg.steps} loss {losses[-1]:.5f}")
     save_checkpoint(out_path, net, CHECKPOINT_FORMAT, cfg.variant,

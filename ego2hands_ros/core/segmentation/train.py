@@ -221,7 +221,7 @@ def train_segmentation(train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTra
         loss.backward()
         opt.step()
         sched.step()
-        losses.append(float(loss))
+        losses.append(loss.item())
         if log and (step % 50 == 0 or step == cfg.steps - 1):
             log(f"step {step + 1}/{cfg.steps} loss {losses[-1]:.4f}")
     save_checkpoint(out_path, net, CHECKPOINT_FORMAT, cfg.arch,
