@@ -49,6 +49,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "bag": "ego2hands_ros.cli.eval_bag",
     },
     "run": {None: "ego2hands_ros.cli.run_pipeline"},
+    "demo": {None: "ego2hands_ros.cli.demo"},
 }
 
 GROUP_HELP = {
@@ -59,6 +60,7 @@ GROUP_HELP = {
     "train": "train networks",
     "eval": "evaluate stages and bags against ground truth",
     "run": "start the four pipeline nodes",
+    "demo": "the main job: sample bag -> four nodes -> recorded outputs, summary and evaluation report",
 }
 
 

@@ -1,0 +1,172 @@
+"""Starting the four stage nodes: as separate processes (pip installs) or composed in one process.
+
+``ego2hands run`` uses this; so do ``make demo`` and ``ego2hands bench pipeline``. The same parameter
+files (config/<node>.yaml) and remaps are passed either way.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
+
+
+def config_dir() -> Path:
+    """config/ of the source tree, or share/ego2hands_ros/config of the installation."""
+    here = Path(__file__).resolve().parents[1] / "config"
+    if here.is_dir():
+        return here
+    return Path(sys.prefix) / "share" / "ego2hands_ros" / "config"
+
+
+@dataclass
+class PipelineOptions:
+    image_topic: str = "/camera/image_raw"
+    camera_info_topic: str = "/camera/camera_info"
+    namespace: str = ""
+    params: dict[str, dict[str, str]] = field(default_factory=dict)  # node -> {name: value}
+    use_profile: bool = True  # the Fast DDS profile in config/ (large images over shared memory)
+    log_level: str = "info"
+
+
+def ros_args(node: str, opts: PipelineOptions) -> list[str]:
+    args = ["--ros-args", "--log-level", opts.log_level]
+    yaml = config_dir() / f"{node}.yaml"
+    if yaml.is_file():
+        args += ["--params-file", str(yaml)]
+    args += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]
+    if opts.namespace:
+        args += ["-r", f"__ns:={opts.namespace}"]
+    for k, v in opts.params.get(node, {}).items():
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+def child_env(opts: PipelineOptions) -> dict[str, str]:
+    env = dict(os.environ)
+    try:
+        from .transport import ros_env
+
+        env = ros_env(use_profile=opts.use_profile)
+    except ImportError:  # transport helper not available: plain environment
+        pass
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+class ProcessPipeline:
+    """The four nodes as separate processes; ``stop()`` sends SIGINT, then kills stragglers."""
+
+    def __init__(self, opts: PipelineOptions = PipelineOptions(), log_dir: "Path | None" = None,
+                 nodes: tuple[str, ...] = NODES):
+        self.opts = opts
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.log_dir = log_dir
+        self.nodes = nodes
+        self._logs = []
+
+    def start(self) -> "ProcessPipeline":
+        env = child_env(self.opts)
+        for node in self.nodes:
+            self.start_node(node, env)
+        return self
+
+    def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
+        env = env or child_env(self.opts)
+        cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)]
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            out = open(self.log_dir / f"{node}.log", "ab")
+            self._logs.append(out)
+            p = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT)
+        else:
+            p = subprocess.Popen(cmd, env=env)
+        self.procs[node] = p
+        return p
+
+    def stop_node(self, node: str, timeout: float = 10.0) -> None:
+        p = self.procs.get(node)
+        if p is None or p.poll() is not None:
+            return
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+    def failed(self) -> dict[str, int]:
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def stop(self) -> None:
+        for n in self.procs:
+            p = self.procs[n]
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10
+        for p in self.procs.values():
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(5)
+        for f in self._logs:
+            f.close()
+
+    def __enter__(self) -> "ProcessPipeline":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=None, stop_event=None) -> None:
+    """All four nodes in this process on one MultiThreadedExecutor (same parameters and remaps).
+
+    Parameter files and remaps are applied through a shared ``--ros-args`` list; per-node ``-p``
+    overrides use the ``node:param:=value`` form of ROS 2 parameter arguments.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    from .nodes.canonical3d_node import Canonical3DNode
+    from .nodes.manofit_node import ManoFitNode
+    from .nodes.pose2d_node import Pose2DNode
+    from .nodes.segmentation_node import SegmentationNode
+
+    classes = {"segmentation_node": SegmentationNode, "pose2d_node": Pose2DNode,
+               "canonical3d_node": Canonical3DNode, "manofit_node": ManoFitNode}
+    cli = ["--ros-args", "--log-level", opts.log_level]
+    for node in NODES:
+        yaml = config_dir() / f"{node}.yaml"
+        if yaml.is_file():
+            cli += ["--params-file", str(yaml)]
+        for k, v in opts.params.get(node, {}).items():
+            cli += ["-p", f"{node}:{k}:={v}"]
+    cli += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]
+    if opts.namespace:
+        cli += ["-r", f"__ns:={opts.namespace}"]
+    context = rclpy.Context()
+    rclpy.init(args=[sys.argv[0], *cli, *(args or [])], context=context)
+    nodes = []
+    try:
+        nodes = [classes[n](context=context) for n in NODES]
+        ex = MultiThreadedExecutor(num_threads=4, context=context)
+        for n in nodes:
+            ex.add_node(n)
+        if ready is not None:
+            ready()
+        while context.ok() and not (stop_event is not None and stop_event.is_set()):
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)

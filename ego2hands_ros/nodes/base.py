@@ -1,0 +1,204 @@
+"""What every stage node shares: newest-frame worker, drop counters, warnings, diagnostics.
+
+Callbacks only hand the newest input to a worker thread and return, so the executor is never blocked
+by inference; an input that arrives while the previous one still waits is dropped and counted. Each
+bad message is dropped with one warning per reason every few seconds, and the node keeps running.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from ..core.errors import Ego2HandsError
+from ..msgconv import RclpyFactory, stamp_ns
+
+#: Reliable, small queue: stage-to-stage topics (drops are decided by the consumer, not the transport).
+STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+SENSOR_QOS = qos_profile_sensor_data
+
+#: Consecutive backwards stamps after which a node assumes the source restarted (a looping bag) and resets.
+BACKWARDS_RESET_COUNT = 3
+
+
+class StageNode(Node):
+    """Base class of the four stage nodes."""
+
+    def __init__(self, name: str, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.f = RclpyFactory()
+        self._lock = threading.Condition()
+        self._pending: "tuple | None" = None
+        self._stop = False
+        self.counts = collections.Counter()
+        self._latency_ms: collections.deque = collections.deque(maxlen=300)
+        self._proc_ms: collections.deque = collections.deque(maxlen=300)
+        self._out_times: collections.deque = collections.deque(maxlen=300)
+        self._warned: dict[str, float] = {}
+        self._last_stamp: "int | None" = None
+        self._backwards = 0
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._worker = threading.Thread(target=self._work_loop, name=f"{name}_worker", daemon=True)
+        self._worker.start()
+
+    # ------------------------------------------------------------------ input handling
+    def warn(self, reason: str, text: str, period_s: float = 5.0) -> None:
+        """One warning per reason per period; every occurrence is counted in diagnostics."""
+        self.counts[f"dropped_{reason}"] += 1
+        now = time.monotonic()
+        if now - self._warned.get(reason, -1e9) >= period_s:
+            self._warned[reason] = now
+            self.get_logger().warning(f"dropping message: {text}")
+
+    def check_stamp(self, stamp: int) -> bool:
+        """False (and a warning) when stamps go backwards; after a few in a row the node resets."""
+        last = self._last_stamp
+        if last is not None and stamp < last:
+            self._backwards += 1
+            if self._backwards >= BACKWARDS_RESET_COUNT:
+                self.get_logger().warning("stamps went backwards repeatedly: assuming a restarted source, resetting")
+                self._backwards = 0
+                self._last_stamp = stamp
+                self.on_reset()
+                return True
+            self.warn("stamp_backwards", f"stamp {stamp} is older than the previous {last}")
+            return False
+        self._backwards = 0
+        self._last_stamp = stamp
+        return True
+
+    def on_reset(self) -> None:
+        """Called when the input stream restarted; stateful stages override it."""
+
+    def submit(self, *item: Any) -> None:
+        """Hand the newest input to the worker; a still-waiting older one is dropped (counted)."""
+        with self._lock:
+            if self._pending is not None:
+                self.counts["dropped_stale"] += 1
+            self._pending = (time.monotonic(), item)
+            self.counts["received"] += 1
+            self._lock.notify()
+
+    def _work_loop(self) -> None:
+        while True:
+            with self._lock:
+                while self._pending is None and not self._stop:
+                    self._lock.wait(0.5)
+                if self._stop:
+                    return
+                t_in, item = self._pending
+                self._pending = None
+            t0 = time.monotonic()
+            try:
+                self.process(*item)
+            except Ego2HandsError as err:
+                self.warn("invalid", str(err))
+            except Exception as err:  # noqa: BLE001 - a bad frame must never kill the node
+                self.warn("error", f"{type(err).__name__}: {err}")
+                self.get_logger().debug("processing failed", throttle_duration_sec=5.0)
+            self._proc_ms.append((time.monotonic() - t0) * 1e3)
+
+    def process(self, *item: Any) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def published(self, source_stamp_ns: int) -> None:
+        """Record an output for the rate/latency diagnostics (latency from the source image stamp)."""
+        self.counts["published"] += 1
+        self._out_times.append(time.monotonic())
+        self._latency_ms.append((time.time_ns() - source_stamp_ns) / 1e6)
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostics(self) -> dict[str, str]:
+        rate = 0.0
+        if len(self._out_times) > 1 and time.monotonic() - self._out_times[-1] < 2.0:
+            rate = (len(self._out_times) - 1) / max(self._out_times[-1] - self._out_times[0], 1e-6)
+        d = {"rate_hz": f"{rate:.2f}"}
+        if self._proc_ms:
+            d["process_ms_p50"] = f"{np.median(self._proc_ms):.2f}"
+        if self._latency_ms:
+            d["latency_ms_p50"] = f"{np.median(self._latency_ms):.2f}"
+        d.update({k: str(v) for k, v in sorted(self.counts.items())})
+        return d
+
+    def _publish_diagnostics(self) -> None:
+        values = self.diagnostics()
+        dropped = sum(v for k, v in self.counts.items() if k.startswith("dropped_") and k != "dropped_stale")
+        st = DiagnosticStatus(level=DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK,
+                              name=f"ego2hands/{self.get_name()}", hardware_id="ego2hands",
+                              message=f"{values['rate_hz']} Hz", values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray(statuses=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
+
+    def destroy_node(self) -> None:
+        with self._lock:
+            self._stop = True
+            self._lock.notify()
+        self._worker.join(timeout=2.0)
+        super().destroy_node()
+
+
+class StampSync:
+    """Exact-stamp matcher for several inputs (stages publish with the source image's stamp).
+
+    ``add(i, stamp, msg)`` stores input ``i``; when every input has a message with the same stamp the
+    callback gets them in input order. Older unmatched entries are discarded (bounded memory).
+    """
+
+    def __init__(self, n_inputs: int, callback: Callable[..., None], max_pending: int = 30):
+        self.n = n_inputs
+        self.callback = callback
+        self.max_pending = max_pending
+        self.buf: "collections.OrderedDict[int, list]" = collections.OrderedDict()
+        self.discarded = 0
+        self._lock = threading.Lock()
+
+    def add(self, i: int, stamp: int, msg: Any) -> None:
+        with self._lock:
+            slot = self.buf.get(stamp)
+            if slot is None:
+                slot = self.buf[stamp] = [None] * self.n
+                while len(self.buf) > self.max_pending:
+                    self.buf.popitem(last=False)
+                    self.discarded += 1
+            slot[i] = msg
+            if any(m is None for m in slot):
+                return
+            del self.buf[stamp]
+            # everything older can never complete now (inputs arrive in stamp order)
+            for s in [s for s in self.buf if s < stamp]:
+                del self.buf[s]
+                self.discarded += 1
+        self.callback(stamp, *slot)
+
+
+def run_node(node_cls, args=None) -> None:
+    """Console-script main: spin one node on a multithreaded executor until shutdown."""
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_cls()
+        ex = MultiThreadedExecutor(num_threads=2)
+        ex.add_node(node)
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def header_stamp(msg) -> int:
+    return stamp_ns(msg.header)

@@ -1,0 +1,120 @@
+"""Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks, markers, annotated image.
+
+Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``
+(the newest is used) and, when ``publish_annotated`` is true, ``camera/image_raw``. Publishes
+``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
+(MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
+``publish_annotated`` and ``publish_markers``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandTracks
+from rcl_interfaces.msg import ParameterDescriptor
+from sensor_msgs.msg import CameraInfo, Image
+from visualization_msgs.msg import MarkerArray
+
+from .. import msgconv
+from ..core.draw import draw_skeleton
+from ..core.errors import CalibrationError, InputError
+from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
+from ..core.types import HandSide
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, header_stamp, run_node
+from .markers import hand_markers
+from .params import declare_config
+
+
+class ManoFitNode(StageNode):
+    def __init__(self, **kwargs):
+        super().__init__("manofit_node", **kwargs)
+        self.cfg = declare_config(self, ManoFitConfig)
+        p = lambda name, default, desc: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value  # noqa: E731
+        mano_path = p("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; '' = the open model")
+        self.publish_annotated = p("publish_annotated", True, "publish hands/annotated (image with the fitted skeletons)")
+        self.publish_markers = p("publish_markers", True, "publish hands/markers (MarkerArray)")
+        model = None
+        self.model_name = "open"
+        if mano_path:
+            from ..core.handmodel import load_mano_model
+
+            model = load_mano_model(mano_path)
+            self.model_name = "mano"
+        self.tracker = HandTracker(model, self.cfg)
+        self.intrinsics = None
+        self._images: dict[int, Image] = {}
+        self.sync = StampSync(2, lambda stamp, p2d, can: self.submit(p2d, can))
+        self.pub = self.create_publisher(HandTracks, "hands/tracks", STAGE_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, "hands/markers", STAGE_QOS) if self.publish_markers else None
+        self.image_pub = self.create_publisher(Image, "hands/annotated", SENSOR_QOS) if self.publish_annotated else None
+        self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS)
+        self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)
+        self.create_subscription(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        if self.publish_annotated:
+            self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+
+    def on_info(self, msg: CameraInfo) -> None:
+        try:
+            self.intrinsics = msgconv.camera_info_to_intrinsics(msg)
+        except CalibrationError as err:
+            self.warn("camera_info", f"bad CameraInfo: {err}")
+
+    def on_image(self, msg: Image) -> None:
+        self._images[header_stamp(msg)] = msg
+        while len(self._images) > 10:
+            self._images.pop(next(iter(self._images)))
+
+    def on_poses2d(self, msg: HandPoses2D) -> None:
+        stamp = header_stamp(msg)
+        if self.check_stamp(stamp):
+            self.sync.add(0, stamp, msg)
+
+    def on_canonical(self, msg: HandPoses3DCanonical) -> None:
+        self.sync.add(1, header_stamp(msg), msg)
+
+    def on_reset(self) -> None:
+        self.tracker.reset()
+
+    def process(self, p2d: HandPoses2D, can: HandPoses3DCanonical) -> None:
+        stamp = header_stamp(p2d)
+        K = self.intrinsics
+        if K is None:
+            self.warn("no_camera_info", "no CameraInfo received yet on camera/camera_info")
+            return
+        if (K.width, K.height) != (int(p2d.image_width), int(p2d.image_height)) and p2d.image_width:
+            raise InputError(f"CameraInfo is for {K.width}x{K.height} but the image is "
+                             f"{p2d.image_width}x{p2d.image_height}")
+        poses = msgconv.poses2d_from_msg(p2d)
+        canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
+        obs = [HandObservation(side=p.side, keypoints_2d=p.keypoints, confidence=p.confidence,
+                               canonical_3d=canon[p.side].joints if p.side in canon else None) for p in poses]
+        results = self.tracker.update(obs, K, stamp)
+        hdr = msgconv.copy_header(self.f, p2d.header)
+        self.pub.publish(msgconv.tracks_msg(self.f, hdr, results, model=self.model_name))
+        self.published(stamp)
+        for r in results:
+            if not r.ok and r.state == "failed":
+                self.warn("fit_failed", f"{HandSide(r.side).name.lower()} hand: {r.message}")
+        if self.marker_pub is not None:
+            self.marker_pub.publish(hand_markers(hdr, [r for r in results if r.ok]))
+        if self.image_pub is not None:
+            img_msg = self._images.pop(stamp, None)
+            if img_msg is not None:
+                img = msgconv.image_to_array(img_msg)
+                img = np.ascontiguousarray(np.repeat(img[..., None], 3, 2) if img.ndim == 2 else img.copy())
+                for p in poses:
+                    draw_skeleton(img, p.keypoints, p.side, valid=p.confidence > 0, thickness=1)
+                for r in results:
+                    if r.ok and np.all(r.joints[:, 2] > 1e-3):
+                        uv = K.project(r.joints)
+                        draw_skeleton(img, uv, r.side, thickness=2, label=f"{HandSide(r.side).name.lower()} #{r.track_id}")
+                self.image_pub.publish(msgconv.image_msg(self.f, img, hdr, "rgb8"))
+
+
+def main(args=None) -> None:
+    run_node(ManoFitNode, args)
+
+
+if __name__ == "__main__":
+    main()

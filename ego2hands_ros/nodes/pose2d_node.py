@@ -1,0 +1,57 @@
+"""Stage 2 node: Image + HandSegmentation -> HandPoses2D (21 keypoints + 56x56 heatmaps per hand).
+
+Subscribes ``camera/image_raw`` (sensor-data QoS) and ``hands/segmentation``, matched by stamp;
+publishes ``hands/poses2d``. Parameters: the fields of :class:`~ego2hands_ros.core.pose2d.Pose2DConfig`
+plus ``publish_heatmaps``.
+"""
+
+from __future__ import annotations
+
+from ego2hands_msgs.msg import HandPoses2D, HandSegmentation
+from rcl_interfaces.msg import ParameterDescriptor
+from sensor_msgs.msg import Image
+
+from .. import msgconv
+from ..core.pose2d import Pose2DConfig, create_pose_estimator
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, header_stamp, run_node
+from .params import declare_config
+
+
+class Pose2DNode(StageNode):
+    def __init__(self, **kwargs):
+        super().__init__("pose2d_node", **kwargs)
+        self.cfg = declare_config(self, Pose2DConfig)
+        self.publish_heatmaps = self.declare_parameter(
+            "publish_heatmaps", True,
+            ParameterDescriptor(description="include the 21x56x56 heatmaps in hands/poses2d")).value
+        self.estimator = create_pose_estimator(self.cfg)
+        self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))
+        self.pub = self.create_publisher(HandPoses2D, "hands/poses2d", STAGE_QOS)
+        self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)
+        self.get_logger().info(f"pose2d backend {self.cfg.backend!r} ready")
+
+    def on_image(self, msg: Image) -> None:
+        self.sync.add(0, header_stamp(msg), msg)
+
+    def on_seg(self, msg: HandSegmentation) -> None:
+        stamp = header_stamp(msg)
+        if self.check_stamp(stamp):
+            self.sync.add(1, stamp, msg)
+
+    def process(self, img_msg: Image, seg: HandSegmentation) -> None:
+        img = msgconv.image_to_array(img_msg)
+        dets = msgconv.segmentation_from_msg(seg, with_masks=self.cfg.backend != "mediapipe")
+        poses = self.estimator(img, dets) if dets else []
+        out = msgconv.poses2d_msg(self.f, msgconv.copy_header(self.f, seg.header), poses, img.shape[1], img.shape[0],
+                                  include_heatmaps=self.publish_heatmaps)
+        self.pub.publish(out)
+        self.published(header_stamp(seg))
+
+
+def main(args=None) -> None:
+    run_node(Pose2DNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""Stage 1 node: Image -> HandSegmentation (masks, energy, boxes, side).
+
+Subscribes ``camera/image_raw`` (sensor-data QoS); publishes ``hands/segmentation``.
+Parameters: the fields of :class:`~ego2hands_ros.core.segmentation.SegmentationConfig`.
+"""
+
+from __future__ import annotations
+
+from ego2hands_msgs.msg import HandSegmentation
+from sensor_msgs.msg import Image
+
+from .. import msgconv
+from ..core.segmentation import SegmentationConfig, create_segmenter
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, header_stamp, run_node
+from .params import declare_config
+
+
+class SegmentationNode(StageNode):
+    def __init__(self, **kwargs):
+        super().__init__("segmentation_node", **kwargs)
+        self.cfg = declare_config(self, SegmentationConfig)
+        self.segmenter = create_segmenter(self.cfg)
+        self.pub = self.create_publisher(HandSegmentation, "hands/segmentation", STAGE_QOS)
+        self.sub = self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.get_logger().info(f"segmentation backend {self.cfg.backend!r} ready")
+
+    def on_image(self, msg: Image) -> None:
+        if self.check_stamp(header_stamp(msg)):
+            self.submit(msg)
+
+    def on_reset(self) -> None:
+        # MediaPipe's video mode needs increasing timestamps: start a new stream.
+        self.segmenter = create_segmenter(self.cfg)
+
+    def process(self, msg: Image) -> None:
+        img = msgconv.image_to_array(msg)
+        stamp = header_stamp(msg)
+        dets = self.segmenter(img, stamp)
+        out = msgconv.segmentation_msg(self.f, msgconv.copy_header(self.f, msg.header), dets, img.shape[1], img.shape[0])
+        self.pub.publish(out)
+        self.published(stamp)
+
+
+def main(args=None) -> None:
+    run_node(SegmentationNode, args)
+
+
+if __name__ == "__main__":
+    main()
