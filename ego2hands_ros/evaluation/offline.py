@@ -1,0 +1,265 @@
+"""Run the four pipeline stages in-process on a bag's images (no ROS), for evaluation and benchmarks.
+
+``run_pipeline_on_bag`` calls the core stages directly, as the nodes do: segmentation -> 2D pose ->
+3D canonical (from the 2D keypoints mapped into the 56x56 heatmap frame) -> ManoFit tracking. In
+``isolated`` mode each stage gets the ground truth of the stages before it instead (the paper's "stage1
+ground truth" study): 2D pose from the GT boxes/masks, 3D canonical from the GT 2D keypoints, ManoFit
+from GT 2D + GT canonical joints.
+
+A stage whose module or weights are unavailable is skipped with a note (its metrics are then not
+evaluated), so one missing piece does not stop the others.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import BagError, Ego2HandsError
+from ..core.types import CameraIntrinsics, HandPose2D, HandSide
+from .bag_eval import CAMERA_INFO_TOPIC, GT_TOPICS, IMAGE_TOPIC, SequenceData, open_bag, read_sequence
+
+STAGES = ("segmentation", "poses2d", "canonical3d", "tracks")
+
+
+@dataclass
+class PipelineRun:
+    """What :func:`run_pipeline_on_bag` returns: the predictions plus per-stage timings and notes."""
+
+    predictions: SequenceData
+    frames: int = 0
+    timings_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
+    notes: list[str] = field(default_factory=list)
+
+    def median_ms(self) -> dict[str, "float | None"]:
+        return {k: (float(np.median(v)) if v else None) for k, v in self.timings_ms.items()}
+
+
+def _keypoint_box(kp: np.ndarray, vis: np.ndarray) -> "np.ndarray | None":
+    pts = np.asarray(kp, float)[np.asarray(vis) > 0]
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 2:
+        return None
+    lo, hi = pts.min(0), pts.max(0)
+    if np.any(hi - lo < 1.0):
+        return None
+    return np.array([lo[0], lo[1], hi[0], hi[1]])
+
+
+def heatmap_keypoints(kp: np.ndarray, side: HandSide, crop_to_image: "np.ndarray | None",
+                      box: "np.ndarray | None", crop_scale: float) -> "tuple[np.ndarray, bool] | None":
+    """Image keypoints (21, 2) -> (56x56 heatmap-frame keypoints (21, 2), mirrored?) for stage 3.
+
+    Uses the inverse of stage 2's ``crop_to_image`` when there is one (its mirroring read from the
+    affine's determinant), else the stage-2 heatmap crop of ``box``. None when neither is usable.
+    """
+    if crop_to_image is not None:
+        a = np.vstack([np.asarray(crop_to_image, float).reshape(2, 3), [0.0, 0.0, 1.0]])
+        if abs(np.linalg.det(a)) < 1e-12:
+            return None
+        inv = np.linalg.inv(a)[:2]
+        uv = np.asarray(kp, float) @ inv[:, :2].T + inv[:, 2]
+        return uv, bool(np.linalg.det(a[:2, :2]) < 0)
+    if box is None:
+        return None
+    from ..core.pose2d.backend import heatmap_crop
+
+    ct = heatmap_crop(np.asarray(box, float), side, crop_scale)
+    return ct.to_crop(np.asarray(kp, float)), bool(ct.mirrored)
+
+
+def _try(stage: str, notes: list[str], fn):
+    try:
+        return fn()
+    except (ImportError, Ego2HandsError, OSError) as err:
+        notes.append(f"{stage}: not run ({type(err).__name__}: {err})")
+        return None
+
+
+def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, canonical_config=None,
+                        fit_config=None, *, isolated: bool = False, gt: "SequenceData | None" = None,
+                        max_frames: "int | None" = None, progress: bool = True,
+                        name: "str | None" = None) -> PipelineRun:
+    """Run the pipeline on the images of ``bag`` and collect its outputs as predictions.
+
+    Args:
+        bag: rosbag2 directory or .mcap with /camera/image_raw (and /camera/camera_info; without it the
+            intrinsics are estimated with a 60 degree horizontal field of view).
+        seg_config, pose_config, canonical_config, fit_config: SegmentationConfig, Pose2DConfig,
+            Canonical3DConfig, ManoFitConfig (None: each stage's defaults).
+        isolated: feed each stage the ground truth of the earlier stages (needs the GT topics).
+        gt: the bag's ground truth if already read (isolated mode reads it otherwise).
+        max_frames: stop after this many images.
+        progress: show a tqdm bar.
+    Returns:
+        :class:`PipelineRun` whose ``predictions`` go to :func:`..bag_eval.match_sequence`.
+    """
+    from .. import msgconv
+
+    reader = open_bag(bag)
+    if IMAGE_TOPIC not in reader.topics or reader.topics[IMAGE_TOPIC].count == 0:
+        raise BagError(f"{bag} has no {IMAGE_TOPIC} messages: nothing to run the pipeline on")
+    name = name or Path(bag).name.removesuffix(".mcap")
+    run = PipelineRun(SequenceData(name))
+    notes = run.notes
+    pred = run.predictions
+    if isolated and gt is None:
+        gt = read_sequence(bag, GT_TOPICS, name=name, with_masks=True, reader=reader)
+    elif isolated and gt.detections and all(d.mask is None for ds in gt.detections.values() for d in ds):
+        gt = read_sequence(bag, GT_TOPICS, name=name, with_masks=True, reader=reader)
+
+    seg = pose = canon = tracker = None
+    if not isolated:
+        seg = _try("segmentation", notes, lambda: _make_segmenter(seg_config))
+    pose = _try("poses2d", notes, lambda: _make_pose(pose_config))
+    canon = _try("canonical3d", notes, lambda: _make_canonical(canonical_config))
+    tracker = _try("tracks", notes, lambda: _make_tracker(fit_config))
+    crop_scale = getattr(pose_config, "crop_scale", 1.25) if pose_config is not None else 1.25
+    for stage, obj in (("segmentation", seg), ("poses2d", pose), ("canonical3d", canon), ("tracks", tracker)):
+        if obj is not None:
+            pred.present.add(stage)
+    if isolated:
+        notes.append("isolated mode: each stage fed the ground truth of the earlier stages")
+
+    total = reader.topics[IMAGE_TOPIC].count
+    if max_frames is not None:
+        total = min(total, int(max_frames))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"pipeline {name}", unit="frame", leave=False)
+    intr: "CameraIntrinsics | None" = None
+    try:
+        for raw, msg in reader.decoded(topics=[IMAGE_TOPIC, CAMERA_INFO_TOPIC]):
+            if raw.topic == CAMERA_INFO_TOPIC:
+                if intr is None:
+                    intr = _try("camera_info", notes, lambda: msgconv.camera_info_to_intrinsics(msg))
+                continue
+            if run.frames >= total:
+                break
+            stamp = msgconv.stamp_ns(msg.header)
+            try:
+                image = msgconv.image_to_array(msg)
+            except Ego2HandsError as err:
+                notes.append(f"image at {stamp} skipped: {err}")
+                continue
+            if image.ndim == 2:
+                image = np.repeat(image[..., None], 3, axis=2)
+            if intr is None:
+                intr = CameraIntrinsics.estimate(image.shape[1], image.shape[0])
+                notes.append("no camera_info before the first image: intrinsics estimated (60 deg HFoV)")
+            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker, gt if isolated else None, crop_scale)
+            run.frames += 1
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        for obj in (seg, pose):
+            if obj is not None and hasattr(obj, "close"):
+                obj.close()
+    pred.intrinsics = intr
+    pred.notes.extend(notes)
+    return run
+
+
+def _make_segmenter(cfg):
+    from ..core.segmentation import SegmentationConfig, create_segmenter
+
+    return create_segmenter(cfg if cfg is not None else SegmentationConfig())
+
+
+def _make_pose(cfg):
+    from ..core.pose2d import Pose2DConfig, create_pose_estimator
+
+    return create_pose_estimator(cfg if cfg is not None else Pose2DConfig())
+
+
+def _make_canonical(cfg):
+    from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
+
+    return Canonical3DEstimator(cfg if cfg is not None else Canonical3DConfig())
+
+
+def _make_tracker(cfg):
+    from ..core.manofit import HandTracker  # being written alongside; ImportError -> stage skipped
+
+    return HandTracker(cfg) if cfg is not None else HandTracker()
+
+
+def _timed(run: PipelineRun, stage: str, fn, default=None):
+    """Run one stage call, timing it; a typed error skips that call (noted once per message)."""
+    t0 = time.perf_counter()
+    try:
+        out = fn()
+    except Ego2HandsError as err:
+        msg = f"{stage}: a call failed and its hands count as missed ({type(err).__name__}: {err})"
+        if msg not in run.notes:
+            run.notes.append(msg)
+        return default
+    run.timings_ms[stage].append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
+def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntrinsics, seg, pose, canon,
+               tracker, gt: "SequenceData | None", crop_scale: float) -> None:
+    pred = run.predictions
+    # Stage 1
+    if gt is not None:
+        dets = list(gt.detections.get(stamp, []))
+    elif seg is not None:
+        dets = _timed(run, "segmentation", lambda: seg(image, stamp), [])
+        pred.detections[stamp] = dets
+    else:
+        dets = []
+    # Stage 2
+    poses: list[HandPose2D] = []
+    if pose is not None:
+        poses = _timed(run, "poses2d", lambda: pose(image, dets), []) if dets else []
+        pred.keypoints_2d[stamp] = {}
+        for p in poses:
+            pred.keypoints_2d[stamp].setdefault(HandSide(p.side), (p.keypoints, p.confidence))
+    # Inputs of stages 3 and 4: predictions, or the ground truth in isolated mode.
+    boxes = {HandSide(d.side): d.box for d in dets}
+    if gt is not None:
+        hands2d = [(side, kp, vis, None) for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
+                   if np.any(np.asarray(vis) > 0)]
+    else:
+        hands2d = [(HandSide(p.side), p.keypoints, p.confidence, p.crop_to_image) for p in poses]
+    # Stage 3
+    canon_out: dict[HandSide, np.ndarray] = {}
+    if canon is not None:
+        for side, kp, conf, crop in hands2d:
+            box = boxes.get(side)
+            if box is None:
+                box = _keypoint_box(kp, conf)
+            hk = heatmap_keypoints(kp, side, crop, box, crop_scale)
+            if hk is None:
+                continue
+            uv, mirrored = hk
+            joints = _timed(run, "canonical3d", lambda: canon.predict_from_keypoints(
+                uv[None], np.asarray(conf, float)[None], is_left=np.array([side == HandSide.LEFT]),
+                mirrored=mirrored))
+            if joints is None:
+                continue
+            canon_out[side] = np.asarray(joints[0], float)
+        pred.canonical[stamp] = dict(canon_out)
+    # Stage 4
+    if tracker is not None:
+        from ..core.manofit import HandObservation
+
+        can_in = gt.canonical.get(stamp, {}) if gt is not None else canon_out
+        obs = [HandObservation(side=side, keypoints_2d=np.asarray(kp, float), confidence=np.asarray(conf, float),
+                               canonical_3d=can_in.get(side)) for side, kp, conf, _ in hands2d]
+        results = _timed(run, "tracks", lambda: tracker.update(obs, intr, stamp), [])
+        pred.joints[stamp] = {}
+        for r in results:
+            if getattr(r, "ok", True) and str(getattr(r, "state", "")) != "failed":
+                pred.joints[stamp].setdefault(HandSide(r.side), np.asarray(r.joints, float))
+
+
+__all__ = ["PipelineRun", "STAGES", "heatmap_keypoints", "run_pipeline_on_bag"]

@@ -1,0 +1,78 @@
+"""Where the project's Fast DDS profile lives and the environment that enables it for child processes.
+
+Fast DDS reads its XML profile once, when the first participant of a process is created, from the file
+named by an environment variable: ``FASTRTPS_DEFAULT_PROFILES_FILE`` for Fast DDS 2.x (ROS 2 Jazzy
+ships 2.14) and ``FASTDDS_DEFAULT_PROFILES_FILE`` for Fast DDS 3.x. So the profile is switched on per
+process, by the launcher that starts the nodes, with :func:`ros_env`. See docs/transport.md.
+
+Users opt out with ``EGO2HANDS_FASTDDS_PROFILE=0`` (or point the standard variable at their own file,
+which always wins). This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Mapping
+
+from .core.errors import InputError
+
+PROFILE_NAME = "fastdds.xml"
+#: Environment variables a Fast DDS version reads the profile file from (2.x, 3.x).
+PROFILE_ENV_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: Set to 0/false/off/no to run without the project's profile.
+OPT_OUT_ENV = "EGO2HANDS_FASTDDS_PROFILE"
+_FALSE = ("0", "false", "off", "no")
+
+
+def fastdds_profile_path() -> Path:
+    """The shipped profile: ``config/fastdds.xml`` in a source tree, else ``<prefix>/share/ego2hands_ros/config``.
+
+    Raises InputError when neither exists (a broken install).
+    """
+    candidates = [Path(__file__).resolve().parents[1] / "config" / PROFILE_NAME,
+                  Path(sys.prefix) / "share" / "ego2hands_ros" / "config" / PROFILE_NAME]
+    for p in candidates:
+        if p.is_file():
+            return p
+    raise InputError("the Fast DDS profile is missing; looked in " + ", ".join(str(p) for p in candidates)
+                     + ". Reinstall ego2hands_ros (pip install -e .) or set FASTRTPS_DEFAULT_PROFILES_FILE.")
+
+
+def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
+    """False when the user opted out with ``EGO2HANDS_FASTDDS_PROFILE=0``."""
+    env = os.environ if env is None else env
+    return env.get(OPT_OUT_ENV, "1").strip().lower() not in _FALSE
+
+
+def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
+            base: "Mapping[str, str] | None" = None, force: bool = False) -> dict[str, str]:
+    """Environment for a child ROS process: ``base`` (default os.environ) plus the profile settings.
+
+    use_profile: point both Fast DDS variables at :func:`fastdds_profile_path`. A profile file the
+        user already named in one of them is kept (both variables then name it), unless ``force``;
+        after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless ``force``.
+    use_profile=False: remove both variables and skip ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working
+        directory, so the child runs on Fast DDS's built-in defaults.
+    domain_id: sets ROS_DOMAIN_ID (0..232); None keeps the inherited value.
+    """
+    env = dict(os.environ if base is None else base)
+    if use_profile:
+        user = next((env[v] for v in PROFILE_ENV_VARS if env.get(v)), None)
+        if force or (user is None and profile_wanted(env)):
+            user = str(fastdds_profile_path())
+        if user is not None:
+            for var in PROFILE_ENV_VARS:
+                env[var] = user
+        # The profile holds only the default participant (transports), which rmw_fastrtps always
+        # applies; QoS stays as the nodes set it, so RMW_FASTRTPS_USE_QOS_FROM_XML is not needed.
+    else:
+        for var in PROFILE_ENV_VARS:
+            env.pop(var, None)
+        env["SKIP_DEFAULT_XML_FILE"] = "1"
+    if domain_id is not None:
+        if not 0 <= int(domain_id) <= 232:
+            raise InputError(f"ROS domain id {domain_id} is out of range; use 0..232")
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    return env
