@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -72,6 +73,7 @@ class CaseResult:
     recv_rate_hz: "float | None" = None
     publish_p50_ms: "float | None" = None  # time inside publish() (serialisation + synchronous send)
     error: "str | None" = None
+    dds_errors: list[str] = field(default_factory=list)  # Fast DDS "Error" log lines of the children
 
     @property
     def key(self) -> str:
@@ -240,6 +242,9 @@ def _result_line(out: str) -> dict:
     return {}
 
 
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
 def _stop_process(p: subprocess.Popen, grace_s: float = 3.0) -> tuple[str, str]:
     """SIGINT, then SIGKILL after ``grace_s``; returns (stdout, stderr)."""
     if p.poll() is None:
@@ -290,6 +295,9 @@ def run_case(payload: str, profile: bool, qos: str, frames: int, rate_hz: float,
         except subprocess.TimeoutExpired:
             sout, serr = _stop_process(sub)
         pr, sr = _result_line(pout), _result_line(sout)
+        # Fast DDS logs to stdout
+        res.dds_errors = [ln for ln in (_ANSI.sub("", t).strip() for t in (pout + serr + sout + perr).splitlines())
+                          if " Error]" in ln]
         if "error" in pr:
             res.error = pr["error"]
         elif not pr or not sr:
@@ -339,7 +347,8 @@ def format_table(results: Sequence[CaseResult]) -> str:
         rows.append(f"{r.payload:<16} {'on' if r.profile else 'off':<9} {r.qos:<9} {r.sent:>5} {r.received:>5} "
                     f"{f(None if r.loss is None else 100 * r.loss, '.1f') + '%':>6} {f(r.p50_ms, '.2f'):>7} "
                     f"{f(r.p95_ms, '.2f'):>7} {f(r.max_ms, '.1f'):>7} {f(r.recv_rate_hz, '.1f'):>6} "
-                    f"{f(r.publish_p50_ms, '.2f'):>6}" + (f"  ERROR: {r.error}" if r.error else ""))
+                    f"{f(r.publish_p50_ms, '.2f'):>6}" + (f"  ERROR: {r.error}" if r.error else "")
+                    + (f"  ({len(r.dds_errors)} Fast DDS errors: {r.dds_errors[0]})" if r.dds_errors else ""))
     return "\n".join(rows)
 
 

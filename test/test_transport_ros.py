@@ -1,0 +1,46 @@
+"""Real processes: Fast DDS reads the profile without errors and 800x448 images cross processes losslessly."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("ego2hands_msgs.msg")
+
+from ego2hands_ros.bench.transport import run_case, summary  # noqa: E402
+from ego2hands_ros.transport import ros_env  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+_NODE = "import rclpy; rclpy.init(); n = rclpy.create_node('e2h_profile_check'); n.destroy_node(); rclpy.shutdown()"
+
+
+def _node_log(env: dict) -> str:
+    """stdout + stderr of a process that creates one node (Fast DDS logs to stdout)."""
+    p = subprocess.run([sys.executable, "-c", _NODE], env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p.stdout + p.stderr
+
+
+def test_fastdds_reads_the_profile_variable(tmp_path: Path) -> None:
+    # the variable ros_env sets is the one this Fast DDS reads: a broken file makes it complain ...
+    bad = tmp_path / "bad.xml"
+    bad.write_text('<dds><profiles><participant profile_name="p" is_default_profile="true"><rtps>'
+                   '<no_such_element/></rtps></participant></profiles></dds>')
+    env = ros_env(base={**ros_env(), "FASTRTPS_DEFAULT_PROFILES_FILE": str(bad)})
+    assert "XMLPARSER" in _node_log(env)
+    # ... and the shipped profile parses cleanly
+    assert "Error" not in _node_log(ros_env(force=True))
+
+
+def test_800x448_images_cross_processes_without_loss() -> None:
+    r = run_case("image_800x448", profile=True, qos="reliable", frames=30, rate_hz=30.0)
+    assert r.error is None, r.error
+    assert r.dds_errors == []
+    assert r.sent == 30 and r.received == 30 and r.loss == 0.0
+    s = summary([r], 30, 30.0)
+    assert s["image_800x448_loss"] == 0.0 and s["image_800x448_p50_ms"] is not None
