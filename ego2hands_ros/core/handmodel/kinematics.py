@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from ..joints import FINGERS, MANO_TO_OPENPOSE
-from .rotations import axis_angle_to_matrix, axis_angle_to_matrix_np, right_jacobian_np, skew_np
+from .rotations import axis_angle_to_matrix, axis_angle_to_matrix_np, rotation_and_right_jacobian_np, skew_np
 
 #: 21-order indices per tree level: bases, 2nd joints, 3rd joints, tips (each thumb..pinky).
 LEVELS: tuple[tuple[int, ...], ...] = tuple(tuple(ch[s] for ch in FINGERS) for s in range(4))
@@ -93,7 +93,9 @@ class KinematicsNP:
         self.joints_rest = np.asarray(joints_rest, np.float64)
         self.rest_frames = np.asarray(rest_frames, np.float64)
         self.hands_mean = np.asarray(hands_mean, np.float64)
+        self._levels = [np.array(lv) for lv in LEVELS]
         self._frames_lv = [self.rest_frames[list(LEVELS[s])] for s in range(3)]  # (5, 3, 3)
+        self._frames_lv_t = [np.swapaxes(f, -1, -2) for f in self._frames_lv]
         self._native_lv = [np.array(LEVEL_NATIVE[s]) - 1 for s in range(3)]
         parents = [[0] * 5, list(LEVELS[0]), list(LEVELS[1]), list(LEVELS[2])]
         self._rel = [self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)]
@@ -103,39 +105,38 @@ class KinematicsNP:
         d joints / d x as (B, 21, 3, 51)."""
         x = np.asarray(x, np.float64)
         b = x.shape[0]
-        g = x[:, :3]
-        aa = (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)
-        rg = axis_angle_to_matrix_np(g)                      # (B, 3, 3)
-        r_loc = axis_angle_to_matrix_np(aa)                 # (B, 15, 3, 3)
+        aa = np.concatenate([x[:, None, :3], (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)], 1)
+        if jacobian:
+            rot, jr = rotation_and_right_jacobian_np(aa)     # (B, 16, 3, 3) each
+        else:
+            rot, jr = axis_angle_to_matrix_np(aa), None
+        rg = rot[:, 0]
         pos = [np.zeros((b, 5, 3))]
         world = [np.broadcast_to(rg[:, None], (b, 5, 3, 3))]
         axes = []
         for s in range(4):
-            p = pos[-1] + np.einsum("bfij,fj->bfi", world[-1], self._rel[s])
-            pos.append(p)
+            pos.append(pos[-1] + (world[-1] @ self._rel[s][..., None])[..., 0])
             if s < 3:
                 f = self._frames_lv[s]
-                loc = f @ r_loc[:, self._native_lv[s]] @ np.swapaxes(f, -1, -2)
-                w = world[-1] @ loc
+                nat = self._native_lv[s] + 1
+                w = world[-1] @ (f @ rot[:, nat] @ self._frames_lv_t[s])
                 world.append(w)
                 if jacobian:
-                    jr = right_jacobian_np(aa[:, self._native_lv[s]])
-                    axes.append(w @ f @ jr)                     # (B, 5, 3, 3) world axis per param
+                    axes.append(w @ f @ jr[:, nat])                 # (B, 5, 3, 3) world axes
         joints = np.zeros((b, 21, 3))
         for s in range(4):
-            joints[:, list(LEVELS[s])] = pos[s + 1]
+            joints[:, self._levels[s]] = pos[s + 1]
         if not jacobian:
             return joints + x[:, None, 48:51], None
         jac = np.zeros((b, 21, 3, 51))
         # global orientation: rotation about the wrist (origin of the relative positions)
-        ag = rg @ right_jacobian_np(g)
-        jac[..., 0:3] = -skew_np(joints) @ ag[:, None]
+        jac[..., 0:3] = -skew_np(joints) @ (rg @ jr[:, 0])[:, None]
         jpose = np.zeros((b, 21, 3, 15, 3))
         for s in range(3):
+            later = np.stack(pos[s + 2:], 2)                     # (B, 5, L, 3)
+            blk = -skew_np(later - pos[s + 1][:, :, None]) @ axes[s][:, :, None]   # (B, 5, L, 3, 3)
             for t in range(s + 1, 4):
-                d = pos[t + 1] - pos[s + 1]                     # (B, 5, 3)
-                blk = -skew_np(d) @ axes[s]                     # (B, 5, 3, 3)
-                jpose[:, list(LEVELS[t]), :, self._native_lv[s], :] = np.moveaxis(blk, 1, 0)
+                jpose[:, self._levels[t], :, self._native_lv[s], :] = np.moveaxis(blk[:, :, t - s - 1], 1, 0)
         jac[..., 3:48] = jpose.reshape(b, 21, 3, 45)
         jac[..., 48:51] = np.eye(3)
         return joints + x[:, None, 48:51], jac

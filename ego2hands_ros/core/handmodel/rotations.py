@@ -14,15 +14,17 @@ import torch
 _EPS = 1e-8
 
 
+# [v]x = v @ _SKEW_BASIS reshaped to 3x3 (one matmul instead of nine stacked components)
+_SKEW_BASIS = np.zeros((3, 9))
+_SKEW_BASIS[2, 1], _SKEW_BASIS[1, 2] = -1.0, 1.0
+_SKEW_BASIS[2, 3], _SKEW_BASIS[0, 5] = 1.0, -1.0
+_SKEW_BASIS[1, 6], _SKEW_BASIS[0, 7] = -1.0, 1.0
+
+
 def skew_np(v: np.ndarray) -> np.ndarray:
     """(..., 3) vectors -> (..., 3, 3) cross-product matrices ``[v]x``."""
     v = np.asarray(v, dtype=np.float64)
-    z = np.zeros(v.shape[:-1])
-    return np.stack([
-        np.stack([z, -v[..., 2], v[..., 1]], -1),
-        np.stack([v[..., 2], z, -v[..., 0]], -1),
-        np.stack([-v[..., 1], v[..., 0], z], -1),
-    ], -2)
+    return (v @ _SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
 
 
 def _coeffs_np(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -48,6 +50,14 @@ def axis_angle_to_matrix_np(aa: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 3, 3) rotation matrices (float64)."""
     a, b, _, k, k2 = _series_np(aa)
     return np.eye(3) + a[..., None, None] * k + b[..., None, None] * k2
+
+
+def rotation_and_right_jacobian_np(aa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 3) axis-angle -> rotation matrices and right Jacobians, both (..., 3, 3), in one pass."""
+    a, b, c, k, k2 = _series_np(aa)
+    eye = np.eye(3)
+    return (eye + a[..., None, None] * k + b[..., None, None] * k2,
+            eye - b[..., None, None] * k + c[..., None, None] * k2)
 
 
 def right_jacobian_np(aa: np.ndarray) -> np.ndarray:

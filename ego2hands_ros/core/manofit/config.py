@@ -1,0 +1,119 @@
+"""ManoFit configuration and the observation / result dataclasses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..types import HandSide
+
+
+@dataclass(frozen=True)
+class ManoFitConfig:
+    """All thresholds, iteration counts and learning rates of both solvers (one place for defaults).
+
+    ``solver='adam'`` follows the paper (stages 1-4: orientation on the 3D loss, orientation +
+    articulation on 3D + L_reg, translation on the 2D loss, everything on 2D + L_reg) with its learning
+    rates and iteration counts; early-stop thresholds are the public code's. ``solver='fast'`` is a
+    batched projected Levenberg-Marquardt of this project (see docs/manofit.md).
+    """
+
+    solver: str = "fast"
+    # --- input checks (both solvers)
+    min_confidence: float = 0.05        # joints below this confidence count as missing
+    min_joints: int = 6                 # fewer valid 2D joints -> result flagged failed (tracking / unsupervised)
+    min_depth_m: float = 0.05           # the wrist may not come closer to the camera than this
+    max_depth_m: float = 10.0
+    # --- tracking
+    lost_rms_px: float = 15.0           # 2D RMS residual above this after fitting -> track lost
+    reinit_rms_px: float = 6.0          # above this a tracked hand is also re-fitted from scratch, best kept
+    max_missed_frames: int = 3          # a hand unseen for more frames than this loses its track
+    max_gap_s: float = 1.0              # a longer gap between stamps (or a stamp going back) restarts tracks
+    translation_init: str = "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
+    # --- fast solver (LM); weights are relative to squared pixels
+    fast_w3d: float = 0.25              # 3D canonical term: weight * (key bone in px)^2 per key-bone unit^2
+    fast_w3d_track: float = 0.25        # the same while tracking (0 = pure 2D + L_reg as the paper's stage 4)
+    fast_iters_articulation: int = 12
+    fast_iters_translation: int = 6
+    fast_iters_full: int = 15
+    fast_iters_track: int = 6
+    fast_stop_rel: float = 1e-4         # stop when the cost decreases by less than this fraction
+    fast_stop_rel_track: float = 2e-3   # the same while tracking
+    fast_lambda0: float = 1e-3
+    supervised_prior: float = 1.0       # supervised fit: weight of (x - x_init)^2 (keeps 1-joint fits posed)
+    # --- adam reference (paper: lr 1.0, 0.01, 1.0, 0.01 for stages 1-4; cm for translation)
+    adam_lr: tuple[float, float, float, float] = (1.0, 0.01, 1.0, 0.01)
+    adam_iters_convert: tuple[int, int, int, int] = (100, 100, 100, 300)
+    adam_iters_track: tuple[int, int, int, int] = (50, 50, 50, 10)
+    adam_stop_3d: float = 2.0e4         # stages 1-2 stop when the 3D loss is below this (tracking)
+    adam_stop_2d: float = 1000.0        # stages 3-4 stop when the 2D loss is below this (tracking)
+    adam_betas: tuple[float, float] = (0.9, 0.999)
+    adam_init_depth_cm: float = 50.0    # translation z before the projection initialiser runs
+    # --- loss scales shared by both solvers (paper / public code)
+    w3d_paper: float = 1.0e5            # lambda_gamma1 of the 3D loss
+    canvas_px: float = 400.0            # 2D losses of the adam solver are measured as on a 400 px canvas
+
+    def __post_init__(self) -> None:
+        from ..errors import InputError
+
+        if self.solver not in ("fast", "adam"):
+            raise InputError(f"solver must be 'fast' or 'adam', got {self.solver!r}")
+        if self.translation_init not in ("projection", "linear"):
+            raise InputError(f"translation_init must be 'projection' or 'linear', got {self.translation_init!r}")
+        if not 1 <= self.min_joints <= 21:
+            raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
+
+
+@dataclass
+class HandObservation:
+    """One hand's input to ManoFit.
+
+    keypoints_2d: (21, 2) pixels in the full image; confidence: (21,) in [0, 1] (0 = missing joint);
+    canonical_3d: (21, 3) middle-MCP centred, key bone = 1, camera-aligned axes, real (unmirrored)
+    geometry of the hand's side, or None.
+    """
+
+    side: HandSide
+    keypoints_2d: np.ndarray
+    confidence: "np.ndarray | None" = None
+    canonical_3d: "np.ndarray | None" = None
+
+
+@dataclass
+class HandFitResult:
+    """One hand's fit. Arrays are numpy float64; joints (21, 3) metres in the camera frame (real side).
+
+    ``transl`` is the model parameter: for a left hand it is the mirrored wrist position (x negated),
+    as the model defines left hands as mirror images of right hands with the same parameters.
+    """
+
+    side: HandSide
+    track_id: int
+    state: str                    # 'new' | 'tracking' | 'lost' | 'failed'
+    ok: bool
+    message: str = ""
+    shape: np.ndarray = field(default_factory=lambda: np.zeros(10))
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(45))
+    global_orient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    transl: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    joints: np.ndarray = field(default_factory=lambda: np.full((21, 3), np.nan))
+    residual_2d_px: float = float("nan")
+    residual_3d: float = float("nan")
+    iterations: int = 0
+    time_ms: float = 0.0
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (lists instead of arrays, side as 'left'/'right')."""
+        return {
+            "side": self.side.name.lower(), "track_id": self.track_id, "state": self.state, "ok": self.ok,
+            "message": self.message, "shape": self.shape.tolist(), "pose": self.pose.tolist(),
+            "global_orient": self.global_orient.tolist(), "transl": self.transl.tolist(),
+            "joints": self.joints.tolist(),
+            "residual_2d_px": _num(self.residual_2d_px), "residual_3d": _num(self.residual_3d),
+            "iterations": self.iterations, "time_ms": round(self.time_ms, 3),
+        }
+
+
+def _num(v: float) -> "float | None":
+    return None if not np.isfinite(v) else float(v)

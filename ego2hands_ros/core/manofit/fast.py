@@ -1,0 +1,179 @@
+"""Fast solver pipelines (initialisation in 4 stages, warm-started tracking, supervised refit)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import FitError
+from ..handmodel.kinematics import KinematicsNP
+from ..handmodel.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from ..types import CameraIntrinsics
+from . import lm
+from .config import ManoFitConfig
+from .init import PALM, ROOT, init_translation, kabsch
+from .prepare import Prepared
+
+
+@dataclass
+class FastOutput:
+    x: np.ndarray          # (n, 51)
+    lam: np.ndarray        # (n,)
+    iterations: np.ndarray  # (n,) int
+    joints: np.ndarray     # (n, 21, 3) right-hand geometry
+    ok: np.ndarray         # (n,) bool
+    messages: list[str]
+
+
+def _problem(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+             cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, w3d: float, kb_px: np.ndarray,
+             use_2d: bool = True, pinky: bool = False) -> lm.Problem:
+    has = prep.has3d[idx]
+    return lm.Problem(
+        kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx], w2d=prep.w2d[idx],
+        target=targets[idx] if has.any() and w3d > 0 else None,
+        w3d=np.where(has, w3d * kb_px ** 2, 0.0), reg_mean=reg_mean, use_2d=use_2d,
+        min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky)
+
+
+def _kb_px_from_x(kin: KinematicsNP, x: np.ndarray, kb: float, fx: float) -> np.ndarray:
+    j, _ = kin.forward(x, False)
+    return fx * kb / np.maximum(j[:, ROOT, 2], 1e-3)
+
+
+def _place(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+           method: str) -> tuple[np.ndarray, list[str]]:
+    """Set the translation of each hand with the projection algorithm (or linear LS)."""
+    j, _ = kin.forward(x, False)
+    msgs = []
+    ok = np.ones(len(idx), bool)
+    for n, i in enumerate(idx):
+        try:
+            root = init_translation(prep.obs[i], j[n] - x[n, 48:51], intr, valid=prep.w2d[i] > 0, method=method)
+            x[n, 48:51] = root - (j[n, ROOT] - x[n, 48:51])
+            msgs.append("")
+        except FitError as err:
+            ok[n] = False
+            msgs.append(str(err))
+    return ok, msgs
+
+
+def _orientation_candidates(n: int) -> np.ndarray:
+    """(n*12, 3) orientations to try when no canonical pose is given: palm towards / away from the
+    camera, 6 in-plane rotations each."""
+    cands = []
+    for flip in (0.0, np.pi):
+        for k in range(6):
+            r = axis_angle_to_matrix_np(np.array([0.0, 0.0, k * np.pi / 3])) @ \
+                axis_angle_to_matrix_np(np.array([flip, 0.0, 0.0])) @ \
+                axis_angle_to_matrix_np(np.array([np.pi / 2, 0.0, 0.0]))
+            cands.append(matrix_to_axis_angle_np(r))
+    return np.tile(np.array(cands), (n, 1))
+
+
+def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+              cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, pinky: bool = False) -> FastOutput:
+    """The 4-stage unsupervised fit (orientation, articulation, translation, full) for hands ``idx``."""
+    n = len(idx)
+    x = np.zeros((n, 51))
+    x[:, 3:48] = reg_mean
+    x = lm.project(lm.Problem(kin, 1, 1, 0, 0, kb, prep.obs[idx], prep.w2d[idx], None, np.zeros(n), reg_mean), x)
+    its = np.zeros(n, int)
+    has = prep.has3d[idx]
+    kb_px = prep.kb_px[idx].copy()
+    ok = np.ones(n, bool)
+    msgs = [""] * n
+    # --- stage 1: orientation (closed form) and stage 2: articulation, on the 3D canonical target
+    if has.any():
+        h = np.flatnonzero(has)
+        j0, _ = kin.forward(x[h], False)
+        rel = (j0 - j0[:, ROOT:ROOT + 1]) / kb
+        r = kabsch(rel[:, list(PALM)], targets[idx[h]][:, list(PALM)])
+        x[h, 0:3] = matrix_to_axis_angle_np(r)
+        pb = _problem(kin, kb, prep, idx[h], intr, cfg, targets, reg_mean, max(cfg.fast_w3d, 1e-3),
+                      kb_px[h], use_2d=False, pinky=pinky)
+        free = lm.MASK_ORIENT | lm.MASK_POSE
+        x[h], _, _, it, _ = lm.solve(pb, x[h], free, cfg.fast_iters_articulation, stop_rel=cfg.fast_stop_rel)
+        its[h] += it
+    # --- stage 3: translation (projection algorithm, then LM on the 2D loss)
+    if has.any():
+        h = np.flatnonzero(has)
+        okh, m = _place(kin, x[h], prep, idx[h], intr, cfg.translation_init)
+        x_h = x[h]
+        _place_ok = okh
+        ok[h] = _place_ok
+        for a, b in zip(h, m):
+            msgs[a] = b
+        x[h] = x_h
+    no3d = np.flatnonzero(~has)
+    if len(no3d):
+        x[no3d], okn, mn, itn = _search_orientation(kin, kb, prep, idx[no3d], intr, cfg, targets, reg_mean, pinky)
+        ok[no3d], its[no3d] = okn, its[no3d] + itn
+        for a, b in zip(no3d, mn):
+            msgs[a] = b
+    good = np.flatnonzero(ok)
+    if len(good):
+        pb = _problem(kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, 0.0, kb_px[good], pinky=pinky)
+        x[good], _, _, it, _ = lm.solve(pb, x[good], lm.MASK_TRANSL, cfg.fast_iters_translation,
+                                        stop_rel=cfg.fast_stop_rel)
+        its[good] += it
+        # --- stage 4: everything on 2D + L_reg (+ the 3D canonical term)
+        kb_px[good] = _kb_px_from_x(kin, x[good], kb, intr.fx)
+        pb = _problem(kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, cfg.fast_w3d, kb_px[good], pinky=pinky)
+        free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+        x[good], _, lam, it, _ = lm.solve(pb, x[good], free, cfg.fast_iters_full, lam=np.full(len(good), cfg.fast_lambda0),
+                                          stop_rel=cfg.fast_stop_rel)
+        its[good] += it
+    lam_all = np.full(n, cfg.fast_lambda0)
+    if len(good):
+        lam_all[good] = lam
+    joints, _ = kin.forward(x, False)
+    return FastOutput(x, lam_all, its, joints, ok, msgs)
+
+
+def _search_orientation(kin, kb, prep, idx, intr, cfg, targets, reg_mean, pinky):
+    """No canonical pose: try 12 orientations per hand (translation by least squares, a short 2D fit)
+    and keep the best."""
+    n = len(idx)
+    cand = _orientation_candidates(n)
+    m = len(cand) // n
+    rep = np.repeat(idx, m)
+    x = np.zeros((len(cand), 51))
+    x[:, 0:3] = cand
+    x[:, 3:48] = reg_mean
+    okc, _ = _place(kin, x, prep, rep, intr, "linear")
+    pb = _problem(kin, kb, prep, rep, intr, cfg, targets, reg_mean, 0.0, prep.kb_px[rep], pinky=pinky)
+    free = lm.MASK_ORIENT | lm.MASK_TRANSL | lm.MASK_POSE
+    x, cost, _, it, _ = lm.solve(pb, x, free, 8, stop_rel=cfg.fast_stop_rel, active=okc)
+    cost = np.where(okc, cost, np.inf).reshape(n, m)
+    best = np.argmin(cost, 1)
+    sel = np.arange(n) * m + best
+    ok = np.isfinite(cost[np.arange(n), best])
+    msgs = ["" if o else "could not place the hand in front of the camera" for o in ok]
+    return x[sel], ok, msgs, it.reshape(n, m).sum(1)
+
+
+def fast_track(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+               cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, x_prev: np.ndarray,
+               lam_prev: np.ndarray, pinky: bool = False) -> FastOutput:
+    """Warm-started full fit (2D + L_reg + 3D term) from the previous frame's parameters and damping."""
+    kb_px = _kb_px_from_x(kin, x_prev, kb, intr.fx)
+    pb = _problem(kin, kb, prep, idx, intr, cfg, targets, reg_mean, cfg.fast_w3d_track, kb_px, pinky=pinky)
+    free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+    x, _, lam, it, joints = lm.solve(pb, x_prev, free, cfg.fast_iters_track,
+                                     lam=np.maximum(lam_prev, 1e-5), stop_rel=cfg.fast_stop_rel_track)
+    return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx))
+
+
+def fast_supervised(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+                    cfg: ManoFitConfig, x_init: np.ndarray, reg_mean: np.ndarray, iters: int = 50,
+                    pinky: bool = False) -> FastOutput:
+    """Supervised fit: 2D loss on the given joints + L_reg + a prior to the user's initial pose."""
+    pb = lm.Problem(kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx],
+                    w2d=prep.w2d[idx], target=None, w3d=np.zeros(len(idx)), reg_mean=reg_mean,
+                    prior_x=np.array(x_init, np.float64), prior=cfg.supervised_prior,
+                    min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky)
+    free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+    x, _, lam, it, joints = lm.solve(pb, x_init, free, iters, stop_rel=cfg.fast_stop_rel * 0.1)
+    return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx))

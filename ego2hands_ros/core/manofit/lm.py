@@ -1,0 +1,191 @@
+"""The fast solver: batched projected Levenberg-Marquardt on the ManoFit losses.
+
+Cost per hand (squared pixels as the common unit, like the paper's L_fit):
+
+    E = sum_k c_k ||Pi(p_k) - q_k||^2                         (L_2d, real K, any image size)
+      + w3d * kb_px^2 * sum_k ||(p_k - p_9)/kb - t_k||^2        (3D canonical term, optional)
+      + sum_i omega_i (theta_i - mean_i)^2                       (L_reg, the paper's weights)
+      + prior * sum ||(x - x_init) / scale||^2                   (supervised fit only)
+
+with c_k the joint confidences, kb the model's key bone (m), kb_px its current length in pixels and
+t the bone-resized canonical target. Parameters are x = [global_orient 3, pose 45, transl 3]; only
+axes with a non-empty range move. A step solves (J^T J + lambda diag(J^T J)) d = -J^T r with the
+analytic Jacobian of :class:`~ego2hands_ros.core.handmodel.kinematics.KinematicsNP`, is projected
+onto the joint limits (and the depth range), and is accepted per hand when the cost drops
+(lambda / 3), else lambda * 10. Everything is batched over hands with numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..handmodel.kinematics import KinematicsNP
+from ..handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POSE_UPPER_NP, POSE_REG_WEIGHTS_NP
+from ..handmodel.rotations import wrap_axis_angle_np
+
+ORIENT = slice(0, 3)
+POSE = slice(3, 48)
+TRANSL = slice(48, 51)
+#: masks over the 51 parameters
+MASK_ORIENT = np.zeros(51, bool)
+MASK_ORIENT[ORIENT] = True
+MASK_TRANSL = np.zeros(51, bool)
+MASK_TRANSL[TRANSL] = True
+MASK_POSE = np.zeros(51, bool)
+MASK_POSE[POSE] = FREE_AXES_NP
+_PRIOR_SCALE = np.concatenate([np.full(48, 0.2), np.full(3, 0.02)])
+
+
+@dataclass
+class Problem:
+    """One batch of hands (right-hand geometry). Shapes: B hands.
+
+    obs: (B, 21, 2) pixels; w2d: (B, 21) per-joint weights (confidence, 0 = missing);
+    target: (B, 21, 3) resized canonical target or None; w3d: (B,) weight of the 3D term (already
+    multiplied by kb_px^2); reg_mean: (45,); prior_x: (B, 51) or None with prior weight ``prior``.
+    """
+
+    kin: KinematicsNP
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    kb: float
+    obs: np.ndarray
+    w2d: np.ndarray
+    target: "np.ndarray | None"
+    w3d: np.ndarray
+    reg_mean: np.ndarray
+    use_2d: bool = True
+    use_reg: bool = True
+    prior_x: "np.ndarray | None" = None
+    prior: float = 0.0
+    min_depth: float = 0.05
+    max_depth: float = 10.0
+    pinky_coupling: bool = False
+
+
+def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarray | None" = None):
+    """Stacked residuals r (B, M) and Jacobian (B, M, C) over the parameter columns ``cols`` (default
+    all 51; None if not asked); also the joints (B, 21, 3)."""
+    joints, jac = pb.kin.forward(x, jacobian)
+    cols = np.arange(51) if cols is None else cols
+    if jacobian:
+        if pb.pinky_coupling:
+            jac = jac.copy()
+            jac[..., 3 + 23] -= jac[..., 3 + 21]
+        jac = jac[..., cols]
+    nc = len(cols)
+    rs, js = [], []
+    b = x.shape[0]
+    if pb.use_2d:
+        z = np.maximum(joints[..., 2], 1e-4)
+        u = pb.fx * joints[..., 0] / z + pb.cx
+        v = pb.fy * joints[..., 1] / z + pb.cy
+        sw = np.sqrt(pb.w2d)
+        du, dv = u - pb.obs[..., 0], v - pb.obs[..., 1]
+        du = np.where(sw > 0, du, 0.0)
+        dv = np.where(sw > 0, dv, 0.0)
+        rs.append((sw[..., None] * np.stack([du, dv], -1)).reshape(b, 42))
+        if jacobian:
+            ju = (pb.fx / z)[..., None] * jac[..., 0, :] - (pb.fx * joints[..., 0] / z ** 2)[..., None] * jac[..., 2, :]
+            jv = (pb.fy / z)[..., None] * jac[..., 1, :] - (pb.fy * joints[..., 1] / z ** 2)[..., None] * jac[..., 2, :]
+            js.append((sw[..., None, None] * np.stack([ju, jv], 2)).reshape(b, 42, nc))
+    if pb.target is not None:
+        s = np.sqrt(pb.w3d)[:, None, None]
+        rel = (joints - joints[:, 9:10]) / pb.kb
+        rs.append((s * (rel - pb.target)).reshape(b, 63))
+        if jacobian:
+            js.append((s[..., None] * (jac - jac[:, 9:10]) / pb.kb).reshape(b, 63, nc))
+    if pb.use_reg:
+        idx = _REG_IDX
+        sw = np.sqrt(POSE_REG_WEIGHTS_NP[idx])
+        rs.append(sw * (x[:, 3 + idx] - pb.reg_mean[idx]))
+        if jacobian:
+            jr = np.zeros((len(idx), 51))
+            jr[np.arange(len(idx)), 3 + idx] = sw
+            js.append(np.broadcast_to(jr[:, cols], (b, len(idx), nc)))
+    if pb.prior_x is not None and pb.prior > 0:
+        sp = np.sqrt(pb.prior) / _PRIOR_SCALE
+        rs.append(sp * (x - pb.prior_x))
+        if jacobian:
+            js.append(np.broadcast_to(np.diag(sp)[:, cols], (b, 51, nc)))
+    r = np.concatenate(rs, 1)
+    jm = np.concatenate(js, 1) if jacobian else None
+    return r, jm, joints
+
+
+_REG_IDX = np.flatnonzero((POSE_REG_WEIGHTS_NP > 0) & FREE_AXES_NP)
+
+
+def _bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.full(51, -np.inf)
+    hi = np.full(51, np.inf)
+    lo[POSE], hi[POSE] = POSE_LOWER_NP, POSE_UPPER_NP
+    lo[50], hi[50] = pb.min_depth, pb.max_depth
+    return lo, hi
+
+
+def project(pb: Problem, x: np.ndarray) -> np.ndarray:
+    """Clip to the limits, wrap the orientation, apply the pinky coupling."""
+    lo, hi = _bounds(pb)
+    x = np.clip(x, lo, hi)
+    x[:, ORIENT] = wrap_axis_angle_np(x[:, ORIENT])
+    if pb.pinky_coupling:
+        x[:, 3 + 21] = -x[:, 3 + 23]
+    return x
+
+
+def solve(pb: Problem, x0: np.ndarray, free: np.ndarray, iters: int, lam: "np.ndarray | None" = None,
+          stop_rel: float = 1e-4, active: "np.ndarray | None" = None):
+    """Run up to ``iters`` LM iterations.
+
+    Args:
+        x0: (B, 51) start; free: (51,) bool mask of the parameters to move; lam: (B,) damping (warm).
+        active: (B,) bool, hands that take part (others are left as they are).
+    Returns:
+        x (B, 51), cost (B,), lam (B,), iterations (B,) int, joints (B, 21, 3).
+    """
+    free = free.copy()
+    if pb.pinky_coupling:
+        free[3 + 21] = False
+    cols = np.flatnonzero(free)
+    b = x0.shape[0]
+    x = project(pb, np.array(x0, np.float64))
+    lam = np.full(b, 1e-3) if lam is None else np.array(lam, np.float64)
+    done = np.zeros(b, bool) if active is None else ~np.asarray(active, bool)
+    its = np.zeros(b, int)
+    r, jm, joints = residuals(pb, x, cols=cols)
+    cost = (r * r).sum(1)
+    eye = np.eye(len(cols))
+    for _ in range(iters):
+        if done.all():
+            break
+        jf = jm
+        a = np.swapaxes(jf, 1, 2) @ jf
+        g = np.einsum("bmf,bm->bf", jf, r)
+        diag = np.diagonal(a, axis1=1, axis2=2)
+        damp = lam[:, None, None] * (diag[:, None, :] * eye + 1e-6 * eye)
+        try:
+            step = np.linalg.solve(a + damp, -g[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = -g / (np.maximum(diag, 1e-9) * (1 + lam[:, None]))
+        xn = x.copy()
+        xn[:, cols] += np.where(done[:, None], 0.0, step)
+        xn = project(pb, xn)
+        rn, jn, jointsn = residuals(pb, xn, cols=cols)
+        cn = (rn * rn).sum(1)
+        better = (cn < cost) & ~done & np.isfinite(cn)
+        its += ~done
+        rel = (cost - cn) / np.maximum(cost, 1e-12)
+        converged = better & (rel < stop_rel)
+        x = np.where(better[:, None], xn, x)
+        r = np.where(better[:, None], rn, r)
+        jm = np.where(better[:, None, None], jn, jm)
+        joints = np.where(better[:, None, None], jointsn, joints)
+        cost = np.where(better, cn, cost)
+        lam = np.where(better, np.maximum(lam / 3.0, 1e-7), np.minimum(lam * 10.0, 1e7))
+        done |= converged | (~better & (lam >= 1e7))
+    return x, cost, lam, its, joints
