@@ -188,7 +188,7 @@ def _make_canonical(cfg):
 def _make_tracker(cfg):
     from ..core.manofit import HandTracker  # being written alongside; ImportError -> stage skipped
 
-    return HandTracker(cfg) if cfg is not None else HandTracker()
+    return HandTracker(config=cfg) if cfg is not None else HandTracker()
 
 
 def _timed(run: PipelineRun, stage: str, fn, default=None):
