@@ -22,6 +22,7 @@ class PlayOptions:
     clock: bool = False
     qos_depth: int = 1000
     wait_for_subscribers_s: float = 0.0  # wait (up to this long) until every topic has a subscriber
+    min_subscribers: "dict[str, int]" = field(default_factory=dict)  # topic -> subscribers to wait for
     delay_s: float = 0.3  # pause after creating publishers, so discovery can match them
     node_name: str = "ego2hands_bag_player"
 
@@ -73,11 +74,11 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
         if opts.wait_for_subscribers_s > 0:
             deadline = time.monotonic() + opts.wait_for_subscribers_s
             while time.monotonic() < deadline and not stop["flag"]:
-                if all(p.get_subscription_count() > 0 for p in pubs.values()):
+                if all(p.get_subscription_count() >= opts.min_subscribers.get(t, 1) for t, p in pubs.items()):
                     break
                 time.sleep(0.05)
             else:
-                waiting = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
+                waiting = [t for t, p in pubs.items() if p.get_subscription_count() < opts.min_subscribers.get(t, 1)]
                 if waiting:
                     log(f"warning: no subscriber after {opts.wait_for_subscribers_s:.1f} s on: {', '.join(waiting)}")
             time.sleep(opts.delay_s)

@@ -95,7 +95,9 @@ def run(args) -> int:
             time.sleep(0.2)
         print(f"nodes up after {time.monotonic() - t0:.1f} s; playing {bag}", flush=True)
         play = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bag", "play", str(bag),
-                               "--rate", str(args.rate), "--wait-for-subscribers", "30"], env=env,
+                               "--rate", str(args.rate), "--wait-for-subscribers", "30",
+                               # recorder + segmentation + pose2d + manofit on images, recorder + manofit on info
+                               "--min-subscribers", "/camera/image_raw:=4", "/camera/camera_info:=2"], env=env,
                               capture_output=True, text=True)
         if play.returncode != 0:
             raise BagError(f"play failed: {play.stderr.strip().splitlines()[-1] if play.stderr.strip() else play.returncode}")

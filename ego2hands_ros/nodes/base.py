@@ -135,11 +135,12 @@ class StageNode(Node):
         st = DiagnosticStatus(level=DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK,
                               name=f"ego2hands/{self.get_name()}", hardware_id="ego2hands",
                               message=f"{values['rate_hz']} Hz", values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        arr = DiagnosticArray(statuses=[st])
+        arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 
     def destroy_node(self) -> None:
+        self.get_logger().info(f"counts at shutdown: {dict(sorted(self.counts.items()))}")
         with self._lock:
             self._stop = True
             self._lock.notify()
