@@ -40,7 +40,7 @@ def _types(f, hdr, side, j, can, kp_shift=0.0, kb_shift=0.0, r_shift=0.0):
     kp = K.project(j) + kp_shift
     box = np.r_[kp.min(0) - 2, kp.max(0) + 2]
     joints = j + r_shift * j[ROOT] / np.linalg.norm(j[ROOT])
-    return (HandDetection(side=side, box=box, score=1.0),
+    return (HandDetection(side=side, box=box, score=1.0, keypoints=kp, keypoint_confidence=np.ones(21)),
             HandPose2D(side=side, keypoints=kp, confidence=np.ones(21)),
             HandPose3DCanonical(side=side, joints=can + kb_shift),
             TrackData(side, int(side), "tracking", np.zeros(10), np.zeros(45), np.zeros(3), joints[0], joints))
