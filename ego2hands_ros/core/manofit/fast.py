@@ -59,6 +59,14 @@ def _place(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, in
     return ok, msgs
 
 
+def initial_orientation(kin: KinematicsNP, x: np.ndarray, targets: np.ndarray, kb: float) -> np.ndarray:
+    """Stage 1 in closed form: (n, 3) orientations aligning the model's palm (at pose x) with the
+    canonical targets' palm (Kabsch). x: (n, 51); targets: (n, 21, 3)."""
+    j0, _ = kin.forward(x, False)
+    rel = (j0 - j0[:, ROOT:ROOT + 1]) / kb
+    return matrix_to_axis_angle_np(kabsch(rel[:, list(PALM)], targets[:, list(PALM)]))
+
+
 def _orientation_candidates(n: int) -> np.ndarray:
     """(n*12, 3) orientations to try when no canonical pose is given: palm towards / away from the
     camera, 6 in-plane rotations each."""
@@ -87,10 +95,7 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
     # --- stage 1: orientation (closed form) and stage 2: articulation, on the 3D canonical target
     if has.any():
         h = np.flatnonzero(has)
-        j0, _ = kin.forward(x[h], False)
-        rel = (j0 - j0[:, ROOT:ROOT + 1]) / kb
-        r = kabsch(rel[:, list(PALM)], targets[idx[h]][:, list(PALM)])
-        x[h, 0:3] = matrix_to_axis_angle_np(r)
+        x[h, 0:3] = initial_orientation(kin, x[h], targets[idx[h]], kb)
         pb = _problem(kin, kb, prep, idx[h], intr, cfg, targets, reg_mean, max(cfg.fast_w3d, 1e-3),
                       kb_px[h], use_2d=False, pinky=pinky)
         free = lm.MASK_ORIENT | lm.MASK_POSE
@@ -99,13 +104,11 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
     # --- stage 3: translation (projection algorithm, then LM on the 2D loss)
     if has.any():
         h = np.flatnonzero(has)
-        okh, m = _place(kin, x[h], prep, idx[h], intr, cfg.translation_init)
         x_h = x[h]
-        _place_ok = okh
-        ok[h] = _place_ok
+        ok[h], m = _place(kin, x_h, prep, idx[h], intr, cfg.translation_init)
+        x[h] = x_h
         for a, b in zip(h, m):
             msgs[a] = b
-        x[h] = x_h
     no3d = np.flatnonzero(~has)
     if len(no3d):
         x[no3d], okn, mn, itn = _search_orientation(kin, kb, prep, idx[no3d], intr, cfg, targets, reg_mean, pinky)

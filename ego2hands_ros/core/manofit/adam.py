@@ -1,0 +1,138 @@
+"""The ``adam`` reference solver: the paper's 4-stage schedule with Adam on the torch model.
+
+Stages (paper, section "Unsupervised ManoFit"): 1 orientation on L_3d; 2 orientation + articulation on
+L_3d + L_reg; 3 translation on L_2d; 4 orientation + articulation + translation on L_2d + L_reg.
+Learning rates 1.0, 0.01, 1.0, 0.01 (translation in cm, as the authors' code), iterations
+100/100/100/300 for conversion and 50/50/50/10 for tracking with the public code's early stops
+(3D loss < 2e4, 2D loss < 1000). L_3d = 1e5 * mean((p/kb - L p*)^2) on middle-MCP-centred joints;
+L_2d is the sum of squared pixel errors measured as on the public code's 400 px canvas (pixel errors
+times 400 / max(width, height)), so its thresholds keep their meaning for any image size. Adam moments
+are kept per hand and stage across frames (the paper keeps the optimiser state while tracking).
+Batched over hands with a hand-written Adam (the same update as torch.optim.Adam) so that every hand
+keeps its own state and early stop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..handmodel import HandModel
+from ..handmodel.limits import POSE_REG_WEIGHTS, clamp_pose
+from ..types import CameraIntrinsics
+from .config import ManoFitConfig
+from .fast import FastOutput, _place, initial_orientation
+from .init import ROOT
+from .prepare import Prepared
+
+_STAGE_PARAMS = (("orient",), ("orient", "pose"), ("transl",), ("orient", "pose", "transl"))
+
+
+class AdamSolver:
+    def __init__(self, model: HandModel, cfg: ManoFitConfig, kb: float, reg_mean: np.ndarray) -> None:
+        self.model = model
+        self.cfg = cfg
+        self.kb = kb
+        self.reg_mean = torch.tensor(reg_mean, dtype=torch.float32)
+        self.kin = model.kinematics_np(np.zeros(10))
+
+    def _losses(self, orient, pose, transl_cm, obs, w2d, target, has3d, scale2d, intr):
+        b = orient.shape[0]
+        pc = clamp_pose(pose)
+        j = self.model(torch.zeros(b, 10), pc, orient, transl_cm / 100.0).joints
+        rel = (j - j[:, ROOT:ROOT + 1]) / self.kb
+        l3d = self.cfg.w3d_paper * ((rel - target) ** 2).mean((1, 2)) * has3d
+        z = j[..., 2].clamp_min(1e-4)
+        uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx, intr.fy * j[..., 1] / z + intr.cy], -1)
+        l2d = ((((uv - obs) * scale2d) ** 2).sum(-1) * (w2d > 0)).sum(-1)
+        lreg = (((pc - self.reg_mean) ** 2) * POSE_REG_WEIGHTS).sum(-1)
+        return l3d, l2d, lreg, j
+
+    def run(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics, targets: np.ndarray,
+            x0: np.ndarray, states: list[dict], new: np.ndarray, schedule: str = "track") -> FastOutput:
+        cfg = self.cfg
+        n = len(idx)
+        x = np.array(x0, np.float64)
+        ok = np.ones(n, bool)
+        msgs = [""] * n
+        if new.any():
+            x[new, 3:48] = self.reg_mean.numpy()
+            x[new, 50] = cfg.adam_init_depth_cm / 100.0
+            # starting orientation: the closed-form palm alignment the fast solver uses (the paper does
+            # not state its starting value; from 0 Adam often ends in a mirrored local minimum)
+            sel = np.flatnonzero(new & prep.has3d[idx])
+            if len(sel):
+                x[sel, 0:3] = initial_orientation(self.kin, x[sel], targets[idx[sel]], self.kb)
+        tracking = schedule == "track"
+        iters = cfg.adam_iters_track if tracking else cfg.adam_iters_convert
+        obs = torch.tensor(prep.obs[idx], dtype=torch.float32)
+        w2d = torch.tensor(prep.w2d[idx], dtype=torch.float32)
+        target = torch.tensor(targets[idx], dtype=torch.float32)
+        has3d = torch.tensor(prep.has3d[idx], dtype=torch.float32)
+        scale2d = cfg.canvas_px / max(intr.width, intr.height)
+        params = {
+            "orient": torch.tensor(x[:, 0:3], dtype=torch.float32),
+            "pose": torch.tensor(x[:, 3:48], dtype=torch.float32),
+            "transl": torch.tensor(x[:, 48:51] * 100.0, dtype=torch.float32),
+        }
+        its = np.zeros(n, int)
+        b1, b2 = cfg.adam_betas
+        for stage in range(4):
+            names = _STAGE_PARAMS[stage]
+            active = torch.ones(n, dtype=torch.bool)
+            if stage < 2:
+                active &= has3d > 0
+            if stage == 2 and new.any():
+                # the projection algorithm sets the translation on each hand's (re)appearance
+                xt = np.concatenate([params["orient"].numpy(), params["pose"].numpy(),
+                                     params["transl"].numpy() / 100.0], 1).astype(np.float64)
+                sel = np.flatnonzero(new)
+                xs = xt[sel]
+                okp, mp = _place(self.kin, xs, prep, idx[sel], intr, cfg.translation_init)
+                params["transl"][sel] = torch.tensor(xs[:, 48:51] * 100.0, dtype=torch.float32)
+                for k, (o, m) in zip(sel, zip(okp, mp)):
+                    ok[k] = ok[k] and o
+                    msgs[k] = m
+            lr = cfg.adam_lr[stage]
+            for name in names:
+                for k in range(n):
+                    st = states[k].setdefault((stage, name), None)
+                    if st is None:
+                        states[k][(stage, name)] = [np.zeros(params[name].shape[1]),
+                                                    np.zeros(params[name].shape[1]), 0]
+            for _ in range(iters[stage]):
+                if not bool(active.any()):
+                    break
+                leaves = {k: v.clone().requires_grad_(k in names) for k, v in params.items()}
+                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"], leaves["transl"], obs, w2d,
+                                                target, has3d, scale2d, intr)
+                loss = (l3d if stage == 0 else l3d + lreg if stage == 1 else l2d if stage == 2 else l2d + lreg)
+                if tracking:
+                    thr = cfg.adam_stop_3d if stage < 2 else cfg.adam_stop_2d
+                    active &= loss.detach() >= thr
+                    if not bool(active.any()):
+                        break
+                loss.sum().backward()
+                its += active.numpy()
+                for name in names:
+                    g = leaves[name].grad.numpy().astype(np.float64)
+                    upd = np.zeros_like(g)
+                    for k in np.flatnonzero(active.numpy()):
+                        m, v, t = states[k][(stage, name)]
+                        t += 1
+                        m = b1 * m + (1 - b1) * g[k]
+                        v = b2 * v + (1 - b2) * g[k] ** 2
+                        upd[k] = lr * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
+                        states[k][(stage, name)] = [m, v, t]
+                    params[name] = params[name] - torch.tensor(upd, dtype=torch.float32)
+                if self.model.pinky_coupling:
+                    params["pose"][:, 21] = -params["pose"][:, 23]
+        with torch.no_grad():
+            pc = clamp_pose(params["pose"])
+            _, _, _, j = self._losses(params["orient"], pc, params["transl"], obs, w2d, target, has3d,
+                                      scale2d, intr)
+        xo = np.concatenate([params["orient"].numpy(), pc.numpy(), params["transl"].numpy() / 100.0], 1)
+        return FastOutput(xo.astype(np.float64), np.zeros(n), its, j.double().numpy(), ok, msgs)
+
+
+__all__ = ["AdamSolver"]
