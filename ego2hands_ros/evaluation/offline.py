@@ -132,13 +132,13 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
         from tqdm import tqdm
 
         bar = tqdm(total=total, desc=f"pipeline {name}", unit="frame", leave=False)
-    intr: "CameraIntrinsics | None" = None
+    intr = gt.intrinsics if gt is not None else None
+    if intr is None and CAMERA_INFO_TOPIC in reader.topics:
+        for _, msg in reader.decoded(topics=[CAMERA_INFO_TOPIC]):  # the first CameraInfo (static camera)
+            intr = _try("camera_info", notes, lambda: msgconv.camera_info_to_intrinsics(msg))
+            break
     try:
-        for raw, msg in reader.decoded(topics=[IMAGE_TOPIC, CAMERA_INFO_TOPIC]):
-            if raw.topic == CAMERA_INFO_TOPIC:
-                if intr is None:
-                    intr = _try("camera_info", notes, lambda: msgconv.camera_info_to_intrinsics(msg))
-                continue
+        for _, msg in reader.decoded(topics=[IMAGE_TOPIC]):
             if run.frames >= total:
                 break
             stamp = msgconv.stamp_ns(msg.header)
@@ -151,7 +151,7 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
                 image = np.repeat(image[..., None], 3, axis=2)
             if intr is None:
                 intr = CameraIntrinsics.estimate(image.shape[1], image.shape[0])
-                notes.append("no camera_info before the first image: intrinsics estimated (60 deg HFoV)")
+                notes.append("no usable camera_info: intrinsics estimated (60 deg HFoV)")
             _run_frame(run, stamp, image, intr, seg, pose, canon, tracker, gt if isolated else None, crop_scale)
             run.frames += 1
             if bar is not None:
