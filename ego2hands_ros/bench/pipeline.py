@@ -1,0 +1,547 @@
+"""``ego2hands bench pipeline``: end-to-end fps, latency and drops of the four-node pipeline.
+
+The benchmark publishes the frames itself from a node in this process (images with sensor-data QoS, as
+the nodes subscribe; CameraInfo reliable) at a fixed rate, each header stamped with ``time.time_ns()``
+at publish, and subscribes ``hands/tracks``. Latency = receive wall time - header stamp (same host,
+same clock); fps = tracks received per second over the measurement window (after a warm-up); drops =
+frames sent in the window - tracks received for them. Per-stage processing times (``process_ms_p50``)
+and ``dropped_stale`` counts come from the nodes' ``/diagnostics``.
+
+Modes: (a) the four nodes as separate processes over DDS (Fast DDS profile), (b) the four nodes
+composed in one process (``ego2hands run --composed``), (c) MediaPipe alone in this process on the
+same frames, as fast as it goes. The pipeline fps is measured at ``--rate`` (default 30 Hz), so it is
+capped by the input rate; unless ``--quick``, the process pipeline is also run at ``--saturate-rate``
+(default 60 Hz, above capacity) and the ratio to MediaPipe alone uses the best of both.
+
+The machine may be shared: the load average is printed with the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core.errors import BagError, InputError
+
+HELP = "end-to-end fps/latency/drops of the four nodes (processes and composed) vs MediaPipe alone"
+
+FRAME_ID = "camera_optical_frame"
+SIZE = (640, 480)  # width, height of the benchmark frames
+
+
+@dataclass(frozen=True)
+class PipelineBenchConfig:
+    """Defaults of one run."""
+
+    rate_hz: float = 30.0
+    saturate_rate_hz: float = 60.0  # publisher rate above capacity (throughput run; not with --quick)
+    measure_s: float = 20.0
+    quick_measure_s: float = 10.0
+    warmup_s: float = 2.0  # frames published (and not measured) after the first track arrived
+    drain_s: float = 1.5  # wait after the last measured frame for tracks still in flight
+    start_timeout_s: float = 150.0  # nodes start slowly on a loaded machine (torch, MediaPipe)
+    max_frames: int = 150  # frames held in memory (looped)
+    mediapipe_warmup: int = 5
+    # targets (documented, not enforced)
+    target_fps: float = 25.0
+    target_latency_p50_ms: float = 80.0
+    target_ratio: float = 0.75
+
+
+DEFAULTS = PipelineBenchConfig()
+
+
+@dataclass
+class ModeResult:
+    """One pipeline run. Latencies in ms over the measured frames whose tracks arrived."""
+
+    mode: str
+    rate_hz: float
+    sent: int = 0
+    received: int = 0
+    drops: int = 0
+    fps: "float | None" = None
+    send_rate_hz: "float | None" = None
+    latency_p50_ms: "float | None" = None
+    latency_p95_ms: "float | None" = None
+    latency_max_ms: "float | None" = None
+    startup_s: "float | None" = None
+    stages: dict[str, dict[str, float]] = field(default_factory=dict)  # node -> process_ms_p50, dropped_stale, ...
+    error: "str | None" = None
+
+
+# ---------------------------------------------------------------------------------------------- input
+def sample_bag_path() -> Path:
+    return Path(__file__).resolve().parents[2] / "bags" / "sample"
+
+
+def fallback_image_path() -> Path:
+    return Path(os.environ.get("EGO2HANDS_SHARED", "/work/shared")) / "footage" / "tfjs_hands" / "hands.jpg"
+
+
+def load_frames(bag: "str | None", max_frames: int = DEFAULTS.max_frames):
+    """Frames (list of (H, W, 3) uint8 RGB), CameraIntrinsics and a description of the source.
+
+    ``bag`` given: its camera images (error if unreadable). Else the sample bag when present, else
+    hands.jpg from the shared footage resized to 640x480. InputError when there is nothing to use.
+    """
+    from ..core.types import CameraIntrinsics
+
+    path = Path(bag) if bag else sample_bag_path()
+    if bag or path.is_dir():
+        from ..bags.reader import BagReader
+        from ..msgconv import camera_info_to_intrinsics, image_to_array
+
+        if not path.exists():
+            raise InputError(f"bag {path} does not exist (give an MCAP bag folder or file with --bag)")
+        reader = BagReader(path)
+        img_topic = next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/Image"
+                          and t.endswith("image_raw")), None) or \
+            next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/Image"), None)
+        if img_topic is None:
+            raise BagError(f"bag {path} has no sensor_msgs/Image topic (topics: {', '.join(reader.topics)})")
+        info_topic = next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/CameraInfo"), None)
+        frames, K = [], None
+        for raw, msg in reader.decoded([img_topic] + ([info_topic] if info_topic else [])):
+            if raw.topic == info_topic:
+                if K is None:
+                    K = camera_info_to_intrinsics(msg)
+                continue
+            img = image_to_array(msg)
+            if img.ndim != 3:
+                continue
+            frames.append(img)
+            if len(frames) >= max_frames and (K is not None or info_topic is None):
+                break
+        if not frames:
+            raise BagError(f"bag {path}: no RGB images on {img_topic}")
+        h, w = frames[0].shape[:2]
+        if K is None:
+            K = CameraIntrinsics.estimate(w, h)
+        return frames, K, f"bag {path} ({len(frames)} frames {w}x{h}, {img_topic})"
+    jpg = fallback_image_path()
+    if not jpg.is_file():
+        raise InputError(f"no input: the sample bag {path} does not exist and neither does {jpg}; "
+                         "pass a two-hand bag with --bag")
+    import cv2
+
+    bgr = cv2.imread(str(jpg))
+    if bgr is None:
+        raise InputError(f"cannot read {jpg}")
+    img = cv2.resize(bgr, SIZE, interpolation=cv2.INTER_AREA)[..., ::-1].copy()
+    return [img], CameraIntrinsics.estimate(*SIZE), f"{jpg} resized to {SIZE[0]}x{SIZE[1]} (one still image, repeated)"
+
+
+def canonical3d_weights(tmp: Path) -> tuple[str, bool]:
+    """(path, random): the committed ego weights, else random-init weights written to ``tmp``."""
+    committed = Path(__file__).resolve().parents[1] / "weights" / "canonical3d_ego.pt"
+    if committed.is_file():
+        return str(committed), False
+    from ..core.canonical3d.model import Canonical3DNet
+    from ..core.canonical3d.weights import save_weights
+
+    path = tmp / "canonical3d_random.pt"
+    save_weights(path, Canonical3DNet(), "ego")
+    return str(path), True
+
+
+# ---------------------------------------------------------------------------------------------- measuring
+def _pct(a: list[float], q: float) -> "float | None":
+    return float(np.percentile(a, q)) if a else None
+
+
+class _Bench:
+    """Publisher of camera frames + subscriber of tracks and diagnostics, spun in a background thread."""
+
+    def __init__(self, frames, K):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from ego2hands_msgs.msg import HandTracks
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from sensor_msgs.msg import CameraInfo, Image
+
+        from .. import msgconv
+
+        self.msgconv = msgconv
+        self.f = msgconv.RclpyFactory()
+        self.frames, self.K = frames, K
+        # pre-converted payloads: only the header changes per frame
+        self.payloads = [self.f.u8_seq(fr.reshape(-1)) for fr in frames]
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("ego2hands_bench_pipeline", context=self.context)
+        reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self.img_pub = self.node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
+        self.info_pub = self.node.create_publisher(CameraInfo, "/camera/camera_info", reliable)
+        self.node.create_subscription(HandTracks, "/hands/tracks", self._on_tracks, reliable)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+        self._Image = Image
+        self.lock = threading.Lock()
+        self.arrivals: dict[int, int] = {}  # stamp -> receive time_ns
+        self.diag: dict[str, dict[str, str]] = {}
+        self.ex = SingleThreadedExecutor(context=self.context)
+        self.ex.add_node(self.node)
+        self._spin = threading.Thread(target=self._spin_loop, daemon=True)
+        self._spin.start()
+
+    def _spin_loop(self) -> None:
+        while self.context.ok():
+            try:
+                self.ex.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - context shut down under us
+                return
+
+    def _on_tracks(self, msg) -> None:
+        t = time.time_ns()
+        with self.lock:
+            self.arrivals[self.msgconv.stamp_ns(msg.header)] = t
+
+    def _on_diag(self, msg) -> None:
+        with self.lock:
+            for st in msg.status:
+                if st.name.startswith("ego2hands/"):
+                    self.diag[st.name.split("/", 1)[1]] = {kv.key: kv.value for kv in st.values}
+
+    def publish(self, i: int) -> int:
+        stamp = time.time_ns()
+        hdr = self.msgconv.header(self.f, stamp, FRAME_ID)
+        fr = self.frames[i % len(self.frames)]
+        h, w = fr.shape[:2]
+        self.info_pub.publish(self.msgconv.camera_info_msg(self.f, self.K, hdr))
+        self.img_pub.publish(self._Image(header=hdr, height=h, width=w, encoding="rgb8", is_bigendian=0,
+                                         step=w * 3, data=self.payloads[i % len(self.payloads)]))
+        return stamp
+
+    def reset(self) -> None:
+        with self.lock:
+            self.arrivals.clear()
+            self.diag.clear()
+
+    def close(self) -> None:
+        import rclpy
+
+        try:
+            self.ex.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+            self._spin.join(timeout=2.0)
+
+
+def _stage_snapshot(diag: dict[str, dict[str, str]]) -> dict[str, dict[str, float]]:
+    out = {}
+    for node, values in diag.items():
+        d = {}
+        for k in ("process_ms_p50", "latency_ms_p50", "rate_hz", "received", "published", "dropped_stale"):
+            if k in values:
+                try:
+                    d[k] = float(values[k])
+                except ValueError:
+                    pass
+        out[node] = d
+    return out
+
+
+def measure(bench: _Bench, mode: str, rate_hz: float, measure_s: float, alive, cfg: PipelineBenchConfig = DEFAULTS,
+            t_started: "float | None" = None) -> ModeResult:
+    """Publish until the pipeline answers, warm up, then measure ``measure_s`` seconds at ``rate_hz``.
+
+    ``alive()`` returns None while the pipeline processes run, else a description of what exited.
+    """
+    res = ModeResult(mode=mode, rate_hz=rate_hz)
+    period = 1.0 / rate_hz
+    t0 = t_started if t_started is not None else time.monotonic()
+    bench.reset()
+    i = 0
+    nxt = time.monotonic()
+
+    def tick() -> int:
+        nonlocal i, nxt
+        nxt += period
+        delay = nxt - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        else:
+            nxt = time.monotonic()  # behind: do not burst to catch up
+        i += 1
+        return bench.publish(i)
+
+    # 1. until the first track arrives (nodes loading models, discovery)
+    while True:
+        dead = alive()
+        if dead:
+            res.error = f"pipeline exited during start-up: {dead}"
+            return res
+        if time.monotonic() - t0 > cfg.start_timeout_s:
+            res.error = f"no hands/tracks within {cfg.start_timeout_s:.0f} s of start"
+            return res
+        tick()
+        with bench.lock:
+            if bench.arrivals:
+                break
+    res.startup_s = time.monotonic() - t0
+    # 2. warm-up
+    t_w = time.monotonic()
+    while time.monotonic() - t_w < cfg.warmup_s:
+        tick()
+    with bench.lock:
+        diag0 = _stage_snapshot(bench.diag)
+    # 3. measurement
+    stamps: list[int] = []
+    t_m = time.monotonic()
+    while time.monotonic() - t_m < measure_s:
+        stamps.append(tick())
+    t_end = time.monotonic()
+    time.sleep(cfg.drain_s)
+    dead = alive()
+    with bench.lock:
+        arrivals = dict(bench.arrivals)
+        diag1 = _stage_snapshot(bench.diag)
+    got = [(s, arrivals[s]) for s in stamps if s in arrivals]
+    lat = [(r - s) / 1e6 for s, r in got]
+    dur = t_end - t_m
+    res.sent, res.received = len(stamps), len(got)
+    res.drops = res.sent - res.received
+    res.fps = res.received / dur
+    res.send_rate_hz = res.sent / dur
+    res.latency_p50_ms, res.latency_p95_ms = _pct(lat, 50), _pct(lat, 95)
+    res.latency_max_ms = max(lat) if lat else None
+    for node, d in diag1.items():
+        d = dict(d)
+        if "dropped_stale" in d:
+            d["dropped_stale"] -= diag0.get(node, {}).get("dropped_stale", 0.0)
+        res.stages[node] = d
+    if dead:
+        res.error = f"pipeline exited during the measurement: {dead}"
+    return res
+
+
+def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULTS) -> dict:
+    """MediaPipe hand landmarker alone (video mode), as fast as possible on the frames (looped)."""
+    from ..core.segmentation import SegmentationConfig, create_segmenter
+
+    seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
+    stamp = time.time_ns()
+    hands = []
+    for k in range(cfg.mediapipe_warmup):
+        stamp += 33_333_333
+        seg(frames[k % len(frames)], stamp)
+    n, ms = 0, []
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < measure_s:
+        stamp += 33_333_333
+        t = time.perf_counter()
+        dets = seg(frames[n % len(frames)], stamp)
+        ms.append((time.perf_counter() - t) * 1e3)
+        hands.append(len(dets))
+        n += 1
+    dur = time.perf_counter() - t0
+    close = getattr(seg, "close", None)
+    if callable(close):
+        close()
+    return {"fps": n / dur, "frames": n, "ms_p50": _pct(ms, 50), "ms_p95": _pct(ms, 95),
+            "hands_mean": float(np.mean(hands)) if hands else 0.0}
+
+
+# ---------------------------------------------------------------------------------------------- processes
+def _kill(p: "subprocess.Popen | None", timeout: float = 15.0) -> None:
+    if p is None or p.poll() is not None:
+        return
+    p.send_signal(signal.SIGINT)
+    try:
+        p.wait(timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait(5)
+
+
+def _tail(path: Path, n: int = 5) -> str:
+    try:
+        lines = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return " | ".join(lines[-n:])
+
+
+def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights: str, log_dir: Path,
+             cfg: PipelineBenchConfig = DEFAULTS) -> ModeResult:
+    """Start the pipeline ('processes' or 'composed'), measure, stop it (always)."""
+    from ..launcher import PipelineOptions, ProcessPipeline, child_env
+
+    opts = PipelineOptions(params={"canonical3d_node": {"weights": weights}}, log_level="warn")
+    t0 = time.monotonic()
+    pipe, composed = None, None
+    log = log_dir / f"{mode}_{rate_hz:g}hz"
+    try:
+        if mode == "composed":
+            log.mkdir(parents=True, exist_ok=True)
+            out = open(log / "composed.log", "wb")
+            try:
+                composed = subprocess.Popen([sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed",
+                                             "--log-level", "warn", "-p", f"canonical3d_node:weights:={weights}"],
+                                            env=child_env(opts), stdout=out, stderr=subprocess.STDOUT)
+            finally:
+                out.close()
+
+            def alive():
+                return None if composed.poll() is None else f"composed process rc={composed.returncode} " \
+                    f"({_tail(log / 'composed.log')})"
+        else:
+            pipe = ProcessPipeline(opts, log_dir=log).start()
+
+            def alive():
+                dead = pipe.failed()
+                if not dead:
+                    return None
+                return "; ".join(f"{n} rc={rc} ({_tail(log / f'{n}.log')})" for n, rc in dead.items())
+        return measure(bench, mode, rate_hz, measure_s, alive, cfg, t_started=t0)
+    finally:
+        _kill(composed)
+        if pipe is not None:
+            pipe.stop()
+        time.sleep(0.5)  # let the nodes' DDS participants leave before the next mode
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def add_arguments(p) -> None:
+    p.add_argument("--bag", help="two-hand 640x480 input bag (default: bags/sample, else the shared hands.jpg)")
+    p.add_argument("--frames", type=int, default=DEFAULTS.max_frames, help="frames loaded into memory (looped)")
+    p.add_argument("--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate of the measured runs (Hz)")
+    p.add_argument("--saturate-rate", type=float, default=DEFAULTS.saturate_rate_hz,
+                   help="publish rate of the extra throughput run (above capacity; 0 = skip; skipped with --quick)")
+    p.add_argument("--seconds", type=float, default=None, help="measurement seconds per mode")
+    p.add_argument("--quick", action="store_true", help=f"{DEFAULTS.quick_measure_s:g} s per mode, no throughput run")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--no-composed", action="store_true", help="skip the composed (one-process) mode")
+    p.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe alone")
+    p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder, removed)")
+
+
+def _fmt(v, spec: str = ".1f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def print_table(res: dict) -> None:
+    print(f"input:   {res['input']}")
+    print(f"weights: canonical3d {'RANDOM init (speed is the same)' if res['random_weights'] else res['weights']}")
+    print(f"machine: {res['machine']}")
+    print(f"\n{'mode':<22} {'rate':>5} {'sent':>5} {'recv':>5} {'drops':>5} {'fps':>6} {'p50 ms':>7} {'p95 ms':>7} "
+          f"{'start s':>7}")
+    for r in res["modes"]:
+        name = f"{r['mode']}"
+        print(f"{name:<22} {r['rate_hz']:>5g} {r['sent']:>5} {r['received']:>5} {r['drops']:>5} {_fmt(r['fps']):>6} "
+              f"{_fmt(r['latency_p50_ms']):>7} {_fmt(r['latency_p95_ms']):>7} {_fmt(r['startup_s']):>7}"
+              + (f"  ERROR {r['error']}" if r.get("error") else ""))
+    mp = res.get("mediapipe")
+    if mp:
+        print(f"{'mediapipe alone':<22} {'max':>5} {mp['frames']:>5} {'':>5} {'':>5} {mp['fps']:>6.1f} "
+              f"{_fmt(mp['ms_p50']):>7} {_fmt(mp['ms_p95']):>7}   (per-frame ms; {mp['hands_mean']:.2f} hands/frame)")
+    print("\nper-stage process_ms_p50 / dropped_stale in the window (node diagnostics):")
+    for r in res["modes"]:
+        parts = [f"{n.replace('_node', '')} {_fmt(d.get('process_ms_p50'))}/{int(d.get('dropped_stale', 0))}"
+                 for n, d in sorted(r["stages"].items())]
+        print(f"  {r['mode']:<20} " + ("  ".join(parts) or "-"))
+    t = res["targets"]
+    print(f"\nfps {_fmt(res['fps'])} (target >= {t['fps']:g}; at most the {res['rate_hz']:g} Hz input rate)  "
+          f"p50 {_fmt(res['latency_p50_ms'])} ms (target <= {t['latency_p50_ms']:g})  "
+          f"throughput/MediaPipe {_fmt(res['ratio_fps_mediapipe'], '.2f')} (target >= {t['ratio']:g})")
+
+
+def run(args) -> int:
+    from ..launcher import PipelineOptions, child_env
+
+    if args.rate <= 0:
+        raise InputError(f"--rate must be > 0, got {args.rate}")
+    if args.frames < 1:
+        raise InputError(f"--frames must be >= 1, got {args.frames}")
+    cfg = DEFAULTS
+    measure_s = args.seconds or (cfg.quick_measure_s if args.quick else cfg.measure_s)
+    frames, K, source = load_frames(args.bag, args.frames)
+    tmp = Path(tempfile.mkdtemp(prefix="e2h_bench_pipeline_"))
+    log_dir = Path(args.log_dir) if args.log_dir else tmp / "logs"
+    # Same transport settings as the nodes (Fast DDS reads the profile when this process's first participant starts).
+    os.environ.update(child_env(PipelineOptions()))
+
+    def on_term(*_):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    bench = None
+    modes: list[ModeResult] = []
+    try:
+        weights, random_w = canonical3d_weights(tmp)
+        load0 = os.getloadavg()
+        if not args.json:
+            print(f"input: {source}; measuring {measure_s:g} s per mode (load average {load0[0]:.2f})", flush=True)
+        bench = _Bench(frames, K)
+        plan = [("processes", args.rate)]
+        if not args.no_composed:
+            plan.append(("composed", args.rate))
+        if not args.quick and args.saturate_rate > 0:
+            plan.append(("processes", args.saturate_rate))
+        for mode, rate in plan:
+            if not args.json:
+                print(f"running {mode} at {rate:g} Hz ...", flush=True)
+            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg))
+        bench.close()
+        bench = None
+        mp = None
+        if not args.no_mediapipe:
+            if not args.json:
+                print("running MediaPipe alone ...", flush=True)
+            mp = bench_mediapipe(frames, measure_s, cfg)
+        load1 = os.getloadavg()
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if bench is not None:
+            bench.close()
+        if not args.log_dir:
+            shutil.rmtree(tmp, ignore_errors=True)
+    main = modes[0]
+    comp = next((m for m in modes if m.mode == "composed"), None)
+    best = max((m.fps or 0.0) for m in modes if m.mode == "processes")
+    res = {
+        "fps": main.fps, "latency_p50_ms": main.latency_p50_ms, "latency_p95_ms": main.latency_p95_ms,
+        "drops": main.drops, "sent": main.sent, "rate_hz": args.rate,
+        "composed_fps": comp.fps if comp else None,
+        "composed_latency_p50_ms": comp.latency_p50_ms if comp else None,
+        "composed_latency_p95_ms": comp.latency_p95_ms if comp else None,
+        "composed_drops": comp.drops if comp else None,
+        "saturated_fps": next((m.fps for m in modes[1:] if m.mode == "processes"), None),
+        "mediapipe_fps": mp["fps"] if mp else None,
+        "ratio_fps_mediapipe": (best / mp["fps"]) if mp and mp["fps"] else None,
+        "stages_ms": {n: d.get("process_ms_p50") for n, d in main.stages.items()},
+        "input": source, "weights": weights, "random_weights": random_w, "measure_s": measure_s,
+        "load_average": {"start": list(load0), "end": list(load1)}, "cpu_count": os.cpu_count(),
+        "machine": f"{os.cpu_count()} CPUs, load average 1/5/15 min {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f} at "
+                   f"start, {load1[0]:.2f} at end (shared machine: other jobs compete for the CPUs)",
+        "targets": {"fps": cfg.target_fps, "latency_p50_ms": cfg.target_latency_p50_ms, "ratio": cfg.target_ratio},
+        "modes": [asdict(m) for m in modes], "mediapipe": mp,
+    }
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print_table(res)
+    failed = [m for m in modes if m.error]
+    if failed and not args.json:
+        print(f"error: {len(failed)} mode(s) failed" + ("" if args.log_dir else " (rerun with --log-dir to keep logs)"),
+              file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from ..cli.main import main as _main
+
+    sys.exit(_main(["bench", "pipeline", *sys.argv[1:]]))
