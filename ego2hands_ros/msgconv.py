@@ -277,7 +277,8 @@ def tracks_msg(f, hdr, tracks: Iterable[Any], model: str = "open"):
     for t in tracks:
         j = np.asarray(t.joints, np.float64).reshape(21, 3)
         state = str(t.state)
-        items.append(T(side=int(t.side), track_id=max(int(t.track_id), 0),  # -1 (no track yet) -> 0 state=STATES.index(state) if state in STATES else 3,
+        items.append(T(side=int(t.side), track_id=max(int(t.track_id), 0),  # -1 (no track yet) -> 0
+                       state=STATES.index(state) if state in STATES else 3,
                        shape=np.asarray(t.shape, np.float32).reshape(10), pose=np.asarray(t.pose, np.float32).reshape(45),
                        global_orient=np.asarray(t.global_orient, np.float32).reshape(3),
                        translation=np.asarray(t.transl, np.float32).reshape(3),

@@ -1,0 +1,108 @@
+"""In-process harness for stage-node tests: a private rclpy context, an executor thread, a feeder node
+that publishes test messages and collects the node's outputs.
+
+    with NodeHarness(ManoFitNode, params={"publish_annotated": False}) as h:
+        h.publish("hands/poses2d", HandPoses2D, msg)
+        h.wait_for("hands/tracks", 1)
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from ego2hands_ros.nodes.base import SENSOR_QOS, STAGE_QOS
+
+#: topics the stage nodes subscribe with sensor-data QoS (the others are reliable stage topics)
+SENSOR_TOPICS = ("camera/image_raw", "camera/camera_info", "hands/annotated")
+
+
+def qos_for(topic: str):
+    return SENSOR_QOS if topic in SENSOR_TOPICS else STAGE_QOS
+
+
+class NodeHarness:
+    """One stage node + a feeder/collector node on their own context and executor thread."""
+
+    def __init__(self, node_cls, params: "dict[str, Any] | None" = None, outputs: "dict[str, type] | None" = None):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
+        self.node = node_cls(context=self.ctx, parameter_overrides=overrides)
+        self.feeder = rclpy.create_node("test_feeder", context=self.ctx)
+        self.received: dict[str, list] = collections.defaultdict(list)
+        self._cond = threading.Condition()
+        self._pubs: dict[str, Any] = {}
+        for topic, cls in (outputs or {}).items():
+            self.feeder.create_subscription(cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic))
+        self.ex = MultiThreadedExecutor(num_threads=3, context=self.ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.feeder)
+        self._thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self._thread.start()
+
+    def _on(self, topic: str, msg) -> None:
+        with self._cond:
+            self.received[topic].append(msg)
+            self._cond.notify_all()
+
+    def publisher(self, topic: str, cls):
+        if topic not in self._pubs:
+            self._pubs[topic] = self.feeder.create_publisher(cls, topic, qos_for(topic))
+        return self._pubs[topic]
+
+    def wait_connected(self, topics: dict[str, type], timeout: float = 10.0) -> None:
+        """Until every topic (input: has the node as subscriber; output: we are subscribed and matched)."""
+        deadline = time.monotonic() + timeout
+        for topic, cls in topics.items():
+            pub = self.publisher(topic, cls)
+            while pub.get_subscription_count() < 1:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"no subscriber on {topic}")
+                time.sleep(0.02)
+
+    def publish(self, topic: str, cls, msg) -> None:
+        self.publisher(topic, cls).publish(msg)
+
+    def count(self, topic: str) -> int:
+        with self._cond:
+            return len(self.received[topic])
+
+    def wait_for(self, topic: str, n: int, timeout: float = 10.0) -> bool:
+        """True once ``topic`` has at least n messages in total."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while len(self.received[topic]) < n:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+        return True
+
+    def wait_counts(self, key: str, n: int, timeout: float = 10.0) -> bool:
+        """True once ``node.counts[key]`` reaches n."""
+        deadline = time.monotonic() + timeout
+        while self.node.counts[key] < n:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def close(self) -> None:
+        self.ex.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.feeder.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+        self._thread.join(timeout=2.0)
+
+    def __enter__(self) -> "NodeHarness":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,255 @@
+"""Stage nodes under bad input: each bad message is dropped with one counted reason, nothing is published
+for it, and the next good message still produces output (the node is alive).
+
+The nodes run in-process (one per module, own rclpy context) with a feeder node publishing test messages.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+pytestmark = pytest.mark.ros
+
+from ego2hands_msgs.msg import HandKeypoints2D, HandPoses2D, HandPoses3DCanonical, HandSegmentation, HandTracks  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+
+from ego2hands_ros import msgconv  # noqa: E402
+from ego2hands_ros.core.types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide  # noqa: E402
+
+from .node_harness import NodeHarness  # noqa: E402
+
+F = msgconv.RclpyFactory()
+K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
+_stamps = itertools.count(1_700_000_000_000_000_000, 33_000_000)
+
+
+def next_stamp() -> int:
+    return next(_stamps)
+
+
+def hdr(stamp: int):
+    return msgconv.header(F, stamp, "cam")
+
+
+@pytest.fixture(scope="module")
+def frame():
+    """One synthetic two-hand frame: projected 2D keypoints + canonical joints (open hand model)."""
+    from ego2hands_ros.core.handmodel.model import default_hand_model
+    from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
+
+    return two_hand_sequence(default_hand_model(), 1, K, seed=3, sigma_px=0.0, sigma_3d=0.0)[0]
+
+
+def poses2d(stamp: int, frame, nan: bool = False):
+    poses = []
+    for o in frame.observations:
+        kp = o.keypoints_2d.copy()
+        if nan:
+            kp[5] = np.nan
+        poses.append(HandPose2D(o.side, kp, np.ones(21), None, None, 0.9))
+    return msgconv.poses2d_msg(F, hdr(stamp), poses, K.width, K.height)
+
+
+def canonical(stamp: int, frame):
+    return msgconv.canonical_msg(F, hdr(stamp), [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21))
+                                                 for o in frame.observations])
+
+
+def raw_image(stamp: int, encoding: str = "rgb8", w: int = 64, h: int = 48, step: "int | None" = None,
+              nbytes: "int | None" = None) -> Image:
+    step = w * 3 if step is None else step
+    n = step * h if nbytes is None else nbytes
+    return Image(header=hdr(stamp), height=h, width=w, encoding=encoding, is_bigendian=0, step=step,
+                 data=bytes(n))
+
+
+def expect_drop_then_alive(h: NodeHarness, out_topic: str, reason: str, send_bad, send_good) -> None:
+    """send_bad() must add exactly one count to ``reason`` and publish nothing; send_good() must publish."""
+    before = dict(h.node.counts)
+    n_out = h.count(out_topic)
+    send_bad()
+    assert h.wait_counts(reason, before.get(reason, 0) + 1), f"{reason} not counted: {dict(h.node.counts)}"
+    send_good()
+    assert h.wait_for(out_topic, n_out + 1, timeout=20), f"no output after a good message: {dict(h.node.counts)}"
+    assert h.count(out_topic) == n_out + 1, "the bad message produced output"
+    after = dict(h.node.counts)
+    changed = {k for k in after if k.startswith("dropped_") and after[k] != before.get(k, 0)}
+    assert changed == {reason}, f"unexpected drop reasons: {after} (before {before})"
+    assert after[reason] == before.get(reason, 0) + 1
+
+
+# ---------------------------------------------------------------------------------------------- segmentation
+@pytest.fixture(scope="module")
+def seg():
+    from ego2hands_ros.nodes.segmentation_node import SegmentationNode
+
+    with NodeHarness(SegmentationNode, outputs={"hands/segmentation": HandSegmentation}) as h:
+        h.wait_connected({"camera/image_raw": Image})
+        good = lambda: h.publish("camera/image_raw", Image, raw_image(next_stamp()))  # noqa: E731
+        good()  # warm up (the first MediaPipe call is slow)
+        assert h.wait_for("hands/segmentation", 1, timeout=30), dict(h.node.counts)
+        h.good = good
+        yield h
+
+
+@pytest.mark.parametrize("bad", [
+    dict(encoding="yuv422_weird"),
+    dict(w=0, h=0, nbytes=0),
+    dict(step=100),            # rows of 100 bytes but 64x48 rgb8 needs 192
+    dict(nbytes=1000),         # step is right but the data is short
+], ids=["unknown_encoding", "zero_size", "step_too_small", "data_short"])
+def test_segmentation_drops_bad_image(seg, bad) -> None:
+    expect_drop_then_alive(seg, "hands/segmentation", "dropped_invalid",
+                           lambda: seg.publish("camera/image_raw", Image, raw_image(next_stamp(), **bad)), seg.good)
+
+
+def test_segmentation_drops_backwards_stamp(seg) -> None:
+    t = next_stamp()
+    seg.publish("camera/image_raw", Image, raw_image(t))
+    assert seg.wait_counts("published", seg.node.counts["published"] + 1)
+    expect_drop_then_alive(seg, "hands/segmentation", "dropped_stamp_backwards",
+                           lambda: seg.publish("camera/image_raw", Image, raw_image(t - 10_000_000)), seg.good)
+
+
+# ---------------------------------------------------------------------------------------------- canonical3d
+@pytest.fixture(scope="module")
+def can(tmp_path_factory, frame):
+    from ego2hands_ros.core.canonical3d.model import Canonical3DNet
+    from ego2hands_ros.core.canonical3d.weights import save_weights
+    from ego2hands_ros.nodes.canonical3d_node import Canonical3DNode
+
+    path = Path(tmp_path_factory.mktemp("c3d")) / "random_ego.pt"
+    save_weights(path, Canonical3DNet(), "ego")
+    with NodeHarness(Canonical3DNode, params={"weights": str(path)},
+                     outputs={"hands/canonical3d": HandPoses3DCanonical}) as h:
+        h.wait_connected({"hands/poses2d": HandPoses2D})
+        h.good = lambda: h.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame))
+        yield h
+
+
+def _with_heatmaps(msg, size: int, n_values: int):
+    hand = msg.hands[0]
+    msg.hands[0] = HandKeypoints2D(side=hand.side, score=hand.score, keypoints=hand.keypoints,
+                                   confidence=hand.confidence, heatmap_size=size,
+                                   heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
+                                   crop_to_image=hand.crop_to_image, mirrored=False)
+    return msg
+
+
+def test_canonical3d_good_output(can) -> None:
+    n = can.count("hands/canonical3d")
+    can.good()
+    assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
+    out = can.received["hands/canonical3d"][-1]
+    assert sorted(h.side for h in out.hands) == [int(HandSide.LEFT), int(HandSide.RIGHT)]
+    assert all(np.all(np.isfinite(h.joints)) for h in out.hands)
+
+
+@pytest.mark.parametrize("size,n_values", [(56, 100), (40, 21 * 40 * 40)], ids=["56_with_100_values", "21x40x40"])
+def test_canonical3d_drops_bad_heatmaps(can, frame, size, n_values) -> None:
+    expect_drop_then_alive(
+        can, "hands/canonical3d", "dropped_invalid",
+        lambda: can.publish("hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), size, n_values)),
+        can.good)
+
+
+def test_canonical3d_drops_nan_keypoints(can, frame) -> None:
+    expect_drop_then_alive(can, "hands/canonical3d", "dropped_invalid",
+                           lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame, nan=True)),
+                           can.good)
+
+
+def test_canonical3d_drops_backwards_stamp(can, frame) -> None:
+    t = next_stamp()
+    n = can.count("hands/canonical3d")
+    can.publish("hands/poses2d", HandPoses2D, poses2d(t, frame))
+    assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
+    expect_drop_then_alive(can, "hands/canonical3d", "dropped_stamp_backwards",
+                           lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(t - 1, frame)), can.good)
+
+
+# ---------------------------------------------------------------------------------------------- manofit
+MANOFIT_OUT = {"hands/tracks": HandTracks}
+MANOFIT_IN = {"hands/poses2d": HandPoses2D, "hands/canonical3d": HandPoses3DCanonical, "camera/camera_info": CameraInfo}
+
+
+def _send_pair(h: NodeHarness, stamp: int, frame, nan: bool = False) -> None:
+    h.publish("hands/canonical3d", HandPoses3DCanonical, canonical(stamp, frame))
+    h.publish("hands/poses2d", HandPoses2D, poses2d(stamp, frame, nan=nan))
+
+
+def _send_info(h: NodeHarness) -> None:
+    h.publish("camera/camera_info", CameraInfo, msgconv.camera_info_msg(F, K, hdr(next_stamp())))
+
+
+@pytest.fixture(scope="module")
+def mano(frame):
+    from ego2hands_ros.nodes.manofit_node import ManoFitNode
+
+    with NodeHarness(ManoFitNode, params={"publish_annotated": False}, outputs=MANOFIT_OUT) as h:
+        h.wait_connected(MANOFIT_IN)
+        h.good = lambda: _send_pair(h, next_stamp(), frame)
+        yield h
+
+
+def test_manofit_drops_without_camera_info(mano, frame) -> None:
+    # runs first in this module: the node has not seen a CameraInfo yet
+    assert mano.node.intrinsics is None
+
+    def good():
+        _send_info(mano)
+        while mano.node.intrinsics is None:  # the info is taken by the executor thread
+            pass
+        mano.good()
+
+    expect_drop_then_alive(mano, "hands/tracks", "dropped_no_camera_info", mano.good, good)
+
+
+def test_manofit_tracks_good_frames(mano, frame) -> None:
+    _send_info(mano)
+    n = mano.count("hands/tracks")
+    for _ in range(3):
+        mano.good()
+        assert mano.wait_for("hands/tracks", n + 1, timeout=30)
+        n += 1
+    tracks = msgconv.tracks_from_msg(mano.received["hands/tracks"][-1])
+    assert sorted(t.side for t in tracks) == [HandSide.LEFT, HandSide.RIGHT]
+    for t in tracks:
+        assert np.all(np.isfinite(t.joints)) and np.all(t.joints[:, 2] > 0.1), t.joints
+        err = np.linalg.norm(t.joints - frame.joints_gt[t.side], axis=1).mean()
+        assert err < 0.03, f"{t.side.name} mean joint error {err:.3f} m on noise-free input"
+
+
+def test_manofit_drops_nan_keypoints(mano, frame) -> None:
+    _send_info(mano)
+    expect_drop_then_alive(mano, "hands/tracks", "dropped_invalid",
+                           lambda: _send_pair(mano, next_stamp(), frame, nan=True), mano.good)
+
+
+def test_manofit_drops_backwards_stamp(mano, frame) -> None:
+    _send_info(mano)
+    t = next_stamp()
+    n = mano.count("hands/tracks")
+    _send_pair(mano, t, frame)
+    assert mano.wait_for("hands/tracks", n + 1, timeout=30)
+    expect_drop_then_alive(mano, "hands/tracks", "dropped_stamp_backwards",
+                           lambda: _send_pair(mano, t - 1, frame), mano.good)
+
+
+# ---------------------------------------------------------------------------------------------- the warning
+def test_one_clear_warning_per_reason(seg, capfd) -> None:
+    """A burst of bad images logs one 'dropping message: ...' line naming the problem, counts all of them."""
+    seg.node._warned.clear()  # forget earlier warnings (they are throttled per reason)
+    n0 = seg.node.counts["dropped_invalid"]
+    for i in range(3):  # one at a time: a newer input replaces a still-waiting one (counted as stale)
+        seg.publish("camera/image_raw", Image, raw_image(next_stamp(), encoding="yuv422_weird"))
+        assert seg.wait_counts("dropped_invalid", n0 + i + 1)
+    err = capfd.readouterr().err
+    lines = [ln for ln in err.splitlines() if "dropping message" in ln]
+    assert len(lines) == 1, err
+    assert "unsupported image encoding 'yuv422_weird'" in lines[0] and "WARN" in lines[0], lines[0]
