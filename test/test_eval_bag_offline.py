@@ -67,8 +67,10 @@ def test_isolated_mode_feeds_ground_truth(tmp_path: Path, monkeypatch, capsys) -
     bag = write_bag(tmp_path / "iso", pred=False)
     monkeypatch.setattr(offline, "_make_pose", lambda cfg: ShiftPose())
     monkeypatch.setattr(offline, "_make_canonical", _random_canonical)
-    assert main(["eval", "bag", str(bag), "--isolated", "--json", "--no-progress"]) == 0
+    out = tmp_path / "rep"
+    assert main(["eval", "bag", str(bag), "--isolated", "--json", "--no-progress", "--out", str(out)]) == 0
     d = json.loads(capsys.readouterr().out)
+    assert "Stage times" in (out / "report.md").read_text()
     assert d["mode"] == "isolated"
     s = d["sequences"][0]
     assert s["auc_2d"] == pytest.approx(0.75, abs=0.01)  # GT boxes in, 5 px shift out

@@ -176,6 +176,9 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
             return False
         return True
 
+    # The GT hands that count: those with a visible keypoint when 2D GT exists (a hand wholly out of view
+    # is not scored in any stage, as the paper does not estimate hands outside the view).
+    scored = {s: _gt_hands(gt, s) for s in stamps}
     if both("poses2d"):
         g, v, p = [], [], []
         for s in stamps:
@@ -192,6 +195,8 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
         g, p = [], []
         for s in stamps:
             for side, j in gt.canonical.get(s, {}).items():
+                if side not in scored[s]:
+                    continue
                 g.append(j)
                 got = pred.canonical.get(s, {}).get(side)
                 p.append(nan3 if got is None else got)
@@ -201,6 +206,8 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
         g, p = [], []
         for s in stamps:
             for side, j in gt.joints.get(s, {}).items():
+                if side not in scored[s]:
+                    continue
                 g.append(j)
                 got = pred.joints.get(s, {}).get(side)
                 p.append(nan3 if got is None else got)
@@ -208,7 +215,9 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
             gj, pj = np.stack(g), np.stack(p)
             se.root_angle, se.root_radius = root_errors(pj[:, ROOT], gj[:, ROOT])
             se.global_cm = global_errors_cm(pj, gj)
-    _count_detections(gt, pred, stamps, se)
+    for s in stamps:
+        se.gt_hands += len(scored[s])
+        se.detected_hands += len(scored[s] & _pred_hands(pred, s))
     return se
 
 
@@ -231,13 +240,6 @@ def _pred_hands(pred: SequenceData, stamp: int) -> set[HandSide]:
         if stage in pred.present:
             return set(table.get(stamp, {}))
     return set()
-
-
-def _count_detections(gt: SequenceData, pred: SequenceData, stamps: list[int], se: SequenceErrors) -> None:
-    for s in stamps:
-        want = _gt_hands(gt, s)
-        se.gt_hands += len(want)
-        se.detected_hands += len(want & _pred_hands(pred, s))
 
 
 def evaluate_bag(gt_bag: "str | Path", pred: "SequenceData | str | Path | None" = None, name: "str | None" = None) \

@@ -88,10 +88,12 @@ def markdown(report: EvalReport, plots: "list[str] | None" = None) -> str:
     ]
     if plots:
         lines += ["## PCK curves", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
-    med = {k: v for k, v in (report.timings_ms or {}).items() if v is not None}
-    if med:
-        lines += ["## Stage times (median ms per call, this machine)", "",
-                  ", ".join(f"{k} {v:.1f}" for k, v in med.items()), ""]
+    if report.timings_ms:  # {sequence: {stage: median ms or None}}
+        lines += ["## Stage times (median ms per call, this machine)", ""]
+        for seq, med in report.timings_ms.items():
+            got = ", ".join(f"{k} {v:.1f}" for k, v in med.items() if v is not None)
+            lines.append(f"- {seq}: {got or 'no stage ran'}")
+        lines.append("")
     notes = _dedupe(report.notes + [f"{s.name}: {n}" for s in report.sequences for n in s.notes])
     if notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
