@@ -356,17 +356,6 @@ def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULT
 
 
 # ---------------------------------------------------------------------------------------------- processes
-def _kill(p: "subprocess.Popen | None", timeout: float = 15.0) -> None:
-    if p is None or p.poll() is not None:
-        return
-    p.send_signal(signal.SIGINT)
-    try:
-        p.wait(timeout)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait(5)
-
-
 def _tail(path: Path, n: int = 5) -> str:
     try:
         lines = path.read_text(errors="replace").strip().splitlines()
@@ -378,39 +367,33 @@ def _tail(path: Path, n: int = 5) -> str:
 def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights: str, log_dir: Path,
              cfg: PipelineBenchConfig = DEFAULTS) -> ModeResult:
     """Start the pipeline ('processes' or 'composed'), measure, stop it (always)."""
-    from ..launcher import PipelineOptions, ProcessPipeline, child_env
+    from ..launcher import NODES, PipelineOptions, ProcessPipeline, child_env
 
     opts = PipelineOptions(params={"canonical3d_node": {"weights": weights}}, log_level="warn")
     t0 = time.monotonic()
-    pipe, composed = None, None
     log = log_dir / f"{mode}_{rate_hz:g}hz"
+    # composed: one process, held in a ProcessPipeline without nodes so failed()/stop() cover it too
+    pipe = ProcessPipeline(opts, log_dir=log, nodes=() if mode == "composed" else NODES)
     try:
         if mode == "composed":
             log.mkdir(parents=True, exist_ok=True)
-            out = open(log / "composed.log", "wb")
-            try:
-                composed = subprocess.Popen([sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed",
-                                             "--log-level", "warn", "-p", f"canonical3d_node:weights:={weights}"],
-                                            env=child_env(opts), stdout=out, stderr=subprocess.STDOUT)
-            finally:
-                out.close()
-
-            def alive():
-                return None if composed.poll() is None else f"composed process rc={composed.returncode} " \
-                    f"({_tail(log / 'composed.log')})"
+            with open(log / "composed.log", "wb") as out:
+                pipe.procs["composed"] = subprocess.Popen(
+                    [sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed", "--log-level", "warn",
+                     "-p", f"canonical3d_node:weights:={weights}"],
+                    env=child_env(opts), stdout=out, stderr=subprocess.STDOUT)
         else:
-            pipe = ProcessPipeline(opts, log_dir=log).start()
+            pipe.start()
 
-            def alive():
-                dead = pipe.failed()
-                if not dead:
-                    return None
-                return "; ".join(f"{n} rc={rc} ({_tail(log / f'{n}.log')})" for n, rc in dead.items())
+        def alive():
+            dead = pipe.failed()
+            if not dead:
+                return None
+            return "; ".join(f"{n} rc={rc} ({_tail(log / f'{n}.log')})" for n, rc in dead.items())
+
         return measure(bench, mode, rate_hz, measure_s, alive, cfg, t_started=t0)
     finally:
-        _kill(composed)
-        if pipe is not None:
-            pipe.stop()
+        pipe.stop()
         time.sleep(0.5)  # let the nodes' DDS participants leave before the next mode
 
 
