@@ -135,7 +135,7 @@ def run(args) -> int:
     print(f"\nrecorded outputs: {rec_bag} (open the .mcap in Foxglove: images on /hands/annotated, markers on /hands/markers)")
     if not args.no_eval and "/hands/gt/tracks" in reader.topics:
         try:
-            from ..evaluation.bag_eval import evaluate_bags  # noqa: F401
+            from ..evaluation import bag_eval  # noqa: F401
         except ImportError:
             print("evaluation module not installed: skipping the report")
             return 0
