@@ -11,6 +11,7 @@ root aligned: the paper's FreiHAND protocol, 1.17 cm there).
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -40,16 +41,17 @@ def _conversion_epe(pred: np.ndarray, gt: np.ndarray) -> float:
 def track_sequences(solver: str, seqs, intr, model) -> dict:
     from ..core.manofit import HandTracker, ManoFitConfig
 
-    times, epe, root, conv, states = [], [], [], [], []
+    times, cpu, epe, root, conv, states = [], [], [], [], [], []
     fits = 0
     for frames in seqs:
         tracker = HandTracker(model, ManoFitConfig(solver=solver))
         for f in frames:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = tracker.update(f.observations, intr, f.stamp_ns)
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             if all(r.state == "tracking" for r in res):
                 times.append(dt)
+                cpu.append(dc)
                 fits += len(res)
             for r in res:
                 states.append(r.state)
@@ -61,12 +63,14 @@ def track_sequences(solver: str, seqs, intr, model) -> dict:
     n_hands = sum(len(f.observations) for s in seqs for f in s)
     return {
         "ms_per_frame": 1e3 * float(np.median(times)) if times else float("nan"),
+        "cpu_ms_per_frame": 1e3 * float(np.median(cpu)) if cpu else float("nan"),
         "epe_cm": 100 * float(np.median(epe)) if epe else float("nan"),
         "root_cm": 100 * float(np.median(root)) if root else float("nan"),
         "tracking_conversion_epe_cm": 100 * float(np.median(conv)) if conv else float("nan"),
         "ok_fraction": len(epe) / max(n_hands, 1),
         "lost_or_reinit": int(sum(s in ("new", "lost") for s in states)),
         "hand_fits_per_s": fits / float(np.sum(times)) if times else float("nan"),
+        "hand_fits_per_s_cpu": fits / float(np.sum(cpu)) if cpu and np.sum(cpu) > 0 else float("nan"),
     }
 
 
@@ -117,22 +121,28 @@ def run(args) -> int:
         ">= 500 hand-fits/s": bool(out["fast_hand_fits_per_s"] >= 500),
     }
     out["wall_s"] = time.perf_counter() - t_start
+    try:
+        out["load_average_1min"] = os.getloadavg()[0]
+    except OSError:
+        pass
     if args.json:
         print(json.dumps(out))
         return 0
     print(f"ManoFit benchmark: {n_seq} sequence(s) x {n_frames} frames, two hands, 2D sigma {args.sigma_px} px, "
           f"3D sigma {args.sigma_3d} key-bone units, {out['image']} (medians)")
-    rows = [("ms per tracked frame (2 hands)", "ms_per_frame", "{:.2f}"), ("global joint EPE (cm)", "epe_cm", "{:.2f}"),
+    rows = [("ms per tracked frame (2 hands)", "ms_per_frame", "{:.2f}"),
+            ("CPU ms per tracked frame", "cpu_ms_per_frame", "{:.2f}"), ("global joint EPE (cm)", "epe_cm", "{:.2f}"),
             ("root error (cm)", "root_cm", "{:.2f}"),
             ("tracking EPE, conversion protocol (cm)", "tracking_conversion_epe_cm", "{:.2f}"),
             ("conversion EPE, single frames (cm)", "conversion_epe_cm", "{:.2f}"),
             ("conversion ms per hand", "conversion_ms_per_hand", "{:.1f}"),
-            ("hand-fits per second", "hand_fits_per_s", "{:.0f}"), ("fraction ok", "ok_fraction", "{:.3f}"),
+            ("hand-fits per second (wall)", "hand_fits_per_s", "{:.0f}"),
+            ("hand-fits per CPU second", "hand_fits_per_s_cpu", "{:.0f}"), ("fraction ok", "ok_fraction", "{:.3f}"),
             ("re-initialisations", "lost_or_reinit", "{}")]
     print(f"{'':42s}{'fast':>10s}{'adam':>10s}")
     for label, key, fmt in rows:
         print(f"{label:42s}{fmt.format(out['fast_' + key]):>10s}{fmt.format(out['adam_' + key]):>10s}")
-    print(f"speed-up fast vs adam: {out['speedup']:.1f}x")
+    print(f"speed-up fast vs adam: {out['speedup']:.1f}x (load average {out.get('load_average_1min', float('nan')):.1f})")
     for k, v in out["targets"].items():
         print(f"  [{'met' if v else 'MISSED'}] {k}")
     return 0

@@ -37,10 +37,11 @@ class ManoFitConfig:
     fast_iters_articulation: int = 12
     fast_iters_translation: int = 6
     fast_iters_full: int = 15
-    fast_iters_track: int = 6
+    fast_iters_track: int = 4
     fast_stop_rel: float = 1e-4         # stop when the cost decreases by less than this fraction
     fast_stop_rel_track: float = 2e-3   # the same while tracking
     fast_lambda0: float = 1e-3
+    fast_predict: float = 0.0           # constant-velocity warm start (0 = start from the last frame)
     supervised_prior: float = 1.0       # supervised fit: weight of (x - x_init)^2 (keeps 1-joint fits posed)
     # --- adam reference (paper: lr 1.0, 0.01, 1.0, 0.01 for stages 1-4; cm for translation)
     adam_lr: tuple[float, float, float, float] = (1.0, 0.01, 1.0, 0.01)

@@ -32,6 +32,7 @@ class _Track:
     last_stamp: int
     missed: int = 0
     adam_state: dict = field(default_factory=dict)
+    velocity: "np.ndarray | None" = None   # (51,) parameter change of the last frame (fast solver)
 
 
 class Solver:
@@ -180,6 +181,13 @@ class HandTracker:
         out_its = {}
         if len(track):
             x_prev = np.stack([self._tracks[prep.sides[i]].x for i in track])
+            if cfg.solver == "fast" and cfg.fast_predict > 0:
+                # constant-velocity prediction of the start point (orientation and translation only)
+                for n, i in enumerate(track):
+                    v = self._tracks[prep.sides[i]].velocity
+                    if v is not None and self._tracks[prep.sides[i]].missed == 0:
+                        x_prev[n, 0:3] += cfg.fast_predict * v[0:3]
+                        x_prev[n, 48:51] += cfg.fast_predict * v[48:51]
             if cfg.solver == "fast":
                 lam = np.array([self._tracks[prep.sides[i]].lam for i in track])
                 o = fast.fast_track(sv.kin, sv.kb, prep, track, intr, cfg, targets, sv.reg_mean, x_prev, lam, sv.pinky)
@@ -224,6 +232,7 @@ class HandTracker:
             tr = self._tracks.get(side)
             if tr is None:
                 continue
+            tr.velocity = (out_x[i] - tr.x) if out_state.get(i) == "tracking" else None
             tr.x, tr.last_stamp, tr.missed = out_x[i].copy(), stamp, 0
             r = sv.result(prep, i, out_x[i], out_j[i], tr.track_id, out_state[i], out_its[i],
                           elapsed / max(len(out_x), 1), targets, intr)
