@@ -381,6 +381,11 @@ def run(args: argparse.Namespace) -> int:
     profiles = {"both": (True, False), "on": (True,), "off": (False,)}[args.profile]
     todo = cases(args.payload or tuple(PAYLOADS), profiles, args.qos or QOS_NAMES)
     results: list[CaseResult] = []
+
+    def on_term(*_: object) -> None:
+        raise KeyboardInterrupt  # SIGTERM: the same clean-up as Ctrl-C (run_case stops its children)
+
+    old_term = signal.signal(signal.SIGTERM, on_term)
     try:
         for payload, profile, qos in todo:
             if not args.json:
@@ -389,6 +394,8 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("interrupted; children stopped", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     if args.json:
         print(json.dumps(summary(results, frames, args.rate), indent=1))
     else:
