@@ -513,11 +513,14 @@ def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics,
 
 def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppearance],
           palm_normals: list[np.ndarray], light: Light, rng: np.random.Generator, K: CameraIntrinsics,
-          blur_sigma: float = 0.6, noise: "float | np.ndarray" = 2.0) -> np.ndarray:
+          blur_sigma: float = 0.6, noise: "float | np.ndarray" = 2.0, skin_texture: float = 0.025,
+          sleeve_levels: int = 0) -> np.ndarray:
     """Shade the hit pixels over an (H, W, 3) uint8 background; returns (H, W, 3) uint8 RGB.
 
     ``noise`` is the std of Gaussian sensor noise (grey levels), or an (H, W, 3) float32 array to add
-    (sequences pass crops of one precomputed noise field, which is much cheaper than drawing it).
+    (sequences pass crops of one precomputed noise field, which is much cheaper than drawing it);
+    ``skin_texture`` is the relative std of a per-pixel brightness variation of the skin;
+    ``sleeve_levels`` > 0 posterises the sleeves' shading to that many levels (compresses better).
     """
     img = background.astype(np.float32).copy()
     hit = buf.hand >= 0
@@ -547,10 +550,15 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
         spec_w = np.where(mats == MAT_NAIL, 2.5, np.where(mats == MAT_SLEEVE, 0.3, 1.0))
         # Skin scatters light: shadows keep a reddish tint (cheap subsurface look).
         lit = light.ambient + light.diffuse * ndl
+        if sleeve_levels > 0:
+            sl = mats == MAT_SLEEVE
+            lit[sl] = np.round(lit[sl] * sleeve_levels) / sleeve_levels
+            spec_w[sl] = 0.0
         tint = np.array([1.0, 0.93, 0.9]) + np.array([0.0, 0.07, 0.1]) * np.clip(lit, 0, 1)[:, None]
         col = base * lit[:, None] * tint + 255.0 * light.specular * (spec * spec_w)[:, None]
         # Small-scale skin texture.
-        col *= rng.normal(1.0, 0.025, (col.shape[0], 1))
+        if skin_texture > 0:
+            col *= rng.normal(1.0, skin_texture, (col.shape[0], 1))
         img[ys, xs] = col
     if blur_sigma > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur_sigma)

@@ -32,6 +32,7 @@ from .render import (LABEL_OF_SIDE, MAT_SLEEVE, HandAppearance, HandSurfaceConfi
                      hand_primitives, palm_frame, rasterize_mesh, raycast, shade)
 
 VIEWS = ("ego", "third")
+KEY_CHUNK = 8  # keyframes drawn per random stream
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ class SequenceConfig:
     background_pan_px: float = 30.0  # slow pan of the background over the sequence (0: static)
     blur_sigma: float = 0.6  # camera blur (also anti-aliases the hand outline)
     noise_std: float = 2.0  # sensor noise (grey levels)
+    skin_texture: float = 0.025  # relative per-pixel brightness variation of the skin
+    sleeve_levels: int = 0  # > 0: posterised sleeve shading (smaller compressed bags)
     start_ns: int = 0
     surface: HandSurfaceConfig = field(default_factory=HandSurfaceConfig)
 
@@ -193,21 +196,35 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
         from ..handmodel import default_hand_model
 
         model = default_hand_model()
-    rng = np.random.default_rng(seed)
+    # Independent random streams, so that a longer sequence of the same seed starts like a shorter one:
+    # keyframes come in chunks of KEY_CHUNK, each from its own stream; the look from another.
+    rng = np.random.default_rng([int(seed), 0])
     poser = _Poser(model)
     duration = n_frames / config.fps
     lo, hi = config.keyframe_s
     n_key = int(np.ceil(duration / lo)) + 4
-    times = np.concatenate([[-rng.uniform(0, lo)], rng.uniform(lo, hi, n_key - 1)]).cumsum()
-    left, right = _keyframes(n_key, view, rng)
-    shape = np.stack([left.shape[0], right.shape[0]])
-    pose = np.stack([left.pose, right.pose], 1)  # (n_key, 2, 45)
-    orient = np.stack([left.global_orient, right.global_orient], 1)
-    mcp = np.stack([left.joints[:, MIDDLE_MCP], right.joints[:, MIDDLE_MCP]], 1)
+    n_chunks = -(-n_key // KEY_CHUNK)
+    n_key = n_chunks * KEY_CHUNK
+    gaps, lefts, rights, key_rngs = [], [], [], []
+    for c in range(n_chunks):
+        g = np.random.default_rng([int(seed), 1, c])
+        gaps.append(g.uniform(lo, hi, KEY_CHUNK))
+        lft, rgt = _keyframes(KEY_CHUNK, view, g)
+        lefts.append(lft)
+        rights.append(rgt)
+        key_rngs.extend([g] * KEY_CHUNK)
+    gaps = np.concatenate(gaps)
+    times = np.concatenate([[-gaps[0] * 0.5], gaps[1:]]).cumsum()
+    shape = np.stack([lefts[0].shape[0], rights[0].shape[0]])
+    pose = np.stack([np.concatenate([x.pose for x in lefts]), np.concatenate([x.pose for x in rights])], 1)
+    orient = np.stack([np.concatenate([x.global_orient for x in lefts]),
+                       np.concatenate([x.global_orient for x in rights])], 1)
+    mcp = np.stack([np.concatenate([x.joints[:, MIDDLE_MCP] for x in lefts]),
+                    np.concatenate([x.joints[:, MIDDLE_MCP] for x in rights])], 1)
     for k in range(n_key):
         _, joints, _ = poser(shape, pose[k], orient[k], mcp[k])
         for h in range(2):
-            mcp[k, h] = _place(K, joints[h] - joints[h, MIDDLE_MCP] + mcp[k, h], mcp[k, h], rng, config)
+            mcp[k, h] = _place(K, joints[h] - joints[h, MIDDLE_MCP] + mcp[k, h], mcp[k, h], key_rngs[k], config)
         gap = mcp[k, 1] - mcp[k, 0]
         dist = float(np.linalg.norm(gap))
         if dist < config.min_hand_gap_m:  # push the hands apart sideways (right hand to the right)
@@ -262,7 +279,8 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
         if noise_field is not None:
             ny, nx = (int(v) for v in rng.integers(0, noise_pad, 2))
             noise = noise_field[ny:ny + K.height, nx:nx + K.width]
-        image = shade(buf, bg, apps, palm_normals, light, rng, K, config.blur_sigma, noise)
+        image = shade(buf, bg, apps, palm_normals, light, rng, K, config.blur_sigma, noise,
+                      config.skin_texture, config.sleeve_levels)
         mask = np.zeros((K.height, K.width), np.uint8)
         skin = (buf.hand >= 0) & (buf.material != MAT_SLEEVE)
         hands = []
