@@ -53,8 +53,9 @@ def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
     use_profile: point both Fast DDS variables at :func:`fastdds_profile_path`. A profile file the
         user already named in one of them is kept (both variables then name it), unless ``force``;
         after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless ``force``.
-    use_profile=False: remove both variables and skip ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working
-        directory, so the child runs on Fast DDS's built-in defaults.
+    use_profile=False: do not use the project's profile (variables naming it are removed; a user's own
+        file stays). With ``force`` remove both variables whatever they name and skip
+        ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory: Fast DDS's built-in defaults.
     domain_id: sets ROS_DOMAIN_ID (0..232); None keeps the inherited value.
     """
     env = dict(os.environ if base is None else base)
@@ -68,9 +69,12 @@ def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
         # The profile holds only the default participant (transports), which rmw_fastrtps always
         # applies; QoS stays as the nodes set it, so RMW_FASTRTPS_USE_QOS_FROM_XML is not needed.
     else:
+        ours = str(fastdds_profile_path()) if not force else None
         for var in PROFILE_ENV_VARS:
-            env.pop(var, None)
-        env["SKIP_DEFAULT_XML_FILE"] = "1"
+            if force or env.get(var) == ours:
+                env.pop(var, None)
+        if force:
+            env["SKIP_DEFAULT_XML_FILE"] = "1"
     if domain_id is not None:
         if not 0 <= int(domain_id) <= 232:
             raise InputError(f"ROS domain id {domain_id} is out of range; use 0..232")
