@@ -64,3 +64,10 @@ def test_ros_env_opt_out_and_disable() -> None:
 def test_ros_env_rejects_bad_domain() -> None:
     with pytest.raises(InputError, match="domain id 300"):
         ros_env(domain_id=300)
+
+
+def test_bench_cli_rejects_bad_arguments(capsys: pytest.CaptureFixture) -> None:
+    from ego2hands_ros.cli.main import main
+
+    assert main(["bench", "transport", "--frames", "0"]) == 1
+    assert "error: --frames must be >= 1, got 0" in capsys.readouterr().err
