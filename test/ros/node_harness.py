@@ -106,3 +106,45 @@ class NodeHarness:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class TopicCollector:
+    """Subscribes topics in this (test) process and keeps (arrival monotonic time, msg) per topic."""
+
+    def __init__(self, topics: dict[str, type]):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("test_collector", context=self.ctx)
+        self.received: dict[str, list] = collections.defaultdict(list)
+        self._lock = threading.Lock()
+        for topic, cls in topics.items():
+            self.node.create_subscription(cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic.lstrip("/")))
+        self.ex = MultiThreadedExecutor(num_threads=2, context=self.ctx)
+        self.ex.add_node(self.node)
+        self._thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self._thread.start()
+
+    def _on(self, topic: str, msg) -> None:
+        with self._lock:
+            self.received[topic].append((time.monotonic(), msg))
+
+    def since(self, topic: str, t0: float) -> list:
+        with self._lock:
+            return [m for t, m in self.received[topic] if t >= t0]
+
+    def wait_since(self, topic: str, t0: float, n: int, timeout: float, alive=None) -> bool:
+        """True once ``n`` messages arrived on ``topic`` after monotonic time t0; ``alive()`` False aborts."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if len(self.since(topic, t0)) >= n:
+                return True
+            if alive is not None and not alive():
+                return False
+            time.sleep(0.1)
+        return False
+
+    def close(self) -> None:
+        self.ex.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+        self._thread.join(timeout=2.0)
