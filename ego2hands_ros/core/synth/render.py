@@ -67,8 +67,8 @@ class HandSurfaceConfig:
         (0.0085, 0.0075, 0.0067, 0.0060),   # pinky
     )
     palm_flatten: float = 1.75       # stretch of the palm primitives along the palm normal (thinner palm)
-    wrist_radius: float = 0.0190
-    wrist_half_width: float = 0.0150  # lateral offset of the wrist-side ends of the palm's outer cones
+    wrist_radius: float = 0.0170
+    wrist_half_width: float = 0.0090  # lateral offset of the wrist-side ends of the palm's outer cones
     forearm_radius: float = 0.0235
     forearm_skin: float = 0.030      # metres of bare skin on the forearm before the sleeve
     forearm_length: float = 0.32

@@ -45,6 +45,7 @@ class SequenceConfig:
     hand_px: tuple[float, float] = (100.0, 200.0)  # longer side of a hand's projected joint box
     margin_px: float = 6.0  # keep keyframe joint boxes this far inside the image
     min_hand_gap_m: float = 0.10  # middle MCPs of the two hands at least this far apart at keyframes
+    centre_pull: float = 0.7  # keyframe hand directions (x/z, y/z) scaled by this: fewer cut-off hands
     backgrounds: tuple[str, ...] = PROCEDURAL_KINDS
     photo_prob: float = 0.5  # when photos are given
     background_pan_px: float = 30.0  # slow pan of the background over the sequence (0: static)
@@ -143,7 +144,7 @@ def _place(K: CameraIntrinsics, joints: np.ndarray, mcp: np.ndarray, rng: np.ran
     size = max(box[2] - box[0], box[3] - box[1], 1.0)
     target = rng.uniform(*cfg.hand_px)
     z = float(np.clip(mcp[2] * size / target, 0.15, 2.0))
-    p = mcp * (z / mcp[2])
+    p = np.array([mcp[0] / mcp[2] * cfg.centre_pull, mcp[1] / mcp[2] * cfg.centre_pull, 1.0]) * z
     for _ in range(3):
         b = _joint_box(K, rel + p)
         m = cfg.margin_px
