@@ -54,9 +54,13 @@ def child_env(opts: PipelineOptions) -> dict[str, str]:
         from .transport import ros_env
 
         env = ros_env(use_profile=opts.use_profile)
-    except ImportError:  # transport helper not available: plain environment
+    except ImportError:  # pragma: no cover - transport.py ships with the package
         pass
     env.setdefault("PYTHONUNBUFFERED", "1")
+    # Four processes share the CPU: one BLAS/OpenMP thread each, so idle pools do not spin on cores
+    # that another stage needs (a user's own setting wins).
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
     return env
 
 
