@@ -27,8 +27,9 @@ DEFAULT_WEIGHTS = REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt"
 STAGE_TOPICS = ("/hands/segmentation", "/hands/poses2d", "/hands/canonical3d", "/hands/tracks")
 #: median over hands of the per-hand median 2D keypoint error of /hands/poses2d vs the nearest /hands/gt/poses2d
 #: hand (px). Matched by position, not side label: on the sample bag MediaPipe's handedness often disagrees with
-#: the GT side (measured agreement ~35%), which the print shows. Measured median: see the report.
-GT_MEDIAN_PX = 30.0
+#: the GT side (measured agreement 25-35%), which the print shows. Measured on bags/sample at rate 0.3:
+#: median 13.4-27.0 px over 74-81 detected hands (of 168 GT hands; MediaPipe misses about half of them) in 3 runs.
+GT_MEDIAN_PX = 40.0
 #: playback rate: the 30 fps sample bag at full rate leaves ~1 frame in 6 on a loaded 2-core machine
 RATE = 0.3
 
