@@ -28,7 +28,8 @@ class RecordOptions:
     qos_depth: int = 1000
     overwrite: bool = False
     node_name: str = "ego2hands_bag_recorder"
-    ready_file: "str | None" = None  # touched once every requested topic is subscribed (for scripts)
+    ready_file: "str | None" = None  # touched once the ready_topics (default: all requested) are subscribed
+    ready_topics: "tuple[str, ...] | None" = None
 
 
 @dataclass
@@ -100,7 +101,8 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
 
                 subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
                 log(f"recording {name} [{msgtype}]")
-            if opts.ready_file and not opts.all_topics and set(opts.topics) <= set(subs):
+            wanted = set(opts.ready_topics if opts.ready_topics is not None else opts.topics)
+            if opts.ready_file and wanted and wanted <= set(subs):
                 Path(opts.ready_file).touch()
 
         next_scan = 0.0

@@ -13,6 +13,7 @@ def add_arguments(p) -> None:
     p.add_argument("--max-messages", type=int, metavar="N", help="stop after N messages")
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     p.add_argument("--ready-file", help=argparse_suppress())
+    p.add_argument("--ready-topics", nargs="+", help=argparse_suppress())
 
 
 def argparse_suppress():
@@ -27,7 +28,8 @@ def run(args) -> int:
     from ..bags.record import RecordOptions, record
 
     opts = RecordOptions(topics=tuple(args.topics), all_topics=args.all, duration_s=args.duration,
-                         max_messages=args.max_messages, overwrite=args.overwrite, ready_file=args.ready_file)
+                         max_messages=args.max_messages, overwrite=args.overwrite, ready_file=args.ready_file,
+                         ready_topics=tuple(args.ready_topics) if args.ready_topics else None)
     stats = record(args.output, opts, log=lambda m: print(m, file=sys.stderr, flush=True))
     total = sum(stats.counts.values())
     print(f"wrote {stats.path}: {total} messages in {stats.wall_s:.2f} s")

@@ -81,7 +81,10 @@ def run(args) -> int:
         pipe.start()
     ready = out / ".recorder_ready"
     rec = subprocess.Popen([sys.executable, "-m", "ego2hands_ros.cli.main", "bag", "record", "-o", str(rec_bag),
-                            "--overwrite", "--ready-file", str(ready), *record_topics], env=env,
+                            "--overwrite", "--ready-file", str(ready),
+                            # ready once the nodes' topics are subscribed; bag-only topics (/hands/gt/*) appear
+                            # when the player starts, which waits for this recorder to subscribe to them too
+                            "--ready-topics", *OUTPUT_TOPICS, "/camera/image_raw", "--", *record_topics], env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     try:
