@@ -145,8 +145,48 @@ def test_rhd_sample_order(realdata):
     rhd = realdata / "rhd"
     if not rhd.is_dir():
         pytest.skip("no rhd sample")
-    j3, k2, left = load_rhd(rhd)
+    j3, k2, left, K = load_rhd(rhd)
     assert j3.shape == (len(left), 21, 3) and k2.shape == (len(left), 21, 2)
     assert not tips_first(j3).any()
     key = np.linalg.norm(j3[:, 9] - j3[:, 0], axis=-1)
     assert np.all((key > 50) & (key < 130))  # mm
+
+
+@pytest.mark.parametrize("view", ["ego", "third"])
+def test_committed_weights_load_and_score(view):
+    from ego2hands_ros.core.canonical3d.evaluate import make_test_set, predict_test_set
+    from ego2hands_ros.core.canonical3d.weights import default_weights_path
+    from ego2hands_ros.core.synth.heatmaps import HeatmapAugConfig
+
+    path = default_weights_path(view)
+    if not path.exists():
+        pytest.skip(f"{path} not trained yet")
+    assert path.stat().st_size < 5e6
+    est = Canonical3DEstimator(Canonical3DConfig(view=view))
+    assert est.info["format"] == "ego2hands" and est.info["view"] == view
+    joints, left = make_test_set(view, 400)
+    pred, gt = predict_test_set(est, joints, left, HeatmapAugConfig())
+    # well above an untrained network (~0.06) and the mean-pose baseline; the full figures are in the docs
+    assert score(pred, gt).auc > 0.7
+
+
+def test_ray_rotates_output_to_camera_axes():
+    from ego2hands_ros.core.synth.heatmaps import crop_centre_rays, ray_rotation
+
+    est = _estimator()
+    uv = np.random.default_rng(3).uniform(8, 48, (2, 21, 2)).astype(np.float32)
+    plain = est.predict_from_keypoints(uv, None, [False, True])
+    np.testing.assert_allclose(est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, 1.0]] * 2), plain,
+                               atol=1e-6)
+    ray = np.array([[0.3, -0.1, 1.0], [0.3, -0.1, 1.0]])
+    rot = est.predict_from_keypoints(uv, None, [False, True], ray=ray)
+    r = ray_rotation(torch.tensor([[0.3, -0.1, 1.0], [-0.3, -0.1, 1.0]])).numpy()  # left: mirrored ray
+    expect_right = plain[0] @ r[0].T
+    np.testing.assert_allclose(rot[0], expect_right, atol=1e-5)
+    left_view = plain[1] * [-1, 1, 1]  # back to the network's (mirrored) output
+    np.testing.assert_allclose(rot[1], (left_view @ r[1].T) * [-1, 1, 1], atol=1e-5)
+    # a crop centred at the principal point has the optical axis as its ray
+    a = np.array([[[2.0, 0, 100 - 56], [0, 2.0, 80 - 56]]])
+    np.testing.assert_allclose(crop_centre_rays(a, np.array([[500, 0, 100], [0, 500, 80], [0, 0, 1.0]])), [[0, 0, 1]])
+    with pytest.raises(Exception, match="ray"):
+        est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, -1.0]] * 2)

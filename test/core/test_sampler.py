@@ -106,8 +106,8 @@ def test_heatmap_batch(ego):
 
 def test_crop_image_keypoints_mirror():
     uv = np.random.default_rng(0).uniform(100, 200, (2, 21, 2))
-    a = crop_image_keypoints(uv, mirror=np.array([False, True]))
-    b = crop_image_keypoints(uv)
+    a, ca = crop_image_keypoints(uv, mirror=np.array([False, True]))
+    b, cb = crop_image_keypoints(uv)
     np.testing.assert_allclose(a[0], b[0])
     np.testing.assert_allclose(a[1, :, 0], 55 - b[1, :, 0])
     span = b.max(1) - b.min(1)

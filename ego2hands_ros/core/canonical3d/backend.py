@@ -6,6 +6,12 @@ flipped), run through the right-hand network, and the x of the result negated ba
 joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already in the
 right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with ``square_crop_transform(mirror=True)``);
 then only the output is un-mirrored.
+
+``ray`` (B, 3) is the viewing ray through the crop centre in the (real, unmirrored) camera frame, e.g.
+from :func:`~ego2hands_ros.core.synth.heatmaps.crop_centre_rays` (``HandPose2D.crop_to_image`` and K).
+The network regresses the pose in the crop's viewing frame; the ray rotates it to camera axes. Without a
+ray the crop is taken as centred on the optical axis (exact for a centred hand, off by the ray angle
+otherwise).
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import torch
 from ..errors import InputError
 from ..geometry.heatmaps import decode_heatmaps
 from ..joints import NUM_KEYPOINTS
-from ..synth.heatmaps import HEATMAP_SIGMA, HEATMAP_SIZE, heatmaps_from_keypoints
+from ..synth.heatmaps import HEATMAP_SIGMA, HEATMAP_SIZE, heatmaps_from_keypoints, ray_rotation
 from .model import Canonical3DNet, normalise_canonical
 from .weights import VIEWS, default_weights_path, load_weights
 
@@ -73,14 +79,23 @@ class Canonical3DEstimator:
         self.net = net.to(self.device).eval()
 
     @torch.inference_mode()
-    def _run(self, maps: torch.Tensor, is_left: np.ndarray) -> np.ndarray:
-        out = normalise_canonical(self.net(maps.to(self.device)).float()).cpu().numpy()
+    def _run(self, maps: torch.Tensor, is_left: np.ndarray, ray: "np.ndarray | None") -> np.ndarray:
+        out = normalise_canonical(self.net(maps.to(self.device)).float()).cpu()
+        if ray is not None:
+            r = np.array(ray, dtype=np.float64, copy=True).reshape(-1, 3)
+            if r.shape[0] != out.shape[0] or not np.all(np.isfinite(r)) or np.any(r[:, 2] <= 0):
+                raise InputError(f"ray must be (B, 3) finite with z > 0 for B={out.shape[0]}, got {np.asarray(ray).shape}")
+            r[is_left, 0] *= -1.0  # the ray of the mirrored (right-hand) view
+            out = out @ ray_rotation(torch.as_tensor(r, dtype=torch.float32)).transpose(1, 2)
+        out = out.numpy()
         out[is_left, :, 0] *= -1.0
         return out.astype(np.float32)
 
     def predict_from_keypoints(self, uv56: np.ndarray, confidence: "np.ndarray | None" = None,
-                               is_left: "np.ndarray | None" = None, mirrored: bool = False) -> np.ndarray:
-        """(B, 21, 2) heatmap-pixel keypoints (+ (B, 21) confidence) -> (B, 21, 3) float32 canonical joints."""
+                               is_left: "np.ndarray | None" = None, mirrored: bool = False,
+                               ray: "np.ndarray | None" = None) -> np.ndarray:
+        """(B, 21, 2) heatmap-pixel keypoints (+ (B, 21) confidence, (B, 3) crop-centre rays)
+        -> (B, 21, 3) float32 canonical joints in camera-aligned axes."""
         uv = np.array(uv56, dtype=np.float32, copy=True)
         if uv.ndim == 2:
             uv = uv[None]
@@ -93,10 +108,10 @@ class Canonical3DEstimator:
         if confidence is not None:
             conf = np.asarray(confidence, np.float32).reshape(uv.shape[0], -1)
         maps = heatmaps_from_keypoints(uv, conf, HEATMAP_SIZE, HEATMAP_SIGMA, self.config.min_confidence)
-        return self._run(maps, left)
+        return self._run(maps, left, ray)
 
     def predict_from_heatmaps(self, heatmaps: np.ndarray, is_left: "np.ndarray | None" = None,
-                              mirrored: bool = False) -> np.ndarray:
+                              mirrored: bool = False, ray: "np.ndarray | None" = None) -> np.ndarray:
         """(B, 21, H, W) heatmaps of the crop -> (B, 21, 3) float32 canonical joints.
 
         The maps are decoded (sub-pixel argmax; peak = confidence) and re-rendered as sigma-4 Gaussians
@@ -113,4 +128,4 @@ class Canonical3DEstimator:
             uv, score = decode_heatmaps(m)
         h, w = m.shape[-2:]
         uv = uv * np.array([HEATMAP_SIZE / w, HEATMAP_SIZE / h])
-        return self.predict_from_keypoints(uv, score, is_left, mirrored)
+        return self.predict_from_keypoints(uv, score, is_left, mirrored, ray)

@@ -25,7 +25,7 @@ import torch
 from ..errors import InputError
 from ..joints import MIDDLE_MCP, NUM_KEYPOINTS
 from ..metrics.pck import auc, epe
-from ..synth.heatmaps import CLEAN, HeatmapAugConfig, crop_image_keypoints, make_heatmap_batch
+from ..synth.heatmaps import CLEAN, HeatmapAugConfig, crop_image_keypoints, make_heatmap_batch, ray_rotation
 from .backend import Canonical3DEstimator
 from .model import normalise_canonical
 from .train import JointSource, synth_joint_source
@@ -81,13 +81,15 @@ def make_test_set(view: str, n: int, source: JointSource = synth_joint_source, c
 def predict_test_set(est: Canonical3DEstimator, joints: np.ndarray, is_left: np.ndarray,
                      aug: HeatmapAugConfig, batch: int = 1000, seed: int = TEST_SEED
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """Run the network on a test set. Returns (pred, gt) canonical joints in the right-hand view."""
+    """Run the network on a test set. Returns (pred, gt) camera-aligned canonical joints in the right-hand
+    view (the prediction rotated from the crop's viewing frame with the crop-centre ray, as at run time)."""
     gen = torch.Generator().manual_seed(seed)
     preds, gts = [], []
     for i in range(0, len(joints), batch):
         hb = make_heatmap_batch(torch.as_tensor(joints[i:i + batch], dtype=torch.float32),
                                 torch.as_tensor(is_left[i:i + batch]), gen, aug)
-        preds.append(normalise_canonical(est.net(hb.heatmaps.to(est.device)).float()).cpu().numpy())
+        out = normalise_canonical(est.net(hb.heatmaps.to(est.device)).float()).cpu()
+        preds.append((out @ ray_rotation(hb.ray).transpose(1, 2)).numpy())
         gts.append(hb.canonical.numpy())
     return np.concatenate(preds), np.concatenate(gts)
 
@@ -124,15 +126,17 @@ def reverse_fingers(arr: np.ndarray, which: np.ndarray) -> np.ndarray:
     return out
 
 
-def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """RHD sample (mmpose test json): joints_cam (N, 21, 3) mm, keypoints (N, 21, 2) px, is_left (N,)."""
+def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """RHD sample (mmpose test json): joints_cam (N, 21, 3) mm, keypoints (N, 21, 2) px, is_left (N,),
+    K (N, 3, 3)."""
     folder = Path(folder)
     files = sorted(folder.glob("*.json"))
     if not files:
         raise InputError(f"no RHD json in {folder}")
-    j3, k2, left = [], [], []
+    j3, k2, left, ks = [], [], [], []
     for f in files:
         d = json.loads(f.read_text())
+        cams = {im["id"]: im.get("cam_param") for im in d.get("images", [])}
         for a in d.get("annotations", []):
             if "joint_cam" not in a:
                 continue
@@ -141,18 +145,25 @@ def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             j3.append(jc)
             k2.append(kp)
             left.append(str(a.get("hand_type", "right")).lower() == "left")
+            cam = cams.get(a.get("image_id"))
+            if not cam:
+                raise InputError(f"{f}: image {a.get('image_id')} has no cam_param")
+            (fx, fy), (cx, cy) = cam["focal"], cam["princpt"]
+            ks.append(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]))
     if not j3:
         raise InputError(f"no annotation with joint_cam in {files}")
     j3a, k2a = np.stack(j3), np.stack(k2)
     flip = tips_first(j3a)
-    return reverse_fingers(j3a, flip), reverse_fingers(k2a, flip), np.asarray(left, bool)
+    return reverse_fingers(j3a, flip), reverse_fingers(k2a, flip), np.asarray(left, bool), np.stack(ks)
 
 
 def evaluate_rhd(est: Canonical3DEstimator, folder: "str | Path") -> dict:
     """AUC on the RHD frames: inputs re-rendered from the given 2D keypoints (crop 1.5x their box)."""
-    j3, k2, left = load_rhd(folder)
-    uv56 = crop_image_keypoints(k2, scale=1.5, mirror=left)
-    pred = est.predict_from_keypoints(uv56, None, left, mirrored=True)
+    j3, k2, left, K = load_rhd(folder)
+    uv56, centre = crop_image_keypoints(k2, scale=1.5, mirror=left)
+    ray = np.stack([(centre[:, 0] - K[:, 0, 2]) / K[:, 0, 0], (centre[:, 1] - K[:, 1, 2]) / K[:, 1, 1],
+                    np.ones(len(centre))], -1)
+    pred = est.predict_from_keypoints(uv56, None, left, mirrored=True, ray=ray)
     gt = normalise_canonical(torch.as_tensor(j3)).numpy()
     return score(pred, gt).to_dict()
 

@@ -76,14 +76,15 @@ def _lr_factor(step: int, cfg: TrainConfig) -> float:
 
 
 def make_batch(step: int, cfg: TrainConfig, source: JointSource):
-    """The deterministic batch of ``step``: (heatmaps (B, 21, 56, 56), target (B, 21, 3))."""
+    """The deterministic batch of ``step``: (heatmaps (B, 21, 56, 56), target (B, 21, 3) in the crop's
+    viewing frame, see :mod:`~ego2hands_ros.core.synth.heatmaps`)."""
     view_id = VIEWS.index(cfg.view)
     rng = np.random.default_rng([cfg.seed, view_id, step])
     joints, is_left = source(cfg.batch_size, cfg.view, rng)
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
     hb = make_heatmap_batch(torch.as_tensor(np.asarray(joints), dtype=torch.float32),
                             torch.as_tensor(np.asarray(is_left, bool)), gen, cfg.aug)
-    return hb.heatmaps, hb.canonical
+    return hb.heatmaps, hb.canonical_ray
 
 
 def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_joint_source, resume: bool = True,

@@ -15,7 +15,12 @@ code re-renders them from decoded 2D keypoints). Training data is therefore made
    dropped (occluded / undetected) joints, whose maps are all zero;
 5. Gaussians rendered with :func:`~ego2hands_ros.core.geometry.heatmaps.render_heatmaps_torch`.
 
-The target is the canonical pose of the (mirrored) 3D joints: middle-MCP centred, key bone = 1.
+The target is the canonical pose of the (mirrored) 3D joints: middle-MCP centred, key bone = 1, in
+camera-aligned axes (``canonical``). A crop does not show where it lies in the image, yet a hand seen off
+the optical axis looks rotated by the ray angle (up to ~20 deg in the ego view), so the network regresses
+the pose in the crop's *viewing frame* (``canonical_ray``: camera axes rotated by :func:`ray_rotation` so
+that z is the ray through the crop centre); the estimator rotates its output back to camera axes with the
+crop centre's ray (known at run time from the box and K), or leaves it as is when no ray is given.
 """
 
 from __future__ import annotations
@@ -59,7 +64,28 @@ class HeatmapBatch:
     heatmaps: torch.Tensor  # (B, 21, size, size) float32, right-hand view
     uv: torch.Tensor  # (B, 21, 2) keypoints in heatmap pixels (after noise), right-hand view
     visible: torch.Tensor  # (B, 21) bool, False for dropped joints
-    canonical: torch.Tensor  # (B, 21, 3) float32 target (mirrored for left hands)
+    canonical: torch.Tensor  # (B, 21, 3) float32 camera-aligned canonical joints (mirrored for left hands)
+    ray: torch.Tensor  # (B, 3) crop-centre viewing ray (x/z, y/z, 1) in the right-hand view
+    canonical_ray: torch.Tensor  # (B, 21, 3) the training target: canonical in the crop's viewing frame
+
+
+def ray_rotation(ray: torch.Tensor) -> torch.Tensor:
+    """(B, 3) rays -> (B, 3, 3) the smallest rotation taking the optical axis (0, 0, 1) onto each ray.
+
+    Camera-frame vector v = R @ v_view for a vector v_view in the viewing frame.
+    """
+    r = ray / torch.linalg.norm(ray, dim=-1, keepdim=True)
+    z = torch.zeros_like(r)
+    z[:, 2] = 1.0
+    axis = torch.linalg.cross(z, r)  # (B, 3), |axis| = sin(angle)
+    s = torch.linalg.norm(axis, dim=-1)
+    c = r[:, 2]
+    k = axis / s.clamp_min(1e-12)[:, None]
+    kx = torch.zeros(r.shape[0], 3, 3, dtype=r.dtype)
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx = kx - kx.transpose(1, 2)
+    eye = torch.eye(3, dtype=r.dtype).expand_as(kx)
+    return eye + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
 
 
 def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
@@ -70,7 +96,8 @@ def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:
+def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torch.Tensor,
+                   return_centre: bool = False):
     """Map keypoints to a square crop around their bounding box.
 
     Args:
@@ -79,13 +106,15 @@ def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torc
         scale: (B,) crop side / longer side of the keypoint box.
         shift: (B, 2) crop-centre shift as a fraction of the crop side.
     Returns:
-        (B, K, 2) keypoints in crop pixels (crop centre at size / 2).
+        (B, K, 2) keypoints in crop pixels (crop centre at size / 2), and with ``return_centre`` also the
+        (B, 2) crop centre in the input units.
     """
     lo = uv.min(dim=1).values
     hi = uv.max(dim=1).values
     side = (hi - lo).max(dim=-1).values.clamp_min(1e-9) * scale  # (B,)
     centre = 0.5 * (lo + hi) + shift * side[:, None]
-    return (uv - centre[:, None]) * (size / side)[:, None, None] + size / 2.0
+    out = (uv - centre[:, None]) * (size / side)[:, None, None] + size / 2.0
+    return (out, centre) if return_centre else out
 
 
 def canonicalise(joints: torch.Tensor) -> torch.Tensor:
@@ -118,7 +147,8 @@ def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generato
     lo, hi = cfg.crop_scale
     scale = lo + (hi - lo) * torch.rand(b, generator=g)
     shift = (torch.rand(b, 2, generator=g) * 2 - 1) * cfg.crop_shift
-    uv = crop_keypoints(uvn, cfg.size, scale, shift)
+    uv, centre = crop_keypoints(uvn, cfg.size, scale, shift, return_centre=True)
+    ray = torch.cat([centre, torch.ones(b, 1)], dim=-1)
     if cfg.noise_px > 0 and cfg.noise_prob > 0:
         noisy = (torch.rand(b, generator=g) < cfg.noise_prob).float()[:, None, None]
         uv = uv + torch.randn(b, NUM_KEYPOINTS, 2, generator=g) * cfg.noise_px * noisy
@@ -132,7 +162,9 @@ def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generato
         order = ranks.argsort(dim=1).argsort(dim=1)
         visible = order >= count[:, None]
     maps = render_heatmaps_torch(uv, size=cfg.size, sigma=cfg.sigma, visible=visible)
-    return HeatmapBatch(maps.float(), uv, visible, canonicalise(j))
+    canon = canonicalise(j)
+    canon_ray = canon @ ray_rotation(ray)  # v_view = R^T v  <=>  row-vector v @ R
+    return HeatmapBatch(maps.float(), uv, visible, canon, ray, canon_ray)
 
 
 def heatmaps_from_keypoints(uv: "np.ndarray | torch.Tensor", confidence: "np.ndarray | torch.Tensor | None" = None,
@@ -160,17 +192,32 @@ def heatmaps_from_keypoints(uv: "np.ndarray | torch.Tensor", confidence: "np.nda
 
 
 def crop_image_keypoints(uv_px: np.ndarray, scale: float = 1.5, size: int = HEATMAP_SIZE,
-                         mirror: "np.ndarray | None" = None) -> np.ndarray:
+                         mirror: "np.ndarray | None" = None) -> tuple[np.ndarray, np.ndarray]:
     """Image-pixel keypoints (B, 21, 2) -> heatmap pixels of a square crop at ``scale`` x their box.
 
     ``mirror`` (B,) bool flips the crop horizontally (u -> size - 1 - u, the same as flipping the map
     array), for left hands. Used for real data that comes with 2D keypoints (e.g. RHD).
+    Returns (uv56 (B, 21, 2), crop centres (B, 2) in image pixels, unmirrored).
     """
     t = torch.as_tensor(np.asarray(uv_px, np.float64))
     b = t.shape[0]
-    out = crop_keypoints(t, size, torch.full((b,), float(scale), dtype=t.dtype), torch.zeros(b, 2, dtype=t.dtype))
+    out, centre = crop_keypoints(t, size, torch.full((b,), float(scale), dtype=t.dtype),
+                                 torch.zeros(b, 2, dtype=t.dtype), return_centre=True)
     out = out.numpy()
     if mirror is not None:
         m = np.asarray(mirror, bool)
         out[m, :, 0] = (size - 1) - out[m, :, 0]
-    return out
+    return out, centre.numpy()
+
+
+def crop_centre_rays(crop_to_image: np.ndarray, K: np.ndarray, size: int = HEATMAP_SIZE) -> np.ndarray:
+    """Viewing rays (B, 3) through the crop centres, camera frame, for the ``ray`` argument of the estimator.
+
+    Args:
+        crop_to_image: (B, 2, 3) affines heatmap (u, v, 1) -> image pixels (``HandPose2D.crop_to_image``).
+        K: (3, 3) camera matrix.
+    """
+    a = np.asarray(crop_to_image, float).reshape(-1, 2, 3)
+    c = a[:, :, :2] @ np.array([size / 2.0, size / 2.0]) + a[:, :, 2]  # (B, 2) pixels
+    k = np.asarray(K, float)
+    return np.stack([(c[:, 0] - k[0, 2]) / k[0, 0], (c[:, 1] - k[1, 2]) / k[1, 1], np.ones(len(c))], -1)
