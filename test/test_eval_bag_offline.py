@@ -51,18 +51,6 @@ def _random_canonical(cfg):
     return Canonical3DEstimator(Canonical3DConfig(), net=Canonical3DNet())
 
 
-def test_heatmap_keypoints_inverts_the_crop_and_reads_mirroring() -> None:
-    kp = np.random.default_rng(0).uniform(100, 200, (21, 2))
-    box = np.array([90.0, 95.0, 210.0, 205.0])
-    for side in (HandSide.LEFT, HandSide.RIGHT):
-        ct = heatmap_crop(box, side, 1.25)
-        uv, mirrored = offline.heatmap_keypoints(kp, side, ct.crop_to_image, None, 1.25)
-        assert np.allclose(uv, ct.to_crop(kp)) and mirrored == (side == HandSide.LEFT)
-        uv2, m2 = offline.heatmap_keypoints(kp, side, None, box, 1.25)
-        assert np.allclose(uv2, uv) and m2 == mirrored
-    assert offline.heatmap_keypoints(kp, HandSide.RIGHT, None, None, 1.25) is None
-
-
 def test_isolated_mode_feeds_ground_truth(tmp_path: Path, monkeypatch, capsys) -> None:
     bag = write_bag(tmp_path / "iso", pred=False)
     monkeypatch.setattr(offline, "_make_pose", lambda cfg: ShiftPose())

@@ -38,39 +38,6 @@ class PipelineRun:
         return {k: (float(np.median(v)) if v else None) for k, v in self.timings_ms.items()}
 
 
-def _keypoint_box(kp: np.ndarray, vis: np.ndarray) -> "np.ndarray | None":
-    pts = np.asarray(kp, float)[np.asarray(vis) > 0]
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    if len(pts) < 2:
-        return None
-    lo, hi = pts.min(0), pts.max(0)
-    if np.any(hi - lo < 1.0):
-        return None
-    return np.array([lo[0], lo[1], hi[0], hi[1]])
-
-
-def heatmap_keypoints(kp: np.ndarray, side: HandSide, crop_to_image: "np.ndarray | None",
-                      box: "np.ndarray | None", crop_scale: float) -> "tuple[np.ndarray, bool] | None":
-    """Image keypoints (21, 2) -> (56x56 heatmap-frame keypoints (21, 2), mirrored?) for stage 3.
-
-    Uses the inverse of stage 2's ``crop_to_image`` when there is one (its mirroring read from the
-    affine's determinant), else the stage-2 heatmap crop of ``box``. None when neither is usable.
-    """
-    if crop_to_image is not None:
-        a = np.vstack([np.asarray(crop_to_image, float).reshape(2, 3), [0.0, 0.0, 1.0]])
-        if abs(np.linalg.det(a)) < 1e-12:
-            return None
-        inv = np.linalg.inv(a)[:2]
-        uv = np.asarray(kp, float) @ inv[:, :2].T + inv[:, 2]
-        return uv, bool(np.linalg.det(a[:2, :2]) < 0)
-    if box is None:
-        return None
-    from ..core.pose2d.backend import heatmap_crop
-
-    ct = heatmap_crop(np.asarray(box, float), side, crop_scale)
-    return ct.to_crop(np.asarray(kp, float)), bool(ct.mirrored)
-
-
 def _try(stage: str, notes: list[str], fn):
     try:
         return fn()
@@ -117,7 +84,6 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
     pose = _try("poses2d", notes, lambda: _make_pose(pose_config))
     canon = _try("canonical3d", notes, lambda: _make_canonical(canonical_config))
     tracker = _try("tracks", notes, lambda: _make_tracker(fit_config))
-    crop_scale = getattr(pose_config, "crop_scale", 1.25) if pose_config is not None else 1.25
     for stage, obj in (("segmentation", seg), ("poses2d", pose), ("canonical3d", canon), ("tracks", tracker)):
         if obj is not None:
             pred.present.add(stage)
@@ -152,7 +118,7 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
             if intr is None:
                 intr = CameraIntrinsics.estimate(image.shape[1], image.shape[0])
                 notes.append("no usable camera_info: intrinsics estimated (60 deg HFoV)")
-            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker, gt if isolated else None, crop_scale)
+            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker, gt if isolated else None)
             run.frames += 1
             if bar is not None:
                 bar.update(1)
@@ -206,7 +172,7 @@ def _timed(run: PipelineRun, stage: str, fn, default=None):
 
 
 def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntrinsics, seg, pose, canon,
-               tracker, gt: "SequenceData | None", crop_scale: float) -> None:
+               tracker, gt: "SequenceData | None") -> None:
     pred = run.predictions
     # Stage 1
     if gt is not None:
@@ -230,23 +196,16 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
                    if np.any(np.asarray(vis) > 0)]
     else:
         hands2d = [(HandSide(p.side), p.keypoints, p.confidence, p.crop_to_image) for p in poses]
-    # Stage 3
+    # Stage 3 (the node's code path: core.canonical3d.poses.predict_canonical, rays from K)
     canon_out: dict[HandSide, np.ndarray] = {}
     if canon is not None:
+        from ..core.canonical3d.poses import predict_canonical
+
         for side, kp, conf, crop in hands2d:
-            box = boxes.get(side)
-            if box is None:
-                box = _keypoint_box(kp, conf)
-            hk = heatmap_keypoints(kp, side, crop, box, crop_scale)
-            if hk is None:
-                continue
-            uv, mirrored = hk
-            joints = _timed(run, "canonical3d", lambda: canon.predict_from_keypoints(
-                uv[None], np.asarray(conf, float)[None], is_left=np.array([side == HandSide.LEFT]),
-                mirrored=mirrored))
-            if joints is None:
-                continue
-            canon_out[side] = np.asarray(joints[0], float)
+            hp = HandPose2D(side, np.asarray(kp, float), np.asarray(conf, float), crop_to_image=crop)
+            out = _timed(run, "canonical3d", lambda: predict_canonical(canon, [hp], intr))
+            if out:
+                canon_out[side] = np.asarray(out[0].joints, float)
         pred.canonical[stamp] = dict(canon_out)
     # Stage 4
     if tracker is not None:
@@ -262,4 +221,4 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
                 pred.joints[stamp].setdefault(HandSide(r.side), np.asarray(r.joints, float))
 
 
-__all__ = ["PipelineRun", "STAGES", "heatmap_keypoints", "run_pipeline_on_bag"]
+__all__ = ["PipelineRun", "STAGES", "run_pipeline_on_bag"]

@@ -1,0 +1,60 @@
+"""Stage 3 on stage-2 output: HandPose2D list (+ intrinsics) -> HandPose3DCanonical list.
+
+The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's mirroring
+of left hands), computes the crop-centre viewing rays from K, and calls the estimator. The node and the
+offline evaluation both use it.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from ..types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide
+from ..synth.heatmaps import crop_centre_rays
+from .backend import Canonical3DEstimator
+
+#: Crop scale used when a HandPose2D has no crop transform (same as stage 2's default).
+FALLBACK_CROP_SCALE = 1.25
+
+
+def heatmap_frame(pose: HandPose2D, crop_scale: float = FALLBACK_CROP_SCALE) -> tuple[np.ndarray, np.ndarray]:
+    """(21, 2) heatmap-frame keypoints and the (2, 3) crop-to-image affine of one hand.
+
+    Uses stage 2's ``crop_to_image`` when present (left hands mirrored), else the stage-2 heatmap crop of
+    the keypoints' box. InputError when neither is usable.
+    """
+    from ..pose2d.backend import heatmap_crop
+
+    kp = np.asarray(pose.keypoints, float)
+    if pose.crop_to_image is not None:
+        a = np.vstack([np.asarray(pose.crop_to_image, float).reshape(2, 3), [0.0, 0.0, 1.0]])
+        if abs(np.linalg.det(a)) < 1e-12:
+            raise InputError("crop_to_image is singular")
+        if (np.linalg.det(a[:2, :2]) < 0) != (HandSide(pose.side) == HandSide.LEFT):
+            raise InputError("crop_to_image must mirror left hands (and only them)")
+        inv = np.linalg.inv(a)[:2]
+        return kp @ inv[:, :2].T + inv[:, 2], a[:2]
+    valid = np.asarray(pose.confidence) > 0
+    if valid.sum() < 2:
+        raise InputError("fewer than 2 valid keypoints and no crop transform")
+    pts = kp[valid]
+    box = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max() + 1, pts[:, 1].max() + 1])
+    crop = heatmap_crop(box, pose.side, crop_scale)
+    return crop.to_crop(kp), crop.crop_to_image
+
+
+def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
+                      intrinsics: "CameraIntrinsics | None" = None) -> list[HandPose3DCanonical]:
+    """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the axis."""
+    if not poses:
+        return []
+    frames = [heatmap_frame(p) for p in poses]
+    uv = np.stack([f[0] for f in frames])
+    conf = np.stack([np.asarray(p.confidence, float) for p in poses])
+    is_left = np.array([HandSide(p.side) == HandSide.LEFT for p in poses])
+    ray = crop_centre_rays(np.stack([f[1] for f in frames]), intrinsics.K) if intrinsics is not None else None
+    joints = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
+    return [HandPose3DCanonical(p.side, j, np.asarray(p.confidence, float)) for p, j in zip(poses, joints)]
