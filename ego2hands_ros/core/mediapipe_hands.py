@@ -32,7 +32,31 @@ from .types import HandSide
 MODEL_PACKAGE = "hand_tracking"
 MODEL_FILE = "hand_landmarker.task"
 
-_LIVE: "weakref.WeakSet[MediaPipeHands]" = weakref.WeakSet()
+# MediaPipe's HandLandmarker closes itself in __del__, and a close that runs inside a garbage collection
+# can deadlock (seen: the main thread waiting forever on the task dispatcher's future). So every landmarker
+# is held here with a strong reference until it is closed at a safe point: explicitly by close(), after its
+# wrapper was collected (moved to _RETIRED by a finalizer, closed at the next _make), or at exit.
+_OPEN: "dict[int, object]" = {}
+_RETIRED: list = []
+
+
+def _retire(landmarkers: list) -> None:
+    """Finalizer of a collected wrapper: may run inside a GC, so it only queues (never closes)."""
+    _RETIRED.extend(landmarkers)
+    landmarkers.clear()
+
+
+def _close_landmarker(lm) -> None:
+    _OPEN.pop(id(lm), None)
+    try:
+        lm.close()
+    except Exception:  # noqa: BLE001 - already closed / interpreter shutting down: nothing to release
+        pass
+
+
+def _close_retired() -> None:
+    while _RETIRED:
+        _close_landmarker(_RETIRED.pop())
 
 
 def resolve_model_path(path: "str | Path | None" = None) -> Path:
@@ -98,13 +122,15 @@ class MediaPipeHands:
         self._image = None
         self._video = None
         self._last_ms: "int | None" = None
+        self._landmarkers: list = []
+        weakref.finalize(self, _retire, self._landmarkers)
         self._make(image=True)  # fail early on a bad model file
-        _LIVE.add(self)
 
     def _make(self, image: bool):
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
 
+        _close_retired()
         c = self.config
         opts = vision.HandLandmarkerOptions(
             base_options=BaseOptions(model_asset_path=str(self.model_path)),
@@ -118,6 +144,8 @@ class MediaPipeHands:
             raise ModelLoadError(f"MediaPipe could not load {self.model_path}: {err}. Give a valid "
                                  f"hand_landmarker.task bundle") from err
         del mp
+        _OPEN[id(lm)] = lm
+        self._landmarkers.append(lm)
         if image:
             self._image = lm
         else:
@@ -127,12 +155,9 @@ class MediaPipeHands:
     def close(self) -> None:
         """Release the MediaPipe graphs (also done at interpreter exit)."""
         with self._lock:
-            for lm in (self._image, self._video):
-                if lm is not None:
-                    try:
-                        lm.close()
-                    except Exception:  # already closed / interpreter shutting down: nothing to release
-                        pass
+            for lm in self._landmarkers:
+                _close_landmarker(lm)
+            self._landmarkers.clear()
             self._image = self._video = None
 
     def __enter__(self) -> "MediaPipeHands":
@@ -193,5 +218,5 @@ class MediaPipeHands:
 
 @atexit.register
 def _close_all() -> None:
-    for obj in list(_LIVE):
-        obj.close()
+    for lm in list(_OPEN.values()):
+        _close_landmarker(lm)
