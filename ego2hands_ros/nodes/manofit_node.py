@@ -73,6 +73,22 @@ class ManoFitNode(StageNode):
     def on_canonical(self, msg: HandPoses3DCanonical) -> None:
         self.sync.add(1, header_stamp(msg), msg)
 
+    def _meshes(self, results) -> "dict[int, tuple[np.ndarray, np.ndarray]] | None":
+        """MANO mesh vertices of the fitted hands (only with a MANO file: the open model has no mesh)."""
+        model = self.tracker.model
+        if getattr(model, "faces", None) is None or not results:
+            return None
+        import torch
+
+        with torch.no_grad():
+            t = lambda name: torch.as_tensor(np.stack([getattr(r, name) for r in results]), dtype=torch.float32)  # noqa: E731
+            out = model(t("shape"), t("pose"), t("global_orient"), t("transl"),
+                        is_left=torch.as_tensor([HandSide(r.side) == HandSide.LEFT for r in results]))
+        if out.vertices is None:
+            return None
+        return {k: (out.vertices[k].numpy(), model.faces_for(HandSide(r.side) == HandSide.LEFT).numpy())
+                for k, r in enumerate(results)}
+
     def on_reset(self) -> None:
         self.tracker.reset()
 
@@ -97,7 +113,8 @@ class ManoFitNode(StageNode):
             if not r.ok and r.state == "failed":
                 self.warn("fit_failed", f"{HandSide(r.side).name.lower()} hand: {r.message}")
         if self.marker_pub is not None:
-            self.marker_pub.publish(hand_markers(hdr, [r for r in results if r.ok]))
+            shown = [r for r in results if r.ok]
+            self.marker_pub.publish(hand_markers(hdr, shown, self._meshes(shown)))
         if self.image_pub is not None:
             img_msg = self._images.pop(stamp, None)
             if img_msg is not None:

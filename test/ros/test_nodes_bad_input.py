@@ -253,3 +253,33 @@ def test_one_clear_warning_per_reason(seg, capfd) -> None:
     lines = [ln for ln in err.splitlines() if "dropping message" in ln]
     assert len(lines) == 1, err
     assert "unsupported image encoding 'yuv422_weird'" in lines[0] and "WARN" in lines[0], lines[0]
+
+
+def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
+    """With a MANO file (here a small fake with MANO's keys), markers include the fitted mesh."""
+    import sys as _sys
+    from pathlib import Path as _Path
+
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from ego2hands_ros.nodes.manofit_node import ManoFitNode
+
+    _sys.path.insert(0, str(_Path(__file__).resolve().parents[1] / "core"))
+    from test_handmodel_mano import _fake_mano, _write
+
+    pkl = tmp_path / "MANO_RIGHT.pkl"
+    _write(pkl, _fake_mano())
+    with NodeHarness(ManoFitNode, params={"publish_annotated": False, "mano_path": str(pkl)},
+                     outputs={"hands/tracks": HandTracks, "hands/markers": MarkerArray}) as h:
+        h.wait_connected(MANOFIT_IN)
+        _send_info(h)
+        while h.node.intrinsics is None:
+            pass
+        _send_pair(h, next_stamp(), frame)
+        assert h.wait_for("hands/markers", 1, timeout=30)
+        tracks = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
+        markers = h.received["hands/markers"][-1].markers
+    ok = [t for t in tracks if t.state in ("new", "tracking")]
+    meshes = [m for m in markers if m.type == Marker.TRIANGLE_LIST]
+    assert ok and len(meshes) == len(ok)
+    assert all(len(m.points) == 50 * 3 and m.header.frame_id == "cam" for m in meshes)
