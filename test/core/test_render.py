@@ -195,3 +195,18 @@ def test_canonical_joints_shape():
     c = canonical_joints(j)
     assert c.shape == (4, 21, 3)
     np.testing.assert_allclose(np.linalg.norm(c[:, 0] - c[:, 9], axis=-1), 1.0)
+
+
+def test_ambient_occlusion_darkens_a_crease_not_a_flat_surface():
+    from ego2hands_ros.core.synth.render import ambient_occlusion
+
+    K = CameraIntrinsics.estimate(96, 72, 60.0)
+    depth = np.full((72, 96), np.inf, np.float32)
+    depth[20:52, 20:76] = 0.40  # a flat plate facing the camera
+    depth[20:52, 46:50] = 0.42  # a groove 2 cm deep, 4 px wide, in its middle
+    occ = ambient_occlusion(depth, K, radius_m=0.02)
+    assert occ.shape == depth.shape and occ.dtype == np.float32
+    assert occ[36, 48] > 0.3  # inside the groove: its walls are in front of it
+    assert occ[36, 28] == pytest.approx(0.0, abs=1e-6)  # flat part: nothing in front
+    assert np.all(occ[~np.isfinite(depth)] == 0) and occ.max() <= 1.0
+    assert not np.any(ambient_occlusion(np.full((8, 8), np.inf, np.float32), K))

@@ -66,7 +66,11 @@ class HandSurfaceConfig:
         (0.0095, 0.0085, 0.0075, 0.0067),   # ring
         (0.0085, 0.0075, 0.0067, 0.0060),   # pinky
     )
-    palm_flatten: float = 1.75       # stretch of the palm primitives along the palm normal (thinner palm)
+    # Scale of the palm primitives' space along the palm normal (> 1 thinner, < 1 thicker palm). 0.9 gives
+    # a palm about 24 mm thick at the knuckles and 78 mm broad (adult hands: 25-30 mm, 75-90 mm); the
+    # earlier 1.75 (17 mm, small knuckle balls sticking out) halved MediaPipe's detections of third-person
+    # and dorsal views (docs/synth.md).
+    palm_flatten: float = 0.9
     wrist_radius: float = 0.0170
     wrist_half_width: float = 0.0090  # lateral offset of the wrist-side ends of the palm's outer cones
     forearm_radius: float = 0.0235
@@ -514,13 +518,18 @@ def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics,
 def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppearance],
           palm_normals: list[np.ndarray], light: Light, rng: np.random.Generator, K: CameraIntrinsics,
           blur_sigma: float = 0.6, noise: "float | np.ndarray" = 2.0, skin_texture: float = 0.025,
-          sleeve_levels: int = 0) -> np.ndarray:
+          sleeve_levels: int = 0, occlusion: float = 0.0, occlusion_radius_m: float = 0.012,
+          wrap: float = 0.0, sky: float = 0.0) -> np.ndarray:
     """Shade the hit pixels over an (H, W, 3) uint8 background; returns (H, W, 3) uint8 RGB.
 
     ``noise`` is the std of Gaussian sensor noise (grey levels), or an (H, W, 3) float32 array to add
     (sequences pass crops of one precomputed noise field, which is much cheaper than drawing it);
     ``skin_texture`` is the relative std of a per-pixel brightness variation of the skin;
-    ``sleeve_levels`` > 0 posterises the sleeves' shading to that many levels (compresses better).
+    ``sleeve_levels`` > 0 posterises the sleeves' shading to that many levels (compresses better);
+    ``occlusion`` (0..1) darkens creases and contact regions by screen-space ambient occlusion of the
+    depth buffer (neighbours up to ``occlusion_radius_m`` away that lie in front of a pixel occlude it);
+    ``wrap`` > 0 wraps the diffuse term round the terminator (light scattered under the skin);
+    ``sky`` > 0 makes the ambient term brighter for normals facing up (light from above, a darker floor).
     """
     img = background.astype(np.float32).copy()
     hit = buf.hand >= 0
@@ -541,7 +550,7 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
             col[m == MAT_SLEEVE] = app.sleeve
             base[sel] = col
         ldir = np.asarray(light.direction, dtype=np.float64)
-        ndl = np.clip(n @ ldir, 0.0, 1.0)
+        ndl = np.clip((n @ ldir + wrap) / (1.0 + wrap), 0.0, 1.0)
         view = -np.stack([(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones(xs.size)], axis=1)
         view /= np.linalg.norm(view, axis=1, keepdims=True)
         half = view + ldir
@@ -549,12 +558,18 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
         spec = np.clip(np.einsum("ij,ij->i", n, half), 0.0, 1.0) ** light.shininess
         spec_w = np.where(mats == MAT_NAIL, 2.5, np.where(mats == MAT_SLEEVE, 0.3, 1.0))
         # Skin scatters light: shadows keep a reddish tint (cheap subsurface look).
-        lit = light.ambient + light.diffuse * ndl
+        amb = light.ambient * (1.0 + sky * (-n[:, 1])) if sky > 0 else light.ambient
+        ao = ambient_occlusion(buf.depth, K, occlusion_radius_m)[ys, xs] if occlusion > 0 else None
+        lit = amb + light.diffuse * ndl
+        if ao is not None:
+            lit = lit * (1.0 - occlusion * ao)
         if sleeve_levels > 0:
             sl = mats == MAT_SLEEVE
             lit[sl] = np.round(lit[sl] * sleeve_levels) / sleeve_levels
             spec_w[sl] = 0.0
         tint = np.array([1.0, 0.93, 0.9]) + np.array([0.0, 0.07, 0.1]) * np.clip(lit, 0, 1)[:, None]
+        if ao is not None:
+            spec = spec * (1.0 - ao)
         col = base * lit[:, None] * tint + 255.0 * light.specular * (spec * spec_w)[:, None]
         # Small-scale skin texture.
         if skin_texture > 0:
@@ -567,3 +582,48 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
     elif noise > 0:
         img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(noise)
     return np.clip(img + 0.5, 0, 255).astype(np.uint8)
+
+
+#: Screen-space sample directions of :func:`ambient_occlusion` (unit vectors, 8 around the circle).
+_AO_DIRS = np.stack([np.cos(np.arange(8) * np.pi / 4 + 0.3), np.sin(np.arange(8) * np.pi / 4 + 0.3)], axis=1)
+
+
+def ambient_occlusion(depth: np.ndarray, K: CameraIntrinsics, radius_m: float = 0.012,
+                      steps: tuple[float, ...] = (0.35, 0.7, 1.0)) -> np.ndarray:
+    """(H, W) float32 occlusion in [0, 1] of a depth buffer (inf: background), 0 where nothing was hit.
+
+    Screen-space ambient occlusion: a pixel at depth ``z`` is sampled along 8 directions at distances
+    ``steps * radius_m`` (converted to pixels at the median depth of the hit pixels); a sample that lies
+    in front of it by ``dz`` in (0, 3 radius) occludes it by ``min(dz / radius, 1)``, fading out beyond.
+    That darkens the gaps between fingers, the palm under curled fingers and a hand behind another one.
+    """
+    hit = np.isfinite(depth)
+    occ = np.zeros(depth.shape, np.float32)
+    if not np.any(hit):
+        return occ
+    ys, xs = np.nonzero(hit)
+    pad = int(np.ceil(radius_m * max(K.fx, K.fy) / max(float(np.min(depth[hit])), 0.05))) + 2
+    y0, y1 = max(int(ys.min()) - pad, 0), min(int(ys.max()) + pad + 1, depth.shape[0])
+    x0, x1 = max(int(xs.min()) - pad, 0), min(int(xs.max()) + pad + 1, depth.shape[1])
+    d = depth[y0:y1, x0:x1].astype(np.float32)
+    d = np.where(np.isfinite(d), d, np.float32(1e3))
+    z_ref = float(np.median(depth[hit]))
+    r_px = radius_m * max(K.fx, K.fy) / max(z_ref, 0.05)
+    big = np.pad(d, pad, mode="edge")
+    acc = np.zeros_like(d)
+    r = np.float32(radius_m)
+    count = 0
+    for s in steps:
+        for dx, dy in _AO_DIRS:
+            ox = int(round(dx * s * r_px))
+            oy = int(round(dy * s * r_px))
+            if ox == 0 and oy == 0:
+                continue
+            nb = big[pad + oy:pad + oy + d.shape[0], pad + ox:pad + ox + d.shape[1]]
+            dz = d - nb
+            acc += np.where(dz < 3.0 * r, np.minimum(np.maximum(dz, 0.0) / r, 1.0), 0.0)
+            count += 1
+    if count:
+        occ[y0:y1, x0:x1] = acc / np.float32(count)
+    occ[~hit] = 0.0
+    return occ

@@ -53,6 +53,9 @@ class SequenceConfig:
     noise_std: float = 2.0  # sensor noise (grey levels)
     skin_texture: float = 0.025  # relative per-pixel brightness variation of the skin
     sleeve_levels: int = 0  # > 0: posterised sleeve shading (smaller compressed bags)
+    occlusion: float = 0.0  # screen-space ambient occlusion strength (creases, contact shadows)
+    wrap: float = 0.0  # wrapped diffuse lighting (light under the skin)
+    sky: float = 0.0  # ambient brighter from above
     start_ns: int = 0
     surface: HandSurfaceConfig = field(default_factory=HandSurfaceConfig)
 
@@ -281,7 +284,8 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
             ny, nx = (int(v) for v in rng.integers(0, noise_pad, 2))
             noise = noise_field[ny:ny + K.height, nx:nx + K.width]
         image = shade(buf, bg, apps, palm_normals, light, rng, K, config.blur_sigma, noise,
-                      config.skin_texture, config.sleeve_levels)
+                      config.skin_texture, config.sleeve_levels, occlusion=config.occlusion, wrap=config.wrap,
+                      sky=config.sky)
         mask = np.zeros((K.height, K.width), np.uint8)
         skin = (buf.hand >= 0) & (buf.material != MAT_SLEEVE)
         hands = []
