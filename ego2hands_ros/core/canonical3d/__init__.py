@@ -4,7 +4,7 @@ Public API::
 
     from ego2hands_ros.core.canonical3d import Canonical3DConfig, Canonical3DEstimator
     est = Canonical3DEstimator(Canonical3DConfig(view="ego"))
-    joints = est.predict_from_keypoints(uv56, confidence, is_left)   # (B, 21, 3)
+    joints = est.predict_from_keypoints(uv56, confidence, is_left, ray=crop_centre_rays(crop_to_image, K))
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ from __future__ import annotations
 from .backend import Canonical3DConfig, Canonical3DEstimator
 from .model import DEFAULT_NET, PAPER_NET, Canonical3DNet, Canonical3DNetConfig, normalise_canonical
 from .weights import default_weights_path, load_weights, map_public_state_dict, save_weights
+from ..synth.heatmaps import crop_centre_rays
 
 __all__ = [
     "Canonical3DConfig", "Canonical3DEstimator", "Canonical3DNet", "Canonical3DNetConfig", "DEFAULT_NET",
     "PAPER_NET", "normalise_canonical", "default_weights_path", "load_weights", "map_public_state_dict",
-    "save_weights",
+    "save_weights", "crop_centre_rays",
 ]
