@@ -183,14 +183,16 @@ class StampSync:
 
 
 def run_node(node_cls, args=None) -> None:
-    """Console-script main: spin one node on a multithreaded executor until shutdown."""
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    """Console-script main: spin one node until shutdown (inference runs on the node's worker thread)."""
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=args)
     node = None
     try:
         node = node_cls()
-        ex = MultiThreadedExecutor(num_threads=2)
+        # Callbacks only hand work to the node's worker thread, so one executor thread is enough, and
+        # rclpy's MultiThreadedExecutor costs noticeably more CPU per message.
+        ex = SingleThreadedExecutor()
         ex.add_node(node)
         ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
