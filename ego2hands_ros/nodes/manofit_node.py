@@ -1,7 +1,8 @@
 """Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks, markers, annotated image.
 
 Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``
-(the newest is used) and, when ``publish_annotated`` is true, ``camera/image_raw``. Publishes
+(the newest is used) and, when ``publish_annotated`` is true and ``hands/annotated`` has a subscriber,
+``camera/image_raw``. Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
 ``publish_annotated`` and ``publish_markers``.
@@ -50,9 +51,21 @@ class ManoFitNode(StageNode):
         self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS)
         self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)
         self.create_subscription(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        # The annotated image needs every camera frame: subscribe to them only while someone listens.
+        self._image_sub = None
         if self.publish_annotated:
-            self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+            self._update_image_subscription()
+            self.create_timer(1.0, self._update_image_subscription)
         self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+
+    def _update_image_subscription(self) -> None:
+        wanted = self.image_pub.get_subscription_count() > 0
+        if wanted and self._image_sub is None:
+            self._image_sub = self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        elif not wanted and self._image_sub is not None:
+            self.destroy_subscription(self._image_sub)
+            self._image_sub = None
+            self._images.clear()
 
     def on_info(self, msg: CameraInfo) -> None:
         try:

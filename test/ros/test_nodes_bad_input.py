@@ -276,10 +276,39 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
         while h.node.intrinsics is None:
             pass
         _send_pair(h, next_stamp(), frame)
-        assert h.wait_for("hands/markers", 1, timeout=30)
+        # the two topics may arrive in either order
+        assert h.wait_for("hands/markers", 1, timeout=30) and h.wait_for("hands/tracks", 1, timeout=30)
         tracks = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
         markers = h.received["hands/markers"][-1].markers
     ok = [t for t in tracks if t.state in ("new", "tracking")]
     meshes = [m for m in markers if m.type == Marker.TRIANGLE_LIST]
     assert ok and len(meshes) == len(ok)
     assert all(len(m.points) == 50 * 3 and m.header.frame_id == "cam" for m in meshes)
+
+
+def test_manofit_annotated_image_only_while_subscribed(frame) -> None:
+    """hands/annotated: the camera images are subscribed while someone listens, and annotated frames come out."""
+    import time as _time
+
+    from ego2hands_ros.nodes.manofit_node import ManoFitNode
+
+    with NodeHarness(ManoFitNode, params={"publish_annotated": True},
+                     outputs={"hands/tracks": HandTracks, "hands/annotated": Image}) as h:
+        h.wait_connected(MANOFIT_IN)
+        deadline = _time.monotonic() + 10
+        while h.node._image_sub is None and _time.monotonic() < deadline:
+            _time.sleep(0.05)
+        assert h.node._image_sub is not None, "the image subscription should follow the annotated subscriber"
+        h.wait_connected({"camera/image_raw": Image})
+        _send_info(h)
+        while h.node.intrinsics is None:
+            pass
+        stamp = next_stamp()
+        img = np.zeros((K.height, K.width, 3), np.uint8)
+        h.publish("camera/image_raw", Image, msgconv.image_msg(F, img, hdr(stamp)))
+        _time.sleep(0.2)
+        _send_pair(h, stamp, frame)
+        assert h.wait_for("hands/annotated", 1, timeout=30)
+        out = msgconv.image_to_array(h.received["hands/annotated"][-1])
+        assert out.shape == img.shape and out.any(), "skeletons are drawn on the image"
+        assert msgconv.stamp_ns(h.received["hands/annotated"][-1].header) == stamp
