@@ -34,6 +34,9 @@ def add_arguments(p) -> None:
                    help="folder of photos/videos to use as backgrounds half of the time (default: procedural only)")
     p.add_argument("--background-kinds", metavar="K1,K2",
                    help="procedural kinds to draw from: gradient,noise,stripes,blobs,flat (default all)")
+    p.add_argument("--archetypes", metavar="A1,A2",
+                   help="pose archetypes to sample (e.g. open,point,pinch; 'interaction' = the XR gesture mix); "
+                        "default: the full prior")
     p.add_argument("--noise", type=float, default=2.0, help="sensor noise std in grey levels (default 2)")
     p.add_argument("--check-mediapipe", action="store_true",
                    help="also run MediaPipe's HandLandmarker on every frame and report how often it finds the hands")
@@ -187,10 +190,17 @@ def _accumulate(total, part) -> None:
 def run(args) -> int:
     w, h = parse_size(args.size)
     kinds = tuple(k.strip() for k in args.background_kinds.split(",") if k.strip()) if args.background_kinds else None
+    extra = {}
+    if args.archetypes:
+        from ..core.synth.sampler import INTERACTION_ARCHETYPES
+
+        names = tuple(a.strip() for a in args.archetypes.split(",") if a.strip())
+        extra["archetypes"] = INTERACTION_ARCHETYPES if names == ("interaction",) else names
     res = write_synth_bag(args.output, frames=args.frames, width=w, height=h, fps=args.fps, seed=args.seed,
                           view=args.view, mano=args.mano, start_time_s=args.start_time, hfov_deg=args.hfov,
                           backgrounds=args.backgrounds, background_kinds=kinds, noise_std=args.noise,
-                          overwrite=args.overwrite, progress=not args.quiet, check_mediapipe=args.check_mediapipe)
+                          overwrite=args.overwrite, progress=not args.quiet, check_mediapipe=args.check_mediapipe,
+                          **extra)
     print(f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {w}x{h}, model {res.model}, "
           f"{1000 * res.seconds / max(res.frames, 1):.0f} ms/frame")
     if res.mediapipe is not None:

@@ -112,3 +112,19 @@ def test_crop_image_keypoints_mirror():
     np.testing.assert_allclose(a[1, :, 0], 55 - b[1, :, 0])
     span = b.max(1) - b.min(1)
     np.testing.assert_allclose(span.max(-1), 56 / 1.5)
+
+
+def test_archetype_selection_restricts_the_mixture() -> None:
+    from ego2hands_ros.core.errors import InputError
+    from ego2hands_ros.core.synth.sampler import (ARCHETYPE_NAMES, INTERACTION_ARCHETYPES, SamplerConfig,
+                                                  sample_hand_poses)
+
+    s = sample_hand_poses(300, "ego", 0, cfg=SamplerConfig(archetypes=INTERACTION_ARCHETYPES))
+    names = {ARCHETYPE_NAMES[a] for a in s.archetype}
+    assert names <= set(INTERACTION_ARCHETYPES) and len(names) >= 5
+    only_free = sample_hand_poses(50, "ego", 0, cfg=SamplerConfig(archetypes=("free",)))
+    assert {ARCHETYPE_NAMES[a] for a in only_free.archetype} == {"free"}
+    import pytest
+
+    with pytest.raises(InputError, match="unknown archetypes"):
+        sample_hand_poses(5, "ego", 0, cfg=SamplerConfig(archetypes=("jazz_hands",)))

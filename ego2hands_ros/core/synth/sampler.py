@@ -92,7 +92,13 @@ class SamplerConfig:
     shape_std: float = 1.0
     shape_clip: float = 2.0
     left_prob: float = 0.5
+    # Restrict the mixture to these ARCHETYPE_NAMES (equal weights; "free" keeps free_weight); None: all.
+    archetypes: "tuple[str, ...] | None" = None
 
+
+#: A mix of the open and gesture archetypes used for hand interaction (XR, pointing, pinch selection).
+INTERACTION_ARCHETYPES: tuple[str, ...] = ("open", "spread", "relaxed", "point", "pinch", "ok", "v_sign", "three",
+                                           "horns")
 
 DEFAULT_SAMPLER = SamplerConfig()
 
@@ -173,6 +179,16 @@ def sample_articulation(n: int, rng: np.random.Generator, cfg: SamplerConfig = D
     k = len(ARCHETYPES)
     probs = np.full(k + 1, (1.0 - cfg.free_weight) / k)
     probs[FREE] = cfg.free_weight
+    if cfg.archetypes is not None:
+        unknown = sorted(set(cfg.archetypes) - set(ARCHETYPE_NAMES))
+        if unknown or not cfg.archetypes:
+            raise InputError(f"unknown archetypes {unknown or '(none given)'}: choose from {', '.join(ARCHETYPE_NAMES)}")
+        chosen = [ARCHETYPE_NAMES.index(a) for a in cfg.archetypes if a != "free"]
+        probs = np.zeros(k + 1)
+        free_w = cfg.free_weight if "free" in cfg.archetypes else 0.0
+        if chosen:
+            probs[chosen] = (1.0 - free_w) / len(chosen)
+        probs[FREE] = free_w if chosen else 1.0
     arch = rng.choice(k + 1, size=n, p=probs)
     table = list(ARCHETYPES.values())
     curl = np.zeros((n, 4))

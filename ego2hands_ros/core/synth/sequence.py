@@ -57,6 +57,7 @@ class SequenceConfig:
     wrap: float = 0.0  # wrapped diffuse lighting (light under the skin)
     sky: float = 0.0  # ambient brighter from above
     start_ns: int = 0
+    archetypes: "tuple[str, ...] | None" = None  # pose archetypes of the sampler (None: the full prior)
     surface: HandSurfaceConfig = field(default_factory=HandSurfaceConfig)
 
 
@@ -159,11 +160,11 @@ def _place(K: CameraIntrinsics, joints: np.ndarray, mcp: np.ndarray, rng: np.ran
     return p
 
 
-def _keyframes(n_key: int, view: str, rng: np.random.Generator):
+def _keyframes(n_key: int, view: str, rng: np.random.Generator, archetypes: "tuple[str, ...] | None" = None):
     from .sampler import SamplerConfig, sample_hand_poses
 
-    left = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=1.0))
-    right = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=0.0))
+    left = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=1.0, archetypes=archetypes))
+    right = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=0.0, archetypes=archetypes))
     return left, right
 
 
@@ -213,7 +214,7 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
     for c in range(n_chunks):
         g = np.random.default_rng([int(seed), 1, c])
         gaps.append(g.uniform(lo, hi, KEY_CHUNK))
-        lft, rgt = _keyframes(KEY_CHUNK, view, g)
+        lft, rgt = _keyframes(KEY_CHUNK, view, g, config.archetypes)
         lefts.append(lft)
         rights.append(rgt)
         key_rngs.extend([g] * KEY_CHUNK)
