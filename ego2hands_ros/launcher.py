@@ -161,7 +161,9 @@ def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=N
     nodes = []
     try:
         nodes = [classes[n](context=context) for n in NODES]
-        ex = MultiThreadedExecutor(num_threads=4, context=context)
+        # Callbacks only queue work for each node's worker thread; two executor threads keep one slow
+        # callback from delaying the others without the GIL churn of one thread per node.
+        ex = MultiThreadedExecutor(num_threads=2, context=context)
         for n in nodes:
             ex.add_node(n)
         if ready is not None:
