@@ -190,3 +190,16 @@ def test_ray_rotates_output_to_camera_axes():
     np.testing.assert_allclose(crop_centre_rays(a, np.array([[500, 0, 100], [0, 500, 80], [0, 0, 1.0]])), [[0, 0, 1]])
     with pytest.raises(Exception, match="ray"):
         est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, -1.0]] * 2)
+
+
+def test_fused_inference_matches_plain():
+    from ego2hands_ros.core.canonical3d.backend import fuse_for_inference
+
+    torch.manual_seed(1)
+    net = Canonical3DNet(TINY)
+    net.train()
+    net(torch.rand(8, 21, 56, 56))  # move BN running statistics away from the identity
+    net.eval()
+    x = torch.rand(3, 21, 56, 56)
+    with torch.no_grad():
+        torch.testing.assert_close(fuse_for_inference(net)(x), net(x), atol=1e-4, rtol=1e-4)

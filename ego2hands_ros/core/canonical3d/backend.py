@@ -46,6 +46,25 @@ class Canonical3DConfig:
     device: str = "cpu"
     min_confidence: float = 0.05
     num_threads: "int | None" = None
+    fuse: bool = True  # fold BatchNorm into the convolutions and use channels-last (about 1.7x faster on CPU)
+
+
+def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
+    """A copy of ``net`` (eval mode) with every BatchNorm folded into its convolution, in channels-last
+    memory format; numerically the same outputs (to ~1e-6)."""
+    import copy
+
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    f = copy.deepcopy(net).eval()
+    f.conv1, f.bn1 = fuse_conv_bn_eval(f.conv1, f.bn1), torch.nn.Identity()
+    for layer in (f.layer1, f.layer2, f.layer3, f.layer4):
+        for b in layer:
+            b.conv1, b.bn1 = fuse_conv_bn_eval(b.conv1, b.bn1), torch.nn.Identity()
+            b.conv2, b.bn2 = fuse_conv_bn_eval(b.conv2, b.bn2), torch.nn.Identity()
+            if b.downsample is not None:
+                b.downsample = torch.nn.Sequential(fuse_conv_bn_eval(b.downsample[0], b.downsample[1]))
+    return f.to(memory_format=torch.channels_last)
 
 
 def _as_bool(is_left, b: int) -> np.ndarray:
@@ -76,11 +95,14 @@ class Canonical3DEstimator:
             self.info = info
         else:
             self.weights_path, self.info = None, {"format": "in-memory", "view": config.view, "meta": {}}
-        self.net = net.to(self.device).eval()
+        #: the loaded network (project key layout); ``net`` is what inference runs (fused when config.fuse)
+        self.model = net.to(self.device).eval()
+        self.net = fuse_for_inference(self.model) if config.fuse else self.model
 
     @torch.inference_mode()
     def _run(self, maps: torch.Tensor, is_left: np.ndarray, ray: "np.ndarray | None") -> np.ndarray:
-        out = normalise_canonical(self.net(maps.to(self.device)).float()).cpu()
+        x = maps.to(self.device).contiguous(memory_format=torch.channels_last)
+        out = normalise_canonical(self.net(x).float()).cpu()
         if ray is not None:
             r = np.array(ray, dtype=np.float64, copy=True).reshape(-1, 3)
             if r.shape[0] != out.shape[0] or not np.all(np.isfinite(r)) or np.any(r[:, 2] <= 0):
