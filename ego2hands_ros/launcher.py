@@ -33,6 +33,25 @@ class PipelineOptions:
     params: dict[str, dict[str, str]] = field(default_factory=dict)  # node -> {name: value}
     use_profile: bool = True  # the Fast DDS profile in config/ (large images over shared memory)
     log_level: str = "info"
+    cpu_affinity: str = "auto"  # 'auto': segmentation_node gets a CPU of its own; 'none': no pinning
+
+
+def cpu_plan(mode: str = "auto", cpus: "set[int] | None" = None) -> dict[str, set[int]]:
+    """Which CPUs each node process may use.
+
+    MediaPipe in the segmentation node is the pipeline's serial bottleneck and runs on about one core;
+    giving it a core of its own keeps the light stages (and their DDS threads) from preempting it. On a
+    2-core machine this raised throughput from ~28 to ~30 fps at 30 Hz input (see README, Figures).
+    With fewer than 2 usable CPUs, or mode 'none', nothing is pinned.
+    """
+    if mode not in ("auto", "none"):
+        raise ValueError(f"cpu_affinity must be 'auto' or 'none', got {mode!r}")
+    cpus = set(os.sched_getaffinity(0)) if cpus is None else set(cpus)
+    if mode == "none" or len(cpus) < 2:
+        return {}
+    first = min(cpus)
+    rest = cpus - {first}
+    return {node: ({first} if node == "segmentation_node" else rest) for node in NODES}
 
 
 def ros_args(node: str, opts: PipelineOptions) -> list[str]:
@@ -74,6 +93,7 @@ class ProcessPipeline:
         self.log_dir = log_dir
         self.nodes = nodes
         self._logs = []
+        self.affinity = cpu_plan(opts.cpu_affinity)
 
     def start(self) -> "ProcessPipeline":
         env = child_env(self.opts)
@@ -84,13 +104,16 @@ class ProcessPipeline:
     def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
         env = env or child_env(self.opts)
         cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)]
+        cpus = self.affinity.get(node)
+        # Set in the child before exec, so every thread it ever starts inherits it.
+        pre = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             out = open(self.log_dir / f"{node}.log", "ab")
             self._logs.append(out)
-            p = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT)
+            p = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pre)
         else:
-            p = subprocess.Popen(cmd, env=env)
+            p = subprocess.Popen(cmd, env=env, preexec_fn=pre)
         self.procs[node] = p
         return p
 

@@ -24,6 +24,8 @@ def add_arguments(p) -> None:
     p.add_argument("-p", "--param", type=_param, action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="override a parameter, e.g. manofit_node:solver:=adam")
     p.add_argument("--no-dds-profile", action="store_true", help="do not use config/fastdds.xml")
+    p.add_argument("--cpu-affinity", choices=("auto", "none"), default="auto",
+                   help="auto (default): segmentation_node gets a CPU of its own (processes mode only)")
     p.add_argument("--log-level", default="info")
 
 
@@ -38,7 +40,7 @@ def options(args):
         params.setdefault(node, {})[name] = value
     return PipelineOptions(image_topic=args.image_topic, camera_info_topic=args.camera_info_topic,
                            namespace=args.namespace, params=params, use_profile=not args.no_dds_profile,
-                           log_level=args.log_level)
+                           log_level=args.log_level, cpu_affinity=args.cpu_affinity)
 
 
 def run(args) -> int:
