@@ -153,14 +153,19 @@ class ProcessPipeline:
         self.stop()
 
 
-def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=None, stop_event=None) -> None:
-    """All four nodes in this process on one MultiThreadedExecutor (same parameters and remaps).
+def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=None, stop_event=None,
+                 executor: str = "single") -> None:
+    """All four nodes in this process on one executor (same parameters and remaps).
+
+    Each node's inference runs on its own worker thread either way. ``executor='multi'`` uses rclpy's
+    MultiThreadedExecutor for the callbacks too; on the 2-core bench it was 3-15 fps against ~28 fps for
+    the default 'single', because its spin loop busy-waits in Python and starves the workers of the GIL.
 
     Parameter files and remaps are applied through a shared ``--ros-args`` list; per-node ``-p``
     overrides use the ``node:param:=value`` form of ROS 2 parameter arguments.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 
     from .nodes.canonical3d_node import Canonical3DNode
     from .nodes.manofit_node import ManoFitNode
@@ -184,9 +189,13 @@ def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=N
     nodes = []
     try:
         nodes = [classes[n](context=context) for n in NODES]
-        # Callbacks only queue work for each node's worker thread; two executor threads keep one slow
-        # callback from delaying the others without the GIL churn of one thread per node.
-        ex = MultiThreadedExecutor(num_threads=2, context=context)
+        # Callbacks only queue work for each node's worker thread, so one executor thread serves all four
+        # nodes; rclpy's MultiThreadedExecutor spin loop busy-waits in Python (profiled: half the
+        # process's samples) and starves the workers of the GIL.
+        if executor not in ("single", "multi"):
+            raise ValueError(f"executor must be 'single' or 'multi', got {executor!r}")
+        ex = SingleThreadedExecutor(context=context) if executor == "single" else \
+            MultiThreadedExecutor(num_threads=4, context=context)
         for n in nodes:
             ex.add_node(n)
         if ready is not None:

@@ -24,6 +24,9 @@ def add_arguments(p) -> None:
     p.add_argument("-p", "--param", type=_param, action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="override a parameter, e.g. manofit_node:solver:=adam")
     p.add_argument("--no-dds-profile", action="store_true", help="do not use config/fastdds.xml")
+    p.add_argument("--executor", choices=("single", "multi"), default="single",
+                   help="--composed: executor for the callbacks (inference always runs on per-node worker "
+                        "threads); 'multi' = rclpy's MultiThreadedExecutor, measured much slower")
     p.add_argument("--cpu-affinity", choices=("auto", "none"), default="auto",
                    help="auto (default): segmentation_node gets a CPU of its own (processes mode only)")
     p.add_argument("--log-level", default="info")
@@ -53,7 +56,7 @@ def run(args) -> int:
     opts = options(args)
     if args.composed:
         os.environ.update(child_env(opts))
-        run_composed(opts)
+        run_composed(opts, executor=args.executor)
         return 0
     pipe = ProcessPipeline(opts).start()
     stop = {"flag": False}
