@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..core.errors import BagError
 from .reader import BagReader
-from .rosutil import message_class
+from .rosutil import message_class, signal_safe_node
 
 
 @dataclass(frozen=True)
@@ -50,18 +49,8 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
 
     import rclpy
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = {"flag": False}
-
-    def on_signal(signum, frame):  # noqa: ARG001
-        stop["flag"] = True
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(opts.node_name, context=context)
-    try:
+    with signal_safe_node(opts.node_name) as (_context, node, stop):
         qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
         pubs = {t: node.create_publisher(classes[t], opts.remaps.get(t, t), qos) for t in topics}
@@ -73,7 +62,7 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
         time.sleep(opts.delay_s)
         if opts.wait_for_subscribers_s > 0:
             deadline = time.monotonic() + opts.wait_for_subscribers_s
-            while time.monotonic() < deadline and not stop["flag"]:
+            while time.monotonic() < deadline and not stop.is_set:
                 if all(p.get_subscription_count() >= opts.min_subscribers.get(t, 1) for t, p in pubs.items()):
                     break
                 time.sleep(0.05)
@@ -86,10 +75,10 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
         start_ns = (reader.start_ns or 0) + int(opts.start_offset_s * 1e9)
         loops = 0
         t_begin = time.monotonic()
-        while not stop["flag"]:
+        while not stop.is_set:
             t0 = time.monotonic()
             for raw in reader.messages(topics, start_ns=start_ns):
-                if stop["flag"]:
+                if stop.is_set:
                     break
                 target = t0 + (raw.log_time_ns - start_ns) / 1e9 / opts.rate
                 delay = target - time.monotonic()
@@ -111,8 +100,3 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
             if all(p.wait_for_all_acked(rclpy.duration.Duration(seconds=0.1)) for p in pubs.values()):
                 break
         return PlayStats(counts, time.monotonic() - t_begin, loops)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for s, h in old.items():
-            signal.signal(s, h)

@@ -6,13 +6,12 @@ the bag; the signal only ends the spin loop, after which the file is finalised a
 
 from __future__ import annotations
 
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.errors import BagError
-from .rosutil import message_class
+from .rosutil import message_class, signal_safe_node
 from .typestore import get_typestore
 from .writer import BagWriter
 
@@ -42,93 +41,89 @@ class RecordStats:
 def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
     if not opts.topics and not opts.all_topics:
         raise BagError("give the topics to record (or --all)")
-    import rclpy
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
+    from rclpy.executors import SingleThreadedExecutor
 
     store = get_typestore()
     writer = BagWriter(out, overwrite=opts.overwrite)
-    stop = {"flag": False}
-
-    def on_signal(signum, frame):  # noqa: ARG001
-        stop["flag"] = True
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(opts.node_name, context=context)
-    from rclpy.executors import SingleThreadedExecutor
-
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     subs = {}
     total = {"n": 0}
     warned: set[str] = set()
     t_begin = time.monotonic()
     ok = False
     try:
-        def subscribe_new() -> None:
-            for name, types in node.get_topic_names_and_types():
-                if name in subs or name in IGNORED_TOPICS:
-                    continue
-                if not opts.all_topics and name not in opts.topics:
-                    continue
-                msgtype = types[0]
-                if msgtype not in store.fielddefs:
-                    if name not in warned:
-                        log(f"warning: {name}: unknown message type {msgtype}, not recorded")
-                        warned.add(name)
-                    continue
-                try:
-                    cls = message_class(msgtype)
-                except BagError as err:
-                    if name not in warned:
-                        log(f"warning: {name}: {err}")
-                        warned.add(name)
-                    continue
-                infos = node.get_publishers_info_by_topic(name)
-                best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
-                qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
-                                 reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
-                writer.add_topic(name, msgtype)
-
-                def callback(data: bytes, topic=name) -> None:
-                    # Stamp with the receive time, as ros2 bag record does.
-                    writer.write(topic, time.time_ns(), data)
-                    total["n"] += 1
-                    if opts.max_messages is not None and total["n"] >= opts.max_messages:
-                        stop["flag"] = True
-
-                subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
-                log(f"recording {name} [{msgtype}]")
-            wanted = set(opts.ready_topics if opts.ready_topics is not None else opts.topics)
-            if opts.ready_file and wanted and wanted <= set(subs):
-                Path(opts.ready_file).touch()
-
-        next_scan = 0.0
-        while not stop["flag"]:
-            now = time.monotonic()
-            if now >= next_scan:
-                subscribe_new()
-                next_scan = now + 0.2
-            if opts.duration_s is not None and now - t_begin >= opts.duration_s:
-                break
-            executor.spin_once(timeout_sec=0.05)
-        # Drain what has already arrived, then finalise.
-        end = time.monotonic() + 0.3
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
+        with signal_safe_node(opts.node_name) as (context, node, stop):
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            try:
+                _record_loop(opts, node, executor, writer, store, subs, total, warned, stop, t_begin, log)
+            finally:
+                for sub in subs.values():
+                    node.destroy_subscription(sub)
+                executor.shutdown()
         ok = True
     finally:
-        for s in subs.values():
-            node.destroy_subscription(s)
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for s, h in old.items():
-            signal.signal(s, h)
         if ok:
             writer.close()
         else:
             writer.abort()
     return RecordStats(Path(out), dict(writer.counts), time.monotonic() - t_begin)
+
+
+def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, subs: dict, total: dict,
+                 warned: set, stop, t_begin: float, log) -> None:
+    """Subscribe to the wanted topics as they appear and spin until stopped; messages are written in
+    the callbacks, so everything received is in the bag."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    def subscribe_new() -> None:
+        for name, types in node.get_topic_names_and_types():
+            if name in subs or name in IGNORED_TOPICS:
+                continue
+            if not opts.all_topics and name not in opts.topics:
+                continue
+            msgtype = types[0]
+            if msgtype not in store.fielddefs:
+                if name not in warned:
+                    log(f"warning: {name}: unknown message type {msgtype}, not recorded")
+                    warned.add(name)
+                continue
+            try:
+                cls = message_class(msgtype)
+            except BagError as err:
+                if name not in warned:
+                    log(f"warning: {name}: {err}")
+                    warned.add(name)
+                continue
+            infos = node.get_publishers_info_by_topic(name)
+            best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
+            qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
+                             reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+            writer.add_topic(name, msgtype)
+
+            def callback(data: bytes, topic=name) -> None:
+                # Stamp with the receive time, as ros2 bag record does.
+                writer.write(topic, time.time_ns(), data)
+                total["n"] += 1
+                if opts.max_messages is not None and total["n"] >= opts.max_messages:
+                    stop.set()
+
+            subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
+            log(f"recording {name} [{msgtype}]")
+        wanted = set(opts.ready_topics if opts.ready_topics is not None else opts.topics)
+        if opts.ready_file and wanted and wanted <= set(subs):
+            Path(opts.ready_file).touch()
+
+    next_scan = 0.0
+    while not stop.is_set:
+        now = time.monotonic()
+        if now >= next_scan:
+            subscribe_new()
+            next_scan = now + 0.2
+        if opts.duration_s is not None and now - t_begin >= opts.duration_s:
+            break
+        executor.spin_once(timeout_sec=0.05)
+    # Drain what has already arrived, then finalise.
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+

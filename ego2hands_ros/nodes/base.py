@@ -18,7 +18,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from ..core.errors import Ego2HandsError
+from .. import msgconv
+from ..core.errors import CalibrationError, Ego2HandsError
 from ..msgconv import RclpyFactory, stamp_ns
 
 #: Reliable, small queue: stage-to-stage topics (drops are decided by the consumer, not the transport).
@@ -78,6 +79,19 @@ class StageNode(Node):
 
     def on_reset(self) -> None:
         """Called when the input stream restarted; stateful stages override it."""
+
+    def subscribe_camera_info(self) -> None:
+        """Keep the newest valid CameraInfo of ``camera/camera_info`` in ``self.intrinsics`` (None before)."""
+        from sensor_msgs.msg import CameraInfo
+
+        self.intrinsics = None
+        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info, SENSOR_QOS)
+
+    def _on_camera_info(self, msg) -> None:
+        try:
+            self.intrinsics = msgconv.camera_info_to_intrinsics(msg)
+        except CalibrationError as err:
+            self.warn("camera_info", f"bad CameraInfo: {err}")
 
     def submit(self, *item: Any) -> None:
         """Hand the newest input to the worker; a still-waiting older one is dropped (counted)."""

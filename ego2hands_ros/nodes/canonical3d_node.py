@@ -10,14 +10,12 @@ message are validated but not needed. Parameters: fields of
 from __future__ import annotations
 
 from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical
-from sensor_msgs.msg import CameraInfo
 
 from .. import msgconv
 from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
 from ..core.canonical3d.poses import predict_canonical
-from ..core.errors import CalibrationError
 from ..core.pose2d import HEATMAP_SIZE
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, header_stamp, run_node
+from .base import STAGE_QOS, StageNode, header_stamp, run_node
 from .params import declare_config
 
 
@@ -27,18 +25,11 @@ class Canonical3DNode(StageNode):
         self.cfg = declare_config(self, Canonical3DConfig)
         self.estimator = Canonical3DEstimator(self.cfg)
         self.pub = self.create_publisher(HandPoses3DCanonical, "hands/canonical3d", STAGE_QOS)
-        self.intrinsics = None
         self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses, STAGE_QOS)
         # K gives each crop's viewing ray (the network predicts in the crop's frame); without it the crops
         # are taken as centred on the optical axis.
-        self.create_subscription(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        self.subscribe_camera_info()
         self.get_logger().info(f"canonical3d ready ({self.estimator.weights_path})")
-
-    def on_info(self, msg: CameraInfo) -> None:
-        try:
-            self.intrinsics = msgconv.camera_info_to_intrinsics(msg)
-        except CalibrationError as err:
-            self.warn("camera_info", f"bad CameraInfo: {err}")
 
     def on_poses(self, msg: HandPoses2D) -> None:
         if self.check_stamp(header_stamp(msg)):

@@ -13,12 +13,12 @@ from __future__ import annotations
 import numpy as np
 from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandTracks
 from rcl_interfaces.msg import ParameterDescriptor
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import Image
 from visualization_msgs.msg import MarkerArray
 
 from .. import msgconv
 from ..core.draw import draw_skeleton
-from ..core.errors import CalibrationError, InputError
+from ..core.errors import InputError
 from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ..core.types import HandSide
 from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, header_stamp, run_node
@@ -42,7 +42,6 @@ class ManoFitNode(StageNode):
             model = load_mano_model(mano_path)
             self.model_name = "mano"
         self.tracker = HandTracker(model, self.cfg)
-        self.intrinsics = None
         self._images: dict[int, Image] = {}
         self.sync = StampSync(2, lambda stamp, p2d, can: self.submit(p2d, can))
         self.pub = self.create_publisher(HandTracks, "hands/tracks", STAGE_QOS)
@@ -50,7 +49,7 @@ class ManoFitNode(StageNode):
         self.image_pub = self.create_publisher(Image, "hands/annotated", SENSOR_QOS) if self.publish_annotated else None
         self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS)
         self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)
-        self.create_subscription(CameraInfo, "camera/camera_info", self.on_info, SENSOR_QOS)
+        self.subscribe_camera_info()
         # The annotated image needs every camera frame: subscribe to them only while someone listens.
         self._image_sub = None
         if self.publish_annotated:
@@ -66,12 +65,6 @@ class ManoFitNode(StageNode):
             self.destroy_subscription(self._image_sub)
             self._image_sub = None
             self._images.clear()
-
-    def on_info(self, msg: CameraInfo) -> None:
-        try:
-            self.intrinsics = msgconv.camera_info_to_intrinsics(msg)
-        except CalibrationError as err:
-            self.warn("camera_info", f"bad CameraInfo: {err}")
 
     def on_image(self, msg: Image) -> None:
         self._images[header_stamp(msg)] = msg

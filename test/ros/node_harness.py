@@ -30,12 +30,14 @@ def qos_for(topic: str):
 class NodeHarness:
     """One stage node + a feeder/collector node on their own context and executor thread."""
 
-    def __init__(self, node_cls, params: "dict[str, Any] | None" = None, outputs: "dict[str, type] | None" = None):
+    def __init__(self, node_cls, params: "dict[str, Any] | None" = None, outputs: "dict[str, type] | None" = None,
+                 namespace: str = ""):
+        """``namespace`` keeps this harness's (relative) topics apart from other harnesses alive at the same time."""
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
-        self.node = node_cls(context=self.ctx, parameter_overrides=overrides)
-        self.feeder = rclpy.create_node("test_feeder", context=self.ctx)
+        self.node = node_cls(context=self.ctx, parameter_overrides=overrides, namespace=namespace)
+        self.feeder = rclpy.create_node("test_feeder", context=self.ctx, namespace=namespace)
         self.received: dict[str, list] = collections.defaultdict(list)
         self._cond = threading.Condition()
         self._pubs: dict[str, Any] = {}

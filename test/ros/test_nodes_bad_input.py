@@ -270,7 +270,8 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
     pkl = tmp_path / "MANO_RIGHT.pkl"
     _write(pkl, _fake_mano())
     with NodeHarness(ManoFitNode, params={"publish_annotated": False, "mano_path": str(pkl)},
-                     outputs={"hands/tracks": HandTracks, "hands/markers": MarkerArray}) as h:
+                     outputs={"hands/tracks": HandTracks, "hands/markers": MarkerArray},
+                     namespace="/mesh_test") as h:  # apart from the module's `mano` harness, still alive
         h.wait_connected(MANOFIT_IN)
         _send_info(h)
         while h.node.intrinsics is None:
@@ -293,7 +294,8 @@ def test_manofit_annotated_image_only_while_subscribed(frame) -> None:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     with NodeHarness(ManoFitNode, params={"publish_annotated": True},
-                     outputs={"hands/tracks": HandTracks, "hands/annotated": Image}) as h:
+                     outputs={"hands/tracks": HandTracks, "hands/annotated": Image},
+                     namespace="/annotated_test") as h:
         h.wait_connected(MANOFIT_IN)
         deadline = _time.monotonic() + 10
         while h.node._image_sub is None and _time.monotonic() < deadline:
