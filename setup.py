@@ -4,7 +4,8 @@ On a pip install (``make setup`` runs ``pip install --no-build-isolation -e .``)
 also builds ``msg_defs/`` -- a normal ament_cmake interface package -- with CMake and installs the
 generated Python package into site-packages and its libraries and share/ files into the environment's
 lib/ and share/, where the ROS wheels' bootstrapper finds them at run time (no environment variables
-needed). Set EGO2HANDS_SKIP_MSGS=1 to skip that step (a colcon workspace builds msg_defs itself).
+needed). The step is skipped when EGO2HANDS_SKIP_MSGS=1 is set or when another prefix on AMENT_PREFIX_PATH
+already provides ego2hands_msgs (a colcon workspace, which builds msg_defs/ as a package of its own).
 """
 
 from __future__ import annotations
@@ -67,9 +68,20 @@ def build_messages(prefix: Path, log=print) -> None:
     (prefix / "share" / "ego2hands_msgs" / ".ego2hands_src_stamp").touch()
 
 
+def _msgs_from_workspace() -> bool:
+    """True when another prefix on AMENT_PREFIX_PATH already provides ego2hands_msgs (a colcon workspace
+    builds msg_defs/ as its own package before this one): then this build must not build it again."""
+    here = Path(sys.prefix).resolve()
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix and Path(prefix).resolve() != here and \
+                (Path(prefix) / "share" / "ego2hands_msgs" / "package.xml").is_file():
+            return True
+    return False
+
+
 class BuildPyWithMessages(build_py):
     def run(self) -> None:
-        if not os.environ.get("EGO2HANDS_SKIP_MSGS"):
+        if not os.environ.get("EGO2HANDS_SKIP_MSGS") and not _msgs_from_workspace():
             build_messages(Path(sys.prefix), log=lambda m: self.announce(m, level=2))
         super().run()
 
