@@ -84,37 +84,57 @@ def child_env(opts: PipelineOptions) -> dict[str, str]:
 
 
 class ProcessPipeline:
-    """The four nodes as separate processes; ``stop()`` sends SIGINT, then kills stragglers."""
+    """The four nodes as separate processes, or (``composed``) one ``ego2hands run --composed`` process;
+    ``stop()`` sends SIGINT, then kills stragglers. ``procs`` maps node names (or 'composed') to processes."""
 
     def __init__(self, opts: PipelineOptions = PipelineOptions(), log_dir: "Path | None" = None,
-                 nodes: tuple[str, ...] = NODES):
+                 nodes: tuple[str, ...] = NODES, composed: bool = False):
         self.opts = opts
         self.procs: dict[str, subprocess.Popen] = {}
         self.log_dir = log_dir
         self.nodes = nodes
+        self.composed = composed
         self._logs = []
         self.affinity = cpu_plan(opts.cpu_affinity)
 
     def start(self) -> "ProcessPipeline":
         env = child_env(self.opts)
-        for node in self.nodes:
-            self.start_node(node, env)
+        if self.composed:
+            self.start_composed(env)
+        else:
+            for node in self.nodes:
+                self.start_node(node, env)
         return self
 
     def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
-        env = env or child_env(self.opts)
         cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)]
-        cpus = self.affinity.get(node)
+        return self._spawn(node, cmd, env, self.affinity.get(node))
+
+    def start_composed(self, env: "dict | None" = None) -> subprocess.Popen:
+        """All four nodes in one process, with the same parameters, remaps and transport settings."""
+        o = self.opts
+        cmd = [sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed", "--log-level", o.log_level,
+               "--image-topic", o.image_topic, "--camera-info-topic", o.camera_info_topic]
+        if o.namespace:
+            cmd += ["--namespace", o.namespace]
+        if not o.use_profile:
+            cmd.append("--no-dds-profile")
+        for node, values in o.params.items():
+            cmd += [arg for k, v in values.items() for arg in ("-p", f"{node}:{k}:={v}")]
+        return self._spawn("composed", cmd, env, None)
+
+    def _spawn(self, name: str, cmd: list[str], env: "dict | None", cpus: "set[int] | None") -> subprocess.Popen:
+        env = env or child_env(self.opts)
         # Set in the child before exec, so every thread it ever starts inherits it.
         pre = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = open(self.log_dir / f"{node}.log", "ab")
+            out = open(self.log_dir / f"{name}.log", "ab")
             self._logs.append(out)
             p = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pre)
         else:
             p = subprocess.Popen(cmd, env=env, preexec_fn=pre)
-        self.procs[node] = p
+        self.procs[name] = p
         return p
 
     def stop_node(self, node: str, timeout: float = 10.0) -> None:

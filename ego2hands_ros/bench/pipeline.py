@@ -22,7 +22,6 @@ import json
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -367,23 +366,14 @@ def _tail(path: Path, n: int = 5) -> str:
 def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights: str, log_dir: Path,
              cfg: PipelineBenchConfig = DEFAULTS) -> ModeResult:
     """Start the pipeline ('processes' or 'composed'), measure, stop it (always)."""
-    from ..launcher import NODES, PipelineOptions, ProcessPipeline, child_env
+    from ..launcher import PipelineOptions, ProcessPipeline
 
     opts = PipelineOptions(params={"canonical3d_node": {"weights": weights}}, log_level="warn")
     t0 = time.monotonic()
     log = log_dir / f"{mode}_{rate_hz:g}hz"
-    # composed: one process, held in a ProcessPipeline without nodes so failed()/stop() cover it too
-    pipe = ProcessPipeline(opts, log_dir=log, nodes=() if mode == "composed" else NODES)
+    pipe = ProcessPipeline(opts, log_dir=log, composed=mode == "composed")
     try:
-        if mode == "composed":
-            log.mkdir(parents=True, exist_ok=True)
-            with open(log / "composed.log", "wb") as out:
-                pipe.procs["composed"] = subprocess.Popen(
-                    [sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed", "--log-level", "warn",
-                     "-p", f"canonical3d_node:weights:={weights}"],
-                    env=child_env(opts), stdout=out, stderr=subprocess.STDOUT)
-        else:
-            pipe.start()
+        pipe.start()
 
         def alive():
             dead = pipe.failed()

@@ -72,13 +72,7 @@ def run(args) -> int:
     record_topics = [*OUTPUT_TOPICS, *[t for t in PASS_TOPICS if t in reader.topics]]
     print(f"input bag: {bag} ({reader.message_count} messages, {reader.duration_s:.1f} s)")
     print(f"output:    {out}")
-    composed = None
-    pipe = ProcessPipeline(opts, log_dir=out / "logs")
-    if args.composed:
-        composed = subprocess.Popen([sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed"],
-                                    env=env, stdout=open(out / "logs_composed.log", "wb"), stderr=subprocess.STDOUT)
-    else:
-        pipe.start()
+    pipe = ProcessPipeline(opts, log_dir=out / "logs", composed=args.composed).start()
     ready = out / ".recorder_ready"
     rec = subprocess.Popen([sys.executable, "-m", "ego2hands_ros.cli.main", "bag", "record", "-o", str(rec_bag),
                             "--overwrite", "--ready-file", str(ready),
@@ -92,15 +86,16 @@ def run(args) -> int:
         while not ready.exists():
             if time.monotonic() - t0 > 120:
                 raise BagError("the nodes did not come up within 120 s: see the logs in " + str(out / "logs"))
-            dead = pipe.failed() if composed is None else ({} if composed.poll() is None else {"composed": composed.returncode})
+            dead = pipe.failed()
             if dead or rec.poll() is not None:
                 raise BagError(f"a process exited early: {dead or {'recorder': rec.returncode}}; see {out / 'logs'}")
             time.sleep(0.2)
         print(f"nodes up after {time.monotonic() - t0:.1f} s; playing {bag}", flush=True)
         play = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bag", "play", str(bag),
                                "--rate", str(args.rate), "--wait-for-subscribers", "30",
-                               # recorder + segmentation + pose2d + manofit on images, recorder + manofit on info
-                               "--min-subscribers", "/camera/image_raw:=4", "/camera/camera_info:=2"], env=env,
+                               # images: recorder, segmentation, pose2d, manofit (annotated); CameraInfo: recorder,
+                               # canonical3d (crop rays), manofit
+                               "--min-subscribers", "/camera/image_raw:=4", "/camera/camera_info:=3"], env=env,
                               capture_output=True, text=True)
         if play.returncode != 0:
             raise BagError(f"play failed: {play.stderr.strip().splitlines()[-1] if play.stderr.strip() else play.returncode}")
@@ -112,12 +107,6 @@ def run(args) -> int:
             rec.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             rec.kill()
-        if composed is not None:
-            composed.send_signal(signal.SIGINT)
-            try:
-                composed.wait(15)
-            except subprocess.TimeoutExpired:
-                composed.kill()
         pipe.stop()
         ready.unlink(missing_ok=True)
     recorded = BagReader(rec_bag)
@@ -137,11 +126,6 @@ def run(args) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"\nrecorded outputs: {rec_bag} (open the .mcap in Foxglove: images on /hands/annotated, markers on /hands/markers)")
     if not args.no_eval and "/hands/gt/tracks" in reader.topics:
-        try:
-            from ..evaluation import bag_eval  # noqa: F401
-        except ImportError:
-            print("evaluation module not installed: skipping the report")
-            return 0
         res = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "eval", "bag", str(bag), "--pred",
                               str(rec_bag), "--out", str(out / "report")], env=env)
         if res.returncode != 0:

@@ -190,7 +190,6 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
         for p in poses:
             pred.keypoints_2d[stamp].setdefault(HandSide(p.side), (p.keypoints, p.confidence))
     # Inputs of stages 3 and 4: predictions, or the ground truth in isolated mode.
-    boxes = {HandSide(d.side): d.box for d in dets}
     if gt is not None:
         hands2d = [(side, kp, vis, None) for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
                    if np.any(np.asarray(vis) > 0)]

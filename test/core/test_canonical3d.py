@@ -11,7 +11,7 @@ from ego2hands_ros.core.canonical3d import (PAPER_NET, Canonical3DConfig, Canoni
 from ego2hands_ros.core.canonical3d.evaluate import reverse_fingers, score, tips_first
 from ego2hands_ros.core.canonical3d.train import TrainConfig, train
 from ego2hands_ros.core.errors import ModelLoadError
-from ego2hands_ros.core.synth.heatmaps import CLEAN, heatmaps_from_keypoints
+from ego2hands_ros.core.synth.heatmaps import heatmaps_from_keypoints
 
 TINY = Canonical3DNetConfig(widths=(8, 8, 16, 16), fc_width=32)
 

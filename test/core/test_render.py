@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.synth.render import (RenderBuffers, hand_primitives, intersect_round_cone,
+from ego2hands_ros.core.synth.render import (hand_primitives, intersect_round_cone,
                                              rasterize_mesh, raycast)
 from ego2hands_ros.core.synth.sequence import canonical_joints, render_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide

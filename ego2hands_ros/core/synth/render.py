@@ -26,7 +26,7 @@ finger nails, small-scale skin noise, a slight camera blur and sensor noise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
