@@ -106,12 +106,7 @@ def fit_unsupervised(observations: list[HandObservation], intrinsics: CameraIntr
     idx = np.flatnonzero(prep.ok)
     if len(idx) == 0:
         return results
-    if config.solver == "fast":
-        o = fast.fast_init(sv.kin, sv.kb, prep, idx, intrinsics, config, targets, sv.reg_mean, sv.pinky)
-    else:
-        states = [dict() for _ in idx]
-        o = sv.adam.run(prep, idx, intrinsics, targets, np.zeros((len(idx), 51)), states,
-                        new=np.ones(len(idx), bool), schedule="convert")
+    o = sv.initialise(prep, idx, intrinsics, targets, schedule="convert")
     per = (time.perf_counter() - t0) * 1e3 / len(idx)
     for n, i in enumerate(idx):
         if not o.ok[n]:

@@ -61,6 +61,21 @@ class Solver:
     def targets(self, prep: Prepared) -> np.ndarray:
         return resized_targets(prep, self.rest_rel_kb)
 
+    def initialise(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics, targets: np.ndarray,
+                   schedule: str, states: "list[dict] | None" = None):
+        """Fit hands ``idx`` from scratch with the configured solver (the projection initialiser, then the
+        stages); ``schedule`` picks the adam iteration counts ('track' or 'convert'). Returns a FastOutput.
+
+        ``states``: one empty dict per hand, filled with the Adam optimiser state (kept by the tracker for
+        the warm start of the next frame); ignored by the fast solver.
+        """
+        if self.config.solver == "fast":
+            return fast.fast_init(self.kin, self.kb, prep, idx, intr, self.config, targets, self.reg_mean,
+                                  self.pinky)
+        states = [dict() for _ in idx] if states is None else states
+        return self.adam.run(prep, idx, intr, targets, np.zeros((len(idx), 51)), states,
+                             new=np.ones(len(idx), bool), schedule=schedule)
+
     def result(self, prep: Prepared, i: int, x: np.ndarray, joints_right: np.ndarray, track_id: int,
                state: str, iterations: int, time_ms: float, targets: np.ndarray,
                intr: CameraIntrinsics) -> HandFitResult:
@@ -203,13 +218,8 @@ class HandTracker:
             redo = track[rms > cfg.reinit_rms_px]
             new = np.concatenate([new, redo]).astype(int)
         if len(new):
-            if cfg.solver == "fast":
-                o = fast.fast_init(sv.kin, sv.kb, prep, new, intr, cfg, targets, sv.reg_mean, sv.pinky)
-            else:
-                states = [dict() for _ in new]
-                o = sv.adam.run(prep, new, intr, targets, np.zeros((len(new), 51)), states,
-                                new=np.ones(len(new), bool), schedule="track")
-                o.ok = np.ones(len(new), bool) if not hasattr(o, "ok") else o.ok
+            states = [dict() for _ in new]
+            o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
             for n, i in enumerate(new):
                 if not o.ok[n]:
                     if i not in out_x:
