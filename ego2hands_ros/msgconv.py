@@ -10,16 +10,34 @@ from __future__ import annotations
 
 import array
 import importlib
-from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from .core.errors import CalibrationError, InputError
+from .core.geometry import wrist_frame
+from .core.manofit.config import HandFitResult
 from .core.types import CameraIntrinsics, HandDetection, HandPose2D, HandPose3DCanonical, HandSide
 
 SIDE_LABEL = {HandSide.LEFT: 1, HandSide.RIGHT: 2}  # values in HandSegmentation.mask
-STATES = ("new", "tracking", "lost", "failed")  # HandTrack.STATE_* in order
+#: HandTrack.STATE_* in value order
+STATES = ("new", "tracking", "lost", "failed", "predicted")
+#: The messages' side enum (UNKNOWN=0, LEFT=1, RIGHT=2); core HandSide values are LEFT=0, RIGHT=1.
+_SIDE_TO_MSG = {HandSide.LEFT: 1, HandSide.RIGHT: 2}
+_SIDE_FROM_MSG = {1: HandSide.LEFT, 2: HandSide.RIGHT}
+
+
+def side_to_msg(side: HandSide) -> int:
+    """Core side -> the messages' ``side`` value (LEFT=1, RIGHT=2)."""
+    return _SIDE_TO_MSG[HandSide(side)]
+
+
+def side_from_msg(value: int) -> HandSide:
+    """A message ``side`` value -> core side; InputError for UNKNOWN (0, e.g. a zeroed message) or junk."""
+    try:
+        return _SIDE_FROM_MSG[int(value)]
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError(f"hand side {value!r} is not LEFT (1) or RIGHT (2)") from err
 
 
 class RclpyFactory:
@@ -167,8 +185,10 @@ def segmentation_msg(f, hdr, dets: Sequence[HandDetection], width: int, height: 
         kp = np.zeros(0, np.float32) if d.keypoints is None else np.asarray(d.keypoints, np.float32).reshape(-1)
         kc = np.zeros(0, np.float32) if d.keypoint_confidence is None else \
             np.asarray(d.keypoint_confidence, np.float32).reshape(-1)
-        hands.append(Det(side=int(side), score=float(d.score), box=np.asarray(d.box, np.float32).reshape(4),
-                         mask_label=lab, landmarks=f.f32_seq(kp), landmark_confidence=f.f32_seq(kc)))
+        hands.append(Det(side=side_to_msg(side), score=float(d.score),
+                         box=np.asarray(d.box, np.float32).reshape(4), mask_label=lab,
+                         landmarks=f.f32_seq(kp), landmark_confidence=f.f32_seq(kc),
+                         world_landmarks=f.f32_seq(_world_values(d.world_landmarks))))
     mask_msg = image_msg(f, label, hdr, "mono8") if label is not None else empty_image(f, hdr)
     energy_msg = image_msg(f, energy, hdr, "8UC2") if energy is not None else empty_image(f, hdr)
     return f.cls("ego2hands_msgs/msg/HandSegmentation")(header=hdr, mask=mask_msg, energy=energy_msg, hands=hands)
@@ -190,10 +210,28 @@ def segmentation_from_msg(msg, with_masks: bool = True) -> list[HandDetection]:
         mask = None
         if label is not None and h.mask_label:
             mask = np.where(label == h.mask_label, 255, 0).astype(np.uint8)
-        out.append(HandDetection(side=HandSide(int(h.side)), box=box, score=float(h.score), mask=mask,
-                                 keypoints=_finite(kp.reshape(21, 2), "detection landmarks") if kp.size else None,
-                                 keypoint_confidence=kc if kc.size else None))
+        out.append(HandDetection(
+            side=side_from_msg(h.side), box=box, score=float(h.score), mask=mask,
+            keypoints=_finite(kp.reshape(21, 2), "detection landmarks") if kp.size else None,
+            keypoint_confidence=kc if kc.size else None,
+            world_landmarks=_world_from(h.world_landmarks)))
     return out
+
+
+def _world_values(world: "np.ndarray | None") -> np.ndarray:
+    """(21, 3) world landmarks (or None) -> the 63 (or 0) values of a ``world_landmarks`` field."""
+    if world is None:
+        return np.zeros(0, np.float32)
+    return np.asarray(world, np.float32).reshape(63)
+
+
+def _world_from(values) -> "np.ndarray | None":
+    w = np.asarray(values, np.float64)
+    if w.size == 0:
+        return None
+    if w.size != 63:
+        raise InputError(f"world_landmarks must be 63 values (21 x 3), got {w.size}")
+    return _finite(w.reshape(21, 3), "world landmarks")
 
 
 # ---------------------------------------------------------------------------------------------- stage 2
@@ -204,13 +242,12 @@ def poses2d_msg(f, hdr, poses: Sequence[HandPose2D], width: int, height: int, in
         hm = p.heatmaps if include_heatmaps else None
         size = 0 if hm is None else int(hm.shape[-1])
         crop = np.zeros(6) if p.crop_to_image is None else np.asarray(p.crop_to_image, np.float64).reshape(6)
-        mirrored = bool(HandSide(p.side) == HandSide.LEFT and hm is not None)
-        hands.append(K2(side=int(p.side), score=float(p.score),
+        hands.append(K2(side=side_to_msg(p.side), score=float(p.score),
                         keypoints=np.asarray(p.keypoints, np.float32).reshape(42),
                         confidence=np.asarray(p.confidence, np.float32).reshape(21),
                         heatmap_size=size,
                         heatmaps=f.f32_seq(np.zeros(0) if hm is None else hm),
-                        crop_to_image=crop, mirrored=mirrored))
+                        crop_to_image=crop, world_landmarks=f.f32_seq(_world_values(p.world_landmarks))))
     return f.cls("ego2hands_msgs/msg/HandPoses2D")(header=hdr, image_width=int(width), image_height=int(height),
                                                   hands=hands)
 
@@ -231,72 +268,70 @@ def poses2d_from_msg(msg, expect_heatmap_size: "int | None" = None) -> list[Hand
             hm = _finite(np.frombuffer(h.heatmaps, np.float32).reshape(21, s, s) if not isinstance(h.heatmaps, np.ndarray)
                          else np.asarray(h.heatmaps, np.float32).reshape(21, s, s), "heatmaps")
         crop = np.asarray(h.crop_to_image, np.float64).reshape(2, 3)
-        out.append(HandPose2D(side=HandSide(int(h.side)), keypoints=kp, confidence=conf, heatmaps=hm,
-                              crop_to_image=crop if np.any(crop) else None, score=float(h.score)))
+        out.append(HandPose2D(side=side_from_msg(h.side), keypoints=kp, confidence=conf, heatmaps=hm,
+                              crop_to_image=crop if np.any(crop) else None, score=float(h.score),
+                              world_landmarks=_world_from(h.world_landmarks)))
     return out
 
 
 # ---------------------------------------------------------------------------------------------- stage 3
 def canonical_msg(f, hdr, hands: Sequence[HandPose3DCanonical]):
     K3 = f.cls("ego2hands_msgs/msg/HandKeypoints3D")
-    items = [K3(side=int(h.side), joints=np.asarray(h.joints, np.float32).reshape(63),
-                confidence=np.asarray(h.confidence, np.float32).reshape(21)) for h in hands]
+    items = [K3(side=side_to_msg(h.side), joints=np.asarray(h.joints, np.float32).reshape(63),
+                confidence=np.asarray(h.confidence, np.float32).reshape(21), source=str(h.source))
+             for h in hands]
     return f.cls("ego2hands_msgs/msg/HandPoses3DCanonical")(header=hdr, hands=items)
 
 
 def canonical_from_msg(msg) -> list[HandPose3DCanonical]:
-    return [HandPose3DCanonical(side=HandSide(int(h.side)),
-                                joints=_finite(np.asarray(h.joints, np.float64).reshape(21, 3), "canonical joints"),
-                                confidence=np.asarray(h.confidence, np.float64).reshape(21)) for h in msg.hands]
+    return [HandPose3DCanonical(side=side_from_msg(h.side),
+                                joints=_finite(np.asarray(h.joints, np.float64).reshape(21, 3),
+                                               "canonical joints"),
+                                confidence=np.asarray(h.confidence, np.float64).reshape(21),
+                                source=str(h.source) or "network") for h in msg.hands]
 
 
 # ---------------------------------------------------------------------------------------------- stage 4
-@dataclass
-class TrackData:
-    """Decoded HandTrack (or anything with the same attributes, e.g. a ManoFit result)."""
-
-    side: HandSide
-    track_id: int
-    state: str
-    shape: np.ndarray
-    pose: np.ndarray
-    global_orient: np.ndarray
-    transl: np.ndarray
-    joints: np.ndarray  # (21, 3) metres, camera frame
-    residual_2d_px: float = 0.0
-    residual_3d: float = -1.0
-    iterations: int = 0
-    time_ms: float = 0.0
-
-
-def tracks_msg(f, hdr, tracks: Iterable[Any], model: str = "open"):
-    """HandTracks from objects with TrackData's attributes (ManoFit results qualify)."""
+def tracks_msg(f, hdr, tracks: Iterable[HandFitResult], model: str = "open"):
+    """HandTracks from ManoFit results (the core type of HandTrack)."""
     T = f.cls("ego2hands_msgs/msg/HandTrack")
     Point = f.cls("geometry_msgs/msg/Point")
+    Pose = f.cls("geometry_msgs/msg/Pose")
+    Quat = f.cls("geometry_msgs/msg/Quaternion")
     items = []
     for t in tracks:
         j = np.asarray(t.joints, np.float64).reshape(21, 3)
         state = str(t.state)
-        items.append(T(side=int(t.side), track_id=max(int(t.track_id), 0),  # -1 (no track yet) -> 0
-                       state=STATES.index(state) if state in STATES else 3,
-                       shape=np.asarray(t.shape, np.float32).reshape(10), pose=np.asarray(t.pose, np.float32).reshape(45),
+        pos, q = wrist_frame(j, t.side)
+        pose = Pose(position=Point(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
+                    orientation=Quat(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+        items.append(T(side=side_to_msg(t.side), side_confidence=float(t.side_confidence),
+                       track_id=max(int(t.track_id), 0),  # -1 (no track yet) -> 0
+                       state=STATES.index(state) if state in STATES else STATES.index("failed"),
+                       shape=np.asarray(t.shape, np.float32).reshape(10),
+                       pose=np.asarray(t.pose, np.float32).reshape(45),
                        global_orient=np.asarray(t.global_orient, np.float32).reshape(3),
                        translation=np.asarray(t.transl, np.float32).reshape(3),
                        joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in j],
-                       residual_2d_px=float(getattr(t, "residual_2d_px", 0.0)),
-                       residual_3d=float(getattr(t, "residual_3d", -1.0)),
-                       iterations=int(getattr(t, "iterations", 0)), fit_time_ms=float(getattr(t, "time_ms", 0.0))))
+                       wrist_pose=pose, hand_scale=float(t.hand_scale),
+                       residual_2d_px=float(t.residual_2d_px), residual_3d=float(t.residual_3d),
+                       iterations=int(t.iterations), fit_time_ms=float(t.time_ms)))
     return f.cls("ego2hands_msgs/msg/HandTracks")(header=hdr, model=model, hands=items)
 
 
-def tracks_from_msg(msg) -> list[TrackData]:
+def tracks_from_msg(msg) -> list[HandFitResult]:
+    """HandTracks -> ManoFit results (``ok`` unless the state is lost or failed)."""
     out = []
     for t in msg.hands:
-        out.append(TrackData(
-            side=HandSide(int(t.side)), track_id=int(t.track_id), state=STATES[min(int(t.state), 3)],
+        state = STATES[int(t.state)] if int(t.state) < len(STATES) else "failed"
+        out.append(HandFitResult(
+            side=side_from_msg(t.side), track_id=int(t.track_id), state=state,
+            ok=state not in ("lost", "failed"),
             shape=np.asarray(t.shape, np.float64), pose=np.asarray(t.pose, np.float64),
-            global_orient=np.asarray(t.global_orient, np.float64), transl=np.asarray(t.translation, np.float64),
+            global_orient=np.asarray(t.global_orient, np.float64),
+            transl=np.asarray(t.translation, np.float64),
             joints=np.array([[p.x, p.y, p.z] for p in t.joints], np.float64).reshape(21, 3),
             residual_2d_px=float(t.residual_2d_px), residual_3d=float(t.residual_3d),
-            iterations=int(t.iterations), time_ms=float(t.fit_time_ms)))
+            iterations=int(t.iterations), time_ms=float(t.fit_time_ms),
+            hand_scale=float(t.hand_scale), side_confidence=float(t.side_confidence)))
     return out

@@ -15,7 +15,7 @@ from ego2hands_ros.core.errors import BagError
 from ego2hands_ros.core.metrics.pose_eval import ROOT
 from ego2hands_ros.core.types import CameraIntrinsics, HandDetection, HandPose2D, HandPose3DCanonical, HandSide
 from ego2hands_ros.evaluation.bag_eval import GT_TOPICS, PRED_TOPICS, evaluate_bag
-from ego2hands_ros.msgconv import TrackData
+from ego2hands_ros.core.manofit import HandFitResult
 
 W, H = 64, 48
 K = CameraIntrinsics(60.0, 60.0, 32.0, 24.0, W, H)
@@ -43,7 +43,8 @@ def _types(f, hdr, side, j, can, kp_shift=0.0, kb_shift=0.0, r_shift=0.0):
     return (HandDetection(side=side, box=box, score=1.0, keypoints=kp, keypoint_confidence=np.ones(21)),
             HandPose2D(side=side, keypoints=kp, confidence=np.ones(21)),
             HandPose3DCanonical(side=side, joints=can + kb_shift),
-            TrackData(side, int(side), "tracking", np.zeros(10), np.zeros(45), np.zeros(3), joints[0], joints))
+            HandFitResult(side, int(side) + 1, "tracking", True, "", np.zeros(10), np.zeros(45), np.zeros(3),
+                          joints[0], joints))
 
 
 def write_bag(path: Path, gt: bool = True, pred: bool = True, missing_left_at: "int | None" = 2,

@@ -71,6 +71,7 @@ def _gt_messages(f, hdr, frame, track_state: str):
     import numpy as np
 
     from .. import msgconv
+    from ..core.manofit import HandFitResult
     from ..core.types import HandDetection, HandPose2D, HandPose3DCanonical
 
     K = frame.intrinsics
@@ -85,9 +86,9 @@ def _gt_messages(f, hdr, frame, track_state: str):
                               K.width, K.height, include_heatmaps=False)
     can = msgconv.canonical_msg(f, hdr, [HandPose3DCanonical(side=h.side, joints=h.canonical,
                                                              confidence=np.ones(21)) for h in seen])
-    tracks = [msgconv.TrackData(side=h.side, track_id=int(h.side), state=track_state, shape=h.shape, pose=h.pose,
-                                global_orient=h.global_orient, transl=h.transl, joints=h.joints_3d,
-                                residual_2d_px=0.0, residual_3d=0.0) for h in frame.hands]
+    tracks = [HandFitResult(side=h.side, track_id=int(h.side) + 1, state=track_state, ok=True,
+                            shape=h.shape, pose=h.pose, global_orient=h.global_orient, transl=h.transl,
+                            joints=h.joints_3d, residual_2d_px=0.0, residual_3d=0.0) for h in frame.hands]
     trk = msgconv.tracks_msg(f, hdr, tracks, model=frame.model)
     return seg, p2d, can, trk
 

@@ -90,12 +90,14 @@ class HandDetection:
     side: HandSide
     box: np.ndarray  # (4,) float: x_min, y_min, x_max, y_max in pixels
     score: float
-    mask: "np.ndarray | None" = None  # (H, W) uint8 0/255, full image size, or None
-    energy: "np.ndarray | None" = None  # (H, W) float32 in [0, 1], or None
+    mask: np.ndarray | None = None  # (H, W) uint8 0/255, full image size, or None
+    energy: np.ndarray | None = None  # (H, W) float32 in [0, 1], or None
     # Detectors that also find landmarks (MediaPipe) pass them on so stage 2 need not run a second
     # network: (21, 2) pixels in the full image and (21,) confidences, or None.
-    keypoints: "np.ndarray | None" = None
-    keypoint_confidence: "np.ndarray | None" = None
+    keypoints: np.ndarray | None = None
+    keypoint_confidence: np.ndarray | None = None
+    # (21, 3) metres, hand-centred, camera-aligned axes: MediaPipe's "world" landmarks, or None.
+    world_landmarks: np.ndarray | None = None
 
 
 @dataclass
@@ -105,9 +107,11 @@ class HandPose2D:
     side: HandSide
     keypoints: np.ndarray  # (21, 2) float pixels in the full image
     confidence: np.ndarray  # (21,) float in [0, 1]
-    heatmaps: "np.ndarray | None" = None  # (21, 56, 56) float32, in crop coordinates (right-hand view)
-    crop_to_image: "np.ndarray | None" = None  # (2, 3) affine: image_xy = A @ [heatmap_u, heatmap_v, 1]
+    heatmaps: np.ndarray | None = None  # (21, 56, 56) float32, in crop coordinates (right-hand view)
+    crop_to_image: np.ndarray | None = None  # (2, 3) affine: image_xy = A @ [heatmap_u, heatmap_v, 1]
     score: float = 1.0
+    # (21, 3) metres, hand-centred: 3D landmarks of a backend that regresses them (MediaPipe), or None.
+    world_landmarks: np.ndarray | None = None
 
 
 @dataclass
@@ -117,3 +121,4 @@ class HandPose3DCanonical:
     side: HandSide
     joints: np.ndarray  # (21, 3) float, unitless (key-bone units), camera-aligned axes
     confidence: np.ndarray = field(default_factory=lambda: np.ones(21))
+    source: str = "network"  # 'network' | 'mediapipe' | 'fused'

@@ -79,9 +79,14 @@ def has_any(reader, topics: StageTopics) -> bool:
 def _decode_each(msg, decode, what: str, notes: list[str]):
     """Decode hand by hand so one bad hand (NaN) does not lose the others. Yields (side, value | None)."""
     from ..core.errors import InputError
+    from ..msgconv import side_from_msg
 
     for h in msg.hands:
-        side = HandSide(int(h.side))
+        try:
+            side = side_from_msg(h.side)
+        except InputError as err:
+            notes.append(f"{what}: a hand with an invalid side was skipped ({err})")
+            continue
         try:
             items = decode(SimpleNamespace(header=msg.header, hands=[h]))
         except InputError as err:

@@ -1,8 +1,10 @@
 # One hand found by stage 1 (segmentation and detection), in the pixel frame of the source image
 # (origin at the top-left corner of the top-left pixel, u to the right, v down).
 
-uint8 LEFT=0
-uint8 RIGHT=1
+# Side enum: UNKNOWN (0, what a zeroed message holds) is never published; readers reject it.
+uint8 UNKNOWN=0
+uint8 LEFT=1
+uint8 RIGHT=2
 
 # Anatomical side of the hand as it appears in the (unmirrored) camera image: LEFT or RIGHT.
 uint8 side
@@ -23,3 +25,8 @@ float32[] landmarks
 
 # Confidence of each landmark in [0, 1]: 21 values, or empty when landmarks is empty.
 float32[] landmark_confidence
+
+# Optional 3D landmarks from detectors that regress them (MediaPipe's "world" landmarks): 21 x (x, y, z)
+# in metres, row-major in the 21-point order, origin near the hand's centre (not camera space: only the
+# shape and orientation are meaningful), axes as the camera optical frame. Empty when the backend gives none.
+float32[] world_landmarks

@@ -1,7 +1,9 @@
 # Stage 2 output for one hand: 21 keypoints in the source image and the 2D heatmaps they came from.
 
-uint8 LEFT=0
-uint8 RIGHT=1
+# Side enum: UNKNOWN (0, what a zeroed message holds) is never published; readers reject it.
+uint8 UNKNOWN=0
+uint8 LEFT=1
+uint8 RIGHT=2
 
 # Anatomical side of the hand (LEFT or RIGHT), as in HandDetection.
 uint8 side
@@ -19,7 +21,8 @@ float32[21] confidence
 uint16 heatmap_size
 
 # 21 heatmaps of heatmap_size x heatmap_size, float32 in [0, 1], row-major (joint, row v, column u),
-# sampled in the hand crop. Left hands are stored mirrored, as right hands (see mirrored).
+# sampled in the hand crop. Left hands are stored mirrored, as right hands (crop_to_image then has a
+# negative determinant).
 # Empty when not published (parameter publish_heatmaps false).
 float32[] heatmaps
 
@@ -27,5 +30,7 @@ float32[] heatmaps
 # (image_uv = A * [u, v, 1]); it includes the mirroring of left hands.
 float64[6] crop_to_image
 
-# True when the heatmaps are mirrored horizontally (left hands processed as right hands).
-bool mirrored
+# Optional 3D landmarks passed through from the 2D backend when it regresses them (MediaPipe's "world"
+# landmarks, as in HandDetection.world_landmarks): 63 values in metres, hand-centred, camera-aligned axes.
+# Stage 3 may use them as its canonical source. Empty when there are none.
+float32[] world_landmarks

@@ -1,7 +1,9 @@
 # Stage 3 output for one hand: the 3D canonical pose.
 
-uint8 LEFT=0
-uint8 RIGHT=1
+# Side enum: UNKNOWN (0, what a zeroed message holds) is never published; readers reject it.
+uint8 UNKNOWN=0
+uint8 LEFT=1
+uint8 RIGHT=2
 
 # Anatomical side of the hand (LEFT or RIGHT).
 uint8 side
@@ -14,3 +16,7 @@ float32[63] joints
 
 # Per-joint confidence in [0, 1], carried over from the 2D keypoints.
 float32[21] confidence
+
+# Which estimate produced the joints: "network" (the paper's heatmap-to-3D network), "mediapipe"
+# (MediaPipe's world landmarks, normalised) or "fused" (both combined).
+string source

@@ -7,6 +7,7 @@ import numpy as np
 
 def build_all():
     from ego2hands_ros import msgconv
+    from ego2hands_ros.core.manofit import HandFitResult
     from ego2hands_ros.core.types import HandDetection, HandPose2D, HandPose3DCanonical, HandSide
 
     f = msgconv.RclpyFactory()
@@ -25,8 +26,9 @@ def build_all():
     p2d = msgconv.poses2d_msg(f, hdr, poses, 64, 48)
     can = msgconv.canonical_msg(f, hdr, [HandPose3DCanonical(HandSide.RIGHT, rng.normal(size=(21, 3)),
                                                              rng.uniform(0, 1, 21))])
-    tr = msgconv.TrackData(HandSide.RIGHT, 7, "tracking", rng.normal(size=10), rng.normal(size=45),
-                           rng.normal(size=3), rng.normal(size=3), rng.normal(size=(21, 3)), 1.5, 0.02, 12, 0.8)
+    tr = HandFitResult(HandSide.RIGHT, 7, "tracking", True, "", rng.normal(size=10), rng.normal(size=45),
+                       rng.normal(size=3), rng.normal(size=3), rng.normal(size=(21, 3)), 1.5, 0.02, 12, 0.8,
+                       hand_scale=1.1, side_confidence=0.9)
     tracks = msgconv.tracks_msg(f, hdr, [tr], model="open")
     out = {
         "/t/segmentation": seg, "/t/detection": seg.hands[0], "/t/poses2d": p2d, "/t/kp2d": p2d.hands[0],

@@ -15,7 +15,8 @@ import pytest
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ego2hands_msgs.msg import HandKeypoints2D, HandPoses2D, HandPoses3DCanonical, HandSegmentation, HandTracks  # noqa: E402
+from ego2hands_msgs.msg import (HandKeypoints2D, HandKeypoints3D, HandPoses2D, HandPoses3DCanonical,  # noqa: E402
+                                  HandSegmentation, HandTracks)
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
@@ -137,7 +138,7 @@ def _with_heatmaps(msg, size: int, n_values: int):
     msg.hands[0] = HandKeypoints2D(side=hand.side, score=hand.score, keypoints=hand.keypoints,
                                    confidence=hand.confidence, heatmap_size=size,
                                    heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
-                                   crop_to_image=hand.crop_to_image, mirrored=False)
+                                   crop_to_image=hand.crop_to_image)
     return msg
 
 
@@ -146,7 +147,7 @@ def test_canonical3d_good_output(can) -> None:
     can.good()
     assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
     out = can.received["hands/canonical3d"][-1]
-    assert sorted(h.side for h in out.hands) == [int(HandSide.LEFT), int(HandSide.RIGHT)]
+    assert sorted(h.side for h in out.hands) == [HandKeypoints3D.LEFT, HandKeypoints3D.RIGHT]
     assert all(np.all(np.isfinite(h.joints)) for h in out.hands)
 
 

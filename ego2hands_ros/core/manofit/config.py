@@ -91,7 +91,7 @@ class HandFitResult:
 
     side: HandSide
     track_id: int
-    state: str                    # 'new' | 'tracking' | 'lost' | 'failed'
+    state: str                    # 'new' | 'tracking' | 'predicted' | 'lost' | 'failed'
     ok: bool
     message: str = ""
     shape: np.ndarray = field(default_factory=lambda: np.zeros(10))
@@ -103,6 +103,8 @@ class HandFitResult:
     residual_3d: float = float("nan")
     iterations: int = 0
     time_ms: float = 0.0
+    hand_scale: float = 1.0       # hand size relative to the model's default (key bone scale)
+    side_confidence: float = 1.0  # in [0, 1]: how sure the tracker is of ``side``
 
     def to_dict(self) -> dict:
         """JSON-ready dict (lists instead of arrays, side as 'left'/'right')."""
@@ -113,6 +115,7 @@ class HandFitResult:
             "joints": self.joints.tolist(),
             "residual_2d_px": _num(self.residual_2d_px), "residual_3d": _num(self.residual_3d),
             "iterations": self.iterations, "time_ms": round(self.time_ms, 3),
+            "hand_scale": _num(self.hand_scale), "side_confidence": _num(self.side_confidence),
         }
 
 

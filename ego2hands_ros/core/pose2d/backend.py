@@ -97,7 +97,8 @@ class MediaPipePose(PoseEstimator):
                 min_detection_confidence=self.config.min_detection_confidence))
         return self._hands
 
-    def _landmarks_in_crop(self, image: np.ndarray, det: HandDetection) -> "tuple[np.ndarray, float] | None":
+    def _landmarks_in_crop(self, image: np.ndarray,
+                           det: HandDetection) -> tuple[np.ndarray, float, np.ndarray] | None:
         c = self.config
         ct = square_crop_transform(det.box, c.fallback_crop_size, scale=c.fallback_crop_scale)
         hands = self._landmarker().detect(ct.warp(image))
@@ -106,7 +107,7 @@ class MediaPipePose(PoseEstimator):
         centre = c.fallback_crop_size / 2.0
         best = min(hands, key=lambda hd: (hd.side != det.side,
                                           float(np.linalg.norm(hd.keypoints.mean(0) - centre))))
-        return ct.to_image(best.keypoints), best.score
+        return ct.to_image(best.keypoints), best.score, best.world
 
     def _estimate(self, image, dets, all_dets):
         c = self.config
@@ -118,16 +119,17 @@ class MediaPipePose(PoseEstimator):
                 conf = np.asarray(d.keypoint_confidence if d.keypoint_confidence is not None
                                   else np.full(21, d.score), float)
                 score = float(d.score)
+                world = d.world_landmarks
             else:
                 found = self._landmarks_in_crop(image, d)
                 if found is None:
                     continue
-                kp, score = found
+                kp, score, world = found
                 conf = np.full(21, score)
             ct = heatmap_crop(d.box, d.side, c.crop_scale)
             maps = render_heatmaps(ct.to_crop(kp), HEATMAP_SIZE, c.heatmap_sigma)
             out.append(HandPose2D(side=d.side, keypoints=kp, confidence=conf, heatmaps=maps,
-                                  crop_to_image=ct.crop_to_image, score=score))
+                                  crop_to_image=ct.crop_to_image, score=score, world_landmarks=world))
         return out
 
     def close(self) -> None:

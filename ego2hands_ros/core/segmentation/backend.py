@@ -117,7 +117,8 @@ class MediaPipeSegmenter(Segmenter):
             if c.with_masks:
                 mask, energy = landmark_mask(kp, h, w, c.mask_finger_width, c.mask_dilate)
             dets.append(HandDetection(side=hand.side, box=box, score=hand.score, mask=mask, energy=energy,
-                                      keypoints=kp.copy(), keypoint_confidence=np.full(21, hand.score)))
+                                      keypoints=kp.copy(), keypoint_confidence=np.full(21, hand.score),
+                                      world_landmarks=hand.world.copy()))
         return dets
 
     def close(self) -> None:
