@@ -32,7 +32,8 @@ thumb IP (15)             0                    [-1.5, 1.0]       -0.5 (fixed)
 
 For the thumb, y is the flexion axis (negative = flexion) and z the palmar abduction axis.
 
-Regulariser weights ``POSE_REG_WEIGHTS`` (Eq. L_reg): 1e4 on the twist axis of all three joints of each
+Regulariser weights ``POSE_REG_WEIGHTS`` (the omega of Eq. L_reg, for which the paper gives no
+values; these are the public code's ``pose_reg_list``): 1e4 on the twist axis of all three joints of each
 finger and on the side axis of the 2nd and 3rd joints; 0 on the MCP side axis and on every flexion axis.
 For the thumb (whose flexion is y) the weights are 1e4 on x and z, 0 on y. The mean of Eq. L_reg is
 ``POSE_MEAN`` = (min + max) / 2 (the supervised fit, as the paper defines it); the unsupervised fit of the
