@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
+#: the nodes that subscribe the camera images (and so take the ``image_transport`` parameter)
+IMAGE_NODES = ("segmentation_node", "pose2d_node", "manofit_node")
 
 
 def config_dir() -> Path:
@@ -34,6 +36,14 @@ class PipelineOptions:
     use_profile: bool = True  # the Fast DDS profile in config/ (large images over shared memory)
     log_level: str = "info"
     cpu_affinity: str = "auto"  # 'auto': segmentation_node gets a CPU of its own; 'none': no pinning
+    image_transport: str = "raw"  # 'compressed': CompressedImage on <image_topic>/compressed
+
+    def node_params(self, node: str) -> dict[str, str]:
+        """The ``-p`` overrides of one node: image_transport (image nodes), then the user's own."""
+        out = {"image_transport": self.image_transport} if node in IMAGE_NODES and \
+            self.image_transport != "raw" else {}
+        out.update(self.params.get(node, {}))
+        return out
 
 
 def cpu_plan(mode: str = "auto", cpus: "set[int] | None" = None) -> dict[str, set[int]]:
@@ -62,7 +72,7 @@ def ros_args(node: str, opts: PipelineOptions) -> list[str]:
     args += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]
     if opts.namespace:
         args += ["-r", f"__ns:={opts.namespace}"]
-    for k, v in opts.params.get(node, {}).items():
+    for k, v in opts.node_params(node).items():
         args += ["-p", f"{k}:={v}"]
     return args
 
@@ -119,8 +129,8 @@ class ProcessPipeline:
             cmd += ["--namespace", o.namespace]
         if not o.use_profile:
             cmd.append("--no-dds-profile")
-        for node, values in o.params.items():
-            cmd += [arg for k, v in values.items() for arg in ("-p", f"{node}:{k}:={v}")]
+        for node in NODES:
+            cmd += [arg for k, v in o.node_params(node).items() for arg in ("-p", f"{node}:{k}:={v}")]
         return self._spawn("composed", cmd, env, None)
 
     def _spawn(self, name: str, cmd: list[str], env: "dict | None", cpus: "set[int] | None") -> subprocess.Popen:
@@ -199,7 +209,7 @@ def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=N
         yaml = config_dir() / f"{node}.yaml"
         if yaml.is_file():
             cli += ["--params-file", str(yaml)]
-        for k, v in opts.params.get(node, {}).items():
+        for k, v in opts.node_params(node).items():
             cli += ["-p", f"{node}:{k}:={v}"]
     cli += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]
     if opts.namespace:

@@ -139,6 +139,65 @@ def empty_image(f, hdr):
                                          data=f.u8_seq(np.zeros(0, np.uint8)))
 
 
+#: image_transport's ``compressed`` formats that decode to colour/grey pixels (not compressedDepth)
+COMPRESSED_FORMATS = ("jpeg", "jpg", "png")
+
+
+def compressed_image_to_array(msg) -> np.ndarray:
+    """sensor_msgs/CompressedImage -> (H, W, 3) uint8 RGB, or (H, W) for a grey image.
+
+    ``format`` follows image_transport's compressed plugin (``"bgr8; jpeg compressed bgr8"``,
+    ``"mono8; png compressed mono8"``) or is a bare ``jpeg`` / ``png``. InputError when the format is not
+    a jpeg/png image (e.g. compressedDepth) or the bytes do not decode.
+    """
+    import cv2
+
+    fmt = str(msg.format).lower()
+    kind = fmt.split(";")[-1].split()[0] if fmt.strip() else ""
+    if kind not in COMPRESSED_FORMATS or "compresseddepth" in fmt.replace(" ", ""):
+        raise InputError(f"unsupported CompressedImage format {msg.format!r} (jpeg or png images only)")
+    buf = np.frombuffer(msg.data, np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data.view(np.uint8)
+    if buf.size == 0:
+        raise InputError("CompressedImage has no data")
+    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if img is None or img.size == 0:
+        raise InputError(f"CompressedImage ({msg.format!r}, {buf.size} bytes) does not decode")
+    if img.dtype != np.uint8:
+        raise InputError(f"CompressedImage decodes to {img.dtype} pixels, expected 8-bit")
+    if img.ndim == 2:
+        return img
+    if img.shape[2] == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+    return np.ascontiguousarray(img[..., ::-1])
+
+
+def compressed_image_msg(f, img: np.ndarray, hdr, fmt: str = "jpeg", quality: int = 90):
+    """(H, W, 3) RGB or (H, W) grey uint8 -> sensor_msgs/CompressedImage in image_transport's format."""
+    import cv2
+
+    a = np.ascontiguousarray(img, np.uint8)
+    if a.ndim not in (2, 3) or a.size == 0 or (a.ndim == 3 and a.shape[2] != 3):
+        raise InputError(f"image must be a non-empty (H, W) or (H, W, 3) array, got {a.shape}")
+    if fmt not in ("jpeg", "png"):
+        raise InputError(f"compressed format must be 'jpeg' or 'png', got {fmt!r}")
+    enc = "mono8" if a.ndim == 2 else "bgr8"
+    bgr = a if a.ndim == 2 else a[..., ::-1]
+    opts = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if fmt == "jpeg" else []
+    ok, data = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", bgr, opts)
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+        raise InputError(f"could not encode a {a.shape} image as {fmt}")
+    src = "mono8" if a.ndim == 2 else "rgb8"
+    return f.cls("sensor_msgs/msg/CompressedImage")(header=hdr, format=f"{src}; {fmt} compressed {enc}",
+                                                   data=f.u8_seq(data.reshape(-1)))
+
+
+def any_image_to_array(msg) -> np.ndarray:
+    """Image or CompressedImage (told apart by the ``format`` field) -> pixels, as the two functions above."""
+    if hasattr(msg, "format"):
+        return compressed_image_to_array(msg)
+    return image_to_array(msg)
+
+
 def camera_info_to_intrinsics(msg) -> CameraIntrinsics:
     """CameraInfo -> CameraIntrinsics (K only). CalibrationError for a zero/singular K or zero size."""
     if int(msg.width) <= 0 or int(msg.height) <= 0:

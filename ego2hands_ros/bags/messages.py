@@ -29,6 +29,13 @@ def image(rgb: np.ndarray, stamp_ns: int, frame_id: str, encoding: str = "rgb8",
     return msgconv.image_msg(f, a, msgconv.header(f, stamp_ns, frame_id), encoding)
 
 
+def compressed_image(rgb: np.ndarray, stamp_ns: int, frame_id: str, fmt: str = "jpeg", quality: int = 90,
+                     store=None):
+    """sensor_msgs/CompressedImage (image_transport's ``compressed`` format) from an RGB or grey array."""
+    f = _factory(store)
+    return msgconv.compressed_image_msg(f, np.asarray(rgb), msgconv.header(f, stamp_ns, frame_id), fmt, quality)
+
+
 def camera_info(K: CameraIntrinsics, stamp_ns: int, frame_id: str, store=None):
     """sensor_msgs/CameraInfo with plumb_bob zero distortion, P = [K | 0]."""
     f = _factory(store)

@@ -1,4 +1,5 @@
-"""Packing a video file or a directory of images into a bag of sensor_msgs/Image (+ CameraInfo)."""
+"""Packing a video file or a directory of images into a bag of sensor_msgs/Image or CompressedImage
+(+ CameraInfo)."""
 
 from __future__ import annotations
 
@@ -32,6 +33,13 @@ class PackOptions:
     cx: "float | None" = None
     cy: "float | None" = None
     hfov_deg: float = 60.0  # used for the estimate when fx is not given
+    compressed: "str | None" = None  # 'jpeg' | 'png': CompressedImage on <image_topic>/compressed
+    quality: int = 90  # JPEG quality (0-100) with compressed='jpeg'
+
+    @property
+    def written_image_topic(self) -> str:
+        """The image topic in the bag: ``image_topic``, or ``<image_topic>/compressed`` (image_transport)."""
+        return f"{self.image_topic.rstrip('/')}/compressed" if self.compressed else self.image_topic
 
 
 @dataclass
@@ -106,13 +114,18 @@ def pack_frames(frames: Iterator[np.ndarray], fps: float, out: Path, opts: PackO
 
     if fps <= 0:
         raise InputError(f"fps must be positive, got {fps}")
+    if opts.compressed not in (None, "jpeg", "png"):
+        raise InputError(f"compressed must be 'jpeg' or 'png', got {opts.compressed!r}")
+    if not 0 <= opts.quality <= 100:
+        raise InputError(f"JPEG quality must be in 0..100, got {opts.quality}")
+    image_topic = opts.written_image_topic
     start_ns = int((opts.start_time_s if opts.start_time_s is not None else time.time()) * 1e9)
     period_ns = 1e9 / fps
     n = 0
     K = None
     estimated = False
     with BagWriter(out, overwrite=overwrite) as w:
-        w.add_topic(opts.image_topic, "sensor_msgs/msg/Image")
+        w.add_topic(image_topic, "sensor_msgs/msg/CompressedImage" if opts.compressed else "sensor_msgs/msg/Image")
         w.add_topic(opts.info_topic, "sensor_msgs/msg/CameraInfo")
         for rgb in tqdm(frames, desc="packing", unit="frame", disable=not progress,
                         total=opts.max_frames):
@@ -124,7 +137,12 @@ def pack_frames(frames: Iterator[np.ndarray], fps: float, out: Path, opts: PackO
             if K is None:
                 K, estimated = _intrinsics(opts, wd, h)
             stamp = start_ns + int(round(n * period_ns))
-            w.write(opts.image_topic, stamp, messages.image(np.ascontiguousarray(rgb), stamp, opts.frame_id, store=w.store))
+            rgb = np.ascontiguousarray(rgb)
+            if opts.compressed:
+                msg = messages.compressed_image(rgb, stamp, opts.frame_id, opts.compressed, opts.quality, store=w.store)
+            else:
+                msg = messages.image(rgb, stamp, opts.frame_id, store=w.store)
+            w.write(image_topic, stamp, msg)
             w.write(opts.info_topic, stamp, messages.camera_info(K, stamp, opts.frame_id, store=w.store))
             n += 1
         if n == 0:

@@ -18,6 +18,10 @@ def add_pack_arguments(p) -> None:
     p.add_argument("--cx", type=float, help="default: width / 2")
     p.add_argument("--cy", type=float, help="default: height / 2")
     p.add_argument("--hfov", type=float, default=60.0, help="horizontal field of view in degrees for the estimate")
+    p.add_argument("--compressed", nargs="?", const="jpeg", choices=("jpeg", "png"),
+                   help="write sensor_msgs/CompressedImage on TOPIC/compressed (image_transport convention; "
+                        "default format jpeg)")
+    p.add_argument("--quality", type=int, default=90, help="JPEG quality 0-100 with --compressed (default 90)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -35,7 +39,8 @@ def options_from_args(args):
             raise InputError(f"--size must be positive, got {args.size!r}")
     return PackOptions(image_topic=args.topic, info_topic=args.info_topic, frame_id=args.frame_id, fps=args.fps,
                        start_time_s=args.start_time, width=w, height=h, max_frames=args.max_frames,
-                       fx=args.fx, fy=args.fy, cx=args.cx, cy=args.cy, hfov_deg=args.hfov)
+                       fx=args.fx, fy=args.fy, cx=args.cx, cy=args.cy, hfov_deg=args.hfov,
+                       compressed=args.compressed, quality=args.quality)
 
 
 def report(res) -> None:

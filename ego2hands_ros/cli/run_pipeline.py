@@ -20,6 +20,9 @@ def add_arguments(p) -> None:
     p.add_argument("--composed", action="store_true", help="run all nodes in one process (multithreaded executor)")
     p.add_argument("--image-topic", default="/camera/image_raw")
     p.add_argument("--camera-info-topic", default="/camera/camera_info")
+    p.add_argument("--image-transport", choices=("raw", "compressed"), default="raw",
+                   help="raw: sensor_msgs/Image on the image topic; compressed: sensor_msgs/CompressedImage on "
+                        "IMAGE_TOPIC/compressed (image_transport's convention)")
     p.add_argument("--namespace", default="", help="namespace of the nodes and their relative topics")
     p.add_argument("-p", "--param", type=_param, action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="override a parameter, e.g. manofit_node:solver:=adam")
@@ -43,7 +46,8 @@ def options(args):
         params.setdefault(node, {})[name] = value
     return PipelineOptions(image_topic=args.image_topic, camera_info_topic=args.camera_info_topic,
                            namespace=args.namespace, params=params, use_profile=not args.no_dds_profile,
-                           log_level=args.log_level, cpu_affinity=args.cpu_affinity)
+                           log_level=args.log_level, cpu_affinity=args.cpu_affinity,
+                           image_transport=args.image_transport)
 
 
 def run(args) -> int:

@@ -26,6 +26,9 @@ from ..msgconv import RclpyFactory, stamp_ns
 STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 SENSOR_QOS = qos_profile_sensor_data
 
+#: values of the ``image_transport`` parameter (image_transport's plugin names)
+IMAGE_TRANSPORTS = ("raw", "compressed")
+
 #: Consecutive backwards stamps after which a node assumes the source restarted (a looping bag) and resets.
 BACKWARDS_RESET_COUNT = 3
 
@@ -79,6 +82,28 @@ class StageNode(Node):
 
     def on_reset(self) -> None:
         """Called when the input stream restarted; stateful stages override it."""
+
+    def create_image_subscription(self, callback: Callable[[Any], None]):
+        """Subscribe the camera images as ``image_transport`` says: 'raw' = sensor_msgs/Image on
+        ``camera/image_raw``; 'compressed' = sensor_msgs/CompressedImage on ``<camera/image_raw>/compressed``
+        (the resolved, remapped name plus ``/compressed``, image_transport's convention). Decode the
+        message with :func:`~ego2hands_ros.msgconv.any_image_to_array` (on the worker thread)."""
+        from sensor_msgs.msg import CompressedImage, Image
+
+        if not self.has_parameter("image_transport"):
+            from rcl_interfaces.msg import ParameterDescriptor
+
+            desc = ParameterDescriptor(
+                description="camera image transport: raw (sensor_msgs/Image on camera/image_raw) or "
+                            "compressed (sensor_msgs/CompressedImage on camera/image_raw/compressed)",
+                additional_constraints="one of: raw, compressed", read_only=True)
+            value = self.declare_parameter("image_transport", "raw", desc).value
+            if value not in IMAGE_TRANSPORTS:
+                raise Ego2HandsError(f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got {value!r}")
+        if self.get_parameter("image_transport").value == "compressed":
+            topic = self.resolve_topic_name("camera/image_raw") + "/compressed"
+            return self.create_subscription(CompressedImage, topic, callback, SENSOR_QOS)
+        return self.create_subscription(Image, "camera/image_raw", callback, SENSOR_QOS)
 
     def subscribe_camera_info(self) -> None:
         """Keep the newest valid CameraInfo of ``camera/camera_info`` in ``self.intrinsics`` (None before)."""

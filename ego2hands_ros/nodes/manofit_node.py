@@ -60,7 +60,7 @@ class ManoFitNode(StageNode):
     def _update_image_subscription(self) -> None:
         wanted = self.image_pub.get_subscription_count() > 0
         if wanted and self._image_sub is None:
-            self._image_sub = self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+            self._image_sub = self.create_image_subscription(self.on_image)
         elif not wanted and self._image_sub is not None:
             self.destroy_subscription(self._image_sub)
             self._image_sub = None
@@ -124,7 +124,7 @@ class ManoFitNode(StageNode):
         if self.image_pub is not None:
             img_msg = self._images.pop(stamp, None)
             if img_msg is not None:
-                img = msgconv.image_to_array(img_msg)
+                img = msgconv.any_image_to_array(img_msg)
                 img = np.ascontiguousarray(np.repeat(img[..., None], 3, 2) if img.ndim == 2 else img.copy())
                 for p in poses:
                     draw_skeleton(img, p.keypoints, p.side, valid=p.confidence > 0, thickness=1)

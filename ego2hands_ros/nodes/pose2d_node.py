@@ -27,7 +27,7 @@ class Pose2DNode(StageNode):
         self.estimator = create_pose_estimator(self.cfg)
         self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))
         self.pub = self.create_publisher(HandPoses2D, "hands/poses2d", STAGE_QOS)
-        self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.create_image_subscription(self.on_image)
         self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)
         self.get_logger().info(f"pose2d backend {self.cfg.backend!r} ready")
 
@@ -40,7 +40,7 @@ class Pose2DNode(StageNode):
             self.sync.add(1, stamp, msg)
 
     def process(self, img_msg: Image, seg: HandSegmentation) -> None:
-        img = msgconv.image_to_array(img_msg)
+        img = msgconv.any_image_to_array(img_msg)
         dets = msgconv.segmentation_from_msg(seg, with_masks=self.cfg.backend != "mediapipe")
         poses = self.estimator(img, dets) if dets else []
         out = msgconv.poses2d_msg(self.f, msgconv.copy_header(self.f, seg.header), poses, img.shape[1], img.shape[0],

@@ -21,7 +21,7 @@ class SegmentationNode(StageNode):
         self.cfg = declare_config(self, SegmentationConfig)
         self.segmenter = create_segmenter(self.cfg)
         self.pub = self.create_publisher(HandSegmentation, "hands/segmentation", STAGE_QOS)
-        self.sub = self.create_subscription(Image, "camera/image_raw", self.on_image, SENSOR_QOS)
+        self.sub = self.create_image_subscription(self.on_image)
         self.get_logger().info(f"segmentation backend {self.cfg.backend!r} ready")
 
     def on_image(self, msg: Image) -> None:
@@ -33,7 +33,7 @@ class SegmentationNode(StageNode):
         self.segmenter = create_segmenter(self.cfg)
 
     def process(self, msg: Image) -> None:
-        img = msgconv.image_to_array(msg)
+        img = msgconv.any_image_to_array(msg)
         stamp = header_stamp(msg)
         dets = self.segmenter(img, stamp)
         out = msgconv.segmentation_msg(self.f, msgconv.copy_header(self.f, msg.header), dets, img.shape[1], img.shape[0])
