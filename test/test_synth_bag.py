@@ -38,19 +38,19 @@ def _check_bag(path: Path, frames: int, width: int, height: int) -> None:
         assert mask.shape == (height, width)
         for det in seg.hands:
             ys, xs = np.nonzero(mask == det.mask_label)
-            assert det.mask_label == det.side + 1 and xs.size > 0
+            assert det.mask_label == det.side and xs.size > 0  # 1 = left, 2 = right in both
             np.testing.assert_allclose(det.box, [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
         p2d = {h.side: h for h in msgs["/hands/gt/poses2d"].hands}
         assert set(p2d) == {d.side for d in seg.hands}
         for side, h in p2d.items():
             kp = np.asarray(h.keypoints).reshape(21, 2)
             vis = np.asarray(h.confidence) > 0.5
-            label = side + 1
+            label = side  # the mask labels equal the message side values (1 left, 2 right)
             rows, cols = np.floor(kp[vis, 1]).astype(int), np.floor(kp[vis, 0]).astype(int)
             assert np.all(mask[rows, cols] == label)
             assert h.heatmap_size == 0 and len(h.heatmaps) == 0 and not np.any(h.crop_to_image)
         tracks = msgs["/hands/gt/tracks"]
-        assert tracks.model == "open" and sorted(t.side for t in tracks.hands) == [0, 1]
+        assert tracks.model == "open" and sorted(t.side for t in tracks.hands) == [1, 2]
         K = np.asarray(msgs["/camera/camera_info"].k).reshape(3, 3)
         can = {h.side: np.asarray(h.joints).reshape(21, 3) for h in msgs["/hands/gt/canonical3d"].hands}
         for t in tracks.hands:

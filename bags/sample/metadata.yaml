@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: ego2hands_msgs/msg/HandSegmentation
       type_description_hash: 
-        RIHS01_b0e46a0e1b2855cef8c8f447ad8ecdc7c0f65e87d0ad502a1abe97d054917bad
+        RIHS01_5b1e264f0541fec01a6432a6aedfafe5c74f92fb8ef591ff6e7ffb6f775aca38
   - message_count: 84
     topic_metadata:
       name: /hands/gt/poses2d
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: ego2hands_msgs/msg/HandPoses2D
       type_description_hash: 
-        RIHS01_edc2eb508750bdfbcbd8b73c1621a9fb3e45364013e7dbb94da642994aad7b2c
+        RIHS01_259084965865df865dc0f9c3da4482f168bff2d8d6e959f856c6a8709724f3e6
   - message_count: 84
     topic_metadata:
       name: /hands/gt/canonical3d
@@ -58,7 +58,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: ego2hands_msgs/msg/HandPoses3DCanonical
       type_description_hash: 
-        RIHS01_b61e4e49276d05ebe86a4dbf1bb03f06f3a372885360c1c905f0e53b792e5db1
+        RIHS01_ffb2dd0fa619a85f246af9d2e6c7000987beed8f65a60e83933e0a253e593ecc
   - message_count: 84
     topic_metadata:
       name: /hands/gt/tracks
@@ -66,5 +66,5 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: ego2hands_msgs/msg/HandTracks
       type_description_hash: 
-        RIHS01_f509205f245ebf133b850531584e460dd0ff50f1255b140f5b03cbe92d957005
+        RIHS01_e445f0afa048d362274194c3794b7372d5f0012406d76a29178e1cde325cb970
   version: 9
