@@ -45,13 +45,25 @@ def _mcap_files(path: Path) -> list[Path]:
         raise BagError(f"{path} has no metadata.yaml: not a rosbag2 directory "
                        "(pass the .mcap file itself to read it without metadata)")
     try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-    except Exception as err:  # noqa: BLE001 - any parse problem is the same user error
+        doc = yaml.safe_load(meta.read_text())
+    except Exception as err:  # noqa: BLE001 - any parse/decode problem is the same user error
         raise BagError(f"could not read metadata at {meta}: {err}") from err
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"could not read metadata at {meta}: "
+                       "no 'rosbag2_bagfile_information' mapping")
     storage = info.get("storage_identifier", "")
     if storage != "mcap":
         raise BagError(f"{path} uses storage {storage!r}; only mcap bags are supported")
-    files = [path / rel for rel in info.get("relative_file_paths", [])]
+    rels = info.get("relative_file_paths", [])
+    if not isinstance(rels, list) or not all(isinstance(r, str) and r for r in rels):
+        raise BagError(f"{meta}: relative_file_paths must be a list of file names, "
+                       f"got {repr(rels)[:100]}")
+    root = path.resolve()
+    files = [path / rel for rel in rels]
+    outside = [str(f) for f in files if root not in f.resolve().parents]
+    if outside:
+        raise BagError(f"{meta}: relative_file_paths point outside the bag directory: {outside}")
     missing = [f for f in files if not f.is_file()]
     if missing or not files:
         raise BagError(f"{path}: metadata lists files that are missing: {[str(m) for m in missing] or 'none listed'}")
@@ -149,4 +161,10 @@ class BagReader:
         for raw in self.messages(topics):
             if raw.msgtype not in store.fielddefs:
                 raise BagError(f"unknown message type {raw.msgtype!r} on {raw.topic}")
-            yield raw, store.deserialize_cdr(raw.data, raw.msgtype)
+            try:
+                msg = store.deserialize_cdr(raw.data, raw.msgtype)
+            except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
+                where = f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns"
+                raise BagError(f"{where} is not a valid {raw.msgtype} (corrupt bag or wrong "
+                               f"schema?): {err}") from err
+            yield raw, msg

@@ -33,6 +33,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "manofit": "ego2hands_ros.bench.manofit",
         "vision": "ego2hands_ros.bench.vision",
         "pipeline": "ego2hands_ros.bench.pipeline",
+        "fuzz": "ego2hands_ros.bench.fuzz",
     },
     "fit": {None: "ego2hands_ros.cli.fit"},
     "synth": {

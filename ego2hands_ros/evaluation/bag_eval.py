@@ -35,6 +35,12 @@ class StageTopics:
 
 GT_TOPICS = StageTopics("/hands/gt/segmentation", "/hands/gt/poses2d", "/hands/gt/canonical3d", "/hands/gt/tracks")
 PRED_TOPICS = StageTopics("/hands/segmentation", "/hands/poses2d", "/hands/canonical3d", "/hands/tracks")
+#: the message type each stage topic (and the CameraInfo topic) must have
+STAGE_TYPES = {"segmentation": "ego2hands_msgs/msg/HandSegmentation",
+               "poses2d": "ego2hands_msgs/msg/HandPoses2D",
+               "canonical3d": "ego2hands_msgs/msg/HandPoses3DCanonical",
+               "tracks": "ego2hands_msgs/msg/HandTracks",
+               "camera_info": "sensor_msgs/msg/CameraInfo"}
 IMAGE_TOPIC = "/camera/image_raw"
 CAMERA_INFO_TOPIC = "/camera/camera_info"
 
@@ -113,6 +119,11 @@ def read_sequence(path: "str | Path", topics: StageTopics, name: "str | None" = 
     data = SequenceData(name or Path(path).name.removesuffix(".mcap"))
     wanted = [t for t in topics.all() if t in reader.topics]
     stage_of = {t: s for t, s in zip(topics.all(), ("segmentation", "poses2d", "canonical3d", "tracks"))}
+    for t in wanted + [CAMERA_INFO_TOPIC]:
+        want = STAGE_TYPES.get(stage_of.get(t, "camera_info"))
+        if t in reader.topics and reader.topics[t].msgtype != want:
+            raise BagError(f"{path}: topic {t} has type {reader.topics[t].msgtype!r}, "
+                           f"expected {want}")
     data.present = {stage_of[t] for t in wanted if reader.topics[t].count > 0}
     if CAMERA_INFO_TOPIC in reader.topics:
         wanted.append(CAMERA_INFO_TOPIC)
