@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from .. import msgconv
-from ..core.errors import CalibrationError, Ego2HandsError
+from ..core.errors import CalibrationError, Ego2HandsError, InputError
 from ..msgconv import RclpyFactory, stamp_ns
 
 #: Reliable, small queue: stage-to-stage topics (drops are decided by the consumer, not the transport).
@@ -49,10 +49,57 @@ class StageNode(Node):
         self._warned: dict[str, float] = {}
         self._last_stamp: "int | None" = None
         self._backwards = 0
+        self._bindings: list = []  # params.ConfigBinding of each declared config
+        self._extras: dict[str, Callable[[Any], None]] = {}  # writable non-config parameters -> setter
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._worker = threading.Thread(target=self._work_loop, name=f"{name}_worker", daemon=True)
         self._worker.start()
+
+    # ------------------------------------------------------------------ parameters
+    def bind_config(self, binding) -> None:
+        """Called by :func:`~ego2hands_ros.nodes.params.declare_config`: apply later changes of it."""
+        self._bindings.append(binding)
+
+    def declare_extra(self, name: str, default: Any, description: str, read_only: bool = True,
+                      apply: "Callable[[Any], None] | None" = None) -> Any:
+        """A parameter that is not a config field (e.g. ``publish_heatmaps``); writable ones call
+        ``apply(value)`` when changed."""
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        value = self.declare_parameter(name, default, ParameterDescriptor(
+            description=description, read_only=read_only)).value
+        if not read_only and apply is not None:
+            self._extras[name] = apply
+        return value
+
+    def _on_set_parameters(self, params):
+        """Validate and apply run-time changes: all of them or none (a refusal names the reason)."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        try:
+            plans = []
+            for b in self._bindings:
+                changes = b.changed(params)
+                if changes:
+                    plans.append((b, b.rebuilt(changes)))
+            for b, cfg in plans:
+                if b.apply is None:
+                    raise InputError(f"{b.cls.__name__} cannot change at run time")
+                b.apply(cfg)
+                b.current = cfg
+                self.get_logger().info(f"parameters changed: {b.cls.__name__} now {self._diff(b, params)}")
+        except Ego2HandsError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        for p in params:
+            if p.name in self._extras:
+                self._extras[p.name](p.value)
+        return SetParametersResult(successful=True)
+
+    @staticmethod
+    def _diff(binding, params) -> str:
+        return ", ".join(f"{p.name}={p.value!r}" for p in params if p.name in binding.specs)
 
     # ------------------------------------------------------------------ input handling
     def warn(self, reason: str, text: str, period_s: float = 5.0) -> None:
@@ -222,13 +269,22 @@ class StampSync:
 
 
 def run_node(node_cls, args=None) -> None:
-    """Console-script main: spin one node until shutdown (inference runs on the node's worker thread)."""
+    """Console-script main: spin one node until shutdown (inference runs on the node's worker thread).
+
+    A node that cannot start (a bad parameter value, weights that do not load) logs one ``error:``
+    line and exits with status 1 instead of a traceback."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=args)
     node = None
     try:
-        node = node_cls()
+        try:
+            node = node_cls()
+        except Ego2HandsError as err:
+            from rclpy.logging import get_logger
+
+            get_logger(node_cls.__name__).error(f"error: cannot start: {err}")
+            raise SystemExit(1) from err
         # Callbacks only hand work to the node's worker thread, so one executor thread is enough, and
         # rclpy's MultiThreadedExecutor costs noticeably more CPU per message.
         ex = SingleThreadedExecutor()

@@ -22,7 +22,7 @@ from .params import declare_config
 class Canonical3DNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("canonical3d_node", **kwargs)
-        self.cfg = declare_config(self, Canonical3DConfig)
+        self.cfg = declare_config(self, Canonical3DConfig, apply=self.apply_config)
         self.estimator = Canonical3DEstimator(self.cfg)
         self.pub = self.create_publisher(HandPoses3DCanonical, "hands/canonical3d", STAGE_QOS)
         self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses, STAGE_QOS)
@@ -30,6 +30,11 @@ class Canonical3DNode(StageNode):
         # are taken as centred on the optical axis.
         self.subscribe_camera_info()
         self.get_logger().info(f"canonical3d ready ({self.estimator.weights_path})")
+
+    def apply_config(self, cfg: Canonical3DConfig) -> None:
+        """A run-time parameter change (only min_confidence is writable): the estimator with the new config."""
+        self.estimator = Canonical3DEstimator(cfg)
+        self.cfg = cfg
 
     def on_poses(self, msg: HandPoses2D) -> None:
         if self.check_stamp(header_stamp(msg)):

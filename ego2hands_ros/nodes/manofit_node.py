@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandTracks
-from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import Image
 from visualization_msgs.msg import MarkerArray
 
@@ -29,11 +28,12 @@ from .params import declare_config
 class ManoFitNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("manofit_node", **kwargs)
-        self.cfg = declare_config(self, ManoFitConfig)
-        p = lambda name, default, desc: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value  # noqa: E731
-        mano_path = p("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; '' = the open model")
-        self.publish_annotated = p("publish_annotated", True, "publish hands/annotated (image with the fitted skeletons)")
-        self.publish_markers = p("publish_markers", True, "publish hands/markers (MarkerArray)")
+        self.cfg = declare_config(self, ManoFitConfig, apply=self.apply_config)
+        mano_path = self.declare_extra("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; "
+                                       "'' = the open model")
+        self.publish_annotated = self.declare_extra("publish_annotated", True,
+                                                    "publish hands/annotated (image with the fitted skeletons)")
+        self.publish_markers = self.declare_extra("publish_markers", True, "publish hands/markers (MarkerArray)")
         model = None
         self.model_name = "open"
         if mano_path:
@@ -56,6 +56,11 @@ class ManoFitNode(StageNode):
             self._update_image_subscription()
             self.create_timer(1.0, self._update_image_subscription)
         self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+
+    def apply_config(self, cfg: ManoFitConfig) -> None:
+        """A run-time parameter change: a tracker with the new config (tracks restart; same hand model)."""
+        self.tracker = HandTracker(self.tracker.model, cfg)
+        self.cfg = cfg
 
     def _update_image_subscription(self) -> None:
         wanted = self.image_pub.get_subscription_count() > 0

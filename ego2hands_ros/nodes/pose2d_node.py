@@ -8,7 +8,6 @@ plus ``publish_heatmaps``.
 from __future__ import annotations
 
 from ego2hands_msgs.msg import HandPoses2D, HandSegmentation
-from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import Image
 
 from .. import msgconv
@@ -20,16 +19,21 @@ from .params import declare_config
 class Pose2DNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("pose2d_node", **kwargs)
-        self.cfg = declare_config(self, Pose2DConfig)
-        self.publish_heatmaps = self.declare_parameter(
-            "publish_heatmaps", True,
-            ParameterDescriptor(description="include the 21x56x56 heatmaps in hands/poses2d")).value
+        self.cfg = declare_config(self, Pose2DConfig, apply=self.apply_config)
+        self.publish_heatmaps = self.declare_extra(
+            "publish_heatmaps", True, "include the 21x56x56 heatmaps in hands/poses2d", read_only=False,
+            apply=lambda v: setattr(self, "publish_heatmaps", bool(v)))
         self.estimator = create_pose_estimator(self.cfg)
         self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))
         self.pub = self.create_publisher(HandPoses2D, "hands/poses2d", STAGE_QOS)
         self.create_image_subscription(self.on_image)
         self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)
         self.get_logger().info(f"pose2d backend {self.cfg.backend!r} ready")
+
+    def apply_config(self, cfg: Pose2DConfig) -> None:
+        """A run-time parameter change: a new estimator with the new config (read-only fields are fixed)."""
+        self.estimator = create_pose_estimator(cfg)
+        self.cfg = cfg
 
     def on_image(self, msg: Image) -> None:
         self.sync.add(0, header_stamp(msg), msg)

@@ -18,11 +18,16 @@ from .params import declare_config
 class SegmentationNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("segmentation_node", **kwargs)
-        self.cfg = declare_config(self, SegmentationConfig)
+        self.cfg = declare_config(self, SegmentationConfig, apply=self.apply_config)
         self.segmenter = create_segmenter(self.cfg)
         self.pub = self.create_publisher(HandSegmentation, "hands/segmentation", STAGE_QOS)
         self.sub = self.create_image_subscription(self.on_image)
         self.get_logger().info(f"segmentation backend {self.cfg.backend!r} ready")
+
+    def apply_config(self, cfg: SegmentationConfig) -> None:
+        """A run-time parameter change: a new segmenter with the new config (read-only fields are fixed)."""
+        self.segmenter = create_segmenter(cfg)
+        self.cfg = cfg
 
     def on_image(self, msg: Image) -> None:
         if self.check_stamp(header_stamp(msg)):
