@@ -205,4 +205,5 @@ def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
         second = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
         assert second and not any(t.ok for t in second), [(t.state, t.message) for t in second]
         assert all(t.state == "failed" for t in second)
-        assert h.node.counts["dropped_fit_failed"] == len(second)  # "only 0 valid 2D joints (need 6)"
+        # counted after the publish: "only 0 valid 2D joints (need 6)"
+        assert h.wait_counts("dropped_fit_failed", len(second))
