@@ -211,7 +211,7 @@ class _Bench:
         with self.lock:
             for st in msg.status:
                 if st.name.startswith("ego2hands/"):
-                    self.diag[st.name.split("/", 1)[1]] = {kv.key: kv.value for kv in st.values}
+                    self.diag[st.name.rsplit("/", 1)[1]] = {kv.key: kv.value for kv in st.values}  # node name
 
     def publish(self, i: int) -> int:
         stamp = time.time_ns()

@@ -12,7 +12,6 @@ import threading
 import time
 from typing import Any, Callable
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -21,6 +20,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from .. import msgconv
 from ..core.errors import CalibrationError, Ego2HandsError, InputError
 from ..msgconv import RclpyFactory, stamp_ns
+from .diagnostics import Status, WindowStats
 
 #: Reliable, small queue: stage-to-stage topics (drops are decided by the consumer, not the transport).
 STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
@@ -42,16 +42,22 @@ class StageNode(Node):
         self._lock = threading.Condition()
         self._pending: "tuple | None" = None
         self._stop = False
-        self.counts = collections.Counter()
-        self._latency_ms: collections.deque = collections.deque(maxlen=300)
-        self._proc_ms: collections.deque = collections.deque(maxlen=300)
-        self._out_times: collections.deque = collections.deque(maxlen=300)
+        self.stats = WindowStats()
+        self.counts = self.stats.totals  # totals since start (the window is in self.stats)
+        self._stats_lock = threading.Lock()
+        self._t_in: "float | None" = None  # monotonic receipt time of the item being processed
         self._warned: dict[str, float] = {}
         self._last_stamp: "int | None" = None
         self._backwards = 0
         self._bindings: list = []  # params.ConfigBinding of each declared config
         self._extras: dict[str, Callable[[Any], None]] = {}  # writable non-config parameters -> setter
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.stats.window_s = self.declare_extra(
+            "diagnostics_window_s", 10.0, "rates, drops and timings in /diagnostics cover this many seconds",
+            read_only=False, apply=lambda v: setattr(self.stats, "window_s", float(v)), min_max=(0.5, 3600.0))
+        self.stats.stale_s = self.declare_extra(
+            "diagnostics_stale_s", 3.0, "/diagnostics level STALE when no input came for this many seconds",
+            read_only=False, apply=lambda v: setattr(self.stats, "stale_s", float(v)), min_max=(0.1, 3600.0))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._worker = threading.Thread(target=self._work_loop, name=f"{name}_worker", daemon=True)
@@ -63,13 +69,16 @@ class StageNode(Node):
         self._bindings.append(binding)
 
     def declare_extra(self, name: str, default: Any, description: str, read_only: bool = True,
-                      apply: "Callable[[Any], None] | None" = None) -> Any:
+                      apply: "Callable[[Any], None] | None" = None,
+                      min_max: "tuple[float, float] | None" = None) -> Any:
         """A parameter that is not a config field (e.g. ``publish_heatmaps``); writable ones call
-        ``apply(value)`` when changed."""
-        from rcl_interfaces.msg import ParameterDescriptor
+        ``apply(value)`` when changed; ``min_max`` is a double parameter's inclusive range."""
+        from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
-        value = self.declare_parameter(name, default, ParameterDescriptor(
-            description=description, read_only=read_only)).value
+        desc = ParameterDescriptor(description=description, read_only=read_only)
+        if min_max is not None:
+            desc.floating_point_range = [FloatingPointRange(from_value=min_max[0], to_value=min_max[1], step=0.0)]
+        value = self.declare_parameter(name, default, desc).value
         if not read_only and apply is not None:
             self._extras[name] = apply
         return value
@@ -104,7 +113,7 @@ class StageNode(Node):
     # ------------------------------------------------------------------ input handling
     def warn(self, reason: str, text: str, period_s: float = 5.0) -> None:
         """One warning per reason per period; every occurrence is counted in diagnostics."""
-        self.counts[f"dropped_{reason}"] += 1
+        self._event(f"dropped_{reason}")
         now = time.monotonic()
         if now - self._warned.get(reason, -1e9) >= period_s:
             self._warned[reason] = now
@@ -169,9 +178,9 @@ class StageNode(Node):
         """Hand the newest input to the worker; a still-waiting older one is dropped (counted)."""
         with self._lock:
             if self._pending is not None:
-                self.counts["dropped_stale"] += 1
+                self._event("dropped_stale")
             self._pending = (time.monotonic(), item)
-            self.counts["received"] += 1
+            self._event("received")
             self._lock.notify()
 
     def _work_loop(self) -> None:
@@ -184,6 +193,7 @@ class StageNode(Node):
                 t_in, item = self._pending
                 self._pending = None
             t0 = time.monotonic()
+            self._t_in = t_in
             try:
                 self.process(*item)
             except Ego2HandsError as err:
@@ -191,37 +201,46 @@ class StageNode(Node):
             except Exception as err:  # noqa: BLE001 - a bad frame must never kill the node
                 self.warn("error", f"{type(err).__name__}: {err}")
                 self.get_logger().debug("processing failed", throttle_duration_sec=5.0)
-            self._proc_ms.append((time.monotonic() - t0) * 1e3)
+            self._sample("process_ms", (time.monotonic() - t0) * 1e3)
 
     def process(self, *item: Any) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def published(self, source_stamp_ns: int) -> None:
-        """Record an output for the rate/latency diagnostics (latency from the source image stamp)."""
-        self.counts["published"] += 1
-        self._out_times.append(time.monotonic())
-        self._latency_ms.append((time.time_ns() - source_stamp_ns) / 1e6)
+        """Record an output: its rate, the time since its input arrived here (``in_node_ms``) and the
+        latency from the source image's stamp on the node's clock (``latency_ms``, see diagnostics.py)."""
+        now = self.get_clock().now().nanoseconds
+        with self._stats_lock:
+            self.stats.event("published", now)
+            self.stats.sample("latency_ms", now, (now - source_stamp_ns) / 1e6)
+            if self._t_in is not None:
+                self.stats.sample("in_node_ms", now, (time.monotonic() - self._t_in) * 1e3)
+
+    def _event(self, kind: str) -> None:
+        now = self.get_clock().now().nanoseconds
+        with self._stats_lock:
+            self.stats.event(kind, now)
+
+    def _sample(self, name: str, value_ms: float) -> None:
+        now = self.get_clock().now().nanoseconds
+        with self._stats_lock:
+            self.stats.sample(name, now, value_ms)
 
     # ------------------------------------------------------------------ diagnostics
-    def diagnostics(self) -> dict[str, str]:
-        rate = 0.0
-        if len(self._out_times) > 1 and time.monotonic() - self._out_times[-1] < 2.0:
-            rate = (len(self._out_times) - 1) / max(self._out_times[-1] - self._out_times[0], 1e-6)
-        d = {"rate_hz": f"{rate:.2f}"}
-        if self._proc_ms:
-            d["process_ms_p50"] = f"{np.median(self._proc_ms):.2f}"
-        if self._latency_ms:
-            d["latency_ms_p50"] = f"{np.median(self._latency_ms):.2f}"
-        d.update({k: str(v) for k, v in sorted(self.counts.items())})
-        return d
+    def diagnostics(self) -> Status:
+        """This node's status now (level, message, values) over the diagnostics window."""
+        with self._stats_lock:
+            return self.stats.status(self.get_clock().now().nanoseconds)
+
+    def diagnostic_name(self) -> str:
+        """``ego2hands`` + the node's fully qualified name (``ego2hands/ns/segmentation_node``)."""
+        return f"ego2hands{self.get_fully_qualified_name()}"
 
     def _publish_diagnostics(self) -> None:
-        values = self.diagnostics()
-        dropped = sum(v for k, v in self.counts.items() if k.startswith("dropped_") and k != "dropped_stale")
-        st = DiagnosticStatus(level=DiagnosticStatus.WARN if dropped else DiagnosticStatus.OK,
-                              name=f"ego2hands/{self.get_name()}", hardware_id="ego2hands",
-                              message=f"{values['rate_hz']} Hz", values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        arr = DiagnosticArray(status=[st])
+        st = self.diagnostics()
+        msg = DiagnosticStatus(level=bytes([st.level]), name=self.diagnostic_name(), hardware_id="ego2hands",
+                               message=st.message, values=[KeyValue(key=k, value=v) for k, v in st.values.items()])
+        arr = DiagnosticArray(status=[msg])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 
