@@ -83,6 +83,7 @@ class RosbagsFactory:
 
 # ---------------------------------------------------------------------------------------------- headers
 def stamp_ns(header_or_stamp) -> int:
+    """The one stamp of the project: nanoseconds since the epoch, from a Header or a Time."""
     st = getattr(header_or_stamp, "stamp", header_or_stamp)
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 

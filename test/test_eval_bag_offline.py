@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ego2hands_ros.cli.main import main
-from ego2hands_ros.core.pose2d import heatmap_crop
+from ego2hands_ros.core.geometry import heatmap_crop
 from ego2hands_ros.core.types import HandPose2D, HandSide
 from ego2hands_ros.evaluation import offline
 from ego2hands_ros.evaluation.bag_eval import GT_TOPICS, read_sequence

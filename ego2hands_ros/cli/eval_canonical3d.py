@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..core.canonical3d.backend import Canonical3DConfig, Canonical3DEstimator
-    from ..core.canonical3d.evaluate import (AUC_RANGE, AUC_RANGE_MM, CLEAN, benchmark_ms_per_hand,
+    from ..core.synth.eval_canonical3d import (AUC_RANGE, AUC_RANGE_MM, CLEAN, benchmark_ms_per_hand,
                                              cross_view_table, evaluate_rhd, make_test_set, predict_test_set,
                                              score)
     from ..core.errors import InputError

@@ -12,7 +12,7 @@ HELP = "train the 3D canonical pose network on online-generated MANO3DHands pose
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..core.canonical3d.train import TrainConfig
+    from ..core.synth.train_canonical3d import TrainConfig
 
     d = TrainConfig()
     parser.add_argument("--view", choices=("ego", "third"), default="ego", help="viewpoint of the pose sampler")
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..core.canonical3d.model import Canonical3DNetConfig
-    from ..core.canonical3d.train import TrainConfig, export_weights, train
+    from ..core.synth.train_canonical3d import TrainConfig, export_weights, train
     from ..core.canonical3d.weights import default_weights_path
     from ..core.errors import InputError
 
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
              "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
     if args.eval_n > 0:
         from ..core.canonical3d.backend import Canonical3DConfig, Canonical3DEstimator
-        from ..core.canonical3d.evaluate import make_test_set, predict_test_set, score
+        from ..core.synth.eval_canonical3d import make_test_set, predict_test_set, score
         from ..core.synth.heatmaps import HeatmapAugConfig
 
         est = Canonical3DEstimator(Canonical3DConfig(view=cfg.view), net=res.net)

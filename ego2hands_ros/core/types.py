@@ -1,5 +1,7 @@
 """Data exchanged between the pipeline stages (ROS-free dataclasses).
 
+``CameraIntrinsics`` lives in :mod:`.camera` and is re-exported here.
+
 Conventions: pixels for 2D, metres and radians for 3D, camera optical frame (x right, y down,
 z forward); keypoints in the 21-point order of :mod:`ego2hands_ros.core.joints`. Left hands are
 processed internally as mirrored right hands and reported unmirrored.
@@ -12,75 +14,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import CalibrationError
+from .camera import CameraIntrinsics
 
 
 class HandSide(enum.IntEnum):
-    """Which hand; values match the ``side`` field of the ego2hands_msgs messages."""
+    """Which hand. Python values only: the messages' ``side`` enum (UNKNOWN=0, LEFT=1, RIGHT=2) is mapped
+    by :func:`ego2hands_ros.msgconv.side_to_msg` / ``side_from_msg``."""
 
     LEFT = 0
     RIGHT = 1
 
     @classmethod
-    def parse(cls, value: "str | int | HandSide") -> "HandSide":
+    def parse(cls, value: str | int | HandSide) -> HandSide:
         if isinstance(value, str):
             try:
                 return cls[value.strip().upper()]
             except KeyError as err:
                 raise ValueError(f"unknown hand side {value!r}: expected 'left' or 'right'") from err
         return cls(int(value))
-
-
-@dataclass(frozen=True)
-class CameraIntrinsics:
-    """Pinhole intrinsics of an image (the K of sensor_msgs/CameraInfo), distortion ignored."""
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    width: int
-    height: int
-
-    def __post_init__(self) -> None:
-        vals = np.array([self.fx, self.fy, self.cx, self.cy], dtype=float)
-        if not np.all(np.isfinite(vals)):
-            raise CalibrationError(f"camera intrinsics must be finite, got fx={self.fx} fy={self.fy} "
-                                   f"cx={self.cx} cy={self.cy}")
-        if self.fx <= 0 or self.fy <= 0:
-            raise CalibrationError(f"focal lengths must be positive (singular K), got fx={self.fx} fy={self.fy}")
-        if self.width <= 0 or self.height <= 0:
-            raise CalibrationError(f"image size must be positive, got {self.width}x{self.height}")
-
-    @classmethod
-    def from_K(cls, K: "np.ndarray | list[float]", width: int, height: int) -> "CameraIntrinsics":
-        """From a 3x3 matrix or its row-major 9 values (CameraInfo.k)."""
-        k = np.asarray(K, dtype=float).reshape(-1)
-        if k.size != 9:
-            raise CalibrationError(f"K must have 9 values, got {k.size}")
-        k = k.reshape(3, 3)
-        if not np.all(np.isfinite(k)) or abs(np.linalg.det(k)) < 1e-12:
-            raise CalibrationError(f"K is singular or not finite: {k.tolist()}")
-        if abs(k[0, 1]) > 1e-9 or abs(k[1, 0]) > 1e-9 or np.any(np.abs(k[2] - [0, 0, 1]) > 1e-9):
-            raise CalibrationError(f"K must be [[fx,0,cx],[0,fy,cy],[0,0,1]], got {k.tolist()}")
-        return cls(float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), int(width), int(height))
-
-    @classmethod
-    def estimate(cls, width: int, height: int, hfov_deg: float = 60.0) -> "CameraIntrinsics":
-        """A plausible K for an uncalibrated camera: principal point at the centre, given horizontal FoV."""
-        f = 0.5 * width / np.tan(np.radians(hfov_deg) / 2.0)
-        return cls(float(f), float(f), width / 2.0, height / 2.0, int(width), int(height))
-
-    @property
-    def K(self) -> np.ndarray:
-        """(3, 3) float64 intrinsic matrix."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """Project (..., 3) camera-frame points to (..., 2) pixels; points must have z > 0."""
-        p = np.asarray(points, dtype=float)
-        z = p[..., 2]
-        return np.stack([self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy], axis=-1)
 
 
 @dataclass
@@ -122,3 +73,6 @@ class HandPose3DCanonical:
     joints: np.ndarray  # (21, 3) float, unitless (key-bone units), camera-aligned axes
     confidence: np.ndarray = field(default_factory=lambda: np.ones(21))
     source: str = "network"  # 'network' | 'mediapipe' | 'fused'
+
+
+__all__ = ["CameraIntrinsics", "HandSide", "HandDetection", "HandPose2D", "HandPose3DCanonical"]

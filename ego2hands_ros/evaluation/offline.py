@@ -191,28 +191,27 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
             pred.keypoints_2d[stamp].setdefault(HandSide(p.side), (p.keypoints, p.confidence))
     # Inputs of stages 3 and 4: predictions, or the ground truth in isolated mode.
     if gt is not None:
-        hands2d = [(side, kp, vis, None) for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
+        hands2d = [HandPose2D(side, np.asarray(kp, float), np.asarray(vis, float))
+                   for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
                    if np.any(np.asarray(vis) > 0)]
     else:
-        hands2d = [(HandSide(p.side), p.keypoints, p.confidence, p.crop_to_image) for p in poses]
+        hands2d = list(poses)
     # Stage 3 (the node's code path: core.canonical3d.poses.predict_canonical, rays from K)
     canon_out: dict[HandSide, np.ndarray] = {}
     if canon is not None:
         from ..core.canonical3d.poses import predict_canonical
 
-        for side, kp, conf, crop in hands2d:
-            hp = HandPose2D(side, np.asarray(kp, float), np.asarray(conf, float), crop_to_image=crop)
+        for hp in hands2d:
             out = _timed(run, "canonical3d", lambda: predict_canonical(canon, [hp], intr))
             if out:
-                canon_out[side] = np.asarray(out[0].joints, float)
+                canon_out[HandSide(hp.side)] = np.asarray(out[0].joints, float)
         pred.canonical[stamp] = dict(canon_out)
     # Stage 4
     if tracker is not None:
         from ..core.manofit import HandObservation
 
         can_in = gt.canonical.get(stamp, {}) if gt is not None else canon_out
-        obs = [HandObservation(side=side, keypoints_2d=np.asarray(kp, float), confidence=np.asarray(conf, float),
-                               canonical_3d=can_in.get(side)) for side, kp, conf, _ in hands2d]
+        obs = [HandObservation.from_pose2d(hp, can_in.get(HandSide(hp.side))) for hp in hands2d]
         results = _timed(run, "tracks", lambda: tracker.update(obs, intr, stamp), [])
         pred.joints[stamp] = {}
         for r in results:

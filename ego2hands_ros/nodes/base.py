@@ -316,6 +316,3 @@ def run_node(node_cls, args=None) -> None:
             node.destroy_node()
         rclpy.try_shutdown()
 
-
-def header_stamp(msg) -> int:
-    return stamp_ns(msg.header)

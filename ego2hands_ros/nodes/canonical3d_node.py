@@ -12,10 +12,11 @@ from __future__ import annotations
 from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical
 
 from .. import msgconv
+from ..msgconv import stamp_ns
 from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
 from ..core.canonical3d.poses import predict_canonical
-from ..core.pose2d import HEATMAP_SIZE
-from .base import STAGE_QOS, StageNode, header_stamp, run_node
+from ..core.geometry import HEATMAP_SIZE
+from .base import STAGE_QOS, StageNode, run_node
 from .params import declare_config
 
 
@@ -37,14 +38,14 @@ class Canonical3DNode(StageNode):
         self.cfg = cfg
 
     def on_poses(self, msg: HandPoses2D) -> None:
-        if self.check_stamp(header_stamp(msg)):
+        if self.check_stamp(stamp_ns(msg.header)):
             self.submit(msg)
 
     def process(self, msg: HandPoses2D) -> None:
         poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE)
         hands = predict_canonical(self.estimator, poses, self.intrinsics)
         self.pub.publish(msgconv.canonical_msg(self.f, msgconv.copy_header(self.f, msg.header), hands))
-        self.published(header_stamp(msg))
+        self.published(stamp_ns(msg.header))
 
 
 def main(args=None) -> None:

@@ -16,11 +16,12 @@ from sensor_msgs.msg import Image
 from visualization_msgs.msg import MarkerArray
 
 from .. import msgconv
+from ..msgconv import stamp_ns
 from ..core.draw import draw_skeleton
 from ..core.errors import InputError
 from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ..core.types import HandSide
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, header_stamp, run_node
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, run_node
 from .markers import hand_markers
 from .params import declare_config
 
@@ -72,17 +73,17 @@ class ManoFitNode(StageNode):
             self._images.clear()
 
     def on_image(self, msg: Image) -> None:
-        self._images[header_stamp(msg)] = msg
+        self._images[stamp_ns(msg.header)] = msg
         while len(self._images) > 10:
             self._images.pop(next(iter(self._images)))
 
     def on_poses2d(self, msg: HandPoses2D) -> None:
-        stamp = header_stamp(msg)
+        stamp = stamp_ns(msg.header)
         if self.check_stamp(stamp):
             self.sync.add(0, stamp, msg)
 
     def on_canonical(self, msg: HandPoses3DCanonical) -> None:
-        self.sync.add(1, header_stamp(msg), msg)
+        self.sync.add(1, stamp_ns(msg.header), msg)
 
     def _meshes(self, results) -> "dict[int, tuple[np.ndarray, np.ndarray]] | None":
         """MANO mesh vertices of the fitted hands (only with a MANO file: the open model has no mesh)."""
@@ -104,7 +105,7 @@ class ManoFitNode(StageNode):
         self.tracker.reset()
 
     def process(self, p2d: HandPoses2D, can: HandPoses3DCanonical) -> None:
-        stamp = header_stamp(p2d)
+        stamp = stamp_ns(p2d.header)
         K = self.intrinsics
         if K is None:
             self.warn("no_camera_info", "no CameraInfo received yet on camera/camera_info")
@@ -114,8 +115,7 @@ class ManoFitNode(StageNode):
                              f"{p2d.image_width}x{p2d.image_height}")
         poses = msgconv.poses2d_from_msg(p2d)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
-        obs = [HandObservation(side=p.side, keypoints_2d=p.keypoints, confidence=p.confidence,
-                               canonical_3d=canon[p.side].joints if p.side in canon else None) for p in poses]
+        obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in poses]
         results = self.tracker.update(obs, K, stamp)
         hdr = msgconv.copy_header(self.f, p2d.header)
         self.pub.publish(msgconv.tracks_msg(self.f, hdr, results, model=self.model_name))

@@ -11,8 +11,9 @@ from ego2hands_msgs.msg import HandPoses2D, HandSegmentation
 from sensor_msgs.msg import Image
 
 from .. import msgconv
+from ..msgconv import stamp_ns
 from ..core.pose2d import Pose2DConfig, create_pose_estimator
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, header_stamp, run_node
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, run_node
 from .params import declare_config
 
 
@@ -36,10 +37,10 @@ class Pose2DNode(StageNode):
         self.cfg = cfg
 
     def on_image(self, msg: Image) -> None:
-        self.sync.add(0, header_stamp(msg), msg)
+        self.sync.add(0, stamp_ns(msg.header), msg)
 
     def on_seg(self, msg: HandSegmentation) -> None:
-        stamp = header_stamp(msg)
+        stamp = stamp_ns(msg.header)
         if self.check_stamp(stamp):
             self.sync.add(1, stamp, msg)
 
@@ -50,7 +51,7 @@ class Pose2DNode(StageNode):
         out = msgconv.poses2d_msg(self.f, msgconv.copy_header(self.f, seg.header), poses, img.shape[1], img.shape[0],
                                   include_heatmaps=self.publish_heatmaps)
         self.pub.publish(out)
-        self.published(header_stamp(seg))
+        self.published(stamp_ns(seg.header))
 
 
 def main(args=None) -> None:

@@ -10,8 +10,9 @@ from ego2hands_msgs.msg import HandSegmentation
 from sensor_msgs.msg import Image
 
 from .. import msgconv
+from ..msgconv import stamp_ns
 from ..core.segmentation import SegmentationConfig, create_segmenter
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, header_stamp, run_node
+from .base import SENSOR_QOS, STAGE_QOS, StageNode, run_node
 from .params import declare_config
 
 
@@ -30,7 +31,7 @@ class SegmentationNode(StageNode):
         self.cfg = cfg
 
     def on_image(self, msg: Image) -> None:
-        if self.check_stamp(header_stamp(msg)):
+        if self.check_stamp(stamp_ns(msg.header)):
             self.submit(msg)
 
     def on_reset(self) -> None:
@@ -39,7 +40,7 @@ class SegmentationNode(StageNode):
 
     def process(self, msg: Image) -> None:
         img = msgconv.any_image_to_array(msg)
-        stamp = header_stamp(msg)
+        stamp = stamp_ns(msg.header)
         dets = self.segmenter(img, stamp)
         out = msgconv.segmentation_msg(self.f, msgconv.copy_header(self.f, msg.header), dets, img.shape[1], img.shape[0])
         self.pub.publish(out)

@@ -8,10 +8,10 @@ import torch
 
 from ego2hands_ros.core.canonical3d import (PAPER_NET, Canonical3DConfig, Canonical3DEstimator, Canonical3DNet,
                                             Canonical3DNetConfig, load_weights, map_public_state_dict, save_weights)
-from ego2hands_ros.core.canonical3d.evaluate import reverse_fingers, score, tips_first
-from ego2hands_ros.core.canonical3d.train import TrainConfig, train
+from ego2hands_ros.core.synth.eval_canonical3d import reverse_fingers, score, tips_first
+from ego2hands_ros.core.synth.train_canonical3d import TrainConfig, train
 from ego2hands_ros.core.errors import ModelLoadError
-from ego2hands_ros.core.synth.heatmaps import heatmaps_from_keypoints
+from ego2hands_ros.core.geometry import heatmaps_from_keypoints
 
 TINY = Canonical3DNetConfig(widths=(8, 8, 16, 16), fc_width=32)
 
@@ -101,7 +101,7 @@ def test_left_hands_are_mirrored_and_unmirrored():
     uv = np.random.default_rng(1).uniform(8, 48, (2, 21, 2)).astype(np.float32)
     right = est.predict_from_keypoints(uv, None, [False, False])
     flipped = uv.copy()
-    flipped[..., 0] = 55 - flipped[..., 0]
+    flipped[..., 0] = 56 - flipped[..., 0]  # mirror about the crop centre (geometry.mirror_u)
     left = est.predict_from_keypoints(flipped, None, [True, True])
     assert left.shape == (2, 21, 3) and left.dtype == np.float32
     np.testing.assert_allclose(left[..., 0], -right[..., 0], atol=1e-5)
@@ -140,7 +140,7 @@ def test_score_and_rhd_order_helpers():
 
 @pytest.mark.shared
 def test_rhd_sample_order(realdata):
-    from ego2hands_ros.core.canonical3d.evaluate import load_rhd
+    from ego2hands_ros.core.synth.eval_canonical3d import load_rhd
 
     rhd = realdata / "rhd"
     if not rhd.is_dir():
@@ -154,7 +154,7 @@ def test_rhd_sample_order(realdata):
 
 @pytest.mark.parametrize("view", ["ego", "third"])
 def test_committed_weights_load_and_score(view):
-    from ego2hands_ros.core.canonical3d.evaluate import make_test_set, predict_test_set
+    from ego2hands_ros.core.synth.eval_canonical3d import make_test_set, predict_test_set
     from ego2hands_ros.core.canonical3d.weights import default_weights_path
     from ego2hands_ros.core.synth.heatmaps import HeatmapAugConfig
 
@@ -171,7 +171,8 @@ def test_committed_weights_load_and_score(view):
 
 
 def test_ray_rotates_output_to_camera_axes():
-    from ego2hands_ros.core.synth.heatmaps import crop_centre_rays, ray_rotation
+    from ego2hands_ros.core.camera import CameraIntrinsics, ray_rotation
+    from ego2hands_ros.core.geometry import crop_centres
 
     est = _estimator()
     uv = np.random.default_rng(3).uniform(8, 48, (2, 21, 2)).astype(np.float32)
@@ -187,7 +188,8 @@ def test_ray_rotates_output_to_camera_axes():
     np.testing.assert_allclose(rot[1], (left_view @ r[1].T) * [-1, 1, 1], atol=1e-5)
     # a crop centred at the principal point has the optical axis as its ray
     a = np.array([[[2.0, 0, 100 - 56], [0, 2.0, 80 - 56]]])
-    np.testing.assert_allclose(crop_centre_rays(a, np.array([[500, 0, 100], [0, 500, 80], [0, 0, 1.0]])), [[0, 0, 1]])
+    K = CameraIntrinsics(500.0, 500.0, 100.0, 80.0, 200, 160)
+    np.testing.assert_allclose(K.rays(crop_centres(a)), [[0, 0, 1]])
     with pytest.raises(Exception, match="ray"):
         est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, -1.0]] * 2)
 

@@ -9,7 +9,7 @@ from ego2hands_ros.core.canonical3d import Canonical3DConfig, Canonical3DEstimat
 from ego2hands_ros.core.canonical3d.model import Canonical3DNet
 from ego2hands_ros.core.canonical3d.poses import heatmap_frame, predict_canonical
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.pose2d import heatmap_crop
+from ego2hands_ros.core.geometry import heatmap_crop
 from ego2hands_ros.core.types import CameraIntrinsics, HandPose2D, HandSide
 
 

@@ -37,3 +37,28 @@ def test_wrist_frame_degenerate_is_identity() -> None:
     np.testing.assert_allclose(q, [0, 0, 0, 1])
     _, q = wrist_frame(np.zeros((21, 3)), HandSide.RIGHT)
     np.testing.assert_allclose(q, [0, 0, 0, 1])
+
+
+def test_one_mirror_convention_for_crops_training_and_stage3() -> None:
+    """A left hand's mirrored stage-2 crop, the synthetic training crop of the 3D-mirrored hand and
+    mirror_u of the unmirrored crop all agree (u -> 56 - u about the crop centre 28)."""
+    import torch
+
+    from ego2hands_ros.core.geometry import HEATMAP_SIZE, mirror_u, square_crop_transform
+    from ego2hands_ros.core.synth.heatmaps import crop_keypoints
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(100, 300, (21, 2))
+    box = np.r_[pts.min(0), pts.max(0)]
+    plain = square_crop_transform(box, HEATMAP_SIZE, 1.5).to_crop(pts)
+    mirrored = square_crop_transform(box, HEATMAP_SIZE, 1.5, mirror=True).to_crop(pts)
+    np.testing.assert_allclose(mirrored[:, 0], mirror_u(plain[:, 0]), atol=1e-9)
+    np.testing.assert_allclose(mirrored[:, 1], plain[:, 1], atol=1e-9)
+    # training: mirroring in 3D (x -> -x) and projecting is mirroring the image about the optical axis;
+    # the crop of the mirrored points is mirror_u of the crop of the originals
+    uvn = torch.as_tensor(rng.uniform(-0.3, 0.3, (1, 21, 2)))
+    scale, shift = torch.full((1,), 1.5, dtype=uvn.dtype), torch.zeros(1, 2, dtype=uvn.dtype)
+    a = crop_keypoints(uvn, HEATMAP_SIZE, scale, shift).numpy()[0]
+    b = crop_keypoints(uvn * torch.tensor([-1.0, 1.0], dtype=uvn.dtype), HEATMAP_SIZE, scale,
+                       shift).numpy()[0]
+    np.testing.assert_allclose(b[:, 0], mirror_u(a[:, 0]), atol=1e-9)

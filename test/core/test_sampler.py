@@ -109,7 +109,7 @@ def test_crop_image_keypoints_mirror():
     a, ca = crop_image_keypoints(uv, mirror=np.array([False, True]))
     b, cb = crop_image_keypoints(uv)
     np.testing.assert_allclose(a[0], b[0])
-    np.testing.assert_allclose(a[1, :, 0], 55 - b[1, :, 0])
+    np.testing.assert_allclose(a[1, :, 0], 56 - b[1, :, 0])
     span = b.max(1) - b.min(1)
     np.testing.assert_allclose(span.max(-1), 56 / 1.5)
 

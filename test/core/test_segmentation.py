@@ -134,7 +134,7 @@ def test_network_backend_needs_weights():
 
 
 def test_checkpoint_round_trip_and_mismatches(tmp_path):
-    from ego2hands_ros.core.segmentation.weights import save_checkpoint
+    from ego2hands_ros.core.checkpoints import save_checkpoint
 
     cfg = SegmentationConfig(backend="icnet", input_height=64, input_width=128, allow_random_weights=True)
     seg = create_segmenter(cfg)

@@ -1,14 +1,14 @@
 """Inference API of stage 3: 2D keypoints / heatmaps of a hand crop -> 3D canonical joints.
 
 Inputs are in the 56x56 heatmap pixels of the hand crop. By default they are taken as *unmirrored*
-(the real image geometry): left hands are flipped horizontally here (u -> 55 - u, or the map arrays
-flipped), run through the right-hand network, and the x of the result negated back, so the returned
+(the real image geometry): left hands are mirrored about the crop centre here (u -> 56 - u,
+:func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u`), run through the right-hand network, and the x of the result negated back, so the returned
 joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already in the
 right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with ``square_crop_transform(mirror=True)``);
 then only the output is un-mirrored.
 
 ``ray`` (B, 3) is the viewing ray through the crop centre in the (real, unmirrored) camera frame, e.g.
-from :func:`~ego2hands_ros.core.synth.heatmaps.crop_centre_rays` (``HandPose2D.crop_to_image`` and K).
+``CameraIntrinsics.rays(crop_centres(HandPose2D.crop_to_image))``.
 The network regresses the pose in the crop's viewing frame; the ray rotates it to camera axes. Without a
 ray the crop is taken as centred on the optical axis (exact for a centred hand, off by the ray angle
 otherwise).
@@ -22,10 +22,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..camera import ray_rotation
 from ..errors import InputError
-from ..geometry.heatmaps import decode_heatmaps
+from ..geometry.heatmaps import (CANONICAL_SIGMA, HEATMAP_SIZE, decode_heatmaps, heatmaps_from_keypoints,
+                                 mirror_u)
 from ..joints import NUM_KEYPOINTS
-from ..synth.heatmaps import HEATMAP_SIGMA, HEATMAP_SIZE, heatmaps_from_keypoints, ray_rotation
 from .model import Canonical3DNet, normalise_canonical
 from .weights import VIEWS, default_weights_path, load_weights
 
@@ -125,11 +126,12 @@ class Canonical3DEstimator:
             raise InputError(f"keypoints must have shape (B, 21, 2), got {np.asarray(uv56).shape}")
         left = _as_bool(is_left, uv.shape[0])
         if not mirrored:
-            uv[left, :, 0] = (HEATMAP_SIZE - 1) - uv[left, :, 0]
+            uv[left, :, 0] = mirror_u(uv[left, :, 0])
         conf = None
         if confidence is not None:
             conf = np.asarray(confidence, np.float32).reshape(uv.shape[0], -1)
-        maps = heatmaps_from_keypoints(uv, conf, HEATMAP_SIZE, HEATMAP_SIGMA, self.config.min_confidence)
+        maps = heatmaps_from_keypoints(uv, conf, HEATMAP_SIZE, CANONICAL_SIGMA,
+                                       self.config.min_confidence)
         return self._run(maps, left, ray)
 
     def predict_from_heatmaps(self, heatmaps: np.ndarray, is_left: "np.ndarray | None" = None,

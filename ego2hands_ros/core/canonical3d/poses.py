@@ -12,22 +12,21 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.crop import crop_centres, heatmap_crop
 from ..types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide
-from ..synth.heatmaps import crop_centre_rays
 from .backend import Canonical3DEstimator
 
 #: Crop scale used when a HandPose2D has no crop transform (same as stage 2's default).
 FALLBACK_CROP_SCALE = 1.25
 
 
-def heatmap_frame(pose: HandPose2D, crop_scale: float = FALLBACK_CROP_SCALE) -> tuple[np.ndarray, np.ndarray]:
+def heatmap_frame(pose: HandPose2D,
+                  crop_scale: float = FALLBACK_CROP_SCALE) -> tuple[np.ndarray, np.ndarray]:
     """(21, 2) heatmap-frame keypoints and the (2, 3) crop-to-image affine of one hand.
 
     Uses stage 2's ``crop_to_image`` when present (left hands mirrored), else the stage-2 heatmap crop of
     the keypoints' box. InputError when neither is usable.
     """
-    from ..pose2d.backend import heatmap_crop
-
     kp = np.asarray(pose.keypoints, float)
     if pose.crop_to_image is not None:
         a = np.vstack([np.asarray(pose.crop_to_image, float).reshape(2, 3), [0.0, 0.0, 1.0]])
@@ -47,7 +46,7 @@ def heatmap_frame(pose: HandPose2D, crop_scale: float = FALLBACK_CROP_SCALE) -> 
 
 
 def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
-                      intrinsics: "CameraIntrinsics | None" = None) -> list[HandPose3DCanonical]:
+                      intrinsics: CameraIntrinsics | None = None) -> list[HandPose3DCanonical]:
     """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the axis."""
     if not poses:
         return []
@@ -55,6 +54,8 @@ def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2
     uv = np.stack([f[0] for f in frames])
     conf = np.stack([np.asarray(p.confidence, float) for p in poses])
     is_left = np.array([HandSide(p.side) == HandSide.LEFT for p in poses])
-    ray = crop_centre_rays(np.stack([f[1] for f in frames]), intrinsics.K) if intrinsics is not None else None
+    ray = None
+    if intrinsics is not None:
+        ray = intrinsics.rays(crop_centres(np.stack([f[1] for f in frames])))
     joints = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
     return [HandPose3DCanonical(p.side, j, np.asarray(p.confidence, float)) for p, j in zip(poses, joints)]

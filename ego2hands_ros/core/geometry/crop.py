@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..types import HandSide
+from .heatmaps import HEATMAP_SIZE
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class CropTransform:
         a = self.crop_to_image
         return np.asarray(pts, float) @ a[:, :2].T + a[:, 2]
 
-    def rescaled(self, new_size: int) -> "CropTransform":
+    def rescaled(self, new_size: int) -> CropTransform:
         """The same crop sampled at another resolution (e.g. 224 input -> 56 heatmaps)."""
         s = new_size / self.size
         return CropTransform(self.image_to_crop * s, new_size, self.mirrored)
@@ -76,3 +78,14 @@ def square_crop_transform(box: np.ndarray, size: int, scale: float = 1.5, mirror
     else:
         a = np.array([[s, 0.0, -s * cx + size / 2.0], [0.0, s, -s * cy + size / 2.0]])
     return CropTransform(a, int(size), bool(mirror))
+
+
+def heatmap_crop(box: np.ndarray, side: HandSide, scale: float) -> CropTransform:
+    """The 56x56 heatmap crop of a hand box (mirrored for left hands), as stage 2 makes it."""
+    return square_crop_transform(box, HEATMAP_SIZE, scale=scale, mirror=side == HandSide.LEFT)
+
+
+def crop_centres(crop_to_image: np.ndarray, size: int = HEATMAP_SIZE) -> np.ndarray:
+    """(B, 2, 3) crop-to-image affines -> (B, 2) image pixels of the crop centres (size / 2)."""
+    a = np.asarray(crop_to_image, float).reshape(-1, 2, 3)
+    return a[:, :, :2] @ np.array([size / 2.0, size / 2.0]) + a[:, :, 2]

@@ -72,8 +72,7 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
         opt.zero_grad()
         pc = clamp_pose(params[:, 3:48])
         j = sv.model(torch.zeros(1, 10), pc, params[:, :3], params[:, 48:] / 100.0).joints
-        z = j[..., 2].clamp_min(1e-4)
-        uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx, intr.fy * j[..., 1] / z + intr.cy], -1)
+        uv = intr.project(j, min_z=1e-4)
         loss = ((((uv - obs) * scale) ** 2).sum(-1) * valid).sum() + (((pc - POSE_MEAN) ** 2) * POSE_REG_WEIGHTS).sum()
         if loss.item() < best - 1e-6:
             best, since = loss.item(), 0

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..types import HandSide
+from ..types import HandPose2D, HandPose3DCanonical, HandSide
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,17 @@ class HandObservation:
 
     side: HandSide
     keypoints_2d: np.ndarray
-    confidence: "np.ndarray | None" = None
-    canonical_3d: "np.ndarray | None" = None
+    confidence: np.ndarray | None = None
+    canonical_3d: np.ndarray | None = None
+
+    @classmethod
+    def from_pose2d(cls, pose: HandPose2D,
+                    canonical: HandPose3DCanonical | np.ndarray | None = None) -> HandObservation:
+        """The observation of a stage-2 hand and (optionally) its stage-3 pose or (21, 3) joints."""
+        can = getattr(canonical, "joints", canonical)
+        return cls(side=HandSide(pose.side), keypoints_2d=np.asarray(pose.keypoints, float),
+                   confidence=np.asarray(pose.confidence, float),
+                   canonical_3d=None if can is None else np.asarray(can, float))
 
 
 @dataclass

@@ -20,14 +20,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError, ModelLoadError
-from ..geometry.crop import CropTransform, square_crop_transform
-from ..geometry.heatmaps import decode_heatmaps, render_heatmaps
-from ..segmentation.image import as_rgb_uint8, box_is_usable, too_small
+from ..geometry.crop import CropTransform, heatmap_crop, square_crop_transform
+from ..geometry.heatmaps import HEATMAP_SIZE, decode_heatmaps, render_heatmaps
+from ..image import as_rgb_uint8, box_is_usable, too_small
 from ..types import HandDetection, HandPose2D, HandSide
 
 BACKENDS = ("mediapipe", "hrnet")
 CHECKPOINT_FORMAT = "ego2hands_ros.pose2d/1"
-HEATMAP_SIZE = 56
 INPUT_SIZE = 224
 
 
@@ -50,11 +49,6 @@ class Pose2DConfig:
     allow_random_weights: bool = False  # benchmarks/tests only
     num_threads: "int | None" = None
     device: str = "cpu"
-
-
-def heatmap_crop(box: np.ndarray, side: HandSide, scale: float) -> CropTransform:
-    """The 56x56 heatmap crop of a hand box (mirrored for left hands)."""
-    return square_crop_transform(box, HEATMAP_SIZE, scale=scale, mirror=side == HandSide.LEFT)
 
 
 class PoseEstimator:
@@ -149,7 +143,7 @@ class HRNetPose(PoseEstimator):
         super().__init__(config)
         import torch
 
-        from ..segmentation.weights import load_state, read_checkpoint
+        from ..checkpoints import load_state, read_checkpoint
         from .model import UNUSED_FUSE, HRNetHeatmap, infer_layout, to_project_keys
 
         if config.num_threads:

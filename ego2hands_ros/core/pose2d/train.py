@@ -3,7 +3,7 @@
 Each sample: a square crop of ``crop_scale`` x the GT hand box (random scale x[0.8, 1.25] and shift
 +-0.1 of the side as augmentation), 224x224, left hands mirrored (hands of unknown side are taken as
 they come); the 4th channel, when used, is the other annotated hand of the same image drawn as a
-landmark mask (:func:`..segmentation.postprocess.landmark_mask`), else zeros. Targets: Gaussian maps
+landmark mask (:func:`..geometry.masks.landmark_mask`), else zeros. Targets: Gaussian maps
 (sigma 2) at 56x56, background map first for the 22-map layout (1 - max of the others); loss: MSE
 weighted by keypoint visibility. Adam, lr 1e-4 halved every 10k steps (the paper's schedule).
 """
@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.crop import square_crop_transform
 from ..geometry.heatmaps import render_heatmaps
-from ..segmentation.postprocess import landmark_mask
+from ..geometry.masks import landmark_mask
 from ..types import HandSide
 from .backend import CHECKPOINT_FORMAT, INPUT_SIZE, normalise_crop
 from .datasets import HandSample, find_sets, read_hand_json
@@ -104,7 +104,7 @@ def train_pose2d(data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), l
     """Train the HRNet heatmap network and save a checkpoint. Returns the per-step losses."""
     import torch
 
-    from ..segmentation.weights import save_checkpoint
+    from ..checkpoints import save_checkpoint
     from .model import HRNetHeatmap
 
     if cfg.input_size % 32:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from .backend import BACKENDS, MediaPipeSegmenter, NetworkSegmenter, SegmentationConfig, Segmenter, \
     create_segmenter, one_per_side
-from .image import as_rgb_uint8
+from ..image import as_rgb_uint8
 from .postprocess import energy_to_box, keypoint_box, landmark_mask
 
 __all__ = ["BACKENDS", "MediaPipeSegmenter", "NetworkSegmenter", "SegmentationConfig", "Segmenter",

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError, ModelLoadError
 from ..types import HandDetection, HandSide
-from .image import as_rgb_uint8, too_small
+from ..image import as_rgb_uint8, too_small
 from .postprocess import energy_to_box, keypoint_box, landmark_mask
 
 BACKENDS = ("mediapipe", "ego2hands", "icnet")
@@ -145,7 +145,7 @@ class NetworkSegmenter(Segmenter):
         import torch
 
         from .model import build_seg_net
-        from .weights import load_state, read_checkpoint
+        from ..checkpoints import load_state, read_checkpoint
 
         if config.num_threads:
             torch.set_num_threads(int(config.num_threads))

@@ -3,11 +3,8 @@
 - :func:`energy_to_box`: the paper's detection step: threshold the hand energy at ``tau`` (0.5), a
   morphological close (dilate then erode; the public Ego2Hands code used an open instead: ``op='open'``)
   with a ``kernel`` x ``kernel`` square (3), then the bounding box of the largest connected component.
-- :func:`landmark_mask`: an *approximate* hand mask drawn from 21 landmarks (MediaPipe has no
-  segmentation output): the filled convex hull of the palm points plus capsules along the finger bones,
-  with widths proportional to the hand's size, then dilated. It follows the visible silhouette only
-  roughly (finger widths are a fixed fraction, the wrist ends at the wrist landmark, no occlusion
-  reasoning) and is meant for the other-hand channel and for visualisation, not as a segmentation metric.
+- :func:`~ego2hands_ros.core.geometry.masks.landmark_mask` (shared layer, re-exported here): an
+  approximate hand mask drawn from 21 landmarks.
 """
 
 from __future__ import annotations
@@ -15,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..joints import BONES
+from ..geometry.masks import hand_scale, landmark_mask
 
-PALM = (0, 1, 2, 5, 9, 13, 17)
+__all__ = ["energy_to_box", "keypoint_box", "landmark_mask", "hand_scale"]
 
 
 def _morph(binary: np.ndarray, kernel: int, op: str) -> np.ndarray:
@@ -59,12 +56,6 @@ def energy_to_box(energy: np.ndarray, tau: float = 0.5, kernel: int = 3, op: str
     return np.array([x, y, x + w, y + h], dtype=float), labels == best
 
 
-def hand_scale(keypoints: np.ndarray) -> float:
-    """A size of the hand in pixels: max(wrist -> middle MCP, index MCP -> pinky MCP * 1.3)."""
-    k = np.asarray(keypoints, float)
-    return float(max(np.linalg.norm(k[9] - k[0]), 1.3 * np.linalg.norm(k[17] - k[5]), 1.0))
-
-
 def keypoint_box(keypoints: np.ndarray, width: int, height: int, margin: float = 0.15) -> np.ndarray:
     """Box around the keypoints, grown by ``margin`` x its longer side, clipped to the image. (4,) float."""
     k = np.asarray(keypoints, float)
@@ -72,48 +63,3 @@ def keypoint_box(keypoints: np.ndarray, width: int, height: int, margin: float =
     pad = margin * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
     return np.array([max(lo[0] - pad, 0.0), max(lo[1] - pad, 0.0),
                      min(hi[0] + pad, float(width)), min(hi[1] + pad, float(height))])
-
-
-def landmark_mask(keypoints: np.ndarray, height: int, width: int, finger_width: float = 0.22,
-                  dilate: float = 0.06) -> "tuple[np.ndarray, np.ndarray]":
-    """Approximate hand mask from 21 landmarks (see the module docstring).
-
-    Args:
-        keypoints: (21, 2) pixels in the image.
-        finger_width: capsule diameter as a fraction of :func:`hand_scale`.
-        dilate: dilation radius as a fraction of :func:`hand_scale`.
-    Returns:
-        mask (H, W) uint8 0/255 and energy (H, W) float32 in [0, 1] (distance to the mask border,
-        normalised, so it peaks on the palm: a stand-in for the Ego2Hands energy).
-    """
-    import cv2
-
-    k = np.asarray(keypoints, float)
-    mask = np.zeros((height, width), np.uint8)
-    energy = np.zeros((height, width), np.float32)
-    if k.shape != (21, 2) or not np.all(np.isfinite(k)):
-        return mask, energy
-    s = hand_scale(k)
-    pad = int(np.ceil(s * (finger_width + dilate) + 2))
-    x0 = max(int(np.floor(k[:, 0].min())) - pad, 0)
-    y0 = max(int(np.floor(k[:, 1].min())) - pad, 0)
-    x1 = min(int(np.ceil(k[:, 0].max())) + pad + 1, width)
-    y1 = min(int(np.ceil(k[:, 1].max())) + pad + 1, height)
-    if x1 <= x0 or y1 <= y0:
-        return mask, energy
-    roi = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    shift = 4  # sub-pixel drawing
-    pts = np.round((k - [x0, y0]) * (1 << shift)).astype(np.int32)
-    cv2.fillConvexPoly(roi, cv2.convexHull(pts[list(PALM)]), 255, cv2.LINE_8, shift)
-    thick = max(int(round(finger_width * s)), 1)
-    for a, b in BONES:
-        cv2.line(roi, tuple(pts[a]), tuple(pts[b]), 255, thick, cv2.LINE_8, shift)
-    r = int(round(dilate * s))
-    if r > 0:
-        roi = cv2.dilate(roi, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-    mask[y0:y1, x0:x1] = roi
-    dist = cv2.distanceTransform(roi, cv2.DIST_L2, 3)
-    m = float(dist.max())
-    if m > 0:
-        energy[y0:y1, x0:x1] = dist / m
-    return mask, energy

@@ -202,7 +202,7 @@ def train_segmentation(train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTra
 
     from .backend import CHECKPOINT_FORMAT
     from .model import build_seg_net
-    from .weights import save_checkpoint
+    from ..checkpoints import save_checkpoint
 
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.num_threads)

@@ -30,13 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ..camera import ray_rotation
 from ..errors import InputError
-from ..geometry.heatmaps import render_heatmaps_torch
+from ..geometry.heatmaps import CANONICAL_SIGMA, HEATMAP_SIZE, mirror_u, render_heatmaps_torch
 from ..joints import NUM_KEYPOINTS
-
-#: Input contract of the 3D canonical network.
-HEATMAP_SIZE = 56
-HEATMAP_SIGMA = 4.0
 
 
 @dataclass(frozen=True)
@@ -44,7 +41,7 @@ class HeatmapAugConfig:
     """Augmentation of synthetic network inputs (all in 56x56 heatmap pixels unless stated)."""
 
     size: int = HEATMAP_SIZE
-    sigma: float = HEATMAP_SIGMA
+    sigma: float = CANONICAL_SIGMA
     crop_scale: tuple[float, float] = (1.2, 1.9)  # crop side / keypoint-bbox longer side
     crop_shift: float = 0.08  # max centre shift, fraction of the crop side, uniform per axis
     noise_px: float = 0.8  # keypoint noise std (pixels of the 56x56 map)
@@ -67,25 +64,6 @@ class HeatmapBatch:
     canonical: torch.Tensor  # (B, 21, 3) float32 camera-aligned canonical joints (mirrored for left hands)
     ray: torch.Tensor  # (B, 3) crop-centre viewing ray (x/z, y/z, 1) in the right-hand view
     canonical_ray: torch.Tensor  # (B, 21, 3) the training target: canonical in the crop's viewing frame
-
-
-def ray_rotation(ray: torch.Tensor) -> torch.Tensor:
-    """(B, 3) rays -> (B, 3, 3) the smallest rotation taking the optical axis (0, 0, 1) onto each ray.
-
-    Camera-frame vector v = R @ v_view for a vector v_view in the viewing frame.
-    """
-    r = ray / torch.linalg.norm(ray, dim=-1, keepdim=True)
-    z = torch.zeros_like(r)
-    z[:, 2] = 1.0
-    axis = torch.linalg.cross(z, r)  # (B, 3), |axis| = sin(angle)
-    s = torch.linalg.norm(axis, dim=-1)
-    c = r[:, 2]
-    k = axis / s.clamp_min(1e-12)[:, None]
-    kx = torch.zeros(r.shape[0], 3, 3, dtype=r.dtype)
-    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    kx = kx - kx.transpose(1, 2)
-    eye = torch.eye(3, dtype=r.dtype).expand_as(kx)
-    return eye + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
 
 
 def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
@@ -167,36 +145,13 @@ def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generato
     return HeatmapBatch(maps.float(), uv, visible, canon, ray, canon_ray)
 
 
-def heatmaps_from_keypoints(uv: "np.ndarray | torch.Tensor", confidence: "np.ndarray | torch.Tensor | None" = None,
-                            size: int = HEATMAP_SIZE, sigma: float = HEATMAP_SIGMA,
-                            min_confidence: float = 0.0) -> torch.Tensor:
-    """Network input maps from 2D keypoints already in heatmap pixels.
-
-    Args:
-        uv: (B, 21, 2) keypoints in ``size`` x ``size`` heatmap pixels.
-        confidence: optional (B, 21); joints with confidence <= ``min_confidence`` or non-finite
-            coordinates get all-zero maps (treated as dropped).
-    Returns:
-        (B, 21, size, size) float32 maps.
-    """
-    t = torch.as_tensor(np.asarray(uv, np.float32) if not torch.is_tensor(uv) else uv).float()
-    if t.ndim != 3 or t.shape[1:] != (NUM_KEYPOINTS, 2):
-        raise InputError(f"keypoints must have shape (B, 21, 2), got {tuple(t.shape)}")
-    visible = None
-    if confidence is not None:
-        c = torch.as_tensor(np.asarray(confidence, np.float32) if not torch.is_tensor(confidence) else confidence)
-        if c.shape != t.shape[:2]:
-            raise InputError(f"confidence must have shape {tuple(t.shape[:2])}, got {tuple(c.shape)}")
-        visible = c.float() > min_confidence
-    return render_heatmaps_torch(t, size=size, sigma=sigma, visible=visible).float()
-
-
 def crop_image_keypoints(uv_px: np.ndarray, scale: float = 1.5, size: int = HEATMAP_SIZE,
                          mirror: "np.ndarray | None" = None) -> tuple[np.ndarray, np.ndarray]:
     """Image-pixel keypoints (B, 21, 2) -> heatmap pixels of a square crop at ``scale`` x their box.
 
-    ``mirror`` (B,) bool flips the crop horizontally (u -> size - 1 - u, the same as flipping the map
-    array), for left hands. Used for real data that comes with 2D keypoints (e.g. RHD).
+    ``mirror`` (B,) bool mirrors the crop about its centre (u -> size - u, as
+    :func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u` and the stage-2 crops), for left hands. Used
+    for real data that comes with 2D keypoints (e.g. RHD).
     Returns (uv56 (B, 21, 2), crop centres (B, 2) in image pixels, unmirrored).
     """
     t = torch.as_tensor(np.asarray(uv_px, np.float64))
@@ -206,18 +161,5 @@ def crop_image_keypoints(uv_px: np.ndarray, scale: float = 1.5, size: int = HEAT
     out = out.numpy()
     if mirror is not None:
         m = np.asarray(mirror, bool)
-        out[m, :, 0] = (size - 1) - out[m, :, 0]
+        out[m, :, 0] = mirror_u(out[m, :, 0], size)
     return out, centre.numpy()
-
-
-def crop_centre_rays(crop_to_image: np.ndarray, K: np.ndarray, size: int = HEATMAP_SIZE) -> np.ndarray:
-    """Viewing rays (B, 3) through the crop centres, camera frame, for the ``ray`` argument of the estimator.
-
-    Args:
-        crop_to_image: (B, 2, 3) affines heatmap (u, v, 1) -> image pixels (``HandPose2D.crop_to_image``).
-        K: (3, 3) camera matrix.
-    """
-    a = np.asarray(crop_to_image, float).reshape(-1, 2, 3)
-    c = a[:, :, :2] @ np.array([size / 2.0, size / 2.0]) + a[:, :, 2]  # (B, 2) pixels
-    k = np.asarray(K, float)
-    return np.stack([(c[:, 0] - k[0, 2]) / k[0, 0], (c[:, 1] - k[1, 2]) / k[1, 1], np.ones(len(c))], -1)

@@ -20,10 +20,10 @@ from typing import Callable
 import numpy as np
 import torch
 
+from ..canonical3d.model import DEFAULT_NET, Canonical3DNet, Canonical3DNetConfig
+from ..canonical3d.weights import VIEWS, load_state_dict_checked, save_weights
 from ..errors import InputError, ModelLoadError
-from ..synth.heatmaps import HeatmapAugConfig, make_heatmap_batch
-from .model import DEFAULT_NET, Canonical3DNet, Canonical3DNetConfig
-from .weights import VIEWS, load_state_dict_checked, save_weights
+from .heatmaps import HeatmapAugConfig, make_heatmap_batch
 
 #: (n, view, rng) -> (joints (n, 21, 3) camera frame, is_left (n,) bool)
 JointSource = Callable[[int, str, np.random.Generator], "tuple[np.ndarray, np.ndarray]"]
@@ -31,7 +31,7 @@ JointSource = Callable[[int, str, np.random.Generator], "tuple[np.ndarray, np.nd
 
 def synth_joint_source(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Joints of freshly sampled MANO3DHands poses (the default training data)."""
-    from ..synth.sampler import sample_hand_poses
+    from .sampler import sample_hand_poses
 
     s = sample_hand_poses(n, view=view, rng=rng)
     return s.joints, s.is_left

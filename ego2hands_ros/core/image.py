@@ -1,4 +1,4 @@
-"""Input checks shared by the vision stages (segmentation and 2D pose).
+"""Image input checks shared by the vision stages (segmentation and 2D pose).
 
 Accepted: (H, W, 3) uint8 RGB. Converted: (H, W) or (H, W, 1) grayscale -> RGB by repeating the channel,
 (H, W, 4) RGBA -> RGB by dropping alpha. Rejected with :class:`InputError`: anything that is not a numpy
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
+from .errors import InputError
 
 #: Below this many pixels in height or width no hand is searched for (an empty result, not an error).
 MIN_SIDE = 16

@@ -22,14 +22,15 @@ from typing import Callable
 import numpy as np
 import torch
 
+from ..camera import ray_rotation
+from ..canonical3d.backend import Canonical3DEstimator
+from ..canonical3d.model import normalise_canonical
+from ..canonical3d.weights import VIEWS
 from ..errors import InputError
 from ..joints import MIDDLE_MCP, NUM_KEYPOINTS
 from ..metrics.pck import auc, epe
-from ..synth.heatmaps import CLEAN, HeatmapAugConfig, crop_image_keypoints, make_heatmap_batch, ray_rotation
-from .backend import Canonical3DEstimator
-from .model import normalise_canonical
-from .train import JointSource, synth_joint_source
-from .weights import VIEWS
+from .heatmaps import CLEAN, HeatmapAugConfig, crop_image_keypoints, make_heatmap_batch
+from .train_canonical3d import JointSource, synth_joint_source
 
 TEST_SEED = 20240917  # test sets use rng([TEST_SEED, view]); training uses rng([seed, view, step])
 KEY_BONE_MM = 100.0

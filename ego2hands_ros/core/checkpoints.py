@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from ..errors import ModelLoadError
+from .errors import ModelLoadError
 
 _WRAPPER_KEYS = ("state_dict", "model_state_dict", "model", "net")
 
