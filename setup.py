@@ -105,7 +105,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["weights/*.pt", "weights/*.json", "data/*"]},
+    package_data={PACKAGE: ["weights/*.pt", "weights/*.json", "data/*", "annotate/static/*"]},
     data_files=_data_files(),
     zip_safe=False,
     cmdclass={"build_py": BuildPyWithMessages},

@@ -1,0 +1,900 @@
+"""The paper's 2D->3D dataset conversion: 2D keypoints -> 3D canonical estimate -> four-stage
+ManoFit
+-> automatic acceptance, with a review sheet for the manual pass, resumable output and evaluation
+against ground-truth 3D.
+
+Paper (section "Automatic conversion of 2D datasets"): the third-person 3D canonical network
+(MANO3DHands_3rd) estimates each instance's canonical pose from its full 2D keypoints, and the
+unsupervised ManoFit (orientation, articulation, translation, joints) fits MANO to both; all
+generated
+instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for OneHand10k) and, on
+FreiHAND,
+the fit scored an EPE of 1.17 cm with the key bone scaled and the root aligned to the truth.
+
+Here the manual validation is prepared by an automatic one with stated thresholds
+(:class:`ConversionConfig`): an instance is accepted when its fit explains the 2D keypoints (RMS
+reprojection residual over the labelled joints, relative to the key bone's pixel length) and agrees
+with the 3D canonical estimate (RMS, key-bone units). A review sheet (PNG grids of accepted and
+rejected instances) and ``verdicts.json`` go to the output folder; ``ego2hands annotate OUT`` opens
+the instances with their fits for the manual pass and records a verdict per instance.
+
+Output folder (all files written atomically; ``instances.jsonl`` grows by whole lines, so a stopped
+run keeps every finished instance and a rerun converts only the rest)::
+
+    OUT/instances.jsonl   one record per instance (fit, residuals, verdict, reasons)
+    OUT/conversion.json   summary + the configuration
+    OUT/verdicts.json     {key: {"auto": "accepted"|"rejected", "reasons": [...], "manual": null}}
+    OUT/review/accepted_NNN.png, rejected_NNN.png
+
+This module is above the stages (it composes stage 3 and stage 4), so it lives in ``evaluation``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.joints import NUM_KEYPOINTS
+
+RECORDS = "instances.jsonl"
+SUMMARY = "conversion.json"
+VERDICTS = "verdicts.json"
+REVIEW = "review"
+CANONICAL_SOURCES = ("network", "mediapipe", "given", "none")
+
+
+@dataclass(frozen=True)
+class ConversionConfig:
+    """Defaults of the conversion (one place).
+
+    canonical: 'network' (stage 3 on the instance's 2D keypoints, ``view`` weights, as the paper),
+        'mediapipe' (MediaPipe's world landmarks of the hand found in the instance's image that
+        best
+        matches its 2D keypoints; the network where none matches), 'given' (the input file's own
+        canonical poses; instances without one are fitted 2D-only), 'none' (2D only).
+    view: 3D canonical weights; the paper converts with the third-person network.
+    weights: a checkpoint instead of the committed weights of ``view``.
+    solver: ManoFit solver ('fast' LM or the paper's 'adam').
+    crop_scale: crop side / keypoint box for the network input (stage 2's crop).
+    min_joints: fewer labelled joints -> rejected without fitting (ManoFitConfig.min_joints).
+    max_residual_2d: accept only if RMS 2D residual / key bone length (both px) is at most this.
+    max_residual_2d_px: and, if set, the RMS 2D residual in image pixels at most this.
+    max_residual_3d: accept only if the RMS disagreement with the 3D canonical input (key-bone
+    units)
+        is at most this (ignored for instances without a canonical input).
+    chunk_size: instances per task.
+    """
+
+    canonical: str = "network"
+    view: str = "third"
+    weights: "str | None" = None
+    solver: str = "fast"
+    crop_scale: float = 1.5
+    min_joints: int = 6
+    max_residual_2d: float = 0.15
+    max_residual_2d_px: "float | None" = None
+    max_residual_3d: float = 0.25
+    chunk_size: int = 16
+
+    def __post_init__(self) -> None:
+        if self.canonical not in CANONICAL_SOURCES:
+            raise InputError(
+                f"canonical must be one of {CANONICAL_SOURCES}, got {self.canonical!r}"
+            )
+        if self.solver not in ("fast", "adam"):
+            raise InputError(f"solver must be 'fast' or 'adam', got {self.solver!r}")
+        if not 1 <= self.min_joints <= NUM_KEYPOINTS:
+            raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
+        for name in ("max_residual_2d", "max_residual_3d", "crop_scale"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.chunk_size < 1:
+            raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
+
+
+@dataclass
+class Instance:
+    """One hand to convert. keypoints (21, 2) px with NaN for unlabelled joints; confidence (21,)
+    0/1;
+    K (3, 3); canonical (21, 3) key-bone units or None; joints_gt (21, 3) metres (evaluation only).
+    """
+
+    key: str
+    side: str
+    keypoints: np.ndarray
+    confidence: np.ndarray
+    K: np.ndarray
+    width: int
+    height: int
+    image: "str | None" = None
+    annotation_id: object = None
+    image_id: object = None
+    canonical: "np.ndarray | None" = None
+    joints_gt: "np.ndarray | None" = None
+
+    @property
+    def labelled(self) -> int:
+        return int(np.sum(self.confidence > 0))
+
+
+@dataclass
+class LoadResult:
+    """Instances that can be fitted, and records of those rejected while reading (with reasons)."""
+
+    instances: list[Instance] = field(default_factory=list)
+    rejected: list[dict] = field(default_factory=list)
+    source: str = ""
+
+
+# ----------------------------------------------------------------------------------------- reading
+def _read_json(path: Path) -> object:
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except json.JSONDecodeError as err:
+        raise InputError(f"{path} is not valid JSON: {err}") from err
+
+
+def _matrix(raw, where: str) -> np.ndarray:
+    try:
+        k = np.asarray(raw, float).reshape(3, 3)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{where}: K must be 3x3 or 9 numbers") from err
+    if not np.all(np.isfinite(k)) or k[0, 0] <= 0 or k[1, 1] <= 0:
+        raise InputError(
+            f"{where}: K must be finite with positive focal lengths, got {k.tolist()}"
+        )
+    return k
+
+
+def _rejected(key: str, reason: str, **extra) -> dict:
+    return {
+        "key": key,
+        "accepted": False,
+        "verdict": "rejected",
+        "reasons": [reason],
+        "fit": None,
+        **extra,
+    }
+
+
+def _intrinsics(
+    image: dict, ann: dict, width: int, height: int, focal: "float | None", hfov: float
+) -> np.ndarray:
+    for src in (ann, image):
+        for name in ("K", "cam_K", "camera_K"):
+            if src.get(name) is not None:
+                return _matrix(src[name], f"image {image.get('id')}: {name}")
+    f = focal if focal else 0.5 * width / np.tan(np.radians(hfov) / 2.0)
+    return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+
+
+def _hand_entries(ann: dict, default_side: str) -> list[tuple[str, str, object]]:
+    """(key suffix, side, raw keypoints) of one annotation: COCO-WholeBody or plain 21-point."""
+    if "lefthand_kpts" in ann or "righthand_kpts" in ann:
+        out = []
+        for side in ("left", "right"):
+            if ann.get(f"{side}hand_kpts") is not None and ann.get(f"{side}hand_valid", True):
+                out.append((side, side, ann[f"{side}hand_kpts"]))
+        return out
+    side = ann.get("hand_type", ann.get("side", default_side))
+    return [("", str(side).lower(), ann.get("keypoints"))]
+
+
+def load_coco(
+    path: "str | Path",
+    images_dir: "str | Path | None" = None,
+    focal: "float | None" = None,
+    hfov: float = 60.0,
+    default_side: str = "right",
+    canonical_file: "str | Path | None" = None,
+    min_joints: int = 6,
+) -> LoadResult:
+    """Read a COCO-style 2D hand file.
+
+    Top level: ``images`` (``id``, ``file_name``, ``width``, ``height``, optional ``K``) and
+    ``annotations`` (``id``, ``image_id``, and ``keypoints`` of 21 x 3 with
+    ``hand_type``/``side``, or
+    COCO-WholeBody ``lefthand_kpts``/``righthand_kpts`` with ``*_valid``). A missing top-level
+    field
+    raises :class:`InputError`; a bad annotation becomes a rejected record with the reason
+    (nothing is
+    silently dropped). ``images_dir`` defaults to the JSON file's folder.
+    """
+    path = Path(path)
+    data = _read_json(path)
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a COCO object with 'images' and 'annotations'")
+    for name in ("images", "annotations"):
+        if not isinstance(data.get(name), list):
+            raise InputError(f"{path}: missing field '{name}' (a list) of a COCO keypoint file")
+    root = Path(images_dir) if images_dir else path.parent
+    images = {}
+    for n, im in enumerate(data["images"]):
+        if not isinstance(im, dict) or "id" not in im:
+            raise InputError(f"{path}: images[{n}] has no 'id'")
+        images[im["id"]] = im
+    canon = {}
+    if canonical_file:
+        raw = _read_json(Path(canonical_file))
+        if not isinstance(raw, dict):
+            raise InputError(
+                f"{canonical_file}: expected {{annotation key: 21 x 3 canonical pose}}"
+            )
+        canon = {str(k): v for k, v in raw.items()}
+    out = LoadResult(source=str(path))
+    for n, ann in enumerate(data["annotations"]):
+        aid = ann.get("id", n) if isinstance(ann, dict) else n
+        if not isinstance(ann, dict):
+            out.rejected.append(_rejected(str(aid), f"annotations[{n}] is not an object"))
+            continue
+        im = images.get(ann.get("image_id"))
+        for suffix, side, raw in _hand_entries(ann, default_side):
+            key = f"{aid}:{suffix}" if suffix else str(aid)
+            meta = dict(annotation_id=aid, image_id=ann.get("image_id"), side=side)
+            if "image_id" not in ann:
+                out.rejected.append(_rejected(key, "missing field 'image_id'", **meta))
+                continue
+            if im is None:
+                out.rejected.append(
+                    _rejected(key, f"image_id {ann['image_id']!r} is not in 'images'", **meta)
+                )
+                continue
+            if side not in ("left", "right"):
+                out.rejected.append(_rejected(key, f"unknown hand side {side!r}", **meta))
+                continue
+            if raw is None:
+                out.rejected.append(_rejected(key, "missing field 'keypoints'", **meta))
+                continue
+            try:
+                k = np.asarray(raw, float).reshape(-1, 3)
+            except (TypeError, ValueError):
+                out.rejected.append(_rejected(key, "keypoints are not numbers", **meta))
+                continue
+            if k.shape[0] != NUM_KEYPOINTS:
+                out.rejected.append(
+                    _rejected(key, f"keypoints must be 21 x 3 values, got {np.size(raw)}", **meta)
+                )
+                continue
+            try:
+                w, h = int(im["width"]), int(im["height"])
+            except (KeyError, TypeError, ValueError):
+                out.rejected.append(
+                    _rejected(key, f"image {im['id']!r}: missing field 'width'/'height'", **meta)
+                )
+                continue
+            conf = ((k[:, 2] > 0) & np.all(np.isfinite(k), axis=1)).astype(float)
+            if conf.sum() < min_joints:
+                out.rejected.append(
+                    _rejected(
+                        key,
+                        f"only {int(conf.sum())} labelled joints, the fit needs "
+                        f">= {min_joints}",
+                        **meta,
+                    )
+                )
+                continue
+            try:
+                K = _intrinsics(im, ann, w, h, focal, hfov)
+            except InputError as err:
+                out.rejected.append(_rejected(key, str(err), **meta))
+                continue
+            c3 = canon.get(key, canon.get(str(aid)))
+            uv = np.where(conf[:, None] > 0, k[:, :2], np.nan)
+            fname = im.get("file_name")
+            out.instances.append(
+                Instance(
+                    key=key,
+                    side=side,
+                    keypoints=uv,
+                    confidence=conf,
+                    K=K,
+                    width=w,
+                    height=h,
+                    image=str(root / fname) if fname else None,
+                    annotation_id=aid,
+                    image_id=ann["image_id"],
+                    canonical=(
+                        None if c3 is None else np.asarray(c3, float).reshape(NUM_KEYPOINTS, 3)
+                    ),
+                )
+            )
+    return out
+
+
+def load_ground_truth_3d(data_dir: "str | Path") -> LoadResult:
+    """A folder with ``annotations.json`` of ``hands[]`` (``file_name``, ``width``, ``height``,
+    ``side``,
+    ``K``, ``joints_3d_m``), e.g. ../shared/realdata3d/ge2019_dev: the 2D keypoints are the
+    projected
+    ground truth ``K @ joints_3d_m``, all 21 labelled. The data is read in place."""
+    d = Path(data_dir)
+    data = _read_json(d / "annotations.json")
+    hands = data.get("hands") if isinstance(data, dict) else None
+    if not isinstance(hands, list):
+        raise InputError(f"{d / 'annotations.json'}: missing field 'hands' (a list)")
+    out = LoadResult(source=str(d))
+    for n, h in enumerate(hands):
+        key = Path(str(h.get("file_name", n))).stem if isinstance(h, dict) else str(n)
+        try:
+            g = np.asarray(h["joints_3d_m"], float).reshape(NUM_KEYPOINTS, 3)
+            K = _matrix(h["K"], f"hands[{n}]")
+            w, h_px = int(h["width"]), int(h["height"])
+            side = str(h.get("side", "right")).lower()
+        except (KeyError, TypeError, ValueError) as err:
+            out.rejected.append(_rejected(key, f"hands[{n}]: missing or bad field ({err})"))
+            continue
+        if np.any(g[:, 2] <= 0) or not np.all(np.isfinite(g)):
+            out.rejected.append(
+                _rejected(key, f"hands[{n}]: joints_3d_m must be finite with z > 0")
+            )
+            continue
+        p = g @ K.T
+        uv = p[:, :2] / p[:, 2:]
+        out.instances.append(
+            Instance(
+                key=key,
+                side=side,
+                keypoints=uv,
+                confidence=np.ones(NUM_KEYPOINTS),
+                K=K,
+                width=w,
+                height=h_px,
+                image=str(d / h["file_name"]),
+                annotation_id=n,
+                image_id=n,
+                joints_gt=g,
+            )
+        )
+    return out
+
+
+# ----------------------------------------------------------------------------------------- fitting
+def _crop_rays(uv: np.ndarray, conf: np.ndarray, K: np.ndarray, scale: float):
+    """Heatmap-pixel keypoints of the stage-2 crop around the labelled joints, and its centre
+    ray."""
+    from ..core.synth.heatmaps import crop_image_keypoints
+
+    filled = np.where(conf[:, None] > 0, uv, np.nanmean(uv[conf > 0], axis=0))
+    uv56, centre = crop_image_keypoints(filled[None], scale)
+    ray = np.array([(centre[0, 0] - K[0, 2]) / K[0, 0], (centre[0, 1] - K[1, 2]) / K[1, 1], 1.0])
+    return uv56[0], ray
+
+
+def accept(fit, inst: Instance, has_canonical: bool, config: ConversionConfig) -> list[str]:
+    """Reasons to reject a fit (an empty list = accepted), from the thresholds of ``config``."""
+    if not fit.ok:
+        return [f"fit failed: {fit.message or 'no result'}"]
+    reasons = []
+    kb_px = (
+        float(np.linalg.norm(inst.keypoints[9] - inst.keypoints[0]))
+        if inst.confidence[[0, 9]].all()
+        else float(np.nanmax(np.ptp(inst.keypoints[inst.confidence > 0], axis=0))) / 2.0
+    )
+    rel = fit.residual_2d_px / max(kb_px, 1e-6)
+    if not rel <= config.max_residual_2d:
+        reasons.append(
+            f"2D residual {fit.residual_2d_px:.1f} px = {rel:.2f} key bones > "
+            f"{config.max_residual_2d}"
+        )
+    if (
+        config.max_residual_2d_px is not None
+        and not fit.residual_2d_px <= config.max_residual_2d_px
+    ):
+        reasons.append(f"2D residual {fit.residual_2d_px:.1f} px > {config.max_residual_2d_px} px")
+    if has_canonical and not fit.residual_3d <= config.max_residual_3d:
+        reasons.append(
+            f"3D disagreement {fit.residual_3d:.3f} key bones > {config.max_residual_3d}"
+        )
+    return reasons
+
+
+class ConvertWorker:
+    """Fits chunks of instances; holds the 3D canonical network and the hand model (one per
+    worker)."""
+
+    def __init__(self, config: ConversionConfig, mano_path: "str | None" = None) -> None:
+        from ..core.handmodel import default_hand_model, load_mano_model
+
+        self.config = config
+        self.estimator = self.mediapipe = None
+        if config.canonical in ("network", "mediapipe"):
+            from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
+
+            self.estimator = Canonical3DEstimator(
+                Canonical3DConfig(view=config.view, weights=config.weights)
+            )
+        if config.canonical == "mediapipe":
+            from ..core.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
+
+            self.mediapipe = MediaPipeHands(
+                MediaPipeHandsConfig(
+                    num_hands=2, min_detection_confidence=0.3, min_presence_confidence=0.3
+                )
+            )
+        self.model = load_mano_model(mano_path) if mano_path else default_hand_model()
+
+    def network_poses(self, chunk: list[Instance]) -> list[np.ndarray]:
+        """Stage 3 on each instance's labelled 2D keypoints, in one batch."""
+        uv, rays = zip(
+            *(_crop_rays(i.keypoints, i.confidence, i.K, self.config.crop_scale) for i in chunk)
+        )
+        conf = np.stack([i.confidence for i in chunk])
+        left = np.array([i.side == "left" for i in chunk])
+        return list(
+            self.estimator.predict_from_keypoints(np.stack(uv), conf, left, ray=np.stack(rays))
+        )
+
+    def mediapipe_pose(self, inst: Instance, notes: list[str]) -> "np.ndarray | None":
+        """Canonical pose from MediaPipe's world landmarks of the best-matching hand in the
+        image."""
+        img = read_image(inst.image) if inst.image else None
+        if img is None:
+            notes.append(f"image {inst.image!r} does not decode: 3D canonical from the network")
+            return None
+        lab = inst.confidence > 0
+        kb = float(np.linalg.norm(np.ptp(inst.keypoints[lab], axis=0))) / 2.0
+        best, err = None, np.inf
+        for h in self.mediapipe.detect(img):
+            e = float(np.mean(np.linalg.norm(h.keypoints[lab] - inst.keypoints[lab], axis=1)))
+            if e < err:
+                best, err = h, e
+        if best is None or err > 0.5 * kb:
+            notes.append("MediaPipe found no matching hand: 3D canonical from the network")
+            return None
+        w = best.world - best.world[9]
+        return w / max(float(np.linalg.norm(w[0])), 1e-9)
+
+    def canonical_poses(
+        self, chunk: list[Instance]
+    ) -> tuple[list["np.ndarray | None"], list[list[str]]]:
+        """The 3D canonical input of each instance per ``config.canonical``, and notes per
+        instance."""
+        notes: list[list[str]] = [[] for _ in chunk]
+        src = self.config.canonical
+        if src in ("given", "none"):
+            return [i.canonical if src == "given" else None for i in chunk], notes
+        net = self.network_poses(chunk)
+        if src == "network":
+            return net, notes
+        out = [self.mediapipe_pose(i, n) for i, n in zip(chunk, notes)]
+        return [m if m is not None else p for m, p in zip(out, net)], notes
+
+    def __call__(self, chunk: list[Instance]) -> list[dict]:
+        import time
+
+        from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
+        from ..core.types import CameraIntrinsics, HandSide
+
+        cfg = ManoFitConfig(solver=self.config.solver, min_joints=self.config.min_joints)
+        t0 = time.perf_counter()
+        canon, notes = self.canonical_poses(chunk)
+        out = []
+        for inst, c3, note in zip(chunk, canon, notes):
+            t1 = time.perf_counter()
+            intr = CameraIntrinsics.from_K(inst.K, inst.width, inst.height)
+            obs = HandObservation(
+                HandSide.parse(inst.side),
+                np.nan_to_num(inst.keypoints),
+                inst.confidence,
+                None if c3 is None else np.asarray(c3, float),
+            )
+            fit = fit_unsupervised([obs], intr, self.model, cfg)[0]
+            reasons = accept(fit, inst, c3 is not None, self.config)
+            out.append(record(inst, fit, c3, reasons, intr, (time.perf_counter() - t1) * 1e3))
+            if note:
+                out[-1]["notes"] = note
+        if out:
+            share = (time.perf_counter() - t0) * 1e3 / len(out)
+            for r in out:
+                r["time_ms"] = round(share, 3)
+        return out
+
+
+def read_image(path: str) -> "np.ndarray | None":
+    """(H, W, 3) uint8 RGB, or None where the file is missing or does not decode."""
+    import cv2
+
+    raw = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    return None if raw is None else cv2.cvtColor(raw, cv2.COLOR_BGR2RGB)
+
+
+def _list(a: "np.ndarray | None"):
+    if a is None:
+        return None
+    return [
+        [None if not np.isfinite(v) else round(float(v), 6) for v in row] for row in np.asarray(a)
+    ]
+
+
+def record(
+    inst: Instance, fit, canonical: "np.ndarray | None", reasons: list[str], intr, fit_ms: float
+) -> dict:
+    """The JSON record of one converted instance."""
+    joints_2d = intr.project(fit.joints) if fit.ok else None
+    r = {
+        "key": inst.key,
+        "annotation_id": inst.annotation_id,
+        "image_id": inst.image_id,
+        "side": inst.side,
+        "image": inst.image,
+        "width": inst.width,
+        "height": inst.height,
+        "K": inst.K.tolist(),
+        "keypoints_2d": _list(inst.keypoints),
+        "canonical_3d": _list(canonical),
+        "fit": fit.to_dict() if fit.ok else None,
+        "joints_2d": _list(joints_2d),
+        "residual_2d_px": fit.residual_2d_px if fit.ok else None,
+        "residual_3d": fit.residual_3d if fit.ok and np.isfinite(fit.residual_3d) else None,
+        "accepted": not reasons,
+        "verdict": "accepted" if not reasons else "rejected",
+        "reasons": reasons,
+        "fit_ms": round(fit_ms, 3),
+    }
+    return r
+
+
+def make_worker(config: ConversionConfig, mano_path: "str | None" = None) -> ConvertWorker:
+    """Picklable factory for :func:`ego2hands_ros.distributed.map_unordered`."""
+    return ConvertWorker(config, mano_path)
+
+
+# ----------------------------------------------------------------------------------------- output
+def write_json_atomic(path: Path, obj: object) -> None:
+    """JSON through a temp file and a rename (never half-written): the one of ``ego2hands fit``."""
+    from ..cli.fit import write_json_atomic as write
+
+    write(path, obj)
+
+
+def check_writable(folder: Path) -> None:
+    """Create ``folder`` if needed and fail early, with the path, if it cannot be written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"cannot create output folder {folder}: {err.strerror or err}") from err
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"output folder {folder} is not writable")
+
+
+def read_records(out_dir: Path) -> dict[str, dict]:
+    """Records already in ``OUT/instances.jsonl`` (a torn last line from a killed run is
+    ignored)."""
+    p = Path(out_dir) / RECORDS
+    done: dict[str, dict] = {}
+    if not p.exists():
+        return done
+    with open(p) as fh:
+        for line in fh:
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(r, dict) and "key" in r:
+                done[str(r["key"])] = r
+    return done
+
+
+class RecordLog:
+    """Appends records to ``instances.jsonl`` as whole lines, fsynced per batch."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.path = Path(out_dir) / RECORDS
+        # a killed run may have left a torn last line: end it so the next record starts on its own
+        # line
+        if self.path.exists() and self.path.stat().st_size:
+            with open(self.path, "rb") as fh:
+                fh.seek(-1, os.SEEK_END)
+                torn = fh.read(1) != b"\n"
+            if torn:
+                with open(self.path, "a") as fh:
+                    fh.write("\n")
+        self._fh = open(self.path, "a")
+
+    def write(self, records: Iterable[dict]) -> None:
+        self._fh.write("".join(json.dumps(r) + "\n" for r in records))
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+_CATEGORIES = (
+    ("2D residual", "2d_residual"),
+    ("3D disagreement", "3d_disagreement"),
+    ("fit failed", "fit_failed"),
+    ("missing field", "missing_field"),
+    ("only ", "too_few_joints"),
+    ("keypoints", "bad_keypoints"),
+    ("is not in 'images'", "unknown_image"),
+)
+
+
+def reason_category(reason: str) -> str:
+    """A short name for a rejection reason (for counts): '2d_residual', 'too_few_joints', ..."""
+    for text, name in _CATEGORIES:
+        if reason.startswith(text) or (
+            text in ("missing field", "is not in 'images'") and text in reason
+        ):
+            return name
+    return "other"
+
+
+def summarise(records: list[dict]) -> dict:
+    """Counts, acceptance rate and residual medians of a list of records."""
+    fitted = [r for r in records if r.get("fit")]
+    acc = [r for r in records if r.get("accepted")]
+    res2 = [r["residual_2d_px"] for r in fitted if r.get("residual_2d_px") is not None]
+    res3 = [r["residual_3d"] for r in fitted if r.get("residual_3d") is not None]
+    reasons: dict[str, int] = {}
+    for r in records:
+        for why in r.get("reasons") or []:
+            head = reason_category(why)
+            reasons[head] = reasons.get(head, 0) + 1
+    return {
+        "instances": len(records),
+        "fitted": len(fitted),
+        "accepted": len(acc),
+        "accepted_fraction": len(acc) / len(records) if records else None,
+        "median_residual_2d_px": float(np.median(res2)) if res2 else None,
+        "median_residual_3d": float(np.median(res3)) if res3 else None,
+        "rejection_reasons": reasons,
+    }
+
+
+def write_verdicts(out_dir: Path, records: list[dict]) -> None:
+    """``verdicts.json``: the automatic verdict per instance, keeping any manual verdict already
+    set."""
+    p = Path(out_dir) / VERDICTS
+    old = {}
+    if p.exists():
+        try:
+            old = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+    v = {
+        r["key"]: {
+            "auto": r["verdict"],
+            "reasons": r.get("reasons", []),
+            "manual": (old.get(r["key"]) or {}).get("manual"),
+        }
+        for r in records
+    }
+    write_json_atomic(p, v)
+
+
+def _tile(rec: dict, size: int, cache: dict) -> np.ndarray:
+    import cv2
+
+    from ..core.draw import draw_skeleton
+    from ..core.types import HandSide
+
+    tile = np.full((size, size, 3), 60, np.uint8)
+    uv = np.array(rec.get("keypoints_2d") or [[None, None]] * 21, dtype=float)
+    ok = np.all(np.isfinite(uv), axis=1)
+    img = None
+    path = rec.get("image")
+    if path:
+        if path not in cache:
+            cache.clear()
+            cache[path] = read_image(path)
+        img = cache[path]
+    if ok.any():
+        lo, hi = np.nanmin(uv[ok], 0), np.nanmax(uv[ok], 0)
+        c, side = 0.5 * (lo + hi), max(float(np.max(hi - lo)) * 1.4, 8.0)
+    else:
+        c, side = np.array([rec.get("width", size) / 2, rec.get("height", size) / 2]), float(size)
+    s = size / side
+    A = np.array([[s, 0, size / 2 - s * c[0]], [0, s, size / 2 - s * c[1]]])
+    if img is not None:
+        tile = cv2.warpAffine(img, A, (size, size), borderValue=(60, 60, 60))
+    else:
+        cv2.putText(
+            tile,
+            "image unreadable" if path else "no image",
+            (4, size // 2),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.35,
+            (255, 255, 255),
+            1,
+            cv2.LINE_AA,
+        )
+    to = lambda p: np.asarray(p, float) @ A[:, :2].T + A[:, 2]  # noqa: E731
+    for k in np.flatnonzero(ok):
+        cv2.circle(tile, tuple(int(v) for v in np.round(to(uv[k]))), 2, (255, 255, 0), -1)
+    if rec.get("joints_2d"):
+        draw_skeleton(
+            tile, to(np.array(rec["joints_2d"], float)), HandSide.parse(rec["side"]), thickness=1
+        )
+    colour = (40, 200, 40) if rec.get("accepted") else (230, 40, 40)
+    cv2.rectangle(tile, (0, 0), (size - 1, size - 1), colour, 2)
+    label = f"{rec['key']} {rec.get('residual_2d_px') or float('nan'):.1f}px"
+    cv2.putText(
+        tile,
+        label[:26],
+        (3, size - 5),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.32,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
+    return tile
+
+
+def write_review_sheets(
+    out_dir: Path, records: list[dict], tile: int = 128, cols: int = 8, rows: int = 6
+) -> list[Path]:
+    """PNG grids of the accepted and the rejected instances (fit skeleton over the image crop,
+    labelled
+    joints as dots, green / red frame), ``cols x rows`` tiles per sheet. Returns the written files.
+    """
+    import cv2
+
+    folder = Path(out_dir) / REVIEW
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.png"):
+        old.unlink()
+    written = []
+    cache: dict = {}
+    for verdict in ("accepted", "rejected"):
+        group = sorted(
+            (r for r in records if r.get("verdict") == verdict), key=lambda r: str(r.get("image"))
+        )
+        per = cols * rows
+        for s in range(0, len(group), per):
+            part = group[s : s + per]
+            sheet = np.full(
+                (tile * ((len(part) + cols - 1) // cols), tile * cols, 3), 30, np.uint8
+            )
+            for n, rec in enumerate(part):
+                y, x = divmod(n, cols)
+                sheet[y * tile : (y + 1) * tile, x * tile : (x + 1) * tile] = _tile(
+                    rec, tile, cache
+                )
+            p = folder / f"{verdict}_{s // per + 1:03d}.png"
+            ok, buf = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+            if ok:
+                tmp = p.with_suffix(".png.tmp")
+                tmp.write_bytes(buf.tobytes())
+                os.replace(tmp, p)
+                written.append(p)
+    return written
+
+
+def chunks(items: list, size: int) -> list[list]:
+    return [items[s : s + size] for s in range(0, len(items), size)]
+
+
+def convert(
+    loaded: LoadResult,
+    out_dir: "str | Path",
+    config: ConversionConfig = ConversionConfig(),
+    engine=None,
+    mano_path: "str | None" = None,
+    progress: bool = True,
+    review: bool = True,
+    on_records: "Callable[[list[dict]], None] | None" = None,
+) -> dict:
+    """Convert ``loaded`` into ``out_dir`` (resumable), through the distributed engine.
+
+    Instances whose key is already in ``OUT/instances.jsonl`` are not converted again. Returns the
+    summary (also written to ``conversion.json``), with ``elapsed_s`` and ``instances_per_s`` over
+    the
+    instances converted in this call (engine start and model loading included) and
+    ``steady_instances_per_s`` (from the first finished chunk on: the rate once workers are up).
+    """
+    import time
+
+    from tqdm import tqdm
+
+    from ..distributed import EngineConfig, map_unordered
+
+    out = Path(out_dir)
+    check_writable(out)
+    done = read_records(out)
+    log = RecordLog(out)
+    try:
+        new_rejected = [r for r in loaded.rejected if r["key"] not in done]
+        if new_rejected:
+            log.write(new_rejected)
+            done.update({r["key"]: r for r in new_rejected})
+        todo = [i for i in loaded.instances if i.key not in done]
+        bar = tqdm(
+            total=len(loaded.instances) + len(loaded.rejected),
+            initial=len(done),
+            unit="hand",
+            desc="convert",
+            disable=not progress,
+            file=None,
+        )
+        factory = functools.partial(make_worker, config, mano_path)
+        t0 = time.perf_counter()
+        first, after_first = None, 0
+        for _, recs in map_unordered(
+            factory, chunks(todo, config.chunk_size), engine or EngineConfig()
+        ):
+            if first is None:
+                first = time.perf_counter()
+            else:
+                after_first += len(recs)
+            log.write(recs)
+            done.update({r["key"]: r for r in recs})
+            if on_records:
+                on_records(recs)
+            bar.update(len(recs))
+        end = time.perf_counter()
+        elapsed = end - t0
+        bar.close()
+    finally:
+        log.close()
+    records = list(done.values())
+    summary = summarise(records)
+    steady = (
+        after_first / (end - first) if first is not None and after_first and end > first else None
+    )
+    summary.update(
+        source=loaded.source,
+        config=asdict(config),
+        converted_now=len(todo),
+        elapsed_s=round(elapsed, 3),
+        instances_per_s=len(todo) / elapsed if todo and elapsed else None,
+        steady_instances_per_s=steady,
+    )
+    write_verdicts(out, records)
+    if review:
+        summary["review_sheets"] = [
+            str(p.relative_to(out)) for p in write_review_sheets(out, records)
+        ]
+    write_json_atomic(out / SUMMARY, summary)
+    return summary
+
+
+# -----------------------------------------------------------------------------------------
+# evaluation
+def paper_protocol_epe(pred: np.ndarray, gt: np.ndarray) -> float:
+    """The paper's FreiHAND protocol: prediction scaled so its key bone (wrist -> middle MCP)
+    equals
+    the truth's, root (middle MCP) aligned to the truth; mean joint error (same unit as ``gt``)."""
+    kb_p = np.linalg.norm(pred[0] - pred[9])
+    kb_g = np.linalg.norm(gt[0] - gt[9])
+    p = (pred - pred[9]) * (kb_g / kb_p) + gt[9]
+    return float(np.linalg.norm(p - gt, axis=-1).mean())
+
+
+def ground_truth_errors(records: list[dict], instances: list[Instance]) -> dict:
+    """EPE (cm) of the converted joints against ``Instance.joints_gt``: paper protocol and camera
+    space,
+    over the accepted instances and over all fitted ones."""
+    gt = {i.key: i.joints_gt for i in instances if i.joints_gt is not None}
+    rows = {"accepted": ([], []), "fitted": ([], [])}
+    for r in records:
+        if not r.get("fit") or r["key"] not in gt:
+            continue
+        pred, g = np.asarray(r["fit"]["joints"], float), gt[r["key"]]
+        vals = (paper_protocol_epe(pred, g), float(np.linalg.norm(pred - g, axis=-1).mean()))
+        groups = ("fitted", "accepted") if r.get("accepted") else ("fitted",)
+        for k in groups:
+            rows[k][0].append(vals[0])
+            rows[k][1].append(vals[1])
+    out = {}
+    for k, (proto, cam) in rows.items():
+        out[k] = {
+            "n": len(proto),
+            "epe_cm": 100 * float(np.mean(proto)) if proto else None,
+            "epe_median_cm": 100 * float(np.median(proto)) if proto else None,
+            "camera_epe_cm": 100 * float(np.mean(cam)) if cam else None,
+            "camera_epe_median_cm": 100 * float(np.median(cam)) if cam else None,
+        }
+    return out

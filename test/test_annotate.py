@@ -1,0 +1,161 @@
+"""The annotation tool's server (Flask test client): sliders within the joint limits, forward,
+fit, save,
+resuming, the bad inputs (undecodable image, fit without joints, unwritable folder), bag and
+conversion sources."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from ego2hands_ros.annotate.app import create_app
+from ego2hands_ros.annotate.session import default_hand, open_session
+from ego2hands_ros.core.handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POSE_UPPER_NP
+
+
+@pytest.fixture()
+def images(tmp_path):
+    import cv2
+
+    src = tmp_path / "imgs"
+    src.mkdir()
+    cv2.imwrite(str(src / "one.png"), np.full((120, 160, 3), 100, np.uint8))
+    (src / "two.jpg").write_bytes(b"\xff\xd8 truncated")
+    return src
+
+
+def _client(src, out):
+    return create_app(open_session(src, out)).test_client()
+
+
+def test_sliders_cover_every_free_axis_within_the_limits(images, tmp_path):
+    info = _client(images, tmp_path / "o").get("/api/info").get_json()
+    pose = [s for s in info["sliders"] if s["param"] == "pose"]
+    assert len(pose) == int(FREE_AXES_NP.sum())
+    for s in pose:
+        assert s["min"] == POSE_LOWER_NP[s["index"]] and s["max"] == POSE_UPPER_NP[s["index"]]
+    assert {s["param"] for s in info["sliders"]} == {"pose", "global_orient", "transl"}
+    assert info["count"] == 2 and len(info["joints"]) == 21
+
+
+def test_forward_fit_save_and_resume(images, tmp_path):
+    out = tmp_path / "o"
+    c = _client(images, out)
+    h = default_hand("right")
+    fw = c.post("/api/forward/0", json={"side": "right", **h}).get_json()
+    uv = np.array(fw["joints_2d"], float)
+    assert uv.shape == (21, 2) and np.all(np.isfinite(uv))
+    # fit to the model's own projection moved by 5 px: the fit follows the placed joints
+    target = uv + [5.0, 0.0]
+    kp = [target[k].tolist() if k in (0, 4, 8, 12, 16, 20, 9) else None for k in range(21)]
+    r = c.post("/api/fit/0", json={"side": "right", "params": h, "keypoints_2d": kp})
+    assert r.status_code == 200, r.get_json()
+    fit = r.get_json()
+    got = np.array(fit["joints_2d"], float)
+    assert (
+        np.median(
+            np.linalg.norm(
+                got[[0, 4, 8, 12, 16, 20, 9]] - target[[0, 4, 8, 12, 16, 20, 9]], axis=1
+            )
+        )
+        < 1.5
+    )
+    hands = {
+        "right": {
+            **h,
+            **{k: fit[k] for k in ("pose", "global_orient", "transl")},
+            "present": True,
+            "keypoints_2d": kp,
+        },
+        "left": default_hand("left"),
+    }
+    r = c.post("/api/save/0", json={"hands": hands, "verdict": "accepted"})
+    assert r.status_code == 200, r.get_json()
+    doc = json.loads((out / "one.json").read_text())
+    assert doc["verdict"] == "accepted" and doc["hands"]["right"]["keypoints_2d"][0] == kp[0]
+    assert len(doc["hands"]["right"]["joints_3d"]) == 21
+    # a new session on the same folder loads the saved work
+    st = _client(images, out).get("/api/item/0").get_json()
+    assert st["saved"] and st["verdict"] == "accepted"
+    assert np.allclose(st["hands"]["right"]["pose"], fit["pose"])
+
+
+def test_bad_requests_give_clear_errors(images, tmp_path):
+    c = _client(images, tmp_path / "o")
+    r = c.get("/api/image/1")
+    assert r.status_code == 422 and "does not decode" in r.get_json()["error"]
+    assert "does not decode" in c.get("/api/item/1").get_json()["image_error"]
+    r = c.post(
+        "/api/fit/0",
+        json={"side": "right", "params": default_hand("right"), "keypoints_2d": [None] * 21},
+    )
+    assert r.status_code == 400 and "at least one" in r.get_json()["error"]
+    r = c.post("/api/forward/0", json={"side": "middle", **default_hand("right")})
+    assert r.status_code == 400 and "side" in r.get_json()["error"]
+    r = c.post("/api/save/0", json={"hands": {"right": {"pose": [0.0] * 44}}})
+    assert r.status_code == 400 and "pose" in r.get_json()["error"]
+    assert c.get("/api/item/9").status_code == 400
+
+
+def _hands():
+    h = default_hand("right")
+    h["present"] = True
+    return {"right": h, "left": default_hand("left")}
+
+
+def test_save_into_a_folder_that_cannot_be_written_keeps_everything(images, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    c = _client(images, blocker / "out")
+    r = c.post("/api/save/0", json={"hands": _hands()})
+    assert r.status_code == 409
+    assert (
+        "cannot create output folder" in r.get_json()["error"]
+        and "kept in this page" in r.get_json()["error"]
+    )
+    assert blocker.read_text() == "x"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_save_into_a_read_only_folder(images, tmp_path):
+    out = tmp_path / "ro"
+    c = _client(images, out)
+    assert c.post("/api/save/0", json={"hands": _hands()}).status_code == 200
+    before = (out / "one.json").read_text()
+    out.chmod(0o555)
+    try:
+        r = c.post("/api/save/0", json={"hands": _hands(), "verdict": "rejected"})
+        assert r.status_code == 409 and "not writable" in r.get_json()["error"]
+        assert (out / "one.json").read_text() == before  # the earlier save is intact
+    finally:
+        out.chmod(0o755)
+
+
+def test_bag_source_uses_camera_info(small_bag, tmp_path):
+    s = open_session(small_bag, tmp_path / "o", every=5)
+    assert len(s.items) == 2
+    st = s.state(1)
+    assert st["width"] == 64 and st["K"][0][0] == 50.0 and st["image_error"] is None
+
+
+def test_conversion_source_loads_fits_and_records_manual_verdicts(tmp_path):
+    from ego2hands_ros.distributed import EngineConfig
+    from ego2hands_ros.evaluation import conversion as cv
+
+    from test_conversion import _coco
+
+    conv = tmp_path / "conv"
+    cv.convert(cv.load_coco(_coco(tmp_path)), conv, engine=EngineConfig(workers=0), progress=False)
+    s = open_session(conv)
+    assert s.kind == "conversion" and s.out_dir == conv / "manual"
+    i = [it.key for it in s.items].index("10")
+    st = s.state(i)
+    assert st["auto_verdict"] == "accepted" and st["hands"]["right"]["present"]
+    assert np.all(np.isfinite(np.array(st["hands"]["right"]["joints_2d"], float)))
+    s.save(i, {"hands": st["hands"], "verdict": "rejected"})
+    v = json.loads((conv / "manual" / "verdicts.json").read_text())
+    assert v["10"] == {"auto": "accepted", "reasons": [], "manual": "rejected"}
+    assert open_session(conv).state(i)["verdict"] == "rejected"

@@ -1,0 +1,223 @@
+"""2D->3D conversion: COCO reading and its bad inputs, acceptance, review sheets, resumability,
+the Ray
+engine, and the evaluation against ground-truth 3D."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ego2hands_ros.core.errors import InputError
+from ego2hands_ros.evaluation import conversion as cv
+
+
+def _model_hand(seed: int, side: str):
+    """Model joints (21, 3) in metres for a random plausible pose in front of the camera."""
+    from ego2hands_ros.core.handmodel import default_hand_model
+    from ego2hands_ros.core.handmodel.limits import POSE_LOWER_NP, POSE_UPPER_NP
+
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(0.1, 0.4, 45) * (POSE_UPPER_NP - POSE_LOWER_NP) + POSE_LOWER_NP
+    orient = np.array([1.2, 1.2, 1.2]) + rng.normal(0, 0.2, 3)
+    transl = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.02, 0.05), rng.uniform(0.4, 0.6)])
+    with torch.no_grad():
+        j = default_hand_model()(
+            torch.zeros(1, 10),
+            torch.tensor(pose[None], dtype=torch.float32),
+            torch.tensor(orient[None], dtype=torch.float32),
+            torch.tensor(transl[None], dtype=torch.float32),
+            is_left=side == "left",
+        ).joints[0]
+    return j.double().numpy()
+
+
+K = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+
+
+def _coco(tmp_path: Path, n: int = 4) -> Path:
+    import cv2
+
+    images, anns = [], []
+    for i in range(n):
+        side = "left" if i % 2 else "right"
+        j = _model_hand(i, side)
+        p = j @ K.T
+        uv = p[:, :2] / p[:, 2:]
+        name = f"im{i}.png"
+        if i == n - 1:
+            (tmp_path / name).write_bytes(b"not a png")  # an image that does not decode
+        else:
+            cv2.imwrite(str(tmp_path / name), np.full((240, 320, 3), 80, np.uint8))
+        images.append({"id": i, "file_name": name, "width": 320, "height": 240, "K": K.tolist()})
+        kp = np.concatenate([uv, np.full((21, 1), 2.0)], 1)
+        anns.append(
+            {"id": 10 + i, "image_id": i, "hand_type": side, "keypoints": kp.reshape(-1).tolist()}
+        )
+    anns.append({"id": 90, "image_id": 0, "hand_type": "right"})  # no keypoints
+    few = np.zeros((21, 3))
+    few[:3] = [[10, 10, 2], [20, 20, 2], [30, 30, 2]]
+    anns.append(
+        {"id": 91, "image_id": 0, "hand_type": "right", "keypoints": few.reshape(-1).tolist()}
+    )
+    anns.append({"id": 92, "image_id": 77, "keypoints": [0] * 63})  # unknown image
+    anns.append({"id": 93, "image_id": 0, "keypoints": [1, 2, 3]})  # not 21 x 3
+    path = tmp_path / "hands.json"
+    path.write_text(json.dumps({"images": images, "annotations": anns}))
+    return path
+
+
+def test_load_coco_reports_each_bad_annotation(tmp_path):
+    loaded = cv.load_coco(_coco(tmp_path))
+    assert [i.key for i in loaded.instances] == ["10", "11", "12", "13"]
+    reasons = {r["key"]: r["reasons"][0] for r in loaded.rejected}
+    assert reasons["90"] == "missing field 'keypoints'"
+    assert reasons["91"].startswith("only 3 labelled joints")
+    assert "77" in reasons["92"] and "not in 'images'" in reasons["92"]
+    assert "21 x 3" in reasons["93"]
+    assert np.allclose(loaded.instances[0].K, K)
+
+
+@pytest.mark.parametrize(
+    "doc, match",
+    [
+        ({"images": []}, "missing field 'annotations'"),
+        ({"annotations": []}, "missing field 'images'"),
+        ([1, 2], "expected a COCO object"),
+    ],
+)
+def test_load_coco_missing_top_level_fields(tmp_path, doc, match):
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=match):
+        cv.load_coco(p)
+
+
+def test_cli_error_line_for_a_bad_coco_file(tmp_path, capsys):
+    from ego2hands_ros.cli.main import main
+
+    p = tmp_path / "bad.json"
+    p.write_text("{not json")
+    assert main(["convert", str(p), "-o", str(tmp_path / "out"), "--workers", "0"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "not valid JSON" in err and "Traceback" not in err
+
+
+def test_convert_accepts_clean_fits_writes_sheets_and_resumes(tmp_path):
+    coco = _coco(tmp_path)
+    out = tmp_path / "out"
+    loaded = cv.load_coco(coco)
+    s = cv.convert(loaded, out, cv.ConversionConfig(chunk_size=2), cv_engine(0), progress=False)
+    assert s["instances"] == 8 and s["fitted"] == 4
+    recs = cv.read_records(out)
+    for k in ("10", "11", "12", "13"):
+        r = recs[k]
+        assert r["fit"] is not None and len(r["fit"]["pose"]) == 45
+        # exact 2D of the model itself: the fit must explain it to a few pixels
+        assert r["residual_2d_px"] < 3.0, r
+        assert r["accepted"], r["reasons"]
+    assert s["rejection_reasons"] == {
+        "missing_field": 1,
+        "too_few_joints": 1,
+        "bad_keypoints": 1,
+        "unknown_image": 1,
+    }
+    sheets = sorted(p.name for p in (out / "review").glob("*.png"))
+    assert sheets == ["accepted_001.png", "rejected_001.png"]
+    verdicts = json.loads((out / "verdicts.json").read_text())
+    assert verdicts["10"]["auto"] == "accepted" and verdicts["90"]["auto"] == "rejected"
+    assert json.loads((out / "conversion.json").read_text())["accepted"] == 4
+    # resumable: drop two records and leave a torn line as a killed run would; only those two run
+    # again
+    lines = (out / "instances.jsonl").read_text().splitlines()
+    keep = [ln for ln in lines if json.loads(ln)["key"] not in ("11", "12")]
+    (out / "instances.jsonl").write_text("\n".join(keep) + '\n{"key": "11", "fit')
+    s2 = cv.convert(loaded, out, cv.ConversionConfig(chunk_size=2), cv_engine(0), progress=False)
+    assert s2["converted_now"] == 2 and s2["instances"] == 8 and s2["accepted"] == 4
+    assert len(cv.read_records(out)) == 8
+
+
+def cv_engine(workers):
+    from ego2hands_ros.distributed import EngineConfig
+
+    return EngineConfig(workers=workers)
+
+
+def test_output_folder_that_cannot_be_written(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    loaded = cv.load_coco(_coco(tmp_path))
+    with pytest.raises(InputError, match="cannot create output folder"):
+        cv.convert(loaded, blocker / "out", progress=False, engine=cv_engine(0))
+
+
+def test_paper_protocol_epe_ignores_scale_and_root():
+    g = _model_hand(3, "right")
+    assert cv.paper_protocol_epe((g - g[9]) * 1.3 + [0.1, 0.2, 0.3], g) == pytest.approx(
+        0.0, abs=1e-9
+    )
+    assert cv.paper_protocol_epe(g + [0.0, 0.0, 0.01] * (np.arange(21) == 4)[:, None], g) > 0
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(InputError, match="canonical"):
+        cv.ConversionConfig(canonical="magic")
+    with pytest.raises(InputError, match="max_residual_2d"):
+        cv.ConversionConfig(max_residual_2d=0)
+
+
+@pytest.mark.slow
+def test_ray_engine_gives_the_same_records_as_in_process(tmp_path):
+    loaded = cv.load_coco(_coco(tmp_path))
+    a = cv.convert(
+        loaded,
+        tmp_path / "a",
+        cv.ConversionConfig(chunk_size=1),
+        cv_engine(0),
+        progress=False,
+        review=False,
+    )
+    b = cv.convert(
+        loaded,
+        tmp_path / "b",
+        cv.ConversionConfig(chunk_size=1),
+        cv_engine(2),
+        progress=False,
+        review=False,
+    )
+    assert a["accepted"] == b["accepted"] == 4
+    ra, rb = cv.read_records(tmp_path / "a"), cv.read_records(tmp_path / "b")
+    for k in ("10", "11", "12", "13"):
+        assert np.allclose(ra[k]["fit"]["joints"], rb[k]["fit"]["joints"], atol=1e-6)
+
+
+def test_eval_conversion_on_real_hands(shared_dir, capsys):
+    from ego2hands_ros.cli.main import main
+
+    data = shared_dir / "realdata3d" / "ge2019_dev"
+    if not data.is_dir():
+        pytest.skip(f"{data} is absent")
+    assert (
+        main(
+            [
+                "eval",
+                "conversion",
+                "--data",
+                str(data),
+                "--limit",
+                "12",
+                "--workers",
+                "0",
+                "--json",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    res = json.loads(capsys.readouterr().out)
+    assert res["hands"] == 12
+    assert 0.0 < res["epe_cm"] < 3.0 and res["camera_epe_cm"] >= res["epe_cm"] * 0.5
+    assert 0.0 <= res["accepted_fraction"] <= 1.0 and res["instances_per_s"] > 0
