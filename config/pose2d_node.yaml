@@ -3,4 +3,4 @@
   ros__parameters:
     backend: mediapipe          # mediapipe | hrnet (hrnet needs `weights`)
     weights: ""
-    publish_heatmaps: true      # 21x56x56 float32 per hand in hands/poses2d
+    publish_heatmaps: false     # 21x56x56 float32 per hand in hands/poses2d (debug; 264 KB/hand)

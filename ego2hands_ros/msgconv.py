@@ -312,13 +312,16 @@ def poses2d_msg(f, hdr, poses: Sequence[HandPose2D], width: int, height: int, in
                                                   hands=hands)
 
 
-def poses2d_from_msg(msg, expect_heatmap_size: "int | None" = None) -> list[HandPose2D]:
+def poses2d_from_msg(msg, expect_heatmap_size: int | None = None,
+                     with_heatmaps: bool = True) -> list[HandPose2D]:
+    """HandPoses2D -> stage-2 poses; ``with_heatmaps=False`` skips decoding and checking the heatmaps
+    (``heatmaps`` is then None), for consumers that do not use them."""
     out = []
     for h in msg.hands:
         kp = _finite(np.asarray(h.keypoints, np.float64).reshape(21, 2), "2D keypoints")
         conf = _finite(np.asarray(h.confidence, np.float64).reshape(21), "2D keypoint confidences")
         hm = None
-        n = len(h.heatmaps)
+        n = len(h.heatmaps) if with_heatmaps else 0
         if n:
             s = int(h.heatmap_size)
             if s <= 0 or n != 21 * s * s:

@@ -51,6 +51,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "pose2d": "ego2hands_ros.cli.eval_pose2d",
         "bag": "ego2hands_ros.cli.eval_bag",
         "conversion": "ego2hands_ros.cli.eval_conversion",
+        "stage3-input": "ego2hands_ros.cli.eval_stage3_input",
     },
     "run": {None: "ego2hands_ros.cli.run_pipeline"},
     "demo": {None: "ego2hands_ros.cli.demo"},

@@ -113,7 +113,7 @@ class ManoFitNode(StageNode):
         if (K.width, K.height) != (int(p2d.image_width), int(p2d.image_height)) and p2d.image_width:
             raise InputError(f"CameraInfo is for {K.width}x{K.height} but the image is "
                              f"{p2d.image_width}x{p2d.image_height}")
-        poses = msgconv.poses2d_from_msg(p2d)
+        poses = msgconv.poses2d_from_msg(p2d, with_heatmaps=False)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
         obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in poses]
         results = self.tracker.update(obs, K, stamp)

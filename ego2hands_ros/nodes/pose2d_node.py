@@ -22,7 +22,9 @@ class Pose2DNode(StageNode):
         super().__init__("pose2d_node", **kwargs)
         self.cfg = declare_config(self, Pose2DConfig, apply=self.apply_config)
         self.publish_heatmaps = self.declare_extra(
-            "publish_heatmaps", True, "include the 21x56x56 heatmaps in hands/poses2d", read_only=False,
+            "publish_heatmaps", False,
+            "include the 21x56x56 heatmaps in hands/poses2d (264 KB per hand; a debug output: stage 3 "
+            "uses them only with input:=heatmaps)", read_only=False,
             apply=lambda v: setattr(self, "publish_heatmaps", bool(v)))
         self.estimator = create_pose_estimator(self.cfg)
         self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))

@@ -133,12 +133,13 @@ def can(tmp_path_factory, frame):
         yield h
 
 
-def _with_heatmaps(msg, size: int, n_values: int):
-    hand = msg.hands[0]
-    msg.hands[0] = HandKeypoints2D(side=hand.side, score=hand.score, keypoints=hand.keypoints,
-                                   confidence=hand.confidence, heatmap_size=size,
-                                   heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
-                                   crop_to_image=hand.crop_to_image)
+def _with_heatmaps(msg, size: int, n_values: int, all_hands: bool = False):
+    for k in range(len(msg.hands) if all_hands else 1):
+        hand = msg.hands[k]
+        msg.hands[k] = HandKeypoints2D(side=hand.side, score=hand.score, keypoints=hand.keypoints,
+                                       confidence=hand.confidence, heatmap_size=size,
+                                       heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
+                                       crop_to_image=hand.crop_to_image)
     return msg
 
 
@@ -151,12 +152,43 @@ def test_canonical3d_good_output(can) -> None:
     assert all(np.all(np.isfinite(h.joints)) for h in out.hands)
 
 
+@pytest.fixture(scope="module")
+def can_hm(tmp_path_factory, frame):
+    """canonical3d_node fed the published heatmaps (input:=heatmaps)."""
+    from ego2hands_ros.core.canonical3d.model import Canonical3DNet
+    from ego2hands_ros.core.canonical3d.weights import save_weights
+    from ego2hands_ros.nodes.canonical3d_node import Canonical3DNode
+
+    path = Path(tmp_path_factory.mktemp("c3d_hm")) / "random_ego.pt"
+    save_weights(path, Canonical3DNet(), "ego")
+    with NodeHarness(Canonical3DNode, params={"weights": str(path), "input": "heatmaps"},
+                     outputs={"hands/canonical3d": HandPoses3DCanonical}) as h:
+        h.wait_connected({"hands/poses2d": HandPoses2D})
+        good = lambda: _with_heatmaps(poses2d(next_stamp(), frame), 56, 21 * 56 * 56, all_hands=True)  # noqa: E731
+        h.good = lambda: h.publish("hands/poses2d", HandPoses2D, good())
+        yield h
+
+
 @pytest.mark.parametrize("size,n_values", [(56, 100), (40, 21 * 40 * 40)], ids=["56_with_100_values", "21x40x40"])
-def test_canonical3d_drops_bad_heatmaps(can, frame, size, n_values) -> None:
+def test_canonical3d_drops_bad_heatmaps(can_hm, frame, size, n_values) -> None:
     expect_drop_then_alive(
-        can, "hands/canonical3d", "dropped_invalid",
-        lambda: can.publish("hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), size, n_values)),
-        can.good)
+        can_hm, "hands/canonical3d", "dropped_invalid",
+        lambda: can_hm.publish("hands/poses2d", HandPoses2D,
+                               _with_heatmaps(poses2d(next_stamp(), frame), size, n_values)),
+        can_hm.good)
+
+
+def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(can_hm, frame) -> None:
+    expect_drop_then_alive(can_hm, "hands/canonical3d", "dropped_invalid",
+                           lambda: can_hm.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame)),
+                           can_hm.good)
+
+
+def test_canonical3d_keypoint_input_ignores_heatmaps(can, frame) -> None:
+    """With the default input (keypoints) the heatmaps are not decoded, so even malformed ones pass."""
+    n = can.count("hands/canonical3d")
+    can.publish("hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), 56, 100))
+    assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
 
 
 def test_canonical3d_drops_nan_keypoints(can, frame) -> None:

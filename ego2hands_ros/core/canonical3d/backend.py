@@ -30,6 +30,9 @@ from ..joints import NUM_KEYPOINTS
 from .model import Canonical3DNet, normalise_canonical
 from .weights import VIEWS, default_weights_path, load_weights
 
+#: What stage 3 can be fed (Canonical3DConfig.input).
+INPUTS = ("keypoints", "heatmaps")
+
 
 @dataclass(frozen=True)
 class Canonical3DConfig:
@@ -48,6 +51,10 @@ class Canonical3DConfig:
     min_confidence: float = 0.05
     num_threads: "int | None" = None
     fuse: bool = True  # fold BatchNorm into the convolutions and use channels-last (about 1.7x faster on CPU)
+    # What the network is fed: 'keypoints' (stage 2's keypoints re-rendered, the default: measured as
+    # accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps' (decode the
+    # heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps true)
+    input: str = "keypoints"
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
@@ -85,6 +92,8 @@ class Canonical3DEstimator:
     def __init__(self, config: Canonical3DConfig = Canonical3DConfig(), net: "Canonical3DNet | None" = None) -> None:
         if config.view not in VIEWS:
             raise InputError(f"unknown view {config.view!r}: expected one of {VIEWS}")
+        if config.input not in INPUTS:
+            raise InputError(f"unknown input {config.input!r}: expected one of {INPUTS}")
         self.config = config
         if config.num_threads:
             torch.set_num_threads(int(config.num_threads))

@@ -1,7 +1,8 @@
 """Stage 3 on stage-2 output: HandPose2D list (+ intrinsics) -> HandPose3DCanonical list.
 
 The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's mirroring
-of left hands), computes the crop-centre viewing rays from K, and calls the estimator. The node and the
+of left hands), computes the crop-centre viewing rays from K, and calls the estimator with the configured
+input (``Canonical3DConfig.input``: the keypoints by default, or the published heatmaps). The node and the
 offline evaluation both use it.
 """
 
@@ -57,5 +58,12 @@ def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2
     ray = None
     if intrinsics is not None:
         ray = intrinsics.rays(crop_centres(np.stack([f[1] for f in frames])))
-    joints = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
+    if estimator.config.input == "heatmaps":
+        if any(p.heatmaps is None for p in poses):
+            raise InputError("stage 3 input is 'heatmaps' but a hand has none: publish them "
+                             "(pose2d_node publish_heatmaps:=true) or use input 'keypoints'")
+        joints = estimator.predict_from_heatmaps(np.stack([p.heatmaps for p in poses]), is_left,
+                                                 mirrored=True, ray=ray)
+    else:
+        joints = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
     return [HandPose3DCanonical(p.side, j, np.asarray(p.confidence, float)) for p, j in zip(poses, joints)]
