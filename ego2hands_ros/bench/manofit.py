@@ -1,11 +1,25 @@
-"""``ego2hands bench manofit``: both ManoFit solvers on synthetic two-hand sequences.
+"""``ego2hands bench manofit``: the ManoFit solvers on realistic synthetic two-hand sequences.
 
-Sequences: :func:`ego2hands_ros.core.manofit.synthetic.two_hand_sequence` (smooth two-hand motion in
-the camera frame, ground truth from the open hand model), 2D input = projected truth + Gaussian noise
-(sigma 2 px by default), 3D canonical input = truth + Gaussian noise (sigma 0.05 key-bone units).
-Reported (medians): per tracked frame fit time (both hands), global joint EPE, root (middle MCP)
-error, and the conversion-protocol EPE of independent single-frame fits (key bone scaled to the truth,
-root aligned: the paper's FreiHAND protocol, 1.17 cm there).
+Sequences: :func:`ego2hands_ros.core.manofit.synthetic.realistic_sequence`: smooth egocentric two-hand
+motion at 640x480, one person's hand shape per sequence drawn as the MANO3DHands sampler draws it (the
+solvers fit shape 0 and are not told it), 2D noise at 2, 4 and 6 px with occluded fingers, dropped
+joints and frames with a hand missing, and 3D canonical input with the error measured for the real
+stage 3 (see docs/manofit.md). Each noise level runs:
+
+* ``fast``: the default tracker (``ManoFitConfig()``), on every frame of every sequence;
+* ``fast_true_shape``: the same fit given each sequence's true hand shape (what one camera cannot
+  tell: a hand's size and its distance trade against each other);
+* ``adam_public``: the adam solver with the public code's tracking schedule (``adam_schedule='public'``);
+* ``adam_converged``: the paper's iteration counts 100/100/100/300 and learning rates every frame, no
+  early stop, Adam state kept: the accuracy reference. Both adam variants re-fit a hand only when it
+  (re)appears, as the paper does (``reinit_rms_px`` off); they run on the first ``--adam-frames``
+  frames of the first ``--adam-sequences`` sequences (they cost about a second per frame), and fast is
+  compared with them on exactly those frames.
+
+Every frame is timed (wall clock and CPU time of this process, torch on ``--threads`` threads): the
+figures are means over all frames, re-initialisations included; ``excluded_from_timing`` is 0 and says
+so. EPE = mean over hands of the mean joint distance in the camera frame; root = the middle MCP (the
+tracking root). Hands that were not observed in a frame, or whose fit failed, are counted, not scored.
 """
 
 from __future__ import annotations
@@ -13,21 +27,109 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-HELP = "benchmark the fast and adam ManoFit solvers on synthetic two-hand sequences"
+HELP = "benchmark the ManoFit solvers on realistic synthetic two-hand sequences"
+LEVELS = (2.0, 4.0, 6.0)
+HEADLINE_PX = 4.0
+MODES = ("fast", "fast_true_shape", "adam_public", "adam_converged")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--quick", action="store_true", help="a short run (under 60 s)")
+    parser.add_argument("--quick", action="store_true", help="a short run (4 px only, about a minute)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--frames", type=int, default=None, help="frames per sequence (default 150, quick 40)")
-    parser.add_argument("--sequences", type=int, default=None, help="number of sequences (default 3, quick 1)")
-    parser.add_argument("--sigma-px", type=float, default=2.0, help="2D noise sigma in pixels")
-    parser.add_argument("--sigma-3d", type=float, default=0.05, help="3D canonical noise sigma (key-bone units)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--frames", type=int, default=None, help="frames per sequence (default 90, quick 30)")
+    parser.add_argument("--sequences", type=int, default=None, help="sequences per level (default 3, quick 1)")
+    parser.add_argument("--adam-frames", type=int, default=None,
+                        help="frames per sequence for the adam solvers (default 30, quick 8)")
+    parser.add_argument("--adam-sequences", type=int, default=1, help="sequences for the adam solvers")
+    parser.add_argument("--sigma-px", type=float, nargs="+", default=None,
+                        help="2D noise levels in pixels (default 2 4 6; quick 4)")
+    parser.add_argument("--sigma-3d", type=float, default=None,
+                        help="3D canonical per-joint noise, key-bone units (default: the measured 0.105)")
+    parser.add_argument("--rot-3d-deg", type=float, default=None,
+                        help="3D canonical rotation error per axis, degrees (default: the measured 9.2)")
+    parser.add_argument("--conversion-frames", type=int, default=None,
+                        help="frames of single-image fits (conversion protocol; default 10, quick 3)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as the node)")
     parser.add_argument("--seed", type=int, default=0)
+
+
+@dataclass
+class Record:
+    """What one tracker did on one frame."""
+
+    seq: int
+    frame: int
+    wall_s: float
+    cpu_s: float
+    hands_seen: int
+    epe: list[float] = field(default_factory=list)      # metres, per fitted hand
+    root: list[float] = field(default_factory=list)
+    epe_sa: list[float] = field(default_factory=list)   # after the best scaling about the camera centre
+    states: list[str] = field(default_factory=list)
+
+
+def _track(config, model_for, seqs, intr) -> list[Record]:
+    """Run one tracker per sequence; ``model_for(seq_index)`` gives the model it fits."""
+    from ..core.manofit import HandTracker
+
+    out: list[Record] = []
+    for s, frames in enumerate(seqs):
+        tracker = HandTracker(model_for(s), config)
+        for n, f in enumerate(frames):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = tracker.update(f.observations, intr, f.stamp_ns)
+            rec = Record(s, n, time.perf_counter() - t0, time.process_time() - c0, len(f.observations))
+            for r in res:
+                rec.states.append(r.state)
+                if r.ok:
+                    g = f.joints_gt[r.side]
+                    rec.epe.append(float(np.linalg.norm(r.joints - g, axis=-1).mean()))
+                    rec.root.append(float(np.linalg.norm(r.joints[9] - g[9])))
+                    rec.epe_sa.append(_scale_aligned_epe(r.joints, g))
+            out.append(rec)
+    return out
+
+
+def _scale_aligned_epe(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Mean joint error after scaling the fit about the camera centre by the best factor: the error left
+    apart from the direction one camera measures worst (a hand s times larger and s times farther looks
+    the same), whether that scale error came from the unknown hand size or from noisy 2D."""
+    s = float(np.sum(pred * gt) / max(float(np.sum(pred * pred)), 1e-12))
+    return float(np.linalg.norm(s * pred - gt, axis=-1).mean())
+
+
+def summarise(recs: list[Record]) -> dict:
+    """Figures of a set of frame records (all frames timed)."""
+    if not recs:
+        return {}
+    wall = np.array([r.wall_s for r in recs])
+    cpu = np.array([r.cpu_s for r in recs])
+    epe = np.array([e for r in recs for e in r.epe])
+    root = np.array([e for r in recs for e in r.root])
+    epe_sa = np.array([e for r in recs for e in r.epe_sa])
+    seen = sum(r.hands_seen for r in recs)
+    fitted = len(epe)
+    states = [s for r in recs for s in r.states]
+
+    def cm(a: np.ndarray, f) -> float:
+        return 100.0 * float(f(a)) if len(a) else float("nan")
+
+    return {
+        "frames": len(recs), "excluded_from_timing": 0,
+        "ms_per_frame": 1e3 * float(wall.mean()), "ms_per_frame_median": 1e3 * float(np.median(wall)),
+        "ms_per_frame_p95": 1e3 * float(np.percentile(wall, 95)), "cpu_ms_per_frame": 1e3 * float(cpu.mean()),
+        "epe_cm": cm(epe, np.mean), "epe_cm_median": cm(epe, np.median),
+        "root_cm": cm(root, np.mean), "root_cm_median": cm(root, np.median),
+        "epe_scale_aligned_cm": cm(epe_sa, np.mean),
+        "hands_observed": seen, "hands_fitted": fitted, "hands_failed_or_lost": seen - fitted,
+        "reinitialised": int(sum(s == "new" for s in states)),
+        "hand_fits_per_s": fitted / float(wall.sum()) if wall.sum() > 0 else float("nan"),
+        "hand_fits_per_cpu_s": fitted / float(cpu.sum()) if cpu.sum() > 0 else float("nan"),
+    }
 
 
 def _conversion_epe(pred: np.ndarray, gt: np.ndarray) -> float:
@@ -38,43 +140,8 @@ def _conversion_epe(pred: np.ndarray, gt: np.ndarray) -> float:
     return float(np.linalg.norm(p - gt, axis=-1).mean())
 
 
-def track_sequences(solver: str, seqs, intr, model) -> dict:
-    from ..core.manofit import HandTracker, ManoFitConfig
-
-    times, cpu, epe, root, conv, states = [], [], [], [], [], []
-    fits = 0
-    for frames in seqs:
-        tracker = HandTracker(model, ManoFitConfig(solver=solver))
-        for f in frames:
-            t0, c0 = time.perf_counter(), time.process_time()
-            res = tracker.update(f.observations, intr, f.stamp_ns)
-            dt, dc = time.perf_counter() - t0, time.process_time() - c0
-            if all(r.state == "tracking" for r in res):
-                times.append(dt)
-                cpu.append(dc)
-                fits += len(res)
-            for r in res:
-                states.append(r.state)
-                if r.ok:
-                    g = f.joints_gt[r.side]
-                    epe.append(float(np.linalg.norm(r.joints - g, axis=-1).mean()))
-                    root.append(float(np.linalg.norm(r.joints[9] - g[9])))
-                    conv.append(_conversion_epe(r.joints, g))
-    n_hands = sum(len(f.observations) for s in seqs for f in s)
-    return {
-        "ms_per_frame": 1e3 * float(np.median(times)) if times else float("nan"),
-        "cpu_ms_per_frame": 1e3 * float(np.median(cpu)) if cpu else float("nan"),
-        "epe_cm": 100 * float(np.median(epe)) if epe else float("nan"),
-        "root_cm": 100 * float(np.median(root)) if root else float("nan"),
-        "tracking_conversion_epe_cm": 100 * float(np.median(conv)) if conv else float("nan"),
-        "ok_fraction": len(epe) / max(n_hands, 1),
-        "lost_or_reinit": int(sum(s in ("new", "lost") for s in states)),
-        "hand_fits_per_s": fits / float(np.sum(times)) if times else float("nan"),
-        "hand_fits_per_s_cpu": fits / float(np.sum(cpu)) if cpu and np.sum(cpu) > 0 else float("nan"),
-    }
-
-
-def conversion(solver: str, frames, intr, model) -> dict:
+def conversion(solver: str, frames, model, intr) -> dict:
+    """Independent single-frame fits, scored with the paper's conversion protocol."""
     from ..core.manofit import ManoFitConfig, fit_unsupervised
 
     obs = [o for f in frames for o in f.observations]
@@ -83,43 +150,115 @@ def conversion(solver: str, frames, intr, model) -> dict:
     res = fit_unsupervised(obs, intr, model, ManoFitConfig(solver=solver))
     dt = time.perf_counter() - t0
     conv = [_conversion_epe(r.joints, g) for r, g in zip(res, gts) if r.ok]
-    glob = [float(np.linalg.norm(r.joints - g, axis=-1).mean()) for r, g in zip(res, gts) if r.ok]
-    return {"conversion_epe_cm": 100 * float(np.median(conv)) if conv else float("nan"),
-            "conversion_global_epe_cm": 100 * float(np.median(glob)) if glob else float("nan"),
-            "conversion_ms_per_hand": 1e3 * dt / max(len(obs), 1), "conversion_ok": len(conv) / max(len(obs), 1)}
+    return {"conversion_epe_cm": 100 * float(np.mean(conv)) if conv else float("nan"),
+            "conversion_ms_per_hand": 1e3 * dt / max(len(obs), 1), "conversion_hands": len(obs),
+            "conversion_ok": len(conv)}
+
 
 
 def run(args) -> int:
     import torch
 
+    from ..core.errors import InputError
     from ..core.handmodel import default_hand_model
-    from ..core.manofit.synthetic import two_hand_sequence
+    from ..core.manofit import ManoFitConfig
+    from ..core.manofit.adam import converged_config
+    from ..core.manofit.synthetic import RealisticNoise, model_with_shape, realistic_sequence
     from ..core.types import CameraIntrinsics
 
-    torch.set_num_threads(max(1, args.threads))
-    n_frames = args.frames or (40 if args.quick else 150)
-    n_seq = args.sequences or (1 if args.quick else 3)
+    levels = tuple(args.sigma_px) if args.sigma_px else ((HEADLINE_PX,) if args.quick else LEVELS)
+    def pick(value, quick, full):
+        return (quick if args.quick else full) if value is None else value
+
+    n_frames = pick(args.frames, 30, 90)
+    n_seq = pick(args.sequences, 1, 3)
+    a_frames = pick(args.adam_frames, 8, 30)
+    n_conv = pick(args.conversion_frames, 3, 10)
+    for name, v in (("--frames", n_frames), ("--sequences", n_seq), ("--threads", args.threads)):
+        if v < 1:
+            raise InputError(f"{name} must be >= 1, got {v}")
+    for name, v in (("--adam-frames", a_frames), ("--adam-sequences", args.adam_sequences),
+                    ("--conversion-frames", n_conv)):
+        if v < 0:
+            raise InputError(f"{name} must be >= 0, got {v}")
+    a_frames = min(a_frames, n_frames)
+    a_seq = min(args.adam_sequences, n_seq) if a_frames > 0 else 0
+    if any(not np.isfinite(s) or s < 0 for s in levels):
+        raise InputError(f"--sigma-px must be finite and >= 0, got {list(levels)}")
+    base = RealisticNoise()
+    sigma_3d = base.sigma_3d if args.sigma_3d is None else args.sigma_3d
+    rot_deg = base.rot_deg if args.rot_3d_deg is None else args.rot_3d_deg
+    if not (np.isfinite(sigma_3d) and sigma_3d >= 0 and np.isfinite(rot_deg) and rot_deg >= 0):
+        raise InputError("--sigma-3d and --rot-3d-deg must be finite and >= 0")
+    torch.set_num_threads(args.threads)
     model = default_hand_model()
     intr = CameraIntrinsics.estimate(640, 480, hfov_deg=70.0)
-    seqs = [two_hand_sequence(model, n_frames, intr, seed=args.seed + s, sigma_px=args.sigma_px,
-                              sigma_3d=args.sigma_3d) for s in range(n_seq)]
-    conv_frames = two_hand_sequence(model, 10 if args.quick else 40, intr, seed=args.seed + 100,
-                                    sigma_px=args.sigma_px, sigma_3d=args.sigma_3d, amplitude=1.5)
     t_start = time.perf_counter()
-    out: dict = {"frames": n_frames * n_seq, "sequences": n_seq, "sigma_px": args.sigma_px,
-                 "sigma_3d": args.sigma_3d, "image": "640x480, hfov 70 deg", "torch_threads": args.threads}
-    for solver in ("fast", "adam"):
-        r = track_sequences(solver, seqs, intr, model)
-        r.update(conversion(solver, conv_frames, intr, model))
-        for k, v in r.items():
-            out[f"{solver}_{k}"] = v
-    out["speedup"] = out["adam_ms_per_frame"] / out["fast_ms_per_frame"]
-    out["targets"] = {
-        "fast >= 50x faster than adam": bool(out["speedup"] >= 50),
-        "fast EPE no worse than adam": bool(out["fast_epe_cm"] <= out["adam_epe_cm"]),
-        "tracking EPE <= 1.0 cm": bool(out["fast_epe_cm"] <= 1.0),
-        ">= 500 hand-fits/s": bool(out["fast_hand_fits_per_s"] >= 500),
+    out: dict = {
+        "image": "640x480, hfov 70 deg", "torch_threads": args.threads, "levels_px": list(levels),
+        "sequences": n_seq, "frames_per_sequence": n_frames, "adam_sequences": a_seq,
+        "adam_frames_per_sequence": a_frames, "sigma_3d": sigma_3d, "rot_3d_deg": rot_deg,
+        "noise": {k: v for k, v in vars(base).items() if k not in ("sigma_px", "sigma_3d", "rot_deg")},
+        "levels": {},
     }
+    configs = {"fast": ManoFitConfig(), "fast_true_shape": ManoFitConfig(),
+               "adam_public": ManoFitConfig(solver="adam", reinit_rms_px=float("inf")),
+               "adam_converged": converged_config()}
+    for level in levels:
+        noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
+        seqs = [realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise) for s in range(n_seq)]
+        shaped = {}
+
+        def true_model(s: int):
+            if s not in shaped:
+                shaped[s] = model_with_shape(model, seqs[s][0].shape_gt)
+            return shaped[s]
+
+        sub = [s[:a_frames] for s in seqs[:a_seq]]
+        recs = {
+            "fast": _track(configs["fast"], lambda s: model, seqs, intr),
+            "fast_true_shape": _track(configs["fast_true_shape"], true_model, seqs, intr),
+        }
+        if sub:
+            recs["adam_public"] = _track(configs["adam_public"], lambda s: model, sub, intr)
+            recs["adam_converged"] = _track(configs["adam_converged"], lambda s: model, sub, intr)
+        lv = {m: summarise(r) for m, r in recs.items()}
+        if sub:
+            in_sub = [r for r in recs["fast"] if r.seq < a_seq and r.frame < a_frames]
+            lv["fast_on_adam_frames"] = summarise(in_sub)
+            fs, ac = lv["fast_on_adam_frames"], lv["adam_converged"]
+            lv["speedup_vs_converged"] = ac["ms_per_frame"] / fs["ms_per_frame"]
+            lv["speedup_vs_converged_cpu"] = ac["cpu_ms_per_frame"] / fs["cpu_ms_per_frame"]
+            lv["speedup_vs_public"] = lv["adam_public"]["ms_per_frame"] / fs["ms_per_frame"]
+            lv["fast_no_worse_than_converged"] = bool(fs["epe_cm"] <= ac["epe_cm"])
+        lv["true_shape_ratio"] = lv["fast"]["epe_cm"] / lv["fast_true_shape"]["epe_cm"]
+        out["levels"][f"{level:g}"] = lv
+    head = out["levels"].get(f"{HEADLINE_PX:g}") or out["levels"][f"{levels[0]:g}"]
+    out["headline_px"] = HEADLINE_PX if f"{HEADLINE_PX:g}" in out["levels"] else levels[0]
+    out.update({
+        "fast_ms_per_frame": head["fast"]["ms_per_frame"], "fast_cpu_ms_per_frame": head["fast"]["cpu_ms_per_frame"],
+        "fast_epe_cm": head["fast"]["epe_cm"], "fast_root_cm": head["fast"]["root_cm"],
+        "fast_hand_fits_per_s": head["fast"]["hand_fits_per_s"],
+        "fast_true_shape_epe_cm": head["fast_true_shape"]["epe_cm"],
+        "fast_true_shape_ratio": head["true_shape_ratio"],
+    })
+    if "adam_converged" in head:
+        out.update({
+            "adam_converged_ms_per_frame": head["adam_converged"]["ms_per_frame"],
+            "adam_converged_epe_cm": head["adam_converged"]["epe_cm"],
+            "adam_converged_root_cm": head["adam_converged"]["root_cm"],
+            "adam_public_ms_per_frame": head["adam_public"]["ms_per_frame"],
+            "adam_public_epe_cm": head["adam_public"]["epe_cm"],
+            "fast_epe_cm_on_adam_frames": head["fast_on_adam_frames"]["epe_cm"],
+            "speedup_vs_converged": head["speedup_vs_converged"],
+        })
+    if n_conv > 0:
+        noise = RealisticNoise(sigma_px=out["headline_px"], sigma_3d=sigma_3d, rot_deg=rot_deg)
+        frames = realistic_sequence(model, n_conv, intr, seed=args.seed + 100, noise=noise, amplitude=1.5)
+        for solver in ("fast", "adam"):
+            for k, v in conversion(solver, frames, model, intr).items():
+                out[f"{solver}_{k}"] = v
+    out["targets"] = _targets(out)
     out["wall_s"] = time.perf_counter() - t_start
     try:
         out["load_average_1min"] = os.getloadavg()[0]
@@ -127,22 +266,49 @@ def run(args) -> int:
         pass
     if args.json:
         print(json.dumps(out))
-        return 0
-    print(f"ManoFit benchmark: {n_seq} sequence(s) x {n_frames} frames, two hands, 2D sigma {args.sigma_px} px, "
-          f"3D sigma {args.sigma_3d} key-bone units, {out['image']} (medians)")
-    rows = [("ms per tracked frame (2 hands)", "ms_per_frame", "{:.2f}"),
-            ("CPU ms per tracked frame", "cpu_ms_per_frame", "{:.2f}"), ("global joint EPE (cm)", "epe_cm", "{:.2f}"),
-            ("root error (cm)", "root_cm", "{:.2f}"),
-            ("tracking EPE, conversion protocol (cm)", "tracking_conversion_epe_cm", "{:.2f}"),
-            ("conversion EPE, single frames (cm)", "conversion_epe_cm", "{:.2f}"),
-            ("conversion ms per hand", "conversion_ms_per_hand", "{:.1f}"),
-            ("hand-fits per second (wall)", "hand_fits_per_s", "{:.0f}"),
-            ("hand-fits per CPU second", "hand_fits_per_s_cpu", "{:.0f}"), ("fraction ok", "ok_fraction", "{:.3f}"),
-            ("re-initialisations", "lost_or_reinit", "{}")]
-    print(f"{'':42s}{'fast':>10s}{'adam':>10s}")
-    for label, key, fmt in rows:
-        print(f"{label:42s}{fmt.format(out['fast_' + key]):>10s}{fmt.format(out['adam_' + key]):>10s}")
-    print(f"speed-up fast vs adam: {out['speedup']:.1f}x (load average {out.get('load_average_1min', float('nan')):.1f})")
+    else:
+        _print(out)
+    return 0
+
+
+def _targets(out: dict) -> dict:
+    t = {
+        f"fast EPE <= 1.5 cm at {out['headline_px']:g} px": bool(out["fast_epe_cm"] <= 1.5),
+        "fast EPE within 1.2x of the fit given the true shape": bool(out["fast_true_shape_ratio"] <= 1.2),
+        ">= 500 hand-fits/s": bool(out["fast_hand_fits_per_s"] >= 500),
+    }
+    if "adam_converged_epe_cm" in out:
+        t["fast EPE no worse than converged adam (same frames)"] = bool(
+            out["fast_epe_cm_on_adam_frames"] <= out["adam_converged_epe_cm"])
+        t[">= 200x faster than converged adam"] = bool(out["speedup_vs_converged"] >= 200)
+    return t
+
+
+def _print(out: dict) -> None:
+    print(f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per sequence "
+          f"(fitted as shape 0), 3D input error sigma {out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg; "
+          f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, adam: {out['adam_sequences']} x "
+          f"{out['adam_frames_per_sequence']} frames; every frame timed (none excluded)")
+    cols = ("ms/frame", "CPU ms", "EPE cm", "med cm", "root cm", "s-al. cm", "fits/s", "failed", "re-init")
+    keys = ("ms_per_frame", "cpu_ms_per_frame", "epe_cm", "epe_cm_median", "root_cm", "epe_scale_aligned_cm",
+            "hand_fits_per_s", "hands_failed_or_lost", "reinitialised")
+    for level, lv in out["levels"].items():
+        print(f"\n2D noise {level} px")
+        print(f"  {'':24s}" + "".join(f"{c:>10s}" for c in cols))
+        for mode in MODES + ("fast_on_adam_frames",):
+            if mode not in lv:
+                continue
+            vals = [lv[mode][k] for k in keys]
+            cells = [f"{v:10.2f}" if isinstance(v, float) else f"{v:10d}" for v in vals]
+            print(f"  {mode:24s}" + "".join(cells))
+        if "speedup_vs_converged" in lv:
+            print(f"  fast vs converged adam (same frames): {lv['speedup_vs_converged']:.0f}x wall, "
+                  f"{lv['speedup_vs_converged_cpu']:.0f}x CPU; vs public schedule {lv['speedup_vs_public']:.0f}x")
+        print(f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x")
+    if "fast_conversion_epe_cm" in out:
+        print(f"\nconversion protocol (single frames, key bone scaled, root aligned): fast "
+              f"{out['fast_conversion_epe_cm']:.2f} cm, adam {out['adam_conversion_epe_cm']:.2f} cm "
+              f"({out['fast_conversion_hands']} hands)")
+    print(f"\nwall {out['wall_s']:.0f} s, load average {out.get('load_average_1min', float('nan')):.1f}")
     for k, v in out["targets"].items():
         print(f"  [{'met' if v else 'MISSED'}] {k}")
-    return 0

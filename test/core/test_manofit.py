@@ -146,8 +146,11 @@ def test_adam_solver_reference(model, clean):
 
 
 def test_adam_tracker_keeps_solver_state(model, clean):
-    """The paper's tracking keeps the Adam state across frames: a new track stores it, the next frame uses it."""
-    tr = HandTracker(model, ManoFitConfig(solver="adam"))
+    """The paper's tracking keeps the Adam state across frames: a new track stores it, the next frame uses it.
+
+    The project's re-fit rule (``reinit_rms_px``) is off here: the public schedule's early stops leave more
+    than its 6 px, and a re-fit would start a new state (the paper re-fits only on reappearance)."""
+    tr = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
     first = tr.update(clean[0].observations, K, 0)
     assert all(r.ok and r.state == "new" for r in first), [r.message for r in first]
     assert all(t.adam_state for t in tr._tracks.values()), "new tracks must carry their Adam state"
@@ -207,3 +210,62 @@ def test_hand_behind_the_camera(model, clean):
 def test_config_validation():
     with pytest.raises(InputError, match="solver"):
         ManoFitConfig(solver="sgd")
+
+
+def test_adam_converged_schedule_tracks_accurately(model, clean):
+    """The converged schedule (the paper's counts every frame, no early stop) is the accuracy reference:
+    on clean input it must track well, keep its state, and run far more iterations than the public one."""
+    from ego2hands_ros.core.manofit.adam import converged_config
+
+    conv = HandTracker(model, converged_config())
+    pub = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
+    for n, f in enumerate(clean[:2]):
+        rc = conv.update(f.observations, K, n * 33_000_000)
+        rp = pub.update(f.observations, K, n * 33_000_000)
+    for r in rc:
+        assert r.ok and r.state == "tracking", r.message
+        assert _epe(r.joints, clean[1].joints_gt[r.side]) < 0.01
+    assert min(r.iterations for r in rc) == sum(ManoFitConfig().adam_iters_convert)
+    assert max(r.iterations for r in rp) < min(r.iterations for r in rc)
+    assert all(t.adam_state for t in conv._tracks.values())
+
+
+def test_adam_schedule_is_checked():
+    with pytest.raises(InputError, match="adam_schedule"):
+        ManoFitConfig(adam_schedule="fastest")
+
+
+def test_realistic_sequence(model):
+    from ego2hands_ros.core.manofit.synthetic import RealisticNoise, model_with_shape, realistic_sequence
+
+    a = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=2.0))
+    b = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=6.0))
+    # one person per sequence, the same for every noise level of a seed, and not the solvers' shape 0
+    assert np.abs(a[0].shape_gt).max() > 0.1
+    np.testing.assert_array_equal(a[0].shape_gt, b[-1].shape_gt)
+    for fa, fb in zip(a, b):
+        for s in fa.joints_gt:
+            np.testing.assert_array_equal(fa.joints_gt[s], fb.joints_gt[s])
+    # the truth is the model with that shape
+    shaped = model_with_shape(model, a[0].shape_gt)
+    p = a[5].params_gt[HandSide.RIGHT]
+    with torch.no_grad():
+        j = shaped(torch.zeros(1, 10), torch.tensor(p[None, 3:48], dtype=torch.float32),
+                   torch.tensor(p[None, 0:3], dtype=torch.float32), torch.tensor(p[None, 48:51], dtype=torch.float32),
+                   is_left=False).joints[0].double().numpy()
+    np.testing.assert_allclose(j, a[5].joints_gt[HandSide.RIGHT], atol=1e-5)
+    obs = [o for f in a for o in f.observations]
+    assert 0 < 80 - len(obs) < 10                       # hands missed in some frames
+    conf = np.stack([o.confidence for o in obs])
+    assert 0.02 < np.mean(conf == 0) < 0.1              # dropped joints
+    assert np.any((conf > 0) & (conf < 1))              # occluded fingers
+    err = []
+    for f in a:
+        for o in f.observations:
+            g = f.joints_gt[o.side]
+            g = (g - g[9]) / np.linalg.norm(g[0] - g[9])
+            np.testing.assert_allclose(o.canonical_3d[9], 0, atol=1e-12)
+            assert np.linalg.norm(o.canonical_3d[0]) == pytest.approx(1.0)
+            err.append(np.linalg.norm(o.canonical_3d - g, axis=1)[np.arange(21) != 9].mean())
+    # calibrated to the real stage 3 on ge2019_dev: 0.31 key bones mean joint error
+    assert 0.24 < np.mean(err) < 0.38

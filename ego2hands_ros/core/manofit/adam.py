@@ -1,15 +1,26 @@
-"""The ``adam`` reference solver: the paper's 4-stage schedule with Adam on the torch model.
+"""The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model, in two schedules.
 
 Stages (paper, section "Unsupervised ManoFit"): 1 orientation on L_3d; 2 orientation + articulation on
 L_3d + L_reg; 3 translation on L_2d; 4 orientation + articulation + translation on L_2d + L_reg.
-Learning rates 1.0, 0.01, 1.0, 0.01 (translation in cm, as the authors' code), iterations
-100/100/100/300 for conversion and 50/50/50/10 for tracking with the public code's early stops
-(3D loss < 2e4, 2D loss < 1000). L_3d = 1e5 * mean((p/kb - L p*)^2) on middle-MCP-centred joints;
-L_2d is the sum of squared pixel errors measured as on the public code's 400 px canvas (pixel errors
-times 400 / max(width, height)), so its thresholds keep their meaning for any image size. Adam moments
-are kept per hand and stage across frames (the paper keeps the optimiser state while tracking).
-Batched over hands with a hand-written Adam (the same update as torch.optim.Adam) so that every hand
-keeps its own state and early stop.
+L_3d = 1e5 * mean((p/kb - L p*)^2) on middle-MCP-centred joints (the paper's lambda); L_2d is the sum of
+squared pixel errors measured as on the public code's 400 px canvas (pixel errors times
+400 / max(width, height)), so the public thresholds keep their meaning for any image size.
+
+Schedules (``schedule`` of :meth:`AdamSolver.run`, ``ManoFitConfig.adam_schedule`` while tracking):
+
+* ``convert`` (one-shot fits) and tracking with ``adam_schedule='converged'``: the paper's iteration
+  counts 100/100/100/300 and learning rates 1.0/0.01/1.0/0.01 (every parameter of a stage), no early stop.
+  Run on every frame with the state kept, this is the accuracy reference of ``bench manofit``.
+* tracking with ``adam_schedule='public'`` (default): as the authors' public code tracks (read from it, see
+  ``../shared/notes/reference-facts.md``; the paper only says "a properly selected threshold value" stops
+  each stage): 50/50/50/10 iterations; learning rates 1.0 (orientation), 0.1 (articulation), 1.0
+  (translation, on the 2D loss of the palm joints 0, 1, 5, 9, 13, 17 only), and in the joint stage 0.05
+  for orientation and articulation, 0.5 for translation; a stage stops once its loss is below 2e4 (3D,
+  stages 1-2) or 1000 (2D, stages 3-4; on the 400 px canvas that is an RMS of about 6.9 px).
+
+Translation is optimised in cm, as in the authors' code. Adam moments are kept per hand and stage across
+frames (the paper keeps the optimiser state while tracking). Batched over hands with a hand-written Adam
+(the same update as torch.optim.Adam) so that every hand keeps its own state and early stop.
 """
 
 from __future__ import annotations
@@ -63,8 +74,8 @@ class AdamSolver:
             sel = np.flatnonzero(new & prep.has3d[idx])
             if len(sel):
                 x[sel, 0:3] = initial_orientation(self.kin, x[sel], targets[idx[sel]], self.kb)
-        tracking = schedule == "track"
-        iters = cfg.adam_iters_track if tracking else cfg.adam_iters_convert
+        public = schedule == "track" and cfg.adam_schedule == "public"
+        iters = cfg.adam_iters_track if public else cfg.adam_iters_convert
         obs = torch.tensor(prep.obs[idx], dtype=torch.float32)
         w2d = torch.tensor(prep.w2d[idx], dtype=torch.float32)
         target = torch.tensor(targets[idx], dtype=torch.float32)
@@ -93,7 +104,12 @@ class AdamSolver:
                 for k, (o, m) in zip(sel, zip(okp, mp)):
                     ok[k] = ok[k] and o
                     msgs[k] = m
-            lr = cfg.adam_lr[stage]
+            lr = _learning_rates(cfg, stage, public)
+            w2d_stage = w2d
+            if public and stage == 2:
+                palm = torch.zeros(21)
+                palm[list(cfg.adam_public_transl_joints)] = 1.0
+                w2d_stage = w2d * palm
             for name in names:
                 for k in range(n):
                     st = states[k].setdefault((stage, name), None)
@@ -104,10 +120,10 @@ class AdamSolver:
                 if not bool(active.any()):
                     break
                 leaves = {k: v.clone().requires_grad_(k in names) for k, v in params.items()}
-                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"], leaves["transl"], obs, w2d,
-                                                target, has3d, scale2d, intr)
+                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"], leaves["transl"], obs,
+                                                w2d_stage, target, has3d, scale2d, intr)
                 loss = (l3d if stage == 0 else l3d + lreg if stage == 1 else l2d if stage == 2 else l2d + lreg)
-                if tracking:
+                if public:
                     thr = cfg.adam_stop_3d if stage < 2 else cfg.adam_stop_2d
                     active &= loss.detach() >= thr
                     if not bool(active.any()):
@@ -122,7 +138,7 @@ class AdamSolver:
                         t += 1
                         m = b1 * m + (1 - b1) * g[k]
                         v = b2 * v + (1 - b2) * g[k] ** 2
-                        upd[k] = lr * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
+                        upd[k] = lr[name] * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
                         states[k][(stage, name)] = [m, v, t]
                     params[name] = params[name] - torch.tensor(upd, dtype=torch.float32)
                 if self.model.pinky_coupling:
@@ -135,4 +151,22 @@ class AdamSolver:
         return FastOutput(xo.astype(np.float64), np.zeros(n), its, j.double().numpy(), ok, msgs)
 
 
-__all__ = ["AdamSolver"]
+def _learning_rates(cfg: ManoFitConfig, stage: int, public: bool) -> dict[str, float]:
+    """Learning rate per parameter group of one stage (translation in cm)."""
+    if not public:
+        lr = cfg.adam_lr[stage]
+        return {"orient": lr, "pose": lr, "transl": lr}
+    lr = cfg.adam_lr_public[stage]
+    return {"orient": lr, "pose": lr, "transl": cfg.adam_lr_public_transl4 if stage == 3 else lr}
+
+
+def converged_config(base: "ManoFitConfig | None" = None) -> ManoFitConfig:
+    """``base`` (default: the defaults) with ``solver='adam'``, the converged tracking schedule, and no
+    re-initialisation on a large 2D residual (the paper re-fits a hand only on its reappearance)."""
+    from dataclasses import replace
+
+    return replace(base or ManoFitConfig(), solver="adam", adam_schedule="converged",
+                   reinit_rms_px=float("inf"))
+
+
+__all__ = ["AdamSolver", "converged_config"]

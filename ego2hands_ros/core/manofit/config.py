@@ -50,6 +50,11 @@ class ManoFitConfig:
     adam_stop_3d: float = 2.0e4         # stages 1-2 stop when the 3D loss is below this (tracking)
     adam_stop_2d: float = 1000.0        # stages 3-4 stop when the 2D loss is below this (tracking)
     adam_betas: tuple[float, float] = (0.9, 0.999)
+    # tracking schedule of the adam solver: 'public' (the authors' public code) or 'converged' (paper)
+    adam_schedule: str = "public"       # 'public': iters/lrs/stops below; 'converged': convert iters+lrs, no stop
+    adam_lr_public: tuple[float, float, float, float] = (1.0, 0.1, 1.0, 0.05)  # public code, stages 1-4
+    adam_lr_public_transl4: float = 0.5  # public code: translation learning rate of stage 4 (cm)
+    adam_public_transl_joints: tuple[int, ...] = (0, 1, 5, 9, 13, 17)  # stage-3 2D loss joints (public code)
     adam_init_depth_cm: float = 50.0    # translation z before the projection initialiser runs
     # --- loss scales shared by both solvers (paper / public code)
     w3d_paper: float = 1.0e5            # lambda_gamma1 of the 3D loss
@@ -62,6 +67,8 @@ class ManoFitConfig:
             raise InputError(f"solver must be 'fast' or 'adam', got {self.solver!r}")
         if self.translation_init not in ("projection", "linear"):
             raise InputError(f"translation_init must be 'projection' or 'linear', got {self.translation_init!r}")
+        if self.adam_schedule not in ("public", "converged"):
+            raise InputError(f"adam_schedule must be 'public' or 'converged', got {self.adam_schedule!r}")
         if not 1 <= self.min_joints <= 21:
             raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
 

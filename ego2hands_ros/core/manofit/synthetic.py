@@ -3,12 +3,18 @@
 Egocentric set-up: both hands 35-60 cm in front of the camera, below its centre, backs of the hands
 towards the camera, fingers pointing up and away; translation, orientation and articulation follow
 sums of sinusoids (smooth motion in the camera frame), articulation within the joint limits.
-Inputs are the projected truth + Gaussian pixel noise and the canonical truth + Gaussian noise.
+
+:func:`two_hand_sequence` is the easy case: shape 0 (the solvers' own), Gaussian pixel noise on every
+joint, canonical truth + Gaussian noise. :func:`realistic_sequence` is what ``bench manofit`` measures:
+one person's hand shape per sequence drawn from :class:`RealisticNoise` (the solvers do not know it),
+2D noise with occluded fingers (larger errors, lower confidence), dropped joints and frames where a
+hand is not seen, and 3D canonical input with the error measured for the real stage 3 (a rotation error
+plus per-joint errors, each half persistent over the sequence and half fresh every frame).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -16,6 +22,7 @@ import torch
 from ..handmodel import HandModel
 from ..handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POSE_MEAN_REALWORLD_NP, POSE_REG_WEIGHTS_NP, POSE_UPPER_NP
 from ..handmodel.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
+from ..joints import FINGERS, MIDDLE_MCP, WRIST
 from ..types import CameraIntrinsics, HandSide
 from .config import HandObservation
 
@@ -26,6 +33,7 @@ class SyntheticFrame:
     observations: list[HandObservation]
     joints_gt: dict[HandSide, np.ndarray]      # (21, 3) metres, camera frame
     params_gt: dict[HandSide, np.ndarray]      # (51,) orient, pose, transl
+    shape_gt: np.ndarray = field(default_factory=lambda: np.zeros(10))  # (10,) both hands (one person)
 
 
 def _base_orientation() -> np.ndarray:
@@ -38,11 +46,28 @@ def _base_orientation() -> np.ndarray:
 def two_hand_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrinsics, seed: int = 0,
                       sigma_px: float = 2.0, sigma_3d: float = 0.05, fps: float = 30.0,
                       amplitude: float = 1.0) -> list[SyntheticFrame]:
-    """``n_frames`` frames of a left and a right hand. sigma_3d is in key-bone units."""
+    """``n_frames`` frames of a left and a right hand of shape 0. sigma_3d is in key-bone units."""
     rng = np.random.default_rng(seed)
     t = np.arange(n_frames) / fps
-    base_r = axis_angle_to_matrix_np(_base_orientation())
+    params = _motion(rng, t, amplitude)
+    joints = _joints(model, params, np.zeros(10))
     frames: list[SyntheticFrame] = []
+    for n in range(n_frames):
+        obs = []
+        jgt = {}
+        for side in (HandSide.LEFT, HandSide.RIGHT):
+            j = joints[side][n]
+            jgt[side] = j
+            uv = intrinsics.project(j) + rng.normal(0, sigma_px, (21, 2))
+            can = _canonical(j) + rng.normal(0, sigma_3d, (21, 3))
+            obs.append(HandObservation(side=side, keypoints_2d=uv, confidence=np.ones(21), canonical_3d=can))
+        frames.append(SyntheticFrame(int(n * 1e9 / fps), obs, jgt, {s: params[s][n] for s in params}))
+    return frames
+
+
+def _motion(rng: np.random.Generator, t: np.ndarray, amplitude: float) -> dict[HandSide, np.ndarray]:
+    """(T, 51) parameters per side: smooth egocentric motion (see the module docstring)."""
+    base_r = axis_angle_to_matrix_np(_base_orientation())
     params = {}
     for side in (HandSide.LEFT, HandSide.RIGHT):
         # left hands use mirrored parameters: a left hand at camera x < 0 has transl x > 0
@@ -61,22 +86,110 @@ def two_hand_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrins
         pose = np.where(FREE_AXES_NP, pose, POSE_MEAN_REALWORLD_NP)
         pose = np.clip(pose, POSE_LOWER_NP, POSE_UPPER_NP)
         params[side] = np.concatenate([orient, pose, transl], -1)
+    return params
+
+
+def _joints(model: HandModel, params: dict[HandSide, np.ndarray], shape: np.ndarray
+            ) -> dict[HandSide, np.ndarray]:
     joints = {}
     with torch.no_grad():
         for side, p in params.items():
             pt = torch.tensor(p, dtype=torch.float32)
-            out = model(torch.zeros(n_frames, 10), pt[:, 3:48], pt[:, 0:3], pt[:, 48:51],
-                        is_left=side == HandSide.LEFT)
+            sh = torch.tensor(np.broadcast_to(shape, (len(p), 10)), dtype=torch.float32)
+            out = model(sh, pt[:, 3:48], pt[:, 0:3], pt[:, 48:51], is_left=side == HandSide.LEFT)
             joints[side] = out.joints.double().numpy()
+    return joints
+
+
+def _canonical(j: np.ndarray) -> np.ndarray:
+    """Middle-MCP centred, key bone = 1 (the stage-3 convention)."""
+    return (j - j[MIDDLE_MCP]) / np.linalg.norm(j[WRIST] - j[MIDDLE_MCP])
+
+
+@dataclass(frozen=True)
+class RealisticNoise:
+    """The input errors of :func:`realistic_sequence` (defaults: see docs/manofit.md for their sources).
+
+    Shape: N(0, ``shape_std``) per component, clipped to +-``shape_clip`` (as the MANO3DHands sampler
+    draws it; 5 % per unit in the open model, so the key bone varies by about 7 % (1 SD), close to
+    adult hand-length spread). 2D: Gaussian ``sigma_px`` per axis on every seen joint; with probability
+    ``occlude_prob`` per hand and frame one finger is occluded: its 4 joints get ``occluded_scale`` x the
+    noise and ``occluded_confidence``; each joint is dropped (confidence 0) with ``drop_prob``; a hand is
+    not observed at all in a frame with ``hand_miss_prob``. 3D canonical: the truth rotated about the
+    middle MCP (axis-angle N(0, ``rot_deg``) per axis) plus per-joint N(0, ``sigma_3d``) per axis, each
+    split into a part fixed for the sequence and a part drawn every frame (``persistent`` = the fixed
+    share of the variance), then re-centred and re-scaled to a unit key bone as stage 3 outputs it.
+    """
+
+    sigma_px: float = 4.0
+    occlude_prob: float = 0.3
+    occluded_scale: float = 3.0
+    occluded_confidence: float = 0.3
+    drop_prob: float = 0.05
+    hand_miss_prob: float = 0.02
+    sigma_3d: float = 0.105
+    rot_deg: float = 9.2
+    persistent: float = 0.5
+    shape_std: float = 1.0
+    shape_clip: float = 2.0
+
+
+def draw_shape(rng: np.random.Generator, noise: RealisticNoise) -> np.ndarray:
+    """(10,) one person's hand shape."""
+    return np.clip(rng.normal(0.0, noise.shape_std, 10), -noise.shape_clip, noise.shape_clip)
+
+
+def realistic_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrinsics, seed: int = 0,
+                       noise: RealisticNoise = RealisticNoise(), fps: float = 30.0,
+                       amplitude: float = 1.0) -> list[SyntheticFrame]:
+    """``n_frames`` frames of one person's two hands (shape from ``noise``) with realistic input errors.
+
+    The motion is that of :func:`two_hand_sequence` with the same seed; the errors come from a second
+    random stream, so sequences of one seed at several noise levels show the same hands and motion.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames) / fps
+    params = _motion(rng, t, amplitude)
+    err = np.random.default_rng([seed, 12])
+    shape = draw_shape(err, noise)
+    joints = _joints(model, params, shape)
+    sides = (HandSide.LEFT, HandSide.RIGHT)
+    f_rot = np.sqrt(noise.persistent)
+    f_now = np.sqrt(1.0 - noise.persistent)
+    rot_fixed = {s: err.normal(0, np.radians(noise.rot_deg) * f_rot, 3) for s in sides}
+    off_fixed = {s: err.normal(0, noise.sigma_3d * f_rot, (21, 3)) for s in sides}
+    frames: list[SyntheticFrame] = []
     for n in range(n_frames):
         obs = []
         jgt = {}
-        for side in (HandSide.LEFT, HandSide.RIGHT):
+        for side in sides:
             j = joints[side][n]
             jgt[side] = j
-            uv = intrinsics.project(j) + rng.normal(0, sigma_px, (21, 2))
-            kb = np.linalg.norm(j[0] - j[9])
-            can = (j - j[9]) / kb + rng.normal(0, sigma_3d, (21, 3))
-            obs.append(HandObservation(side=side, keypoints_2d=uv, confidence=np.ones(21), canonical_3d=can))
-        frames.append(SyntheticFrame(int(n * 1e9 / fps), obs, jgt, {s: params[s][n] for s in params}))
+            # draw everything every frame (a missed hand too), so the streams do not depend on the rates
+            seen = err.random() >= noise.hand_miss_prob
+            sigma = np.full(21, noise.sigma_px)
+            conf = np.ones(21)
+            if err.random() < noise.occlude_prob:
+                finger = list(FINGERS[err.integers(len(FINGERS))])
+                sigma[finger] *= noise.occluded_scale
+                conf[finger] = noise.occluded_confidence
+            conf[err.random(21) < noise.drop_prob] = 0.0
+            uv = intrinsics.project(j) + err.normal(0, 1, (21, 2)) * sigma[:, None]
+            rot = axis_angle_to_matrix_np(rot_fixed[side] + err.normal(0, np.radians(noise.rot_deg) * f_now, 3))
+            can = _canonical(j) @ rot.T + off_fixed[side] + err.normal(0, noise.sigma_3d * f_now, (21, 3))
+            if seen:
+                obs.append(HandObservation(side=side, keypoints_2d=uv, confidence=conf,
+                                           canonical_3d=_canonical(can)))
+        frames.append(SyntheticFrame(int(n * 1e9 / fps), obs, jgt, {s: params[s][n] for s in params},
+                                     shape.copy()))
     return frames
+
+
+def model_with_shape(model: HandModel, shape: np.ndarray) -> HandModel:
+    """A copy of ``model`` whose shape 0 is ``shape`` (to fit with a known hand shape)."""
+    from ..handmodel import HandModel as _HandModel
+
+    if model.has_mesh:
+        raise ValueError("model_with_shape supports joint-only models")
+    return _HandModel(model.rest_joints_np(shape), model.joint_shapedirs.numpy(), model.rest_frames.numpy(),
+                      model.hands_mean.numpy(), name=model.name, pinky_coupling=model.pinky_coupling)
