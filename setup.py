@@ -5,7 +5,13 @@ also builds ``msg_defs/`` -- a normal ament_cmake interface package -- with CMak
 generated Python package into site-packages and its libraries and share/ files into the environment's
 lib/ and share/, where the ROS wheels' bootstrapper finds them at run time (no environment variables
 needed). The step is skipped when EGO2HANDS_SKIP_MSGS=1 is set or when another prefix on AMENT_PREFIX_PATH
-already provides ego2hands_msgs (a colcon workspace, which builds msg_defs/ as a package of its own).
+already provides ego2hands_msgs (a colcon workspace, which builds msg_defs/ as a package of its own), and
+it refuses to run outside a virtual environment (it would write into a system Python's /usr).
+
+colcon: the repository root is not a colcon package (``colcon.pkg`` gives it a type and no name, so
+colcon's crawl looks further down); ``ros/ego2hands_ros/`` is the ament_python package, a view of this
+root through symlinks (this file, setup.cfg, package.xml, resource/, config/, launch/, ego2hands_ros/),
+and ``msg_defs/`` is ego2hands_msgs. See docs/ros.md.
 """
 
 from __future__ import annotations
@@ -79,9 +85,20 @@ def _msgs_from_workspace() -> bool:
     return False
 
 
+def _in_virtualenv() -> bool:
+    return sys.prefix != getattr(sys, "base_prefix", sys.prefix)
+
+
 class BuildPyWithMessages(build_py):
     def run(self) -> None:
         if not os.environ.get("EGO2HANDS_SKIP_MSGS") and not _msgs_from_workspace():
+            if not _in_virtualenv():
+                # Never write interface libraries into a system Python's prefix (/usr).
+                raise RuntimeError(
+                    f"ego2hands_msgs is not installed and {sys.executable} is not a virtual environment: "
+                    f"refusing to build the messages into {sys.prefix}. In a colcon workspace build both "
+                    "packages (`colcon build` finds msg_defs/ as ego2hands_msgs); for pip, use a venv "
+                    "(`make setup`); or set EGO2HANDS_SKIP_MSGS=1 if ego2hands_msgs comes from elsewhere.")
             build_messages(Path(sys.prefix), log=lambda m: self.announce(m, level=2))
         super().run()
 
