@@ -45,56 +45,60 @@ class RclpyFactory:
 
     bytes_as_numpy = False
 
-    def cls(self, msgtype: str):
+    def cls(self, msgtype: str) -> type:
         pkg, kind, name = msgtype.split("/")
         return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
     @staticmethod
-    def f32_seq(a: np.ndarray):
+    def f32_seq(a: np.ndarray) -> Any:
         # array.array from bytes is ~15x faster for rclpy than assigning a numpy array (ros-from-pip.md).
         return array.array("f", np.ascontiguousarray(a, np.float32).tobytes())
 
     @staticmethod
-    def u8_seq(a: np.ndarray):
+    def u8_seq(a: np.ndarray) -> Any:
         return np.ascontiguousarray(a, np.uint8).tobytes()
 
 
 class RosbagsFactory:
     """Message classes from a rosbags typestore (default: the project's, with ego2hands_msgs)."""
 
-    def __init__(self, store=None):
+    def __init__(self, store: Any = None) -> None:
         if store is None:
             from .bags.typestore import get_typestore
 
             store = get_typestore()
         self.store = store
 
-    def cls(self, msgtype: str):
+    def cls(self, msgtype: str) -> type:
         return self.store.types[msgtype]
 
     @staticmethod
-    def f32_seq(a: np.ndarray):
+    def f32_seq(a: np.ndarray) -> Any:
         return np.ascontiguousarray(a, np.float32).reshape(-1)
 
     @staticmethod
-    def u8_seq(a: np.ndarray):
+    def u8_seq(a: np.ndarray) -> Any:
         return np.ascontiguousarray(a, np.uint8).reshape(-1)
 
 
+#: Either message world (the converters only call ``cls``, ``f32_seq`` and ``u8_seq``).
+Factory = RclpyFactory | RosbagsFactory
+
+
 # ---------------------------------------------------------------------------------------------- headers
-def stamp_ns(header_or_stamp) -> int:
+def stamp_ns(header_or_stamp: Any) -> int:
     """The one stamp of the project: nanoseconds since the epoch, from a Header or a Time."""
     st = getattr(header_or_stamp, "stamp", header_or_stamp)
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
 
-def header(f, stamp: int, frame_id: str):
+def header(f: Factory, stamp: int, frame_id: str) -> Any:
     Time = f.cls("builtin_interfaces/msg/Time")
     return f.cls("std_msgs/msg/Header")(stamp=Time(sec=int(stamp // 1_000_000_000), nanosec=int(stamp % 1_000_000_000)),
                                         frame_id=str(frame_id))
 
 
-def copy_header(f, h):
+def copy_header(f: Factory, h: Any) -> Any:
     return header(f, stamp_ns(h), h.frame_id)
 
 
@@ -102,7 +106,7 @@ def copy_header(f, h):
 _CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "rgba8": 4, "bgra8": 4, "8uc1": 1, "8uc2": 2, "8uc3": 3, "8uc4": 4}
 
 
-def image_to_array(msg) -> np.ndarray:
+def image_to_array(msg: Any) -> np.ndarray:
     """Image message -> (H, W, 3) uint8 RGB, or (H, W[, C]) for mono8/8UCn. InputError on bad input."""
     enc = str(msg.encoding).lower()
     channels = _CHANNELS.get(enc)
@@ -125,7 +129,7 @@ def image_to_array(msg) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def image_msg(f, img: np.ndarray, hdr, encoding: str = "rgb8"):
+def image_msg(f: Factory, img: np.ndarray, hdr: Any, encoding: str = "rgb8") -> Any:
     a = np.ascontiguousarray(img, np.uint8)
     if a.ndim not in (2, 3) or a.size == 0:
         raise InputError(f"image must be a non-empty (H, W[, C]) array, got {a.shape}")
@@ -135,7 +139,7 @@ def image_msg(f, img: np.ndarray, hdr, encoding: str = "rgb8"):
                                          step=w * c, data=f.u8_seq(a.reshape(-1)))
 
 
-def empty_image(f, hdr):
+def empty_image(f: Factory, hdr: Any) -> Any:
     return f.cls("sensor_msgs/msg/Image")(header=hdr, height=0, width=0, encoding="", is_bigendian=0, step=0,
                                          data=f.u8_seq(np.zeros(0, np.uint8)))
 
@@ -144,7 +148,7 @@ def empty_image(f, hdr):
 COMPRESSED_FORMATS = ("jpeg", "jpg", "png")
 
 
-def compressed_image_to_array(msg) -> np.ndarray:
+def compressed_image_to_array(msg: Any) -> np.ndarray:
     """sensor_msgs/CompressedImage -> (H, W, 3) uint8 RGB, or (H, W) for a grey image.
 
     ``format`` follows image_transport's compressed plugin (``"bgr8; jpeg compressed bgr8"``,
@@ -172,7 +176,8 @@ def compressed_image_to_array(msg) -> np.ndarray:
     return np.ascontiguousarray(img[..., ::-1])
 
 
-def compressed_image_msg(f, img: np.ndarray, hdr, fmt: str = "jpeg", quality: int = 90):
+def compressed_image_msg(f: Factory, img: np.ndarray, hdr: Any, fmt: str = "jpeg",
+                         quality: int = 90) -> Any:
     """(H, W, 3) RGB or (H, W) grey uint8 -> sensor_msgs/CompressedImage in image_transport's format."""
     import cv2
 
@@ -192,21 +197,21 @@ def compressed_image_msg(f, img: np.ndarray, hdr, fmt: str = "jpeg", quality: in
                                                    data=f.u8_seq(data.reshape(-1)))
 
 
-def any_image_to_array(msg) -> np.ndarray:
+def any_image_to_array(msg: Any) -> np.ndarray:
     """Image or CompressedImage (told apart by the ``format`` field) -> pixels, as the two functions above."""
     if hasattr(msg, "format"):
         return compressed_image_to_array(msg)
     return image_to_array(msg)
 
 
-def camera_info_to_intrinsics(msg) -> CameraIntrinsics:
+def camera_info_to_intrinsics(msg: Any) -> CameraIntrinsics:
     """CameraInfo -> CameraIntrinsics (K only). CalibrationError for a zero/singular K or zero size."""
     if int(msg.width) <= 0 or int(msg.height) <= 0:
         raise CalibrationError(f"CameraInfo has zero image size ({msg.width}x{msg.height})")
     return CameraIntrinsics.from_K(np.asarray(msg.k, float), int(msg.width), int(msg.height))
 
 
-def camera_info_msg(f, K: CameraIntrinsics, hdr):
+def camera_info_msg(f: Factory, K: CameraIntrinsics, hdr: Any) -> Any:
     p = np.zeros((3, 4))
     p[:, :3] = K.K
     roi = f.cls("sensor_msgs/msg/RegionOfInterest")(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
@@ -222,7 +227,8 @@ def _finite(a: np.ndarray, what: str) -> np.ndarray:
     return a
 
 
-def segmentation_msg(f, hdr, dets: Sequence[HandDetection], width: int, height: int):
+def segmentation_msg(f: Factory, hdr: Any, dets: Sequence[HandDetection], width: int,
+                     height: int) -> Any:
     """HandSegmentation from stage-1 detections; masks (if any) merged into one label image."""
     Det = f.cls("ego2hands_msgs/msg/HandDetection")
     hands = []
@@ -254,7 +260,7 @@ def segmentation_msg(f, hdr, dets: Sequence[HandDetection], width: int, height: 
     return f.cls("ego2hands_msgs/msg/HandSegmentation")(header=hdr, mask=mask_msg, energy=energy_msg, hands=hands)
 
 
-def segmentation_from_msg(msg, with_masks: bool = True) -> list[HandDetection]:
+def segmentation_from_msg(msg: Any, with_masks: bool = True) -> list[HandDetection]:
     label = None
     if with_masks and int(msg.mask.width) > 0:
         label = image_to_array(msg.mask)
@@ -278,14 +284,14 @@ def segmentation_from_msg(msg, with_masks: bool = True) -> list[HandDetection]:
     return out
 
 
-def _world_values(world: "np.ndarray | None") -> np.ndarray:
+def _world_values(world: np.ndarray | None) -> np.ndarray:
     """(21, 3) world landmarks (or None) -> the 63 (or 0) values of a ``world_landmarks`` field."""
     if world is None:
         return np.zeros(0, np.float32)
     return np.asarray(world, np.float32).reshape(63)
 
 
-def _world_from(values) -> "np.ndarray | None":
+def _world_from(values: Any) -> np.ndarray | None:
     w = np.asarray(values, np.float64)
     if w.size == 0:
         return None
@@ -295,7 +301,8 @@ def _world_from(values) -> "np.ndarray | None":
 
 
 # ---------------------------------------------------------------------------------------------- stage 2
-def poses2d_msg(f, hdr, poses: Sequence[HandPose2D], width: int, height: int, include_heatmaps: bool = True):
+def poses2d_msg(f: Factory, hdr: Any, poses: Sequence[HandPose2D], width: int, height: int,
+                include_heatmaps: bool = True) -> Any:
     K2 = f.cls("ego2hands_msgs/msg/HandKeypoints2D")
     hands = []
     for p in poses:
@@ -312,7 +319,7 @@ def poses2d_msg(f, hdr, poses: Sequence[HandPose2D], width: int, height: int, in
                                                   hands=hands)
 
 
-def poses2d_from_msg(msg, expect_heatmap_size: int | None = None,
+def poses2d_from_msg(msg: Any, expect_heatmap_size: int | None = None,
                      with_heatmaps: bool = True) -> list[HandPose2D]:
     """HandPoses2D -> stage-2 poses; ``with_heatmaps=False`` skips decoding and checking the heatmaps
     (``heatmaps`` is then None), for consumers that do not use them."""
@@ -338,7 +345,7 @@ def poses2d_from_msg(msg, expect_heatmap_size: int | None = None,
 
 
 # ---------------------------------------------------------------------------------------------- stage 3
-def canonical_msg(f, hdr, hands: Sequence[HandPose3DCanonical]):
+def canonical_msg(f: Factory, hdr: Any, hands: Sequence[HandPose3DCanonical]) -> Any:
     K3 = f.cls("ego2hands_msgs/msg/HandKeypoints3D")
     items = [K3(side=side_to_msg(h.side), joints=np.asarray(h.joints, np.float32).reshape(63),
                 confidence=np.asarray(h.confidence, np.float32).reshape(21), source=str(h.source))
@@ -346,7 +353,7 @@ def canonical_msg(f, hdr, hands: Sequence[HandPose3DCanonical]):
     return f.cls("ego2hands_msgs/msg/HandPoses3DCanonical")(header=hdr, hands=items)
 
 
-def canonical_from_msg(msg) -> list[HandPose3DCanonical]:
+def canonical_from_msg(msg: Any) -> list[HandPose3DCanonical]:
     return [HandPose3DCanonical(side=side_from_msg(h.side),
                                 joints=_finite(np.asarray(h.joints, np.float64).reshape(21, 3),
                                                "canonical joints"),
@@ -355,7 +362,7 @@ def canonical_from_msg(msg) -> list[HandPose3DCanonical]:
 
 
 # ---------------------------------------------------------------------------------------------- stage 4
-def tracks_msg(f, hdr, tracks: Iterable[HandFitResult], model: str = "open"):
+def tracks_msg(f: Factory, hdr: Any, tracks: Iterable[HandFitResult], model: str = "open") -> Any:
     """HandTracks from ManoFit results (the core type of HandTrack)."""
     T = f.cls("ego2hands_msgs/msg/HandTrack")
     Point = f.cls("geometry_msgs/msg/Point")
@@ -382,7 +389,7 @@ def tracks_msg(f, hdr, tracks: Iterable[HandFitResult], model: str = "open"):
     return f.cls("ego2hands_msgs/msg/HandTracks")(header=hdr, model=model, hands=items)
 
 
-def tracks_from_msg(msg) -> list[HandFitResult]:
+def tracks_from_msg(msg: Any) -> list[HandFitResult]:
     """HandTracks -> ManoFit results (``ok`` unless the state is lost or failed)."""
     out = []
     for t in msg.hands:
