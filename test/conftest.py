@@ -59,3 +59,29 @@ def small_bag(tmp_path: Path) -> Path:
             w.write("/camera/image_raw", t, messages.image(img, t, "cam", store=w.store))
             w.write("/camera/camera_info", t, messages.camera_info(K, t, "cam", store=w.store))
     return out
+
+
+@pytest.fixture()
+def small_tmpfs(tmp_path: Path):
+    """``small_tmpfs("4m")`` mounts a tmpfs of that size inside tmp_path and returns its directory
+    (unmounted at teardown): a disk that fills. Root and mount(8) only; skipped elsewhere."""
+    import shutil
+    import subprocess
+
+    mounted: list[Path] = []
+
+    def mount(size: str) -> Path:
+        if os.geteuid() != 0 or shutil.which("mount") is None:
+            pytest.skip("mounting a tmpfs needs root and mount(8)")
+        d = tmp_path / f"disk{len(mounted)}"
+        d.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(d)],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+        mounted.append(d)
+        return d
+
+    yield mount
+    for d in mounted:
+        subprocess.run(["umount", str(d)], check=False)

@@ -42,6 +42,9 @@ def _mcap_files(path: Path) -> list[Path]:
         return [path]
     meta = path / "metadata.yaml"
     if not meta.is_file():
+        if path.name.endswith(".partial"):
+            raise BagError(f"{path} is an unfinished recording (no metadata.yaml): rebuild it "
+                           f"with `ego2hands bag recover {path}`")
         raise BagError(f"{path} has no metadata.yaml: not a rosbag2 directory "
                        "(pass the .mcap file itself to read it without metadata)")
     try:
@@ -110,11 +113,11 @@ class BagReader:
                     self._add_channel(ch.topic, sch, ch.id, 1)
                     self._update_time(msg.log_time, msg.log_time)
                     self.message_count += 1
-        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
-            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {err or type(err).__name__}") \
-                from err
-        except Exception as err:  # mcap raises assorted errors on corrupt input
-            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {err!r}") from err
+        except Exception as err:  # noqa: BLE001 - mcap raises assorted errors on corrupt input
+            plain = isinstance(err, (McapError, EOFError, ValueError, KeyError, OSError))
+            why = str(err) if plain and str(err) else repr(err)
+            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {why}; "
+                           f"`ego2hands bag recover` rebuilds what is readable") from err
 
     def _add_channel(self, topic: str, schema, cid: int, count: int) -> None:
         msgtype = schema.name if schema is not None else ""

@@ -2,6 +2,11 @@
 
 Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is in
 the bag; the signal only ends the spin loop, after which the file is finalised and moved into place.
+The pending chunk is flushed to the file every ``flush_s`` (1 s), so a recorder killed with
+SIGKILL leaves ``OUT.partial/`` holding everything up to the last flush (``ego2hands bag recover``
+rebuilds it). A full disk stops the recording with a clear error and the bag written so far
+finalised (see :class:`~ego2hands_ros.bags.writer.BagWriter`); any other failure also finalises
+what was received.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ class RecordOptions:
     node_name: str = "ego2hands_bag_recorder"
     ready_file: "str | None" = None  # touched once the ready_topics (default: all requested) are subscribed
     ready_topics: "tuple[str, ...] | None" = None
+    flush_s: float = 1.0  # write the pending chunk to the file at least this often
+    reserve_bytes: int = 1 << 20  # kept free for finalising the bag when the disk fills
 
 
 @dataclass
@@ -44,12 +51,13 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
     from rclpy.executors import SingleThreadedExecutor
 
     store = get_typestore()
-    writer = BagWriter(out, overwrite=opts.overwrite)
+    if opts.flush_s <= 0:
+        raise BagError(f"flush interval must be positive, got {opts.flush_s}")
+    writer = BagWriter(out, overwrite=opts.overwrite, reserve_bytes=opts.reserve_bytes)
     subs = {}
-    total = {"n": 0}
+    total = {"n": 0, "failure": None}
     warned: set[str] = set()
     t_begin = time.monotonic()
-    ok = False
     try:
         with signal_safe_node(opts.node_name) as (context, node, stop):
             executor = SingleThreadedExecutor(context=context)
@@ -60,13 +68,24 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
                 for sub in subs.values():
                     node.destroy_subscription(sub)
                 executor.shutdown()
-        ok = True
     finally:
-        if ok:
-            writer.close()
-        else:
-            writer.abort()
+        _finish(writer, total["failure"], log)
+    if total["failure"] is not None:
+        raise total["failure"]
     return RecordStats(Path(out), dict(writer.counts), time.monotonic() - t_begin)
+
+
+def _finish(writer: BagWriter, failure: "BagError | None", log) -> None:
+    """Finalise what was received, whatever stopped the recording; a writer that failed on a write
+    either finalised itself (disk full) or leaves OUT.partial/ for ``bag recover``."""
+    if writer.closed or failure is not None:
+        return
+    try:
+        writer.close()
+    except (OSError, BagError) as err:
+        log(f"error: finalising {writer.path} failed ({err}); what reached the file is in "
+            f"{writer.tmp}: `ego2hands bag recover {writer.tmp}` rebuilds it")
+        raise
 
 
 def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, subs: dict, total: dict,
@@ -101,8 +120,15 @@ def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, 
             writer.add_topic(name, msgtype)
 
             def callback(data: bytes, topic=name) -> None:
+                if total["failure"] is not None:
+                    return
                 # Stamp with the receive time, as ros2 bag record does.
-                writer.write(topic, time.time_ns(), data)
+                try:
+                    writer.write(topic, time.time_ns(), data)
+                except BagError as err:  # disk full (bag finalised) or a failed write: stop
+                    total["failure"] = err
+                    stop.set()
+                    return
                 total["n"] += 1
                 if opts.max_messages is not None and total["n"] >= opts.max_messages:
                     stop.set()
@@ -114,16 +140,24 @@ def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, 
             Path(opts.ready_file).touch()
 
     next_scan = 0.0
+    next_flush = time.monotonic() + opts.flush_s
     while not stop.is_set:
         now = time.monotonic()
         if now >= next_scan:
             subscribe_new()
             next_scan = now + 0.2
+        if now >= next_flush:
+            next_flush = now + opts.flush_s
+            try:
+                writer.flush()
+            except BagError as err:
+                total["failure"] = err
+                break
         if opts.duration_s is not None and now - t_begin >= opts.duration_s:
             break
         executor.spin_once(timeout_sec=0.05)
     # Drain what has already arrived, then finalise.
     end = time.monotonic() + 0.3
-    while time.monotonic() < end:
+    while time.monotonic() < end and total["failure"] is None:
         executor.spin_once(timeout_sec=0.02)
 

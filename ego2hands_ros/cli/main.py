@@ -25,6 +25,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "info": "ego2hands_ros.cli.bag_info",
         "play": "ego2hands_ros.cli.bag_play",
         "record": "ego2hands_ros.cli.bag_record",
+        "recover": "ego2hands_ros.cli.bag_recover",
         "from-video": "ego2hands_ros.cli.bag_from_video",
         "from-images": "ego2hands_ros.cli.bag_from_images",
     },
