@@ -32,19 +32,21 @@ HERE = Path(__file__).resolve().parent
 PACKAGE = "ego2hands_ros"
 
 
-def _msgs_up_to_date(prefix: Path, src: Path) -> bool:
-    stamp = prefix / "share" / "ego2hands_msgs" / ".ego2hands_src_stamp"
+STAMP = ".ego2hands_src_stamp"  # in share/<package>/ of what setup.py built
+
+
+def _msgs_up_to_date(prefix: Path, src: Path, name: str = "ego2hands_msgs") -> bool:
+    stamp = prefix / "share" / name / STAMP
     if not stamp.exists():
         return False
     newest = max(p.stat().st_mtime for p in src.rglob("*") if p.is_file())
-    return stamp.stat().st_mtime >= newest and (prefix / "share" / "ego2hands_msgs" / "package.xml").exists()
+    return stamp.stat().st_mtime >= newest and (prefix / "share" / name / "package.xml").exists()
 
 
-def build_messages(prefix: Path, log=print) -> None:
-    """Configure, build and install msg_defs/ into ``prefix`` (the virtual environment)."""
-    src = HERE / "msg_defs"
-    if _msgs_up_to_date(prefix, src):
-        log("ego2hands_msgs: up to date")
+def build_messages(prefix: Path, log=print, src: Path = HERE / "msg_defs", name: str = "ego2hands_msgs") -> None:
+    """Configure, build and install an interface package (default msg_defs/) into ``prefix`` (the venv)."""
+    if _msgs_up_to_date(prefix, src, name):
+        log(f"{name}: up to date")
         return
     cmake = shutil.which("cmake", path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
     if cmake is None:
@@ -57,7 +59,7 @@ def build_messages(prefix: Path, log=print) -> None:
     for var in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH"):
         env[var] = os.pathsep.join(p for p in (str(prefix), env.get(var, "")) if p)
     jobs = str(max(1, min(4, os.cpu_count() or 1)))
-    with tempfile.TemporaryDirectory(prefix="ego2hands_msgs_build_") as build:
+    with tempfile.TemporaryDirectory(prefix=f"{name}_build_") as build:
         steps = [
             [cmake, "-S", str(src), "-B", build, f"-DCMAKE_INSTALL_PREFIX={prefix}",
              f"-DPython3_EXECUTABLE={sys.executable}", f"-DE2H_PYTHON_INCLUDE_DIRS={inc_dirs}",
@@ -66,12 +68,12 @@ def build_messages(prefix: Path, log=print) -> None:
             [cmake, "--install", build],
         ]
         for cmd in steps:
-            log("ego2hands_msgs: " + " ".join(cmd[:3]))
+            log(f"{name}: " + " ".join(cmd[:3]))
             proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             if proc.returncode != 0:
                 sys.stderr.write(proc.stdout[-8000:])
-                raise RuntimeError(f"building ego2hands_msgs failed at: {' '.join(cmd)}")
-    (prefix / "share" / "ego2hands_msgs" / ".ego2hands_src_stamp").touch()
+                raise RuntimeError(f"building {name} failed at: {' '.join(cmd)}")
+    (prefix / "share" / name / STAMP).touch()
 
 
 def _msgs_from_workspace() -> bool:
@@ -83,6 +85,23 @@ def _msgs_from_workspace() -> bool:
                 (Path(prefix) / "share" / "ego2hands_msgs" / "package.xml").is_file():
             return True
     return False
+
+
+def tf2_msgs_needed(prefix: Path) -> bool:
+    """True when no tf2_msgs is importable (pip installs: no wheel exists) or the one there is ours.
+
+    A tf2_msgs from anywhere else (a ROS install, a workspace) is never shadowed."""
+    import importlib.util
+
+    if (prefix / "share" / "tf2_msgs" / STAMP).exists():
+        return True  # built by this setup.py before: keep it up to date
+    try:
+        found = importlib.util.find_spec("tf2_msgs") is not None
+    except (ImportError, ValueError):
+        found = False
+    others = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+              if p and (Path(p) / "share" / "tf2_msgs" / "package.xml").is_file()]
+    return not found and not others
 
 
 def _in_virtualenv() -> bool:
@@ -99,7 +118,11 @@ class BuildPyWithMessages(build_py):
                     f"refusing to build the messages into {sys.prefix}. In a colcon workspace build both "
                     "packages (`colcon build` finds msg_defs/ as ego2hands_msgs); for pip, use a venv "
                     "(`make setup`); or set EGO2HANDS_SKIP_MSGS=1 if ego2hands_msgs comes from elsewhere.")
-            build_messages(Path(sys.prefix), log=lambda m: self.announce(m, level=2))
+            log = lambda m: self.announce(m, level=2)  # noqa: E731
+            build_messages(Path(sys.prefix), log=log)
+            if tf2_msgs_needed(Path(sys.prefix)):
+                # /tf for pip installs (TFMessage, upstream's definition: same type hash)
+                build_messages(Path(sys.prefix), log=log, src=HERE / "third_party" / "tf2_msgs", name="tf2_msgs")
         super().run()
 
 

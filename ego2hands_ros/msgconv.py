@@ -405,3 +405,61 @@ def tracks_from_msg(msg: Any) -> list[HandFitResult]:
             iterations=int(t.iterations), time_ms=float(t.fit_time_ms),
             hand_scale=float(t.hand_scale), side_confidence=float(t.side_confidence)))
     return out
+
+
+# ---------------------------------------------------------------------------------------------- TF
+#: HandTrack states whose joints are shown on /tf (measured or predicted this frame)
+TF_STATES = ("new", "tracking", "predicted")
+
+
+def hand_frame_names(side: HandSide, prefix: str = "") -> tuple[str, ...]:
+    """TF child frame names of one hand: ``<prefix><side>_hand`` (the wrist frame), then one frame
+    per keypoint (``<prefix><side>_hand_<keypoint>``, :data:`~ego2hands_ros.core.joints.KEYPOINT_NAMES`)."""
+    from .core.joints import KEYPOINT_NAMES
+
+    root = f"{prefix}{HandSide(side).name.lower()}_hand"
+    return (root, *(f"{root}_{k}" for k in KEYPOINT_NAMES))
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) unit quaternion -> (3, 3) rotation matrix."""
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def tf_message(f, tracks, prefix: str = "", joints: bool = False):
+    """tf2_msgs/TFMessage from a HandTracks message: per shown hand, its wrist frame (``wrist_pose``)
+    under the tracks' header frame_id (the image's), and with ``joints`` its 21 keypoints as frames
+    under the wrist frame (translation only). Lost and failed tracks and non-finite poses are left out.
+    """
+    TS = f.cls("geometry_msgs/msg/TransformStamped")
+    Tf = f.cls("geometry_msgs/msg/Transform")
+    V3 = f.cls("geometry_msgs/msg/Vector3")
+    Q = f.cls("geometry_msgs/msg/Quaternion")
+    out = []
+
+    def add(parent: str, child: str, t: np.ndarray, q: np.ndarray) -> None:
+        hdr = header(f, stamp_ns(tracks.header), parent)
+        out.append(TS(header=hdr, child_frame_id=child, transform=Tf(
+            translation=V3(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+            rotation=Q(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))))
+
+    for h in tracks.hands:
+        state = STATES[int(h.state)] if int(h.state) < len(STATES) else "failed"
+        p, o = h.wrist_pose.position, h.wrist_pose.orientation
+        t = np.array([p.x, p.y, p.z])
+        q = np.array([o.x, o.y, o.z, o.w])
+        if state not in TF_STATES or int(h.side) not in _SIDE_FROM_MSG or not np.all(np.isfinite([*t, *q])) \
+                or np.linalg.norm(q) < 1e-6:
+            continue
+        names = hand_frame_names(side_from_msg(h.side), prefix)
+        add(tracks.header.frame_id, names[0], t, q)
+        if joints:
+            R = _quat_matrix(q)
+            for name, pt in zip(names[1:], h.joints):
+                local = R.T @ (np.array([pt.x, pt.y, pt.z]) - t)
+                if np.all(np.isfinite(local)):
+                    add(names[0], name, local, np.array([0.0, 0.0, 0.0, 1.0]))
+    return f.cls("tf2_msgs/msg/TFMessage")(transforms=out)

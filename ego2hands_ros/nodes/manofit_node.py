@@ -5,7 +5,8 @@ Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``cam
 ``camera/image_raw``. Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
-``publish_annotated`` and ``publish_markers``.
+``publish_annotated`` and ``publish_markers``; ``publish_tf``, ``tf_joints`` and ``tf_prefix`` for the hand
+frames on ``/tf`` (wrist frames under the image's frame_id, optionally the 21 keypoints under them).
 """
 
 from __future__ import annotations
@@ -35,6 +36,14 @@ class ManoFitNode(StageNode):
         self.publish_annotated = self.declare_extra("publish_annotated", True,
                                                     "publish hands/annotated (image with the fitted skeletons)")
         self.publish_markers = self.declare_extra("publish_markers", True, "publish hands/markers (MarkerArray)")
+        self.tf_pub = self._tf_publisher(self.declare_extra(
+            "publish_tf", True, "publish each tracked hand's wrist frame on /tf under the image's frame_id"))
+        self.tf_joints = self.declare_extra(
+            "tf_joints", False, "also publish the 21 keypoints as frames under each wrist frame",
+            read_only=False, apply=lambda v: setattr(self, "tf_joints", bool(v)))
+        self.tf_prefix = self.declare_extra(
+            "tf_prefix", "", "prefix of the hand frame names (<prefix>left_hand, <prefix>left_hand_index_tip)",
+            read_only=False, apply=lambda v: setattr(self, "tf_prefix", str(v)))
         model = None
         self.model_name = "open"
         if mano_path:
@@ -57,6 +66,20 @@ class ManoFitNode(StageNode):
             self._update_image_subscription()
             self.create_timer(1.0, self._update_image_subscription)
         self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+
+    def _tf_publisher(self, wanted: bool):
+        """/tf publisher (tf2_ros's QoS: reliable, depth 100), or None when off or tf2_msgs is missing."""
+        if not wanted:
+            return None
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().warning("publish_tf: tf2_msgs is not installed (reinstall with `make setup`, "
+                                      "which builds it); no hand frames on /tf")
+            return None
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        return self.create_publisher(TFMessage, "/tf", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     def apply_config(self, cfg: ManoFitConfig) -> None:
         """A run-time parameter change: a tracker with the new config (tracks restart; same hand model)."""
@@ -118,8 +141,13 @@ class ManoFitNode(StageNode):
         obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in poses]
         results = self.tracker.update(obs, K, stamp)
         hdr = msgconv.copy_header(self.f, p2d.header)
-        self.pub.publish(msgconv.tracks_msg(self.f, hdr, results, model=self.model_name))
+        tracks = msgconv.tracks_msg(self.f, hdr, results, model=self.model_name)
+        self.pub.publish(tracks)
         self.published(stamp)
+        if self.tf_pub is not None:
+            tf = msgconv.tf_message(self.f, tracks, self.tf_prefix, joints=self.tf_joints)
+            if tf.transforms:
+                self.tf_pub.publish(tf)
         for r in results:
             if not r.ok and r.state == "failed":
                 self.warn("fit_failed", f"{HandSide(r.side).name.lower()} hand: {r.message}")
