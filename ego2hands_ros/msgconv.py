@@ -429,7 +429,7 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def tf_message(f, tracks, prefix: str = "", joints: bool = False):
+def tf_message(f: Factory, tracks: Any, prefix: str = "", joints: bool = False) -> Any:
     """tf2_msgs/TFMessage from a HandTracks message: per shown hand, its wrist frame (``wrist_pose``)
     under the tracks' header frame_id (the image's), and with ``joints`` its 21 keypoints as frames
     under the wrist frame (translation only). Lost and failed tracks and non-finite poses are left out.
