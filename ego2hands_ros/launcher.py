@@ -1,12 +1,16 @@
 """Starting the four stage nodes: as separate processes (pip installs) or composed in one process.
 
 ``ego2hands run`` uses this; so do ``make demo`` and ``ego2hands bench pipeline``. The same parameter
-files (config/<node>.yaml) and remaps are passed either way.
+files (config/<node>.yaml) and remaps are passed either way. :data:`LAUNCH_ARGUMENTS` is the one list
+of launch arguments (names, defaults, descriptions, choices) that both ``ego2hands run`` and
+``launch/ego2hands.launch.py`` offer, and :func:`options_from_launch_arguments` checks their values for
+both (a malformed one is an InputError that names it).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -14,17 +18,122 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .core.errors import InputError
+
 NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
 #: the nodes that subscribe the camera images (and so take the ``image_transport`` parameter)
 IMAGE_NODES = ("segmentation_node", "pose2d_node", "manofit_node")
 
 
 def config_dir() -> Path:
-    """config/ of the source tree, or share/ego2hands_ros/config of the installation."""
+    """config/ of the source tree, else share/ego2hands_ros/config of the installation (the ament index's
+    share directory in a colcon install space, ``sys.prefix``'s for pip)."""
     here = Path(__file__).resolve().parents[1] / "config"
     if here.is_dir():
         return here
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            return Path(get_package_share_directory("ego2hands_ros")) / "config"
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
     return Path(sys.prefix) / "share" / "ego2hands_ros" / "config"
+
+
+@dataclass(frozen=True)
+class LaunchArgument:
+    name: str
+    default: str
+    description: str
+    choices: tuple[str, ...] = ()
+
+
+_BOOL = ("true", "false")
+#: The launch arguments of ``ego2hands run`` (as --kebab-case options) and of the launch file.
+LAUNCH_ARGUMENTS: tuple[LaunchArgument, ...] = (
+    LaunchArgument("namespace", "", "namespace of the four nodes and their relative topics ('' = none)"),
+    LaunchArgument("params_file", "", "a YAML parameter file applied after config/<node>.yaml "
+                                      "('/**/manofit_node: ros__parameters: ...'; '' = none)"),
+    LaunchArgument("use_sim_time", "false", "nodes use /clock (play bags with --clock)", _BOOL),
+    LaunchArgument("log_level", "info", "ROS log level of the nodes", ("debug", "info", "warn", "error", "fatal")),
+    LaunchArgument("composed", "false", "all four nodes in one process (one executor)", _BOOL),
+    LaunchArgument("dds_profile", "auto", "Fast DDS profile: local (shared memory + loopback UDP: this host "
+                                          "only), lan (shared memory + UDP on every interface), none, or auto "
+                                          "(local when ROS_AUTOMATIC_DISCOVERY_RANGE is LOCALHOST/OFF, else lan); "
+                                          "a FASTRTPS_DEFAULT_PROFILES_FILE of your own always wins",
+                   ("auto", "local", "lan", "none")),
+    LaunchArgument("image_topic", "/camera/image_raw", "camera image topic (with image_transport compressed: "
+                                                       "its /compressed subtopic is read)"),
+    LaunchArgument("camera_info_topic", "/camera/camera_info", "CameraInfo topic of the camera"),
+    LaunchArgument("image_transport", "raw", "raw (sensor_msgs/Image) or compressed (CompressedImage)",
+                   ("raw", "compressed")),
+)
+
+_NAME_TOKEN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_ros_name(value: str, what: str, allow_empty: bool = False) -> str:
+    """A topic or namespace name as rcl accepts it ('/a/b' or 'a/b'; tokens of letters, digits and '_',
+    not starting with a digit; no '//', no trailing '/'). InputError names ``what`` otherwise."""
+    if value == "" and allow_empty:
+        return value
+    body = value[1:] if value.startswith("/") else value
+    if body.startswith("~/"):
+        body = body[2:]
+    tokens = body.split("/")
+    if not body or not all(_NAME_TOKEN.match(t) for t in tokens):
+        raise InputError(f"{what}: {value!r} is not a valid ROS name (letters, digits, '_' and '/', each part "
+                         "starting with a letter or '_', no '//' or trailing '/')")
+    return value
+
+
+def options_from_launch_arguments(values: dict[str, str], params: "dict[str, dict[str, str]] | None" = None,
+                                  cpu_affinity: str = "auto") -> "PipelineOptions":
+    """PipelineOptions from launch argument strings (missing ones take their defaults); a malformed
+    value raises InputError naming the argument and what it accepts."""
+    known = {a.name: a for a in LAUNCH_ARGUMENTS}
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise InputError(f"unknown launch argument(s) {', '.join(unknown)} (arguments: {', '.join(known)})")
+    v = {name: str(values.get(name, a.default)).strip() for name, a in known.items()}
+    for name, a in known.items():
+        if a.choices and v[name].lower() not in a.choices:
+            raise InputError(f"launch argument {name}: {v[name]!r} is not one of {', '.join(a.choices)}")
+        if a.choices:
+            v[name] = v[name].lower()
+    ns = check_ros_name(v["namespace"], "launch argument namespace", allow_empty=True)
+    if ns and not ns.startswith("/"):
+        ns = "/" + ns
+    check_ros_name(v["image_topic"], "launch argument image_topic")
+    check_ros_name(v["camera_info_topic"], "launch argument camera_info_topic")
+    params_file = None
+    if v["params_file"]:
+        params_file = Path(v["params_file"]).expanduser()
+        _check_params_file(params_file)
+    return PipelineOptions(image_topic=v["image_topic"], camera_info_topic=v["camera_info_topic"], namespace=ns,
+                           params=dict(params or {}), dds_profile=v["dds_profile"], log_level=v["log_level"],
+                           cpu_affinity=cpu_affinity, image_transport=v["image_transport"],
+                           params_file=params_file, use_sim_time=v["use_sim_time"] == "true",
+                           composed=v["composed"] == "true")
+
+
+def _check_params_file(path: Path) -> None:
+    """An existing YAML file of ``<node>: {ros__parameters: {...}}`` mappings, else InputError."""
+    import yaml
+
+    if not path.is_file():
+        raise InputError(f"launch argument params_file: {path} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise InputError(f"launch argument params_file: {path} is not valid YAML: {err}") from err
+    if not isinstance(data, dict) or not all(isinstance(n, dict) and isinstance(n.get("ros__parameters"), dict)
+                                             for n in data.values()):
+        raise InputError(f"launch argument params_file: {path} must map node names to "
+                         "{ros__parameters: {name: value}} (e.g. '/**/manofit_node:')")
 
 
 @dataclass
@@ -33,15 +142,20 @@ class PipelineOptions:
     camera_info_topic: str = "/camera/camera_info"
     namespace: str = ""
     params: dict[str, dict[str, str]] = field(default_factory=dict)  # node -> {name: value}
-    use_profile: bool = True  # the Fast DDS profile in config/ (large images over shared memory)
+    dds_profile: str = "auto"  # 'auto' | 'local' | 'lan' | 'none' (transport.PROFILE_MODES)
     log_level: str = "info"
     cpu_affinity: str = "auto"  # 'auto': segmentation_node gets a CPU of its own; 'none': no pinning
     image_transport: str = "raw"  # 'compressed': CompressedImage on <image_topic>/compressed
+    params_file: "Path | None" = None  # the user's YAML, applied after config/<node>.yaml
+    use_sim_time: bool = False
+    composed: bool = False  # informational for callers; ProcessPipeline takes it as its own argument
 
     def node_params(self, node: str) -> dict[str, str]:
         """The ``-p`` overrides of one node: image_transport (image nodes), then the user's own."""
         out = {"image_transport": self.image_transport} if node in IMAGE_NODES and \
             self.image_transport != "raw" else {}
+        if self.use_sim_time:
+            out["use_sim_time"] = "true"
         out.update(self.params.get(node, {}))
         return out
 
@@ -69,6 +183,8 @@ def ros_args(node: str, opts: PipelineOptions) -> list[str]:
     yaml = config_dir() / f"{node}.yaml"
     if yaml.is_file():
         args += ["--params-file", str(yaml)]
+    if opts.params_file is not None:
+        args += ["--params-file", str(opts.params_file)]
     args += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]
     if opts.namespace:
         args += ["-r", f"__ns:={opts.namespace}"]
@@ -82,7 +198,10 @@ def child_env(opts: PipelineOptions) -> dict[str, str]:
     try:
         from .transport import ros_env
 
-        env = ros_env(use_profile=opts.use_profile)
+        from .transport import profile_for
+
+        profile = profile_for(opts.dds_profile, env)
+        env = ros_env(use_profile=profile is not None, profile=profile or "local")
     except ImportError:  # pragma: no cover - transport.py ships with the package
         pass
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -124,11 +243,12 @@ class ProcessPipeline:
         """All four nodes in one process, with the same parameters, remaps and transport settings."""
         o = self.opts
         cmd = [sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--composed", "--log-level", o.log_level,
-               "--image-topic", o.image_topic, "--camera-info-topic", o.camera_info_topic]
+               "--image-topic", o.image_topic, "--camera-info-topic", o.camera_info_topic,
+               "--dds-profile", o.dds_profile]
         if o.namespace:
             cmd += ["--namespace", o.namespace]
-        if not o.use_profile:
-            cmd.append("--no-dds-profile")
+        if o.params_file is not None:
+            cmd += ["--params-file", str(o.params_file)]
         for node in NODES:
             cmd += [arg for k, v in o.node_params(node).items() for arg in ("-p", f"{node}:{k}:={v}")]
         return self._spawn("composed", cmd, env, None)
@@ -209,6 +329,9 @@ def run_composed(opts: PipelineOptions, args: "list[str] | None" = None, ready=N
         yaml = config_dir() / f"{node}.yaml"
         if yaml.is_file():
             cli += ["--params-file", str(yaml)]
+    if opts.params_file is not None:
+        cli += ["--params-file", str(opts.params_file)]
+    for node in NODES:
         for k, v in opts.node_params(node).items():
             cli += ["-p", f"{node}:{k}:={v}"]
     cli += ["-r", f"camera/image_raw:={opts.image_topic}", "-r", f"camera/camera_info:={opts.camera_info_topic}"]

@@ -19,6 +19,12 @@ from typing import Mapping
 from .core.errors import InputError
 
 PROFILE_NAME = "fastdds.xml"
+#: The shipped profiles: 'local' (SHM + UDP on loopback only: same host) and 'lan' (SHM + UDP on every
+#: interface: other hosts see the nodes). See docs/ros.md, "DDS profiles".
+PROFILES = {"local": PROFILE_NAME, "lan": "fastdds_lan.xml"}
+#: ``dds_profile`` choices of the launchers: 'auto' = 'local' when ROS_AUTOMATIC_DISCOVERY_RANGE is
+#: LOCALHOST or OFF, else 'lan'; 'none' = no project profile.
+PROFILE_MODES = ("auto", "local", "lan", "none")
 #: Environment variables a Fast DDS version reads the profile file from (2.x, 3.x).
 PROFILE_ENV_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 #: Set to 0/false/off/no to run without the project's profile.
@@ -26,13 +32,30 @@ OPT_OUT_ENV = "EGO2HANDS_FASTDDS_PROFILE"
 _FALSE = ("0", "false", "off", "no")
 
 
-def fastdds_profile_path() -> Path:
+def profile_for(mode: str, env: "Mapping[str, str] | None" = None) -> "str | None":
+    """'local', 'lan' or None (no project profile) for a ``dds_profile`` mode (see PROFILE_MODES)."""
+    if mode not in PROFILE_MODES:
+        raise InputError(f"dds_profile must be one of {', '.join(PROFILE_MODES)}, got {mode!r}")
+    if mode == "none":
+        return None
+    if mode == "auto":
+        env = os.environ if env is None else env
+        rng = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip().upper()
+        return "local" if rng in ("LOCALHOST", "OFF") else "lan"
+    return mode
+
+
+def fastdds_profile_path(profile: str = "local") -> Path:
     """The shipped profile: ``config/fastdds.xml`` in a source tree, else ``<prefix>/share/ego2hands_ros/config``.
 
     Raises InputError when neither exists (a broken install).
     """
-    candidates = [Path(__file__).resolve().parents[1] / "config" / PROFILE_NAME,
-                  Path(sys.prefix) / "share" / "ego2hands_ros" / "config" / PROFILE_NAME]
+    if profile not in PROFILES:
+        raise InputError(f"unknown Fast DDS profile {profile!r} (profiles: {', '.join(PROFILES)})")
+    name = PROFILES[profile]
+    from .launcher import config_dir
+
+    candidates = [config_dir() / name, Path(sys.prefix) / "share" / "ego2hands_ros" / "config" / name]
     for p in candidates:
         if p.is_file():
             return p
@@ -47,10 +70,12 @@ def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
 
 
 def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
-            base: "Mapping[str, str] | None" = None, force: bool = False) -> dict[str, str]:
+            base: "Mapping[str, str] | None" = None, force: bool = False,
+            profile: str = "local") -> dict[str, str]:
     """Environment for a child ROS process: ``base`` (default os.environ) plus the profile settings.
 
-    use_profile: point both Fast DDS variables at :func:`fastdds_profile_path`. A profile file the
+    use_profile: point both Fast DDS variables at :func:`fastdds_profile_path` of ``profile`` ('local'
+        or 'lan'). A profile file the
         user already named in one of them is kept (both variables then name it), unless ``force``;
         after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless ``force``.
     use_profile=False: do not use the project's profile (variables naming it are removed; a user's own
@@ -62,16 +87,16 @@ def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
     if use_profile:
         user = next((env[v] for v in PROFILE_ENV_VARS if env.get(v)), None)
         if force or (user is None and profile_wanted(env)):
-            user = str(fastdds_profile_path())
+            user = str(fastdds_profile_path(profile))
         if user is not None:
             for var in PROFILE_ENV_VARS:
                 env[var] = user
         # The profile holds only the default participant (transports), which rmw_fastrtps always
         # applies; QoS stays as the nodes set it, so RMW_FASTRTPS_USE_QOS_FROM_XML is not needed.
     else:
-        ours = str(fastdds_profile_path()) if not force else None
+        ours = set() if force else {str(fastdds_profile_path(p)) for p in PROFILES}
         for var in PROFILE_ENV_VARS:
-            if force or env.get(var) == ours:
+            if force or env.get(var) in ours:
                 env.pop(var, None)
         if force:
             env["SKIP_DEFAULT_XML_FILE"] = "1"

@@ -17,37 +17,40 @@ def _param(text: str) -> tuple[str, str, str]:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--composed", action="store_true", help="run all nodes in one process (multithreaded executor)")
-    p.add_argument("--image-topic", default="/camera/image_raw")
-    p.add_argument("--camera-info-topic", default="/camera/camera_info")
-    p.add_argument("--image-transport", choices=("raw", "compressed"), default="raw",
-                   help="raw: sensor_msgs/Image on the image topic; compressed: sensor_msgs/CompressedImage on "
-                        "IMAGE_TOPIC/compressed (image_transport's convention)")
-    p.add_argument("--namespace", default="", help="namespace of the nodes and their relative topics")
+    from ..launcher import LAUNCH_ARGUMENTS
+
+    for a in LAUNCH_ARGUMENTS:  # the launch file's arguments, as --kebab-case options
+        flag = "--" + a.name.replace("_", "-")
+        if a.choices == ("true", "false"):
+            p.add_argument(flag, action="store_true", help=a.description)
+        else:
+            p.add_argument(flag, default=a.default, choices=a.choices or None, help=a.description)
     p.add_argument("-p", "--param", type=_param, action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="override a parameter, e.g. manofit_node:solver:=adam")
-    p.add_argument("--no-dds-profile", action="store_true", help="do not use config/fastdds.xml")
+    p.add_argument("--no-dds-profile", action="store_true", help="the same as --dds-profile none")
     p.add_argument("--executor", choices=("single", "multi"), default="single",
                    help="--composed: executor for the callbacks (inference always runs on per-node worker "
                         "threads); 'multi' = rclpy's MultiThreadedExecutor, measured much slower")
     p.add_argument("--cpu-affinity", choices=("auto", "none"), default="auto",
                    help="auto (default): segmentation_node gets a CPU of its own (processes mode only)")
-    p.add_argument("--log-level", default="info")
 
 
 def options(args):
     from ..core.errors import InputError
-    from ..launcher import NODES, PipelineOptions
+    from ..launcher import LAUNCH_ARGUMENTS, NODES, options_from_launch_arguments
 
     params: dict[str, dict[str, str]] = {}
     for node, name, value in args.param:
         if node not in NODES:
             raise InputError(f"unknown node {node!r} in --param (nodes: {', '.join(NODES)})")
         params.setdefault(node, {})[name] = value
-    return PipelineOptions(image_topic=args.image_topic, camera_info_topic=args.camera_info_topic,
-                           namespace=args.namespace, params=params, use_profile=not args.no_dds_profile,
-                           log_level=args.log_level, cpu_affinity=args.cpu_affinity,
-                           image_transport=args.image_transport)
+    values = {}
+    for a in LAUNCH_ARGUMENTS:
+        v = getattr(args, a.name)
+        values[a.name] = ("true" if v else "false") if isinstance(v, bool) else v
+    if args.no_dds_profile:
+        values["dds_profile"] = "none"
+    return options_from_launch_arguments(values, params, cpu_affinity=args.cpu_affinity)
 
 
 def run(args) -> int:
@@ -58,7 +61,7 @@ def run(args) -> int:
     from ..launcher import ProcessPipeline, child_env, run_composed
 
     opts = options(args)
-    if args.composed:
+    if opts.composed:
         os.environ.update(child_env(opts))
         run_composed(opts, executor=args.executor)
         return 0
