@@ -1,5 +1,11 @@
 """``ego2hands bench pipeline``: end-to-end fps, latency and drops of the four-node pipeline.
 
+Input (default): real egocentric two-hand video, the HoloAssist clip of ``bags/holoassist`` when it is
+committed, else one made in a temporary folder from ``../shared/footage/holoassist/rashult_20.gif`` with
+the code of ``ego2hands bag from-video``; frames resized to 640x360 and played forwards then backwards
+(``--loop pingpong``, so the loop has no jump that would make MediaPipe re-detect), at 30 Hz. Then the
+synthetic sample bag, then one still image. ``hands_per_frame`` says how many hands the pipeline tracked.
+
 The benchmark publishes the frames itself from a node in this process (images with sensor-data QoS, as
 the nodes subscribe; CameraInfo reliable) at a fixed rate, each header stamped with ``time.time_ns()``
 at publish, and subscribes ``hands/tracks``. Latency = receive wall time - header stamp (same host,
@@ -9,7 +15,9 @@ and ``dropped_stale`` counts come from the nodes' ``/diagnostics``.
 
 Modes: (a) the four nodes as separate processes over DDS (Fast DDS profile), (b) the four nodes
 composed in one process (``ego2hands run --composed``), (c) MediaPipe alone in this process on the
-same frames, as fast as it goes. The pipeline fps is measured at ``--rate`` (default 30 Hz), so it is
+same frames, as fast as it goes, (d) ``inprocess``: the four stages' code in this process, frame after
+frame, with the message conversions each node does (to and from ROS messages, heatmaps included) but no
+DDS: the per-frame cost of the pipeline's work, per stage, beside MediaPipe alone (c). The pipeline fps is measured at ``--rate`` (default 30 Hz), so it is
 capped by the input rate; unless ``--quick``, the process pipeline is also run at ``--saturate-rate``
 (default 60 Hz, above capacity) and the ratio to MediaPipe alone uses the best of both.
 
@@ -36,7 +44,10 @@ from ..core.errors import BagError, InputError
 HELP = "end-to-end fps/latency/drops of the four nodes (processes and composed) vs MediaPipe alone"
 
 FRAME_ID = "camera_optical_frame"
-SIZE = (640, 480)  # width, height of the benchmark frames
+SIZE = (640, 480)  # width, height of the still-image fallback
+REAL_SIZE = (640, 360)  # the HoloAssist clip is resized to this (16:9, as the HoloLens 2 camera)
+REAL_CLIP = "rashult_20.gif"
+REAL_HFOV_DEG = 60.0  # the clip has no calibration: estimated K (as bags/holoassist)
 
 
 @dataclass(frozen=True)
@@ -52,10 +63,12 @@ class PipelineBenchConfig:
     start_timeout_s: float = 150.0  # nodes start slowly on a loaded machine (torch, MediaPipe)
     max_frames: int = 150  # frames held in memory (looped)
     mediapipe_warmup: int = 5
+    inprocess_frames: int = 300  # frames of the in-process run (and of MediaPipe alone beside it)
     # targets (documented, not enforced)
-    target_fps: float = 25.0
-    target_latency_p50_ms: float = 80.0
-    target_ratio: float = 0.75
+    target_drop_fraction: float = 0.01
+    target_latency_p50_ms: float = 50.0
+    target_latency_p95_ms: float = 80.0
+    target_inprocess_ratio: float = 1.3  # in-process pipeline ms per frame / MediaPipe alone
 
 
 DEFAULTS = PipelineBenchConfig()
@@ -75,6 +88,7 @@ class ModeResult:
     latency_p50_ms: "float | None" = None
     latency_p95_ms: "float | None" = None
     latency_max_ms: "float | None" = None
+    hands_per_frame: "float | None" = None  # tracked hands (new/tracking) per received HandTracks
     startup_s: "float | None" = None
     stages: dict[str, dict[str, float]] = field(default_factory=dict)  # node -> process_ms_p50, dropped_stale, ...
     error: "str | None" = None
@@ -85,31 +99,81 @@ def sample_bag_path() -> Path:
     return Path(__file__).resolve().parents[2] / "bags" / "sample"
 
 
+def real_bag_path() -> Path:
+    """The committed real two-hand bag (HoloAssist clip), when the checkout has it."""
+    return Path(__file__).resolve().parents[2] / "bags" / "holoassist"
+
+
+def shared_dir() -> Path:
+    return Path(os.environ.get("EGO2HANDS_SHARED", "/work/shared"))
+
+
 def fallback_image_path() -> Path:
-    return Path(os.environ.get("EGO2HANDS_SHARED", "/work/shared")) / "footage" / "tfjs_hands" / "hands.jpg"
+    return shared_dir() / "footage" / "tfjs_hands" / "hands.jpg"
 
 
-def load_frames(bag: "str | None", max_frames: int = DEFAULTS.max_frames):
-    """Frames (list of (H, W, 3) uint8 RGB), CameraIntrinsics and a description of the source.
+def default_input(tmp: Path) -> "tuple[Path | None, str]":
+    """(bag, note) of the default input: the committed real bag, else one packed now from the shared
+    HoloAssist clip (as ``ego2hands bag from-video`` does) in ``tmp``, else the sample bag, else None."""
+    if real_bag_path().is_dir():
+        return real_bag_path(), "real egocentric two-hand video (HoloAssist, bags/holoassist)"
+    clip = shared_dir() / "footage" / "holoassist" / REAL_CLIP
+    if clip.is_file():
+        from ..bags.video import PackOptions, pack_video
 
-    ``bag`` given: its camera images (error if unreadable). Else the sample bag when present, else
-    hands.jpg from the shared footage resized to 640x480. InputError when there is nothing to use.
+        out = tmp / "holoassist_bag"
+        pack_video(clip, out, PackOptions(fps=30.0, width=REAL_SIZE[0], height=REAL_SIZE[1],
+                                          hfov_deg=REAL_HFOV_DEG, start_time_s=1_700_000_000.0),
+                   overwrite=True, progress=False)
+        return out, f"real egocentric two-hand video (HoloAssist {REAL_CLIP}, packed to a temporary bag)"
+    if sample_bag_path().is_dir():
+        return sample_bag_path(), "synthetic renders (bags/sample): not a two-hand camera load"
+    return None, ""
+
+
+def _resize(frames: list, K, size: "tuple[int, int] | None"):
+    """Frames and K resized to ``size`` (width, height); unchanged when None or already that size."""
+    import cv2
+
+    from ..core.types import CameraIntrinsics
+
+    h, w = frames[0].shape[:2]
+    if size is None or (w, h) == tuple(size):
+        return frames, K
+    sx, sy = size[0] / w, size[1] / h
+    frames = [cv2.resize(f, tuple(size), interpolation=cv2.INTER_AREA if sx < 1 else cv2.INTER_LINEAR)
+              for f in frames]
+    k = np.array(K.K, float)
+    k[0] *= sx
+    k[1] *= sy
+    return frames, CameraIntrinsics.from_K(k, size[0], size[1])
+
+
+def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
+                size: "tuple[int, int] | None" = None, loop: str = "pingpong"):
+    """Frames (list of (H, W, 3) uint8 RGB, in playing order), CameraIntrinsics and a description.
+
+    ``bag``: its camera images (Image or CompressedImage; error if unreadable), else the still-image
+    fallback. ``size`` resizes (K scaled with it). ``loop='pingpong'`` appends the frames backwards
+    (without repeating the ends) so that looping them plays smoothly; 'repeat' leaves them.
     """
     from ..core.types import CameraIntrinsics
 
-    path = Path(bag) if bag else sample_bag_path()
-    if bag or path.is_dir():
+    if bag is not None:
         from ..bags.reader import BagReader
-        from ..msgconv import camera_info_to_intrinsics, image_to_array
+        from ..msgconv import any_image_to_array, camera_info_to_intrinsics
 
+        path = Path(bag)
         if not path.exists():
             raise InputError(f"bag {path} does not exist (give an MCAP bag folder or file with --bag)")
         reader = BagReader(path)
-        img_topic = next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/Image"
-                          and t.endswith("image_raw")), None) or \
-            next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/Image"), None)
+        images = {t: i for t, i in reader.topics.items()
+                  if i.msgtype in ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")}
+        img_topic = next((t for t in images if t.endswith("image_raw")), None) or \
+            next((t for t in images if t.endswith("image_raw/compressed")), None) or next(iter(images), None)
         if img_topic is None:
-            raise BagError(f"bag {path} has no sensor_msgs/Image topic (topics: {', '.join(reader.topics)})")
+            raise BagError(f"bag {path} has no sensor_msgs/Image or CompressedImage topic "
+                           f"(topics: {', '.join(reader.topics)})")
         info_topic = next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/CameraInfo"), None)
         frames, K = [], None
         for raw, msg in reader.decoded([img_topic] + ([info_topic] if info_topic else [])):
@@ -117,7 +181,7 @@ def load_frames(bag: "str | None", max_frames: int = DEFAULTS.max_frames):
                 if K is None:
                     K = camera_info_to_intrinsics(msg)
                 continue
-            img = image_to_array(msg)
+            img = any_image_to_array(msg)
             if img.ndim != 3:
                 continue
             frames.append(img)
@@ -126,20 +190,27 @@ def load_frames(bag: "str | None", max_frames: int = DEFAULTS.max_frames):
         if not frames:
             raise BagError(f"bag {path}: no RGB images on {img_topic}")
         h, w = frames[0].shape[:2]
-        if K is None:
+        if K is None or (K.width, K.height) != (w, h):
             K = CameraIntrinsics.estimate(w, h)
-        return frames, K, f"bag {path} ({len(frames)} frames {w}x{h}, {img_topic})"
-    jpg = fallback_image_path()
-    if not jpg.is_file():
-        raise InputError(f"no input: the sample bag {path} does not exist and neither does {jpg}; "
-                         "pass a two-hand bag with --bag")
-    import cv2
+        frames, K = _resize(frames, K, size)
+        source = f"bag {path} ({len(frames)} frames {K.width}x{K.height}" + \
+            (f", resized from {w}x{h}" if (w, h) != (K.width, K.height) else "") + f", {img_topic})"
+    else:
+        jpg = fallback_image_path()
+        if not jpg.is_file():
+            raise InputError(f"no input: no real or sample bag and no {jpg}; pass a two-hand bag with --bag")
+        import cv2
 
-    bgr = cv2.imread(str(jpg))
-    if bgr is None:
-        raise InputError(f"cannot read {jpg}")
-    img = cv2.resize(bgr, SIZE, interpolation=cv2.INTER_AREA)[..., ::-1].copy()
-    return [img], CameraIntrinsics.estimate(*SIZE), f"{jpg} resized to {SIZE[0]}x{SIZE[1]} (one still image, repeated)"
+        bgr = cv2.imread(str(jpg))
+        if bgr is None:
+            raise InputError(f"cannot read {jpg}")
+        img = cv2.resize(bgr, SIZE, interpolation=cv2.INTER_AREA)[..., ::-1].copy()
+        frames, K = _resize([img], CameraIntrinsics.estimate(*SIZE), size)
+        source = f"{jpg} resized to {K.width}x{K.height} (one still image, repeated)"
+    if loop == "pingpong" and len(frames) > 2:
+        frames = frames + frames[-2:0:-1]
+        source += ", looped forwards and backwards"
+    return frames, K, source
 
 
 def canonical3d_weights(tmp: Path) -> tuple[str, bool]:
@@ -189,6 +260,8 @@ class _Bench:
         self._Image = Image
         self.lock = threading.Lock()
         self.arrivals: dict[int, int] = {}  # stamp -> receive time_ns
+        self.hands: dict[int, int] = {}  # stamp -> tracked hands (state new or tracking)
+        self._tracked = (msgconv.STATES.index("new"), msgconv.STATES.index("tracking"))
         self.diag: dict[str, dict[str, str]] = {}
         self.ex = SingleThreadedExecutor(context=self.context)
         self.ex.add_node(self.node)
@@ -204,8 +277,11 @@ class _Bench:
 
     def _on_tracks(self, msg) -> None:
         t = time.time_ns()
+        stamp = self.msgconv.stamp_ns(msg.header)
+        n = sum(int(h.state) in self._tracked for h in msg.hands)
         with self.lock:
-            self.arrivals[self.msgconv.stamp_ns(msg.header)] = t
+            self.arrivals[stamp] = t
+            self.hands[stamp] = n
 
     def _on_diag(self, msg) -> None:
         with self.lock:
@@ -226,6 +302,7 @@ class _Bench:
     def reset(self) -> None:
         with self.lock:
             self.arrivals.clear()
+            self.hands.clear()
             self.diag.clear()
 
     def close(self) -> None:
@@ -307,8 +384,10 @@ def measure(bench: _Bench, mode: str, rate_hz: float, measure_s: float, alive, c
     dead = alive()
     with bench.lock:
         arrivals = dict(bench.arrivals)
+        hands = dict(bench.hands)
         diag1 = _stage_snapshot(bench.diag)
     got = [(s, arrivals[s]) for s in stamps if s in arrivals]
+    res.hands_per_frame = float(np.mean([hands[s] for s, _ in got])) if got else None
     lat = [(r - s) / 1e6 for s, r in got]
     dur = t_end - t_m
     res.sent, res.received = len(stamps), len(got)
@@ -350,8 +429,102 @@ def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULT
     close = getattr(seg, "close", None)
     if callable(close):
         close()
-    return {"fps": n / dur, "frames": n, "ms_p50": _pct(ms, 50), "ms_p95": _pct(ms, 95),
+    return {"fps": n / dur, "frames": n, "ms_per_frame": float(np.mean(ms)) if ms else None,
+            "ms_p50": _pct(ms, 50), "ms_p95": _pct(ms, 95),
             "hands_mean": float(np.mean(hands)) if hands else 0.0}
+
+
+INPROCESS_STEPS = ("image_from_msg", "segmentation", "segmentation_msg", "pose2d", "poses2d_msg",
+                   "canonical3d", "canonical3d_msg", "manofit", "tracks_msg")
+
+
+def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False) -> dict:
+    """The four stages' code on ``n_frames`` frames in this process, one frame after the other, with the
+    conversions each node makes (its input messages decoded, its output encoded) and no DDS.
+
+    Per step: mean ms per frame. ``*_msg`` steps are the encode of a stage's output plus the decode(s)
+    by its consumers: ``poses2d_msg`` decodes twice (canonical3d_node and manofit_node each read it),
+    ``image_from_msg`` once per image consumer that runs every frame (segmentation and pose2d nodes).
+    Stage objects are made as the nodes make them (default configs; canonical3d on one thread), and the
+    heatmaps travel only with ``heatmaps`` (pose2d_node's ``publish_heatmaps``, off by default; the
+    consumers then decode them as the nodes do: canonical3d_node only when its input is heatmaps).
+
+    MediaPipe alone runs in the same loop, on the same frame just before the pipeline does (its own
+    HandLandmarker instance, video mode): both see the same machine load, which on a shared machine
+    moves by several times within a minute. ``mediapipe`` in the result holds its figures.
+    """
+    from sensor_msgs.msg import Image
+
+    from .. import msgconv
+    from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
+    from ..core.canonical3d.poses import predict_canonical
+    from ..core.geometry.heatmaps import HEATMAP_SIZE
+    from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
+    from ..core.pose2d import Pose2DConfig, create_pose_estimator
+    from ..core.segmentation import SegmentationConfig, create_segmenter
+
+    f = msgconv.RclpyFactory()
+    seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
+    alone = create_segmenter(SegmentationConfig(backend="mediapipe"))
+    pose = create_pose_estimator(Pose2DConfig(backend="mediapipe"))
+    can_cfg = Canonical3DConfig(num_threads=1)
+    canon = Canonical3DEstimator(can_cfg)
+    can_maps = heatmaps and can_cfg.input == "heatmaps"
+    tracker = HandTracker(None, ManoFitConfig())
+    steps = {k: [] for k in INPROCESS_STEPS}
+    total, cpu, hands, mp_ms, mp_hands = [], [], [], [], []
+    stamp = time.time_ns()
+    h, w = frames[0].shape[:2]
+    payloads = [f.u8_seq(fr.reshape(-1)) for fr in frames]
+
+    def timed(step: str, fn):
+        t = time.perf_counter()
+        out = fn()
+        acc[step] += (time.perf_counter() - t) * 1e3
+        return out
+
+    for n in range(n_frames):
+        stamp += 33_333_333
+        acc = dict.fromkeys(INPROCESS_STEPS, 0.0)
+        frame = frames[n % len(frames)]
+        t0 = time.perf_counter()
+        mp_hands.append(len(alone(frame, stamp)))
+        mp_ms.append((time.perf_counter() - t0) * 1e3)
+        t0, c0 = time.perf_counter(), time.process_time()
+        hdr = msgconv.header(f, stamp, FRAME_ID)
+        img_msg = Image(header=hdr, height=h, width=w, encoding="rgb8", is_bigendian=0, step=w * 3,
+                        data=payloads[n % len(payloads)])
+        img = timed("image_from_msg", lambda: msgconv.any_image_to_array(img_msg))
+        dets = timed("segmentation", lambda: seg(img, stamp))
+        seg_msg = timed("segmentation_msg", lambda: msgconv.segmentation_msg(f, hdr, dets, w, h))
+        img2 = timed("image_from_msg", lambda: msgconv.any_image_to_array(img_msg))
+        dets2 = timed("segmentation_msg", lambda: msgconv.segmentation_from_msg(seg_msg, with_masks=False))
+        poses = timed("pose2d", lambda: pose(img2, dets2) if dets2 else [])
+        p_msg = timed("poses2d_msg", lambda: msgconv.poses2d_msg(f, hdr, poses, w, h, include_heatmaps=heatmaps))
+        p_can = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(p_msg, expect_heatmap_size=HEATMAP_SIZE,
+                                                                       with_heatmaps=can_maps))
+        p_fit = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(p_msg, with_heatmaps=False))
+        hands3d = timed("canonical3d", lambda: predict_canonical(canon, p_can, K))
+        c_msg = timed("canonical3d_msg", lambda: msgconv.canonical_msg(f, hdr, hands3d))
+        c_fit = timed("canonical3d_msg", lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)})
+        obs = [HandObservation.from_pose2d(p, c_fit.get(p.side)) for p in p_fit]
+        res = timed("manofit", lambda: tracker.update(obs, K, stamp))
+        timed("tracks_msg", lambda: msgconv.tracks_msg(f, hdr, res))
+        total.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
+        hands.append(sum(r.ok and r.state in ("new", "tracking") for r in res))
+        for k, v in acc.items():
+            steps[k].append(v)
+    for s in (seg, alone):
+        close = getattr(s, "close", None)
+        if callable(close):
+            close()
+    mp = {"frames": n_frames, "ms_per_frame": float(np.mean(mp_ms)), "ms_p50": _pct(mp_ms, 50),
+          "ms_p95": _pct(mp_ms, 95), "fps": 1e3 / float(np.mean(mp_ms)), "hands_mean": float(np.mean(mp_hands))}
+    return {"frames": n_frames, "ms_per_frame": float(np.mean(total)), "ms_p50": _pct(total, 50),
+            "ms_p95": _pct(total, 95), "cpu_ms_per_frame": float(np.mean(cpu)),
+            "hands_per_frame": float(np.mean(hands)),
+            "steps_ms": {k: float(np.mean(v)) for k, v in steps.items()}, "mediapipe": mp}
 
 
 # ---------------------------------------------------------------------------------------------- processes
@@ -364,11 +537,14 @@ def _tail(path: Path, n: int = 5) -> str:
 
 
 def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights: str, log_dir: Path,
-             cfg: PipelineBenchConfig = DEFAULTS) -> ModeResult:
+             cfg: PipelineBenchConfig = DEFAULTS, heatmaps: bool = False) -> ModeResult:
     """Start the pipeline ('processes' or 'composed'), measure, stop it (always)."""
     from ..launcher import PipelineOptions, ProcessPipeline
 
-    opts = PipelineOptions(params={"canonical3d_node": {"weights": weights}}, log_level="warn")
+    params: dict = {"canonical3d_node": {"weights": weights}}
+    if heatmaps:
+        params["pose2d_node"] = {"publish_heatmaps": True}
+    opts = PipelineOptions(params=params, log_level="warn")
     t0 = time.monotonic()
     log = log_dir / f"{mode}_{rate_hz:g}hz"
     pipe = ProcessPipeline(opts, log_dir=log, composed=mode == "composed")
@@ -389,7 +565,13 @@ def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights
 
 # ---------------------------------------------------------------------------------------------- CLI
 def add_arguments(p) -> None:
-    p.add_argument("--bag", help="two-hand 640x480 input bag (default: bags/sample, else the shared hands.jpg)")
+    p.add_argument("--bag", help="input bag (Image or CompressedImage; default: the real two-hand HoloAssist "
+                                 "bag, else one packed from ../shared/footage/holoassist, else bags/sample)")
+    p.add_argument("--size", help="resize frames to WxH (default: 640x360 for the HoloAssist input, else as is)")
+    p.add_argument("--loop", choices=("pingpong", "repeat"), default="pingpong",
+                   help="how the frames loop: forwards then backwards (default), or from the start again")
+    p.add_argument("--inprocess-frames", type=int, default=DEFAULTS.inprocess_frames,
+                   help="frames of the in-process run and of MediaPipe alone beside it (0 = skip both)")
     p.add_argument("--frames", type=int, default=DEFAULTS.max_frames, help="frames loaded into memory (looped)")
     p.add_argument("--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate of the measured runs (Hz)")
     p.add_argument("--saturate-rate", type=float, default=DEFAULTS.saturate_rate_hz,
@@ -398,7 +580,9 @@ def add_arguments(p) -> None:
     p.add_argument("--quick", action="store_true", help=f"{DEFAULTS.quick_measure_s:g} s per mode, no throughput run")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-composed", action="store_true", help="skip the composed (one-process) mode")
-    p.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe alone")
+    p.add_argument("--heatmaps", action="store_true",
+                   help="pose2d_node publishes its 21x56x56 heatmaps (publish_heatmaps), in process too")
+    p.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe alone and the in-process run")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder, removed)")
 
 
@@ -411,12 +595,12 @@ def print_table(res: dict) -> None:
     print(f"weights: canonical3d {'RANDOM init (speed is the same)' if res['random_weights'] else res['weights']}")
     print(f"machine: {res['machine']}")
     print(f"\n{'mode':<22} {'rate':>5} {'sent':>5} {'recv':>5} {'drops':>5} {'fps':>6} {'p50 ms':>7} {'p95 ms':>7} "
-          f"{'start s':>7}")
+          f"{'start s':>7} {'hands':>5}")
     for r in res["modes"]:
         name = f"{r['mode']}"
         print(f"{name:<22} {r['rate_hz']:>5g} {r['sent']:>5} {r['received']:>5} {r['drops']:>5} {_fmt(r['fps']):>6} "
-              f"{_fmt(r['latency_p50_ms']):>7} {_fmt(r['latency_p95_ms']):>7} {_fmt(r['startup_s']):>7}"
-              + (f"  ERROR {r['error']}" if r.get("error") else ""))
+              f"{_fmt(r['latency_p50_ms']):>7} {_fmt(r['latency_p95_ms']):>7} {_fmt(r['startup_s']):>7} "
+              f"{_fmt(r['hands_per_frame'], '.2f'):>5}" + (f"  ERROR {r['error']}" if r.get("error") else ""))
     mp = res.get("mediapipe")
     if mp:
         print(f"{'mediapipe alone':<22} {'max':>5} {mp['frames']:>5} {'':>5} {'':>5} {mp['fps']:>6.1f} "
@@ -426,23 +610,56 @@ def print_table(res: dict) -> None:
         parts = [f"{n.replace('_node', '')} {_fmt(d.get('process_ms_p50'))}/{int(d.get('dropped_stale', 0))}"
                  for n, d in sorted(r["stages"].items())]
         print(f"  {r['mode']:<20} " + ("  ".join(parts) or "-"))
+    ip = res.get("inprocess")
+    if ip:
+        print(f"\nin process, {ip['frames']} frames: {ip['ms_per_frame']:.1f} ms per frame (p50 {_fmt(ip['ms_p50'])}, "
+              f"p95 {_fmt(ip['ms_p95'])}; {ip['hands_per_frame']:.2f} hands/frame) vs MediaPipe alone "
+              f"{_fmt(res['mediapipe_ms_per_frame'])} ms: {_fmt(res['inprocess_ratio'], '.2f')}x")
+        print("  " + "  ".join(f"{k} {v:.2f}" for k, v in ip["steps_ms"].items()))
     t = res["targets"]
-    print(f"\nfps {_fmt(res['fps'])} (target >= {t['fps']:g}; at most the {res['rate_hz']:g} Hz input rate)  "
-          f"p50 {_fmt(res['latency_p50_ms'])} ms (target <= {t['latency_p50_ms']:g})  "
-          f"throughput/MediaPipe {_fmt(res['ratio_fps_mediapipe'], '.2f')} (target >= {t['ratio']:g})")
+    print(f"\ndropped {_fmt(res['drop_fraction'] and 100 * res['drop_fraction'])} % (target <= "
+          f"{100 * t['drop_fraction']:g})  p50 {_fmt(res['latency_p50_ms'])} ms (target <= {t['latency_p50_ms']:g})  "
+          f"p95 {_fmt(res['latency_p95_ms'])} ms (target <= {t['latency_p95_ms']:g})  in-process / MediaPipe "
+          f"{_fmt(res['inprocess_ratio'], '.2f')} (target <= {t['inprocess_ratio']:g})")
+
+
+def _parse_size(text: "str | None") -> "tuple[int, int] | None":
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--size must be WxH, e.g. 640x360, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise InputError(f"--size must be between 16x16 and 8192x8192, got {text!r}")
+    return w, h
 
 
 def run(args) -> int:
     from ..launcher import PipelineOptions, child_env
 
-    if args.rate <= 0:
+    if not args.rate > 0:
         raise InputError(f"--rate must be > 0, got {args.rate}")
     if args.frames < 1:
         raise InputError(f"--frames must be >= 1, got {args.frames}")
+    if args.inprocess_frames < 0:
+        raise InputError(f"--inprocess-frames must be >= 0, got {args.inprocess_frames}")
+    size = _parse_size(args.size)
     cfg = DEFAULTS
     measure_s = args.seconds or (cfg.quick_measure_s if args.quick else cfg.measure_s)
-    frames, K, source = load_frames(args.bag, args.frames)
     tmp = Path(tempfile.mkdtemp(prefix="e2h_bench_pipeline_"))
+    try:
+        note = "given with --bag"
+        bag: "Path | str | None" = args.bag
+        if bag is None:
+            bag, note = default_input(tmp)
+            if size is None and note.startswith("real"):
+                size = REAL_SIZE
+        frames, K, source = load_frames(bag, args.frames, size, args.loop)
+        source = f"{source}; {note}"
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     log_dir = Path(args.log_dir) if args.log_dir else tmp / "logs"
     # Same transport settings as the nodes (Fast DDS reads the profile when this process's first participant starts).
     os.environ.update(child_env(PipelineOptions()))
@@ -453,6 +670,7 @@ def run(args) -> int:
     old = signal.signal(signal.SIGTERM, on_term)
     bench = None
     modes: list[ModeResult] = []
+    mp = ip = None
     try:
         weights, random_w = canonical3d_weights(tmp)
         load0 = os.getloadavg()
@@ -467,14 +685,20 @@ def run(args) -> int:
         for mode, rate in plan:
             if not args.json:
                 print(f"running {mode} at {rate:g} Hz ...", flush=True)
-            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg))
+            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg, heatmaps=args.heatmaps))
         bench.close()
         bench = None
-        mp = None
         if not args.no_mediapipe:
-            if not args.json:
-                print("running MediaPipe alone ...", flush=True)
-            mp = bench_mediapipe(frames, measure_s, cfg)
+            n_ip = args.inprocess_frames
+            if n_ip > 0:
+                if not args.json:
+                    print(f"running the stages in process ({n_ip} frames) and MediaPipe alone ...", flush=True)
+                ip = bench_inprocess(frames, K, n_ip, heatmaps=args.heatmaps)
+                mp = ip.pop("mediapipe")
+            else:
+                if not args.json:
+                    print("running MediaPipe alone ...", flush=True)
+                mp = bench_mediapipe(frames, measure_s, cfg)
         load1 = os.getloadavg()
     finally:
         signal.signal(signal.SIGTERM, old)
@@ -485,9 +709,15 @@ def run(args) -> int:
     main = modes[0]
     comp = next((m for m in modes if m.mode == "composed"), None)
     best = max((m.fps or 0.0) for m in modes if m.mode == "processes")
+    mp_ms = mp["ms_per_frame"] if mp else None
     res = {
         "fps": main.fps, "latency_p50_ms": main.latency_p50_ms, "latency_p95_ms": main.latency_p95_ms,
         "drops": main.drops, "sent": main.sent, "rate_hz": args.rate,
+        "drop_fraction": (main.drops / main.sent) if main.sent else None,
+        "hands_per_frame": main.hands_per_frame,
+        "inprocess_ms_per_frame": ip["ms_per_frame"] if ip else None,
+        "mediapipe_ms_per_frame": mp_ms,
+        "inprocess_ratio": (ip["ms_per_frame"] / mp_ms) if ip and mp_ms else None,
         "composed_fps": comp.fps if comp else None,
         "composed_latency_p50_ms": comp.latency_p50_ms if comp else None,
         "composed_latency_p95_ms": comp.latency_p95_ms if comp else None,
@@ -496,12 +726,14 @@ def run(args) -> int:
         "mediapipe_fps": mp["fps"] if mp else None,
         "ratio_fps_mediapipe": (best / mp["fps"]) if mp and mp["fps"] else None,
         "stages_ms": {n: d.get("process_ms_p50") for n, d in main.stages.items()},
-        "input": source, "weights": weights, "random_weights": random_w, "measure_s": measure_s,
+        "heatmaps": bool(args.heatmaps), "input": source, "frames_loaded": len(frames), "size": [K.width, K.height],
+        "weights": weights, "random_weights": random_w, "measure_s": measure_s,
         "load_average": {"start": list(load0), "end": list(load1)}, "cpu_count": os.cpu_count(),
         "machine": f"{os.cpu_count()} CPUs, load average 1/5/15 min {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f} at "
                    f"start, {load1[0]:.2f} at end (shared machine: other jobs compete for the CPUs)",
-        "targets": {"fps": cfg.target_fps, "latency_p50_ms": cfg.target_latency_p50_ms, "ratio": cfg.target_ratio},
-        "modes": [asdict(m) for m in modes], "mediapipe": mp,
+        "targets": {"drop_fraction": cfg.target_drop_fraction, "latency_p50_ms": cfg.target_latency_p50_ms,
+                    "latency_p95_ms": cfg.target_latency_p95_ms, "inprocess_ratio": cfg.target_inprocess_ratio},
+        "modes": [asdict(m) for m in modes], "mediapipe": mp, "inprocess": ip,
     }
     if args.json:
         print(json.dumps(res, indent=2))
