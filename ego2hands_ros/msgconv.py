@@ -211,6 +211,24 @@ def camera_info_to_intrinsics(msg: Any) -> CameraIntrinsics:
     return CameraIntrinsics.from_K(np.asarray(msg.k, float), int(msg.width), int(msg.height))
 
 
+def camera_info_distortion(msg: Any) -> Any:
+    """CameraInfo's D as a :class:`~ego2hands_ros.core.geometry.distortion.Distortion` of its K, or None
+    when D is zero/empty. CalibrationError for an unsupported model or a wrong number of coefficients."""
+    from .core.geometry.distortion import Distortion
+
+    return Distortion.create(str(msg.distortion_model), np.asarray(msg.d, float), np.asarray(msg.k, float))
+
+
+def camera_info_rectified_intrinsics(msg: Any) -> CameraIntrinsics:
+    """P's left 3x3 as intrinsics: the camera of a rectified image (``image_rect``), where D does not apply."""
+    if int(msg.width) <= 0 or int(msg.height) <= 0:
+        raise CalibrationError(f"CameraInfo has zero image size ({msg.width}x{msg.height})")
+    P = np.asarray(msg.p, float).reshape(3, 4)
+    if not np.any(P):
+        raise CalibrationError("CameraInfo has no projection matrix P (all zero) for a rectified image")
+    return CameraIntrinsics.from_K(P[:, :3], int(msg.width), int(msg.height))
+
+
 def camera_info_msg(f: Factory, K: CameraIntrinsics, hdr: Any) -> Any:
     p = np.zeros((3, 4))
     p[:, :3] = K.K

@@ -162,17 +162,36 @@ class StageNode(Node):
         return self.create_subscription(Image, "camera/image_raw", callback, SENSOR_QOS)
 
     def subscribe_camera_info(self) -> None:
-        """Keep the newest valid CameraInfo of ``camera/camera_info`` in ``self.intrinsics`` (None before)."""
+        """Keep the newest valid CameraInfo of ``camera/camera_info``: ``self.intrinsics`` (K; None before)
+        and ``self.distortion`` (D, None when zero). With ``image_rectified:=true`` the images are taken
+        as rectified: P is the camera and D is ignored."""
         from sensor_msgs.msg import CameraInfo
 
         self.intrinsics = None
+        self.distortion = None
+        self.image_rectified = self.declare_extra(
+            "image_rectified", False, "the images are rectified (image_rect): use CameraInfo's P, ignore D; "
+            "false: raw images, keypoints are undistorted with D before the geometry")
         self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info, SENSOR_QOS)
 
     def _on_camera_info(self, msg) -> None:
         try:
-            self.intrinsics = msgconv.camera_info_to_intrinsics(msg)
+            if self.image_rectified:
+                self.intrinsics, self.distortion = msgconv.camera_info_rectified_intrinsics(msg), None
+            else:
+                dist = msgconv.camera_info_distortion(msg)
+                self.intrinsics, self.distortion = msgconv.camera_info_to_intrinsics(msg), dist
         except CalibrationError as err:
             self.warn("camera_info", f"bad CameraInfo: {err}")
+
+    def undistorted(self, poses: list) -> list:
+        """HandPose2D list with keypoints moved from the raw image to the ideal pinhole image of K."""
+        dist = self.distortion
+        if dist is None:
+            return poses
+        import dataclasses
+
+        return [dataclasses.replace(p, keypoints=dist.undistort(p.keypoints)) for p in poses]
 
     def submit(self, *item: Any) -> None:
         """Hand the newest input to the worker; a still-waiting older one is dropped (counted)."""

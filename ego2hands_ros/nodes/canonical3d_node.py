@@ -44,7 +44,7 @@ class Canonical3DNode(StageNode):
     def process(self, msg: HandPoses2D) -> None:
         heatmaps = self.cfg.input == "heatmaps"  # decoding 21x56x56 floats per hand costs: only if used
         poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=heatmaps)
-        hands = predict_canonical(self.estimator, poses, self.intrinsics)
+        hands = predict_canonical(self.estimator, self.undistorted(poses), self.intrinsics)
         self.pub.publish(msgconv.canonical_msg(self.f, msgconv.copy_header(self.f, msg.header), hands))
         self.published(stamp_ns(msg.header))
 

@@ -138,7 +138,8 @@ class ManoFitNode(StageNode):
                              f"{p2d.image_width}x{p2d.image_height}")
         poses = msgconv.poses2d_from_msg(p2d, with_heatmaps=False)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
-        obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in poses]
+        # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; nothing without one)
+        obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in self.undistorted(poses)]
         results = self.tracker.update(obs, K, stamp)
         hdr = msgconv.copy_header(self.f, p2d.header)
         tracks = msgconv.tracks_msg(self.f, hdr, results, model=self.model_name)
@@ -164,6 +165,8 @@ class ManoFitNode(StageNode):
                 for r in results:
                     if r.ok and np.all(r.joints[:, 2] > 1e-3):
                         uv = K.project(r.joints)
+                        if self.distortion is not None:  # drawn on the raw image
+                            uv = self.distortion.distort(uv)
                         draw_skeleton(img, uv, r.side, thickness=2, label=f"{HandSide(r.side).name.lower()} #{r.track_id}")
                 self.image_pub.publish(msgconv.image_msg(self.f, img, hdr, "rgb8"))
 
