@@ -159,3 +159,18 @@ def test_conversion_source_loads_fits_and_records_manual_verdicts(tmp_path):
     v = json.loads((conv / "manual" / "verdicts.json").read_text())
     assert v["10"] == {"auto": "accepted", "reasons": [], "manual": "rejected"}
     assert open_session(conv).state(i)["verdict"] == "rejected"
+
+
+def test_busy_port_is_one_error_line(images, tmp_path, capsys):
+    import socket
+
+    from ego2hands_ros.cli.main import main
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        argv = ["annotate", str(images), "--out", str(tmp_path / "o"), "--port", str(port)]
+        assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "error: cannot listen on 127.0.0.1" in err and "--port" in err

@@ -130,8 +130,20 @@ def serve(session: Session, host: str = "127.0.0.1", port: int = 8765, ready=Non
     """Serve until interrupted (werkzeug's threaded server; local use). ``ready(url)`` is called
     once
     listening (port 0 picks a free port)."""
+    import socket
+
     from werkzeug.serving import make_server
 
+    from ..core.errors import InputError
+
+    if port:  # werkzeug exits the process on a busy port: find out first, with a clear error
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind((host, port))
+            except OSError as err:
+                raise InputError(f"cannot listen on {host}:{port} ({err.strerror or err}): "
+                                 "choose another --port") from err
     server = make_server(host, port, create_app(session), threaded=True)
     url = f"http://{host}:{server.server_port}/"
     if ready:

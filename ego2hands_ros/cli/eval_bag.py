@@ -1,4 +1,9 @@
-"""``ego2hands eval bag``: score recorded (or offline-run) predictions against a bag's ground truth."""
+"""``ego2hands eval bag``: score recorded (or offline-run) predictions against bags' ground truth.
+
+Several bags (or a folder of bags) are evaluated as one task per bag through the distributed engine
+(:mod:`ego2hands_ros.distributed`, Ray: local cores or ``--address``), the same one that
+``ego2hands convert`` uses; the paper-shaped table then covers all of them.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +16,8 @@ HELP = "evaluate predictions against a bag's ground truth (2D/3D/root spherical 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bags", nargs="+", metavar="IN",
-                        help="bag(s) with ground truth (/hands/gt/*), one sequence each")
+                        help="bag(s) with ground truth (/hands/gt/*), one sequence each, or folders "
+                             "of bags")
     parser.add_argument("--pred", nargs="+", default=None, metavar="OUT",
                         help="bag(s) with recorded predictions, one per IN (default: IN itself if it holds "
                              "/hands/* predictions, else run the pipeline offline on IN's images)")
@@ -36,6 +42,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--angle-max", type=float, default=10.0, help="root direction PCK range 0..this degrees")
     t.add_argument("--radius-max", type=float, default=10.0, help="root distance PCK range 0..this cm")
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    e = parser.add_argument_group("several bags (one task per bag, through Ray)")
+    e.add_argument("--workers", type=int, default=None,
+                   help="parallel bags (default: one bag in this process; several: every local "
+                        "core); 0 = all in this process")
+    e.add_argument("--address", help="Ray cluster ('auto' or ray://HOST:PORT); default: local")
 
 
 def _pipeline_configs(args: argparse.Namespace):
@@ -48,53 +59,119 @@ def _pipeline_configs(args: argparse.Namespace):
             Canonical3DConfig(weights=args.canonical_weights, view=args.view, num_threads=args.threads))
 
 
+def expand_bags(paths: list[str]) -> list[str]:
+    """Bags as given, with each folder that is not a bag itself replaced by the bags inside it."""
+    from pathlib import Path
+
+    from ..core.errors import InputError
+
+    out = []
+    for p in paths:
+        d = Path(p)
+        if d.is_dir() and not (d / "metadata.yaml").exists() and not any(d.glob("*.mcap")):
+            kids = sorted(str(c) for c in d.iterdir() if c.suffix == ".mcap"
+                          or (c.is_dir() and (c / "metadata.yaml").exists()))
+            if not kids:
+                raise InputError(f"{p}: neither a bag nor a folder of bags")
+            out.extend(kids)
+        else:
+            out.append(str(p))
+    return out
+
+
+class BagTask:
+    """Evaluates one bag (GT and predictions, or the pipeline run offline): one engine task."""
+
+    def __init__(self, args: argparse.Namespace, progress: bool = False) -> None:
+        self.args = args
+        self.progress = progress
+        self.configs = None
+
+    def __call__(self, item: tuple[str, "str | None"]) -> dict:
+        from ..core.errors import BagError
+        from ..evaluation.bag_eval import (GT_TOPICS, PRED_TOPICS, has_any, match_sequence,
+                                           open_bag, read_sequence, require_ground_truth)
+
+        args = self.args
+        bag, pred_bag = item
+        reader = open_bag(bag)
+        require_ground_truth(reader, bag)
+        gt = read_sequence(bag, GT_TOPICS, reader=reader, with_masks=args.isolated)
+        timing = None
+        if pred_bag is not None:
+            pr = open_bag(pred_bag)
+            if not has_any(pr, PRED_TOPICS):
+                raise BagError(f"prediction bag {pred_bag} holds none of "
+                               f"{', '.join(PRED_TOPICS.all())}")
+            pred, mode = read_sequence(pred_bag, PRED_TOPICS, name=gt.name, reader=pr), "recorded"
+        elif has_any(reader, PRED_TOPICS) and not (args.isolated or args.offline):
+            pred, mode = read_sequence(bag, PRED_TOPICS, name=gt.name, reader=reader), "recorded"
+        else:
+            from ..evaluation.offline import run_pipeline_on_bag
+
+            if self.configs is None:
+                self.configs = _pipeline_configs(args)
+            res = run_pipeline_on_bag(bag, *self.configs, None, isolated=args.isolated, gt=gt,
+                                      max_frames=args.max_frames, progress=self.progress,
+                                      name=gt.name)
+            pred, timing = res.predictions, res.median_ms()
+            mode = "isolated" if args.isolated else "offline"
+        return {"errors": match_sequence(gt, pred), "mode": mode, "name": gt.name,
+                "timing": timing}
+
+
+def bag_task(args: argparse.Namespace, progress: bool = False) -> BagTask:
+    """Picklable factory of :class:`BagTask` for the engine."""
+    return BagTask(args, progress)
+
+
+def evaluate_bags(args: argparse.Namespace, bags: list[str],
+                  preds: "list[str] | None") -> list[dict]:
+    """One task per bag through the engine (in this process for a single bag or ``--workers 0``);
+    results in the order of ``bags``."""
+    import functools
+
+    from tqdm import tqdm
+
+    from ..distributed import EngineConfig, map_unordered
+
+    items = [(b, preds[i] if preds else None) for i, b in enumerate(bags)]
+    workers = args.workers if args.workers is not None else (0 if len(items) == 1 else None)
+    out: list = [None] * len(items)
+    bar = tqdm(total=len(items), desc="sequences", unit="bag",
+               disable=args.no_progress or len(items) < 2)
+    frames_bar = workers == 0 and len(items) == 1 and not args.no_progress
+    for i, r in map_unordered(functools.partial(bag_task, args, frames_bar), items,
+                              EngineConfig(workers=workers, address=args.address)):
+        out[i] = r
+        bar.update()
+    bar.close()
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..core.errors import BagError, InputError
+    from ..core.errors import InputError
     from ..core.metrics.pose_eval import EvalThresholds, average_row, pooled, sequence_metrics
-    from ..evaluation.bag_eval import (GT_TOPICS, PRED_TOPICS, has_any, match_sequence, open_bag, read_sequence,
-                                       require_ground_truth)
     from ..evaluation.report import EvalReport, write_report
 
     for name, v in (("--pck2d-max", args.pck2d_max), ("--pck3d-max", args.pck3d_max),
                     ("--angle-max", args.angle_max), ("--radius-max", args.radius_max)):
         if not v > 0:
             raise InputError(f"{name} must be positive, got {v}")
-    if args.pred is not None and len(args.pred) != len(args.bags):
-        raise InputError(f"--pred needs one bag per IN bag: got {len(args.pred)} for {len(args.bags)}")
     if args.pred is not None and (args.isolated or args.offline):
         raise InputError("--pred reads recorded predictions; it cannot be combined with --isolated/--offline")
     th = EvalThresholds(pck2d_px=(0.0, args.pck2d_max), pck3d_keybone=(0.0, args.pck3d_max),
                         root_angle_deg=(0.0, args.angle_max), root_radius_cm=(0.0, args.radius_max))
 
-    errors, notes, modes, timings = [], [], set(), {}
-    configs = None
-    from tqdm import tqdm
-
-    seq_bar = tqdm(args.bags, desc="sequences", unit="bag", disable=args.no_progress or len(args.bags) < 2)
-    for i, bag in enumerate(seq_bar):
-        reader = open_bag(bag)
-        require_ground_truth(reader, bag)
-        gt = read_sequence(bag, GT_TOPICS, reader=reader, with_masks=args.isolated)
-        if args.pred is not None:
-            pr = open_bag(args.pred[i])
-            if not has_any(pr, PRED_TOPICS):
-                raise BagError(f"prediction bag {args.pred[i]} holds none of {', '.join(PRED_TOPICS.all())}")
-            pred = read_sequence(args.pred[i], PRED_TOPICS, name=gt.name, reader=pr)
-            modes.add("recorded")
-        elif has_any(reader, PRED_TOPICS) and not (args.isolated or args.offline):
-            pred = read_sequence(bag, PRED_TOPICS, name=gt.name, reader=reader)
-            modes.add("recorded")
-        else:
-            from ..evaluation.offline import run_pipeline_on_bag
-
-            if configs is None:
-                configs = _pipeline_configs(args)
-            res = run_pipeline_on_bag(bag, *configs, None, isolated=args.isolated, gt=gt,
-                                      max_frames=args.max_frames, progress=not args.no_progress, name=gt.name)
-            pred = res.predictions
-            modes.add("isolated" if args.isolated else "offline")
-            timings[gt.name] = res.median_ms()
-        errors.append(match_sequence(gt, pred))
+    bags = expand_bags(args.bags)
+    preds = expand_bags(args.pred) if args.pred is not None else None
+    if preds is not None and len(preds) != len(bags):
+        raise InputError(f"--pred needs one bag per IN bag: got {len(preds)} for {len(bags)}")
+    results = evaluate_bags(args, bags, preds)
+    errors = [r["errors"] for r in results]
+    modes = {r["mode"] for r in results}
+    timings = {r["name"]: r["timing"] for r in results if r["timing"] is not None}
+    notes: list[str] = []
 
     rows = [sequence_metrics(e, th) for e in errors]
     report = EvalReport(rows, average_row(rows, th), pooled(errors, th), th, "+".join(sorted(modes)), notes,

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import json
+
+import numpy as np
 import sys
 import tempfile
 
@@ -35,9 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--limit", type=int, help="only the first N hands")
     parser.add_argument(
         "--canonical",
-        choices=("network", "mediapipe", "none"),
+        choices=("network", "mediapipe", "none", "truth"),
         default=d.canonical,
-        help="3D canonical input (default: the stage-3 network)",
+        help="3D canonical input (default: the stage-3 network; 'truth' = the ground "
+        "truth's own canonical pose, an upper bound that isolates the hand model's fit)",
     )
     parser.add_argument(
         "--view",
@@ -83,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if any(w < 0 for w in args.workers):
         raise InputError("--workers must be >= 0")
     cfg = ConversionConfig(
-        canonical=args.canonical,
+        canonical="given" if args.canonical == "truth" else args.canonical,
         view=args.view,
         solver=args.solver,
         max_residual_2d=args.max_residual_2d,
@@ -95,6 +98,10 @@ def run(args: argparse.Namespace) -> int:
         loaded.instances = loaded.instances[: args.limit]
     if not loaded.instances:
         raise InputError(f"{args.data}: no usable hands")
+    if args.canonical == "truth":
+        for inst in loaded.instances:
+            c = inst.joints_gt - inst.joints_gt[9]
+            inst.canonical = c / np.linalg.norm(c[0])
     runs = []
     scored = None
     with tempfile.TemporaryDirectory(prefix="e2h-conv-") as tmp:
