@@ -167,8 +167,14 @@ class ManoFitNode(StageNode):
                         uv = K.project(r.joints)
                         if self.distortion is not None:  # drawn on the raw image
                             uv = self.distortion.distort(uv)
-                        draw_skeleton(img, uv, r.side, thickness=2, label=f"{HandSide(r.side).name.lower()} #{r.track_id}")
+                        draw_skeleton(img, uv, r.side, thickness=2, label=_label(r))
                 self.image_pub.publish(msgconv.image_msg(self.f, img, hdr, "rgb8"))
+
+
+def _label(r) -> str:
+    """Annotation text of a track: side, id, and 'predicted' when not measured this frame."""
+    text = f"{HandSide(r.side).name.lower()} #{r.track_id}"
+    return text + " (predicted)" if r.state == "predicted" else text
 
 
 def main(args=None) -> None:

@@ -153,12 +153,12 @@ def test_adam_tracker_keeps_solver_state(model, clean):
     tr = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
     first = tr.update(clean[0].observations, K, 0)
     assert all(r.ok and r.state == "new" for r in first), [r.message for r in first]
-    assert all(t.adam_state for t in tr._tracks.values()), "new tracks must carry their Adam state"
+    assert all(t.adam_state for t in tr._tracks), "new tracks must carry their Adam state"
     second = tr.update(clean[1].observations, K, 33_000_000)
     for r in second:
         # (its accuracy is the bench's business: the paper's early stops leave ~3.5 cm on average)
         assert r.ok and r.state == "tracking" and r.track_id == first[[f.side for f in first].index(r.side)].track_id
-    assert all(t.adam_state for t in tr._tracks.values())
+    assert all(t.adam_state for t in tr._tracks)
 
 
 def test_bad_input_never_raises(model, noisy):

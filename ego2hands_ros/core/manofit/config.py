@@ -28,9 +28,28 @@ class ManoFitConfig:
     # --- tracking
     lost_rms_px: float = 15.0           # 2D RMS residual above this after fitting -> track lost
     reinit_rms_px: float = 6.0          # above this a tracked hand is also re-fitted from scratch, best kept
-    max_missed_frames: int = 3          # a hand unseen for more frames than this loses its track
+    max_missed_frames: int = 3          # a hand unseen for more frames than this loses its track; up to
+                                        # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0              # a longer gap between stamps (or a stamp going back) restarts tracks
     translation_init: str = "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
+    # --- track identity and side (tracker.py); side evidence is in log-odds units (> 0: right)
+    max_hands: int = 2                  # at most this many tracks (two hands of one person)
+    associate_gate: float = 1.0         # an observation joins a track if its mean 2D keypoint distance to the
+                                        # track's prediction is below this many hand sizes (+ this per missed
+                                        # frame); with no free track slot the nearest coasting track takes it
+    duplicate_overlap: float = 0.25     # two observations closer than this many hand sizes are one hand
+    side_decay: float = 0.95            # per-frame memory of the accumulated side evidence
+    side_label_max: float = 3.0         # evidence of one frame's handedness label: logit(score), capped
+    side_default_score: float = 0.9     # handedness score assumed when an observation carries none
+    side_position_weight: float = 0.5   # egocentric prior: image side of the wrist (+-1 at the edges)
+    side_arm_weight: float = 0.5        # egocentric prior: fingers of a right hand point left of the arm
+    side_hysteresis: float = 6.0        # evidence margin needed to change a decided side
+    # --- smoothing of the published parameters and joints (One Euro filter, smoothing.py)
+    smoothing: bool = True
+    smooth_min_cutoff_hz: float = 1.5   # cutoff at rest (1.5 Hz: 106 ms lag for a hand that barely moves)
+    smooth_beta_angle: float = 0.5      # cutoff rise per rad/s of orientation / articulation speed
+    smooth_beta_transl: float = 20.0    # cutoff rise per m/s of translation speed (0.2 m/s -> 5.5 Hz, 29 ms)
+    smooth_d_cutoff_hz: float = 1.0     # cutoff of the speed estimate
     # --- fast solver (LM); weights are relative to squared pixels
     fast_w3d: float = 0.25              # 3D canonical term: weight * (key bone in px)^2 per key-bone unit^2
     fast_w3d_track: float = 0.25        # the same while tracking (0 = pure 2D + L_reg as the paper's stage 4)
@@ -71,6 +90,15 @@ class ManoFitConfig:
             raise InputError(f"adam_schedule must be 'public' or 'converged', got {self.adam_schedule!r}")
         if not 1 <= self.min_joints <= 21:
             raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
+        if not 1 <= self.max_hands <= 8:
+            raise InputError(f"max_hands must be in 1..8, got {self.max_hands}")
+        if self.max_missed_frames < 0:
+            raise InputError(f"max_missed_frames must be >= 0, got {self.max_missed_frames}")
+        if not 0.0 < self.side_decay <= 1.0:
+            raise InputError(f"side_decay must be in (0, 1], got {self.side_decay}")
+        if self.smooth_min_cutoff_hz <= 0 or self.smooth_d_cutoff_hz <= 0:
+            raise InputError("smooth_min_cutoff_hz and smooth_d_cutoff_hz must be > 0, got "
+                             f"{self.smooth_min_cutoff_hz} and {self.smooth_d_cutoff_hz}")
 
 
 @dataclass
@@ -86,6 +114,7 @@ class HandObservation:
     keypoints_2d: np.ndarray
     confidence: np.ndarray | None = None
     canonical_3d: np.ndarray | None = None
+    side_score: float | None = None  # the detector's handedness score for ``side`` in [0, 1], or None
 
     @classmethod
     def from_pose2d(cls, pose: HandPose2D,
@@ -94,7 +123,8 @@ class HandObservation:
         can = getattr(canonical, "joints", canonical)
         return cls(side=HandSide(pose.side), keypoints_2d=np.asarray(pose.keypoints, float),
                    confidence=np.asarray(pose.confidence, float),
-                   canonical_3d=None if can is None else np.asarray(can, float))
+                   canonical_3d=None if can is None else np.asarray(can, float),
+                   side_score=float(pose.score))
 
 
 @dataclass

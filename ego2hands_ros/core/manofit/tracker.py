@@ -1,19 +1,42 @@
-"""Two-hand tracking via ManoFit (paper section "Hand tracking via ManoFit").
+"""Two-hand tracking via ManoFit (paper section "Hand tracking via ManoFit"): identity, side,
+smoothing.
 
-On each hand's (re)appearance the full unsupervised fit runs, with the translation set by the
-projection algorithm; while a hand is tracked, the previous frame's parameters and the solver's state
-(LM damping for ``fast``, Adam moments for ``adam``) are kept and only the tracking schedule runs.
-A track is lost when its 2D residual stays above ``lost_rms_px``, when the hand is missing for more
-than ``max_missed_frames`` frames, or when the stamps jump (gap > ``max_gap_s`` or backwards).
-Both hands of a frame are solved in one batch.
+Fitting: on each hand's appearance the full unsupervised fit runs, with the translation set by the
+projection algorithm; while a hand is tracked, the previous frame's parameters and the solver's
+state (LM damping for ``fast``, Adam moments for ``adam``) are kept and only the tracking schedule
+runs; a drifted fit (2D RMS above ``reinit_rms_px``) is re-fitted from scratch and the better one
+kept. Both hands of a frame are solved in one batch.
+
+Identity: tracks are not keyed by side. Each track predicts its parameters at the new stamp
+(constant velocity of orientation and translation, in 3D); observations are assigned to tracks by
+the mean distance of their 2D keypoints to the prediction's projection, in hand sizes (Hungarian
+assignment, gate ``associate_gate``, widened per missed frame; with every track slot taken, a
+coasting track takes the remaining observation). A re-fit keeps the id; a hand the detector misses
+is published as 'predicted' for up to ``max_missed_frames`` frames and re-associated when it
+returns; a rejected fit (2D residual above ``lost_rms_px``) counts as a miss. Stamps going back or
+jumping by more than ``max_gap_s`` restart all tracks.
+
+Side: every track accumulates evidence (log-odds, > 0 = right, decayed by ``side_decay`` per
+frame): the detector's handedness label (logit of its score, capped), and the egocentric priors
+(the wrist's image side, the direction of the fingers from the wrist). The side changes only when
+the evidence for the other side exceeds ``side_hysteresis``; with two tracks the two possible side
+assignments are compared as a whole, so two tracks never carry the same side. An observation whose
+label disagrees with its track's side is fitted as the track's side (without its canonical 3D pose,
+which stage 3 computed for the other chirality).
+
+Smoothing: the published parameters go through a One Euro filter per track (:mod:`.smoothing`) and
+the published joints are the hand model's joints of the smoothed parameters.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from ..handmodel import HandModel, default_hand_model
 from ..handmodel.limits import POSE_MEAN_REALWORLD_NP
@@ -22,21 +45,14 @@ from . import fast
 from .config import HandFitResult, HandObservation, ManoFitConfig
 from .init import ROOT
 from .prepare import Prepared, check_intrinsics, prepare, resized_targets
+from .smoothing import ParamSmoother
 
-
-@dataclass
-class _Track:
-    track_id: int
-    x: np.ndarray
-    lam: float
-    last_stamp: int
-    missed: int = 0
-    adam_state: dict = field(default_factory=dict)
-    velocity: "np.ndarray | None" = None   # (51,) parameter change of the last frame (fast solver)
+# caps of the prediction rates: orientation (rad/s) and translation (m/s)
+_MAX_SPEED = np.r_[np.full(3, 10.0), np.full(3, 3.0)]
 
 
 class Solver:
-    """Shared machinery of the tracker and the one-shot fits: the model, its numpy skeleton, targets."""
+    """Shared machinery of the tracker and the one-shot fits: the model, its skeleton, targets."""
 
     def __init__(self, model: "HandModel | None", config: ManoFitConfig) -> None:
         self.model = default_hand_model() if model is None else model
@@ -61,30 +77,30 @@ class Solver:
     def targets(self, prep: Prepared) -> np.ndarray:
         return resized_targets(prep, self.rest_rel_kb)
 
-    def initialise(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics, targets: np.ndarray,
-                   schedule: str, states: "list[dict] | None" = None):
-        """Fit hands ``idx`` from scratch with the configured solver (the projection initialiser, then the
-        stages); ``schedule`` picks the adam iteration counts ('track' or 'convert'). Returns a FastOutput.
+    def initialise(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
+                   targets: np.ndarray, schedule: str, states: "list[dict] | None" = None):
+        """Fit hands ``idx`` from scratch with the configured solver (the projection initialiser,
+        then the stages); ``schedule`` picks the adam iteration counts ('track' or 'convert').
+        Returns a FastOutput.
 
-        ``states``: one empty dict per hand, filled with the Adam optimiser state (kept by the tracker for
-        the warm start of the next frame); ignored by the fast solver.
+        ``states``: one empty dict per hand, filled with the Adam optimiser state (kept by the
+        tracker for the warm start of the next frame); ignored by the fast solver.
         """
         if self.config.solver == "fast":
-            return fast.fast_init(self.kin, self.kb, prep, idx, intr, self.config, targets, self.reg_mean,
-                                  self.pinky)
+            return fast.fast_init(self.kin, self.kb, prep, idx, intr, self.config, targets,
+                                  self.reg_mean, self.pinky)
         states = [dict() for _ in idx] if states is None else states
         return self.adam.run(prep, idx, intr, targets, np.zeros((len(idx), 51)), states,
                              new=np.ones(len(idx), bool), schedule=schedule)
 
-    def result(self, prep: Prepared, i: int, x: np.ndarray, joints_right: np.ndarray, track_id: int,
-               state: str, iterations: int, time_ms: float, targets: np.ndarray,
+    def result(self, prep: Prepared, i: int, x: np.ndarray, joints_right: np.ndarray,
+               track_id: int, state: str, iterations: int, time_ms: float, targets: np.ndarray,
                intr: CameraIntrinsics) -> HandFitResult:
         """Build the user-facing result (unmirrored joints, residuals)."""
         side = prep.sides[i]
-        w = prep.w2d[i] > 0
         z = np.maximum(joints_right[:, 2], 1e-9)
-        uv = np.stack([intr.fx * joints_right[:, 0] / z + intr.cx, intr.fy * joints_right[:, 1] / z + intr.cy], -1)
-        res2d = float(np.sqrt(np.mean(np.sum((uv[w] - prep.obs[i][w]) ** 2, -1)))) if w.any() else float("nan")
+        uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
+        res2d = _rms_uv(uv, prep, i, float("nan"))
         res3d = float("nan")
         if prep.has3d[i]:
             rel = (joints_right - joints_right[ROOT]) / self.kb
@@ -97,28 +113,49 @@ class Solver:
         msg = prep.messages[i]
         if behind:
             msg = "fit places joints behind the camera"
-        return HandFitResult(side=side, track_id=track_id, state=state if ok else "failed", ok=ok, message=msg,
-                             shape=self.shape.copy(), pose=x[3:48].copy(), global_orient=x[0:3].copy(),
-                             transl=x[48:51].copy(), joints=joints, residual_2d_px=res2d, residual_3d=res3d,
-                             iterations=int(iterations), time_ms=time_ms)
+        return HandFitResult(side=side, track_id=track_id, state=state if ok else "failed", ok=ok,
+                             message=msg, shape=self.shape.copy(), pose=x[3:48].copy(),
+                             global_orient=x[0:3].copy(), transl=x[48:51].copy(), joints=joints,
+                             residual_2d_px=res2d, residual_3d=res3d, iterations=int(iterations),
+                             time_ms=time_ms)
 
 
 def failed_result(side: HandSide, message: str, track_id: int = -1) -> HandFitResult:
     return HandFitResult(side=side, track_id=track_id, state="failed", ok=False, message=message)
 
 
+@dataclass
+class _Track:
+    track_id: int  # -1 until the first fit succeeds
+    side: HandSide
+    evidence: float  # accumulated side log-odds (> 0: right)
+    x: np.ndarray  # (51,) last accepted parameters, in the side's geometry
+    lam: float
+    last_stamp: int  # stamp of ``x``
+    refit: bool = True  # fit from scratch at the next measurement
+    missed: int = 0
+    adam_state: dict = field(default_factory=dict)
+    velocity: "np.ndarray | None" = None  # (51,) parameter change of the last frame (fast_predict)
+    rate: np.ndarray = field(default_factory=lambda: np.zeros(6))  # orient., transl. per second
+    smoother: "ParamSmoother | None" = None
+    hand_scale: float = 1.0
+    side_confidence: float = 0.5
+
+
 class HandTracker:
-    """Tracks up to one left and one right hand across frames.
+    """Tracks up to ``max_hands`` hands across frames (see the module docstring for the rules).
 
     ``update`` never raises for bad observations or intrinsics: such hands come back with
     ``ok=False``, ``state='failed'`` and a message.
     """
 
-    def __init__(self, model: "HandModel | None" = None, config: ManoFitConfig = ManoFitConfig()) -> None:
+    def __init__(
+        self, model: "HandModel | None" = None, config: ManoFitConfig = ManoFitConfig()
+    ) -> None:
         self.config = config
         self.solver = Solver(model, config)
         self.model = self.solver.model
-        self._tracks: dict[HandSide, _Track] = {}
+        self._tracks: list[_Track] = []
         self._next_id = 0
         self._last_stamp: "int | None" = None
 
@@ -129,8 +166,8 @@ class HandTracker:
 
     @property
     def tracks(self) -> dict[HandSide, int]:
-        """Current track ids per side."""
-        return {s: t.track_id for s, t in self._tracks.items()}
+        """Current track ids per side (tracks whose first fit succeeded)."""
+        return {t.side: t.track_id for t in self._tracks if t.track_id >= 0}
 
     def _new_id(self) -> int:
         self._next_id += 1
@@ -138,7 +175,11 @@ class HandTracker:
 
     def update(self, observations: list[HandObservation], intrinsics: CameraIntrinsics,
                stamp_ns: int) -> list[HandFitResult]:
-        """Fit all observed hands of one frame; returns one result per observation, in order."""
+        """Track the hands of one frame.
+
+        Returns one result per observation, in order, then one 'predicted' result per track that no
+        observation updated this frame (a hand the detector missed, within ``max_missed_frames``).
+        """
         t0 = time.perf_counter()
         cfg = self.config
         observations = list(observations or [])
@@ -149,117 +190,352 @@ class HandTracker:
             stamp = int(stamp_ns)
         except (TypeError, ValueError):
             stamp = self._last_stamp or 0
-        if self._last_stamp is not None and (stamp < self._last_stamp or stamp - self._last_stamp > cfg.max_gap_s * 1e9):
+        if self._last_stamp is not None and (
+            stamp < self._last_stamp or stamp - self._last_stamp > cfg.max_gap_s * 1e9
+        ):
             self._tracks.clear()
         self._last_stamp = stamp
-        prep = prepare(observations, intrinsics, cfg)
-        # one hand per side: keep the most confident
-        for side in (HandSide.LEFT, HandSide.RIGHT):
-            same = [i for i in range(len(observations)) if prep.ok[i] and prep.sides[i] == side]
-            if len(same) > 1:
-                best = max(same, key=lambda i: prep.w2d[i].sum())
-                for i in same:
-                    if i != best:
-                        prep.ok[i], prep.messages[i] = False, f"duplicate {side.name.lower()} hand in one frame"
-        seen = {prep.sides[i] for i in range(len(observations)) if prep.ok[i]}
-        for side in list(self._tracks):
-            if side not in seen:
-                self._tracks[side].missed += 1
-                if self._tracks[side].missed > cfg.max_missed_frames:
-                    del self._tracks[side]
+        check = prepare(observations, intrinsics, cfg)
+        self._drop_duplicates(observations, check)
         results: list["HandFitResult | None"] = [None] * len(observations)
-        for i in range(len(observations)):
-            if not prep.ok[i]:
-                tid = self._tracks[prep.sides[i]].track_id if prep.sides[i] in self._tracks else -1
-                results[i] = failed_result(prep.sides[i], prep.messages[i], tid)
+        for i in np.flatnonzero(~check.ok):
+            results[i] = failed_result(check.sides[i], check.messages[i])
+        owner = self._associate(observations, check, intrinsics, stamp)
+        for i in np.flatnonzero(check.ok):
+            if i not in owner:
+                results[i] = failed_result(check.sides[i],
+                                           f"more than max_hands={cfg.max_hands} hands")
+        for i, tr in owner.items():
+            self._add_evidence(tr, observations[i], check, i, intrinsics)
+        flipped = self._decide_sides()
+        for tr in flipped:
+            tr.refit, tr.velocity, tr.rate = True, None, np.zeros(6)
+            if tr.smoother is not None:
+                tr.smoother.reset()
+        fit_obs = list(observations)
+        for i, tr in owner.items():
+            o = observations[i]
+            same = check.sides[i] == tr.side
+            fit_obs[i] = HandObservation(tr.side, o.keypoints_2d, o.confidence,
+                                         o.canonical_3d if same else None, getattr(o,
+                                         "side_score", None))
+        prep = prepare(fit_obs, intrinsics, cfg)
+        for i in list(owner):
+            if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
+                results[i] = failed_result(prep.sides[i], prep.messages[i] or "not fitted")
+                del owner[i]
         try:
-            self._fit(prep, intrinsics, stamp, results, t0)
+            self._fit(prep, owner, intrinsics, stamp, results, t0)
         except Exception as err:  # numerical trouble must not escape into a ROS callback
-            for i in range(len(observations)):
+            for i, tr in owner.items():
                 if results[i] is None:
-                    results[i] = failed_result(prep.sides[i], f"fit failed: {type(err).__name__}: {err}")
-                    self._tracks.pop(prep.sides[i], None)
-        return [r if r is not None else failed_result(_side_of(o), "not fitted") for r, o in zip(results, observations)]
+                    results[i] = failed_result(tr.side, f"fit failed: {type(err).__name__}: {err}")
+                    tr.refit = True
+        extra = []
+        for tr in list(self._tracks):
+            if any(t is tr for t in owner.values()):
+                continue
+            tr.missed += 1
+            if tr.missed > cfg.max_missed_frames or tr.track_id < 0:
+                self._tracks.remove(tr)
+                continue
+            extra.append(self._predicted(tr, intrinsics, stamp, "not detected this frame"))
+        for i, tr in owner.items():  # hands whose fit was rejected: predicted, or dropped
+            r = results[i]
+            if r is not None and (r.ok or tr not in self._tracks):
+                continue
+            tr.missed += 1
+            tr.refit = True
+            if tr.missed > cfg.max_missed_frames or tr.track_id < 0:
+                if tr in self._tracks:
+                    self._tracks.remove(tr)
+                continue
+            why = r.message if r is not None else "not fitted"
+            results[i] = self._predicted(tr, intrinsics, stamp, f"fit rejected ({why})")
+        out = [r if r is not None else failed_result(_side_of(o), "not fitted") for r,
+               o in zip(results, observations)]
+        return out + extra
 
-    def _fit(self, prep: Prepared, intr: CameraIntrinsics, stamp: int, results: list, t0: float) -> None:
+    def _drop_duplicates(self, observations: list, check: Prepared) -> None:
+        """Two observations on top of each other are one hand seen twice: keep the stronger."""
+        idx = [int(i) for i in np.flatnonzero(check.ok)]
+        for a, b in itertools.combinations(idx, 2):
+            if not (check.ok[a] and check.ok[b]):
+                continue
+            both = (check.w2d[a] > 0) & (check.w2d[b] > 0)
+            if both.sum() < 3:
+                continue
+            ka, kb = _image_keypoints(observations[a]), _image_keypoints(observations[b])
+            d = float(np.linalg.norm(ka[both] - kb[both], axis=-1).mean())
+            if d < self.config.duplicate_overlap * _hand_px(ka[check.w2d[a] > 0]):
+                weaker = a if check.w2d[a].sum() < check.w2d[b].sum() else b
+                check.ok[weaker] = False
+                check.messages[weaker] = (
+                    "duplicate hand in one frame (on top of another observation)"
+                )
+
+    def _predict_x(self, tr: _Track, stamp: int) -> np.ndarray:
+        dt = max((stamp - tr.last_stamp) * 1e-9, 0.0)
+        x = tr.x.copy()
+        x[0:3] += tr.rate[0:3] * dt
+        x[48:51] += tr.rate[3:6] * dt
+        return x
+
+    def _real_joints(self, x: np.ndarray, side: HandSide) -> np.ndarray:
+        j, _ = self.solver.kin.forward(x[None], False)
+        j = j[0].copy()
+        if side == HandSide.LEFT:
+            j[:, 0] *= -1.0
+        return j
+
+    def _associate(
+        self, observations: list, check: Prepared, intr: CameraIntrinsics, stamp: int
+    ) -> dict[int, _Track]:
+        """Observation index -> track (new tracks created here, not yet fitted)."""
+        cfg = self.config
+        obs_idx = [int(i) for i in np.flatnonzero(check.ok)]
+        tracks = list(self._tracks)
+        cost = np.full((len(tracks), len(obs_idx)), np.inf)
+        for a, tr in enumerate(tracks):
+            j = self._real_joints(self._predict_x(tr, stamp), tr.side)
+            if np.any(j[:, 2] <= 1e-3):
+                continue
+            uv = intr.project(j)
+            size = _hand_px(uv)
+            for b, i in enumerate(obs_idx):
+                w = check.w2d[i] > 0
+                d = np.linalg.norm(_image_keypoints(observations[i])[w] - uv[w], axis=-1).mean()
+                cost[a, b] = float(d) / size
+        owner: dict[int, _Track] = {}
+        free_t, free_o = set(range(len(tracks))), set(range(len(obs_idx)))
+        if cost.size:
+            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, 1e9))
+            for a, b in zip(rows, cols):
+                if cost[a, b] <= cfg.associate_gate * (1 + tracks[a].missed):
+                    owner[obs_idx[b]] = tracks[a]
+                    free_t.discard(a)
+                    free_o.discard(b)
+        for b in sorted(free_o, key=lambda b: -check.w2d[obs_idx[b]].sum()):
+            i = obs_idx[b]
+            if len(self._tracks) < cfg.max_hands:
+                tr = _Track(-1, check.sides[i], 0.0, np.zeros(51), cfg.fast_lambda0, stamp)
+                self._tracks.append(tr)
+                owner[i] = tr
+            elif free_t:  # every slot taken: the nearest unmatched track takes the hand
+                a = min(free_t, key=lambda a: cost[a, b])
+                free_t.discard(a)
+                owner[i] = tracks[a]
+        return owner
+
+    def _add_evidence(self, tr: _Track, o: HandObservation, check: Prepared, i: int,
+                      intr: CameraIntrinsics) -> None:
+        cfg = self.config
+        score = getattr(o, "side_score", None)
+        score = cfg.side_default_score if score is None or not np.isfinite(score) else float(score)
+        score = min(max(score, 1e-6), 1.0 - 1e-6)
+        label = min(max(math.log(score / (1.0 - score)), 0.0), cfg.side_label_max)
+        e = label if check.sides[i] == HandSide.RIGHT else -label
+        kp, w = _image_keypoints(o), check.w2d[i] > 0
+        if w[0]:
+            e += cfg.side_position_weight * float(np.clip((kp[0,
+                                                  0] - intr.cx) / (0.5 * intr.width), -1, 1))
+            if w[9]:
+                d = kp[9] - kp[0]
+                n = float(np.linalg.norm(d))
+                if n > 1e-6:
+                    e -= cfg.side_arm_weight * float(d[0]) / n
+        tr.evidence = cfg.side_decay * tr.evidence + e
+
+    def _decide_sides(self) -> list[_Track]:
+        """Decide every track's side from its evidence, with hysteresis; returns the established
+        tracks that changed side (a track created this frame takes its side without counting as a
+        change).
+        """
+        h = self.config.side_hysteresis
+        before = [(t, t.side) for t in self._tracks if t.track_id >= 0]
+        if len(self._tracks) == 1:
+            t = self._tracks[0]
+            signed = t.evidence if t.side == HandSide.RIGHT else -t.evidence
+            if (t.track_id < 0 and signed < 0) or signed < -h:
+                t.side = HandSide(1 - t.side)
+                signed = -signed
+            t.side_confidence = _sigmoid(signed)
+        elif len(self._tracks) >= 2:
+            # two tracks: of the two assignments with different sides, keep the current one
+            # unless the other is better by the hysteresis margin
+            a, b = self._tracks[0], self._tracks[1]
+            margin = a.evidence - b.evidence  # > 0: a right, b left
+            if a.track_id >= 0 and (b.track_id < 0 or a.side != b.side):
+                current = 1.0 if a.side == HandSide.RIGHT else -1.0
+            elif b.track_id >= 0:
+                current = -1.0 if b.side == HandSide.RIGHT else 1.0
+            else:
+                current = 1.0 if margin > 0 or (margin == 0 and a.side == HandSide.RIGHT) else -1.0
+            if margin * current < -h:
+                current = -current
+            a.side = HandSide.RIGHT if current > 0 else HandSide.LEFT
+            b.side = HandSide(1 - a.side)
+            a.side_confidence = b.side_confidence = _sigmoid(0.5 * margin * current)
+            for t in self._tracks[2:]:
+                t.side_confidence = _sigmoid(abs(t.evidence))
+        return [t for t, side in before if t.side != side]
+
+    def _predicted(
+        self, tr: _Track, intr: CameraIntrinsics, stamp: int, why: str
+    ) -> HandFitResult:
+        x = self._predict_x(tr, stamp)
+        r = HandFitResult(
+            side=tr.side,
+            track_id=tr.track_id,
+            state="predicted",
+            ok=True,
+            message=f"{why}: predicted ({tr.missed} of max_missed_frames="
+            f"{self.config.max_missed_frames})",
+            shape=self.solver.shape.copy(),
+            pose=x[3:48].copy(),
+            global_orient=x[0:3].copy(),
+            transl=x[48:51].copy(),
+            joints=self._real_joints(x, tr.side),
+            hand_scale=tr.hand_scale,
+            side_confidence=tr.side_confidence,
+        )
+        if np.any(r.joints[:, 2] <= 0):
+            r.ok, r.state, r.message = False, "lost", "prediction places joints behind the camera"
+            return r
+        return self._smooth(tr, r, stamp)
+
+    def _smooth(self, tr: _Track, r: HandFitResult, stamp: int) -> HandFitResult:
+        cfg = self.config
+        if not cfg.smoothing:
+            return r
+        if tr.smoother is None:
+            tr.smoother = ParamSmoother(cfg.smooth_min_cutoff_hz, cfg.smooth_beta_angle,
+                                        cfg.smooth_beta_transl, cfg.smooth_d_cutoff_hz)
+        x = tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9)
+        joints = self._real_joints(x, tr.side)
+        if np.any(joints[:, 2] <= 0):
+            return r
+        return replace(r, global_orient=x[0:3], pose=x[3:48], transl=x[48:51], joints=joints)
+
+    def _fit(self, prep: Prepared, owner: dict[int, _Track], intr: CameraIntrinsics, stamp: int,
+             results: list, t0: float) -> None:
         cfg = self.config
         sv = self.solver
-        idx_all = np.flatnonzero(prep.ok)
-        if len(idx_all) == 0:
+        if not owner:
             return
         targets = sv.targets(prep)
-        track = np.array([i for i in idx_all if prep.sides[i] in self._tracks], int)
-        new = np.array([i for i in idx_all if prep.sides[i] not in self._tracks], int)
-        out_x = {}
-        out_j = {}
-        out_state = {}
-        out_its = {}
+        track = np.array(sorted(i for i, t in owner.items() if not t.refit), int)
+        new = np.array(sorted(i for i, t in owner.items() if t.refit), int)
+        out_x, out_j, out_state, out_its = {}, {}, {}, {}
+        refitted: set[int] = set()
         if len(track):
-            x_prev = np.stack([self._tracks[prep.sides[i]].x for i in track])
+            # a hand back after misses starts from its prediction
+            x_prev = np.stack([self._predict_x(owner[i], stamp) if owner[i].missed else owner[i].x
+                               for i in track])
             if cfg.solver == "fast" and cfg.fast_predict > 0:
-                # constant-velocity prediction of the start point (orientation and translation only)
+                # constant-velocity warm start (orientation and translation only)
                 for n, i in enumerate(track):
-                    v = self._tracks[prep.sides[i]].velocity
-                    if v is not None and self._tracks[prep.sides[i]].missed == 0:
+                    v = owner[i].velocity
+                    if v is not None and owner[i].missed == 0:
                         x_prev[n, 0:3] += cfg.fast_predict * v[0:3]
                         x_prev[n, 48:51] += cfg.fast_predict * v[48:51]
             if cfg.solver == "fast":
-                lam = np.array([self._tracks[prep.sides[i]].lam for i in track])
-                o = fast.fast_track(sv.kin, sv.kb, prep, track, intr, cfg, targets, sv.reg_mean, x_prev, lam, sv.pinky)
+                lam = np.array([owner[i].lam for i in track])
+                o = fast.fast_track(sv.kin, sv.kb, prep, track, intr, cfg, targets, sv.reg_mean,
+                                    x_prev, lam, sv.pinky)
             else:
-                states = [self._tracks[prep.sides[i]].adam_state for i in track]
-                o = sv.adam.run(prep, track, intr, targets, x_prev, states, new=np.zeros(len(track), bool),
-                                schedule="track")
+                states = [owner[i].adam_state for i in track]
+                o = sv.adam.run(prep, track, intr, targets, x_prev, states,
+                                new=np.zeros(len(track), bool), schedule="track")
             for n, i in enumerate(track):
-                out_x[i], out_j[i], out_its[i], out_state[i] = o.x[n], o.joints[n], o.iterations[n], "tracking"
-                self._tracks[prep.sides[i]].lam = float(o.lam[n])
-            # drifted tracks are re-fitted from scratch; the better fit is kept
+                out_x[i], out_j[i], out_its[i], out_state[i] = (o.x[n], o.joints[n],
+                                                                o.iterations[n], "tracking")
+                owner[i].lam = float(o.lam[n])
+            # drifted tracks are re-fitted from scratch; the better fit is kept (and the id)
             rms = np.array([_rms(out_j[i], prep, i, intr) for i in track])
-            redo = track[rms > cfg.reinit_rms_px]
-            new = np.concatenate([new, redo]).astype(int)
+            new = np.concatenate([new, track[rms > cfg.reinit_rms_px]]).astype(int)
         if len(new):
             states = [dict() for _ in new]
             o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
             for n, i in enumerate(new):
+                tr = owner[i]
                 if not o.ok[n]:
                     if i not in out_x:
-                        side = prep.sides[i]
-                        results[i] = failed_result(side, o.messages[n] or "initialisation failed")
-                        self._tracks.pop(side, None)
+                        results[i] = failed_result(tr.side,
+                                                   o.messages[n] or "initialisation failed",
+                                                   tr.track_id)
                     continue
-                if i in out_x and _rms(out_j[i], prep, i, intr) <= _rms(o.joints[n], prep, i, intr):
+                if i in out_x and (_rms(out_j[i], prep, i, intr)
+                                   <= _rms(o.joints[n], prep, i, intr)):
                     out_its[i] += o.iterations[n]
                     continue
                 its_before = out_its.get(i, 0)
                 out_x[i], out_j[i], out_its[i] = o.x[n], o.joints[n], o.iterations[n] + its_before
-                out_state[i] = "new"
-                side = prep.sides[i]
-                self._tracks[side] = _Track(self._new_id(), o.x[n].copy(), float(o.lam[n]), stamp,
-                                            adam_state=states[n] if cfg.solver == "adam" else {})
+                out_state[i] = "new" if tr.track_id < 0 else "tracking"
+                refitted.add(i)
+                tr.lam = float(o.lam[n])
+                if cfg.solver == "adam":
+                    tr.adam_state = states[n]
         elapsed = (time.perf_counter() - t0) * 1e3
-        for i in out_x:
-            side = prep.sides[i]
-            tr = self._tracks.get(side)
-            if tr is None:
-                continue
-            tr.velocity = (out_x[i] - tr.x) if out_state.get(i) == "tracking" else None
-            tr.x, tr.last_stamp, tr.missed = out_x[i].copy(), stamp, 0
+        for i in [k for k in out_x]:
+            tr = owner[i]
             r = sv.result(prep, i, out_x[i], out_j[i], tr.track_id, out_state[i], out_its[i],
                           elapsed / max(len(out_x), 1), targets, intr)
             if r.ok and r.residual_2d_px > cfg.lost_rms_px:
                 r.ok, r.state = False, "lost"
-                r.message = f"2D residual {r.residual_2d_px:.1f} px above lost_rms_px={cfg.lost_rms_px}"
-                del self._tracks[side]
-            elif not r.ok:
-                del self._tracks[side]
-            results[i] = r
+                r.message = (
+                    f"2D residual {r.residual_2d_px:.1f} px above lost_rms_px={cfg.lost_rms_px}"
+                )
+            if not r.ok:
+                results[i] = r  # the caller turns it into a prediction (or drops the track)
+                continue
+            refit = i in refitted
+            if tr.track_id < 0:
+                tr.track_id = self._new_id()
+                r.track_id = tr.track_id
+            dt = (stamp - tr.last_stamp) * 1e-9
+            if not refit and dt > 0:
+                step = np.r_[out_x[i][0:3] - tr.x[0:3], out_x[i][48:51] - tr.x[48:51]] / dt
+                tr.rate = np.clip(0.5 * tr.rate + 0.5 * step, -_MAX_SPEED, _MAX_SPEED)
+            elif refit:
+                tr.rate = np.zeros(6)
+            tr.velocity = (out_x[i] - tr.x) if out_state[i] == "tracking" and not refit else None
+            tr.x, tr.last_stamp, tr.missed, tr.refit = out_x[i].copy(), stamp, 0, False
+            if refit and r.state == "tracking":
+                r.message = (
+                    r.message + "; " if r.message else ""
+                ) + "re-fitted from scratch (track kept)"
+            r.hand_scale, r.side_confidence = tr.hand_scale, tr.side_confidence
+            results[i] = self._smooth(tr, r, stamp)
+
+
+def _sigmoid(v: float) -> float:
+    return 1.0 / (1.0 + math.exp(-max(min(v, 50.0), -50.0)))
+
+
+def _image_keypoints(o: HandObservation) -> np.ndarray:
+    """(21, 2) image keypoints with non-finite entries zeroed (their weight is 0 after prepare)."""
+    q = np.asarray(o.keypoints_2d, dtype=np.float64).reshape(21, 2)
+    return np.where(np.isfinite(q), q, 0.0)
+
+
+def _hand_px(uv: np.ndarray) -> float:
+    """A hand's size in pixels: the diagonal of its keypoints' box (at least 10 px)."""
+    if len(uv) < 2:
+        return 10.0
+    return max(float(np.linalg.norm(uv.max(0) - uv.min(0))), 10.0)
+
+
+def _rms_uv(uv: np.ndarray, prep: Prepared, i: int, empty: float) -> float:
+    """RMS pixel distance of projected joints ``uv`` (21, 2) to observation ``i`` (or ``empty``)."""
+    w = prep.w2d[i] > 0
+    return float(np.sqrt(np.mean(np.sum((uv[w] - prep.obs[i][w]) ** 2, -1)))) if w.any() else empty
 
 
 def _rms(joints: np.ndarray, prep: Prepared, i: int, intr: CameraIntrinsics) -> float:
-    w = prep.w2d[i] > 0
     z = np.maximum(joints[:, 2], 1e-9)
-    uv = np.stack([intr.fx * joints[:, 0] / z + intr.cx, intr.fy * joints[:, 1] / z + intr.cy], -1)
-    return float(np.sqrt(np.mean(np.sum((uv[w] - prep.obs[i][w]) ** 2, -1)))) if w.any() else float("inf")
+    uv = intr.project(np.stack([joints[:, 0], joints[:, 1], z], -1))
+    return _rms_uv(uv, prep, i, float("inf"))
 
 
 def _side_of(o: object) -> HandSide:
