@@ -11,7 +11,7 @@ help:
 	@echo "make setup   - create $(VENV) and install everything (ROS 2 wheels, torch, opencv, mediapipe, the project + its messages)"
 	@echo "make setup-browser - Debian's chromium + chromium-driver for the annotation tool's browser test (run by setup)"
 	@echo "make test    - run the whole test suite"
-	@echo "make demo    - play the sample bag through the four nodes, record the outputs, evaluate"
+	@echo "make demo    - play the real and the synthetic sample bags through the four nodes, record, evaluate"
 	@echo "make bench   - run the quick benchmarks"
 
 $(PY):
@@ -45,6 +45,7 @@ test-fast:
 
 demo:
 	$(VENV)/bin/ego2hands demo
+	$(VENV)/bin/ego2hands demo --bag bags/sample
 
 bench:
 	$(VENV)/bin/ego2hands bench transport --quick
@@ -54,6 +55,7 @@ bench:
 
 sample-bag:
 	$(PY) bags/make_sample_bag.py
+	$(PY) bags/make_holoassist_bag.py
 
 clean:
 	rm -rf build *.egg-info .pytest_cache

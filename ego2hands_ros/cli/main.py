@@ -53,6 +53,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "bag": "ego2hands_ros.cli.eval_bag",
         "conversion": "ego2hands_ros.cli.eval_conversion",
         "stage3-input": "ego2hands_ros.cli.eval_stage3_input",
+        "video": "ego2hands_ros.cli.eval_video",
     },
     "run": {None: "ego2hands_ros.cli.run_pipeline"},
     "demo": {None: "ego2hands_ros.cli.demo"},
@@ -66,7 +67,7 @@ GROUP_HELP = {
     "annotate": "the annotation tool: a local web page to place joints, pose and fit hands, and save",
     "synth": "synthetic MANO3DHands data",
     "train": "train networks",
-    "eval": "evaluate stages and bags against ground truth",
+    "eval": "evaluate stages and bags against ground truth, and tracking stability on any clip",
     "run": "start the four pipeline nodes",
     "demo": "the main job: sample bag -> four nodes -> recorded outputs, summary and evaluation report",
 }
