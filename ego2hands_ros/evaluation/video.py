@@ -256,8 +256,7 @@ def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
             t0 = time.perf_counter()
             cans = predict_canonical(canon, poses, intr) if poses else []
             ms["canonical3d"] = (time.perf_counter() - t0) * 1e3
-            obs = [HandObservation(p.side, p.keypoints, p.confidence, c.joints, p.score)
-                   for p, c in zip(poses, cans)]
+            obs = [HandObservation.from_pose2d(p, c) for p, c in zip(poses, cans)]
             mp = [(HandSide(d.side), _wrist_px(d)) for d in dets]
             for on, tracker in trackers.items():
                 t0 = time.perf_counter()
