@@ -86,6 +86,13 @@ RULES: dict[str, dict[str, Rule]] = {
         "fast_stop_rel": Rule(range=(0.0, 1.0)), "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
         "fast_lambda0": Rule(range=(0.0, 1e6)), "fast_predict": Rule(range=(0.0, 1.0)),
         "supervised_prior": Rule(range=(0.0, 1e6)), "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
+        "max_hands": Rule(range=(1, 8)), "associate_gate": Rule(range=(0.0, 100.0)),
+        "duplicate_overlap": Rule(range=(0.0, 10.0)), "side_decay": Rule(range=(0.001, 1.0)),
+        "side_label_max": Rule(range=(0.0, 20.0)), "side_default_score": UNIT,
+        "side_position_weight": Rule(range=(0.0, 20.0)), "side_arm_weight": Rule(range=(0.0, 20.0)),
+        "side_hysteresis": Rule(range=(0.0, 1000.0)),
+        "smooth_min_cutoff_hz": Rule(range=(0.01, 100.0)), "smooth_beta_angle": Rule(range=(0.0, 1e4)),
+        "smooth_beta_transl": Rule(range=(0.0, 1e4)), "smooth_d_cutoff_hz": Rule(range=(0.01, 100.0)),
     },
 }
 
