@@ -227,7 +227,7 @@ def test_adam_converged_schedule_tracks_accurately(model, clean):
         assert _epe(r.joints, clean[1].joints_gt[r.side]) < 0.01
     assert min(r.iterations for r in rc) == sum(ManoFitConfig().adam_iters_convert)
     assert max(r.iterations for r in rp) < min(r.iterations for r in rc)
-    assert all(t.adam_state for t in conv._tracks.values())
+    assert all(t.adam_state for t in conv._tracks)
 
 
 def test_adam_schedule_is_checked():
