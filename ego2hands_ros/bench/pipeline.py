@@ -435,7 +435,7 @@ def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULT
 
 
 INPROCESS_STEPS = ("image_from_msg", "segmentation", "segmentation_msg", "pose2d", "poses2d_msg",
-                   "canonical3d", "canonical3d_msg", "manofit", "tracks_msg")
+                   "canonical3d", "canonical3d_msg", "manofit", "manofit_msgs")
 
 
 def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False) -> dict:
@@ -462,6 +462,7 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatma
     from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
     from ..core.pose2d import Pose2DConfig, create_pose_estimator
     from ..core.segmentation import SegmentationConfig, create_segmenter
+    from ..nodes.markers import hand_markers
 
     f = msgconv.RclpyFactory()
     seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
@@ -509,7 +510,9 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatma
         c_fit = timed("canonical3d_msg", lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)})
         obs = [HandObservation.from_pose2d(p, c_fit.get(p.side)) for p in p_fit]
         res = timed("manofit", lambda: tracker.update(obs, K, stamp))
-        timed("tracks_msg", lambda: msgconv.tracks_msg(f, hdr, res))
+        tracks = timed("manofit_msgs", lambda: msgconv.tracks_msg(f, hdr, res))
+        timed("manofit_msgs", lambda: (msgconv.tf_message(f, tracks, ""),
+                                       hand_markers(hdr, [r for r in res if r.ok], None)))
         total.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
         hands.append(sum(r.ok and r.state in ("new", "tracking") for r in res))
