@@ -47,10 +47,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--adam-sequences", type=int, default=1, help="sequences for the adam solvers")
     parser.add_argument("--sigma-px", type=float, nargs="+", default=None,
                         help="2D noise levels in pixels (default 2 4 6; quick 4)")
+    parser.add_argument("--stage3", choices=("network", "mediapipe"), default=None,
+                        help="whose measured 3D error the input gets (default: stage 3's default source)")
     parser.add_argument("--sigma-3d", type=float, default=None,
-                        help="3D canonical per-joint noise, key-bone units (default: the measured 0.105)")
+                        help="3D canonical per-joint noise, key-bone units (default: as measured, --stage3)")
     parser.add_argument("--rot-3d-deg", type=float, default=None,
-                        help="3D canonical rotation error per axis, degrees (default: the measured 9.2)")
+                        help="3D canonical rotation error per axis, degrees (default: as measured, --stage3)")
     parser.add_argument("--conversion-frames", type=int, default=None,
                         help="frames of single-image fits (conversion protocol; default 10, quick 3)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as the node)")
@@ -163,7 +165,7 @@ def run(args) -> int:
     from ..core.handmodel import default_hand_model
     from ..core.manofit import ManoFitConfig
     from ..core.manofit.adam import converged_config
-    from ..core.manofit.synthetic import RealisticNoise, model_with_shape, realistic_sequence
+    from ..core.manofit.synthetic import STAGE3_ERROR, RealisticNoise, model_with_shape, realistic_sequence
     from ..core.types import CameraIntrinsics
 
     levels = tuple(args.sigma_px) if args.sigma_px else ((HEADLINE_PX,) if args.quick else LEVELS)
@@ -186,8 +188,10 @@ def run(args) -> int:
     if any(not np.isfinite(s) or s < 0 for s in levels):
         raise InputError(f"--sigma-px must be finite and >= 0, got {list(levels)}")
     base = RealisticNoise()
-    sigma_3d = base.sigma_3d if args.sigma_3d is None else args.sigma_3d
-    rot_deg = base.rot_deg if args.rot_3d_deg is None else args.rot_3d_deg
+    stage3 = args.stage3 or _default_stage3_source()
+    sigma_3d, rot_deg = STAGE3_ERROR[stage3]
+    sigma_3d = sigma_3d if args.sigma_3d is None else args.sigma_3d
+    rot_deg = rot_deg if args.rot_3d_deg is None else args.rot_3d_deg
     if not (np.isfinite(sigma_3d) and sigma_3d >= 0 and np.isfinite(rot_deg) and rot_deg >= 0):
         raise InputError("--sigma-3d and --rot-3d-deg must be finite and >= 0")
     torch.set_num_threads(args.threads)
@@ -197,7 +201,8 @@ def run(args) -> int:
     out: dict = {
         "image": "640x480, hfov 70 deg", "torch_threads": args.threads, "levels_px": list(levels),
         "sequences": n_seq, "frames_per_sequence": n_frames, "adam_sequences": a_seq,
-        "adam_frames_per_sequence": a_frames, "sigma_3d": sigma_3d, "rot_3d_deg": rot_deg,
+        "adam_frames_per_sequence": a_frames, "stage3_error_of": stage3, "sigma_3d": sigma_3d,
+        "rot_3d_deg": rot_deg,
         "noise": {k: v for k, v in vars(base).items() if k not in ("sigma_px", "sigma_3d", "rot_deg")},
         "levels": {},
     }
@@ -271,6 +276,13 @@ def run(args) -> int:
     return 0
 
 
+def _default_stage3_source() -> str:
+    """The source stage 3 uses by default ('network' where the config has no choice of source)."""
+    from ..core.canonical3d import Canonical3DConfig
+
+    return str(getattr(Canonical3DConfig(), "source", "network"))
+
+
 def _targets(out: dict) -> dict:
     t = {
         f"fast EPE <= 1.5 cm at {out['headline_px']:g} px": bool(out["fast_epe_cm"] <= 1.5),
@@ -286,7 +298,8 @@ def _targets(out: dict) -> dict:
 
 def _print(out: dict) -> None:
     print(f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per sequence "
-          f"(fitted as shape 0), 3D input error sigma {out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg; "
+          f"(fitted as shape 0), 3D input error of stage 3's {out['stage3_error_of']} source (sigma "
+          f"{out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg); "
           f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, adam: {out['adam_sequences']} x "
           f"{out['adam_frames_per_sequence']} frames; every frame timed (none excluded)")
     cols = ("ms/frame", "CPU ms", "EPE cm", "med cm", "root cm", "s-al. cm", "fits/s", "failed", "re-init")

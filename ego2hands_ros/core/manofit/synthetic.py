@@ -106,6 +106,14 @@ def _canonical(j: np.ndarray) -> np.ndarray:
     return (j - j[MIDDLE_MCP]) / np.linalg.norm(j[WRIST] - j[MIDDLE_MCP])
 
 
+#: 3D input error (per-joint sigma in key bones, rotation sigma in degrees per axis) that reproduces the
+#: real stage 3 on ../shared/realdata3d/ge2019_dev (290 hands, MediaPipe 2D input), per stage-3 source:
+#: mean joint error / after the best rotation / rotation median: 'network' (the paper's network, ego
+#: weights) 0.306 / 0.248 key bones / 15.6 deg; 'mediapipe' (MediaPipe's world landmarks) 0.267 / 0.249 /
+#: 8.5 deg. (ge2019's skeleton differs a little from MANO's wrist and thumb base; that is in the figures.)
+STAGE3_ERROR: dict[str, tuple[float, float]] = {"network": (0.105, 9.2), "mediapipe": (0.103, 3.2)}
+
+
 @dataclass(frozen=True)
 class RealisticNoise:
     """The input errors of :func:`realistic_sequence` (defaults: see docs/manofit.md for their sources).
@@ -127,8 +135,8 @@ class RealisticNoise:
     occluded_confidence: float = 0.3
     drop_prob: float = 0.05
     hand_miss_prob: float = 0.02
-    sigma_3d: float = 0.105
-    rot_deg: float = 9.2
+    sigma_3d: float = STAGE3_ERROR["network"][0]
+    rot_deg: float = STAGE3_ERROR["network"][1]
     persistent: float = 0.5
     shape_std: float = 1.0
     shape_clip: float = 2.0
