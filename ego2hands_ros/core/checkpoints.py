@@ -18,18 +18,34 @@ from .errors import ModelLoadError
 _WRAPPER_KEYS = ("state_dict", "model_state_dict", "model", "net")
 
 
-def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]]":
-    """Load a checkpoint file. Returns (state_dict with 'module.' stripped, the outer dict's other entries)."""
+def torch_load(path: "str | Path") -> Any:
+    """``torch.load(path, weights_only=True)`` on the CPU; a file that is not a PyTorch checkpoint
+    (junk, truncated, a pickle with code in it) raises a one-line :class:`ModelLoadError`."""
+    import pickle
+
     import torch
 
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - pickle/zip/EOF errors of many kinds
+        text = str(err)
+        if isinstance(err, pickle.UnpicklingError) or "Weights only load failed" in text:
+            why = "not a PyTorch checkpoint, or one holding more than tensors (unpickling failed)"
+        else:
+            lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+            first = lines[0] if lines else type(err).__name__
+            why = f"not a readable PyTorch checkpoint, truncated or corrupt? ({first})"
+        raise ModelLoadError(f"cannot read weights file {path}: {why[:200]}. Is it a PyTorch "
+                             "state dict (saved with torch.save(model.state_dict(), ...))?") \
+            from err
+
+
+def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]]":
+    """Load a checkpoint file. Returns (state_dict with 'module.' stripped, the outer dict's other entries)."""
     p = Path(path).expanduser()
     if not p.is_file():
         raise ModelLoadError(f"weights file {p} does not exist: give the path of a .pth/.pt checkpoint")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as err:  # pickle/zip errors of many kinds
-        raise ModelLoadError(f"cannot read weights file {p}: {err}. Is it a PyTorch state dict (saved with "
-                             f"torch.save(model.state_dict(), ...))?") from err
+    obj = torch_load(p)
     extra: dict[str, Any] = {}
     if isinstance(obj, dict):
         for key in _WRAPPER_KEYS:

@@ -193,6 +193,15 @@ class StageNode(Node):
 
         return [dataclasses.replace(p, keypoints=dist.undistort(p.keypoints)) for p in poses]
 
+    def intrinsics_for(self, width: int, height: int):
+        """The newest CameraInfo's intrinsics (None before any), checked against the image size the
+        input was computed on (0 x 0: unknown, not checked); CalibrationError when they differ."""
+        K = self.intrinsics
+        if K is not None and width and (K.width, K.height) != (int(width), int(height)):
+            raise CalibrationError(f"CameraInfo is for {K.width}x{K.height} but the image is "
+                                   f"{width}x{height}: publish the CameraInfo of this camera")
+        return K
+
     def submit(self, *item: Any) -> None:
         """Hand the newest input to the worker; a still-waiting older one is dropped (counted)."""
         with self._lock:

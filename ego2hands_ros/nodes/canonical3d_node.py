@@ -42,9 +42,10 @@ class Canonical3DNode(StageNode):
             self.submit(msg)
 
     def process(self, msg: HandPoses2D) -> None:
+        K = self.intrinsics_for(msg.image_width, msg.image_height)
         heatmaps = self.cfg.input == "heatmaps"  # decoding 21x56x56 floats per hand costs: only if used
         poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=heatmaps)
-        hands = predict_canonical(self.estimator, self.undistorted(poses), self.intrinsics)
+        hands = predict_canonical(self.estimator, self.undistorted(poses), K)
         self.pub.publish(msgconv.canonical_msg(self.f, msgconv.copy_header(self.f, msg.header), hands))
         self.published(stamp_ns(msg.header))
 

@@ -19,7 +19,6 @@ from visualization_msgs.msg import MarkerArray
 from .. import msgconv
 from ..msgconv import stamp_ns
 from ..core.draw import draw_skeleton
-from ..core.errors import InputError
 from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ..core.types import HandSide
 from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, run_node
@@ -129,13 +128,10 @@ class ManoFitNode(StageNode):
 
     def process(self, p2d: HandPoses2D, can: HandPoses3DCanonical) -> None:
         stamp = stamp_ns(p2d.header)
-        K = self.intrinsics
+        K = self.intrinsics_for(p2d.image_width, p2d.image_height)
         if K is None:
             self.warn("no_camera_info", "no CameraInfo received yet on camera/camera_info")
             return
-        if (K.width, K.height) != (int(p2d.image_width), int(p2d.image_height)) and p2d.image_width:
-            raise InputError(f"CameraInfo is for {K.width}x{K.height} but the image is "
-                             f"{p2d.image_width}x{p2d.image_height}")
         poses = msgconv.poses2d_from_msg(p2d, with_heatmaps=False)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
         # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; nothing without one)

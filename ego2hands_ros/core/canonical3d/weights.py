@@ -22,6 +22,7 @@ from typing import Mapping
 
 import torch
 
+from ..checkpoints import torch_load
 from ..errors import ModelLoadError
 from .model import PAPER_NET, Canonical3DNet, Canonical3DNetConfig
 
@@ -112,10 +113,7 @@ def load_weights(path: "str | Path", expect: Canonical3DNetConfig | None = None)
     if not path.is_file():
         raise ModelLoadError(f"weights file {path} not found: pass an existing .pt file "
                              f"(train one with `ego2hands train canonical3d`)")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # noqa: BLE001 - any unpickling failure is a bad file
-        raise ModelLoadError(f"cannot read weights {path}: {err}") from err
+    obj = torch_load(path)
     if not isinstance(obj, Mapping):
         raise ModelLoadError(f"weights {path} hold a {type(obj).__name__}, expected a dict")
     if obj.get("format") == FORMAT:
