@@ -5,4 +5,4 @@
     weights: ""                 # checkpoint path; '' = the embedded default
     energy_threshold: 0.5       # tau for boxes from the energy map (networks)
     morph_kernel: 3
-    with_masks: true            # publish per-hand label masks
+    with_masks: false           # mediapipe: landmark-drawn masks (on for a 4-channel HRNet / display)

@@ -16,7 +16,7 @@ from ego2hands_ros.core.types import HandDetection, HandSide
 
 @pytest.fixture(scope="module")
 def mp_seg():
-    seg = create_segmenter(SegmentationConfig())
+    seg = create_segmenter(SegmentationConfig(with_masks=True))
     yield seg
     seg.close()
 
@@ -219,3 +219,15 @@ def test_training_data_errors(tmp_path):
     (tmp_path / "t").mkdir()
     with pytest.raises(InputError, match="_energy.png"):
         Ego2HandsComposer(tmp_path / "t", tmp_path)
+
+
+def test_mediapipe_masks_are_off_by_default(realdata):
+    """No default stage reads MediaPipe's landmark-drawn masks, so they are not drawn unless asked."""
+    seg = create_segmenter(SegmentationConfig())
+    try:
+        img = _rgb(realdata / "freihand" / "00017620.jpg")
+        dets = seg(img)
+    finally:
+        seg.close()
+    assert dets and all(d.mask is None and d.energy is None for d in dets)
+    assert all(d.keypoints is not None and d.world_landmarks is not None for d in dets)

@@ -7,6 +7,7 @@ The nodes run in-process (one per module, own rclpy context) with a feeder node 
 from __future__ import annotations
 
 import itertools
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,8 +70,22 @@ def raw_image(stamp: int, encoding: str = "rgb8", w: int = 64, h: int = 48, step
                  data=bytes(n))
 
 
+def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: float = 10.0) -> None:
+    """Wait until the node has no input pending and ``out_topic`` has been quiet for ``quiet_s``."""
+    t_end = time.monotonic() + timeout_s
+    last, since = h.count(out_topic), time.monotonic()
+    while time.monotonic() < t_end:
+        time.sleep(0.05)
+        n = h.count(out_topic)
+        if n != last or getattr(h.node, "_pending", None) is not None:
+            last, since = n, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+
+
 def expect_drop_then_alive(h: NodeHarness, out_topic: str, reason: str, send_bad, send_good) -> None:
     """send_bad() must add exactly one count to ``reason`` and publish nothing; send_good() must publish."""
+    _settle(h, out_topic)  # a late output of an earlier test must not count as this test's
     before = dict(h.node.counts)
     n_out = h.count(out_topic)
     send_bad()

@@ -43,7 +43,9 @@ class SegmentationConfig:
     box_margin: float = 0.15  # landmark box grown by this fraction of its longer side
     mask_finger_width: float = 0.22  # landmark-mask capsule width / hand size
     mask_dilate: float = 0.06  # landmark-mask dilation / hand size
-    with_masks: bool = True  # draw per-hand masks and energies (mediapipe); off saves ~1 ms/hand
+    # mediapipe: draw approximate per-hand masks/energies from the landmarks (~3 ms per two-hand
+    # frame). Off by default: no default stage reads them; turn on for a 4-channel HRNet or for display
+    with_masks: bool = False
     duplicate_side: str = "reassign"  # two hands with one label: 'reassign' the weaker one, or 'drop' it
     # Networks
     input_height: int = 288
