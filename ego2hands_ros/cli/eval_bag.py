@@ -35,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--pose-weights", default=None)
     g.add_argument("--canonical-weights", default=None, help="3D canonical weights (default: the committed 'ego')")
     g.add_argument("--view", default="ego", choices=("ego", "third"), help="3D canonical model view")
+    g.add_argument("--canonical-source", default=None, choices=("network", "mediapipe", "fused"),
+                   help="stage-3 source (default: Canonical3DConfig's)")
     g.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     t = parser.add_argument_group("thresholds (PCK ranges)")
     t.add_argument("--pck2d-max", type=float, default=20.0, help="2D PCK range 0..this px")
@@ -56,7 +58,9 @@ def _pipeline_configs(args: argparse.Namespace):
 
     return (SegmentationConfig(backend=args.seg_backend, weights=args.seg_weights, num_threads=args.threads),
             Pose2DConfig(backend=args.pose_backend, weights=args.pose_weights, num_threads=args.threads),
-            Canonical3DConfig(weights=args.canonical_weights, view=args.view, num_threads=args.threads))
+            Canonical3DConfig(weights=args.canonical_weights, view=args.view,
+                              num_threads=args.threads,
+                              **({"source": args.canonical_source} if args.canonical_source else {})))
 
 
 def expand_bags(paths: list[str]) -> list[str]:

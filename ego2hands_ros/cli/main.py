@@ -54,6 +54,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "conversion": "ego2hands_ros.cli.eval_conversion",
         "stage3-input": "ego2hands_ros.cli.eval_stage3_input",
         "video": "ego2hands_ros.cli.eval_video",
+        "real3d": "ego2hands_ros.cli.eval_real3d",
     },
     "run": {None: "ego2hands_ros.cli.run_pipeline"},
     "demo": {None: "ego2hands_ros.cli.demo"},

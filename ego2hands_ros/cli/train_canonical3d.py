@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+from dataclasses import replace
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="weights to write at the end (default ego2hands_ros/weights/canonical3d_<view>.pt)")
     parser.add_argument("--no-resume", action="store_true", help="start over even if a checkpoint exists")
+    parser.add_argument("--init", type=Path, default=None,
+                        help="start from these weights (fine-tuning; same network shape)")
+    parser.add_argument("--warmup", type=int, default=d.warmup,
+                        help=f"warm-up steps (default {d.warmup})")
+    parser.add_argument("--noise-px", type=float, default=d.aug.noise_px,
+                        help=f"2D keypoint noise std, 56x56 map pixels (default {d.aug.noise_px})")
+    parser.add_argument("--outlier-prob", type=float, default=d.aug.outlier_prob,
+                        help="per-joint chance of an extra large 2D error (default 0)")
+    parser.add_argument("--outlier-px", type=float, default=d.aug.outlier_px,
+                        help="std of that extra error, map pixels (default 0)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     parser.add_argument("--eval-n", type=int, default=5000,
                         help="held-out poses scored at the end and stored in the weights' metadata (0: skip)")
@@ -47,10 +58,20 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--widths must be 4 comma-separated integers, got {args.widths!r}") from err
     if len(widths) != 4 or min(widths) <= 0:
         raise InputError(f"--widths must be 4 positive integers, got {args.widths!r}")
+    for name, v in (("--noise-px", args.noise_px), ("--outlier-px", args.outlier_px)):
+        if not v >= 0:
+            raise InputError(f"{name} must be >= 0, got {v}")
+    if not 0 <= args.outlier_prob <= 1:
+        raise InputError(f"--outlier-prob must be in [0, 1], got {args.outlier_prob}")
+    if args.init is not None and not args.init.is_file():
+        raise InputError(f"--init {args.init} does not exist")
     torch.set_num_threads(max(1, args.threads))
     net = Canonical3DNetConfig(widths=widths, fc_width=args.fc_width)
+    aug = replace(TrainConfig().aug, noise_px=args.noise_px, outlier_prob=args.outlier_prob,
+                  outlier_px=args.outlier_px)
     cfg = TrainConfig(view=args.view, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                      net=net)
+                      warmup=args.warmup, net=net, aug=aug,
+                      init=str(args.init) if args.init else None)
     workdir = args.workdir or Path("runs") / f"canonical3d_{args.view}"
     out = args.out or default_weights_path(args.view)
     command = "ego2hands " + " ".join(shlex.quote(a) for a in sys.argv[1:])

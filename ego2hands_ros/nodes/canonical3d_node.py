@@ -1,9 +1,11 @@
 """Stage 3 node: HandPoses2D -> HandPoses3DCanonical (root-relative, key-bone-normalised joints).
 
 Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays); publishes
-``hands/canonical3d``. The network input is re-rendered from the
-2D keypoints mapped into each hand's 56x56 heatmap frame (as the authors' code does); heatmaps in the
-message are validated but not needed. Parameters: fields of
+``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried on the 2D
+poses (``mediapipe``, the default), the paper's network, whose input is re-rendered from the 2D
+keypoints mapped into each hand's 56x56 heatmap frame as the authors' code does (``network``; also
+every hand without world landmarks), or a blend (``fused``); each output hand's ``source`` says which
+it got. Heatmaps in the message are validated but not needed. Parameters: fields of
 :class:`~ego2hands_ros.core.canonical3d.Canonical3DConfig`.
 """
 
@@ -33,7 +35,7 @@ class Canonical3DNode(StageNode):
         self.get_logger().info(f"canonical3d ready ({self.estimator.weights_path})")
 
     def apply_config(self, cfg: Canonical3DConfig) -> None:
-        """A run-time parameter change (only min_confidence is writable): the estimator with the new config."""
+        """A run-time parameter change (min_confidence, source): the estimator, new config."""
         self.estimator = Canonical3DEstimator(cfg)
         self.cfg = cfg
 

@@ -72,6 +72,7 @@ RULES: dict[str, dict[str, Rule]] = {
     "Canonical3DConfig": {
         "weights": RO, "view": Rule(choices=("ego", "third"), read_only=True), "device": RO, "fuse": RO,
         "num_threads": THREADS, "min_confidence": UNIT, "input": Rule(choices=("keypoints", "heatmaps")),
+        "source": Rule(choices=("network", "mediapipe", "fused")),
     },
     "ManoFitConfig": {
         "solver": Rule(choices=("fast", "adam")),

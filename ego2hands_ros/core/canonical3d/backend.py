@@ -29,6 +29,7 @@ from ..geometry.heatmaps import (CANONICAL_SIGMA, HEATMAP_SIZE, decode_heatmaps,
 from ..joints import NUM_KEYPOINTS
 from .model import Canonical3DNet, normalise_canonical
 from .weights import VIEWS, default_weights_path, load_weights
+from .world import SOURCES
 
 #: What stage 3 can be fed (Canonical3DConfig.input).
 INPUTS = ("keypoints", "heatmaps")
@@ -43,6 +44,10 @@ class Canonical3DConfig:
     device: torch device string.
     min_confidence: keypoints at or below this confidence (or heatmap peak) are treated as missing.
     num_threads: torch intra-op threads to use (None: leave torch's setting).
+    source: 'network' (the paper's network on re-rendered 2D heatmaps), 'mediapipe' (MediaPipe's
+        world landmarks, normalised; hands without them fall back to the network) or 'fused'
+        (per-joint blend of both); see :mod:`.world` and docs/canonical3d.md for the measurement
+        behind the default.
     """
 
     weights: "str | None" = None
@@ -55,6 +60,7 @@ class Canonical3DConfig:
     # accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps' (decode the
     # heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps true)
     input: str = "keypoints"
+    source: str = "mediapipe"  # 'network', 'mediapipe' (MediaPipe world landmarks) or 'fused' (blend)
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
@@ -94,6 +100,8 @@ class Canonical3DEstimator:
             raise InputError(f"unknown view {config.view!r}: expected one of {VIEWS}")
         if config.input not in INPUTS:
             raise InputError(f"unknown input {config.input!r}: expected one of {INPUTS}")
+        if config.source not in SOURCES:
+            raise InputError(f"unknown source {config.source!r}: expected one of {SOURCES}")
         self.config = config
         if config.num_threads:
             torch.set_num_threads(int(config.num_threads))

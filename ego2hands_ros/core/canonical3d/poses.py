@@ -16,6 +16,7 @@ from ..errors import InputError
 from ..geometry.crop import crop_centres, heatmap_crop
 from ..types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide
 from .backend import Canonical3DEstimator
+from .world import SOURCES, canonical_from_world, fuse, world_is_usable
 
 #: Crop scale used when a HandPose2D has no crop transform (same as stage 2's default).
 FALLBACK_CROP_SCALE = 1.25
@@ -47,23 +48,57 @@ def heatmap_frame(pose: HandPose2D,
 
 
 def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
-                      intrinsics: CameraIntrinsics | None = None) -> list[HandPose3DCanonical]:
-    """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the axis."""
+                      intrinsics: CameraIntrinsics | None = None, source: str | None = None
+                      ) -> list[HandPose3DCanonical]:
+    """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the
+    axis.
+
+    ``source`` (default: the estimator's ``config.source``) picks what gives the joints; a hand
+    without usable MediaPipe world landmarks gets the network's joints under every source, and each
+    result's ``source`` says which one it got.
+    """
+    src = source or estimator.config.source
+    return predict_canonical_sources(estimator, poses, intrinsics, (src,))[src]
+
+
+def predict_canonical_sources(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
+                              intrinsics: CameraIntrinsics | None, sources: Sequence[str] = SOURCES
+                              ) -> dict[str, list[HandPose3DCanonical]]:
+    """:func:`predict_canonical` for several sources at once (the network runs once):
+    {source: hands}."""
+    bad = [s for s in sources if s not in SOURCES]
+    if bad:
+        raise InputError(f"unknown source {bad[0]!r}: expected one of {SOURCES}")
     if not poses:
-        return []
+        return {s: [] for s in sources}
+    has_world = [world_is_usable(p.world_landmarks) for p in poses]
     frames = [heatmap_frame(p) for p in poses]
-    uv = np.stack([f[0] for f in frames])
-    conf = np.stack([np.asarray(p.confidence, float) for p in poses])
-    is_left = np.array([HandSide(p.side) == HandSide.LEFT for p in poses])
     ray = None
     if intrinsics is not None:
         ray = intrinsics.rays(crop_centres(np.stack([f[1] for f in frames])))
-    if estimator.config.input == "heatmaps":
-        if any(p.heatmaps is None for p in poses):
-            raise InputError("stage 3 input is 'heatmaps' but a hand has none: publish them "
-                             "(pose2d_node publish_heatmaps:=true) or use input 'keypoints'")
-        joints = estimator.predict_from_heatmaps(np.stack([p.heatmaps for p in poses]), is_left,
-                                                 mirrored=True, ray=ray)
-    else:
-        joints = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
-    return [HandPose3DCanonical(p.side, j, np.asarray(p.confidence, float)) for p, j in zip(poses, joints)]
+    net = None
+    if any(s != "mediapipe" for s in sources) or not all(has_world):
+        conf = np.stack([np.asarray(p.confidence, float) for p in poses])
+        is_left = np.array([HandSide(p.side) == HandSide.LEFT for p in poses])
+        if estimator.config.input == "heatmaps":
+            if any(p.heatmaps is None for p in poses):
+                raise InputError("stage 3 input is 'heatmaps' but a hand has none: publish them "
+                                 "(pose2d_node publish_heatmaps:=true) or use input 'keypoints'")
+            net = estimator.predict_from_heatmaps(np.stack([p.heatmaps for p in poses]), is_left,
+                                                  mirrored=True, ray=ray)
+        else:
+            uv = np.stack([f[0] for f in frames])
+            net = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
+    out: dict[str, list[HandPose3DCanonical]] = {}
+    for s in sources:
+        hands = []
+        for i, p in enumerate(poses):
+            conf_i = np.asarray(p.confidence, float)
+            if s == "network" or not has_world[i]:
+                hands.append(HandPose3DCanonical(p.side, net[i], conf_i, source="network"))
+                continue
+            mp = canonical_from_world(p.world_landmarks, None if ray is None else ray[i:i + 1])
+            j = mp[0] if s == "mediapipe" else fuse(net[i:i + 1], mp)[0]
+            hands.append(HandPose3DCanonical(p.side, j, conf_i, source=s))
+        out[s] = hands
+    return out

@@ -11,7 +11,8 @@ code re-renders them from decoded 2D keypoints). Training data is therefore made
    (``scale`` uniform in ``crop_scale``), its centre shifted by up to ``crop_shift`` of the side (the
    detector's box jitter); keypoints are mapped to 56x56 heatmap pixels as in
    :func:`~ego2hands_ros.core.geometry.crop.square_crop_transform` (crop centre at pixel 28);
-4. Gaussian keypoint noise (``noise_px`` std in heatmap pixels, standing in for stage-2 errors) and
+4. Gaussian keypoint noise (``noise_px`` std in heatmap pixels, standing in for stage-2 errors),
+   optional per-joint outliers (``outlier_prob``, ``outlier_px``: the heavy tail of real 2D errors) and
    dropped (occluded / undetected) joints, whose maps are all zero;
 5. Gaussians rendered with :func:`~ego2hands_ros.core.geometry.heatmaps.render_heatmaps_torch`.
 
@@ -48,6 +49,8 @@ class HeatmapAugConfig:
     noise_prob: float = 1.0  # fraction of samples that get keypoint noise
     drop_prob: float = 0.3  # fraction of samples with dropped joints
     max_drop: int = 3  # a sample with drops loses 1..max_drop random joints (never joint 0 or 9)
+    outlier_prob: float = 0.0  # per joint: chance of an extra large error (real 2D errors' tail)
+    outlier_px: float = 0.0  # std of that extra error (pixels of the 56x56 map)
 
 
 #: The clean setting: crop at 1.5x the keypoint box, no jitter, noise or drops.
@@ -130,6 +133,10 @@ def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generato
     if cfg.noise_px > 0 and cfg.noise_prob > 0:
         noisy = (torch.rand(b, generator=g) < cfg.noise_prob).float()[:, None, None]
         uv = uv + torch.randn(b, NUM_KEYPOINTS, 2, generator=g) * cfg.noise_px * noisy
+    # drawn only when set, so that older runs keep their batches
+    if cfg.outlier_prob > 0 and cfg.outlier_px > 0:
+        hit = (torch.rand(b, NUM_KEYPOINTS, generator=g) < cfg.outlier_prob).float()[..., None]
+        uv = uv + torch.randn(b, NUM_KEYPOINTS, 2, generator=g) * cfg.outlier_px * hit
     visible = torch.ones(b, NUM_KEYPOINTS, dtype=torch.bool)
     if cfg.drop_prob > 0 and cfg.max_drop > 0:
         has = torch.rand(b, generator=g) < cfg.drop_prob

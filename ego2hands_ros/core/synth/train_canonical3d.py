@@ -51,6 +51,7 @@ class TrainConfig:
     ckpt_every: int = 250
     net: Canonical3DNetConfig = DEFAULT_NET
     aug: HeatmapAugConfig = field(default_factory=HeatmapAugConfig)
+    init: str | None = None  # weights to start from (fine-tuning); None = random initialisation
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -100,6 +101,14 @@ def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_j
     ckpt_path = workdir / "ckpt_last.pt"
     torch.manual_seed(cfg.seed)
     net = Canonical3DNet(cfg.net)
+    if cfg.init:
+        from ..canonical3d.weights import load_weights
+
+        start, _ = load_weights(cfg.init)
+        if start.config != cfg.net:
+            raise ModelLoadError(f"--init {cfg.init} has the network shape {start.config}, the run "
+                                 f"asks for {cfg.net}: give matching --widths / --fc-width")
+        net.load_state_dict(start.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: _lr_factor(s, cfg))
     step, losses, prev_wall = 0, [], 0.0

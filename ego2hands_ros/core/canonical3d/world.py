@@ -1,0 +1,97 @@
+"""MediaPipe world landmarks as a stage-3 source, and their fusion with the network's poses.
+
+MediaPipe's landmark model regresses, with every hand it finds, 21 "world" landmarks in metres
+around the hand's centre. Their axes, checked against the 3D ground truth of ge2019_dev (290 real
+left hands; see docs/canonical3d.md): camera-aligned (x right, y down, z forward; per-axis
+correlation with the ground truth 0.97 / 0.98 / 0.82), the real (unmirrored) geometry of the hand's
+side, so a left hand is not mirrored. :func:`canonical_from_world` centres them on the middle MCP
+and divides by their key bone, which is the canonical frame of stage 3.
+
+``fused`` combines the two sources joint by joint: ``normalise(w_j * mediapipe_j + (1 - w_j) *
+network_j)``, with the weights measured on real data (:data:`FUSED_WEIGHTS`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS
+
+SOURCES = ("network", "mediapipe", "fused")
+
+#: Weight of MediaPipe's joint in the ``fused`` source, per joint (21 order): one value for all,
+#: chosen on real data (per-joint weights did not generalise; see docs/canonical3d.md).
+FUSED_WEIGHTS: tuple[float, ...] = (0.7,) * NUM_KEYPOINTS
+
+
+def _normalise(j: np.ndarray) -> np.ndarray:
+    centred = j - j[:, MIDDLE_MCP : MIDDLE_MCP + 1]
+    key = np.linalg.norm(j[:, KEY_BONE[1]] - j[:, KEY_BONE[0]], axis=-1)
+    return centred / np.maximum(key, 1e-9)[:, None, None]
+
+
+def world_is_usable(world: np.ndarray | None) -> bool:
+    """True for a finite (21, 3) array with a non-degenerate key bone."""
+    if world is None:
+        return False
+    w = np.asarray(world, float)
+    if w.shape != (NUM_KEYPOINTS, 3) or not np.all(np.isfinite(w)):
+        return False
+    return bool(np.linalg.norm(w[KEY_BONE[1]] - w[KEY_BONE[0]]) > 1e-6)
+
+
+def canonical_from_world(world: np.ndarray, ray: np.ndarray | None = None) -> np.ndarray:
+    """(B, 21, 3) or (21, 3) MediaPipe world landmarks (m) -> (B, 21, 3) float32 canonical joints.
+
+    ``ray`` (B, 3): the viewing ray through the hand crop's centre (camera frame). MediaPipe's
+    landmark model sees the hand in a crop, as the network does, so its pose is rotated from the
+    crop's viewing frame to camera axes with it (measured on ge2019_dev: root-relative error 18.6
+    -> 18.0 mm); None keeps the axes as they are.
+
+    Raises:
+        InputError: wrong shape, NaN/inf values or a zero key bone.
+    """
+    w = np.asarray(world, float)
+    if w.ndim == 2:
+        w = w[None]
+    if w.ndim != 3 or w.shape[1:] != (NUM_KEYPOINTS, 3):
+        raise InputError(f"world landmarks must be (B, 21, 3), got {np.asarray(world).shape}")
+    if not all(world_is_usable(x) for x in w):
+        raise InputError("world landmarks contain NaN/inf or have a zero wrist -> middle-MCP bone")
+    out = _normalise(w)
+    if ray is not None:
+        r = np.asarray(ray, float).reshape(-1, 3)
+        if r.shape[0] != out.shape[0] or not np.all(np.isfinite(r)) or np.any(r[:, 2] <= 0):
+            raise InputError(
+                f"ray must be (B, 3) finite with z > 0 for B={out.shape[0]}, got {np.shape(ray)}"
+            )
+        out = np.einsum("bij,bkj->bki", ray_rotation_np(r), out)
+    return out.astype(np.float32)
+
+
+def ray_rotation_np(ray: np.ndarray) -> np.ndarray:
+    """(B, 3) rays -> (B, 3, 3) rotations taking the optical axis onto each ray (numpy front of
+    :func:`~ego2hands_ros.core.camera.ray_rotation`)."""
+    import torch
+
+    from ..camera import ray_rotation
+
+    return ray_rotation(torch.as_tensor(np.asarray(ray, float).reshape(-1, 3))).numpy()
+
+
+def fuse(
+    network: np.ndarray,
+    mediapipe: np.ndarray,
+    weights: tuple[float, ...] | np.ndarray = FUSED_WEIGHTS,
+) -> np.ndarray:
+    """Per-joint blend of two (B, 21, 3) canonical poses, renormalised (middle MCP at 0, key
+    bone 1)."""
+    w = np.asarray(weights, float).reshape(1, -1, 1)
+    if w.shape[1] != NUM_KEYPOINTS:
+        raise InputError(f"fused weights must have 21 values, got {w.shape[1]}")
+    out = w * np.asarray(mediapipe, float) + (1.0 - w) * np.asarray(network, float)
+    return _normalise(out).astype(np.float32)
+
+
+__all__ = ["SOURCES", "FUSED_WEIGHTS", "world_is_usable", "canonical_from_world", "fuse"]
