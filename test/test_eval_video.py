@@ -74,7 +74,7 @@ def _rec(n: int, hands: list[tuple[HandSide, int, float]]) -> FrameRecord:
     tracked = [(s, tid, "tracking", np.array([x / 1000, 0.0, 0.5]), np.array([x, 100.0]))
                for s, tid, x in hands]
     mp = [(s, np.array([x, 100.0])) for s, _, x in hands]
-    return FrameRecord(n, mp, tracked, {"tracks": 1.0})
+    return FrameRecord(n, mp, tracked, {"tracks": 1.0}, {"tracks": 1.0})
 
 
 def test_metric_definitions() -> None:

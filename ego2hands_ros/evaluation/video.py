@@ -18,6 +18,8 @@ Definitions (all per clip):
   whose side differs is a swap (a track changing side, or a hand handed to a track of the other
   side). The same for MediaPipe's labels gives ``mediapipe_side_swaps``. ``id_switches``: pairs
   whose track id differs.
+- ``ms_per_frame`` / ``cpu_ms_per_frame``: medians per stage of the wall time and of the process's
+  CPU time (all threads; steadier than wall time on a shared machine).
 - ``jitter_mm``: RMS over all tracks of the 3D wrist's second difference
   ``|w[t] - (w[t-1] + w[t+1]) / 2|`` (a high-pass that ignores constant-velocity motion), on runs
   of three consecutive measured frames of one track; ``jitter_mm_unsmoothed`` with the smoothing
@@ -27,6 +29,7 @@ Definitions (all per clip):
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Iterator
@@ -180,7 +183,17 @@ class FrameRecord:
     mediapipe: list[tuple[HandSide, np.ndarray]]       # (label, (2,) wrist px)
     # side, id, state, wrist (3,) metres, wrist (2,) px
     tracked: list[tuple[HandSide, int, str, np.ndarray, np.ndarray]]
-    ms: dict[str, float]
+    ms: dict[str, float]                                  # wall time per stage
+    cpu_ms: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
+
+
+@contextmanager
+def _timed(stage: str, wall: dict[str, float], cpu: dict[str, float]) -> Iterator[None]:
+    """Put the block's wall and process-CPU milliseconds in ``wall[stage]`` and ``cpu[stage]``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    yield
+    wall[stage] = (time.perf_counter() - t0) * 1e3
+    cpu[stage] = (time.process_time() - c0) * 1e3
 
 
 @dataclass
@@ -205,6 +218,7 @@ class VideoReport:
     jitter_mm_unsmoothed: "float | None"
     smoothing_latency_ms: dict[str, float]
     ms_per_frame: dict[str, float]
+    cpu_ms_per_frame: dict[str, float]
     intrinsics: dict[str, float]
     notes: list[str] = field(default_factory=list)
 
@@ -246,25 +260,23 @@ def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
                 raise InputError(f"{src.name}: CameraInfo is {intr.width}x{intr.height} but the "
                                  f"images are {img.shape[1]}x{img.shape[0]}")
             size = (img.shape[1], img.shape[0])
-            ms = {}
-            t0 = time.perf_counter()
-            dets = seg(img, stamp)
-            ms["segmentation"] = (time.perf_counter() - t0) * 1e3
-            t0 = time.perf_counter()
-            poses = pose(img, dets) if dets else []
-            ms["poses2d"] = (time.perf_counter() - t0) * 1e3
-            t0 = time.perf_counter()
-            cans = predict_canonical(canon, poses, intr) if poses else []
-            ms["canonical3d"] = (time.perf_counter() - t0) * 1e3
+            ms: dict[str, float] = {}
+            cpu: dict[str, float] = {}
+            with _timed("segmentation", ms, cpu):
+                dets = seg(img, stamp)
+            with _timed("poses2d", ms, cpu):
+                poses = pose(img, dets) if dets else []
+            with _timed("canonical3d", ms, cpu):
+                cans = predict_canonical(canon, poses, intr) if poses else []
             obs = [HandObservation.from_pose2d(p, c) for p, c in zip(poses, cans)]
             mp = [(HandSide(d.side), _wrist_px(d)) for d in dets]
             for on, tracker in trackers.items():
-                t0 = time.perf_counter()
-                res = tracker.update(obs, intr, stamp)
-                tms = (time.perf_counter() - t0) * 1e3
+                tms, tcpu = dict(ms), dict(cpu)
+                with _timed("tracks", tms, tcpu):
+                    res = tracker.update(obs, intr, stamp)
                 tracked = [(HandSide(r.side), int(r.track_id), r.state, r.joints[0].copy(),
                             intr.project(r.joints[0])) for r in res if r.ok]
-                records[on].append(FrameRecord(stamp, mp, tracked, {**ms, "tracks": tms}))
+                records[on].append(FrameRecord(stamp, mp, tracked, tms, tcpu))
             if bar is not None:
                 bar.update(1)
     finally:
@@ -358,9 +370,12 @@ def _report(src: Frames, recs: list[FrameRecord], recs_other: list[FrameRecord],
     mp_swaps, _ = pair_changes([[(s, 0, px) for s, px in r.mediapipe] for r in recs])
     on = cfg.smoothing
     jit = {on: _jitter_mm(recs), not on: _jitter_mm(recs_other) if recs_other else None}
-    ms = {k: float(np.median([r.ms[k] for r in recs])) for k in recs[0].ms}
-    if ms:
-        ms["total"] = float(np.median([sum(r.ms.values()) for r in recs]))
+    def medians(get) -> dict[str, float]:
+        out = {k: float(np.median([get(r)[k] for r in recs])) for k in get(recs[0])}
+        if out:
+            out["total"] = float(np.median([sum(get(r).values()) for r in recs]))
+        return {k: round(v, 2) for k, v in out.items()}
+
     lat = {f"{v:g} m/s": 1e3 * one_euro_lag_s(v, cfg.smooth_min_cutoff_hz, cfg.smooth_beta_transl)
            for v in (0.0, 0.1, 0.3)}
     after = slice(first, None) if first is not None else slice(0, 0)
@@ -376,7 +391,7 @@ def _report(src: Frames, recs: list[FrameRecord], recs_other: list[FrameRecord],
         id_switches=int(id_switches),
         track_ids=len({h[1] for r in recs for h in r.tracked}),
         jitter_mm=jit[True], jitter_mm_unsmoothed=jit[False], smoothing_latency_ms=lat,
-        ms_per_frame={k: round(v, 2) for k, v in ms.items()},
+        ms_per_frame=medians(lambda r: r.ms), cpu_ms_per_frame=medians(lambda r: r.cpu_ms),
         intrinsics={"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy},
         notes=list(src.notes))
 
@@ -435,8 +450,9 @@ def format_report(r: VideoReport) -> str:
         + ", ".join(f"{v:.0f} ms at {k}" for k, v in r.smoothing_latency_ms.items()) + ")",
     ]
     if r.ms_per_frame:
-        lines.append("  ms per frame (median): "
-                     + ", ".join(f"{k} {v:.1f}" for k, v in r.ms_per_frame.items()))
+        lines.append("  ms per frame (median, wall / process CPU): " + ", ".join(
+            f"{k} {v:.1f} / {r.cpu_ms_per_frame.get(k, float('nan')):.1f}"
+            for k, v in r.ms_per_frame.items()))
     lines += [f"  note: {n}" for n in r.notes]
     return "\n".join(lines)
 

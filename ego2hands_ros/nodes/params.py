@@ -87,6 +87,7 @@ RULES: dict[str, dict[str, Rule]] = {
         "fast_stop_rel": Rule(range=(0.0, 1.0)), "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
         "fast_lambda0": Rule(range=(0.0, 1e6)), "fast_predict": Rule(range=(0.0, 1.0)),
         "supervised_prior": Rule(range=(0.0, 1e6)), "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
+        "reinit_relative": Rule(range=(0.0, 100.0)), "lost_rms_rel": Rule(range=(0.0, 10.0)),
         "max_hands": Rule(range=(1, 8)), "associate_gate": Rule(range=(0.0, 100.0)),
         "duplicate_overlap": Rule(range=(0.0, 10.0)), "side_decay": Rule(range=(0.001, 1.0)),
         "side_label_max": Rule(range=(0.0, 20.0)), "side_default_score": UNIT,

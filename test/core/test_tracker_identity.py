@@ -177,7 +177,7 @@ def test_crossing_hands_keep_their_ids(model):
 
 def test_refit_keeps_the_id(model, seq):
     # every tracked frame is also fitted from scratch (and the better one kept): ids never change
-    out = _run(HandTracker(model, ManoFitConfig(reinit_rms_px=0.0)), seq[:10])
+    out = _run(HandTracker(model, ManoFitConfig(reinit_rms_px=0.0, reinit_relative=0.0)), seq[:10])
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
     assert all(per[s].state == "tracking" for per in out[1:] for s in (L, R))
 
@@ -227,3 +227,14 @@ def test_param_smoother_handles_the_axis_angle_wrap():
         outs.append(s(x, n / 30)[0:3])
     # the smoothed rotation stays near the z-axis half turn (no flip through the identity)
     assert all(abs(np.linalg.norm(o) - np.pi) < 0.1 for o in outs)
+
+
+def test_lost_threshold_scales_with_the_hand_size(model):
+    """A big hand (long focal length) with 12 px keypoint noise fits with ~17 px RMS: above the 15 px
+    of lost_rms_px, but a small fraction of its ~350 px size, so it stays tracked."""
+    zoom = CameraIntrinsics(1500.0, 1500.0, 320.0, 240.0, 640, 480)
+    frames = two_hand_sequence(model, 8, zoom, seed=1, sigma_px=12.0, sigma_3d=0.05, amplitude=0.2)
+    for rel, lost_expected in ((ManoFitConfig().lost_rms_rel, False), (0.0, True)):
+        tr = HandTracker(model, ManoFitConfig(lost_rms_rel=rel))
+        states = [r.state for f in frames for r in tr.update(f.observations, zoom, f.stamp_ns)]
+        assert ("lost" in states or "predicted" in states) == lost_expected, states

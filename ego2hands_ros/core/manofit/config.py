@@ -27,7 +27,9 @@ class ManoFitConfig:
     max_depth_m: float = 10.0
     # --- tracking
     lost_rms_px: float = 15.0           # 2D RMS residual above this after fitting -> track lost
+    lost_rms_rel: float = 0.08          # ... or above this fraction of the hand's size (box diagonal), if larger
     reinit_rms_px: float = 6.0          # above this a tracked hand is also re-fitted from scratch, best kept
+    reinit_relative: float = 1.5        # ... when also above this times the track's running 2D RMS
     max_missed_frames: int = 3          # a hand unseen for more frames than this loses its track; up to
                                         # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0              # a longer gap between stamps (or a stamp going back) restarts tracks

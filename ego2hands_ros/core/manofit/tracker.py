@@ -4,8 +4,9 @@ smoothing.
 Fitting: on each hand's appearance the full unsupervised fit runs, with the translation set by the
 projection algorithm; while a hand is tracked, the previous frame's parameters and the solver's
 state (LM damping for ``fast``, Adam moments for ``adam``) are kept and only the tracking schedule
-runs; a drifted fit (2D RMS above ``reinit_rms_px``) is re-fitted from scratch and the better one
-kept. Both hands of a frame are solved in one batch.
+runs; a drifted fit (2D RMS above ``reinit_rms_px`` and above ``reinit_relative`` times the
+track's running RMS) is re-fitted from scratch and the better one kept. Both hands of a frame are
+solved in one batch.
 
 Identity: tracks are not keyed by side. Each track predicts its parameters at the new stamp
 (constant velocity of orientation and translation, in 3D); observations are assigned to tracks by
@@ -13,8 +14,9 @@ the mean distance of their 2D keypoints to the prediction's projection, in hand 
 assignment, gate ``associate_gate``, widened per missed frame; with every track slot taken, a
 coasting track takes the remaining observation). A re-fit keeps the id; a hand the detector misses
 is published as 'predicted' for up to ``max_missed_frames`` frames and re-associated when it
-returns; a rejected fit (2D residual above ``lost_rms_px``) counts as a miss. Stamps going back or
-jumping by more than ``max_gap_s`` restart all tracks.
+returns; a rejected fit (2D residual above ``lost_rms_px``, or above ``lost_rms_rel`` of the hand's
+size if that is larger) counts as a miss. Stamps going back or jumping by more than ``max_gap_s``
+restart all tracks.
 
 Side: every track accumulates evidence (log-odds, > 0 = right, decayed by ``side_decay`` per
 frame): the detector's handedness label (logit of its score, capped), and the egocentric priors
@@ -140,6 +142,7 @@ class _Track:
     smoother: "ParamSmoother | None" = None
     hand_scale: float = 1.0
     side_confidence: float = 0.5
+    rms_ref: float = 0.0  # running mean of the accepted fits' 2D RMS (px): the track's noise floor
 
 
 class HandTracker:
@@ -453,7 +456,9 @@ class HandTracker:
                 owner[i].lam = float(o.lam[n])
             # drifted tracks are re-fitted from scratch; the better fit is kept (and the id)
             rms = np.array([_rms(out_j[i], prep, i, intr) for i in track])
-            new = np.concatenate([new, track[rms > cfg.reinit_rms_px]]).astype(int)
+            ref = np.array([owner[i].rms_ref for i in track])
+            drift = (rms > cfg.reinit_rms_px) & (rms > cfg.reinit_relative * ref)
+            new = np.concatenate([new, track[drift]]).astype(int)
         if len(new):
             states = [dict() for _ in new]
             o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
@@ -481,11 +486,12 @@ class HandTracker:
             tr = owner[i]
             r = sv.result(prep, i, out_x[i], out_j[i], tr.track_id, out_state[i], out_its[i],
                           elapsed / max(len(out_x), 1), targets, intr)
-            if r.ok and r.residual_2d_px > cfg.lost_rms_px:
+            size = _hand_px(prep.obs[i][prep.w2d[i] > 0])
+            lost_px = max(cfg.lost_rms_px, cfg.lost_rms_rel * size)
+            if r.ok and r.residual_2d_px > lost_px:
                 r.ok, r.state = False, "lost"
-                r.message = (
-                    f"2D residual {r.residual_2d_px:.1f} px above lost_rms_px={cfg.lost_rms_px}"
-                )
+                r.message = (f"2D residual {r.residual_2d_px:.1f} px above {lost_px:.1f} px "
+                             f"(lost_rms_px={cfg.lost_rms_px}, lost_rms_rel={cfg.lost_rms_rel})")
             if not r.ok:
                 results[i] = r  # the caller turns it into a prediction (or drops the track)
                 continue
@@ -501,6 +507,8 @@ class HandTracker:
                 tr.rate = np.zeros(6)
             tr.velocity = (out_x[i] - tr.x) if out_state[i] == "tracking" and not refit else None
             tr.x, tr.last_stamp, tr.missed, tr.refit = out_x[i].copy(), stamp, 0, False
+            a = 1.0 if tr.rms_ref <= 0 else 0.1
+            tr.rms_ref = (1 - a) * tr.rms_ref + a * r.residual_2d_px
             if refit and r.state == "tracking":
                 r.message = (
                     r.message + "; " if r.message else ""
@@ -527,7 +535,7 @@ def _hand_px(uv: np.ndarray) -> float:
 
 
 def _rms_uv(uv: np.ndarray, prep: Prepared, i: int, empty: float) -> float:
-    """RMS pixel distance of projected joints ``uv`` (21, 2) to observation ``i`` (or ``empty``)."""
+    """RMS pixel distance of projected joints ``uv`` (21, 2) to observation ``i``, or ``empty``."""
     w = prep.w2d[i] > 0
     return float(np.sqrt(np.mean(np.sum((uv[w] - prep.obs[i][w]) ** 2, -1)))) if w.any() else empty
 
