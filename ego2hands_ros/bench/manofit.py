@@ -1,25 +1,27 @@
 """``ego2hands bench manofit``: the ManoFit solvers on realistic synthetic two-hand sequences.
 
-Sequences: :func:`ego2hands_ros.core.manofit.synthetic.realistic_sequence`: smooth egocentric two-hand
-motion at 640x480, one person's hand shape per sequence drawn as the MANO3DHands sampler draws it (the
-solvers fit shape 0 and are not told it), 2D noise at 2, 4 and 6 px with occluded fingers, dropped
-joints and frames with a hand missing, and 3D canonical input with the error measured for the real
-stage 3 (see docs/manofit.md). Each noise level runs:
+Sequences: :func:`ego2hands_ros.core.manofit.synthetic.realistic_sequence`: smooth egocentric
+two-hand motion at 640x480, one person's hand shape per sequence drawn as the MANO3DHands sampler
+draws it (the solvers fit shape 0 and are not told it), 2D noise at 2, 4 and 6 px with occluded
+fingers, dropped joints and frames with a hand missing, and 3D canonical input with the error
+measured for the real stage 3 (see docs/manofit.md). Each noise level runs:
 
 * ``fast``: the default tracker (``ManoFitConfig()``), on every frame of every sequence;
 * ``fast_true_shape``: the same fit given each sequence's true hand shape (what one camera cannot
   tell: a hand's size and its distance trade against each other);
-* ``adam_public``: the adam solver with the public code's tracking schedule (``adam_schedule='public'``);
-* ``adam_converged``: the paper's iteration counts 100/100/100/300 and learning rates every frame, no
-  early stop, Adam state kept: the accuracy reference. Both adam variants re-fit a hand only when it
-  (re)appears, as the paper does (``reinit_rms_px`` off); they run on the first ``--adam-frames``
-  frames of the first ``--adam-sequences`` sequences (they cost about a second per frame), and fast is
-  compared with them on exactly those frames.
+* ``adam_public``: the adam solver with the public code's tracking schedule
+  (``adam_schedule='public'``);
+* ``adam_converged``: the paper's iteration counts 100/100/100/300 and learning rates every frame,
+  no early stop, Adam state kept: the accuracy reference. Both adam variants re-fit a hand only
+  when it (re)appears, as the paper does (``reinit_rms_px`` off); they run on the first
+  ``--adam-frames`` frames of the first ``--adam-sequences`` sequences (they cost about a second
+  per frame), and fast is compared with them on exactly those frames.
 
 Every frame is timed (wall clock and CPU time of this process, torch on ``--threads`` threads): the
-figures are means over all frames, re-initialisations included; ``excluded_from_timing`` is 0 and says
-so. EPE = mean over hands of the mean joint distance in the camera frame; root = the middle MCP (the
-tracking root). Hands that were not observed in a frame, or whose fit failed, are counted, not scored.
+figures are means over all frames, re-initialisations included; ``excluded_from_timing`` is 0 and
+says so. EPE = mean over hands of the mean joint distance in the camera frame; root = the middle
+MCP (the tracking root). Hands that were not observed in a frame, or whose fit failed, are counted,
+not scored.
 """
 
 from __future__ import annotations
@@ -38,24 +40,33 @@ MODES = ("fast", "fast_true_shape", "adam_public", "adam_converged")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--quick", action="store_true", help="a short run (4 px only, about a minute)")
+    parser.add_argument("--quick", action="store_true",
+                        help="a short run (4 px only, about a minute)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--frames", type=int, default=None, help="frames per sequence (default 90, quick 30)")
-    parser.add_argument("--sequences", type=int, default=None, help="sequences per level (default 3, quick 1)")
+    parser.add_argument("--frames", type=int, default=None,
+                        help="frames per sequence (default 90, quick 30)")
+    parser.add_argument("--sequences", type=int, default=None,
+                        help="sequences per level (default 3, quick 1)")
     parser.add_argument("--adam-frames", type=int, default=None,
                         help="frames per sequence for the adam solvers (default 30, quick 8)")
-    parser.add_argument("--adam-sequences", type=int, default=1, help="sequences for the adam solvers")
+    parser.add_argument("--adam-sequences", type=int, default=1,
+                        help="sequences for the adam solvers")
     parser.add_argument("--sigma-px", type=float, nargs="+", default=None,
                         help="2D noise levels in pixels (default 2 4 6; quick 4)")
     parser.add_argument("--stage3", choices=("network", "mediapipe"), default=None,
-                        help="whose measured 3D error the input gets (default: stage 3's default source)")
+                        help="whose measured 3D error the input gets "
+                             "(default: stage 3's default source)")
     parser.add_argument("--sigma-3d", type=float, default=None,
-                        help="3D canonical per-joint noise, key-bone units (default: as measured, --stage3)")
+                        help="3D canonical per-joint noise, key-bone units "
+                             "(default: as measured, --stage3)")
     parser.add_argument("--rot-3d-deg", type=float, default=None,
-                        help="3D canonical rotation error per axis, degrees (default: as measured, --stage3)")
+                        help="3D canonical rotation error per axis, degrees "
+                             "(default: as measured, --stage3)")
     parser.add_argument("--conversion-frames", type=int, default=None,
-                        help="frames of single-image fits (conversion protocol; default 10, quick 3)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as the node)")
+                        help="frames of single-image fits "
+                             "(conversion protocol; default 10, quick 3)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads (default 1, as the node)")
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -70,7 +81,7 @@ class Record:
     hands_seen: int
     epe: list[float] = field(default_factory=list)      # metres, per fitted hand
     root: list[float] = field(default_factory=list)
-    epe_sa: list[float] = field(default_factory=list)   # after the best scaling about the camera centre
+    epe_sa: list[float] = field(default_factory=list)   # after the best scale about the camera
     states: list[str] = field(default_factory=list)
 
 
@@ -84,7 +95,8 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
         for n, f in enumerate(frames):
             t0, c0 = time.perf_counter(), time.process_time()
             res = tracker.update(f.observations, intr, f.stamp_ns)
-            rec = Record(s, n, time.perf_counter() - t0, time.process_time() - c0, len(f.observations))
+            rec = Record(s, n, time.perf_counter() - t0, time.process_time() - c0,
+                         len(f.observations))
             for r in res:
                 rec.states.append(r.state)
                 if r.ok:
@@ -97,9 +109,10 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
 
 
 def _scale_aligned_epe(pred: np.ndarray, gt: np.ndarray) -> float:
-    """Mean joint error after scaling the fit about the camera centre by the best factor: the error left
-    apart from the direction one camera measures worst (a hand s times larger and s times farther looks
-    the same), whether that scale error came from the unknown hand size or from noisy 2D."""
+    """Mean joint error after scaling the fit about the camera centre by the best factor: the error
+    left apart from the direction one camera measures worst (a hand s times larger and s times
+    farther looks the same), whether that scale error came from the unknown hand size or from noisy
+    2D."""
     s = float(np.sum(pred * gt) / max(float(np.sum(pred * pred)), 1e-12))
     return float(np.linalg.norm(s * pred - gt, axis=-1).mean())
 
@@ -122,8 +135,10 @@ def summarise(recs: list[Record]) -> dict:
 
     return {
         "frames": len(recs), "excluded_from_timing": 0,
-        "ms_per_frame": 1e3 * float(wall.mean()), "ms_per_frame_median": 1e3 * float(np.median(wall)),
-        "ms_per_frame_p95": 1e3 * float(np.percentile(wall, 95)), "cpu_ms_per_frame": 1e3 * float(cpu.mean()),
+        "ms_per_frame": 1e3 * float(wall.mean()),
+        "ms_per_frame_median": 1e3 * float(np.median(wall)),
+        "ms_per_frame_p95": 1e3 * float(np.percentile(wall, 95)),
+        "cpu_ms_per_frame": 1e3 * float(cpu.mean()),
         "epe_cm": cm(epe, np.mean), "epe_cm_median": cm(epe, np.median),
         "root_cm": cm(root, np.mean), "root_cm_median": cm(root, np.median),
         "epe_scale_aligned_cm": cm(epe_sa, np.mean),
@@ -165,7 +180,9 @@ def run(args) -> int:
     from ..core.handmodel import default_hand_model
     from ..core.manofit import ManoFitConfig
     from ..core.manofit.adam import converged_config
-    from ..core.manofit.synthetic import STAGE3_ERROR, RealisticNoise, model_with_shape, realistic_sequence
+    from ..core.manofit.synthetic import (
+        STAGE3_ERROR, RealisticNoise, model_with_shape, realistic_sequence,
+    )
     from ..core.types import CameraIntrinsics
 
     levels = tuple(args.sigma_px) if args.sigma_px else ((HEADLINE_PX,) if args.quick else LEVELS)
@@ -203,7 +220,8 @@ def run(args) -> int:
         "sequences": n_seq, "frames_per_sequence": n_frames, "adam_sequences": a_seq,
         "adam_frames_per_sequence": a_frames, "stage3_error_of": stage3, "sigma_3d": sigma_3d,
         "rot_3d_deg": rot_deg,
-        "noise": {k: v for k, v in vars(base).items() if k not in ("sigma_px", "sigma_3d", "rot_deg")},
+        "noise": {k: v for k, v in vars(base).items()
+                  if k not in ("sigma_px", "sigma_3d", "rot_deg")},
         "levels": {},
     }
     configs = {"fast": ManoFitConfig(), "fast_true_shape": ManoFitConfig(),
@@ -211,7 +229,8 @@ def run(args) -> int:
                "adam_converged": converged_config()}
     for level in levels:
         noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
-        seqs = [realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise) for s in range(n_seq)]
+        seqs = [realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise)
+                for s in range(n_seq)]
         shaped = {}
 
         def true_model(s: int):
@@ -241,7 +260,8 @@ def run(args) -> int:
     head = out["levels"].get(f"{HEADLINE_PX:g}") or out["levels"][f"{levels[0]:g}"]
     out["headline_px"] = HEADLINE_PX if f"{HEADLINE_PX:g}" in out["levels"] else levels[0]
     out.update({
-        "fast_ms_per_frame": head["fast"]["ms_per_frame"], "fast_cpu_ms_per_frame": head["fast"]["cpu_ms_per_frame"],
+        "fast_ms_per_frame": head["fast"]["ms_per_frame"],
+        "fast_cpu_ms_per_frame": head["fast"]["cpu_ms_per_frame"],
         "fast_epe_cm": head["fast"]["epe_cm"], "fast_root_cm": head["fast"]["root_cm"],
         "fast_hand_fits_per_s": head["fast"]["hand_fits_per_s"],
         "fast_true_shape_epe_cm": head["fast_true_shape"]["epe_cm"],
@@ -259,7 +279,8 @@ def run(args) -> int:
         })
     if n_conv > 0:
         noise = RealisticNoise(sigma_px=out["headline_px"], sigma_3d=sigma_3d, rot_deg=rot_deg)
-        frames = realistic_sequence(model, n_conv, intr, seed=args.seed + 100, noise=noise, amplitude=1.5)
+        frames = realistic_sequence(model, n_conv, intr, seed=args.seed + 100, noise=noise,
+                                    amplitude=1.5)
         for solver in ("fast", "adam"):
             for k, v in conversion(solver, frames, model, intr).items():
                 out[f"{solver}_{k}"] = v
@@ -286,7 +307,8 @@ def _default_stage3_source() -> str:
 def _targets(out: dict) -> dict:
     t = {
         f"fast EPE <= 1.5 cm at {out['headline_px']:g} px": bool(out["fast_epe_cm"] <= 1.5),
-        "fast EPE within 1.2x of the fit given the true shape": bool(out["fast_true_shape_ratio"] <= 1.2),
+        "fast EPE within 1.2x of the fit given the true shape":
+            bool(out["fast_true_shape_ratio"] <= 1.2),
         ">= 500 hand-fits/s": bool(out["fast_hand_fits_per_s"] >= 500),
     }
     if "adam_converged_epe_cm" in out:
@@ -297,13 +319,17 @@ def _targets(out: dict) -> dict:
 
 
 def _print(out: dict) -> None:
-    print(f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per sequence "
-          f"(fitted as shape 0), 3D input error of stage 3's {out['stage3_error_of']} source (sigma "
+    print(f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per "
+          f"sequence (fitted as shape 0), 3D input error of stage 3's {out['stage3_error_of']} "
+          f"source (sigma "
           f"{out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg); "
-          f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, adam: {out['adam_sequences']} x "
+          f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, "
+          f"adam: {out['adam_sequences']} x "
           f"{out['adam_frames_per_sequence']} frames; every frame timed (none excluded)")
-    cols = ("ms/frame", "CPU ms", "EPE cm", "med cm", "root cm", "s-al. cm", "fits/s", "failed", "re-init")
-    keys = ("ms_per_frame", "cpu_ms_per_frame", "epe_cm", "epe_cm_median", "root_cm", "epe_scale_aligned_cm",
+    cols = ("ms/frame", "CPU ms", "EPE cm", "med cm", "root cm", "s-al. cm", "fits/s", "failed",
+            "re-init")
+    keys = ("ms_per_frame", "cpu_ms_per_frame", "epe_cm", "epe_cm_median", "root_cm",
+            "epe_scale_aligned_cm",
             "hand_fits_per_s", "hands_failed_or_lost", "reinitialised")
     for level, lv in out["levels"].items():
         print(f"\n2D noise {level} px")
@@ -315,13 +341,16 @@ def _print(out: dict) -> None:
             cells = [f"{v:10.2f}" if isinstance(v, float) else f"{v:10d}" for v in vals]
             print(f"  {mode:24s}" + "".join(cells))
         if "speedup_vs_converged" in lv:
-            print(f"  fast vs converged adam (same frames): {lv['speedup_vs_converged']:.0f}x wall, "
-                  f"{lv['speedup_vs_converged_cpu']:.0f}x CPU; vs public schedule {lv['speedup_vs_public']:.0f}x")
+            print(f"  fast vs converged adam (same frames): {lv['speedup_vs_converged']:.0f}x "
+                  f"wall, {lv['speedup_vs_converged_cpu']:.0f}x CPU; "
+                  f"vs public schedule {lv['speedup_vs_public']:.0f}x")
         print(f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x")
     if "fast_conversion_epe_cm" in out:
         print(f"\nconversion protocol (single frames, key bone scaled, root aligned): fast "
-              f"{out['fast_conversion_epe_cm']:.2f} cm, adam {out['adam_conversion_epe_cm']:.2f} cm "
+              f"{out['fast_conversion_epe_cm']:.2f} cm, "
+              f"adam {out['adam_conversion_epe_cm']:.2f} cm "
               f"({out['fast_conversion_hands']} hands)")
-    print(f"\nwall {out['wall_s']:.0f} s, load average {out.get('load_average_1min', float('nan')):.1f}")
+    load = out.get("load_average_1min", float("nan"))
+    print(f"\nwall {out['wall_s']:.0f} s, load average {load:.1f}")
     for k, v in out["targets"].items():
         print(f"  [{'met' if v else 'MISSED'}] {k}")

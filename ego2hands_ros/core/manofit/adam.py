@@ -1,26 +1,30 @@
-"""The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model, in two schedules.
+"""The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model, in two
+schedules.
 
-Stages (paper, section "Unsupervised ManoFit"): 1 orientation on L_3d; 2 orientation + articulation on
-L_3d + L_reg; 3 translation on L_2d; 4 orientation + articulation + translation on L_2d + L_reg.
-L_3d = 1e5 * mean((p/kb - L p*)^2) on middle-MCP-centred joints (the paper's lambda); L_2d is the sum of
-squared pixel errors measured as on the public code's 400 px canvas (pixel errors times
-400 / max(width, height)), so the public thresholds keep their meaning for any image size.
+Stages (paper, section "Unsupervised ManoFit"): 1 orientation on L_3d; 2 orientation + articulation
+on L_3d + L_reg; 3 translation on L_2d; 4 orientation + articulation + translation on L_2d + L_reg.
+L_3d = 1e5 * mean((p/kb - L p*)^2) on middle-MCP-centred joints (the paper's lambda); L_2d is the
+sum of squared pixel errors measured as on the public code's 400 px canvas (pixel errors times 400
+/ max(width, height)), so the public thresholds keep their meaning for any image size.
 
 Schedules (``schedule`` of :meth:`AdamSolver.run`, ``ManoFitConfig.adam_schedule`` while tracking):
 
-* ``convert`` (one-shot fits) and tracking with ``adam_schedule='converged'``: the paper's iteration
-  counts 100/100/100/300 and learning rates 1.0/0.01/1.0/0.01 (every parameter of a stage), no early stop.
-  Run on every frame with the state kept, this is the accuracy reference of ``bench manofit``.
-* tracking with ``adam_schedule='public'`` (default): as the authors' public code tracks (read from it, see
-  ``../shared/notes/reference-facts.md``; the paper only says "a properly selected threshold value" stops
-  each stage): 50/50/50/10 iterations; learning rates 1.0 (orientation), 0.1 (articulation), 1.0
-  (translation, on the 2D loss of the palm joints 0, 1, 5, 9, 13, 17 only), and in the joint stage 0.05
-  for orientation and articulation, 0.5 for translation; a stage stops once its loss is below 2e4 (3D,
-  stages 1-2) or 1000 (2D, stages 3-4; on the 400 px canvas that is an RMS of about 6.9 px).
+* ``convert`` (one-shot fits) and tracking with ``adam_schedule='converged'``: the paper's
+  iteration counts 100/100/100/300 and learning rates 1.0/0.01/1.0/0.01 (every parameter of a
+  stage), no early stop. Run on every frame with the state kept, this is the accuracy reference of
+  ``bench manofit``.
+* tracking with ``adam_schedule='public'`` (default): as the authors' public code tracks (read from
+  it, see ``../shared/notes/reference-facts.md``; the paper only says "a properly selected
+  threshold value" stops each stage): 50/50/50/10 iterations; learning rates 1.0 (orientation), 0.1
+  (articulation), 1.0 (translation, on the 2D loss of the palm joints 0, 1, 5, 9, 13, 17 only), and
+  in the joint stage 0.05 for orientation and articulation, 0.5 for translation; a stage stops once
+  its loss is below 2e4 (3D, stages 1-2) or 1000 (2D, stages 3-4; on the 400 px canvas that is an
+  RMS of about 6.9 px).
 
-Translation is optimised in cm, as in the authors' code. Adam moments are kept per hand and stage across
-frames (the paper keeps the optimiser state while tracking). Batched over hands with a hand-written Adam
-(the same update as torch.optim.Adam) so that every hand keeps its own state and early stop.
+Translation is optimised in cm, as in the authors' code. Adam moments are kept per hand and stage
+across frames (the paper keeps the optimiser state while tracking). Batched over hands with a
+hand-written Adam (the same update as torch.optim.Adam) so that every hand keeps its own state and
+early stop.
 """
 
 from __future__ import annotations
@@ -40,7 +44,8 @@ _STAGE_PARAMS = (("orient",), ("orient", "pose"), ("transl",), ("orient", "pose"
 
 
 class AdamSolver:
-    def __init__(self, model: HandModel, cfg: ManoFitConfig, kb: float, reg_mean: np.ndarray) -> None:
+    def __init__(self, model: HandModel, cfg: ManoFitConfig, kb: float,
+                 reg_mean: np.ndarray) -> None:
         self.model = model
         self.cfg = cfg
         self.kb = kb
@@ -54,13 +59,15 @@ class AdamSolver:
         rel = (j - j[:, ROOT:ROOT + 1]) / self.kb
         l3d = self.cfg.w3d_paper * ((rel - target) ** 2).mean((1, 2)) * has3d
         z = j[..., 2].clamp_min(1e-4)
-        uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx, intr.fy * j[..., 1] / z + intr.cy], -1)
+        uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx,
+                          intr.fy * j[..., 1] / z + intr.cy], -1)
         l2d = ((((uv - obs) * scale2d) ** 2).sum(-1) * (w2d > 0)).sum(-1)
         lreg = (((pc - self.reg_mean) ** 2) * POSE_REG_WEIGHTS).sum(-1)
         return l3d, l2d, lreg, j
 
     def run(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics, targets: np.ndarray,
-            x0: np.ndarray, states: list[dict], new: np.ndarray, schedule: str = "track") -> FastOutput:
+            x0: np.ndarray, states: list[dict], new: np.ndarray,
+            schedule: str = "track") -> FastOutput:
         cfg = self.cfg
         n = len(idx)
         x = np.array(x0, np.float64)
@@ -69,8 +76,9 @@ class AdamSolver:
         if new.any():
             x[new, 3:48] = self.reg_mean.numpy()
             x[new, 50] = cfg.adam_init_depth_cm / 100.0
-            # starting orientation: the closed-form palm alignment the fast solver uses (the paper does
-            # not state its starting value; from 0 Adam often ends in a mirrored local minimum)
+            # starting orientation: the closed-form palm alignment the fast solver uses (the paper
+            # does not state its starting value; from 0 Adam often ends in a mirrored local
+            # minimum)
             sel = np.flatnonzero(new & prep.has3d[idx])
             if len(sel):
                 x[sel, 0:3] = initial_orientation(self.kin, x[sel], targets[idx[sel]], self.kb)
@@ -120,9 +128,10 @@ class AdamSolver:
                 if not bool(active.any()):
                     break
                 leaves = {k: v.clone().requires_grad_(k in names) for k, v in params.items()}
-                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"], leaves["transl"], obs,
-                                                w2d_stage, target, has3d, scale2d, intr)
-                loss = (l3d if stage == 0 else l3d + lreg if stage == 1 else l2d if stage == 2 else l2d + lreg)
+                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"],
+                                                leaves["transl"], obs, w2d_stage, target, has3d,
+                                                scale2d, intr)
+                loss = (l3d, l3d + lreg, l2d, l2d + lreg)[stage]
                 if public:
                     thr = cfg.adam_stop_3d if stage < 2 else cfg.adam_stop_2d
                     active &= loss.detach() >= thr
@@ -138,16 +147,18 @@ class AdamSolver:
                         t += 1
                         m = b1 * m + (1 - b1) * g[k]
                         v = b2 * v + (1 - b2) * g[k] ** 2
-                        upd[k] = lr[name] * (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
+                        step = (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
+                        upd[k] = lr[name] * step
                         states[k][(stage, name)] = [m, v, t]
                     params[name] = params[name] - torch.tensor(upd, dtype=torch.float32)
                 if self.model.pinky_coupling:
                     params["pose"][:, 21] = -params["pose"][:, 23]
         with torch.no_grad():
             pc = clamp_pose(params["pose"])
-            _, _, _, j = self._losses(params["orient"], pc, params["transl"], obs, w2d, target, has3d,
-                                      scale2d, intr)
-        xo = np.concatenate([params["orient"].numpy(), pc.numpy(), params["transl"].numpy() / 100.0], 1)
+            _, _, _, j = self._losses(params["orient"], pc, params["transl"], obs, w2d, target,
+                                      has3d, scale2d, intr)
+        xo = np.concatenate([params["orient"].numpy(), pc.numpy(),
+                             params["transl"].numpy() / 100.0], 1)
         return FastOutput(xo.astype(np.float64), np.zeros(n), its, j.double().numpy(), ok, msgs)
 
 
@@ -161,8 +172,9 @@ def _learning_rates(cfg: ManoFitConfig, stage: int, public: bool) -> dict[str, f
 
 
 def converged_config(base: "ManoFitConfig | None" = None) -> ManoFitConfig:
-    """``base`` (default: the defaults) with ``solver='adam'``, the converged tracking schedule, and no
-    re-initialisation on a large 2D residual (the paper re-fits a hand only on its reappearance)."""
+    """``base`` (default: the defaults) with ``solver='adam'``, the converged tracking schedule,
+    and no re-initialisation on a large 2D residual (the paper re-fits a hand only on its
+    reappearance)."""
     from dataclasses import replace
 
     return replace(base or ManoFitConfig(), solver="adam", adam_schedule="converged",
