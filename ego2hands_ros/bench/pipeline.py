@@ -1,25 +1,28 @@
 """``ego2hands bench pipeline``: end-to-end fps, latency and drops of the four-node pipeline.
 
-Input (default): real egocentric two-hand video, the HoloAssist clip of ``bags/holoassist`` when it is
-committed, else one made in a temporary folder from ``../shared/footage/holoassist/rashult_20.gif`` with
-the code of ``ego2hands bag from-video``; frames resized to 640x360 and played forwards then backwards
-(``--loop pingpong``, so the loop has no jump that would make MediaPipe re-detect), at 30 Hz. Then the
-synthetic sample bag, then one still image. ``hands_per_frame`` says how many hands the pipeline tracked.
+Input (default): real egocentric two-hand video, the HoloAssist clip of ``bags/holoassist`` when it
+is committed, else one made in a temporary folder from
+``../shared/footage/holoassist/rashult_20.gif`` with the code of ``ego2hands bag from-video``;
+frames resized to 640x360 and played forwards then backwards (``--loop pingpong``, so the loop has
+no jump that would make MediaPipe re-detect), at 30 Hz. Then the synthetic sample bag, then one
+still image. ``hands_per_frame`` says how many hands the pipeline tracked.
 
-The benchmark publishes the frames itself from a node in this process (images with sensor-data QoS, as
-the nodes subscribe; CameraInfo reliable) at a fixed rate, each header stamped with ``time.time_ns()``
-at publish, and subscribes ``hands/tracks``. Latency = receive wall time - header stamp (same host,
-same clock); fps = tracks received per second over the measurement window (after a warm-up); drops =
-frames sent in the window - tracks received for them. Per-stage processing times (``process_ms_p50``)
-and ``dropped_stale`` counts come from the nodes' ``/diagnostics``.
+The benchmark publishes the frames itself from a node in this process (images with sensor-data QoS,
+as the nodes subscribe; CameraInfo reliable) at a fixed rate, each header stamped with
+``time.time_ns()`` at publish, and subscribes ``hands/tracks``. Latency = receive wall time -
+header stamp (same host, same clock); fps = tracks received per second over the measurement window
+(after a warm-up); drops = frames sent in the window - tracks received for them. Per-stage
+processing times (``process_ms_p50``) and ``dropped_stale`` counts come from the nodes'
+``/diagnostics``.
 
 Modes: (a) the four nodes as separate processes over DDS (Fast DDS profile), (b) the four nodes
 composed in one process (``ego2hands run --composed``), (c) MediaPipe alone in this process on the
-same frames, as fast as it goes, (d) ``inprocess``: the four stages' code in this process, frame after
-frame, with the message conversions each node does (to and from ROS messages, heatmaps included) but no
-DDS: the per-frame cost of the pipeline's work, per stage, beside MediaPipe alone (c). The pipeline fps is measured at ``--rate`` (default 30 Hz), so it is
-capped by the input rate; unless ``--quick``, the process pipeline is also run at ``--saturate-rate``
-(default 60 Hz, above capacity) and the ratio to MediaPipe alone uses the best of both.
+same frames, as fast as it goes, (d) ``inprocess``: the four stages' code in this process, frame
+after frame, with the message conversions each node does (to and from ROS messages, heatmaps
+included) but no DDS: the per-frame cost of the pipeline's work, per stage, beside MediaPipe alone
+(c). The pipeline fps is measured at ``--rate`` (default 30 Hz), so it is capped by the input rate;
+unless ``--quick``, the process pipeline is also run at ``--saturate-rate`` (default 60 Hz, above
+capacity) and the ratio to MediaPipe alone uses the best of both.
 
 The machine may be shared: the load average is printed with the figures.
 """
@@ -94,7 +97,7 @@ class ModeResult:
     error: "str | None" = None
 
 
-# ---------------------------------------------------------------------------------------------- input
+# ------------------------------------------------------------------------------------------ input
 def sample_bag_path() -> Path:
     return Path(__file__).resolve().parents[2] / "bags" / "sample"
 
@@ -113,8 +116,9 @@ def fallback_image_path() -> Path:
 
 
 def default_input(tmp: Path) -> "tuple[Path | None, str]":
-    """(bag, note) of the default input: the committed real bag, else one packed now from the shared
-    HoloAssist clip (as ``ego2hands bag from-video`` does) in ``tmp``, else the sample bag, else None."""
+    """(bag, note) of the default input: the committed real bag, else one packed now from the
+    shared HoloAssist clip (as ``ego2hands bag from-video`` does) in ``tmp``, else the sample bag,
+    else None."""
     if real_bag_path().is_dir():
         return real_bag_path(), "real egocentric two-hand video (HoloAssist, bags/holoassist)"
     clip = shared_dir() / "footage" / "holoassist" / REAL_CLIP
@@ -125,7 +129,8 @@ def default_input(tmp: Path) -> "tuple[Path | None, str]":
         pack_video(clip, out, PackOptions(fps=30.0, width=REAL_SIZE[0], height=REAL_SIZE[1],
                                           hfov_deg=REAL_HFOV_DEG, start_time_s=1_700_000_000.0),
                    overwrite=True, progress=False)
-        return out, f"real egocentric two-hand video (HoloAssist {REAL_CLIP}, packed to a temporary bag)"
+        return out, (f"real egocentric two-hand video (HoloAssist {REAL_CLIP}, "
+                     "packed to a temporary bag)")
     if sample_bag_path().is_dir():
         return sample_bag_path(), "synthetic renders (bags/sample): not a two-hand camera load"
     return None, ""
@@ -141,8 +146,8 @@ def _resize(frames: list, K, size: "tuple[int, int] | None"):
     if size is None or (w, h) == tuple(size):
         return frames, K
     sx, sy = size[0] / w, size[1] / h
-    frames = [cv2.resize(f, tuple(size), interpolation=cv2.INTER_AREA if sx < 1 else cv2.INTER_LINEAR)
-              for f in frames]
+    interp = cv2.INTER_AREA if sx < 1 else cv2.INTER_LINEAR
+    frames = [cv2.resize(f, tuple(size), interpolation=interp) for f in frames]
     k = np.array(K.K, float)
     k[0] *= sx
     k[1] *= sy
@@ -153,9 +158,10 @@ def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
                 size: "tuple[int, int] | None" = None, loop: str = "pingpong"):
     """Frames (list of (H, W, 3) uint8 RGB, in playing order), CameraIntrinsics and a description.
 
-    ``bag``: its camera images (Image or CompressedImage; error if unreadable), else the still-image
-    fallback. ``size`` resizes (K scaled with it). ``loop='pingpong'`` appends the frames backwards
-    (without repeating the ends) so that looping them plays smoothly; 'repeat' leaves them.
+    ``bag``: its camera images (Image or CompressedImage; error if unreadable), else the
+    still-image fallback. ``size`` resizes (K scaled with it). ``loop='pingpong'`` appends the
+    frames backwards (without repeating the ends) so that looping them plays smoothly; 'repeat'
+    leaves them.
     """
     from ..core.types import CameraIntrinsics
 
@@ -165,16 +171,19 @@ def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
 
         path = Path(bag)
         if not path.exists():
-            raise InputError(f"bag {path} does not exist (give an MCAP bag folder or file with --bag)")
+            raise InputError(f"bag {path} does not exist "
+                             "(give an MCAP bag folder or file with --bag)")
         reader = BagReader(path)
         images = {t: i for t, i in reader.topics.items()
                   if i.msgtype in ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")}
-        img_topic = next((t for t in images if t.endswith("image_raw")), None) or \
-            next((t for t in images if t.endswith("image_raw/compressed")), None) or next(iter(images), None)
+        img_topic = (next((t for t in images if t.endswith("image_raw")), None)
+                     or next((t for t in images if t.endswith("image_raw/compressed")), None)
+                     or next(iter(images), None))
         if img_topic is None:
             raise BagError(f"bag {path} has no sensor_msgs/Image or CompressedImage topic "
                            f"(topics: {', '.join(reader.topics)})")
-        info_topic = next((t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/CameraInfo"), None)
+        info_topic = next((t for t, i in reader.topics.items()
+                           if i.msgtype == "sensor_msgs/msg/CameraInfo"), None)
         frames, K = [], None
         for raw, msg in reader.decoded([img_topic] + ([info_topic] if info_topic else [])):
             if raw.topic == info_topic:
@@ -193,12 +202,13 @@ def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
         if K is None or (K.width, K.height) != (w, h):
             K = CameraIntrinsics.estimate(w, h)
         frames, K = _resize(frames, K, size)
-        source = f"bag {path} ({len(frames)} frames {K.width}x{K.height}" + \
-            (f", resized from {w}x{h}" if (w, h) != (K.width, K.height) else "") + f", {img_topic})"
+        resized = f", resized from {w}x{h}" if (w, h) != (K.width, K.height) else ""
+        source = f"bag {path} ({len(frames)} frames {K.width}x{K.height}{resized}, {img_topic})"
     else:
         jpg = fallback_image_path()
         if not jpg.is_file():
-            raise InputError(f"no input: no real or sample bag and no {jpg}; pass a two-hand bag with --bag")
+            raise InputError(f"no input: no real or sample bag and no {jpg}; "
+                             "pass a two-hand bag with --bag")
         import cv2
 
         bgr = cv2.imread(str(jpg))
@@ -226,7 +236,7 @@ def canonical3d_weights(tmp: Path) -> tuple[str, bool]:
     return str(path), True
 
 
-# ---------------------------------------------------------------------------------------------- measuring
+# -------------------------------------------------------------------------------------- measuring
 def _pct(a: list[float], q: float) -> "float | None":
     return float(np.percentile(a, q)) if a else None
 
@@ -332,7 +342,8 @@ def _stage_snapshot(diag: dict[str, dict[str, str]]) -> dict[str, dict[str, floa
 
 def measure(bench: _Bench, mode: str, rate_hz: float, measure_s: float, alive, cfg: PipelineBenchConfig = DEFAULTS,
             t_started: "float | None" = None) -> ModeResult:
-    """Publish until the pipeline answers, warm up, then measure ``measure_s`` seconds at ``rate_hz``.
+    """Publish until the pipeline answers, warm up, then measure ``measure_s`` seconds at
+    ``rate_hz``.
 
     ``alive()`` returns None while the pipeline processes run, else a description of what exited.
     """
@@ -438,16 +449,19 @@ INPROCESS_STEPS = ("image_from_msg", "segmentation", "segmentation_msg", "pose2d
                    "canonical3d", "canonical3d_msg", "manofit", "manofit_msgs")
 
 
-def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False) -> dict:
-    """The four stages' code on ``n_frames`` frames in this process, one frame after the other, with the
-    conversions each node makes (its input messages decoded, its output encoded) and no DDS.
+def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames,
+                    heatmaps: bool = False) -> dict:
+    """The four stages' code on ``n_frames`` frames in this process, one frame after the other,
+    with the conversions each node makes (its input messages decoded, its output encoded) and no
+    DDS.
 
-    Per step: mean ms per frame. ``*_msg`` steps are the encode of a stage's output plus the decode(s)
-    by its consumers: ``poses2d_msg`` decodes twice (canonical3d_node and manofit_node each read it),
-    ``image_from_msg`` once per image consumer that runs every frame (segmentation and pose2d nodes).
-    Stage objects are made as the nodes make them (default configs; canonical3d on one thread), and the
-    heatmaps travel only with ``heatmaps`` (pose2d_node's ``publish_heatmaps``, off by default; the
-    consumers then decode them as the nodes do: canonical3d_node only when its input is heatmaps).
+    Per step: mean ms per frame. ``*_msg`` steps are the encode of a stage's output plus the
+    decode(s) by its consumers: ``poses2d_msg`` decodes twice (canonical3d_node and manofit_node
+    each read it), ``image_from_msg`` once per image consumer that runs every frame (segmentation
+    and pose2d nodes). Stage objects are made as the nodes make them (default configs; canonical3d
+    on one thread), and the heatmaps travel only with ``heatmaps`` (pose2d_node's
+    ``publish_heatmaps``, off by default; the consumers then decode them as the nodes do:
+    canonical3d_node only when its input is heatmaps).
 
     MediaPipe alone runs in the same loop, on the same frame just before the pipeline does (its own
     HandLandmarker instance, video mode): both see the same machine load, which on a shared machine
@@ -499,15 +513,18 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatma
         dets = timed("segmentation", lambda: seg(img, stamp))
         seg_msg = timed("segmentation_msg", lambda: msgconv.segmentation_msg(f, hdr, dets, w, h))
         img2 = timed("image_from_msg", lambda: msgconv.any_image_to_array(img_msg))
-        dets2 = timed("segmentation_msg", lambda: msgconv.segmentation_from_msg(seg_msg, with_masks=False))
+        dets2 = timed("segmentation_msg",
+                      lambda: msgconv.segmentation_from_msg(seg_msg, with_masks=False))
         poses = timed("pose2d", lambda: pose(img2, dets2) if dets2 else [])
-        p_msg = timed("poses2d_msg", lambda: msgconv.poses2d_msg(f, hdr, poses, w, h, include_heatmaps=heatmaps))
-        p_can = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(p_msg, expect_heatmap_size=HEATMAP_SIZE,
-                                                                       with_heatmaps=can_maps))
+        p_msg = timed("poses2d_msg",
+                      lambda: msgconv.poses2d_msg(f, hdr, poses, w, h, include_heatmaps=heatmaps))
+        p_can = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(
+            p_msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=can_maps))
         p_fit = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(p_msg, with_heatmaps=False))
         hands3d = timed("canonical3d", lambda: predict_canonical(canon, p_can, K))
         c_msg = timed("canonical3d_msg", lambda: msgconv.canonical_msg(f, hdr, hands3d))
-        c_fit = timed("canonical3d_msg", lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)})
+        c_fit = timed("canonical3d_msg",
+                      lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)})
         obs = [HandObservation.from_pose2d(p, c_fit.get(p.side)) for p in p_fit]
         res = timed("manofit", lambda: tracker.update(obs, K, stamp))
         tracks = timed("manofit_msgs", lambda: msgconv.tracks_msg(f, hdr, res))
@@ -523,14 +540,15 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatma
         if callable(close):
             close()
     mp = {"frames": n_frames, "ms_per_frame": float(np.mean(mp_ms)), "ms_p50": _pct(mp_ms, 50),
-          "ms_p95": _pct(mp_ms, 95), "fps": 1e3 / float(np.mean(mp_ms)), "hands_mean": float(np.mean(mp_hands))}
+          "ms_p95": _pct(mp_ms, 95), "fps": 1e3 / float(np.mean(mp_ms)),
+          "hands_mean": float(np.mean(mp_hands))}
     return {"frames": n_frames, "ms_per_frame": float(np.mean(total)), "ms_p50": _pct(total, 50),
             "ms_p95": _pct(total, 95), "cpu_ms_per_frame": float(np.mean(cpu)),
             "hands_per_frame": float(np.mean(hands)),
             "steps_ms": {k: float(np.mean(v)) for k, v in steps.items()}, "mediapipe": mp}
 
 
-# ---------------------------------------------------------------------------------------------- processes
+# -------------------------------------------------------------------------------------- processes
 def _tail(path: Path, n: int = 5) -> str:
     try:
         lines = path.read_text(errors="replace").strip().splitlines()
@@ -566,15 +584,19 @@ def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights
         time.sleep(0.5)  # let the nodes' DDS participants leave before the next mode
 
 
-# ---------------------------------------------------------------------------------------------- CLI
+# -------------------------------------------------------------------------------------------- CLI
 def add_arguments(p) -> None:
-    p.add_argument("--bag", help="input bag (Image or CompressedImage; default: the real two-hand HoloAssist "
-                                 "bag, else one packed from ../shared/footage/holoassist, else bags/sample)")
-    p.add_argument("--size", help="resize frames to WxH (default: 640x360 for the HoloAssist input, else as is)")
+    p.add_argument("--bag", help="input bag (Image or CompressedImage; default: the real two-hand "
+                                 "HoloAssist bag, else one packed from ../shared/footage/holoassist, "
+                                 "else bags/sample)")
+    p.add_argument("--size",
+                   help="resize frames to WxH (default: 640x360 for the HoloAssist input, else as is)")
     p.add_argument("--loop", choices=("pingpong", "repeat"), default="pingpong",
-                   help="how the frames loop: forwards then backwards (default), or from the start again")
+                   help="how the frames loop: forwards then backwards (default), "
+                        "or from the start again")
     p.add_argument("--inprocess-frames", type=int, default=DEFAULTS.inprocess_frames,
-                   help="frames of the in-process run and of MediaPipe alone beside it (0 = skip both)")
+                   help="frames of the in-process run and of MediaPipe alone beside it "
+                        "(0 = skip both)")
     p.add_argument("--frames", type=int, default=DEFAULTS.max_frames, help="frames loaded into memory (looped)")
     p.add_argument("--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate of the measured runs (Hz)")
     p.add_argument("--saturate-rate", type=float, default=DEFAULTS.saturate_rate_hz,
@@ -584,8 +606,10 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--no-composed", action="store_true", help="skip the composed (one-process) mode")
     p.add_argument("--heatmaps", action="store_true",
-                   help="pose2d_node publishes its 21x56x56 heatmaps (publish_heatmaps), in process too")
-    p.add_argument("--no-mediapipe", action="store_true", help="skip MediaPipe alone and the in-process run")
+                   help="pose2d_node publishes its 21x56x56 heatmaps (publish_heatmaps), "
+                        "in process too")
+    p.add_argument("--no-mediapipe", action="store_true",
+                   help="skip MediaPipe alone and the in-process run")
     p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder, removed)")
 
 
@@ -664,7 +688,8 @@ def run(args) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     log_dir = Path(args.log_dir) if args.log_dir else tmp / "logs"
-    # Same transport settings as the nodes (Fast DDS reads the profile when this process's first participant starts).
+    # Same transport settings as the nodes (Fast DDS reads the profile when this process's first
+    # participant starts).
     os.environ.update(child_env(PipelineOptions()))
 
     def on_term(*_):
@@ -688,14 +713,16 @@ def run(args) -> int:
         for mode, rate in plan:
             if not args.json:
                 print(f"running {mode} at {rate:g} Hz ...", flush=True)
-            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg, heatmaps=args.heatmaps))
+            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg,
+                                  heatmaps=args.heatmaps))
         bench.close()
         bench = None
         if not args.no_mediapipe:
             n_ip = args.inprocess_frames
             if n_ip > 0:
                 if not args.json:
-                    print(f"running the stages in process ({n_ip} frames) and MediaPipe alone ...", flush=True)
+                    print(f"running the stages in process ({n_ip} frames) and MediaPipe alone ...",
+                          flush=True)
                 ip = bench_inprocess(frames, K, n_ip, heatmaps=args.heatmaps)
                 mp = ip.pop("mediapipe")
             else:
@@ -729,13 +756,16 @@ def run(args) -> int:
         "mediapipe_fps": mp["fps"] if mp else None,
         "ratio_fps_mediapipe": (best / mp["fps"]) if mp and mp["fps"] else None,
         "stages_ms": {n: d.get("process_ms_p50") for n, d in main.stages.items()},
-        "heatmaps": bool(args.heatmaps), "input": source, "frames_loaded": len(frames), "size": [K.width, K.height],
+        "heatmaps": bool(args.heatmaps), "input": source, "frames_loaded": len(frames),
+        "size": [K.width, K.height],
         "weights": weights, "random_weights": random_w, "measure_s": measure_s,
         "load_average": {"start": list(load0), "end": list(load1)}, "cpu_count": os.cpu_count(),
         "machine": f"{os.cpu_count()} CPUs, load average 1/5/15 min {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f} at "
                    f"start, {load1[0]:.2f} at end (shared machine: other jobs compete for the CPUs)",
-        "targets": {"drop_fraction": cfg.target_drop_fraction, "latency_p50_ms": cfg.target_latency_p50_ms,
-                    "latency_p95_ms": cfg.target_latency_p95_ms, "inprocess_ratio": cfg.target_inprocess_ratio},
+        "targets": {"drop_fraction": cfg.target_drop_fraction,
+                    "latency_p50_ms": cfg.target_latency_p50_ms,
+                    "latency_p95_ms": cfg.target_latency_p95_ms,
+                    "inprocess_ratio": cfg.target_inprocess_ratio},
         "modes": [asdict(m) for m in modes], "mediapipe": mp, "inprocess": ip,
     }
     if args.json:
