@@ -335,7 +335,8 @@ def run_target(target: str, bag: str, play_rate: float) -> tuple[str, str]:
     if target == "play":
         return _cli_case(["bag", "play", bag, "-r", str(play_rate)])
     if target == "eval":
-        return _cli_case(["eval", "bag", bag, "--json", "--no-progress"])
+        # --pred the bag itself: recorded predictions only (never the minutes-long offline run)
+        return _cli_case(["eval", "bag", bag, "--pred", bag, "--json", "--no-progress"])
     if target == "reader":
         return _reader_case(bag)
     raise ValueError(target)

@@ -35,6 +35,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "vision": "ego2hands_ros.bench.vision",
         "pipeline": "ego2hands_ros.bench.pipeline",
         "fuzz": "ego2hands_ros.bench.fuzz",
+        "soak": "ego2hands_ros.bench.soak",
     },
     "fit": {None: "ego2hands_ros.cli.fit"},
     "convert": {None: "ego2hands_ros.cli.convert"},
