@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -65,6 +65,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--conversion-frames", type=int, default=None,
                         help="frames of single-image fits "
                              "(conversion protocol; default 10, quick 3)")
+    parser.add_argument("--no-smoothing", action="store_true",
+                        help="score the raw fits (ManoFitConfig(smoothing=False)); default: as "
+                             "published, smoothed")
     parser.add_argument("--threads", type=int, default=1,
                         help="torch threads (default 1, as the node)")
     parser.add_argument("--seed", type=int, default=0)
@@ -82,6 +85,7 @@ class Record:
     epe: list[float] = field(default_factory=list)      # metres, per fitted hand
     root: list[float] = field(default_factory=list)
     epe_sa: list[float] = field(default_factory=list)   # after the best scale about the camera
+    predicted_epe: list[float] = field(default_factory=list)  # hands not seen, from the prediction
     states: list[str] = field(default_factory=list)
 
 
@@ -99,7 +103,10 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
                          len(f.observations))
             for r in res:
                 rec.states.append(r.state)
-                if r.ok:
+                if r.ok and r.state == "predicted":
+                    g = f.joints_gt[r.side]
+                    rec.predicted_epe.append(float(np.linalg.norm(r.joints - g, axis=-1).mean()))
+                elif r.ok:
                     g = f.joints_gt[r.side]
                     rec.epe.append(float(np.linalg.norm(r.joints - g, axis=-1).mean()))
                     rec.root.append(float(np.linalg.norm(r.joints[9] - g[9])))
@@ -143,6 +150,8 @@ def summarise(recs: list[Record]) -> dict:
         "root_cm": cm(root, np.mean), "root_cm_median": cm(root, np.median),
         "epe_scale_aligned_cm": cm(epe_sa, np.mean),
         "hands_observed": seen, "hands_fitted": fitted, "hands_failed_or_lost": seen - fitted,
+        "hands_predicted": sum(len(r.predicted_epe) for r in recs),
+        "predicted_epe_cm": cm(np.array([e for r in recs for e in r.predicted_epe]), np.mean),
         "reinitialised": int(sum(s == "new" for s in states)),
         "hand_fits_per_s": fitted / float(wall.sum()) if wall.sum() > 0 else float("nan"),
         "hand_fits_per_cpu_s": fitted / float(cpu.sum()) if cpu.sum() > 0 else float("nan"),
@@ -224,9 +233,11 @@ def run(args) -> int:
                   if k not in ("sigma_px", "sigma_3d", "rot_deg")},
         "levels": {},
     }
-    configs = {"fast": ManoFitConfig(), "fast_true_shape": ManoFitConfig(),
-               "adam_public": ManoFitConfig(solver="adam", reinit_rms_px=float("inf")),
-               "adam_converged": converged_config()}
+    base_cfg = ManoFitConfig(smoothing=False) if args.no_smoothing else ManoFitConfig()
+    configs = {"fast": base_cfg, "fast_true_shape": base_cfg,
+               "adam_public": replace(base_cfg, solver="adam", reinit_rms_px=float("inf")),
+               "adam_converged": converged_config(base_cfg)}
+    out["smoothing"] = bool(base_cfg.smoothing)
     for level in levels:
         noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
         seqs = [realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise)
