@@ -49,7 +49,7 @@ class ManoFitConfig:
     # --- smoothing of the published parameters and joints (One Euro filter, smoothing.py)
     smoothing: bool = True
     smooth_min_cutoff_hz: float = 1.5   # cutoff at rest (1.5 Hz: 106 ms lag for a hand that barely moves)
-    smooth_beta_angle: float = 0.5      # cutoff rise per rad/s of orientation / articulation speed
+    smooth_beta_angle: float = 5.0      # cutoff rise per rad/s of orientation / articulation speed
     smooth_beta_transl: float = 20.0    # cutoff rise per m/s of translation speed (0.2 m/s -> 5.5 Hz, 29 ms)
     smooth_d_cutoff_hz: float = 1.0     # cutoff of the speed estimate
     # --- fast solver (LM); weights are relative to squared pixels
