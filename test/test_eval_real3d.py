@@ -60,11 +60,16 @@ def test_reader_drops_and_counts_bad_entries(tmp_path: Path) -> None:
                 _hand("images/c.png", joints_3d_m=[[0, 0, 1]]),
                 {"file_name": "images/d.png"},
                 _hand("images/e.png", side="middle"),
+                _hand("images/f.png", joints_3d_m=[[float("nan"), 0, 0.5]] * 21),
+                _hand("images/g.png", joints_3d_m=[[0.0, 0.0, -0.5]] * 21),
+                _hand("images/h.png", K="not a matrix"),
+                _hand("images/i.png", K=[[300, 0, 64], [0, 300, 64], [0, 0, 2]]),
+                "not an object",
             ],
         )
     )
     assert len(s.hands) == 1 and s.hands[0].side is not None
-    assert sum(s.dropped.values()) == 4
+    assert sum(s.dropped.values()) == 9
     assert any("K is singular" in k for k in s.dropped) and any("missing" in k for k in s.dropped)
     assert s.hands[0].keypoints.shape == (21, 2) and s.hands[0].size_px > 1
 

@@ -68,6 +68,7 @@ class HandRecord:
     fits: dict[str, np.ndarray | None] = field(
         default_factory=dict
     )  # fit input -> (21, 3) m or None
+    fit_sides: dict[str, HandSide] = field(default_factory=dict)  # fit input -> the tracker's side
     mp_matched: bool = False
     mp_side: HandSide | None = None
     mp_world: np.ndarray | None = None  # (21, 3) m, MediaPipe alone
@@ -155,12 +156,8 @@ class Real3DPipeline:
         fits: dict[str, list] = {}
         for k, tracker in self.trackers.items():
             tracker.reset()
-            obs = [
-                HandObservation(
-                    p.side, p.keypoints, p.confidence, None if k == "none" else canon[k][i].joints
-                )
-                for i, p in enumerate(poses)
-            ]
+            obs = [HandObservation.from_pose2d(p, None if k == "none" else canon[k][i])
+                   for i, p in enumerate(poses)]
             fits[k] = tracker.update(obs, intr, 0) if obs else []
         for gi, pi in _match(gts, [p.keypoints for p in poses]).items():
             r = records[gi]
@@ -175,6 +172,7 @@ class Real3DPipeline:
             for k in self.fit_inputs:
                 f = fits[k][pi]
                 r.fits[k] = np.asarray(f.joints, float) if f.ok else None
+                r.fit_sides[k] = HandSide(f.side)
         alone = self.mediapipe.detect(image)
         for gi, pi in _match(gts, [h.keypoints for h in alone]).items():
             r = records[gi]
@@ -336,7 +334,10 @@ def summarise(
         "dropped": dict(dropped or {}),
         "default_source": default_source,
         "detection_rate": len(matched) / n if n else None,
-        "side_accuracy": sum(r.side == r.gt.side for r in sided) / len(sided) if sided else None,
+        # the pipeline's output side: ManoFit's tracker decides it (stage 2's where the fit failed)
+        "side_accuracy": (sum(r.fit_sides.get(default_source, r.side) == r.gt.side for r in sided)
+                          / len(sided) if sided else None),
+        "side_accuracy_stage2": sum(r.side == r.gt.side for r in sided) / len(sided) if sided else None,
         "side_known": len(sided),
         "fit_failed": fit_failed,
     }

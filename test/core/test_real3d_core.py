@@ -222,3 +222,20 @@ def test_train_cli_rejects_bad_noise_options(capsys) -> None:
     for argv in (["--outlier-prob", "2"], ["--noise-px", "-1"], ["--init", "/nonexistent.pt"]):
         assert main(["train", "canonical3d", "--steps", "1", *argv]) == 1
         assert capsys.readouterr().err.startswith("error:")
+
+
+def test_committed_fine_tuned_weights_load_by_name_and_carry_their_record() -> None:
+    import json
+
+    from ego2hands_ros.core.canonical3d.weights import WEIGHTS_DIR, resolve_weights_path
+
+    est = Canonical3DEstimator(Canonical3DConfig(weights="canonical3d_ego_realnoise.pt"))
+    assert est.weights_path == WEIGHTS_DIR / "canonical3d_ego_realnoise.pt"
+    rec = json.loads((WEIGHTS_DIR / "canonical3d_ego_realnoise.json").read_text())
+    assert rec["command"].startswith("ego2hands train canonical3d") and "--outlier-prob" in rec["command"]
+    assert rec["train_config"]["aug"]["outlier_prob"] == 0.1
+    assert resolve_weights_path(None, "ego") == WEIGHTS_DIR / "canonical3d_ego.pt"
+    from ego2hands_ros.core.errors import ModelLoadError
+
+    with pytest.raises(ModelLoadError, match="not found"):
+        Canonical3DEstimator(Canonical3DConfig(weights="no_such_weights.pt"))

@@ -28,7 +28,7 @@ from ..geometry.heatmaps import (CANONICAL_SIGMA, HEATMAP_SIZE, decode_heatmaps,
                                  mirror_u)
 from ..joints import NUM_KEYPOINTS
 from .model import Canonical3DNet, normalise_canonical
-from .weights import VIEWS, default_weights_path, load_weights
+from .weights import VIEWS, load_weights, resolve_weights_path
 from .world import SOURCES
 
 #: What stage 3 can be fed (Canonical3DConfig.input).
@@ -39,7 +39,8 @@ INPUTS = ("keypoints", "heatmaps")
 class Canonical3DConfig:
     """Defaults of stage 3 (the node declares its parameters from these).
 
-    weights: .pt file; None -> the committed default of ``view``.
+    weights: .pt file (a bare name such as canonical3d_ego_realnoise.pt picks a committed file);
+        None -> the committed default of ``view``.
     view: 'ego' (head-mounted camera) or 'third' (any orientation).
     device: torch device string.
     min_confidence: keypoints at or below this confidence (or heatmap peak) are treated as missing.
@@ -107,7 +108,7 @@ class Canonical3DEstimator:
             torch.set_num_threads(int(config.num_threads))
         self.device = torch.device(config.device)
         if net is None:
-            path = Path(config.weights) if config.weights else default_weights_path(config.view)
+            path = resolve_weights_path(config.weights, config.view)
             net, info = load_weights(path)
             self.weights_path: "Path | None" = path
             self.info = info

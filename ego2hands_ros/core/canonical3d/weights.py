@@ -38,6 +38,18 @@ def default_weights_path(view: str) -> Path:
     return WEIGHTS_DIR / f"canonical3d_{view}.pt"
 
 
+def resolve_weights_path(weights: str | Path | None, view: str) -> Path:
+    """The weights file of a config: ``weights`` as a path, or, for a bare file name that is not a file
+    here, the committed file of that name (e.g. ``canonical3d_ego_realnoise.pt``); None: the view's
+    default."""
+    if not weights:
+        return default_weights_path(view)
+    p = Path(weights).expanduser()
+    if not p.exists() and str(weights) == p.name and (WEIGHTS_DIR / p.name).is_file():
+        return WEIGHTS_DIR / p.name
+    return p
+
+
 def map_public_state_dict(obj: Mapping) -> dict[str, torch.Tensor]:
     """The authors' public checkpoint (or any DataParallel / wrapped dict) -> our key layout.
 
