@@ -125,8 +125,7 @@ def map_unordered(
     ``factory`` must be picklable (a module-level function or functools.partial of one). A payload
     whose worker raises ends the iteration with :class:`EngineError` (or the worker's own
     :class:`Ego2HandsError`); the results yielded before it stay valid, so callers that save as
-    they
-    go lose nothing. Workers should catch per-item errors themselves and return them as data.
+    they go lose nothing. Workers should catch per-item errors themselves and return them as data.
     """
     items = list(payloads)
     n = worker_count(config)

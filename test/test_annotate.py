@@ -1,6 +1,6 @@
 """The annotation tool's server (Flask test client): sliders within the joint limits, forward,
-fit, save,
-resuming, the bad inputs (undecodable image, fit without joints, unwritable folder), bag and
+fit, save, resuming, the bad inputs (undecodable image, fit without joints, unwritable folder), bag
+and
 conversion sources."""
 
 from __future__ import annotations
@@ -174,3 +174,23 @@ def test_busy_port_is_one_error_line(images, tmp_path, capsys):
         assert main(argv) == 1
     err = capsys.readouterr().err
     assert "error: cannot listen on 127.0.0.1" in err and "--port" in err
+
+
+def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
+    """MediaPipe + stage 3 + ManoFit on a real photo (ge2019_dev, read in place through a link)."""
+    data = shared_dir / "realdata3d" / "ge2019_dev"
+    if not data.is_dir():
+        pytest.skip(f"{data} is absent")
+    hand = json.loads((data / "annotations.json").read_text())["hands"][0]
+    src = tmp_path / "imgs"
+    src.mkdir()
+    (src / "hand.jpg").symlink_to(data / hand["file_name"])
+    (src / "camera.json").write_text(json.dumps({"K": hand["K"]}))
+    s = open_session(src, tmp_path / "o")
+    res = s.estimate(0)
+    assert "left" in res["hands"], res["message"]
+    left = res["hands"]["left"]
+    p = np.array(hand["joints_3d_m"]) @ np.array(hand["K"]).T
+    uv = p[:, :2] / p[:, 2:]
+    assert np.median(np.linalg.norm(np.array(left["keypoints_2d"]) - uv, axis=1)) < 8.0
+    assert np.median(np.linalg.norm(np.array(left["joints_2d"], float) - uv, axis=1)) < 12.0

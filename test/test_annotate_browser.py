@@ -1,6 +1,5 @@
 """End to end in a real headless Chromium (Selenium + Debian's chromium/chromium-driver): open the
-page,
-place joints by clicking, drag one, move a slider, fit, save, and check the saved file; then
+page, place joints by clicking, drag one, move a slider, fit, save, and check the saved file; then
 reopen.
 
 Skips cleanly where chromium, chromedriver or selenium are absent (``make setup-browser`` installs

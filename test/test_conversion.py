@@ -221,3 +221,11 @@ def test_eval_conversion_on_real_hands(shared_dir, capsys):
     assert res["hands"] == 12
     assert 0.0 < res["epe_cm"] < 3.0 and res["camera_epe_cm"] >= res["epe_cm"] * 0.5
     assert 0.0 <= res["accepted_fraction"] <= 1.0 and res["instances_per_s"] > 0
+
+
+def test_mediapipe_source_falls_back_to_the_network_on_an_undecodable_image(tmp_path):
+    loaded = cv.load_coco(_coco(tmp_path))
+    broken = [i for i in loaded.instances if i.key == "13"]
+    recs = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe"))(broken)
+    assert "does not decode" in recs[0]["notes"][0] and recs[0]["canonical_3d"] is not None
+    assert recs[0]["fit"] is not None

@@ -3,8 +3,7 @@
 :mod:`.session` holds the data and the hand-model actions (forward, supervised fit, estimate,
 save);
 :mod:`.app` serves them as a JSON API with Flask, and ``static/`` holds the page (plain HTML, JS
-and
-CSS, shipped with the package: nothing to build). See docs/annotate.md.
+and CSS, shipped with the package: nothing to build). See docs/annotate.md.
 """
 
 from __future__ import annotations

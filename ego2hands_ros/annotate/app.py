@@ -1,19 +1,15 @@
 """The annotation tool's web server (Flask): a JSON API over :class:`~.session.Session` plus the
-static
-page (``static/index.html``, ``app.js``, ``style.css``: plain files, no build step).
+static page (``static/index.html``, ``app.js``, ``style.css``: plain files, no build step).
 
 API (JSON unless stated; errors come back as ``{"error": "..."}`` with status 400 for bad input,
-409
-when a save cannot be written, 422 for an image that does not decode)::
+409 when a save cannot be written, 422 for an image that does not decode)::
 
     GET  /api/info                 items, joint names, bones, slider definitions (limits)
     GET  /api/item/<i>             saved state of item i (or its start), image size and K
     GET  /api/image/<i>            the image (PNG)
-    POST /api/forward/<i>          {side, shape, pose, global_orient, transl} -> joints_3d,
-    joints_2d
+    POST /api/forward/<i>          {side, shape, pose, global_orient, transl} -> joints_3d/_2d
     POST /api/fit/<i>              {side, params, keypoints_2d} -> the supervised fit's hand
-    POST /api/estimate/<i>         -> {hands: {left|right: hand}} from MediaPipe + stage 3 +
-    ManoFit
+    POST /api/estimate/<i>         -> {hands: {left|right: hand}} (MediaPipe, stage 3, ManoFit)
     POST /api/save/<i>             {hands, verdict} -> {path}
 """
 

@@ -13,9 +13,8 @@ the
 
 One JSON file per item in the output folder (``<key>.json``): both hands' MANO parameters (shape,
 pose, global_orient, transl in metres), the placed 2D joints (null where not placed), the model's
-3D
-joints (metres, camera frame) and their 2D projection, and the verdict. Reopening loads saved work.
-For a conversion source the manual verdicts are also collected in ``OUT/verdicts.json``.
+3D joints (metres, camera frame) and their 2D projection, and the verdict. Reopening loads saved
+work. For a conversion source the manual verdicts are also collected in ``OUT/verdicts.json``.
 """
 
 from __future__ import annotations

@@ -2,10 +2,8 @@
 
 Opens a folder of images, a bag (``/camera/image_raw``), or an ``ego2hands convert`` output folder
 (its fits and verdicts for the manual pass), serves the page on http://127.0.0.1:PORT/ and saves
-one
-JSON file per image into ``--out``. Ctrl-C stops the server (saved files are complete: every save
-is
-atomic). See docs/annotate.md.
+one JSON file per image into ``--out``. Ctrl-C stops the server (saved files are complete: every
+save is atomic). See docs/annotate.md.
 """
 
 from __future__ import annotations

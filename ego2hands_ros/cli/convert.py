@@ -5,8 +5,7 @@ Each instance: 3D canonical pose from the third-person network (or ``--canonical
 unsupervised ManoFit, then accepted or rejected by the residual thresholds; records stream into
 ``OUT/instances.jsonl`` (a rerun skips finished instances), then ``OUT/verdicts.json``, the review
 sheets ``OUT/review/*.png`` and the summary ``OUT/conversion.json``. Runs on every local core
-through
-Ray, or on a Ray cluster with ``--address``. See docs/conversion.md.
+through Ray, or on a Ray cluster with ``--address``. See docs/conversion.md.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-HELP = "2D->3D conversion of a COCO keypoint file (3D canonical, ManoFit, acceptance, review sheet)"
+HELP = "2D->3D conversion of a COCO keypoint file (stage 3, ManoFit, acceptance, review sheet)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

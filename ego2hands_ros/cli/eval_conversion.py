@@ -2,10 +2,10 @@
 
 Reads a folder with ``annotations.json`` (``hands[]`` with ``K`` and ``joints_3d_m``, e.g.
 ../shared/realdata3d/ge2019_dev, read in place), converts each hand from its projected
-ground-truth 2D
-(``K @ joints_3d_m``) exactly as ``ego2hands convert`` does, and reports the EPE under the paper's
-FreiHAND protocol (key bone scaled, root aligned) and in camera space, the acceptance rate, and the
-throughput with each requested worker count (Ray; the same engine as ``convert``).
+ground-truth 2D (``K @ joints_3d_m``) exactly as ``ego2hands convert`` does, and reports the EPE
+under the paper's FreiHAND protocol (key bone scaled, root aligned) and in camera space, the
+acceptance rate, and the throughput with each requested worker count (Ray; the same engine as
+``convert``).
 """
 
 from __future__ import annotations
@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
                     "elapsed_s": s["elapsed_s"],
                     "instances_per_s": s["instances_per_s"],
                     "steady_instances_per_s": s["steady_instances_per_s"],
+                    "instances_per_cpu_s": s["instances_per_cpu_s"],
                 }
             )
             if scored is None:
@@ -181,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"workers {r['workers']}: {r['instances']} hands in {r['elapsed_s']:.1f} s = "
             f"{f(r['instances_per_s'], '{:.1f}')} hands/s "
-            f"(steady {f(r['steady_instances_per_s'], '{:.1f}')})"
+            f"(steady {f(r['steady_instances_per_s'], '{:.1f}')}; "
+            f"{f(r['instances_per_cpu_s'], '{:.1f}')} per worker CPU-second)"
         )
     if "scaling" in result:
         print(

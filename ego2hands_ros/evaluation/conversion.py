@@ -6,10 +6,9 @@ against ground-truth 3D.
 Paper (section "Automatic conversion of 2D datasets"): the third-person 3D canonical network
 (MANO3DHands_3rd) estimates each instance's canonical pose from its full 2D keypoints, and the
 unsupervised ManoFit (orientation, articulation, translation, joints) fits MANO to both; all
-generated
-instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for OneHand10k) and, on
-FreiHAND,
-the fit scored an EPE of 1.17 cm with the key bone scaled and the root aligned to the truth.
+generated instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for OneHand10k) and,
+on FreiHAND, the fit scored an EPE of 1.17 cm with the key bone scaled and the root aligned to the
+truth.
 
 Here the manual validation is prepared by an automatic one with stated thresholds
 (:class:`ConversionConfig`): an instance is accepted when its fit explains the 2D keypoints (RMS
@@ -102,8 +101,8 @@ class ConversionConfig:
 @dataclass
 class Instance:
     """One hand to convert. keypoints (21, 2) px with NaN for unlabelled joints; confidence (21,)
-    0/1;
-    K (3, 3); canonical (21, 3) key-bone units or None; joints_gt (21, 3) metres (evaluation only).
+    0/1; K (3, 3); canonical (21, 3) key-bone units or None; joints_gt (21, 3) metres (evaluation
+    only).
     """
 
     key: str
@@ -205,10 +204,8 @@ def load_coco(
     ``annotations`` (``id``, ``image_id``, and ``keypoints`` of 21 x 3 with
     ``hand_type``/``side``, or
     COCO-WholeBody ``lefthand_kpts``/``righthand_kpts`` with ``*_valid``). A missing top-level
-    field
-    raises :class:`InputError`; a bad annotation becomes a rejected record with the reason
-    (nothing is
-    silently dropped). ``images_dir`` defaults to the JSON file's folder.
+    field raises :class:`InputError`; a bad annotation becomes a rejected record with the reason
+    (nothing is silently dropped). ``images_dir`` defaults to the JSON file's folder.
     """
     path = Path(path)
     data = _read_json(path)
@@ -313,9 +310,8 @@ def load_coco(
 
 def load_ground_truth_3d(data_dir: "str | Path") -> LoadResult:
     """A folder with ``annotations.json`` of ``hands[]`` (``file_name``, ``width``, ``height``,
-    ``side``,
-    ``K``, ``joints_3d_m``), e.g. ../shared/realdata3d/ge2019_dev: the 2D keypoints are the
-    projected
+    ``side``, ``K``, ``joints_3d_m``), e.g. ../shared/realdata3d/ge2019_dev: the 2D keypoints are
+    the projected
     ground truth ``K @ joints_3d_m``, all 21 labelled. The data is read in place."""
     d = Path(data_dir)
     data = _read_json(d / "annotations.json")
@@ -476,7 +472,7 @@ class ConvertWorker:
         from ..core.types import CameraIntrinsics, HandSide
 
         cfg = ManoFitConfig(solver=self.config.solver, min_joints=self.config.min_joints)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         canon, notes = self.canonical_poses(chunk)
         out = []
         for inst, c3, note in zip(chunk, canon, notes):
@@ -495,8 +491,9 @@ class ConvertWorker:
                 out[-1]["notes"] = note
         if out:
             share = (time.perf_counter() - t0) * 1e3 / len(out)
+            cpu = (time.process_time() - c0) * 1e3 / len(out)
             for r in out:
-                r["time_ms"] = round(share, 3)
+                r["time_ms"], r["cpu_ms"] = round(share, 3), round(cpu, 3)
         return out
 
 
@@ -737,8 +734,8 @@ def write_review_sheets(
     out_dir: Path, records: list[dict], tile: int = 128, cols: int = 8, rows: int = 6
 ) -> list[Path]:
     """PNG grids of the accepted and the rejected instances (fit skeleton over the image crop,
-    labelled
-    joints as dots, green / red frame), ``cols x rows`` tiles per sheet. Returns the written files.
+    labelled joints as dots, green / red frame), ``cols x rows`` tiles per sheet. Returns the
+    written files.
     """
     import cv2
 
@@ -791,8 +788,7 @@ def convert(
 
     Instances whose key is already in ``OUT/instances.jsonl`` are not converted again. Returns the
     summary (also written to ``conversion.json``), with ``elapsed_s`` and ``instances_per_s`` over
-    the
-    instances converted in this call (engine start and model loading included) and
+    the instances converted in this call (engine start and model loading included) and
     ``steady_instances_per_s`` (from the first finished chunk on: the rate once workers are up).
     """
     import time
@@ -821,6 +817,7 @@ def convert(
         )
         factory = functools.partial(make_worker, config, mano_path)
         t0 = time.perf_counter()
+        cpu_ms = 0.0
         first, after_first = None, 0
         for _, recs in map_unordered(
             factory, chunks(todo, config.chunk_size), engine or EngineConfig()
@@ -830,6 +827,7 @@ def convert(
             else:
                 after_first += len(recs)
             log.write(recs)
+            cpu_ms += sum(r.get("cpu_ms", 0.0) for r in recs)
             done.update({r["key"]: r for r in recs})
             if on_records:
                 on_records(recs)
@@ -851,6 +849,8 @@ def convert(
         elapsed_s=round(elapsed, 3),
         instances_per_s=len(todo) / elapsed if todo and elapsed else None,
         steady_instances_per_s=steady,
+        cpu_s=round(cpu_ms / 1e3, 3),
+        instances_per_cpu_s=len(todo) / (cpu_ms / 1e3) if todo and cpu_ms > 0 else None,
     )
     write_verdicts(out, records)
     if review:
