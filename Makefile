@@ -32,7 +32,8 @@ setup-browser:
 		echo "chromium + chromedriver present"; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 		DEBIAN_FRONTEND=noninteractive apt-get install -y $(BROWSER_PKGS) || \
-		{ apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(BROWSER_PKGS); }; \
+		{ apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(BROWSER_PKGS); } || \
+		echo "note: could not install $(BROWSER_PKGS): the browser test will be skipped"; \
 	else \
 		echo "note: the browser test needs chromium; install it with: sudo apt-get install $(BROWSER_PKGS)"; \
 	fi
