@@ -154,6 +154,17 @@ def test_place_drag_slider_fit_save_reopen(served, browser):
     for k in joints:
         assert np.allclose(placed[k], uv[k], atol=1.0), (k, placed[k], uv[k])
     assert placed[1] is None
+    # the thumb CMC in the magnified crop: the click maps back to image pixels through the zoom
+    Select(d.find_element(By.ID, "joint")).select_by_value("1")
+    zoom = d.find_element(By.ID, "zoom")
+    z = d.execute_script("return ui.zoom")
+    zw, zh = zoom.size["width"], zoom.size["height"]
+    ActionChains(d).move_to_element_with_offset(
+        zoom, (uv[1, 0] - z["x0"]) * z["scale"] - zw / 2, (uv[1, 1] - z["y0"]) * z["scale"] - zh / 2
+    ).click().perform()
+    got = d.execute_script("return ui.state.hands.right.keypoints_2d[1]")
+    assert np.allclose(got, uv[1], atol=1.0 + 1.0 / z["scale"]), (got, uv[1])
+    joints = [1] + joints
     # drag the ring tip 6 px to the right and back onto its place
     w, h = canvas.size["width"], canvas.size["height"]
     start = (uv[16, 0] * scale - w / 2, uv[16, 1] * scale - h / 2)
