@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--canonical",
         choices=CANONICAL_SOURCES,
         default=d.canonical,
-        help="3D canonical input (default network: stage 3, as the paper)",
+        help="3D canonical input (default network: stage 3, as the paper does)",
     )
     parser.add_argument(
         "--canonical-file", help="--canonical given: JSON {annotation key: 21 x 3}"

@@ -1,14 +1,14 @@
 """The paper's 2D->3D dataset conversion: 2D keypoints -> 3D canonical estimate -> four-stage
-ManoFit
--> automatic acceptance, with a review sheet for the manual pass, resumable output and evaluation
-against ground-truth 3D.
+ManoFit -> automatic acceptance, with a review sheet for the manual pass, resumable output and
+evaluation against ground-truth 3D.
 
-Paper (section "Automatic conversion of 2D datasets"): the third-person 3D canonical network
-(MANO3DHands_3rd) estimates each instance's canonical pose from its full 2D keypoints, and the
-unsupervised ManoFit (orientation, articulation, translation, joints) fits MANO to both; all
-generated instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for OneHand10k) and,
-on FreiHAND, the fit scored an EPE of 1.17 cm with the key bone scaled and the root aligned to the
-truth.
+Paper (section "2D Hand Pose Dataset Conversion"): a 3D canonical network trained on MANO3DHands
+(which view's it does not say for the conversion; it names the third-person one for its annotation
+tool, and that is the default here) estimates each instance's canonical pose from its full 2D
+keypoints, and the unsupervised ManoFit (orientation, articulation, translation, joints) fits MANO
+to both; all generated instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for
+OneHand10k) and, on FreiHAND, the fit scored an EPE of 1.17 cm with the key bone scaled and the
+root aligned to the truth.
 
 Here the manual validation is prepared by an automatic one with stated thresholds
 (:class:`ConversionConfig`): an instance is accepted when its fit explains the 2D keypoints (RMS
@@ -53,7 +53,7 @@ CANONICAL_SOURCES = ("network", "mediapipe", "given", "none")
 class ConversionConfig:
     """Defaults of the conversion (one place).
 
-    canonical: 'network' (stage 3 on the instance's 2D keypoints, ``view`` weights, as the paper),
+    canonical: 'network' (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's),
         'mediapipe' (MediaPipe's world landmarks of the hand found in the instance's image that
         best
         matches its 2D keypoints; the network where none matches), 'given' (the input file's own
