@@ -51,6 +51,11 @@ def test_bag_without_images(tmp_path: Path) -> None:
     _clean_error(_cli(str(out)), "no sensor_msgs/Image or CompressedImage")
     with pytest.raises(BagError, match="not a recorded pipeline run"):
         stability_from_recording(out)
+    # the demo refuses it before starting any node, and writes nothing
+    res = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "demo", "--bag", str(out),
+                          "-o", str(tmp_path / "demo")], capture_output=True, text=True, timeout=120)
+    _clean_error(res, "nothing to play")
+    assert not (tmp_path / "demo").exists()
 
 
 def test_frames_of_changing_size(tmp_path: Path) -> None:
