@@ -85,7 +85,7 @@ def _window(bench, sent: list[int]) -> dict:
 
 
 def soak(cfg: SoakConfig, bag: "Path | None" = None, log=print) -> dict:
-    from ..launcher import NODES, PipelineOptions, ProcessPipeline
+    from ..launcher import NODES, PipelineOptions, ProcessPipeline, child_env
     from .pipeline import _Bench, canonical3d_weights, load_frames, sample_bag_path
 
     if cfg.minutes <= 0 or cfg.rate_hz <= 0 or cfg.sample_s <= 0:
@@ -101,6 +101,9 @@ def soak(cfg: SoakConfig, bag: "Path | None" = None, log=print) -> dict:
         res["canonical3d_weights"] = "random init" if random_w else weights
         pipe = ProcessPipeline(PipelineOptions(params={"canonical3d_node": {"weights": weights}}),
                                log_dir=Path(tmp) / "logs")
+        # this process publishes the images: the nodes' Fast DDS profile (large shared-memory segment)
+        # for it too, or 640x480 frames fragment over UDP and most are lost (best effort)
+        os.environ.update(child_env(PipelineOptions()))
         bench = _Bench(frames, K)
         try:
             pipe.start()
