@@ -433,11 +433,12 @@ def run_fuzz(cfg: FuzzConfig, base_src: Path = SAMPLE, progress=None) -> dict:
             cases.put(c)
         results: list[CaseResult] = []
         lock = threading.Lock()
+        stop = threading.Event()  # Ctrl-C / SIGTERM: finish the cases in hand, report what ran
 
         def loop(slot: int) -> None:
             worker = Worker(cfg, tmp / f"worker{slot}.log")
             try:
-                while True:
+                while not stop.is_set():
                     try:
                         i, mutation, base, seed = cases.get_nowait()
                     except queue.Empty:
@@ -463,11 +464,21 @@ def run_fuzz(cfg: FuzzConfig, base_src: Path = SAMPLE, progress=None) -> dict:
                 worker.close()
 
         threads = [threading.Thread(target=loop, args=(k,), daemon=True) for k in range(cfg.jobs)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-    return summarise(sorted(results, key=lambda r: r.index), cfg, time.monotonic() - t0)
+        old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+        try:
+            for t in threads:
+                t.start()
+            while any(t.is_alive() for t in threads):
+                try:
+                    for t in threads:
+                        t.join(0.5)
+                except KeyboardInterrupt:
+                    stop.set()
+        finally:
+            signal.signal(signal.SIGTERM, old)
+    out = summarise(sorted(results, key=lambda r: r.index), cfg, time.monotonic() - t0)
+    out["interrupted"] = stop.is_set()
+    return out
 
 
 def summarise(results: list[CaseResult], cfg: FuzzConfig, wall_s: float) -> dict:
@@ -511,6 +522,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(s))
     else:
+        if s["interrupted"]:
+            print(f"interrupted: {s['cases']} of {cfg.n} cases ran")
         print(f"{s['cases']} cases, {s['crashes']} crashes, {s['hangs']} hangs in "
               f"{s['wall_s']:.0f} s (seed {s['seed']}, {s['jobs']} worker(s))")
         for t, c in s["by_target"].items():
