@@ -131,7 +131,7 @@ def _data_files() -> list[tuple[str, list[str]]]:
     return [
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (share, ["package.xml"]),
-        (f"{share}/config", sorted(glob.glob("config/*.yaml") + glob.glob("config/*.xml"))),
+        (f"{share}/config", sorted(glob.glob("config/*.yaml") + glob.glob("config/*.xml") + glob.glob("config/*.json"))),
         (f"{share}/launch", sorted(glob.glob("launch/*.py"))),
     ]
 

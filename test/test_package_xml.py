@@ -19,7 +19,7 @@ ROSDEP = {"numpy": "python3-numpy", "cv2": "python3-opencv", "yaml": "python3-ya
 #: import name -> PyPI distribution (no rosdep key): must be pinned in requirements*.txt
 PYPI = {"timm": "timm", "mediapipe": "mediapipe", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
         "rosbags": "rosbags", "torchvision": "torchvision", "foxglove": "foxglove-sdk", "flask": "flask",
-        "werkzeug": "flask", "ray": "ray", "websockets": "websockets"}
+        "werkzeug": "flask", "ray": "ray", "websocket": "websocket-client"}
 
 
 def _imports() -> dict[str, set[str]]:

@@ -33,6 +33,12 @@ def add_arguments(p) -> None:
                         "threads); 'multi' = rclpy's MultiThreadedExecutor, measured much slower")
     p.add_argument("--cpu-affinity", choices=("auto", "none"), default="auto",
                    help="auto (default): segmentation_node gets a CPU of its own (processes mode only)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="serve the annotated image, the 3D hands and the tracks to the Foxglove app "
+                        "(foxglove-sdk WebSocket server; layout: config/foxglove_layout.json)")
+    p.add_argument("--foxglove-host", default="127.0.0.1", help="address the Foxglove server listens on "
+                                                                "(0.0.0.0: every interface)")
+    p.add_argument("--foxglove-port", type=int, default=8765, help="Foxglove WebSocket port (default 8765)")
 
 
 def options(args):
@@ -54,13 +60,37 @@ def options(args):
 
 
 def run(args) -> int:
+    opts = options(args)
+    bridge = _start_foxglove(args, opts) if args.foxglove else None
+    try:
+        return _run(args, opts)
+    finally:
+        if bridge is not None:
+            bridge.close()
+            bridge.view.close()
+
+
+def _start_foxglove(args, opts):
+    """The Foxglove server + the rclpy node that feeds it (in this process, its own context)."""
+    import os
+
+    from ..foxglove_view import FoxgloveBridge, FoxgloveView
+    from ..launcher import child_env
+
+    os.environ.update(child_env(opts))  # the same DDS profile as the nodes
+    view = FoxgloveView(args.foxglove_host, args.foxglove_port)
+    print(f"Foxglove: connect the app to ws://{args.foxglove_host}:{view.port} "
+          "(layout: config/foxglove_layout.json)", flush=True)
+    return FoxgloveBridge(view, namespace=opts.namespace)
+
+
+def _run(args, opts) -> int:
     import os
     import signal
     import time
 
     from ..launcher import ProcessPipeline, child_env, run_composed
 
-    opts = options(args)
     if opts.composed:
         os.environ.update(child_env(opts))
         run_composed(opts, executor=args.executor)
