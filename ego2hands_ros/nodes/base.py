@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from .. import msgconv
@@ -33,8 +33,14 @@ IMAGE_TRANSPORTS = ("raw", "compressed")
 BACKWARDS_RESET_COUNT = 3
 
 
-class StageNode(Node):
-    """Base class of the four stage nodes."""
+class StageNode(LifecycleNode):
+    """Base class of the four stage nodes: a lifecycle (managed) node when ``managed:=true``.
+
+    Subclasses declare their parameters and publishers in ``__init__`` and end it with ``self.start()``;
+    :meth:`build` loads the models (lifecycle *configure*), :meth:`create_inputs` creates the input
+    subscriptions (*activate*; *deactivate* destroys them) and :meth:`teardown` drops the models
+    (*cleanup*). Unmanaged (the default), the node configures and activates itself at start.
+    """
 
     def __init__(self, name: str, **kwargs: Any):
         super().__init__(name, **kwargs)
@@ -58,10 +64,72 @@ class StageNode(Node):
         self.stats.stale_s = self.declare_extra(
             "diagnostics_stale_s", 3.0, "/diagnostics level STALE when no input came for this many seconds",
             read_only=False, apply=lambda v: setattr(self.stats, "stale_s", float(v)), min_max=(0.1, 3600.0))
+        self.managed = self.declare_extra(
+            "managed", False, "lifecycle node: configure loads the models, activate starts the subscriptions "
+            "(ros2 lifecycle set); false: both at start")
+        self.built = False
+        self.active = False
+        self._subs: list = []
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._worker = threading.Thread(target=self._work_loop, name=f"{name}_worker", daemon=True)
         self._worker.start()
+
+    # ------------------------------------------------------------------ lifecycle
+    def build(self) -> None:
+        """Load the models from ``self.cfg`` (configure; again after a run-time parameter change)."""
+
+    def teardown(self) -> None:
+        """Drop what :meth:`build` made (cleanup)."""
+
+    def create_inputs(self) -> list:
+        """Create the input subscriptions (activate); returned ones are destroyed on deactivate."""
+        return []
+
+    def start(self) -> None:
+        """End of a subclass's ``__init__``: an unmanaged node configures and activates itself (a model that
+        does not load raises its error); a managed one waits in *unconfigured* for its manager."""
+        if self.managed:
+            self.get_logger().info("managed: waiting for configure (ros2 lifecycle set <node> configure)")
+            return
+        self._configure_error = None
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            raise self._configure_error or Ego2HandsError(f"{self.get_name()}: configure failed")
+        self.trigger_activate()
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.build()
+        except Ego2HandsError as err:  # e.g. ModelLoadError: the transition fails, the node lives on
+            self._configure_error = err
+            self.get_logger().error(f"configure failed: {err}")
+            return TransitionCallbackReturn.FAILURE
+        self.built = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._subs = [s for s in self.create_inputs() if s is not None]
+        self.active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._drop_subscriptions()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.teardown()
+        self.built = False
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._drop_subscriptions()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _drop_subscriptions(self) -> None:
+        self.active = False
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        self._subs = []
 
     # ------------------------------------------------------------------ parameters
     def bind_config(self, binding) -> None:

@@ -26,18 +26,28 @@ class Canonical3DNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("canonical3d_node", **kwargs)
         self.cfg = declare_config(self, Canonical3DConfig, apply=self.apply_config)
-        self.estimator = Canonical3DEstimator(self.cfg)
+        self.estimator = None
         self.pub = self.create_publisher(HandPoses3DCanonical, "hands/canonical3d", STAGE_QOS)
-        self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses, STAGE_QOS)
         # K gives each crop's viewing ray (the network predicts in the crop's frame); without it the crops
         # are taken as centred on the optical axis.
         self.subscribe_camera_info()
+        self.start()
+
+    def build(self) -> None:
+        self.estimator = Canonical3DEstimator(self.cfg)
         self.get_logger().info(f"canonical3d ready ({self.estimator.weights_path})")
+
+    def teardown(self) -> None:
+        self.estimator = None
+
+    def create_inputs(self) -> list:
+        return [self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses, STAGE_QOS)]
 
     def apply_config(self, cfg: Canonical3DConfig) -> None:
         """A run-time parameter change (min_confidence, source): the estimator, new config."""
-        self.estimator = Canonical3DEstimator(cfg)
         self.cfg = cfg
+        if self.built:
+            self.build()
 
     def on_poses(self, msg: HandPoses2D) -> None:
         if self.check_stamp(stamp_ns(msg.header)):

@@ -30,7 +30,7 @@ class ManoFitNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("manofit_node", **kwargs)
         self.cfg = declare_config(self, ManoFitConfig, apply=self.apply_config)
-        mano_path = self.declare_extra("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; "
+        self.mano_path = self.declare_extra("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; "
                                        "'' = the open model")
         self.publish_annotated = self.declare_extra("publish_annotated", True,
                                                     "publish hands/annotated (image with the fitted skeletons)")
@@ -43,28 +43,38 @@ class ManoFitNode(StageNode):
         self.tf_prefix = self.declare_extra(
             "tf_prefix", "", "prefix of the hand frame names (<prefix>left_hand, <prefix>left_hand_index_tip)",
             read_only=False, apply=lambda v: setattr(self, "tf_prefix", str(v)))
-        model = None
-        self.model_name = "open"
-        if mano_path:
-            from ..core.handmodel import load_mano_model
-
-            model = load_mano_model(mano_path)
-            self.model_name = "mano"
-        self.tracker = HandTracker(model, self.cfg)
+        self.model_name = "mano" if self.mano_path else "open"
+        self.tracker = None
         self._images: dict[int, Image] = {}
         self.sync = StampSync(2, lambda stamp, p2d, can: self.submit(p2d, can))
         self.pub = self.create_publisher(HandTracks, "hands/tracks", STAGE_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "hands/markers", STAGE_QOS) if self.publish_markers else None
         self.image_pub = self.create_publisher(Image, "hands/annotated", SENSOR_QOS) if self.publish_annotated else None
-        self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS)
-        self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)
         self.subscribe_camera_info()
         # The annotated image needs every camera frame: subscribe to them only while someone listens.
         self._image_sub = None
         if self.publish_annotated:
-            self._update_image_subscription()
             self.create_timer(1.0, self._update_image_subscription)
+        self.start()
+
+    def build(self) -> None:
+        model = None
+        if self.mano_path:
+            from ..core.handmodel import load_mano_model
+
+            model = load_mano_model(self.mano_path)
+        self.tracker = HandTracker(model, self.cfg)
         self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+
+    def teardown(self) -> None:
+        self.tracker = None
+
+    def create_inputs(self) -> list:
+        subs = [self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS),
+                self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)]
+        if self.publish_annotated:
+            self._update_image_subscription(active=True)
+        return subs
 
     def _tf_publisher(self, wanted: bool):
         """/tf publisher (tf2_ros's QoS: reliable, depth 100), or None when off or tf2_msgs is missing."""
@@ -82,11 +92,13 @@ class ManoFitNode(StageNode):
 
     def apply_config(self, cfg: ManoFitConfig) -> None:
         """A run-time parameter change: a tracker with the new config (tracks restart; same hand model)."""
-        self.tracker = HandTracker(self.tracker.model, cfg)
         self.cfg = cfg
+        if self.tracker is not None:
+            self.tracker = HandTracker(self.tracker.model, cfg)
 
-    def _update_image_subscription(self) -> None:
-        wanted = self.image_pub.get_subscription_count() > 0
+    def _update_image_subscription(self, active: "bool | None" = None) -> None:
+        active = self.active if active is None else active
+        wanted = active and self.image_pub.get_subscription_count() > 0
         if wanted and self._image_sub is None:
             self._image_sub = self.create_image_subscription(self.on_image)
         elif not wanted and self._image_sub is not None:
@@ -124,7 +136,8 @@ class ManoFitNode(StageNode):
                 for k, r in enumerate(results)}
 
     def on_reset(self) -> None:
-        self.tracker.reset()
+        if self.tracker is not None:
+            self.tracker.reset()
 
     def process(self, p2d: HandPoses2D, can: HandPoses3DCanonical) -> None:
         stamp = stamp_ns(p2d.header)

@@ -26,17 +26,27 @@ class Pose2DNode(StageNode):
             "include the 21x56x56 heatmaps in hands/poses2d (264 KB per hand; a debug output: stage 3 "
             "uses them only with input:=heatmaps)", read_only=False,
             apply=lambda v: setattr(self, "publish_heatmaps", bool(v)))
-        self.estimator = create_pose_estimator(self.cfg)
+        self.estimator = None
         self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))
         self.pub = self.create_publisher(HandPoses2D, "hands/poses2d", STAGE_QOS)
-        self.create_image_subscription(self.on_image)
-        self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)
+        self.start()
+
+    def build(self) -> None:
+        self.estimator = create_pose_estimator(self.cfg)
         self.get_logger().info(f"pose2d backend {self.cfg.backend!r} ready")
+
+    def teardown(self) -> None:
+        self.estimator = None
+
+    def create_inputs(self) -> list:
+        return [self.create_image_subscription(self.on_image),
+                self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)]
 
     def apply_config(self, cfg: Pose2DConfig) -> None:
         """A run-time parameter change: a new estimator with the new config (read-only fields are fixed)."""
-        self.estimator = create_pose_estimator(cfg)
         self.cfg = cfg
+        if self.built:
+            self.build()
 
     def on_image(self, msg: Image) -> None:
         self.sync.add(0, stamp_ns(msg.header), msg)

@@ -20,15 +20,25 @@ class SegmentationNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("segmentation_node", **kwargs)
         self.cfg = declare_config(self, SegmentationConfig, apply=self.apply_config)
-        self.segmenter = create_segmenter(self.cfg)
+        self.segmenter = None
         self.pub = self.create_publisher(HandSegmentation, "hands/segmentation", STAGE_QOS)
-        self.sub = self.create_image_subscription(self.on_image)
+        self.start()
+
+    def build(self) -> None:
+        self.segmenter = create_segmenter(self.cfg)
         self.get_logger().info(f"segmentation backend {self.cfg.backend!r} ready")
+
+    def teardown(self) -> None:
+        self.segmenter = None
+
+    def create_inputs(self) -> list:
+        return [self.create_image_subscription(self.on_image)]
 
     def apply_config(self, cfg: SegmentationConfig) -> None:
         """A run-time parameter change: a new segmenter with the new config (read-only fields are fixed)."""
-        self.segmenter = create_segmenter(cfg)
         self.cfg = cfg
+        if self.built:
+            self.build()
 
     def on_image(self, msg: Image) -> None:
         if self.check_stamp(stamp_ns(msg.header)):
@@ -36,7 +46,8 @@ class SegmentationNode(StageNode):
 
     def on_reset(self) -> None:
         # MediaPipe's video mode needs increasing timestamps: start a new stream.
-        self.segmenter = create_segmenter(self.cfg)
+        if self.built:
+            self.build()
 
     def process(self, msg: Image) -> None:
         img = msgconv.any_image_to_array(msg)
