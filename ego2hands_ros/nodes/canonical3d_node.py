@@ -1,7 +1,7 @@
 """Stage 3 node: HandPoses2D -> HandPoses3DCanonical (root-relative, key-bone-normalised joints).
 
-Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays); publishes
-``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried on the 2D
+Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays);
+publishes ``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried on the 2D
 poses (``mediapipe``, the default), the paper's network, whose input is re-rendered from the 2D
 keypoints mapped into each hand's 56x56 heatmap frame as the authors' code does (``network``; also
 every hand without world landmarks), or a blend (``fused``); each output hand's ``source`` says which
@@ -44,7 +44,7 @@ class Canonical3DNode(StageNode):
         return [self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses, STAGE_QOS)]
 
     def apply_config(self, cfg: Canonical3DConfig) -> None:
-        """A run-time parameter change (min_confidence, source): the estimator, new config."""
+        """Apply a run-time parameter change (min_confidence, source): a new estimator."""
         self.cfg = cfg
         if self.built:
             self.build()
@@ -55,10 +55,13 @@ class Canonical3DNode(StageNode):
 
     def process(self, msg: HandPoses2D) -> None:
         K = self.intrinsics_for(msg.image_width, msg.image_height)
-        heatmaps = self.cfg.input == "heatmaps"  # decoding 21x56x56 floats per hand costs: only if used
-        poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=heatmaps)
+        # decoding 21x56x56 floats per hand costs: only if used
+        heatmaps = self.cfg.input == "heatmaps"
+        poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE,
+                                         with_heatmaps=heatmaps)
         hands = predict_canonical(self.estimator, self.undistorted(poses), K)
-        self.pub.publish(msgconv.canonical_msg(self.f, msgconv.copy_header(self.f, msg.header), hands))
+        hdr = msgconv.copy_header(self.f, msg.header)
+        self.pub.publish(msgconv.canonical_msg(self.f, hdr, hands))
         self.published(stamp_ns(msg.header))
 
 

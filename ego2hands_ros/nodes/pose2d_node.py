@@ -1,7 +1,8 @@
 """Stage 2 node: Image + HandSegmentation -> HandPoses2D (21 keypoints + 56x56 heatmaps per hand).
 
 Subscribes ``camera/image_raw`` (sensor-data QoS) and ``hands/segmentation``, matched by stamp;
-publishes ``hands/poses2d``. Parameters: the fields of :class:`~ego2hands_ros.core.pose2d.Pose2DConfig`
+publishes ``hands/poses2d``. Parameters: the fields of
+:class:`~ego2hands_ros.core.pose2d.Pose2DConfig`
 plus ``publish_heatmaps``.
 """
 
@@ -13,7 +14,7 @@ from sensor_msgs.msg import Image
 from .. import msgconv
 from ..msgconv import stamp_ns
 from ..core.pose2d import Pose2DConfig, create_pose_estimator
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, run_node
+from .base import STAGE_QOS, StageNode, StampSync, run_node
 from .params import declare_config
 
 
@@ -23,7 +24,8 @@ class Pose2DNode(StageNode):
         self.cfg = declare_config(self, Pose2DConfig, apply=self.apply_config)
         self.publish_heatmaps = self.declare_extra(
             "publish_heatmaps", False,
-            "include the 21x56x56 heatmaps in hands/poses2d (264 KB per hand; a debug output: stage 3 "
+            "include the 21x56x56 heatmaps in hands/poses2d (264 KB per hand; a debug output: "
+            "stage 3 "
             "uses them only with input:=heatmaps)", read_only=False,
             apply=lambda v: setattr(self, "publish_heatmaps", bool(v)))
         self.estimator = None
@@ -40,10 +42,11 @@ class Pose2DNode(StageNode):
 
     def create_inputs(self) -> list:
         return [self.create_image_subscription(self.on_image),
-                self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS)]
+                self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg,
+                                         STAGE_QOS)]
 
     def apply_config(self, cfg: Pose2DConfig) -> None:
-        """A run-time parameter change: a new estimator with the new config (read-only fields are fixed)."""
+        """Apply a run-time parameter change: a new estimator from the new config."""
         self.cfg = cfg
         if self.built:
             self.build()
@@ -60,7 +63,8 @@ class Pose2DNode(StageNode):
         img = msgconv.any_image_to_array(img_msg)
         dets = msgconv.segmentation_from_msg(seg, with_masks=self.cfg.backend != "mediapipe")
         poses = self.estimator(img, dets) if dets else []
-        out = msgconv.poses2d_msg(self.f, msgconv.copy_header(self.f, seg.header), poses, img.shape[1], img.shape[0],
+        hdr = msgconv.copy_header(self.f, seg.header)
+        out = msgconv.poses2d_msg(self.f, hdr, poses, img.shape[1], img.shape[0],
                                   include_heatmaps=self.publish_heatmaps)
         self.pub.publish(out)
         self.published(stamp_ns(seg.header))

@@ -12,7 +12,7 @@ from sensor_msgs.msg import Image
 from .. import msgconv
 from ..msgconv import stamp_ns
 from ..core.segmentation import SegmentationConfig, create_segmenter
-from .base import SENSOR_QOS, STAGE_QOS, StageNode, run_node
+from .base import STAGE_QOS, StageNode, run_node
 from .params import declare_config
 
 
@@ -35,7 +35,7 @@ class SegmentationNode(StageNode):
         return [self.create_image_subscription(self.on_image)]
 
     def apply_config(self, cfg: SegmentationConfig) -> None:
-        """A run-time parameter change: a new segmenter with the new config (read-only fields are fixed)."""
+        """Apply a run-time parameter change: a new segmenter from the new config."""
         self.cfg = cfg
         if self.built:
             self.build()
@@ -53,7 +53,8 @@ class SegmentationNode(StageNode):
         img = msgconv.any_image_to_array(msg)
         stamp = stamp_ns(msg.header)
         dets = self.segmenter(img, stamp)
-        out = msgconv.segmentation_msg(self.f, msgconv.copy_header(self.f, msg.header), dets, img.shape[1], img.shape[0])
+        hdr = msgconv.copy_header(self.f, msg.header)
+        out = msgconv.segmentation_msg(self.f, hdr, dets, img.shape[1], img.shape[0])
         self.pub.publish(out)
         self.published(stamp)
 
