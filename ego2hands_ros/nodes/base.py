@@ -42,6 +42,9 @@ class StageNode(LifecycleNode):
     (*cleanup*). Unmanaged (the default), the node configures and activates itself at start.
     """
 
+    #: the node reads camera images (and so has the ``image_transport`` parameter)
+    image_input = False
+
     def __init__(self, name: str, **kwargs: Any):
         super().__init__(name, **kwargs)
         self.f = RclpyFactory()
@@ -89,13 +92,16 @@ class StageNode(LifecycleNode):
     def start(self) -> None:
         """End of a subclass's ``__init__``: an unmanaged node configures and activates itself (a model that
         does not load raises its error); a managed one waits in *unconfigured* for its manager."""
+        if self.image_input:
+            self.declare_image_transport()  # a bad value stops the node here, in either mode
         if self.managed:
             self.get_logger().info("managed: waiting for configure (ros2 lifecycle set <node> configure)")
             return
         self._configure_error = None
         if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
             raise self._configure_error or Ego2HandsError(f"{self.get_name()}: configure failed")
-        self.trigger_activate()
+        if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            raise Ego2HandsError(f"{self.get_name()}: activate failed (see the log above)")
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
@@ -207,13 +213,8 @@ class StageNode(LifecycleNode):
     def on_reset(self) -> None:
         """Called when the input stream restarted; stateful stages override it."""
 
-    def create_image_subscription(self, callback: Callable[[Any], None]):
-        """Subscribe the camera images as ``image_transport`` says: 'raw' = sensor_msgs/Image on
-        ``camera/image_raw``; 'compressed' = sensor_msgs/CompressedImage on ``<camera/image_raw>/compressed``
-        (the resolved, remapped name plus ``/compressed``, image_transport's convention). Decode the
-        message with :func:`~ego2hands_ros.msgconv.any_image_to_array` (on the worker thread)."""
-        from sensor_msgs.msg import CompressedImage, Image
-
+    def declare_image_transport(self) -> str:
+        """Declare (once) and check the ``image_transport`` parameter; Ego2HandsError for a bad value."""
         if not self.has_parameter("image_transport"):
             from rcl_interfaces.msg import ParameterDescriptor
 
@@ -223,8 +224,18 @@ class StageNode(LifecycleNode):
                 additional_constraints="one of: raw, compressed", read_only=True)
             value = self.declare_parameter("image_transport", "raw", desc).value
             if value not in IMAGE_TRANSPORTS:
-                raise Ego2HandsError(f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, got {value!r}")
-        if self.get_parameter("image_transport").value == "compressed":
+                raise Ego2HandsError(f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, "
+                                     f"got {value!r}")
+        return self.get_parameter("image_transport").value
+
+    def create_image_subscription(self, callback: Callable[[Any], None]):
+        """Subscribe the camera images as ``image_transport`` says: 'raw' = sensor_msgs/Image on
+        ``camera/image_raw``; 'compressed' = sensor_msgs/CompressedImage on ``<camera/image_raw>/compressed``
+        (the resolved, remapped name plus ``/compressed``, image_transport's convention). Decode the
+        message with :func:`~ego2hands_ros.msgconv.any_image_to_array` (on the worker thread)."""
+        from sensor_msgs.msg import CompressedImage, Image
+
+        if self.declare_image_transport() == "compressed":
             topic = self.resolve_topic_name("camera/image_raw") + "/compressed"
             return self.create_subscription(CompressedImage, topic, callback, SENSOR_QOS)
         return self.create_subscription(Image, "camera/image_raw", callback, SENSOR_QOS)

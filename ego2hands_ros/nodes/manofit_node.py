@@ -27,6 +27,8 @@ from .params import declare_config
 
 
 class ManoFitNode(StageNode):
+    image_input = True
+
     def __init__(self, **kwargs):
         super().__init__("manofit_node", **kwargs)
         self.cfg = declare_config(self, ManoFitConfig, apply=self.apply_config)

@@ -19,6 +19,8 @@ from .params import declare_config
 
 
 class Pose2DNode(StageNode):
+    image_input = True
+
     def __init__(self, **kwargs):
         super().__init__("pose2d_node", **kwargs)
         self.cfg = declare_config(self, Pose2DConfig, apply=self.apply_config)

@@ -17,6 +17,8 @@ from .params import declare_config
 
 
 class SegmentationNode(StageNode):
+    image_input = True
+
     def __init__(self, **kwargs):
         super().__init__("segmentation_node", **kwargs)
         self.cfg = declare_config(self, SegmentationConfig, apply=self.apply_config)
