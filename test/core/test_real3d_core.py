@@ -138,6 +138,11 @@ def test_sources_give_mediapipe_network_or_fused_joints_and_say_which() -> None:
         )
     one = predict_canonical(est, poses, K, source="mediapipe")
     assert np.allclose(one[0].joints, out["mediapipe"][0].joints)
+    # world_ray=False keeps MediaPipe's axes as they come (the crop here is off-axis: they differ)
+    est_nr = Canonical3DEstimator(Canonical3DConfig(world_ray=False), net=Canonical3DNet())
+    flat = predict_canonical(est_nr, poses, K, source="mediapipe")
+    assert np.allclose(flat[0].joints, canonical_from_world(w)[0], atol=1e-6)
+    assert not np.allclose(flat[0].joints, one[0].joints, atol=1e-3)
     # no world landmarks: every source falls back to the network and says so
     poses_nw, _ = _poses(None)
     for s in ("mediapipe", "fused"):

@@ -62,6 +62,7 @@ class Canonical3DConfig:
     # heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps true)
     input: str = "keypoints"
     source: str = "mediapipe"  # 'network', 'mediapipe' (MediaPipe world landmarks) or 'fused' (blend)
+    world_ray: bool = True  # rotate MediaPipe's world landmarks from the crop's viewing frame (crop ray)
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:

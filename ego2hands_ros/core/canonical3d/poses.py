@@ -97,7 +97,8 @@ def predict_canonical_sources(estimator: Canonical3DEstimator, poses: Sequence[H
             if s == "network" or not has_world[i]:
                 hands.append(HandPose3DCanonical(p.side, net[i], conf_i, source="network"))
                 continue
-            mp = canonical_from_world(p.world_landmarks, None if ray is None else ray[i:i + 1])
+            use_ray = ray is not None and estimator.config.world_ray
+            mp = canonical_from_world(p.world_landmarks, ray[i:i + 1] if use_ray else None)
             j = mp[0] if s == "mediapipe" else fuse(net[i:i + 1], mp)[0]
             hands.append(HandPose3DCanonical(p.side, j, conf_i, source=s))
         out[s] = hands
