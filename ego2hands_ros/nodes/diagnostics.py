@@ -1,16 +1,17 @@
-"""A stage node's diagnostics over a sliding window of its own clock (no rclpy here: unit-testable).
+"""A stage node's diagnostics over a sliding window of its own clock (no rclpy: unit-testable).
 
-Every event (an input handed to the worker, an output, a drop with its reason) and every timing sample
-is kept with its time on the node's clock (ROS time: the wall clock, or /clock with use_sim_time), so
-rates, drops and latencies describe the last ``window_s`` seconds and an old drop does not keep a node
-at WARN for good. Levels: STALE while no input came for ``stale_s`` (or none yet), WARN while the
-window holds drops other than ``dropped_stale`` (the newest-frame policy's expected skips), else OK.
+Every event (an input handed to the worker, an output, a drop with its reason) and every timing
+sample is kept with its time on the node's clock (ROS time: the wall clock, or /clock with
+use_sim_time), so rates, drops and latencies describe the last ``window_s`` seconds and an old drop
+does not keep a node at WARN for good. Levels: STALE while no input came for ``stale_s`` (or none
+yet), WARN while the window holds drops other than ``dropped_stale`` (the newest-frame policy's
+expected skips), else OK.
 
-Latency is the node's clock at publishing minus the source image's header stamp: the real end-to-end
-figure for a live camera, and for a bag played with ``--clock`` into nodes with ``use_sim_time``. Where
-the stamps are plainly on another clock (a bag played without ``--clock``: stamps from the recording
-day) the sample is not used and the status says why; ``in_node_ms`` (input received -> output
-published, monotonic) is meaningful either way.
+Latency is the node's clock at publishing minus the source image's header stamp: the real
+end-to-end figure for a live camera, and for a bag played with ``--clock`` into nodes with
+``use_sim_time``. Where the stamps are plainly on another clock (a bag played without ``--clock``:
+stamps from the recording day) the sample is not used and the status says why; ``in_node_ms``
+(input received -> output published, monotonic) is meaningful either way.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
 
 #: header-stamp latencies outside this range (ms) mean the stamps are not on the node's clock
 PLAUSIBLE_LATENCY_MS = (-1000.0, 60_000.0)
-CLOCK_MISMATCH = ("n/a: header stamps are not on this node's clock (play bags with --clock and run the "
-                  "nodes with use_sim_time)")
+CLOCK_MISMATCH = ("n/a: header stamps are not on this node's clock (play bags with --clock and "
+                  "run the nodes with use_sim_time)")
 
 
 @dataclass
@@ -55,8 +56,9 @@ class WindowStats:
             self._last_input_ns = t_ns
 
     def sample(self, name: str, t_ns: int, value_ms: float) -> None:
-        """A timing sample ('process_ms', 'in_node_ms', 'latency_ms') at node time ``t_ns``."""
-        if name == "latency_ms" and not PLAUSIBLE_LATENCY_MS[0] <= value_ms <= PLAUSIBLE_LATENCY_MS[1]:
+        """Record one timing value in ms (process, in-node or latency) at node time ``t_ns``."""
+        lo, hi = PLAUSIBLE_LATENCY_MS
+        if name == "latency_ms" and not lo <= value_ms <= hi:
             self._mismatch += 1
             return
         self._samples[name].append((t_ns, value_ms))
@@ -67,7 +69,8 @@ class WindowStats:
         for q in queues:
             while q and q[0][0] < lo:
                 q.popleft()
-            # the clock went back (a looping bag with --clock): what lies in the future is not in the window
+            # the clock went back (a looping bag with --clock): what lies in the future is not in
+            # the window
             while q and q[-1][0] > now_ns:
                 q.pop()
         if self._last_input_ns is not None and self._last_input_ns > now_ns:
@@ -83,7 +86,8 @@ class WindowStats:
         self._trim(now_ns)
         window = collections.Counter(k for _, k in self._events)
         values = {"rate_hz": f"{self._rate('published', now_ns):.2f}",
-                  "input_rate_hz": f"{self._rate('received', now_ns):.2f}", "window_s": f"{self.window_s:g}"}
+                  "input_rate_hz": f"{self._rate('received', now_ns):.2f}",
+                  "window_s": f"{self.window_s:g}"}
         for name, q in sorted(self._samples.items()):
             if q:
                 v = np.array([x for _, x in q])
@@ -102,5 +106,6 @@ class WindowStats:
             return Status(STALE, f"no input for {idle_s:.1f} s", values)
         if bad:
             what = ", ".join(f"{k} {n}" for k, n in bad.items())
-            return Status(WARN, f"{sum(bad.values())} dropped in the last {self.window_s:g} s ({what})", values)
+            text = f"{sum(bad.values())} dropped in the last {self.window_s:g} s ({what})"
+            return Status(WARN, text, values)
         return Status(OK, f"{values['rate_hz']} Hz", values)

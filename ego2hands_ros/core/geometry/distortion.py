@@ -1,12 +1,13 @@
-"""Lens distortion of a camera (sensor_msgs/CameraInfo's D): raw-image pixels <-> ideal pinhole pixels.
+"""Lens distortion (sensor_msgs/CameraInfo's D): raw-image pixels <-> ideal pinhole pixels.
 
 The pipeline's geometry (ManoFit's projection, stage 3's viewing rays) is pinhole with K. Keypoints
-found in a raw, distorted image (``image_raw``) are therefore undistorted first: :meth:`Distortion.undistort`
-maps them to where an ideal camera with the same K would have seen them (OpenCV's ``undistortPoints``
-with ``P = K``). The inverse, :meth:`Distortion.distort`, maps ideal projections back into the raw image
-(to draw fitted skeletons on it). Models: ROS's ``plumb_bob`` (k1, k2, p1, p2, k3) and
-``rational_polynomial`` (k1, k2, p1, p2, k3, k4, k5, k6), OpenCV's radial-tangential model with 5 or 8
-coefficients, and ``equidistant`` (k1..k4, OpenCV's fisheye model).
+found in a raw, distorted image (``image_raw``) are therefore undistorted first:
+:meth:`Distortion.undistort` maps them to where an ideal camera with the same K would have seen
+them (OpenCV's ``undistortPoints`` with ``P = K``). The inverse, :meth:`Distortion.distort`, maps
+ideal projections back into the raw image (to draw fitted skeletons on it). Models: ROS's
+``plumb_bob`` (k1, k2, p1, p2, k3) and ``rational_polynomial`` (k1, k2, p1, p2, k3, k4, k5, k6),
+OpenCV's radial-tangential model with 5 or 8 coefficients, and ``equidistant`` (k1..k4, OpenCV's
+fisheye model).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ class Distortion:
 
     @classmethod
     def create(cls, model: str, coeffs, K) -> Distortion | None:
-        """A Distortion, or None when all coefficients are zero (nothing to undo).
+        """Build a Distortion, or None when all coefficients are zero (nothing to undo).
 
         Raises CalibrationError for an unknown model with non-zero coefficients, a wrong number of
         coefficients, or non-finite values.
@@ -40,14 +41,16 @@ class Distortion:
         if d.size == 0 or not np.any(d):
             return None
         if model not in MODELS:
-            raise CalibrationError(f"distortion model {model!r} is not supported (supported: {', '.join(MODELS)})")
+            raise CalibrationError(f"distortion model {model!r} is not supported "
+                                   f"(supported: {', '.join(MODELS)})")
         if not np.all(np.isfinite(d)):
             raise CalibrationError(f"distortion coefficients must be finite, got {d.tolist()}")
         n = MODELS[model]
         if model == "plumb_bob" and d.size in (4, 5):
             d = np.pad(d, (0, 5 - d.size))
         if d.size != n:
-            raise CalibrationError(f"distortion model {model!r} has {n} coefficients, got {d.size}")
+            raise CalibrationError(f"distortion model {model!r} has {n} coefficients, "
+                                   f"got {d.size}")
         k = np.asarray(K, dtype=float).reshape(3, 3)
         return cls(model, tuple(d.tolist()), tuple(k.reshape(-1).tolist()))
 
@@ -56,11 +59,11 @@ class Distortion:
         return np.asarray(self.K, dtype=float).reshape(3, 3)
 
     def undistort(self, uv: np.ndarray) -> np.ndarray:
-        """(N, 2) raw-image pixels -> (N, 2) ideal pinhole pixels (same K). Non-finite rows stay NaN."""
+        """Map (N, 2) raw-image pixels to ideal pinhole pixels of the same K (NaN rows: NaN)."""
         return _finite_rows(uv, self._undistort)
 
     def distort(self, uv: np.ndarray) -> np.ndarray:
-        """(N, 2) ideal pinhole pixels -> (N, 2) raw-image pixels. Non-finite rows stay NaN."""
+        """Map (N, 2) ideal pinhole pixels to raw-image pixels (NaN rows stay NaN)."""
         return _finite_rows(uv, self._distort)
 
     def _undistort(self, uv: np.ndarray) -> np.ndarray:
@@ -70,7 +73,8 @@ class Distortion:
         K, D = self.K_matrix, np.asarray(self.coeffs)
         if self.model == "equidistant":
             return cv2.fisheye.undistortPoints(pts, K, D, P=K).reshape(-1, 2)
-        # enough iterations for strong lenses (OpenCV's default of 5 leaves pixels of error at the edge)
+        # enough iterations for strong lenses (OpenCV's default of 5 leaves pixels of error at
+        # the edge)
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-9)
         return cv2.undistortPoints(pts, K, D, R=None, P=K, criteria=crit).reshape(-1, 2)
 
