@@ -1,19 +1,19 @@
-"""ROS parameters from a stage's frozen config dataclass (the one place defaults live), and their checks.
+"""ROS parameters from a stage's frozen config dataclass (where defaults live), and their checks.
 
-One parameter per field. Its description is the field's trailing ``# comment`` in the dataclass source;
-its range, choices and whether it is read-only come from :data:`RULES` (what ROS needs to know about a
-field that the core does not). Types:
+One parameter per field. Its description is the field's trailing ``# comment`` in the dataclass
+source; its range, choices and whether it is read-only come from :data:`RULES` (what ROS needs to
+know about a field that the core does not). Types:
 
-=====================  =================  ==========================================================
+=====================  =================  ========================================================
 field type             ROS type           unset (None) is written as
-=====================  =================  ==========================================================
+=====================  =================  ========================================================
 ``str``/``int``/...    string/integer/..  -
 ``str | None``         string             ``''``
 ``int | None``         integer            ``-1``
 ``float | None``       double             ``.nan``
 ``bool | None``        bool or string     ``auto`` (``true``/``false`` are YAML/``-p`` booleans)
 ``tuple[float, ...]``  double array       -
-=====================  =================  ==========================================================
+=====================  =================  ========================================================
 
 Read-only fields are those a running node cannot change without rebuilding what they build at start
 (models, weights, devices, publishers); every other field is applied at run time by the node's
@@ -37,10 +37,10 @@ from ..core.errors import Ego2HandsError, InputError
 
 @dataclass(frozen=True)
 class Rule:
-    """What ROS enforces for one field: ``choices`` (strings), an inclusive ``range``, ``read_only``."""
+    """What ROS enforces for one field: ``choices``, an inclusive ``range``, ``read_only``."""
 
     choices: tuple[str, ...] = ()
-    range: "tuple[float, float] | None" = None
+    range: "tuple[float, float] | None" = None  # noqa: A003 - the descriptors' word
     read_only: bool = False
 
 
@@ -48,30 +48,38 @@ RO = Rule(read_only=True)
 UNIT = Rule(range=(0.0, 1.0))
 THREADS = Rule(range=(-1, 256), read_only=True)  # -1 = leave torch's setting
 
-#: Per config class (by name): the fields ROS must range-check, restrict to choices, or keep read-only.
+#: Per config class (by name): the fields ROS must range-check, restrict to choices, or keep
+#: read-only.
 RULES: dict[str, dict[str, Rule]] = {
     "SegmentationConfig": {
         "backend": Rule(choices=("mediapipe", "ego2hands", "icnet"), read_only=True),
-        "weights": RO, "device": RO, "input_edge": RO, "allow_random_weights": RO, "num_threads": THREADS,
+        "weights": RO, "device": RO, "input_edge": RO, "allow_random_weights": RO,
+        "num_threads": THREADS,
         "input_height": Rule(range=(32, 4096), read_only=True),
         "input_width": Rule(range=(32, 4096), read_only=True),
         "energy_threshold": UNIT, "morph_kernel": Rule(range=(1, 31)),
         "morph_op": Rule(choices=("close", "open")), "min_hand_pixels": Rule(range=(0, 1_000_000)),
-        "num_hands": Rule(range=(1, 2)), "min_detection_confidence": UNIT, "min_tracking_confidence": UNIT,
+        "num_hands": Rule(range=(1, 2)), "min_detection_confidence": UNIT,
+        "min_tracking_confidence": UNIT,
         "box_margin": Rule(range=(0.0, 2.0)), "mask_finger_width": Rule(range=(0.01, 1.0)),
-        "mask_dilate": Rule(range=(0.0, 1.0)), "duplicate_side": Rule(choices=("reassign", "drop")),
+        "mask_dilate": Rule(range=(0.0, 1.0)),
+        "duplicate_side": Rule(choices=("reassign", "drop")),
     },
     "Pose2DConfig": {
         "backend": Rule(choices=("mediapipe", "hrnet"), read_only=True),
-        "weights": RO, "device": RO, "variant": RO, "use_other_mask": RO, "allow_random_weights": RO,
+        "weights": RO, "device": RO, "variant": RO, "use_other_mask": RO,
+        "allow_random_weights": RO,
         "num_maps": Rule(range=(21, 22), read_only=True), "num_threads": THREADS,
         "crop_scale": Rule(range=(1.0, 4.0)), "heatmap_sigma": Rule(range=(0.5, 10.0)),
-        "fallback_crop_scale": Rule(range=(1.0, 6.0)), "fallback_crop_size": Rule(range=(32, 1024)),
+        "fallback_crop_scale": Rule(range=(1.0, 6.0)),
+        "fallback_crop_size": Rule(range=(32, 1024)),
         "min_detection_confidence": UNIT,
     },
     "Canonical3DConfig": {
-        "weights": RO, "view": Rule(choices=("ego", "third"), read_only=True), "device": RO, "fuse": RO,
-        "num_threads": THREADS, "min_confidence": UNIT, "input": Rule(choices=("keypoints", "heatmaps")),
+        "weights": RO, "view": Rule(choices=("ego", "third"), read_only=True), "device": RO,
+        "fuse": RO,
+        "num_threads": THREADS, "min_confidence": UNIT,
+        "input": Rule(choices=("keypoints", "heatmaps")),
         "source": Rule(choices=("network", "mediapipe", "fused")),
     },
     "ManoFitConfig": {
@@ -82,23 +90,29 @@ RULES: dict[str, dict[str, Rule]] = {
         "lost_rms_px": Rule(range=(0.0, 1000.0)), "reinit_rms_px": Rule(range=(0.0, 1000.0)),
         "max_missed_frames": Rule(range=(0, 1000)), "max_gap_s": Rule(range=(0.0, 60.0)),
         "fast_w3d": Rule(range=(0.0, 1000.0)), "fast_w3d_track": Rule(range=(0.0, 1000.0)),
-        "fast_iters_articulation": Rule(range=(0, 1000)), "fast_iters_translation": Rule(range=(0, 1000)),
+        "fast_iters_articulation": Rule(range=(0, 1000)),
+        "fast_iters_translation": Rule(range=(0, 1000)),
         "fast_iters_full": Rule(range=(0, 1000)), "fast_iters_track": Rule(range=(0, 1000)),
         "fast_stop_rel": Rule(range=(0.0, 1.0)), "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
         "fast_lambda0": Rule(range=(0.0, 1e6)), "fast_predict": Rule(range=(0.0, 1.0)),
-        "supervised_prior": Rule(range=(0.0, 1e6)), "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
+        "supervised_prior": Rule(range=(0.0, 1e6)),
+        "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
         "reinit_relative": Rule(range=(0.0, 100.0)), "lost_rms_rel": Rule(range=(0.0, 10.0)),
         "max_hands": Rule(range=(1, 8)), "associate_gate": Rule(range=(0.0, 100.0)),
         "duplicate_overlap": Rule(range=(0.0, 10.0)), "side_decay": Rule(range=(0.001, 1.0)),
         "side_label_max": Rule(range=(0.0, 20.0)), "side_default_score": UNIT,
-        "side_position_weight": Rule(range=(0.0, 20.0)), "side_arm_weight": Rule(range=(0.0, 20.0)),
+        "side_position_weight": Rule(range=(0.0, 20.0)),
+        "side_arm_weight": Rule(range=(0.0, 20.0)),
         "side_hysteresis": Rule(range=(0.0, 1000.0)),
-        "smooth_min_cutoff_hz": Rule(range=(0.01, 100.0)), "smooth_beta_angle": Rule(range=(0.0, 1e4)),
-        "smooth_beta_transl": Rule(range=(0.0, 1e4)), "smooth_d_cutoff_hz": Rule(range=(0.01, 100.0)),
+        "smooth_min_cutoff_hz": Rule(range=(0.01, 100.0)),
+        "smooth_beta_angle": Rule(range=(0.0, 1e4)),
+        "smooth_beta_transl": Rule(range=(0.0, 1e4)),
+        "smooth_d_cutoff_hz": Rule(range=(0.01, 100.0)),
     },
 }
 
-_BOOL_WORDS = {"true": True, "yes": True, "on": True, "1": True, "false": False, "no": False, "off": False,
+_BOOL_WORDS = {"true": True, "yes": True, "on": True, "1": True,
+               "false": False, "no": False, "off": False,
                "0": False, "auto": None, "": None}
 
 
@@ -134,7 +148,7 @@ class Spec:
     descriptor: ParameterDescriptor
 
     def from_ros(self, v: Any) -> Any:
-        """ROS value -> field value (None for the unset spellings). InputError names a bad value."""
+        """Convert a ROS value to the field's (None for the unset spellings; InputError if bad)."""
         base, optional = _kind(self.field)
         if base == "bool" and optional:
             if isinstance(v, bool):
@@ -169,19 +183,22 @@ def _descriptor(f: dataclasses.Field, rule: Rule, note: str) -> ParameterDescrip
         return d
     d.type = {"str": ParameterType.PARAMETER_STRING, "int": ParameterType.PARAMETER_INTEGER,
               "float": ParameterType.PARAMETER_DOUBLE, "bool": ParameterType.PARAMETER_BOOL,
-              "tuple": ParameterType.PARAMETER_DOUBLE_ARRAY}.get(base, ParameterType.PARAMETER_NOT_SET)
+              "tuple": ParameterType.PARAMETER_DOUBLE_ARRAY}.get(base,
+                                                                 ParameterType.PARAMETER_NOT_SET)
     if isinstance(f.default, tuple) and f.default and all(isinstance(x, int) for x in f.default):
         d.type = ParameterType.PARAMETER_INTEGER_ARRAY
     if rule.choices:
         d.additional_constraints = "one of: " + ", ".join(rule.choices)
     elif optional:
-        d.additional_constraints = {"str": "'' = unset", "int": "-1 = unset", "float": "nan = unset"}[base]
+        unset = {"str": "'' = unset", "int": "-1 = unset", "float": "nan = unset"}
+        d.additional_constraints = unset[base]
     if rule.range is not None:
         lo, hi = rule.range
         if base == "int":
             d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
         elif base == "float":
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                         step=0.0)]
     return d
 
 
@@ -200,15 +217,17 @@ def _ros_default(f: dataclasses.Field) -> Any:
 
 
 def specs(cls, prefix: str = "", skip: tuple[str, ...] = ()) -> list[Spec]:
-    """The parameter specs of a config dataclass (fields in ``skip`` and required fields left out)."""
+    """List the parameter specs of a config dataclass (not ``skip`` fields or required ones)."""
     notes = _comments(cls)
     rules = RULES.get(cls.__name__, {})
-    return [Spec(f, prefix + f.name, _ros_default(f), _descriptor(f, rules.get(f.name, Rule()), notes.get(f.name, "")))
-            for f in dataclasses.fields(cls) if f.name not in skip and f.default is not dataclasses.MISSING]
+    return [Spec(f, prefix + f.name, _ros_default(f),
+                 _descriptor(f, rules.get(f.name, Rule()), notes.get(f.name, "")))
+            for f in dataclasses.fields(cls)
+            if f.name not in skip and f.default is not dataclasses.MISSING]
 
 
 def _coerce_override(node, spec: Spec) -> None:
-    """A YAML/-p integer for a double parameter (``energy_threshold: 1``) is taken as that double."""
+    """Take a YAML/-p integer for a double parameter (``energy_threshold: 1``) as that double."""
     overrides = getattr(node, "_parameter_overrides", None)
     if not isinstance(overrides, dict) or spec.name not in overrides:
         return
@@ -221,7 +240,7 @@ def _coerce_override(node, spec: Spec) -> None:
 
 
 def declare_spec(node, spec: Spec) -> Any:
-    """Declare one parameter; a value of the wrong type or out of range raises InputError naming it."""
+    """Declare one parameter; a value of the wrong type or out of range raises InputError."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
     _coerce_override(node, spec)
@@ -245,8 +264,10 @@ def _limits(d: ParameterDescriptor) -> str:
 
 @dataclass
 class ConfigBinding:
-    """A config dataclass declared as parameters; ``current`` is the live (frozen) config and ``apply``
-    is what the node does with a changed one."""
+    """A config dataclass declared as parameters.
+
+    ``current`` is the live (frozen) config and ``apply`` is what the node does with a changed one.
+    """
 
     cls: type
     specs: dict[str, Spec]  # by parameter name
@@ -254,7 +275,7 @@ class ConfigBinding:
     apply: "Callable[[Any], None] | None"
 
     def changed(self, params) -> dict[str, Any]:
-        """Field values of the parameters in ``params`` that belong to this config (InputError when bad)."""
+        """Return field values of this config's parameters in ``params`` (InputError when bad)."""
         out = {}
         for p in params:
             spec = self.specs.get(p.name)
@@ -263,7 +284,7 @@ class ConfigBinding:
         return out
 
     def rebuilt(self, changes: dict[str, Any]) -> Any:
-        """The current config with ``changes`` (the dataclass's own checks run; InputError if they fail)."""
+        """Return the current config with ``changes`` (its checks run; InputError on failure)."""
         try:
             return dataclasses.replace(self.current, **changes)
         except Ego2HandsError:
@@ -273,7 +294,8 @@ class ConfigBinding:
 
 
 def declare_config(node, cls, prefix: str = "", overrides: "dict[str, Any] | None" = None,
-                   skip: tuple[str, ...] = (), apply: "Callable[[Any], None] | None" = None) -> Any:
+                   skip: tuple[str, ...] = (),
+                   apply: "Callable[[Any], None] | None" = None) -> Any:
     """Declare one parameter per field of ``cls`` and return an instance built from their values.
 
     With ``apply`` (and a node that has ``bind_config``, i.e. a StageNode) later changes of the
