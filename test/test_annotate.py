@@ -194,3 +194,24 @@ def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
     uv = p[:, :2] / p[:, 2:]
     assert np.median(np.linalg.norm(np.array(left["keypoints_2d"]) - uv, axis=1)) < 8.0
     assert np.median(np.linalg.norm(np.array(left["joints_2d"], float) - uv, axis=1)) < 12.0
+
+
+def test_save_on_a_filesystem_that_refuses_the_write(images, tmp_path, monkeypatch):
+    """A read-only folder as root sees it (EROFS/EACCES from the write itself): 409, old file intact."""
+    import errno
+    import tempfile
+
+    out = tmp_path / "o"
+    c = _client(images, out)
+    assert c.post("/api/save/0", json={"hands": _hands()}).status_code == 200
+    before = (out / "one.json").read_text()
+
+    def refuse(*a, **k):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    r = c.post("/api/save/0", json={"hands": _hands(), "verdict": "rejected"})
+    assert r.status_code == 409
+    assert "Read-only file system" in r.get_json()["error"] and "kept in this page" in r.get_json()["error"]
+    assert (out / "one.json").read_text() == before
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
