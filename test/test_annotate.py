@@ -197,7 +197,7 @@ def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
 
 
 def test_save_on_a_filesystem_that_refuses_the_write(images, tmp_path, monkeypatch):
-    """A read-only folder as root sees it (EROFS/EACCES from the write itself): 409, old file intact."""
+    """A read-only folder as root meets it (EROFS from the write itself): 409, old file intact."""
     import errno
     import tempfile
 
@@ -212,6 +212,7 @@ def test_save_on_a_filesystem_that_refuses_the_write(images, tmp_path, monkeypat
     monkeypatch.setattr(tempfile, "mkstemp", refuse)
     r = c.post("/api/save/0", json={"hands": _hands(), "verdict": "rejected"})
     assert r.status_code == 409
-    assert "Read-only file system" in r.get_json()["error"] and "kept in this page" in r.get_json()["error"]
+    msg = r.get_json()["error"]
+    assert "Read-only file system" in msg and "kept in this page" in msg
     assert (out / "one.json").read_text() == before
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
