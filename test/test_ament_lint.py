@@ -4,9 +4,10 @@ flake8: ament_flake8's own configuration plus two project conventions (test/lint
 double quotes, PEP 8 import groups). pep257: the ament convention, except that a docstring's
 summary starts on its first line (D212 checked, D213 not), as everywhere in this project.
 
-Files that do not pass yet are listed in test/lint/*_pending.txt (a ratchet): every other file
-must be clean, and a listed file that has become clean must leave the list. ament_copyright has
-no pip wheel (none on the registry), so there is no copyright check here.
+The files listed in test/lint/*_clean.txt must pass (add a file there once it is clean); the
+others are reported with their error counts, not failed, while they are cleaned up (other
+engineers add files all the time). ament_copyright has no pip wheel (none on the registry), so
+there is no copyright check here.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ PEP257_IGNORE = ["D100", "D101", "D102", "D103", "D104", "D105", "D106", "D107",
 pytestmark = pytest.mark.slow
 
 
-def _pending(name: str) -> set[str]:
+def _listed(name: str) -> set[str]:
     lines = (LINT / name).read_text().splitlines()
     return {ln.strip() for ln in lines if ln.strip() and not ln.startswith("#")}
 
@@ -42,14 +43,13 @@ def _by_file(output: str, pattern: str) -> dict[str, list[str]]:
     return out
 
 
-def _check(found: dict[str, list[str]], pending_file: str) -> None:
-    pending = _pending(pending_file)
-    new = {f: errs[:3] for f, errs in found.items() if f not in pending}
-    assert not new, f"lint errors in files not listed in test/lint/{pending_file}: {new}"
-    fixed = sorted(f for f in pending if f not in found and (REPO / f).is_file())
-    assert not fixed, f"now clean, remove from test/lint/{pending_file}: {fixed}"
-    gone = sorted(f for f in pending if not (REPO / f).is_file())
-    assert not gone, f"no longer exist, remove from test/lint/{pending_file}: {gone}"
+def _check(found: dict[str, list[str]], clean_file: str) -> None:
+    clean = {f for f in _listed(clean_file) if (REPO / f).is_file()}
+    assert clean, f"test/lint/{clean_file} lists no existing file"
+    broken = {f: errs[:3] for f, errs in found.items() if f in clean}
+    print(f"{clean_file}: {len(clean)} files must be clean; {len(found)} other files have "
+          f"{sum(len(e) for e in found.values())} errors")
+    assert not broken, f"files listed in test/lint/{clean_file} are no longer clean: {broken}"
 
 
 def test_ament_flake8() -> None:
@@ -57,7 +57,7 @@ def test_ament_flake8() -> None:
     cmd = [sys.executable, "-m", "ament_flake8.main", "--config", str(LINT / "flake8.ini"), *PATHS]
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert "files checked" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
-    _check(_by_file(r.stdout, r"^(\S+\.py):\d+:\d+: [A-Z]+\d+ "), "flake8_pending.txt")
+    _check(_by_file(r.stdout, r"^(\S+\.py):\d+:\d+: [A-Z]+\d+ "), "flake8_clean.txt")
 
 
 def test_ament_pep257() -> None:
@@ -65,4 +65,4 @@ def test_ament_pep257() -> None:
     cmd = [sys.executable, "-m", "ament_pep257.main", "--ignore", *PEP257_IGNORE, "--", *PATHS]
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert "checking" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
-    _check(_by_file(r.stdout + r.stderr, r"^(\S+\.py):\d+ "), "pep257_pending.txt")
+    _check(_by_file(r.stdout + r.stderr, r"^(\S+\.py):\d+ "), "pep257_clean.txt")

@@ -1,8 +1,9 @@
 """What every stage node shares: newest-frame worker, drop counters, warnings, diagnostics.
 
-Callbacks only hand the newest input to a worker thread and return, so the executor is never blocked
-by inference; an input that arrives while the previous one still waits is dropped and counted. Each
-bad message is dropped with one warning per reason every few seconds, and the node keeps running.
+Callbacks only hand the newest input to a worker thread and return, so the executor is never
+blocked by inference; an input that arrives while the previous one still waits is dropped and
+counted. Each bad message is dropped with one warning per reason every few seconds, and the node
+keeps running.
 """
 
 from __future__ import annotations
@@ -19,24 +20,27 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 
 from .. import msgconv
 from ..core.errors import CalibrationError, Ego2HandsError, InputError
-from ..msgconv import RclpyFactory, stamp_ns
+from ..msgconv import RclpyFactory
 from .diagnostics import Status, WindowStats
 
-#: Reliable, small queue: stage-to-stage topics (drops are decided by the consumer, not the transport).
-STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable, small queue: stage-to-stage topics (the consumer decides drops, not the transport).
+STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE)
 SENSOR_QOS = qos_profile_sensor_data
 
 #: values of the ``image_transport`` parameter (image_transport's plugin names)
 IMAGE_TRANSPORTS = ("raw", "compressed")
 
-#: Consecutive backwards stamps after which a node assumes the source restarted (a looping bag) and resets.
+#: Consecutive backwards stamps after which a node assumes the source restarted (a looping bag)
+#: and resets.
 BACKWARDS_RESET_COUNT = 3
 
 
 class StageNode(LifecycleNode):
     """Base class of the four stage nodes: a lifecycle (managed) node when ``managed:=true``.
 
-    Subclasses declare their parameters and publishers in ``__init__`` and end it with ``self.start()``;
+    Subclasses declare their parameters and publishers in ``__init__`` and end it with
+    ``self.start()``;
     :meth:`build` loads the models (lifecycle *configure*), :meth:`create_inputs` creates the input
     subscriptions (*activate*; *deactivate* destroys them) and :meth:`teardown` drops the models
     (*cleanup*). Unmanaged (the default), the node configures and activates itself at start.
@@ -59,16 +63,20 @@ class StageNode(LifecycleNode):
         self._last_stamp: "int | None" = None
         self._backwards = 0
         self._bindings: list = []  # params.ConfigBinding of each declared config
-        self._extras: dict[str, Callable[[Any], None]] = {}  # writable non-config parameters -> setter
+        # writable non-config parameters -> setter
+        self._extras: dict[str, Callable[[Any], None]] = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.stats.window_s = self.declare_extra(
-            "diagnostics_window_s", 10.0, "rates, drops and timings in /diagnostics cover this many seconds",
-            read_only=False, apply=lambda v: setattr(self.stats, "window_s", float(v)), min_max=(0.5, 3600.0))
+            "diagnostics_window_s", 10.0,
+            "rates, drops and timings in /diagnostics cover this many seconds", read_only=False,
+            apply=lambda v: setattr(self.stats, "window_s", float(v)), min_max=(0.5, 3600.0))
         self.stats.stale_s = self.declare_extra(
-            "diagnostics_stale_s", 3.0, "/diagnostics level STALE when no input came for this many seconds",
-            read_only=False, apply=lambda v: setattr(self.stats, "stale_s", float(v)), min_max=(0.1, 3600.0))
+            "diagnostics_stale_s", 3.0,
+            "/diagnostics level STALE when no input came for this many seconds", read_only=False,
+            apply=lambda v: setattr(self.stats, "stale_s", float(v)), min_max=(0.1, 3600.0))
         self.managed = self.declare_extra(
-            "managed", False, "lifecycle node: configure loads the models, activate starts the subscriptions "
+            "managed", False,
+            "lifecycle node: configure loads the models, activate starts the subscriptions "
             "(ros2 lifecycle set); false: both at start")
         self.built = False
         self.active = False
@@ -80,7 +88,7 @@ class StageNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def build(self) -> None:
-        """Load the models from ``self.cfg`` (configure; again after a run-time parameter change)."""
+        """Load the models from ``self.cfg`` (configure; again after a parameter change)."""
 
     def teardown(self) -> None:
         """Drop what :meth:`build` made (cleanup)."""
@@ -90,12 +98,16 @@ class StageNode(LifecycleNode):
         return []
 
     def start(self) -> None:
-        """End of a subclass's ``__init__``: an unmanaged node configures and activates itself (a model that
-        does not load raises its error); a managed one waits in *unconfigured* for its manager."""
+        """Finish a subclass's ``__init__``: configure and activate, unless managed.
+
+        An unmanaged node configures and activates itself (a model that does not load raises its
+        error); a managed one waits in *unconfigured* for its manager.
+        """
         if self.image_input:
             self.declare_image_transport()  # a bad value stops the node here, in either mode
         if self.managed:
-            self.get_logger().info("managed: waiting for configure (ros2 lifecycle set <node> configure)")
+            self.get_logger().info("managed: waiting for configure "
+                                   "(ros2 lifecycle set <node> configure)")
             return
         self._configure_error = None
         if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -106,7 +118,7 @@ class StageNode(LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
             self.build()
-        except Ego2HandsError as err:  # e.g. ModelLoadError: the transition fails, the node lives on
+        except Ego2HandsError as err:  # e.g. ModelLoadError: the transition fails, the node lives
             self._configure_error = err
             self.get_logger().error(f"configure failed: {err}")
             return TransitionCallbackReturn.FAILURE
@@ -139,26 +151,30 @@ class StageNode(LifecycleNode):
 
     # ------------------------------------------------------------------ parameters
     def bind_config(self, binding) -> None:
-        """Called by :func:`~ego2hands_ros.nodes.params.declare_config`: apply later changes of it."""
+        """Apply later changes of a config (called by ``params.declare_config``)."""
         self._bindings.append(binding)
 
     def declare_extra(self, name: str, default: Any, description: str, read_only: bool = True,
                       apply: "Callable[[Any], None] | None" = None,
                       min_max: "tuple[float, float] | None" = None) -> Any:
-        """A parameter that is not a config field (e.g. ``publish_heatmaps``); writable ones call
-        ``apply(value)`` when changed; ``min_max`` is a double parameter's inclusive range."""
+        """Declare a parameter that is not a config field (e.g. ``publish_heatmaps``).
+
+        Writable ones call ``apply(value)`` when changed; ``min_max`` is a double parameter's
+        inclusive range.
+        """
         from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
         desc = ParameterDescriptor(description=description, read_only=read_only)
         if min_max is not None:
-            desc.floating_point_range = [FloatingPointRange(from_value=min_max[0], to_value=min_max[1], step=0.0)]
+            desc.floating_point_range = [FloatingPointRange(from_value=min_max[0],
+                                                            to_value=min_max[1], step=0.0)]
         value = self.declare_parameter(name, default, desc).value
         if not read_only and apply is not None:
             self._extras[name] = apply
         return value
 
     def _on_set_parameters(self, params):
-        """Validate and apply run-time changes: all of them or none (a refusal names the reason)."""
+        """Validate and apply run-time changes: all or none (a refusal names the reason)."""
         from rcl_interfaces.msg import SetParametersResult
 
         try:
@@ -172,7 +188,8 @@ class StageNode(LifecycleNode):
                     raise InputError(f"{b.cls.__name__} cannot change at run time")
                 b.apply(cfg)
                 b.current = cfg
-                self.get_logger().info(f"parameters changed: {b.cls.__name__} now {self._diff(b, params)}")
+                self.get_logger().info(f"parameters changed: {b.cls.__name__} now "
+                                       f"{self._diff(b, params)}")
         except Ego2HandsError as err:
             return SetParametersResult(successful=False, reason=str(err))
         for p in params:
@@ -194,12 +211,13 @@ class StageNode(LifecycleNode):
             self.get_logger().warning(f"dropping message: {text}")
 
     def check_stamp(self, stamp: int) -> bool:
-        """False (and a warning) when stamps go backwards; after a few in a row the node resets."""
+        """Return False (and warn) when stamps go backwards; a few in a row reset the node."""
         last = self._last_stamp
         if last is not None and stamp < last:
             self._backwards += 1
             if self._backwards >= BACKWARDS_RESET_COUNT:
-                self.get_logger().warning("stamps went backwards repeatedly: assuming a restarted source, resetting")
+                self.get_logger().warning("stamps went backwards repeatedly: assuming a restarted "
+                                          "source, resetting")
                 self._backwards = 0
                 self._last_stamp = stamp
                 self.on_reset()
@@ -211,28 +229,33 @@ class StageNode(LifecycleNode):
         return True
 
     def on_reset(self) -> None:
-        """Called when the input stream restarted; stateful stages override it."""
+        """Reset after the input stream restarted; stateful stages override it."""
 
     def declare_image_transport(self) -> str:
-        """Declare (once) and check the ``image_transport`` parameter; Ego2HandsError for a bad value."""
+        """Declare (once) and check the ``image_transport`` parameter (Ego2HandsError if bad)."""
         if not self.has_parameter("image_transport"):
             from rcl_interfaces.msg import ParameterDescriptor
 
             desc = ParameterDescriptor(
-                description="camera image transport: raw (sensor_msgs/Image on camera/image_raw) or "
-                            "compressed (sensor_msgs/CompressedImage on camera/image_raw/compressed)",
+                description="camera image transport: raw (sensor_msgs/Image on camera/image_raw) "
+                            "or compressed (sensor_msgs/CompressedImage on "
+                            "camera/image_raw/compressed)",
                 additional_constraints="one of: raw, compressed", read_only=True)
             value = self.declare_parameter("image_transport", "raw", desc).value
             if value not in IMAGE_TRANSPORTS:
-                raise Ego2HandsError(f"image_transport must be one of {', '.join(IMAGE_TRANSPORTS)}, "
+                choices = ", ".join(IMAGE_TRANSPORTS)
+                raise Ego2HandsError(f"image_transport must be one of {choices}, "
                                      f"got {value!r}")
         return self.get_parameter("image_transport").value
 
     def create_image_subscription(self, callback: Callable[[Any], None]):
-        """Subscribe the camera images as ``image_transport`` says: 'raw' = sensor_msgs/Image on
-        ``camera/image_raw``; 'compressed' = sensor_msgs/CompressedImage on ``<camera/image_raw>/compressed``
-        (the resolved, remapped name plus ``/compressed``, image_transport's convention). Decode the
-        message with :func:`~ego2hands_ros.msgconv.any_image_to_array` (on the worker thread)."""
+        """Subscribe the camera images as ``image_transport`` says.
+
+        'raw' = sensor_msgs/Image on ``camera/image_raw``; 'compressed' =
+        sensor_msgs/CompressedImage on ``<camera/image_raw>/compressed`` (the resolved, remapped
+        name plus ``/compressed``, image_transport's convention). Decode the message with
+        :func:`~ego2hands_ros.msgconv.any_image_to_array` (on the worker thread).
+        """
         from sensor_msgs.msg import CompressedImage, Image
 
         if self.declare_image_transport() == "compressed":
@@ -241,22 +264,27 @@ class StageNode(LifecycleNode):
         return self.create_subscription(Image, "camera/image_raw", callback, SENSOR_QOS)
 
     def subscribe_camera_info(self) -> None:
-        """Keep the newest valid CameraInfo of ``camera/camera_info``: ``self.intrinsics`` (K; None before)
-        and ``self.distortion`` (D, None when zero). With ``image_rectified:=true`` the images are taken
-        as rectified: P is the camera and D is ignored."""
+        """Keep the newest valid CameraInfo of ``camera/camera_info``.
+
+        ``self.intrinsics`` (K; None before) and ``self.distortion`` (D, None when zero). With
+        ``image_rectified:=true`` the images are taken as rectified: P is the camera, D is ignored.
+        """
         from sensor_msgs.msg import CameraInfo
 
         self.intrinsics = None
         self.distortion = None
         self.image_rectified = self.declare_extra(
-            "image_rectified", False, "the images are rectified (image_rect): use CameraInfo's P, ignore D; "
+            "image_rectified", False,
+            "the images are rectified (image_rect): use CameraInfo's P, ignore D; "
             "false: raw images, keypoints are undistorted with D before the geometry")
-        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info, SENSOR_QOS)
+        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
+                                 SENSOR_QOS)
 
     def _on_camera_info(self, msg) -> None:
         try:
             if self.image_rectified:
-                self.intrinsics, self.distortion = msgconv.camera_info_rectified_intrinsics(msg), None
+                self.intrinsics = msgconv.camera_info_rectified_intrinsics(msg)
+                self.distortion = None
             else:
                 dist = msgconv.camera_info_distortion(msg)
                 self.intrinsics, self.distortion = msgconv.camera_info_to_intrinsics(msg), dist
@@ -264,7 +292,7 @@ class StageNode(LifecycleNode):
             self.warn("camera_info", f"bad CameraInfo: {err}")
 
     def undistorted(self, poses: list) -> list:
-        """HandPose2D list with keypoints moved from the raw image to the ideal pinhole image of K."""
+        """Move HandPose2D keypoints from the raw image to the ideal pinhole image of K."""
         dist = self.distortion
         if dist is None:
             return poses
@@ -273,8 +301,11 @@ class StageNode(LifecycleNode):
         return [dataclasses.replace(p, keypoints=dist.undistort(p.keypoints)) for p in poses]
 
     def intrinsics_for(self, width: int, height: int):
-        """The newest CameraInfo's intrinsics (None before any), checked against the image size the
-        input was computed on (0 x 0: unknown, not checked); CalibrationError when they differ."""
+        """Return the newest CameraInfo's intrinsics (None before any), checked for the image size.
+
+        ``width`` x ``height`` is the size the input was computed on (0 x 0: unknown, not checked);
+        CalibrationError when they differ.
+        """
         K = self.intrinsics
         if K is not None and width and (K.width, K.height) != (int(width), int(height)):
             raise CalibrationError(f"CameraInfo is for {K.width}x{K.height} but the image is "
@@ -314,8 +345,11 @@ class StageNode(LifecycleNode):
         raise NotImplementedError
 
     def published(self, source_stamp_ns: int) -> None:
-        """Record an output: its rate, the time since its input arrived here (``in_node_ms``) and the
-        latency from the source image's stamp on the node's clock (``latency_ms``, see diagnostics.py)."""
+        """Record an output: its rate, in-node time and latency.
+
+        ``in_node_ms`` is the time since its input arrived here; ``latency_ms`` the node's clock
+        minus the source image's stamp (see diagnostics.py).
+        """
         now = self.get_clock().now().nanoseconds
         with self._stats_lock:
             self.stats.event("published", now)
@@ -335,7 +369,7 @@ class StageNode(LifecycleNode):
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics(self) -> Status:
-        """This node's status now (level, message, values) over the diagnostics window."""
+        """Return this node's status now (level, message, values) over the diagnostics window."""
         with self._stats_lock:
             return self.stats.status(self.get_clock().now().nanoseconds)
 
@@ -345,8 +379,9 @@ class StageNode(LifecycleNode):
 
     def _publish_diagnostics(self) -> None:
         st = self.diagnostics()
-        msg = DiagnosticStatus(level=bytes([st.level]), name=self.diagnostic_name(), hardware_id="ego2hands",
-                               message=st.message, values=[KeyValue(key=k, value=v) for k, v in st.values.items()])
+        values = [KeyValue(key=k, value=v) for k, v in st.values.items()]
+        msg = DiagnosticStatus(level=bytes([st.level]), name=self.diagnostic_name(),
+                               hardware_id="ego2hands", message=st.message, values=values)
         arr = DiagnosticArray(status=[msg])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
@@ -363,8 +398,8 @@ class StageNode(LifecycleNode):
 class StampSync:
     """Exact-stamp matcher for several inputs (stages publish with the source image's stamp).
 
-    ``add(i, stamp, msg)`` stores input ``i``; when every input has a message with the same stamp the
-    callback gets them in input order. Older unmatched entries are discarded (bounded memory).
+    ``add(i, stamp, msg)`` stores input ``i``; when every input has a message with the same stamp
+    the callback gets them in input order. Older unmatched entries are discarded (bounded memory).
     """
 
     def __init__(self, n_inputs: int, callback: Callable[..., None], max_pending: int = 30):
@@ -395,10 +430,11 @@ class StampSync:
 
 
 def run_node(node_cls, args=None) -> None:
-    """Console-script main: spin one node until shutdown (inference runs on the node's worker thread).
+    """Spin one node until shutdown (console-script main; inference runs on its worker thread).
 
     A node that cannot start (a bad parameter value, weights that do not load) logs one ``error:``
-    line and exits with status 1 instead of a traceback."""
+    line and exits with status 1 instead of a traceback.
+    """
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=args)
@@ -411,8 +447,8 @@ def run_node(node_cls, args=None) -> None:
 
             get_logger(node_cls.__name__).error(f"error: cannot start: {err}")
             raise SystemExit(1) from err
-        # Callbacks only hand work to the node's worker thread, so one executor thread is enough, and
-        # rclpy's MultiThreadedExecutor costs noticeably more CPU per message.
+        # Callbacks only hand work to the node's worker thread, so one executor thread is enough,
+        # and rclpy's MultiThreadedExecutor costs noticeably more CPU per message.
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         ex.spin()
@@ -422,4 +458,3 @@ def run_node(node_cls, args=None) -> None:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-
