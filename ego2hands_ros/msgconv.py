@@ -197,6 +197,43 @@ def compressed_image_msg(f: Factory, img: np.ndarray, hdr: Any, fmt: str = "jpeg
                                                    data=f.u8_seq(data.reshape(-1)))
 
 
+def depth_image_to_metres(msg: Any) -> np.ndarray:
+    """Depth Image (16UC1 millimetres or 32FC1 metres, REP 118) -> (H, W) float32 metres, NaN where
+    there is no measurement. InputError for another encoding, zero size or a step/data mismatch."""
+    from .core.manofit.depth import DEPTH_ENCODINGS, depth_to_metres
+
+    enc = str(msg.encoding).upper()
+    enc = "16UC1" if enc == "MONO16" else enc
+    if enc not in DEPTH_ENCODINGS:
+        raise InputError(f"unsupported depth encoding {msg.encoding!r}: expected 16UC1 (mm) or "
+                         "32FC1 (m)")
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h == 0 or w == 0:
+        raise InputError(f"depth image has zero size ({w}x{h})")
+    size = 2 if enc == "16UC1" else 4
+    data = msg.data
+    buf = data.view(np.uint8) if isinstance(data, np.ndarray) else np.frombuffer(data, np.uint8)
+    if step < w * size or buf.size < step * h:
+        raise InputError(f"depth image step/data mismatch: {w}x{h} {enc} needs step >= {w * size} "
+                         f"and {step * h} bytes, got step={step} and {buf.size} bytes")
+    order = ">" if msg.is_bigendian else "<"
+    dt = np.dtype(np.uint16 if size == 2 else np.float32).newbyteorder(order)
+    rows = np.ascontiguousarray(buf[: step * h].reshape(h, step)[:, : w * size])
+    return depth_to_metres(rows.view(dt).astype(dt.newbyteorder("=")).reshape(h, w), enc)
+
+
+def depth_image_msg(f: Factory, depth_mm: np.ndarray, hdr: Any) -> Any:
+    """(H, W) uint16 millimetres (0 = no measurement) -> a 16UC1 sensor_msgs/Image."""
+    a = np.ascontiguousarray(depth_mm)
+    if a.ndim != 2 or a.size == 0 or a.dtype != np.uint16:
+        raise InputError(f"depth must be a non-empty (H, W) uint16 array in mm, got {a.shape} "
+                         f"{a.dtype}")
+    h, w = a.shape
+    data = f.u8_seq(a.astype("<u2").view(np.uint8).reshape(-1))
+    return f.cls("sensor_msgs/msg/Image")(header=hdr, height=h, width=w, encoding="16UC1",
+                                         is_bigendian=0, step=w * 2, data=data)
+
+
 def any_image_to_array(msg: Any) -> np.ndarray:
     """Image or CompressedImage (told apart by the ``format`` field) -> pixels, as the two functions above."""
     if hasattr(msg, "format"):

@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the pipeline offline, feeding each stage the ground truth of the earlier ones")
     parser.add_argument("--offline", action="store_true",
                         help="run the pipeline offline even if IN holds recorded predictions")
+    parser.add_argument("--depth", action="store_true",
+                        help="offline/isolated runs: give ManoFit the bag's aligned depth "
+                             "(/camera/depth/image_raw)")
     parser.add_argument("--out", metavar="DIR", default=None, help="write report.md, report.json and PCK PNGs here")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--max-frames", type=int, default=None, help="offline runs: at most this many frames per bag")
@@ -108,7 +111,7 @@ class BagTask:
                 raise BagError(f"prediction bag {pred_bag} holds none of "
                                f"{', '.join(PRED_TOPICS.all())}")
             pred, mode = read_sequence(pred_bag, PRED_TOPICS, name=gt.name, reader=pr), "recorded"
-        elif has_any(reader, PRED_TOPICS) and not (args.isolated or args.offline):
+        elif has_any(reader, PRED_TOPICS) and not (args.isolated or args.offline or args.depth):
             pred, mode = read_sequence(bag, PRED_TOPICS, name=gt.name, reader=reader), "recorded"
         else:
             from ..evaluation.offline import run_pipeline_on_bag
@@ -117,9 +120,9 @@ class BagTask:
                 self.configs = _pipeline_configs(args)
             res = run_pipeline_on_bag(bag, *self.configs, None, isolated=args.isolated, gt=gt,
                                       max_frames=args.max_frames, progress=self.progress,
-                                      name=gt.name)
+                                      name=gt.name, depth=args.depth)
             pred, timing = res.predictions, res.median_ms()
-            mode = "isolated" if args.isolated else "offline"
+            mode = ("isolated" if args.isolated else "offline") + ("+depth" if args.depth else "")
         return {"errors": match_sequence(gt, pred), "mode": mode, "name": gt.name,
                 "timing": timing}
 
@@ -164,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"{name} must be positive, got {v}")
     if args.pred is not None and (args.isolated or args.offline):
         raise InputError("--pred reads recorded predictions; it cannot be combined with --isolated/--offline")
+    if args.depth and args.pred is not None:
+        raise InputError("--depth runs the pipeline on the bag; it cannot be combined with --pred")
     th = EvalThresholds(pck2d_px=(0.0, args.pck2d_max), pck3d_keybone=(0.0, args.pck3d_max),
                         root_angle_deg=(0.0, args.angle_max), root_radius_cm=(0.0, args.radius_max))
 

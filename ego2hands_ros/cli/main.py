@@ -32,6 +32,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
     "bench": {
         "transport": "ego2hands_ros.bench.transport",
         "manofit": "ego2hands_ros.bench.manofit",
+        "metric-depth": "ego2hands_ros.bench.metric_depth",
         "vision": "ego2hands_ros.bench.vision",
         "pipeline": "ego2hands_ros.bench.pipeline",
         "fuzz": "ego2hands_ros.bench.fuzz",

@@ -10,6 +10,7 @@ HELP = "render a synthetic two-hand sequence (MANO3DHands poses) into an MCAP ba
 
 IMAGE_TOPIC = "/camera/image_raw"
 INFO_TOPIC = "/camera/camera_info"
+DEPTH_TOPIC = "/camera/depth/image_raw"   # 16UC1 mm, registered to the colour image (--depth)
 GT_TOPICS = {
     "/hands/gt/segmentation": "ego2hands_msgs/msg/HandSegmentation",
     "/hands/gt/poses2d": "ego2hands_msgs/msg/HandPoses2D",
@@ -40,6 +41,9 @@ def add_arguments(p) -> None:
     p.add_argument("--noise", type=float, default=2.0, help="sensor noise std in grey levels (default 2)")
     p.add_argument("--check-mediapipe", action="store_true",
                    help="also run MediaPipe's HandLandmarker on every frame and report how often it finds the hands")
+    p.add_argument("--depth", action="store_true",
+                   help=f"also write an aligned depth image ({DEPTH_TOPIC}, 16UC1 mm, with "
+                        "sensor-like noise and holes)")
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -98,12 +102,16 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
                     hfov_deg: float = 60.0, backgrounds: "str | None" = None,
                     background_kinds: "tuple[str, ...] | None" = None, noise_std: float = 2.0,
                     overwrite: bool = False, progress: bool = True, check_mediapipe: bool = False,
-                    **sequence_overrides) -> SynthBagResult:
+                    depth: bool = False, **sequence_overrides) -> SynthBagResult:
     """Render and write the bag; see the module and docs/synth.md for the topics.
 
+    ``depth``: also write :data:`DEPTH_TOPIC` (the render's depth through
+    :func:`~ego2hands_ros.core.synth.depth_sensor.sensor_depth_mm`, seeded from ``seed``).
     ``sequence_overrides`` are fields of :class:`~ego2hands_ros.core.synth.sequence.SequenceConfig`
     (e.g. ``skin_texture=0.0`` for the compact sample bag).
     """
+    import numpy as np
+
     from .. import msgconv
     from ..bags.writer import BagWriter
     from ..core.errors import InputError
@@ -155,6 +163,11 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
         with BagWriter(out, overwrite=overwrite) as w:
             w.add_topic(IMAGE_TOPIC, "sensor_msgs/msg/Image")
             w.add_topic(INFO_TOPIC, "sensor_msgs/msg/CameraInfo")
+            if depth:
+                from ..core.synth.depth_sensor import sensor_depth_mm
+
+                w.add_topic(DEPTH_TOPIC, "sensor_msgs/msg/Image")
+                depth_rng = np.random.default_rng([int(seed), 118])
             for topic, msgtype in GT_TOPICS.items():
                 w.add_topic(topic, msgtype)
             f = msgconv.RosbagsFactory(w.store)
@@ -163,6 +176,9 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
                 hdr = msgconv.header(f, stamp, FRAME_ID)
                 w.write(IMAGE_TOPIC, stamp, msgconv.image_msg(f, frame.image, hdr, "rgb8"))
                 w.write(INFO_TOPIC, stamp, msgconv.camera_info_msg(f, frame.intrinsics, hdr))
+                if depth:
+                    mm = sensor_depth_mm(frame.depth, depth_rng)
+                    w.write(DEPTH_TOPIC, stamp, msgconv.depth_image_msg(f, mm, hdr))
                 msgs = _gt_messages(f, hdr, frame, "new" if n == 0 else "tracking")
                 for topic, msg in zip(GT_TOPICS, msgs):
                     w.write(topic, stamp, msg)
@@ -201,7 +217,7 @@ def run(args) -> int:
                           view=args.view, mano=args.mano, start_time_s=args.start_time, hfov_deg=args.hfov,
                           backgrounds=args.backgrounds, background_kinds=kinds, noise_std=args.noise,
                           overwrite=args.overwrite, progress=not args.quiet, check_mediapipe=args.check_mediapipe,
-                          **extra)
+                          depth=args.depth, **extra)
     print(f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {w}x{h}, model {res.model}, "
           f"{1000 * res.seconds / max(res.frames, 1):.0f} ms/frame")
     if res.mediapipe is not None:

@@ -43,6 +43,7 @@ STAGE_TYPES = {"segmentation": "ego2hands_msgs/msg/HandSegmentation",
                "camera_info": "sensor_msgs/msg/CameraInfo"}
 IMAGE_TOPIC = "/camera/image_raw"
 CAMERA_INFO_TOPIC = "/camera/camera_info"
+DEPTH_TOPIC = "/camera/depth/image_raw"  # aligned depth (16UC1 mm / 32FC1 m) of RGB-D bags
 
 PerSide = dict  # HandSide -> value
 
@@ -285,6 +286,7 @@ def require_ground_truth(reader, path: "str | Path") -> None:
                        "ground truth with `ego2hands synth bag`)")
 
 
-__all__ = ["CAMERA_INFO_TOPIC", "GT_TOPICS", "IMAGE_TOPIC", "PRED_TOPICS", "EvalThresholds", "SequenceData",
+__all__ = ["CAMERA_INFO_TOPIC", "DEPTH_TOPIC", "GT_TOPICS", "IMAGE_TOPIC", "PRED_TOPICS",
+           "EvalThresholds", "SequenceData",
            "StageTopics", "evaluate_bag", "has_any", "match_sequence", "open_bag", "read_sequence",
            "require_ground_truth"]

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..core.errors import BagError, Ego2HandsError
 from ..core.types import CameraIntrinsics, HandPose2D, HandSide
-from .bag_eval import CAMERA_INFO_TOPIC, GT_TOPICS, IMAGE_TOPIC, SequenceData, open_bag, read_sequence
+from .bag_eval import (CAMERA_INFO_TOPIC, DEPTH_TOPIC, GT_TOPICS, IMAGE_TOPIC, SequenceData,
+                       open_bag, read_sequence)
 
 STAGES = ("segmentation", "poses2d", "canonical3d", "tracks")
 
@@ -49,7 +50,7 @@ def _try(stage: str, notes: list[str], fn):
 def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, canonical_config=None,
                         fit_config=None, *, isolated: bool = False, gt: "SequenceData | None" = None,
                         max_frames: "int | None" = None, progress: bool = True,
-                        name: "str | None" = None) -> PipelineRun:
+                        name: "str | None" = None, depth: bool = False) -> PipelineRun:
     """Run the pipeline on the images of ``bag`` and collect its outputs as predictions.
 
     Args:
@@ -61,6 +62,8 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
         gt: the bag's ground truth if already read (isolated mode reads it otherwise).
         max_frames: stop after this many images.
         progress: show a tqdm bar.
+        depth: give ManoFit the aligned depth of ``/camera/depth/image_raw`` (matched by stamp; a
+            frame without a usable depth image is fitted from the colour image alone, with a note).
     Returns:
         :class:`PipelineRun` whose ``predictions`` go to :func:`..bag_eval.match_sequence`.
     """
@@ -103,11 +106,15 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
         for _, msg in reader.decoded(topics=[CAMERA_INFO_TOPIC]):  # the first CameraInfo (static camera)
             intr = _try("camera_info", notes, lambda: msgconv.camera_info_to_intrinsics(msg))
             break
+    if depth and (DEPTH_TOPIC not in reader.topics or reader.topics[DEPTH_TOPIC].count == 0):
+        raise BagError(f"{bag} has no {DEPTH_TOPIC} messages: write an RGB-D bag with `ego2hands "
+                       "synth bag --depth` or evaluate without depth")
     try:
-        for _, msg in reader.decoded(topics=[IMAGE_TOPIC]):
+        for msg, depth_msg in _frames(reader, depth):
             if run.frames >= total:
                 break
             stamp = msgconv.stamp_ns(msg.header)
+            depth_m = _depth_of(depth_msg, msg, notes) if depth else None
             try:
                 image = msgconv.image_to_array(msg)
             except Ego2HandsError as err:
@@ -118,7 +125,8 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
             if intr is None:
                 intr = CameraIntrinsics.estimate(image.shape[1], image.shape[0])
                 notes.append("no usable camera_info: intrinsics estimated (60 deg HFoV)")
-            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker, gt if isolated else None)
+            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker,
+                       gt if isolated else None, depth_m)
             run.frames += 1
             if bar is not None:
                 bar.update(1)
@@ -131,6 +139,54 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
     pred.intrinsics = intr
     pred.notes.extend(notes)
     return run
+
+
+def _frames(reader, depth: bool):
+    """(image message, depth message or None) per image, in order; depth matched by exact stamp."""
+    from .. import msgconv
+
+    if not depth:
+        for _, msg in reader.decoded(topics=[IMAGE_TOPIC]):
+            yield msg, None
+        return
+    images: dict[int, object] = {}
+    depths: dict[int, object] = {}
+    for raw, msg in reader.decoded(topics=[IMAGE_TOPIC, DEPTH_TOPIC]):
+        stamp = msgconv.stamp_ns(msg.header)
+        (images if raw.topic == IMAGE_TOPIC else depths)[stamp] = msg
+        for s in sorted(set(images) & set(depths)):
+            yield images.pop(s), depths.pop(s)
+        while len(images) > 2:      # no depth came with this image: fit it from colour alone
+            s = min(images)
+            yield images.pop(s), None
+        while len(depths) > 2:
+            depths.pop(min(depths))
+    for s in sorted(images):
+        yield images[s], None
+
+
+def _depth_of(depth_msg, image_msg, notes: list[str]) -> "np.ndarray | None":
+    """The aligned depth in metres, or None (noted) when missing or unusable for this image."""
+    from .. import msgconv
+
+    why = None
+    if depth_msg is None:
+        why = "no depth image with the same stamp"
+    else:
+        try:
+            d = msgconv.depth_image_to_metres(depth_msg)
+        except Ego2HandsError as err:
+            why = str(err)
+        else:
+            if d.shape != (int(image_msg.height), int(image_msg.width)):
+                why = (f"depth {d.shape[1]}x{d.shape[0]} is not the colour image's "
+                       f"{image_msg.width}x{image_msg.height} (depth must be registered to it)")
+    if why is None:
+        return d
+    note = f"depth dropped, frame fitted from colour alone: {why}"
+    if note not in notes:
+        notes.append(note)
+    return None
 
 
 def _make_segmenter(cfg):
@@ -172,7 +228,7 @@ def _timed(run: PipelineRun, stage: str, fn, default=None):
 
 
 def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntrinsics, seg, pose, canon,
-               tracker, gt: "SequenceData | None") -> None:
+               tracker, gt: "SequenceData | None", depth_m: "np.ndarray | None" = None) -> None:
     pred = run.predictions
     # Stage 1
     if gt is not None:
@@ -209,9 +265,13 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
     # Stage 4
     if tracker is not None:
         from ..core.manofit import HandObservation
+        from ..core.manofit.depth import sample_depth
 
         can_in = gt.canonical.get(stamp, {}) if gt is not None else canon_out
-        obs = [HandObservation.from_pose2d(hp, can_in.get(HandSide(hp.side))) for hp in hands2d]
+        obs = [HandObservation.from_pose2d(
+            hp, can_in.get(HandSide(hp.side)),
+            depth_samples=None if depth_m is None else
+            sample_depth(depth_m, hp.keypoints, np.asarray(hp.confidence) > 0)) for hp in hands2d]
         results = _timed(run, "tracks", lambda: tracker.update(obs, intr, stamp), [])
         pred.joints[stamp] = {}
         for r in results:

@@ -2,14 +2,18 @@
 
 Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``
 (the newest is used) and, when ``publish_annotated`` is true and ``hands/annotated`` has a subscriber,
-``camera/image_raw``. Publishes
+``camera/image_raw``; with ``depth_topic`` set, that aligned depth image (16UC1 mm or 32FC1 m,
+registered to the colour image; matched by stamp; a missing, malformed or misregistered one is
+dropped with a warning and the frame is fitted from colour alone). Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
-``publish_annotated`` and ``publish_markers``; ``publish_tf``, ``tf_joints`` and ``tf_prefix`` for the hand
-frames on ``/tf`` (wrist frames under the image's frame_id, optionally the 21 keypoints under them).
+``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``, ``tf_joints`` and
+``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's frame_id, optionally the 21 keypoints under them).
 """
 
 from __future__ import annotations
+
+import threading
 
 import numpy as np
 from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandTracks
@@ -20,6 +24,7 @@ from .. import msgconv
 from ..msgconv import stamp_ns
 from ..core.draw import draw_skeleton
 from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
+from ..core.manofit.depth import sample_depth
 from ..core.types import HandSide
 from .base import SENSOR_QOS, STAGE_QOS, StageNode, StampSync, run_node
 from .markers import hand_markers
@@ -45,6 +50,10 @@ class ManoFitNode(StageNode):
         self.tf_prefix = self.declare_extra(
             "tf_prefix", "", "prefix of the hand frame names (<prefix>left_hand, <prefix>left_hand_index_tip)",
             read_only=False, apply=lambda v: setattr(self, "tf_prefix", str(v)))
+        self.depth_topic = self.declare_extra(
+            "depth_topic", "", "aligned depth image (sensor_msgs/Image 16UC1 mm or 32FC1 m, "
+            "registered to the colour image: same size and K) for the root depth and hand size; "
+            "'' = none")
         self.model_name = "mano" if self.mano_path else "open"
         self.tracker = None
         self._images: dict[int, Image] = {}
@@ -53,6 +62,8 @@ class ManoFitNode(StageNode):
         self.marker_pub = self.create_publisher(MarkerArray, "hands/markers", STAGE_QOS) if self.publish_markers else None
         self.image_pub = self.create_publisher(Image, "hands/annotated", SENSOR_QOS) if self.publish_annotated else None
         self.subscribe_camera_info()
+        self._depths: dict[int, Image] = {}
+        self._depth_lock = threading.Lock()
         # The annotated image needs every camera frame: subscribe to them only while someone listens.
         self._image_sub = None
         if self.publish_annotated:
@@ -74,6 +85,8 @@ class ManoFitNode(StageNode):
     def create_inputs(self) -> list:
         subs = [self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS),
                 self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)]
+        if self.depth_topic:
+            subs.append(self.create_subscription(Image, self.depth_topic, self.on_depth, SENSOR_QOS))
         if self.publish_annotated:
             self._update_image_subscription(active=True)
         return subs
@@ -113,6 +126,33 @@ class ManoFitNode(StageNode):
         while len(self._images) > 10:
             self._images.pop(next(iter(self._images)))
 
+    def on_depth(self, msg: Image) -> None:
+        with self._depth_lock:
+            self._depths[stamp_ns(msg.header)] = msg
+            while len(self._depths) > 10:
+                self._depths.pop(next(iter(self._depths)))
+
+    def _depth_for(self, stamp: int, width: int, height: int) -> np.ndarray | None:
+        """The depth image (metres) with this stamp, or None with a warning (never raises)."""
+        with self._depth_lock:
+            msg = self._depths.pop(stamp, None)
+            for s in [s for s in self._depths if s < stamp]:
+                del self._depths[s]
+        if msg is None:
+            self.warn("no_depth", f"no depth image on {self.depth_topic} with the frame's stamp: "
+                      "fitted without depth")
+            return None
+        try:
+            d = msgconv.depth_image_to_metres(msg)
+        except InputError as err:
+            self.warn("bad_depth", f"depth image dropped: {err}")
+            return None
+        if width and height and d.shape != (height, width):
+            self.warn("depth_size", f"depth image dropped: {d.shape[1]}x{d.shape[0]} is not the "
+                      f"colour image's {width}x{height} (depth must be registered to colour)")
+            return None
+        return d
+
     def on_poses2d(self, msg: HandPoses2D) -> None:
         stamp = stamp_ns(msg.header)
         if self.check_stamp(stamp):
@@ -134,7 +174,12 @@ class ManoFitNode(StageNode):
                         is_left=torch.as_tensor([HandSide(r.side) == HandSide.LEFT for r in results]))
         if out.vertices is None:
             return None
-        return {k: (out.vertices[k].numpy(), model.faces_for(HandSide(r.side) == HandSide.LEFT).numpy())
+        # hand_scale: the mesh grows about the wrist like the fitted joints
+        s = torch.as_tensor([float(r.hand_scale) for r in results], dtype=torch.float32)
+        s = s[:, None, None]
+        wrist = out.joints[:, :1]
+        verts = wrist + s * (out.vertices - wrist)
+        return {k: (verts[k].numpy(), model.faces_for(HandSide(r.side) == HandSide.LEFT).numpy())
                 for k, r in enumerate(results)}
 
     def on_reset(self) -> None:
@@ -149,8 +194,14 @@ class ManoFitNode(StageNode):
             return
         poses = msgconv.poses2d_from_msg(p2d, with_heatmaps=False)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
-        # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; nothing without one)
-        obs = [HandObservation.from_pose2d(p, canon.get(p.side)) for p in self.undistorted(poses)]
+        depth = self._depth_for(stamp, int(p2d.image_width), int(p2d.image_height)) \
+            if self.depth_topic else None
+        win = self.cfg.depth_window_px
+        # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; nothing without one);
+        # the depth image is registered to the raw colour image, so it is sampled at the raw keypoints
+        obs = [HandObservation.from_pose2d(u, canon.get(p.side), None if depth is None else
+                                           sample_depth(depth, p.keypoints, p.confidence > 0, win))
+               for p, u in zip(poses, self.undistorted(poses))]
         results = self.tracker.update(obs, K, stamp)
         hdr = msgconv.copy_header(self.f, p2d.header)
         tracks = msgconv.tracks_msg(self.f, hdr, results, model=self.model_name)

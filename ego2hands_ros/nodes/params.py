@@ -108,6 +108,10 @@ RULES: dict[str, dict[str, Rule]] = {
         "smooth_beta_angle": Rule(range=(0.0, 1e4)),
         "smooth_beta_transl": Rule(range=(0.0, 1e4)),
         "smooth_d_cutoff_hz": Rule(range=(0.01, 100.0)),
+        "hand_scale": Rule(range=(0.5, 2.0)), "fast_robust_px": Rule(range=(0.0, 1000.0)),
+        "fast_w_depth": Rule(range=(0.0, 1e6)), "depth_surface_offset_m": Rule(range=(0.0, 0.1)),
+        "depth_window_px": Rule(range=(1, 51)), "depth_min_joints": Rule(range=(1, 21)),
+        "size_window": Rule(range=(1, 10000)),
     },
 }
 

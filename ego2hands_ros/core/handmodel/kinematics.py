@@ -100,11 +100,24 @@ class KinematicsNP:
         parents = [[0] * 5, list(LEVELS[0]), list(LEVELS[1]), list(LEVELS[2])]
         self._rel = [self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)]
 
-    def forward(self, x: np.ndarray, jacobian: bool = True) -> tuple[np.ndarray, "np.ndarray | None"]:
+    def forward(self, x: np.ndarray, jacobian: bool = True,
+                scale: "np.ndarray | None" = None) -> tuple[np.ndarray, "np.ndarray | None"]:
         """x: (B, 51) -> joints (B, 21, 3) in the camera frame (right-hand geometry) and, if asked,
-        d joints / d x as (B, 21, 3, 51)."""
+        d joints / d x as (B, 21, 3, 51).
+
+        ``scale`` (B,): hand size per hand relative to this skeleton (the joints' offsets from the
+        wrist are multiplied by it; None = 1).
+        """
         x = np.asarray(x, np.float64)
         b = x.shape[0]
+        if scale is not None:
+            s = np.asarray(scale, np.float64).reshape(b, 1, 1)
+            joints, jac = self.forward(x, jacobian)
+            t = x[:, None, 48:51]
+            joints = t + s * (joints - t)
+            if jac is not None:
+                jac[..., :48] *= s[..., None]
+            return joints, jac
         aa = np.concatenate([x[:, None, :3], (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)], 1)
         if jacobian:
             rot, jr = rotation_and_right_jacobian_np(aa)     # (B, 16, 3, 3) each

@@ -52,11 +52,13 @@ class AdamSolver:
         self.reg_mean = torch.tensor(reg_mean, dtype=torch.float32)
         self.kin = model.kinematics_np(np.zeros(10))
 
-    def _losses(self, orient, pose, transl_cm, obs, w2d, target, has3d, scale2d, intr):
+    def _losses(self, orient, pose, transl_cm, obs, w2d, target, has3d, scale2d, intr, size):
         b = orient.shape[0]
         pc = clamp_pose(pose)
+        t = transl_cm[:, None] / 100.0
         j = self.model(torch.zeros(b, 10), pc, orient, transl_cm / 100.0).joints
-        rel = (j - j[:, ROOT:ROOT + 1]) / self.kb
+        j = t + size[:, None, None] * (j - t)   # hand_scale: offsets from the wrist scale
+        rel = (j - j[:, ROOT:ROOT + 1]) / (self.kb * size[:, None, None])
         l3d = self.cfg.w3d_paper * ((rel - target) ** 2).mean((1, 2)) * has3d
         z = j[..., 2].clamp_min(1e-4)
         uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx,
@@ -89,6 +91,7 @@ class AdamSolver:
         target = torch.tensor(targets[idx], dtype=torch.float32)
         has3d = torch.tensor(prep.has3d[idx], dtype=torch.float32)
         scale2d = cfg.canvas_px / max(intr.width, intr.height)
+        size = torch.tensor(prep.scale[idx], dtype=torch.float32)
         params = {
             "orient": torch.tensor(x[:, 0:3], dtype=torch.float32),
             "pose": torch.tensor(x[:, 3:48], dtype=torch.float32),
@@ -130,7 +133,7 @@ class AdamSolver:
                 leaves = {k: v.clone().requires_grad_(k in names) for k, v in params.items()}
                 l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"],
                                                 leaves["transl"], obs, w2d_stage, target, has3d,
-                                                scale2d, intr)
+                                                scale2d, intr, size)
                 loss = (l3d, l3d + lreg, l2d, l2d + lreg)[stage]
                 if public:
                     thr = cfg.adam_stop_3d if stage < 2 else cfg.adam_stop_2d
@@ -156,7 +159,7 @@ class AdamSolver:
         with torch.no_grad():
             pc = clamp_pose(params["pose"])
             _, _, _, j = self._losses(params["orient"], pc, params["transl"], obs, w2d, target,
-                                      has3d, scale2d, intr)
+                                      has3d, scale2d, intr, size)
         xo = np.concatenate([params["orient"].numpy(), pc.numpy(),
                              params["transl"].numpy() / 100.0], 1)
         return FastOutput(xo.astype(np.float64), np.zeros(n), its, j.double().numpy(), ok, msgs)

@@ -9,6 +9,10 @@ import numpy as np
 from ..types import HandPose2D, HandPose3DCanonical, HandSide
 
 
+#: the range of hand sizes (relative to the model's default) a fit may use
+SCALE_RANGE = (0.5, 2.0)
+
+
 @dataclass(frozen=True)
 class ManoFitConfig:
     """All thresholds, iteration counts and learning rates of both solvers (one place for defaults).
@@ -33,6 +37,7 @@ class ManoFitConfig:
     max_missed_frames: int = 3          # a hand unseen for more frames than this loses its track; up to
                                         # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0              # a longer gap between stamps (or a stamp going back) restarts tracks
+    hand_scale: float = 1.0             # hand size relative to the model's (depth scales with it)
     translation_init: str = "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
     # --- track identity and side (tracker.py); side evidence is in log-odds units (> 0: right)
     max_hands: int = 2                  # at most this many tracks (two hands of one person)
@@ -62,6 +67,14 @@ class ManoFitConfig:
     fast_stop_rel: float = 1e-4         # stop when the cost decreases by less than this fraction
     fast_stop_rel_track: float = 2e-3   # the same while tracking
     fast_lambda0: float = 1e-3
+    fast_robust_px: float = 0.0         # Huber threshold of a joint's 2D error, px (0: squares)
+    # --- depth input (RGB-D; HandObservation.depth_samples, see depth.py)
+    fast_w_depth: float = 100.0         # root-depth term: weight in px^2 per cm^2 of depth error
+    depth_surface_offset_m: float = 0.01  # joint centres lie this far behind the skin seen
+    depth_window_px: int = 5            # side of the window sampled around each keypoint, px
+    depth_min_joints: int = 4           # fewer keypoints with usable depth: no depth measurement
+    size_window: int = 30               # a track's size: median of its last this many measurements
+    depth_fit_scale: bool = True        # with a depth measurement, a new hand's size comes from it
     fast_predict: float = 0.0           # constant-velocity warm start (0 = start from the last frame)
     supervised_prior: float = 1.0       # supervised fit: weight of (x - x_init)^2 (keeps 1-joint fits posed)
     # --- adam reference (paper: lr 1.0, 0.01, 1.0, 0.01 for stages 1-4; cm for translation)
@@ -101,6 +114,21 @@ class ManoFitConfig:
         if self.smooth_min_cutoff_hz <= 0 or self.smooth_d_cutoff_hz <= 0:
             raise InputError("smooth_min_cutoff_hz and smooth_d_cutoff_hz must be > 0, got "
                              f"{self.smooth_min_cutoff_hz} and {self.smooth_d_cutoff_hz}")
+        lo, hi = SCALE_RANGE
+        if not (np.isfinite(self.hand_scale) and lo <= self.hand_scale <= hi):
+            raise InputError(f"hand_scale must be in {list(SCALE_RANGE)} (relative to the model), "
+                             f"got {self.hand_scale}")
+        if not (np.isfinite(self.fast_w_depth) and self.fast_w_depth >= 0):
+            raise InputError(f"fast_w_depth must be >= 0, got {self.fast_w_depth}")
+        if not 1 <= self.size_window <= 10000:
+            raise InputError(f"size_window must be in 1..10000, got {self.size_window}")
+        if not 1 <= self.depth_window_px <= 51:
+            raise InputError(f"depth_window_px must be in 1..51, got {self.depth_window_px}")
+        if not 1 <= self.depth_min_joints <= 21:
+            raise InputError(f"depth_min_joints must be in 1..21, got {self.depth_min_joints}")
+        if not (np.isfinite(self.fast_robust_px) and self.fast_robust_px >= 0):
+            raise InputError(f"fast_robust_px must be >= 0 (0 = least squares), "
+                             f"got {self.fast_robust_px}")
 
 
 @dataclass
@@ -109,7 +137,9 @@ class HandObservation:
 
     keypoints_2d: (21, 2) pixels in the full image; confidence: (21,) in [0, 1] (0 = missing joint);
     canonical_3d: (21, 3) middle-MCP centred, key bone = 1, camera-aligned axes, real (unmirrored)
-    geometry of the hand's side, or None.
+    geometry of the hand's side, or None. depth_samples: (21,) surface depth in metres at each
+    keypoint from an aligned depth image (:func:`~ego2hands_ros.core.manofit.depth.sample_depth`),
+    NaN where there is none, or None.
     """
 
     side: HandSide
@@ -117,16 +147,19 @@ class HandObservation:
     confidence: np.ndarray | None = None
     canonical_3d: np.ndarray | None = None
     side_score: float | None = None  # the detector's handedness score for ``side`` in [0, 1], or None
+    depth_samples: np.ndarray | None = None  # (21,) metres at each keypoint, NaN = none
 
     @classmethod
     def from_pose2d(cls, pose: HandPose2D,
-                    canonical: HandPose3DCanonical | np.ndarray | None = None) -> HandObservation:
-        """The observation of a stage-2 hand and (optionally) its stage-3 pose or (21, 3) joints."""
+                    canonical: HandPose3DCanonical | np.ndarray | None = None,
+                    depth_samples: np.ndarray | None = None) -> HandObservation:
+        """The observation of a stage-2 hand and (optionally) its stage-3 pose or (21, 3) joints
+        and its depth samples."""
         can = getattr(canonical, "joints", canonical)
         return cls(side=HandSide(pose.side), keypoints_2d=np.asarray(pose.keypoints, float),
                    confidence=np.asarray(pose.confidence, float),
                    canonical_3d=None if can is None else np.asarray(can, float),
-                   side_score=float(pose.score))
+                   side_score=float(pose.score), depth_samples=depth_samples)
 
 
 @dataclass

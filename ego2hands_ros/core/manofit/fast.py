@@ -11,7 +11,8 @@ from ..handmodel.kinematics import KinematicsNP
 from ..handmodel.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 from ..types import CameraIntrinsics
 from . import lm
-from .config import ManoFitConfig
+from .config import SCALE_RANGE, ManoFitConfig
+from .depth import root_depth
 from .init import PALM, ROOT, init_translation, kabsch
 from .prepare import Prepared
 
@@ -24,28 +25,68 @@ class FastOutput:
     joints: np.ndarray     # (n, 21, 3) right-hand geometry
     ok: np.ndarray         # (n,) bool
     messages: list[str]
+    scale_meas: np.ndarray | None = None  # (n,) size measured from depth this frame, NaN = none
 
 
 def _problem(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
              cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, w3d: float, kb_px: np.ndarray,
-             use_2d: bool = True, pinky: bool = False) -> lm.Problem:
+             use_2d: bool = True, pinky: bool = False,
+             depth: np.ndarray | None = None) -> lm.Problem:
     has = prep.has3d[idx]
     return lm.Problem(
         kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx], w2d=prep.w2d[idx],
         target=targets[idx] if has.any() and w3d > 0 else None,
         w3d=np.where(has, w3d * kb_px ** 2, 0.0), reg_mean=reg_mean, use_2d=use_2d,
-        min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky)
+        min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky,
+        scale=prep.scale[idx], robust_px=cfg.fast_robust_px, depth_target=depth,
+        w_depth=cfg.fast_w_depth * 1e4)
 
 
-def _kb_px_from_x(kin: KinematicsNP, x: np.ndarray, kb: float, fx: float) -> np.ndarray:
-    j, _ = kin.forward(x, False)
-    return fx * kb / np.maximum(j[:, ROOT, 2], 1e-3)
+def depth_targets(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray,
+                  cfg: ManoFitConfig) -> np.ndarray:
+    """(n,) root depth measured from each hand's depth samples, with the relative joint depths of
+    the pose ``x`` (n, 51); NaN where a hand has no usable measurement."""
+    out = np.full(len(idx), np.nan)
+    d = np.isfinite(prep.depth[idx]).sum(1) >= cfg.depth_min_joints
+    if not d.any():
+        return out
+    j, _ = kin.forward(x, False, prep.scale[idx])
+    for n in np.flatnonzero(d):
+        m = root_depth(prep.depth[idx[n]], j[n, :, 2] - j[n, ROOT, 2], cfg.depth_surface_offset_m,
+                       cfg.depth_min_joints)
+        if m is not None:
+            out[n] = m.z
+    return out
+
+
+def scale_from_depth(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray,
+                     intr: CameraIntrinsics, z_root: np.ndarray) -> np.ndarray:
+    """(n,) hand size that makes the pose ``x`` explain the 2D keypoints at the measured root depth
+    ``z_root`` (NaN where none): the size times the measured over the 2D-only root depth (the 2D
+    alone fixes only size / depth)."""
+    out = np.full(len(idx), np.nan)
+    j, _ = kin.forward(x, False, prep.scale[idx])
+    for n in np.flatnonzero(np.isfinite(z_root)):
+        i = idx[n]
+        try:
+            root = init_translation(prep.obs[i], j[n] - j[n, ROOT], intr, valid=prep.w2d[i] > 0,
+                                    method="linear")
+        except FitError:
+            continue
+        out[n] = prep.scale[i] * z_root[n] / root[2]
+    return out
+
+
+def _kb_px_from_x(kin: KinematicsNP, x: np.ndarray, kb: float, fx: float,
+                  scale: np.ndarray) -> np.ndarray:
+    j, _ = kin.forward(x, False, scale)
+    return fx * kb * scale / np.maximum(j[:, ROOT, 2], 1e-3)
 
 
 def _place(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
            method: str) -> tuple[np.ndarray, list[str]]:
     """Set the translation of each hand with the projection algorithm (or linear LS)."""
-    j, _ = kin.forward(x, False)
+    j, _ = kin.forward(x, False, prep.scale[idx])
     msgs = []
     ok = np.ones(len(idx), bool)
     for n, i in enumerate(idx):
@@ -122,7 +163,7 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
                                         stop_rel=cfg.fast_stop_rel)
         its[good] += it
         # --- stage 4: everything on 2D + L_reg (+ the 3D canonical term)
-        kb_px[good] = _kb_px_from_x(kin, x[good], kb, intr.fx)
+        kb_px[good] = _kb_px_from_x(kin, x[good], kb, intr.fx, prep.scale[idx[good]])
         pb = _problem(kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, cfg.fast_w3d, kb_px[good], pinky=pinky)
         free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
         x[good], _, lam, it, _ = lm.solve(pb, x[good], free, cfg.fast_iters_full, lam=np.full(len(good), cfg.fast_lambda0),
@@ -131,8 +172,44 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
     lam_all = np.full(n, cfg.fast_lambda0)
     if len(good):
         lam_all[good] = lam
-    joints, _ = kin.forward(x, False)
-    return FastOutput(x, lam_all, its, joints, ok, msgs)
+    scale_meas = np.full(n, np.nan)
+    if len(good):
+        its[good] += _depth_stage(kin, kb, prep, idx, good, x, lam_all, scale_meas, intr, cfg,
+                                  targets, reg_mean, kb_px, pinky)
+    joints, _ = kin.forward(x, False, prep.scale[idx])
+    return FastOutput(x, lam_all, its, joints, ok, msgs, scale_meas)
+
+
+def _depth_stage(kin, kb, prep, idx, good, x, lam, scale_meas, intr, cfg, targets, reg_mean, kb_px,
+                 pinky):
+    """Stage 5 (RGB-D) of a new hand, in place on x / lam / scale_meas / prep.scale: measure the
+    root depth and the size; with ``depth_fit_scale`` scale the hand about the camera centre to the
+    measured depth (the same image); then refit everything with the root-depth term. Returns the
+    iterations (len(good),)."""
+    its = np.zeros(len(good), int)
+    zt = depth_targets(kin, x[good], prep, idx[good], cfg)
+    d = np.flatnonzero(np.isfinite(zt))
+    if not len(d) or cfg.fast_w_depth <= 0:
+        return its
+    g = good[d]
+    scale_meas[g] = scale_from_depth(kin, x[g], prep, idx[g], intr, zt[d])
+    if cfg.depth_fit_scale:
+        s_old = prep.scale[idx[g]]
+        s_new = np.where(np.isfinite(scale_meas[g]), np.clip(scale_meas[g], *SCALE_RANGE), s_old)
+        x[g, 48:51] *= (s_new / s_old)[:, None]
+        prep.scale[idx[g]] = s_new
+        zt[d] = depth_targets(kin, x[g], prep, idx[g], cfg)
+    keep = np.isfinite(zt[d])
+    g, zg = g[keep], zt[d][keep]
+    if not len(g):
+        return its
+    pb = _problem(kin, kb, prep, idx[g], intr, cfg, targets, reg_mean, cfg.fast_w3d, kb_px[g],
+                  pinky=pinky, depth=zg)
+    free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+    x[g], _, lam[g], it, _ = lm.solve(pb, x[g], free, cfg.fast_iters_full, lam=lam[g],
+                                      stop_rel=cfg.fast_stop_rel)
+    its[np.searchsorted(good, g)] = it
+    return its
 
 
 def _search_orientation(kin, kb, prep, idx, intr, cfg, targets, reg_mean, pinky):
@@ -161,12 +238,18 @@ def fast_track(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, in
                cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, x_prev: np.ndarray,
                lam_prev: np.ndarray, pinky: bool = False) -> FastOutput:
     """Warm-started full fit (2D + L_reg + 3D term) from the previous frame's parameters and damping."""
-    kb_px = _kb_px_from_x(kin, x_prev, kb, intr.fx)
-    pb = _problem(kin, kb, prep, idx, intr, cfg, targets, reg_mean, cfg.fast_w3d_track, kb_px, pinky=pinky)
+    kb_px = _kb_px_from_x(kin, x_prev, kb, intr.fx, prep.scale[idx])
+    zt = np.full(len(idx), np.nan)
+    if cfg.fast_w_depth > 0:
+        zt = depth_targets(kin, x_prev, prep, idx, cfg)
+    has_d = np.isfinite(zt).any()
+    pb = _problem(kin, kb, prep, idx, intr, cfg, targets, reg_mean, cfg.fast_w3d_track, kb_px,
+                  pinky=pinky, depth=zt if has_d else None)
     free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
     x, _, lam, it, joints = lm.solve(pb, x_prev, free, cfg.fast_iters_track,
                                      lam=np.maximum(lam_prev, 1e-5), stop_rel=cfg.fast_stop_rel_track)
-    return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx))
+    meas = scale_from_depth(kin, x, prep, idx, intr, zt) if has_d else np.full(len(idx), np.nan)
+    return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx), meas)
 
 
 def fast_supervised(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
@@ -176,7 +259,8 @@ def fast_supervised(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarra
     pb = lm.Problem(kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx],
                     w2d=prep.w2d[idx], target=None, w3d=np.zeros(len(idx)), reg_mean=reg_mean,
                     prior_x=np.array(x_init, np.float64), prior=cfg.supervised_prior,
-                    min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky)
+                    min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky,
+                    scale=prep.scale[idx])
     free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
     x, _, lam, it, joints = lm.solve(pb, x_init, free, iters, stop_rel=cfg.fast_stop_rel * 0.1)
     return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx))

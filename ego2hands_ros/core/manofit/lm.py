@@ -5,6 +5,7 @@ Cost per hand (squared pixels as the common unit, like the paper's L_fit):
     E = sum_k c_k ||Pi(p_k) - q_k||^2                         (L_2d, real K, any image size)
       + w3d * kb_px^2 * sum_k ||(p_k - p_9)/kb - t_k||^2        (3D canonical term, optional)
       + sum_i omega_i (theta_i - mean_i)^2                       (L_reg, the paper's weights)
+      + w_depth (z_9 - z_measured)^2                             (root depth, RGB-D, optional)
       + prior * sum ||(x - x_init) / scale||^2                   (supervised fit only)
 
 with c_k the joint confidences, kb the model's key bone (m), kb_px its current length in pixels and
@@ -65,12 +66,16 @@ class Problem:
     min_depth: float = 0.05
     max_depth: float = 10.0
     pinky_coupling: bool = False
+    scale: np.ndarray | None = None     # (B,) hand size relative to the skeleton (None = 1)
+    robust_px: float = 0.0              # Huber threshold of each joint's 2D residual (0: squares)
+    depth_target: np.ndarray | None = None  # (B,) measured root depth in metres, NaN = none
+    w_depth: float = 0.0                # weight of (z_root - depth_target)^2, per m^2
 
 
 def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarray | None" = None):
     """Stacked residuals r (B, M) and Jacobian (B, M, C) over the parameter columns ``cols`` (default
     all 51; None if not asked); also the joints (B, 21, 3)."""
-    joints, jac = pb.kin.forward(x, jacobian)
+    joints, jac = pb.kin.forward(x, jacobian, pb.scale)
     cols = np.arange(51) if cols is None else cols
     if jacobian:
         if pb.pinky_coupling:
@@ -88,6 +93,8 @@ def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarr
         du, dv = u - pb.obs[..., 0], v - pb.obs[..., 1]
         du = np.where(sw > 0, du, 0.0)
         dv = np.where(sw > 0, dv, 0.0)
+        if pb.robust_px > 0:
+            sw = sw * huber_factor(np.hypot(du, dv), pb.robust_px)
         rs.append((sw[..., None] * np.stack([du, dv], -1)).reshape(b, 42))
         if jacobian:
             ju = (pb.fx / z)[..., None] * jac[..., 0, :] - (pb.fx * joints[..., 0] / z ** 2)[..., None] * jac[..., 2, :]
@@ -95,10 +102,18 @@ def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarr
             js.append((sw[..., None, None] * np.stack([ju, jv], 2)).reshape(b, 42, nc))
     if pb.target is not None:
         s = np.sqrt(pb.w3d)[:, None, None]
-        rel = (joints - joints[:, 9:10]) / pb.kb
+        size = np.ones(b) if pb.scale is None else np.asarray(pb.scale, np.float64)
+        kb = pb.kb * size.reshape(b, 1, 1)
+        rel = (joints - joints[:, 9:10]) / kb
         rs.append((s * (rel - pb.target)).reshape(b, 63))
         if jacobian:
-            js.append((s[..., None] * (jac - jac[:, 9:10]) / pb.kb).reshape(b, 63, nc))
+            js.append((s[..., None] * (jac - jac[:, 9:10]) / kb[..., None]).reshape(b, 63, nc))
+    if pb.depth_target is not None and pb.w_depth > 0:
+        has = np.isfinite(pb.depth_target)
+        sd = np.where(has, np.sqrt(pb.w_depth), 0.0)
+        rs.append((sd * (joints[:, 9, 2] - np.where(has, pb.depth_target, 0.0)))[:, None])
+        if jacobian:
+            js.append(sd[:, None, None] * jac[:, 9:10, 2, :])
     if pb.use_reg:
         idx = _REG_IDX
         sw = np.sqrt(POSE_REG_WEIGHTS_NP[idx])
@@ -115,6 +130,13 @@ def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarr
     r = np.concatenate(rs, 1)
     jm = np.concatenate(js, 1) if jacobian else None
     return r, jm, joints
+
+
+def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
+    """Factor on a residual of norm ``err`` that turns its square into Huber's loss
+    (err^2 below ``delta``, 2 delta err - delta^2 above), the weight held fixed in the Jacobian."""
+    e = np.maximum(err, 1e-12)
+    return np.where(err > delta, np.sqrt(np.maximum(2.0 * delta * e - delta ** 2, 0.0)) / e, 1.0)
 
 
 _REG_IDX = np.flatnonzero((POSE_REG_WEIGHTS_NP > 0) & FREE_AXES_NP)

@@ -23,6 +23,8 @@ class Prepared:
     canonical: np.ndarray          # (B, 21, 3) raw canonical (mirrored for left), zeros where absent
     has3d: np.ndarray              # (B,) bool
     kb_px: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (B,) key-bone length estimate in px
+    scale: np.ndarray = field(default_factory=lambda: np.ones(0))   # (B,) size (x the model's)
+    depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 21)))  # (B, 21) m, NaN = none
 
 
 def check_intrinsics(intrinsics: object) -> "str | None":
@@ -48,6 +50,7 @@ def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, c
     can = np.zeros((n, 21, 3))
     has3d = np.zeros(n, bool)
     kb_px = np.zeros(n)
+    depth = np.full((n, 21), np.nan)
     for i, o in enumerate(observations):
         try:
             side = HandSide.parse(getattr(o, "side", HandSide.RIGHT))
@@ -100,11 +103,36 @@ def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, c
                 can[i], has3d[i] = p, True
             else:
                 msgs[i] = "canonical_3d ignored (not a finite (21, 3) array with a non-zero key bone)"
+        depth[i], note = _depth_samples(getattr(o, "depth_samples", None), c > 0, cfg)
+        if note:
+            msgs[i] = "; ".join(m for m in (msgs[i], note) if m)
         # key-bone length in pixels: foreshortening only shrinks image distances, so take the largest
         # ratio over the palm's image distances to the root
         ref = can[i] if has3d[i] else None
         kb_px[i] = _kb_px_estimate(q, c, ref)
-    return Prepared(ok, msgs, sides, obs, w2d, can, has3d, kb_px)
+    scale = np.full(n, float(cfg.hand_scale))
+    return Prepared(ok, msgs, sides, obs, w2d, can, has3d, kb_px, scale, depth)
+
+
+def _depth_samples(samples: object, valid2d: np.ndarray,
+                   cfg: ManoFitConfig) -> tuple[np.ndarray, str]:
+    """(21,) usable depth samples (NaN elsewhere), and a note when the observation's are not."""
+    none = np.full(21, np.nan)
+    if samples is None:
+        return none, ""
+    try:
+        d = np.asarray(samples, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        d = np.zeros(0)
+    if d.shape != (21,):
+        return none, f"depth_samples ignored (need shape (21,), got {d.shape})"
+    with np.errstate(invalid="ignore"):
+        good = np.isfinite(d) & (d >= cfg.min_depth_m) & (d <= cfg.max_depth_m) & valid2d
+    d = np.where(good, d, np.nan)
+    if good.sum() < cfg.depth_min_joints:
+        return none, (f"no depth measurement ({int(good.sum())} usable depth samples, need "
+                      f"{cfg.depth_min_joints})")
+    return d, ""
 
 
 # rest-pose palm distances to the root in key-bone units (open model, used when no canonical exists)

@@ -105,7 +105,7 @@ class Solver:
         res2d = _rms_uv(uv, prep, i, float("nan"))
         res3d = float("nan")
         if prep.has3d[i]:
-            rel = (joints_right - joints_right[ROOT]) / self.kb
+            rel = (joints_right - joints_right[ROOT]) / (self.kb * prep.scale[i])
             res3d = float(np.sqrt(np.mean(np.sum((rel - targets[i]) ** 2, -1))))
         joints = joints_right.copy()
         if side == HandSide.LEFT:
@@ -119,7 +119,7 @@ class Solver:
                              message=msg, shape=self.shape.copy(), pose=x[3:48].copy(),
                              global_orient=x[0:3].copy(), transl=x[48:51].copy(), joints=joints,
                              residual_2d_px=res2d, residual_3d=res3d, iterations=int(iterations),
-                             time_ms=time_ms)
+                             time_ms=time_ms, hand_scale=float(prep.scale[i]))
 
 
 def failed_result(side: HandSide, message: str, track_id: int = -1) -> HandFitResult:
