@@ -8,7 +8,8 @@ dropped with a warning and the frame is fitted from colour alone). Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
 ``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``, ``tf_joints`` and
-``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's frame_id, optionally the 21 keypoints under them).
+``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's frame_id,
+optionally the 21 keypoints under them).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from visualization_msgs.msg import MarkerArray
 from .. import msgconv
 from ..msgconv import stamp_ns
 from ..core.draw import draw_skeleton
+from ..core.errors import InputError
 from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ..core.manofit.depth import sample_depth
 from ..core.types import HandSide
@@ -197,8 +199,8 @@ class ManoFitNode(StageNode):
         depth = self._depth_for(stamp, int(p2d.image_width), int(p2d.image_height)) \
             if self.depth_topic else None
         win = self.cfg.depth_window_px
-        # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; nothing without one);
-        # the depth image is registered to the raw colour image, so it is sampled at the raw keypoints
+        # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; none without
+        # one); depth is registered to the raw colour image: sampled at the raw keypoints
         obs = [HandObservation.from_pose2d(u, canon.get(p.side), None if depth is None else
                                            sample_depth(depth, p.keypoints, p.confidence > 0, win))
                for p, u in zip(poses, self.undistorted(poses))]

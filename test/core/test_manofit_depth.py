@@ -36,7 +36,8 @@ def _observations(frame, depth_noise: float = 0.003, seed: int = 0, samples=True
         g = SIZE * frame.joints_gt[o.side]
         gt[o.side] = g
         d = g[:, 2] - 0.01 + rng.normal(0, depth_noise, 21) if samples is True else samples
-        obs.append(HandObservation(o.side, o.keypoints_2d, np.ones(21), o.canonical_3d, d))
+        obs.append(HandObservation(o.side, o.keypoints_2d, np.ones(21), o.canonical_3d,
+                                   depth_samples=d))
     return obs, gt
 
 
@@ -126,6 +127,8 @@ def test_tracking_with_depth(model, seq):
         for r in tr.update(obs, K, f.stamp_ns):
             assert r.ok, r.message
             err.append(np.linalg.norm(r.joints[9] - gt[r.side][9]))
+            if n > 0:   # tracked: the track's size estimate (median of the per-frame measurements)
+                assert r.state == "tracking" and abs(r.hand_scale - SIZE) < 0.03, r.hand_scale
     assert np.median(err) < 0.01
 
 

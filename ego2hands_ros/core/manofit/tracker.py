@@ -47,6 +47,7 @@ from . import fast
 from .config import HandFitResult, HandObservation, ManoFitConfig
 from .init import ROOT
 from .prepare import Prepared, check_intrinsics, prepare, resized_targets
+from .size import HandScaleEstimate
 from .smoothing import ParamSmoother
 
 # caps of the prediction rates: orientation (rad/s) and translation (m/s)
@@ -143,6 +144,7 @@ class _Track:
     hand_scale: float = 1.0
     side_confidence: float = 0.5
     rms_ref: float = 0.0  # running mean of the accepted fits' 2D RMS (px): the track's noise floor
+    size: HandScaleEstimate | None = None  # per-track size from depth (metricdepth's hook)
 
 
 class HandTracker:
@@ -221,7 +223,8 @@ class HandTracker:
             same = check.sides[i] == tr.side
             fit_obs[i] = HandObservation(tr.side, o.keypoints_2d, o.confidence,
                                          o.canonical_3d if same else None, getattr(o,
-                                         "side_score", None))
+                                         "side_score", None),
+                                         depth_samples=getattr(o, "depth_samples", None))
         prep = prepare(fit_obs, intrinsics, cfg)
         for i in list(owner):
             if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
@@ -284,8 +287,8 @@ class HandTracker:
         x[48:51] += tr.rate[3:6] * dt
         return x
 
-    def _real_joints(self, x: np.ndarray, side: HandSide) -> np.ndarray:
-        j, _ = self.solver.kin.forward(x[None], False)
+    def _real_joints(self, x: np.ndarray, side: HandSide, scale: float = 1.0) -> np.ndarray:
+        j, _ = self.solver.kin.forward(x[None], False, np.array([scale]))
         j = j[0].copy()
         if side == HandSide.LEFT:
             j[:, 0] *= -1.0
@@ -300,7 +303,7 @@ class HandTracker:
         tracks = list(self._tracks)
         cost = np.full((len(tracks), len(obs_idx)), np.inf)
         for a, tr in enumerate(tracks):
-            j = self._real_joints(self._predict_x(tr, stamp), tr.side)
+            j = self._real_joints(self._predict_x(tr, stamp), tr.side, tr.hand_scale)
             if np.any(j[:, 2] <= 1e-3):
                 continue
             uv = intr.project(j)
@@ -398,7 +401,7 @@ class HandTracker:
             pose=x[3:48].copy(),
             global_orient=x[0:3].copy(),
             transl=x[48:51].copy(),
-            joints=self._real_joints(x, tr.side),
+            joints=self._real_joints(x, tr.side, tr.hand_scale),
             hand_scale=tr.hand_scale,
             side_confidence=tr.side_confidence,
         )
@@ -415,7 +418,7 @@ class HandTracker:
             tr.smoother = ParamSmoother(cfg.smooth_min_cutoff_hz, cfg.smooth_beta_angle,
                                         cfg.smooth_beta_transl, cfg.smooth_d_cutoff_hz)
         x = tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9)
-        joints = self._real_joints(x, tr.side)
+        joints = self._real_joints(x, tr.side, tr.hand_scale)
         if np.any(joints[:, 2] <= 0):
             return r
         return replace(r, global_orient=x[0:3], pose=x[3:48], transl=x[48:51], joints=joints)
@@ -427,6 +430,7 @@ class HandTracker:
         if not owner:
             return
         targets = sv.targets(prep)
+        self._apply_sizes(prep, owner)
         track = np.array(sorted(i for i, t in owner.items() if not t.refit), int)
         new = np.array(sorted(i for i, t in owner.items() if t.refit), int)
         out_x, out_j, out_state, out_its = {}, {}, {}, {}
@@ -454,6 +458,7 @@ class HandTracker:
                 out_x[i], out_j[i], out_its[i], out_state[i] = (o.x[n], o.joints[n],
                                                                 o.iterations[n], "tracking")
                 owner[i].lam = float(o.lam[n])
+            self._measure_sizes(owner, track, o)
             # drifted tracks are re-fitted from scratch; the better fit is kept (and the id)
             rms = np.array([_rms(out_j[i], prep, i, intr) for i in track])
             ref = np.array([owner[i].rms_ref for i in track])
@@ -462,6 +467,7 @@ class HandTracker:
         if len(new):
             states = [dict() for _ in new]
             o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
+            self._measure_sizes(owner, new, o)
             for n, i in enumerate(new):
                 tr = owner[i]
                 if not o.ok[n]:
@@ -513,8 +519,26 @@ class HandTracker:
                 r.message = (
                     r.message + "; " if r.message else ""
                 ) + "re-fitted from scratch (track kept)"
+            tr.hand_scale = float(prep.scale[i])   # the size this fit used
             r.hand_scale, r.side_confidence = tr.hand_scale, tr.side_confidence
             results[i] = self._smooth(tr, r, stamp)
+
+    # --- per-track hand size (hand_scale): a robust estimate from per-frame depth measurements
+    def _apply_sizes(self, prep: Prepared, owner: dict[int, _Track]) -> None:
+        """Give each observation its track's size estimate (the configured default without one)."""
+        for i, tr in owner.items():
+            if tr.size is not None and tr.size.value is not None:
+                prep.scale[i] = tr.size.value
+
+    def _measure_sizes(self, owner: dict[int, _Track], idx: np.ndarray, out) -> None:
+        """Add this frame's size measurements (``out.scale_meas``, NaN = none) to the tracks."""
+        if getattr(out, "scale_meas", None) is None:
+            return
+        for n, i in enumerate(idx):
+            tr = owner[i]
+            if tr.size is None:
+                tr.size = HandScaleEstimate(self.config.size_window)
+            tr.size.update(out.scale_meas[n])
 
 
 def _sigmoid(v: float) -> float:
