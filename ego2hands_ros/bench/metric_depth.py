@@ -65,7 +65,7 @@ def _canonical(j: np.ndarray) -> np.ndarray:
 
 
 def _skeleton_model(base, bones: np.ndarray):
-    """The open model with every bone set to ``bones`` (directions and joint frames kept)."""
+    """Build the open model with every bone set to ``bones`` (directions and frames kept)."""
     from ..core.handmodel import HandModel
     from ..core.joints import PARENTS
 

@@ -28,8 +28,10 @@ def seq(model):
 
 
 def _observations(frame, depth_noise: float = 0.003, seed: int = 0, samples=True):
-    """The frame's hands SIZE times larger and farther (same image) and their truth; depth samples
-    on the skin (1 cm in front of the joint centres) with Gaussian noise."""
+    """Make the frame's hands SIZE times larger and farther (same image), with depth samples.
+
+    The samples lie on the skin (1 cm in front of the joint centres) with Gaussian noise.
+    """
     rng = np.random.default_rng(seed)
     obs, gt = [], {}
     for o in frame.observations:
@@ -170,9 +172,9 @@ def test_depth_messages_decode_both_encodings_and_byte_orders():
                           data=f.tobytes())
     d32 = msgconv.depth_image_to_metres(m32)
     assert d32[0, 0] == np.float32(0.5) and np.isnan(d32[0, 1:]).all()
-    for bad, match in ((dict(encoding="bgr8"), "unsupported depth encoding"),
-                       (dict(width=0), "zero size"), (dict(step=4), "step/data mismatch"),
-                       (dict(data=b"\x00" * 5), "step/data mismatch")):
+    for bad, match in (({"encoding": "bgr8"}, "unsupported depth encoding"),
+                       ({"width": 0}, "zero size"), ({"step": 4}, "step/data mismatch"),
+                       ({"data": b"\x00" * 5}, "step/data mismatch")):
         with pytest.raises(InputError, match=match):
             msgconv.depth_image_to_metres(SimpleNamespace(**{**vars(m32), **bad}))
 

@@ -29,8 +29,10 @@ def frame(model):
 
 
 def _scaled(frame, s: float) -> tuple[list[HandObservation], dict]:
-    """The frame's hands ``s`` times larger and ``s`` times farther away (scaled about the camera
-    centre): the same image and canonical pose, another depth."""
+    """Make the frame's hands ``s`` times larger and farther away (the same image).
+
+    Scaled about the camera centre: the same image and canonical pose, another depth.
+    """
     obs, gt = [], {}
     for o in frame.observations:
         gt[o.side] = s * frame.joints_gt[o.side]
@@ -87,9 +89,9 @@ def test_robust_2d_loss_resists_an_outlier_joint(model, frame):
     assert e_rb < 0.7 * e_ls, (e_rb, e_ls)
 
 
-@pytest.mark.parametrize("kw", [dict(hand_scale=0.0), dict(hand_scale=float("nan")),
-                                dict(hand_scale=3.0), dict(fast_robust_px=-1.0),
-                                dict(fast_robust_px=float("inf"))])
+@pytest.mark.parametrize("kw", [{"hand_scale": 0.0}, {"hand_scale": float("nan")},
+                                {"hand_scale": 3.0}, {"fast_robust_px": -1.0},
+                                {"fast_robust_px": float("inf")}])
 def test_bad_size_and_robust_settings_are_rejected(kw):
     with pytest.raises(InputError, match=next(iter(kw))):
         ManoFitConfig(**kw)

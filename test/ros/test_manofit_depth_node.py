@@ -1,6 +1,9 @@
-"""manofit_node with ``depth_topic``: an aligned depth image sets the root depth and the hand size;
-a missing, malformed, misregistered, NaN or zero depth image is dropped (counted, warned) and the
-frame is fitted from colour alone, never a crash."""
+"""manofit_node with ``depth_topic``: good and bad aligned depth images.
+
+A good depth image sets the root depth and the hand size; a missing, malformed, misregistered, NaN
+or zero depth image is dropped (counted, warned) and the frame is fitted from colour alone, never a
+crash.
+"""
 
 from __future__ import annotations
 

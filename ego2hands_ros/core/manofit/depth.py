@@ -1,7 +1,7 @@
-"""Depth input of ManoFit (RGB-D cameras): depth images, depth samples at the keypoints, and the
-robust root-depth measurement that enters the fit.
+"""Depth input of ManoFit (RGB-D cameras): depth images, samples, the root-depth measurement.
 
-From one colour camera a hand's distance scales with its assumed size; an aligned depth image
+Depth images, depth samples at the keypoints, and the robust root-depth measurement that enters the
+fit. From one colour camera a hand's distance scales with its assumed size; an aligned depth image
 (registered to the colour image: same size, same K) measures it. The chain:
 
 1. :func:`depth_to_metres`: a 16UC1 (millimetres) or 32FC1 (metres) image -> float32 metres, NaN
@@ -31,14 +31,11 @@ DEPTH_ENCODINGS = ("16UC1", "32FC1")
 
 
 def depth_to_metres(data: np.ndarray, encoding: str) -> np.ndarray:
-    """(H, W) depth pixels in ``encoding`` -> (H, W) float32 metres, NaN where there is none.
+    """Convert (H, W) depth pixels in ``encoding`` to (H, W) float32 metres, NaN where none.
 
-    Args:
-        data: (H, W) uint16 millimetres ('16UC1', 0 = none) or float32 metres ('32FC1', NaN, inf
-            and 0 = none).
-        encoding: '16UC1' or '32FC1' (case-insensitive; 'mono16' is taken as 16UC1).
-    Raises:
-        InputError: another encoding, or an array that does not match it.
+    ``data`` is (H, W) uint16 millimetres for '16UC1' (0 = none) or float32 metres for '32FC1'
+    (NaN, inf and values <= 0 = none); ``encoding`` is case-insensitive and 'mono16' is taken as
+    16UC1. InputError for another encoding or an array that does not match it.
     """
     enc = str(encoding).upper()
     if enc == "MONO16":
@@ -64,14 +61,12 @@ def depth_to_metres(data: np.ndarray, encoding: str) -> np.ndarray:
 
 def sample_depth(depth_m: np.ndarray, keypoints: np.ndarray, valid: np.ndarray | None = None,
                  window_px: int = 5, percentile: float = 25.0) -> np.ndarray:
-    """(K,) depth in metres at each keypoint (NaN: outside the image, not valid, no measurement).
+    """Sample the depth at each keypoint: (K,) metres, NaN outside the image, invalid or none.
 
-    Args:
-        depth_m: (H, W) float32 metres with NaN holes (:func:`depth_to_metres`), registered to the
-            image the keypoints come from.
-        keypoints: (K, 2) pixels; valid: (K,) bool (default: all finite).
-        window_px: side of the square window around each keypoint.
-        percentile: of the valid depths in the window (low: the nearest surface, the hand's skin).
+    ``depth_m`` is (H, W) float32 metres with NaN holes (:func:`depth_to_metres`), registered to
+    the image the (K, 2) pixel ``keypoints`` come from; ``valid`` (K,) bool (default: all finite).
+    Each sample is the ``percentile`` of the valid depths in a ``window_px`` square around the
+    keypoint (low: the nearest surface, the hand's skin).
     """
     d = np.asarray(depth_m)
     q = np.asarray(keypoints, np.float64)
@@ -105,14 +100,12 @@ class RootDepth:
 
 def root_depth(samples: np.ndarray, rel_z: np.ndarray, surface_offset: float = 0.01,
                min_joints: int = 4, gate_m: float = 0.015) -> RootDepth | None:
-    """Robust root depth from per-keypoint depth samples.
+    """Estimate the root depth robustly from per-keypoint depth samples.
 
-    Args:
-        samples: (21,) surface depth at each keypoint, metres, NaN = none.
-        rel_z: (21,) each joint's camera z minus the root's in the current fit (metres).
-        surface_offset: how far joint centres lie behind the visible skin (metres).
-        min_joints: fewer inliers than this -> None (a dropped measurement).
-        gate_m: the smallest inlier gate (the gate is max(gate_m, 2.5 robust sigma)).
+    ``samples`` (21,) is the surface depth at each keypoint in metres (NaN = none); ``rel_z`` (21,)
+    each joint's camera z minus the root's in the current fit; ``surface_offset`` how far joint
+    centres lie behind the visible skin; fewer than ``min_joints`` inliers give None (a dropped
+    measurement); the inlier gate is max(``gate_m``, 2.5 robust sigma).
     """
     s = np.asarray(samples, np.float64).reshape(-1)
     rz = np.asarray(rel_z, np.float64).reshape(-1)

@@ -43,7 +43,7 @@ class HandScaleEstimate:
 
     @property
     def value(self) -> float | None:
-        """The median of the kept measurements, or None before the first."""
+        """Return the median of the kept measurements, or None before the first."""
         return float(np.median(self._values)) if self._values else None
 
 
