@@ -337,6 +337,8 @@ class StageNode(LifecycleNode):
             except Ego2HandsError as err:
                 self.warn("invalid", str(err))
             except Exception as err:  # noqa: BLE001 - a bad frame must never kill the node
+                if not self.context.ok():
+                    return  # shutting down (Ctrl-C): the publish failed because the context ended
                 self.warn("error", f"{type(err).__name__}: {err}")
                 self.get_logger().debug("processing failed", throttle_duration_sec=5.0)
             self._sample("process_ms", (time.monotonic() - t0) * 1e3)
