@@ -32,25 +32,31 @@ def main(argv=None) -> int:
     from ego2hands_ros.bags.video import PackOptions, pack_video
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--source", default=str(SOURCE),
-                   help="the HoloAssist GIF (default: rashult_20.gif)")
+    p.add_argument(
+        "--source", default=str(SOURCE), help="the HoloAssist GIF (default: rashult_20.gif)"
+    )
     p.add_argument("-o", "--output", default=str(HERE / "holoassist"))
     args = p.parse_args(argv)
     src = Path(args.source)
     if not src.is_file():
-        print(f"error: {src} not found (the HoloAssist clips are in ../shared/footage/holoassist)",
-              file=sys.stderr)
+        print(
+            f"error: {src} not found (the HoloAssist clips are in ../shared/footage/holoassist)",
+            file=sys.stderr,
+        )
         return 1
     digest = hashlib.sha256(src.read_bytes()).hexdigest()
     if args.source == str(SOURCE) and digest != SOURCE_SHA256:
         print(f"error: {src} has sha256 {digest}, expected {SOURCE_SHA256}", file=sys.stderr)
         return 1
-    opts = PackOptions(compressed="jpeg", quality=QUALITY, start_time_s=START_TIME_S,
-                       hfov_deg=HFOV_DEG)
+    opts = PackOptions(
+        compressed="jpeg", quality=QUALITY, start_time_s=START_TIME_S, hfov_deg=HFOV_DEG
+    )
     res = pack_video(src, Path(args.output), opts, overwrite=True, progress=False)
     size = sum(f.stat().st_size for f in Path(res.path).rglob("*") if f.is_file())
-    print(f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {size / 1e6:.2f} MB "
-          f"({size / 1e3 / res.frames:.1f} kB/frame), fx={res.intrinsics.fx:.1f} (estimated)")
+    print(
+        f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {size / 1e6:.2f} MB "
+        f"({size / 1e3 / res.frames:.1f} kB/frame), fx={res.intrinsics.fx:.1f} (estimated)"
+    )
     return 0
 
 

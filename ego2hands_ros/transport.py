@@ -1,11 +1,14 @@
 """Where the project's Fast DDS profile lives and the environment that enables it for child processes.
 
-Fast DDS reads its XML profile once, when the first participant of a process is created, from the file
+Fast DDS reads its XML profile once, when the first participant of a process is created, from the
+file
 named by an environment variable: ``FASTRTPS_DEFAULT_PROFILES_FILE`` for Fast DDS 2.x (ROS 2 Jazzy
-ships 2.14) and ``FASTDDS_DEFAULT_PROFILES_FILE`` for Fast DDS 3.x. So the profile is switched on per
+ships 2.14) and ``FASTDDS_DEFAULT_PROFILES_FILE`` for Fast DDS 3.x. So the profile is switched on
+per
 process, by the launcher that starts the nodes, with :func:`ros_env`. See docs/transport.md.
 
-Users opt out with ``EGO2HANDS_FASTDDS_PROFILE=0`` (or point the standard variable at their own file,
+Users opt out with ``EGO2HANDS_FASTDDS_PROFILE=0`` (or point the standard variable at their own
+file,
 which always wins). This module does not import rclpy.
 """
 
@@ -19,7 +22,8 @@ from typing import Mapping
 from .core.errors import InputError
 
 PROFILE_NAME = "fastdds.xml"
-#: The shipped profiles: 'local' (SHM + UDP on loopback only: same host) and 'lan' (SHM + UDP on every
+#: The shipped profiles: 'local' (SHM + UDP on loopback only: same host) and 'lan' (SHM + UDP on
+# every
 #: interface: other hosts see the nodes). See docs/ros.md, "DDS profiles".
 PROFILES = {"local": PROFILE_NAME, "lan": "fastdds_lan.xml"}
 #: ``dds_profile`` choices of the launchers: 'auto' = 'local' when ROS_AUTOMATIC_DISCOVERY_RANGE is
@@ -55,12 +59,18 @@ def fastdds_profile_path(profile: str = "local") -> Path:
     name = PROFILES[profile]
     from .launcher import config_dir
 
-    candidates = [config_dir() / name, Path(sys.prefix) / "share" / "ego2hands_ros" / "config" / name]
+    candidates = [
+        config_dir() / name,
+        Path(sys.prefix) / "share" / "ego2hands_ros" / "config" / name,
+    ]
     for p in candidates:
         if p.is_file():
             return p
-    raise InputError("the Fast DDS profile is missing; looked in " + ", ".join(str(p) for p in candidates)
-                     + ". Reinstall ego2hands_ros (pip install -e .) or set FASTRTPS_DEFAULT_PROFILES_FILE.")
+    raise InputError(
+        "the Fast DDS profile is missing; looked in "
+        + ", ".join(str(p) for p in candidates)
+        + ". Reinstall ego2hands_ros (pip install -e .) or set FASTRTPS_DEFAULT_PROFILES_FILE."
+    )
 
 
 def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
@@ -69,16 +79,23 @@ def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
     return env.get(OPT_OUT_ENV, "1").strip().lower() not in _FALSE
 
 
-def ros_env(use_profile: bool = True, domain_id: "int | None" = None,
-            base: "Mapping[str, str] | None" = None, force: bool = False,
-            profile: str = "local") -> dict[str, str]:
+def ros_env(
+    use_profile: bool = True,
+    domain_id: "int | None" = None,
+    base: "Mapping[str, str] | None" = None,
+    force: bool = False,
+    profile: str = "local",
+) -> dict[str, str]:
     """Environment for a child ROS process: ``base`` (default os.environ) plus the profile settings.
 
-    use_profile: point both Fast DDS variables at :func:`fastdds_profile_path` of ``profile`` ('local'
+    use_profile: point both Fast DDS variables at :func:`fastdds_profile_path` of ``profile``
+    ('local'
         or 'lan'). A profile file the
         user already named in one of them is kept (both variables then name it), unless ``force``;
-        after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless ``force``.
-    use_profile=False: do not use the project's profile (variables naming it are removed; a user's own
+        after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless
+        ``force``.
+    use_profile=False: do not use the project's profile (variables naming it are removed; a user's
+    own
         file stays). With ``force`` remove both variables whatever they name and skip
         ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory: Fast DDS's built-in defaults.
     domain_id: sets ROS_DOMAIN_ID (0..232); None keeps the inherited value.

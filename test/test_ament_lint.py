@@ -23,8 +23,19 @@ REPO = Path(__file__).resolve().parents[1]
 LINT = REPO / "test" / "lint"
 #: what is checked (ros/ holds only symlinks to these)
 PATHS = ["ego2hands_ros", "launch", "setup.py", "test", "bags"]
-PEP257_IGNORE = ["D100", "D101", "D102", "D103", "D104", "D105", "D106", "D107", "D203", "D213",
-                 "D404"]
+PEP257_IGNORE = [
+    "D100",
+    "D101",
+    "D102",
+    "D103",
+    "D104",
+    "D105",
+    "D106",
+    "D107",
+    "D203",
+    "D213",
+    "D404",
+]
 
 pytestmark = pytest.mark.slow
 
@@ -47,8 +58,10 @@ def _check(found: dict[str, list[str]], clean_file: str) -> None:
     clean = {f for f in _listed(clean_file) if (REPO / f).is_file()}
     assert clean, f"test/lint/{clean_file} lists no existing file"
     broken = {f: errs[:3] for f, errs in found.items() if f in clean}
-    print(f"{clean_file}: {len(clean)} files must be clean; {len(found)} other files have "
-          f"{sum(len(e) for e in found.values())} errors")
+    print(
+        f"{clean_file}: {len(clean)} files must be clean; {len(found)} other files have "
+        f"{sum(len(e) for e in found.values())} errors"
+    )
     assert not broken, f"files listed in test/lint/{clean_file} are no longer clean: {broken}"
 
 

@@ -160,7 +160,9 @@ def test_place_drag_slider_fit_save_reopen(served, browser):
     z = d.execute_script("return ui.zoom")
     zw, zh = zoom.size["width"], zoom.size["height"]
     ActionChains(d).move_to_element_with_offset(
-        zoom, (uv[1, 0] - z["x0"]) * z["scale"] - zw / 2, (uv[1, 1] - z["y0"]) * z["scale"] - zh / 2
+        zoom,
+        (uv[1, 0] - z["x0"]) * z["scale"] - zw / 2,
+        (uv[1, 1] - z["y0"]) * z["scale"] - zh / 2,
     ).click().perform()
     got = d.execute_script("return ui.state.hands.right.keypoints_2d[1]")
     assert np.allclose(got, uv[1], atol=1.0 + 1.0 / z["scale"]), (got, uv[1])

@@ -16,19 +16,28 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _cli(*args: str, timeout: float) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bench", "manofit", *args], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "ego2hands_ros.cli.main", "bench", "manofit", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
-@pytest.mark.parametrize("args, what", [
-    (("--frames", "0"), "--frames must be >= 1"),
-    (("--sequences", "-2"), "--sequences must be >= 1"),
-    (("--sigma-px", "-1"), "--sigma-px must be finite"),
-    (("--sigma-px", "nan"), "--sigma-px must be finite"),
-    (("--sigma-3d", "inf"), "--sigma-3d and --rot-3d-deg"),
-    (("--threads", "0"), "--threads must be >= 1"),
-    (("--adam-frames", "-1"), "--adam-frames must be >= 0"),
-])
+@pytest.mark.parametrize(
+    "args, what",
+    [
+        (("--frames", "0"), "--frames must be >= 1"),
+        (("--sequences", "-2"), "--sequences must be >= 1"),
+        (("--sigma-px", "-1"), "--sigma-px must be finite"),
+        (("--sigma-px", "nan"), "--sigma-px must be finite"),
+        (("--sigma-3d", "inf"), "--sigma-3d and --rot-3d-deg"),
+        (("--threads", "0"), "--threads must be >= 1"),
+        (("--adam-frames", "-1"), "--adam-frames must be >= 0"),
+    ],
+)
 def test_bad_arguments_are_one_error_line(args, what) -> None:
     r = _cli(*args, timeout=120)
     assert r.returncode == 1, r.stdout
@@ -38,12 +47,32 @@ def test_bad_arguments_are_one_error_line(args, what) -> None:
 
 @pytest.mark.slow
 def test_tiny_run_json() -> None:
-    r = _cli("--json", "--frames", "4", "--sequences", "1", "--adam-frames", "2", "--sigma-px", "4", "--conversion-frames", "1",
-             timeout=600)
+    r = _cli(
+        "--json",
+        "--frames",
+        "4",
+        "--sequences",
+        "1",
+        "--adam-frames",
+        "2",
+        "--sigma-px",
+        "4",
+        "--conversion-frames",
+        "1",
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    for key in ("fast_ms_per_frame", "fast_epe_cm", "adam_converged_ms_per_frame", "adam_converged_epe_cm",
-                "fast_hand_fits_per_s", "fast_true_shape_epe_cm", "speedup_vs_converged", "adam_public_epe_cm"):
+    for key in (
+        "fast_ms_per_frame",
+        "fast_epe_cm",
+        "adam_converged_ms_per_frame",
+        "adam_converged_epe_cm",
+        "fast_hand_fits_per_s",
+        "fast_true_shape_epe_cm",
+        "speedup_vs_converged",
+        "adam_public_epe_cm",
+    ):
         assert isinstance(out[key], float) and math.isfinite(out[key]), key
     lv = out["levels"]["4"]
     assert lv["fast"]["frames"] == 4 and lv["fast"]["excluded_from_timing"] == 0

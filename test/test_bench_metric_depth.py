@@ -13,9 +13,23 @@ def test_metric_depth_rows(shared_dir, tmp_path):
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not (data / "annotations.json").is_file():
         pytest.skip(f"{data} is absent")
-    out = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bench", "metric-depth",
-                          "--data", str(data), "--every", "145", "--json"],
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.cli.main",
+            "bench",
+            "metric-depth",
+            "--data",
+            str(data),
+            "--every",
+            "145",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     d = json.loads(out.stdout.strip().splitlines()[-1])
     assert d["hands"] == 2 and d["found"] >= 1
@@ -30,6 +44,18 @@ def test_metric_depth_rows(shared_dir, tmp_path):
 
 
 def test_metric_depth_bad_folder(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bench", "metric-depth",
-                          "--data", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.cli.main",
+            "bench",
+            "metric-depth",
+            "--data",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 1 and out.stderr.strip().splitlines()[-1].startswith("error: ")

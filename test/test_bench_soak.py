@@ -22,8 +22,16 @@ def test_trend_of_a_flat_and_a_growing_series() -> None:
 
 
 def test_summary_flags_growth_beyond_the_target() -> None:
-    samples = [{"t_s": 10.0 * k, "sent": 300, "drops": 3, "latency_p50_ms": 50.0,
-                "rss_mb": {"a": 100.0, "b": 100.0 + 1.0 * k}} for k in range(20)]
+    samples = [
+        {
+            "t_s": 10.0 * k,
+            "sent": 300,
+            "drops": 3,
+            "latency_p50_ms": 50.0,
+            "rss_mb": {"a": 100.0, "b": 100.0 + 1.0 * k},
+        }
+        for k in range(20)
+    ]
     s = summarise(samples, ("a", "b"), SoakConfig(warmup_s=0.0))
     assert s["nodes"]["a"]["change_pct"] == pytest.approx(0.0, abs=1e-6)
     assert s["nodes"]["b"]["change_pct"] == pytest.approx(19.0)
@@ -35,9 +43,25 @@ def test_summary_flags_growth_beyond_the_target() -> None:
 @pytest.mark.slow
 @pytest.mark.ros
 def test_short_soak_run() -> None:
-    r = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "bench", "soak", "--minutes", "0.5",
-                        "--sample-s", "5", "--warmup-s", "0", "--json"],
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.cli.main",
+            "bench",
+            "soak",
+            "--minutes",
+            "0.5",
+            "--sample-s",
+            "5",
+            "--warmup-s",
+            "0",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(r.stdout)
     assert len(res["samples"]) >= 4

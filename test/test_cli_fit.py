@@ -23,16 +23,29 @@ def frame():
 def test_fit_keypoints_json(tmp_path, frame):
     hands = []
     for o in frame.observations:
-        hands.append({"side": o.side.name.lower(), "keypoints_2d": o.keypoints_2d.tolist(),
-                      "canonical_3d": o.canonical_3d.tolist()})
+        hands.append(
+            {
+                "side": o.side.name.lower(),
+                "keypoints_2d": o.keypoints_2d.tolist(),
+                "canonical_3d": o.canonical_3d.tolist(),
+            }
+        )
     gt = frame.params_gt[HandSide.RIGHT]
     kp = frame.observations[1].keypoints_2d.tolist()
     for k in range(21):
         if k not in (0, 4, 8, 12, 16, 20):
             kp[k] = None  # supervised: wrist + tips only
-    hands.append({"side": "right", "keypoints_2d": kp,
-                  "init": {"pose": gt[3:48].tolist(), "global_orient": gt[0:3].tolist(),
-                           "transl": (gt[48:51] + 0.01).tolist()}})
+    hands.append(
+        {
+            "side": "right",
+            "keypoints_2d": kp,
+            "init": {
+                "pose": gt[3:48].tolist(),
+                "global_orient": gt[0:3].tolist(),
+                "transl": (gt[48:51] + 0.01).tolist(),
+            },
+        }
+    )
     src = tmp_path / "in.json"
     src.write_text(json.dumps({"K": K.K.tolist(), "width": 640, "height": 480, "hands": hands}))
     out = tmp_path / "out.json"
@@ -51,9 +64,13 @@ def test_fit_coco_file(tmp_path, frame, capsys):
     anns = []
     for n, o in enumerate(frame.observations):
         kp = np.concatenate([o.keypoints_2d, np.full((21, 1), 2.0)], 1).reshape(-1).tolist()
-        anns.append({"id": n + 1, "image_id": 7, "keypoints": kp, "hand_type": o.side.name.lower()})
+        anns.append(
+            {"id": n + 1, "image_id": 7, "keypoints": kp, "hand_type": o.side.name.lower()}
+        )
     src = tmp_path / "coco.json"
-    src.write_text(json.dumps({"images": [{"id": 7, "width": 640, "height": 480}], "annotations": anns}))
+    src.write_text(
+        json.dumps({"images": [{"id": 7, "width": 640, "height": 480}], "annotations": anns})
+    )
     out = tmp_path / "sub" / "out.json"
     assert main(["fit", "coco", str(src), "-o", str(out), "--hfov", "70"]) == 0
     d = json.loads(out.read_text())
@@ -65,11 +82,17 @@ def test_fit_coco_file(tmp_path, frame, capsys):
 @pytest.mark.shared
 def test_fit_coco_realdata(tmp_path, realdata):
     out = tmp_path / "fh.json"
-    assert main(["fit", "coco", str(realdata / "freihand" / "test_freihand.json"), "-o", str(out)]) == 0
+    assert (
+        main(["fit", "coco", str(realdata / "freihand" / "test_freihand.json"), "-o", str(out)])
+        == 0
+    )
     d = json.loads(out.read_text())
     assert d["summary"]["instances"] == 8 and d["summary"]["ok"] >= 6
     out = tmp_path / "cw.json"
-    assert main(["fit", "coco", str(realdata / "coco" / "test_coco_wholebody.json"), "-o", str(out)]) == 0
+    assert (
+        main(["fit", "coco", str(realdata / "coco" / "test_coco_wholebody.json"), "-o", str(out)])
+        == 0
+    )
     d = json.loads(out.read_text())
     assert {i["side"] for i in d["instances"]} == {"left", "right"}
 
@@ -80,7 +103,11 @@ def test_fit_errors(tmp_path, capsys):
     assert main(["fit", "keypoints", str(bad)]) == 1
     assert "not valid JSON" in capsys.readouterr().err
     sing = tmp_path / "sing.json"
-    sing.write_text(json.dumps({"K": [[0, 0, 0], [0, 0, 0], [0, 0, 1]], "width": 640, "height": 480, "hands": []}))
+    sing.write_text(
+        json.dumps(
+            {"K": [[0, 0, 0], [0, 0, 0], [0, 0, 1]], "width": 640, "height": 480, "hands": []}
+        )
+    )
     assert main(["fit", "keypoints", str(sing)]) == 1
     assert "singular" in capsys.readouterr().err
     assert main(["fit", "coco", str(sing)]) == 1

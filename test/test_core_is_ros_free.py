@@ -6,7 +6,14 @@ import ast
 from pathlib import Path
 
 CORE = Path(__file__).resolve().parents[1] / "ego2hands_ros" / "core"
-FORBIDDEN = ("rclpy", "ego2hands_msgs", "sensor_msgs", "std_msgs", "geometry_msgs", "visualization_msgs")
+FORBIDDEN = (
+    "rclpy",
+    "ego2hands_msgs",
+    "sensor_msgs",
+    "std_msgs",
+    "geometry_msgs",
+    "visualization_msgs",
+)
 
 
 def test_core_imports_no_ros() -> None:
@@ -21,5 +28,7 @@ def test_core_imports_no_ros() -> None:
                 names = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom) and node.module:
                 names = [node.module]
-            offenders += [f"{path.relative_to(CORE)}: {n}" for n in names if n.split(".")[0] in FORBIDDEN]
+            offenders += [
+                f"{path.relative_to(CORE)}: {n}" for n in names if n.split(".")[0] in FORBIDDEN
+            ]
     assert not offenders, offenders

@@ -1,6 +1,7 @@
 """The core's three layers: a shared layer, four sibling stages on top of it, and synth above them.
 
-- The shared layer (types, camera, errors, joints, geometry, handmodel, metrics, image, checkpoints,
+- The shared layer (types, camera, errors, joints, geometry, handmodel, metrics, image,
+  checkpoints,
   mediapipe_hands, draw) imports no stage and not synth.
 - Each stage package (segmentation, pose2d, canonical3d, manofit) imports only the shared layer and
   itself: never another stage, never synth.
@@ -51,7 +52,7 @@ def _part(name: str) -> str:
     """The top-level part of core an absolute name belongs to ('' for core itself, None outside)."""
     if not name.startswith(PKG):
         return "<outside core>"
-    rest = name[len(PKG):].lstrip(".")
+    rest = name[len(PKG) :].lstrip(".")
     return rest.split(".")[0] if rest else ""
 
 
@@ -79,16 +80,21 @@ def test_stages_depend_only_on_the_shared_layer() -> None:
     assert not bad, "\n".join(bad)
 
 
-@pytest.mark.parametrize("src, expect", [
-    ("from ..synth.sampler import x\n", "a stage may import only"),
-    ("def f():\n    from ..pose2d.backend import heatmap_crop\n", "a stage may import only"),
-    ("from ... import msgconv\n", "outside core"),
-])
+@pytest.mark.parametrize(
+    "src, expect",
+    [
+        ("from ..synth.sampler import x\n", "a stage may import only"),
+        ("def f():\n    from ..pose2d.backend import heatmap_crop\n", "a stage may import only"),
+        ("from ... import msgconv\n", "outside core"),
+    ],
+)
 def test_the_rule_catches_violations(tmp_path, src, expect) -> None:
     core = tmp_path / "core"
     (core / "canonical3d").mkdir(parents=True)
     (core / "canonical3d" / "probe.py").write_text(src)
     (core / "geometry").mkdir()
-    (core / "geometry" / "ok.py").write_text("from ..errors import InputError\nfrom . import crop\n")
+    (core / "geometry" / "ok.py").write_text(
+        "from ..errors import InputError\nfrom . import crop\n"
+    )
     bad = _violations(core)
     assert len(bad) == 1 and expect in bad[0], bad

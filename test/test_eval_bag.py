@@ -13,7 +13,13 @@ from ego2hands_ros.bags.writer import BagWriter
 from ego2hands_ros.cli.main import main
 from ego2hands_ros.core.errors import BagError
 from ego2hands_ros.core.metrics.pose_eval import ROOT
-from ego2hands_ros.core.types import CameraIntrinsics, HandDetection, HandPose2D, HandPose3DCanonical, HandSide
+from ego2hands_ros.core.types import (
+    CameraIntrinsics,
+    HandDetection,
+    HandPose2D,
+    HandPose3DCanonical,
+    HandSide,
+)
 from ego2hands_ros.evaluation.bag_eval import GT_TOPICS, PRED_TOPICS, evaluate_bag
 from ego2hands_ros.core.manofit import HandFitResult
 
@@ -40,20 +46,47 @@ def _types(f, hdr, side, j, can, kp_shift=0.0, kb_shift=0.0, r_shift=0.0):
     kp = K.project(j) + kp_shift
     box = np.r_[kp.min(0) - 2, kp.max(0) + 2]
     joints = j + r_shift * j[ROOT] / np.linalg.norm(j[ROOT])
-    return (HandDetection(side=side, box=box, score=1.0, keypoints=kp, keypoint_confidence=np.ones(21)),
-            HandPose2D(side=side, keypoints=kp, confidence=np.ones(21)),
-            HandPose3DCanonical(side=side, joints=can + kb_shift),
-            HandFitResult(side, int(side) + 1, "tracking", True, "", np.zeros(10), np.zeros(45), np.zeros(3),
-                          joints[0], joints))
+    return (
+        HandDetection(
+            side=side, box=box, score=1.0, keypoints=kp, keypoint_confidence=np.ones(21)
+        ),
+        HandPose2D(side=side, keypoints=kp, confidence=np.ones(21)),
+        HandPose3DCanonical(side=side, joints=can + kb_shift),
+        HandFitResult(
+            side,
+            int(side) + 1,
+            "tracking",
+            True,
+            "",
+            np.zeros(10),
+            np.zeros(45),
+            np.zeros(3),
+            joints[0],
+            joints,
+        ),
+    )
 
 
-def write_bag(path: Path, gt: bool = True, pred: bool = True, missing_left_at: "int | None" = 2,
-              stamp_offset: int = 0, nan_canonical_at: "int | None" = None) -> Path:
+def write_bag(
+    path: Path,
+    gt: bool = True,
+    pred: bool = True,
+    missing_left_at: "int | None" = 2,
+    stamp_offset: int = 0,
+    nan_canonical_at: "int | None" = None,
+) -> Path:
     f = msgconv.RosbagsFactory()
     with BagWriter(path) as w:
-        topics = [("/camera/image_raw", "sensor_msgs/msg/Image"), ("/camera/camera_info", "sensor_msgs/msg/CameraInfo")]
-        kinds = ("ego2hands_msgs/msg/HandSegmentation", "ego2hands_msgs/msg/HandPoses2D",
-                 "ego2hands_msgs/msg/HandPoses3DCanonical", "ego2hands_msgs/msg/HandTracks")
+        topics = [
+            ("/camera/image_raw", "sensor_msgs/msg/Image"),
+            ("/camera/camera_info", "sensor_msgs/msg/CameraInfo"),
+        ]
+        kinds = (
+            "ego2hands_msgs/msg/HandSegmentation",
+            "ego2hands_msgs/msg/HandPoses2D",
+            "ego2hands_msgs/msg/HandPoses3DCanonical",
+            "ego2hands_msgs/msg/HandTracks",
+        )
         if gt:
             topics += list(zip(GT_TOPICS.all(), kinds))
         if pred:
@@ -63,7 +96,11 @@ def write_bag(path: Path, gt: bool = True, pred: bool = True, missing_left_at: "
         for i in range(N_FRAMES):
             stamp = T0 + i * DT
             hdr = msgconv.header(f, stamp, "camera")
-            w.write("/camera/image_raw", stamp, msgconv.image_msg(f, np.zeros((H, W, 3), np.uint8), hdr))
+            w.write(
+                "/camera/image_raw",
+                stamp,
+                msgconv.image_msg(f, np.zeros((H, W, 3), np.uint8), hdr),
+            )
             w.write("/camera/camera_info", stamp, msgconv.camera_info_msg(f, K, hdr))
             hands = {s: _gt_hand(i, s) for s in (HandSide.LEFT, HandSide.RIGHT)}
             if gt:
@@ -81,15 +118,23 @@ def write_bag(path: Path, gt: bool = True, pred: bool = True, missing_left_at: "
 
 def _write_stages(f, w, topics, hdr, hands) -> None:
     stamp = msgconv.stamp_ns(hdr)
-    w.write(topics.segmentation, stamp, msgconv.segmentation_msg(f, hdr, [h[0] for h in hands], W, H))
+    w.write(
+        topics.segmentation, stamp, msgconv.segmentation_msg(f, hdr, [h[0] for h in hands], W, H)
+    )
     w.write(topics.poses2d, stamp, msgconv.poses2d_msg(f, hdr, [h[1] for h in hands], W, H))
     w.write(topics.canonical3d, stamp, msgconv.canonical_msg(f, hdr, [h[2] for h in hands]))
     w.write(topics.tracks, stamp, msgconv.tracks_msg(f, hdr, [h[3] for h in hands]))
 
 
 # Five of six GT hands predicted with known offsets, one missed.
-EXPECT = {"auc_2d": 5 / 6 * 0.75, "auc_3d_canonical": 5 / 6 * 0.5, "auc_root_angle": 5 / 6,
-          "auc_root_radius": 5 / 6 * 0.8, "epe_global_cm": 2.0, "detection_rate": 5 / 6}
+EXPECT = {
+    "auc_2d": 5 / 6 * 0.75,
+    "auc_3d_canonical": 5 / 6 * 0.5,
+    "auc_root_angle": 5 / 6,
+    "auc_root_radius": 5 / 6 * 0.8,
+    "epe_global_cm": 2.0,
+    "detection_rate": 5 / 6,
+}
 
 
 def _check(d: dict) -> None:
@@ -107,8 +152,14 @@ def test_eval_bag_json_and_report_from_one_bag(tmp_path: Path, capsys) -> None:
     assert [s["name"] for s in d["sequences"]] == ["seq1"]
     _check(d["sequences"][0])
     assert d["sequences"][0]["root_error_cm"] == pytest.approx(2.0)
-    for name in ("report.md", "report.json", "pck_2d.png", "pck_3d_canonical.png", "pck_root_angle.png",
-                 "pck_root_radius.png"):
+    for name in (
+        "report.md",
+        "report.json",
+        "pck_2d.png",
+        "pck_3d_canonical.png",
+        "pck_root_angle.png",
+        "pck_root_radius.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     assert json.loads((out / "report.json").read_text())["auc_2d"] == pytest.approx(d["auc_2d"])
     md = (out / "report.md").read_text()
@@ -118,12 +169,20 @@ def test_eval_bag_json_and_report_from_one_bag(tmp_path: Path, capsys) -> None:
 
 def test_eval_separate_prediction_bags_multi_sequence_table(tmp_path: Path, capsys) -> None:
     gts = [write_bag(tmp_path / f"gt{i}", pred=False) for i in range(2)]
-    preds = [write_bag(tmp_path / f"pred{i}", gt=False, missing_left_at=(2 if i == 0 else None)) for i in range(2)]
+    preds = [
+        write_bag(tmp_path / f"pred{i}", gt=False, missing_left_at=(2 if i == 0 else None))
+        for i in range(2)
+    ]
     assert main(["eval", "bag", *map(str, gts), "--pred", *map(str, preds), "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "| gt0 |" in text and "| gt1 |" in text and "Average" in text
     capsys.readouterr()
-    assert main(["eval", "bag", *map(str, gts), "--pred", *map(str, preds), "--json", "--no-progress"]) == 0
+    assert (
+        main(
+            ["eval", "bag", *map(str, gts), "--pred", *map(str, preds), "--json", "--no-progress"]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     s0, s1 = d["sequences"]
     _check(s0)
@@ -148,12 +207,19 @@ def test_errors_missing_bag_no_gt_no_overlap(tmp_path: Path, capsys) -> None:
     no_gt = write_bag(tmp_path / "nogt", gt=False)
     assert main(["eval", "bag", str(no_gt), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "no ground-truth hand topics" in err and "/hands/gt/poses2d" in err and "/hands/gt/tracks" in err
+    assert (
+        "no ground-truth hand topics" in err
+        and "/hands/gt/poses2d" in err
+        and "/hands/gt/tracks" in err
+    )
     shifted = write_bag(tmp_path / "shifted", stamp_offset=5)
     with pytest.raises(BagError, match="no prediction stamp matches"):
         evaluate_bag(shifted)
     gt_only = write_bag(tmp_path / "gtonly", pred=False)
     assert main(["eval", "bag", str(gt_only), "--pred", str(gt_only), "--no-progress"]) == 1
     assert "holds none of" in capsys.readouterr().err
-    assert main(["eval", "bag", str(gt_only), "--pred", str(gt_only), str(gt_only), "--no-progress"]) == 1
+    assert (
+        main(["eval", "bag", str(gt_only), "--pred", str(gt_only), str(gt_only), "--no-progress"])
+        == 1
+    )
     assert "one bag per IN" in capsys.readouterr().err

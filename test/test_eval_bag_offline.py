@@ -14,7 +14,10 @@ from ego2hands_ros.core.types import HandPose2D, HandSide
 from ego2hands_ros.evaluation import offline
 from ego2hands_ros.evaluation.bag_eval import GT_TOPICS, read_sequence
 
-from test_eval_bag import SHIFT_PX, write_bag  # noqa: E402 (test/ is on sys.path: rootdir-relative imports)
+from test_eval_bag import (
+    SHIFT_PX,
+    write_bag,
+)  # noqa: E402 (test/ is on sys.path: rootdir-relative imports)
 
 
 class ShiftPose:
@@ -24,8 +27,14 @@ class ShiftPose:
         out = []
         for d in dets:
             ct = heatmap_crop(d.box, HandSide(d.side), 1.25)
-            out.append(HandPose2D(side=HandSide(d.side), keypoints=d.keypoints + SHIFT_PX, confidence=np.ones(21),
-                                  crop_to_image=ct.crop_to_image))
+            out.append(
+                HandPose2D(
+                    side=HandSide(d.side),
+                    keypoints=d.keypoints + SHIFT_PX,
+                    confidence=np.ones(21),
+                    crop_to_image=ct.crop_to_image,
+                )
+            )
         return out
 
     def close(self) -> None:
@@ -46,7 +55,11 @@ class RightOnlySegmenter:
 
 
 def _random_canonical(cfg):
-    from ego2hands_ros.core.canonical3d import Canonical3DConfig, Canonical3DEstimator, Canonical3DNet
+    from ego2hands_ros.core.canonical3d import (
+        Canonical3DConfig,
+        Canonical3DEstimator,
+        Canonical3DNet,
+    )
 
     return Canonical3DEstimator(Canonical3DConfig(), net=Canonical3DNet())
 
@@ -56,7 +69,10 @@ def test_isolated_mode_feeds_ground_truth(tmp_path: Path, monkeypatch, capsys) -
     monkeypatch.setattr(offline, "_make_pose", lambda cfg: ShiftPose())
     monkeypatch.setattr(offline, "_make_canonical", _random_canonical)
     out = tmp_path / "rep"
-    assert main(["eval", "bag", str(bag), "--isolated", "--json", "--no-progress", "--out", str(out)]) == 0
+    assert (
+        main(["eval", "bag", str(bag), "--isolated", "--json", "--no-progress", "--out", str(out)])
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     assert "Stage times" in (out / "report.md").read_text()
     assert d["mode"] == "isolated"
@@ -74,7 +90,9 @@ def test_offline_mode_propagates_missed_detections(tmp_path: Path, monkeypatch) 
     monkeypatch.setattr(offline, "_make_segmenter", lambda cfg: RightOnlySegmenter(gt))
     monkeypatch.setattr(offline, "_make_pose", lambda cfg: ShiftPose())
     monkeypatch.setattr(offline, "_make_canonical", _random_canonical)
-    monkeypatch.setattr(offline, "_make_tracker", lambda cfg: (_ for _ in ()).throw(ImportError("no tracker")))
+    monkeypatch.setattr(
+        offline, "_make_tracker", lambda cfg: (_ for _ in ()).throw(ImportError("no tracker"))
+    )
     run = offline.run_pipeline_on_bag(bag, progress=False)
     assert run.frames == 3
     assert "tracks" not in run.predictions.present

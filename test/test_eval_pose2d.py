@@ -10,12 +10,19 @@ from ego2hands_ros.cli.main import main
 
 
 def test_eval_json_on_rhd(realdata, capsys, tmp_path):
-    assert main(["eval", "pose2d", "--data", str(realdata / "rhd"), "--json", "--plots", str(tmp_path)]) == 0
+    assert (
+        main(
+            ["eval", "pose2d", "--data", str(realdata / "rhd"), "--json", "--plots", str(tmp_path)]
+        )
+        == 0
+    )
     res = json.loads(capsys.readouterr().out)
     assert {"auc_px", "detection_rate", "handedness_accuracy", "sets", "gt_box"} <= set(res)
     assert list(res["sets"]) == ["rhd"] and res["hands"] == 3
     assert res["detection_rate"] == pytest.approx(1.0)
-    assert res["handedness_accuracy"] == pytest.approx(1.0)  # 2 left + 1 right, all right after the mapping
+    assert res["handedness_accuracy"] == pytest.approx(
+        1.0
+    )  # 2 left + 1 right, all right after the mapping
     assert res["auc_px"] > 0.6 and res["auc_norm"] > 0.5  # RHD reordered to the 21 order
     assert (tmp_path / "pck_px.png").stat().st_size > 1000
 

@@ -16,7 +16,10 @@ def test_rendered_part_scores_every_input(capsys) -> None:
     assert r["n"] == 64 and set(r["epe"]) == {"keypoints", "heatmaps", "heatmaps_raw"}
     # decoding sigma-2 renders of the keypoints recovers them: the two paths agree closely
     assert abs(r["epe"]["keypoints"] - r["epe"]["heatmaps"]) < 0.01
-    assert out["message_bytes_per_hand"]["with_heatmaps"] > 400 * out["message_bytes_per_hand"]["without"]
+    assert (
+        out["message_bytes_per_hand"]["with_heatmaps"]
+        > 400 * out["message_bytes_per_hand"]["without"]
+    )
 
 
 def test_bad_real_set_is_one_error_line(tmp_path, capsys) -> None:
@@ -34,7 +37,12 @@ def test_real_photos(shared_dir, capsys) -> None:
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not data.is_dir():
         pytest.skip(f"{data} is absent")
-    assert main(["eval", "stage3-input", "--n", "8", "--data", str(data), "--limit", "6", "--json"]) == 0
+    assert (
+        main(["eval", "stage3-input", "--n", "8", "--data", str(data), "--limit", "6", "--json"])
+        == 0
+    )
     real = json.loads(capsys.readouterr().out)["real"]
     assert real["total"] == 6 and 1 <= real["found"] <= 6
-    assert real["epe"]["keypoints"] < 0.6  # key bones; 0.31 over all 283 found hands (docs/canonical3d.md)
+    assert (
+        real["epe"]["keypoints"] < 0.6
+    )  # key bones; 0.31 over all 283 found hands (docs/canonical3d.md)

@@ -12,16 +12,25 @@ import pytest
 
 from ego2hands_ros.core.errors import BagError, InputError
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
-from ego2hands_ros.evaluation.video import (FrameRecord, Frames, _report, open_frames,
-                                            stability_from_recording)
+from ego2hands_ros.evaluation.video import (
+    FrameRecord,
+    Frames,
+    _report,
+    open_frames,
+    stability_from_recording,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 L, R = HandSide.LEFT, HandSide.RIGHT
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "eval", "video", *args],
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "ego2hands_ros.cli.main", "eval", "video", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def _clean_error(res: subprocess.CompletedProcess, needle: str) -> None:
@@ -52,8 +61,21 @@ def test_bag_without_images(tmp_path: Path) -> None:
     with pytest.raises(BagError, match="not a recorded pipeline run"):
         stability_from_recording(out)
     # the demo refuses it before starting any node, and writes nothing
-    res = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "demo", "--bag", str(out),
-                          "-o", str(tmp_path / "demo")], capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.cli.main",
+            "demo",
+            "--bag",
+            str(out),
+            "-o",
+            str(tmp_path / "demo"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     _clean_error(res, "nothing to play")
     assert not (tmp_path / "demo").exists()
 
@@ -76,8 +98,10 @@ def test_bad_arguments(tmp_path: Path) -> None:
 
 
 def _rec(n: int, hands: list[tuple[HandSide, int, float]]) -> FrameRecord:
-    tracked = [(s, tid, "tracking", np.array([x / 1000, 0.0, 0.5]), np.array([x, 100.0]))
-               for s, tid, x in hands]
+    tracked = [
+        (s, tid, "tracking", np.array([x / 1000, 0.0, 0.5]), np.array([x, 100.0]))
+        for s, tid, x in hands
+    ]
     mp = [(s, np.array([x, 100.0])) for s, _, x in hands]
     return FrameRecord(n, mp, tracked, {"tracks": 1.0}, {"tracks": 1.0})
 
@@ -96,8 +120,11 @@ def test_metric_definitions() -> None:
     assert r.side_swaps == 2 and r.mediapipe_side_swaps == 2  # frame 3 swaps both hands
     assert r.id_switches == 2 and r.track_ids == 2
     assert r.two_hand_fraction == pytest.approx(6 / 7)
-    assert r.tracked_hands_fraction == {"0": 0.0, "1": pytest.approx(1 / 7),
-                                        "2": pytest.approx(6 / 7)}
+    assert r.tracked_hands_fraction == {
+        "0": 0.0,
+        "1": pytest.approx(1 / 7),
+        "2": pytest.approx(6 / 7),
+    }
     # second differences of the wrists (mm): zero while still, the id switch at frame 5 shows up
     expected = np.sqrt(np.mean(np.square([0, 0, 0, 200.5, 0, 0, 0, 199.5, 200.0])))
     assert r.jitter_mm == pytest.approx(expected)

@@ -11,15 +11,35 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SOURCES = [*sorted((REPO / "ego2hands_ros").rglob("*.py")), *sorted((REPO / "launch").glob("*.py"))]
+SOURCES = [
+    *sorted((REPO / "ego2hands_ros").rglob("*.py")),
+    *sorted((REPO / "launch").glob("*.py")),
+]
 ROS_MODULES = {"rclpy", "launch", "launch_ros", "ament_index_python"}
 #: import name -> rosdep key (rosdistro rosdep/python.yaml)
-ROSDEP = {"numpy": "python3-numpy", "cv2": "python3-opencv", "yaml": "python3-yaml", "scipy": "python3-scipy",
-          "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "torch": "python3-torch"}
+ROSDEP = {
+    "numpy": "python3-numpy",
+    "cv2": "python3-opencv",
+    "yaml": "python3-yaml",
+    "scipy": "python3-scipy",
+    "matplotlib": "python3-matplotlib",
+    "tqdm": "python3-tqdm",
+    "torch": "python3-torch",
+}
 #: import name -> PyPI distribution (no rosdep key): must be pinned in requirements*.txt
-PYPI = {"timm": "timm", "mediapipe": "mediapipe", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
-        "rosbags": "rosbags", "torchvision": "torchvision", "foxglove": "foxglove-sdk", "flask": "flask",
-        "werkzeug": "flask", "ray": "ray", "websocket": "websocket-client"}
+PYPI = {
+    "timm": "timm",
+    "mediapipe": "mediapipe",
+    "mcap": "mcap",
+    "mcap_ros2": "mcap-ros2-support",
+    "rosbags": "rosbags",
+    "torchvision": "torchvision",
+    "foxglove": "foxglove-sdk",
+    "flask": "flask",
+    "werkzeug": "flask",
+    "ray": "ray",
+    "websocket": "websocket-client",
+}
 
 
 def _imports() -> dict[str, set[str]]:
@@ -75,5 +95,8 @@ def test_every_third_party_import_is_declared() -> None:
             if PYPI[mod].lower() not in pinned:
                 problems[mod] = f"{PYPI[mod]} not pinned in requirements*.txt"
         else:
-            problems[mod] = f"unknown third-party import (in {sorted(files)[:2]}): add it to this test's tables"
+            problems[mod] = (
+                f"unknown third-party import (in {sorted(files)[:2]}): add it to this test's "
+                "tables"
+            )
     assert not problems, problems

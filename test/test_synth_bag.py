@@ -13,8 +13,11 @@ from ego2hands_ros.cli.synth_bag import GT_TOPICS, write_synth_bag
 from ego2hands_ros.msgconv import image_to_array
 
 SAMPLE = Path(__file__).resolve().parents[1] / "bags" / "sample"
-EXPECTED = {"/camera/image_raw": "sensor_msgs/msg/Image", "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
-            **GT_TOPICS}
+EXPECTED = {
+    "/camera/image_raw": "sensor_msgs/msg/Image",
+    "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+    **GT_TOPICS,
+}
 
 
 def _check_bag(path: Path, frames: int, width: int, height: int) -> None:
@@ -52,12 +55,17 @@ def _check_bag(path: Path, frames: int, width: int, height: int) -> None:
         tracks = msgs["/hands/gt/tracks"]
         assert tracks.model == "open" and sorted(t.side for t in tracks.hands) == [1, 2]
         K = np.asarray(msgs["/camera/camera_info"].k).reshape(3, 3)
-        can = {h.side: np.asarray(h.joints).reshape(21, 3) for h in msgs["/hands/gt/canonical3d"].hands}
+        can = {
+            h.side: np.asarray(h.joints).reshape(21, 3)
+            for h in msgs["/hands/gt/canonical3d"].hands
+        }
         for t in tracks.hands:
             j = np.array([[p.x, p.y, p.z] for p in t.joints])
             if t.side in p2d:
                 uv = (j @ K.T)[:, :2] / j[:, 2:]
-                np.testing.assert_allclose(uv, np.asarray(p2d[t.side].keypoints).reshape(21, 2), atol=1e-3)
+                np.testing.assert_allclose(
+                    uv, np.asarray(p2d[t.side].keypoints).reshape(21, 2), atol=1e-3
+                )
                 c = (j - j[9]) / np.linalg.norm(j[0] - j[9])
                 np.testing.assert_allclose(c, can[t.side], atol=1e-4)
                 n_hands += 1
@@ -66,7 +74,9 @@ def _check_bag(path: Path, frames: int, width: int, height: int) -> None:
 
 def test_synth_bag_round_trip(tmp_path):
     out = tmp_path / "synth"
-    res = write_synth_bag(out, frames=4, width=160, height=120, seed=2, start_time_s=100.0, progress=False)
+    res = write_synth_bag(
+        out, frames=4, width=160, height=120, seed=2, start_time_s=100.0, progress=False
+    )
     assert res.frames == 4
     _check_bag(out, 4, 160, 120)
     first = next(BagReader(out).messages(["/camera/image_raw"]))
@@ -75,10 +85,30 @@ def test_synth_bag_round_trip(tmp_path):
 
 def test_synth_bag_cli_and_errors(tmp_path, capsys):
     out = tmp_path / "b"
-    assert main(["synth", "bag", "-o", str(out), "--frames", "2", "--size", "96x72", "--view", "third",
-                 "--start-time", "5", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "synth",
+                "bag",
+                "-o",
+                str(out),
+                "--frames",
+                "2",
+                "--size",
+                "96x72",
+                "--view",
+                "third",
+                "--start-time",
+                "5",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "wrote" in capsys.readouterr().out
-    assert main(["synth", "bag", "-o", str(out), "--frames", "2", "--size", "96x72", "--quiet"]) == 1
+    assert (
+        main(["synth", "bag", "-o", str(out), "--frames", "2", "--size", "96x72", "--quiet"]) == 1
+    )
     assert "exists" in capsys.readouterr().err
     assert main(["synth", "bag", "-o", str(tmp_path / "c"), "--size", "640by480"]) == 1
     assert "--size must be WxH" in capsys.readouterr().err
@@ -86,7 +116,10 @@ def test_synth_bag_cli_and_errors(tmp_path, capsys):
     assert "--frames must be >= 1" in capsys.readouterr().err
     assert main(["synth", "bag", "-o", str(tmp_path / "c"), "--background-kinds", "plaid"]) == 1
     assert "unknown background kind" in capsys.readouterr().err
-    assert main(["synth", "bag", "-o", str(tmp_path / "c"), "--backgrounds", str(tmp_path / "none")]) == 1
+    assert (
+        main(["synth", "bag", "-o", str(tmp_path / "c"), "--backgrounds", str(tmp_path / "none")])
+        == 1
+    )
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
 

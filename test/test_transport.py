@@ -20,7 +20,10 @@ def test_profile_is_found_in_the_source_tree() -> None:
 
 def test_profile_parses_and_has_large_shm_plus_loopback_udp() -> None:
     root = ET.parse(fastdds_profile_path()).getroot()
-    descs = {d.findtext("d:transport_id", namespaces=NS): d for d in root.iterfind(".//d:transport_descriptor", NS)}
+    descs = {
+        d.findtext("d:transport_id", namespaces=NS): d
+        for d in root.iterfind(".//d:transport_descriptor", NS)
+    }
     shm = [d for d in descs.values() if d.findtext("d:type", namespaces=NS) == "SHM"]
     udp = [d for d in descs.values() if d.findtext("d:type", namespaces=NS) == "UDPv4"]
     assert len(shm) == 1 and len(udp) == 1
@@ -46,13 +49,17 @@ def test_ros_env_sets_both_variables_and_domain() -> None:
 def test_ros_env_keeps_a_user_profile_unless_forced() -> None:
     base = {"FASTRTPS_DEFAULT_PROFILES_FILE": "/home/u/mine.xml"}
     assert all(ros_env(base=base)[v] == "/home/u/mine.xml" for v in PROFILE_ENV_VARS)
-    assert all(ros_env(base=base, force=True)[v] == str(fastdds_profile_path()) for v in PROFILE_ENV_VARS)
+    assert all(
+        ros_env(base=base, force=True)[v] == str(fastdds_profile_path()) for v in PROFILE_ENV_VARS
+    )
 
 
 def test_ros_env_opt_out_and_disable() -> None:
     opted = ros_env(base={OPT_OUT_ENV: "0"})
     assert not any(v in opted for v in PROFILE_ENV_VARS)
-    assert ros_env(base={OPT_OUT_ENV: "off"}, force=True)[PROFILE_ENV_VARS[0]] == str(fastdds_profile_path())
+    assert ros_env(base={OPT_OUT_ENV: "off"}, force=True)[PROFILE_ENV_VARS[0]] == str(
+        fastdds_profile_path()
+    )
     ours = ros_env(use_profile=False, base=ros_env())
     assert not any(v in ours for v in PROFILE_ENV_VARS) and "SKIP_DEFAULT_XML_FILE" not in ours
     user = {v: "/x.xml" for v in PROFILE_ENV_VARS}

@@ -16,12 +16,17 @@ from ego2hands_ros.transport import ros_env  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-_NODE = "import rclpy; rclpy.init(); n = rclpy.create_node('e2h_profile_check'); n.destroy_node(); rclpy.shutdown()"
+_NODE = (
+    "import rclpy; rclpy.init(); n = rclpy.create_node('e2h_profile_check'); n.destroy_node(); "
+    "rclpy.shutdown()"
+)
 
 
 def _node_log(env: dict) -> str:
     """stdout + stderr of a process that creates one node (Fast DDS logs to stdout)."""
-    p = subprocess.run([sys.executable, "-c", _NODE], env=env, capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-c", _NODE], env=env, capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     return p.stdout + p.stderr
 
@@ -29,8 +34,10 @@ def _node_log(env: dict) -> str:
 def test_fastdds_reads_the_profile_variable(tmp_path: Path) -> None:
     # the variable ros_env sets is the one this Fast DDS reads: a broken file makes it complain ...
     bad = tmp_path / "bad.xml"
-    bad.write_text('<dds><profiles><participant profile_name="p" is_default_profile="true"><rtps>'
-                   '<no_such_element/></rtps></participant></profiles></dds>')
+    bad.write_text(
+        '<dds><profiles><participant profile_name="p" is_default_profile="true"><rtps>'
+        "<no_such_element/></rtps></participant></profiles></dds>"
+    )
     env = ros_env(base={**ros_env(), "FASTRTPS_DEFAULT_PROFILES_FILE": str(bad)})
     assert "XMLPARSER" in _node_log(env)
     # ... and the shipped profile parses cleanly

@@ -138,8 +138,10 @@ def serve(session: Session, host: str = "127.0.0.1", port: int = 8765, ready=Non
             try:
                 probe.bind((host, port))
             except OSError as err:
-                raise InputError(f"cannot listen on {host}:{port} ({err.strerror or err}): "
-                                 "choose another --port") from err
+                raise InputError(
+                    f"cannot listen on {host}:{port} ({err.strerror or err}): "
+                    "choose another --port"
+                ) from err
     server = make_server(host, port, create_app(session), threaded=True)
     url = f"http://{host}:{server.server_port}/"
     if ready:

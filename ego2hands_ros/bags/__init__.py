@@ -1,6 +1,7 @@
 """MCAP rosbag2 tooling: read, write (atomically), play, record, and pack videos/images into bags.
 
-Reading and writing use no ROS runtime (rosbags + mcap); only :mod:`.play` and :mod:`.record` need rclpy.
+Reading and writing use no ROS runtime (rosbags + mcap); only :mod:`.play` and :mod:`.record` need
+rclpy.
 """
 
 from .reader import BagReader, TopicInfo

@@ -24,16 +24,21 @@ def image(rgb: np.ndarray, stamp_ns: int, frame_id: str, encoding: str = "rgb8",
     """sensor_msgs/Image from an (H, W, 3) uint8 array (or (H, W) for mono8)."""
     a = np.asarray(rgb)
     if a.dtype != np.uint8 or a.ndim not in (2, 3) or a.size == 0:
-        raise InputError(f"image must be a non-empty uint8 (H, W[, C]) array, got {a.dtype} {a.shape}")
+        raise InputError(
+            f"image must be a non-empty uint8 (H, W[, C]) array, got {a.dtype} {a.shape}"
+        )
     f = _factory(store)
     return msgconv.image_msg(f, a, msgconv.header(f, stamp_ns, frame_id), encoding)
 
 
-def compressed_image(rgb: np.ndarray, stamp_ns: int, frame_id: str, fmt: str = "jpeg", quality: int = 90,
-                     store=None):
+def compressed_image(
+    rgb: np.ndarray, stamp_ns: int, frame_id: str, fmt: str = "jpeg", quality: int = 90, store=None
+):
     """sensor_msgs/CompressedImage (image_transport's ``compressed`` format) from an RGB or grey array."""
     f = _factory(store)
-    return msgconv.compressed_image_msg(f, np.asarray(rgb), msgconv.header(f, stamp_ns, frame_id), fmt, quality)
+    return msgconv.compressed_image_msg(
+        f, np.asarray(rgb), msgconv.header(f, stamp_ns, frame_id), fmt, quality
+    )
 
 
 def camera_info(K: CameraIntrinsics, stamp_ns: int, frame_id: str, store=None):

@@ -20,8 +20,12 @@ class PlayOptions:
     remaps: "dict[str, str]" = field(default_factory=dict)
     clock: bool = False
     qos_depth: int = 1000
-    wait_for_subscribers_s: float = 0.0  # wait (up to this long) until every topic has a subscriber
-    min_subscribers: "dict[str, int]" = field(default_factory=dict)  # topic -> subscribers to wait for
+    wait_for_subscribers_s: float = (
+        0.0  # wait (up to this long) until every topic has a subscriber
+    )
+    min_subscribers: "dict[str, int]" = field(
+        default_factory=dict
+    )  # topic -> subscribers to wait for
     delay_s: float = 0.3  # pause after creating publishers, so discovery can match them
     node_name: str = "ego2hands_bag_player"
 
@@ -33,8 +37,12 @@ class PlayStats:
     loops: int
 
 
-def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader | None" = None,
-         log=print) -> PlayStats:
+def play(
+    path: str | Path,
+    opts: PlayOptions = PlayOptions(),
+    reader: "BagReader | None" = None,
+    log=print,
+) -> PlayStats:
     if opts.rate <= 0:
         raise BagError(f"--rate must be positive, got {opts.rate}")
     reader = reader or BagReader(path)
@@ -51,8 +59,12 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     with signal_safe_node(opts.node_name) as (_context, node, stop):
-        qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            depth=opts.qos_depth,
+            history=HistoryPolicy.KEEP_LAST,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         pubs = {t: node.create_publisher(classes[t], opts.remaps.get(t, t), qos) for t in topics}
         clock_pub = None
         if opts.clock:
@@ -63,13 +75,23 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
         if opts.wait_for_subscribers_s > 0:
             deadline = time.monotonic() + opts.wait_for_subscribers_s
             while time.monotonic() < deadline and not stop.is_set:
-                if all(p.get_subscription_count() >= opts.min_subscribers.get(t, 1) for t, p in pubs.items()):
+                if all(
+                    p.get_subscription_count() >= opts.min_subscribers.get(t, 1)
+                    for t, p in pubs.items()
+                ):
                     break
                 time.sleep(0.05)
             else:
-                waiting = [t for t, p in pubs.items() if p.get_subscription_count() < opts.min_subscribers.get(t, 1)]
+                waiting = [
+                    t
+                    for t, p in pubs.items()
+                    if p.get_subscription_count() < opts.min_subscribers.get(t, 1)
+                ]
                 if waiting:
-                    log(f"warning: no subscriber after {opts.wait_for_subscribers_s:.1f} s on: {', '.join(waiting)}")
+                    log(
+                        f"warning: no subscriber after {opts.wait_for_subscribers_s:.1f} s on: "
+                        f"{', '.join(waiting)}"
+                    )
             time.sleep(opts.delay_s)
         counts = {t: 0 for t in topics}
         start_ns = (reader.start_ns or 0) + int(opts.start_offset_s * 1e9)
@@ -88,7 +110,13 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
                     from rosgraph_msgs.msg import Clock
                     from builtin_interfaces.msg import Time
 
-                    clock_pub.publish(Clock(clock=Time(sec=raw.log_time_ns // 10**9, nanosec=raw.log_time_ns % 10**9)))
+                    clock_pub.publish(
+                        Clock(
+                            clock=Time(
+                                sec=raw.log_time_ns // 10**9, nanosec=raw.log_time_ns % 10**9
+                            )
+                        )
+                    )
                 pubs[raw.topic].publish(raw.data)  # raw CDR bytes: no conversion
                 counts[raw.topic] += 1
             loops += 1
@@ -97,6 +125,8 @@ def play(path: str | Path, opts: PlayOptions = PlayOptions(), reader: "BagReader
         # Give reliable transport a moment to deliver the tail before tearing down.
         deadline = time.monotonic() + 2.0
         while time.monotonic() < deadline:
-            if all(p.wait_for_all_acked(rclpy.duration.Duration(seconds=0.1)) for p in pubs.values()):
+            if all(
+                p.wait_for_all_acked(rclpy.duration.Duration(seconds=0.1)) for p in pubs.values()
+            ):
                 break
         return PlayStats(counts, time.monotonic() - t_begin, loops)

@@ -1,6 +1,7 @@
 """Reading rosbag2 MCAP directories and bare .mcap files as raw CDR messages.
 
-We read with the ``mcap`` library directly (rosbags' reader needs metadata.yaml; bare .mcap files from
+We read with the ``mcap`` library directly (rosbags' reader needs metadata.yaml; bare .mcap files
+from
 other tools have none) and never decode unless asked, so ``play`` forwards bytes untouched.
 """
 
@@ -43,25 +44,31 @@ def _mcap_files(path: Path) -> list[Path]:
     meta = path / "metadata.yaml"
     if not meta.is_file():
         if path.name.endswith(".partial"):
-            raise BagError(f"{path} is an unfinished recording (no metadata.yaml): rebuild it "
-                           f"with `ego2hands bag recover {path}`")
-        raise BagError(f"{path} has no metadata.yaml: not a rosbag2 directory "
-                       "(pass the .mcap file itself to read it without metadata)")
+            raise BagError(
+                f"{path} is an unfinished recording (no metadata.yaml): rebuild it "
+                f"with `ego2hands bag recover {path}`"
+            )
+        raise BagError(
+            f"{path} has no metadata.yaml: not a rosbag2 directory "
+            "(pass the .mcap file itself to read it without metadata)"
+        )
     try:
         doc = yaml.safe_load(meta.read_text())
     except Exception as err:  # noqa: BLE001 - any parse/decode problem is the same user error
         raise BagError(f"could not read metadata at {meta}: {err}") from err
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
-        raise BagError(f"could not read metadata at {meta}: "
-                       "no 'rosbag2_bagfile_information' mapping")
+        raise BagError(
+            f"could not read metadata at {meta}: " "no 'rosbag2_bagfile_information' mapping"
+        )
     storage = info.get("storage_identifier", "")
     if storage != "mcap":
         raise BagError(f"{path} uses storage {storage!r}; only mcap bags are supported")
     rels = info.get("relative_file_paths", [])
     if not isinstance(rels, list) or not all(isinstance(r, str) and r for r in rels):
-        raise BagError(f"{meta}: relative_file_paths must be a list of file names, "
-                       f"got {repr(rels)[:100]}")
+        raise BagError(
+            f"{meta}: relative_file_paths must be a list of file names, " f"got {repr(rels)[:100]}"
+        )
     root = path.resolve()
     files = [path / rel for rel in rels]
     outside = [str(f) for f in files if root not in f.resolve().parents]
@@ -69,7 +76,10 @@ def _mcap_files(path: Path) -> list[Path]:
         raise BagError(f"{meta}: relative_file_paths point outside the bag directory: {outside}")
     missing = [f for f in files if not f.is_file()]
     if missing or not files:
-        raise BagError(f"{path}: metadata lists files that are missing: {[str(m) for m in missing] or 'none listed'}")
+        raise BagError(
+            f"{path}: metadata lists files that are missing: "
+            f"{[str(m) for m in missing] or 'none listed'}"
+        )
     return files
 
 
@@ -102,12 +112,15 @@ class BagReader:
                     st = summary.statistics
                     for cid, ch in summary.channels.items():
                         sch = summary.schemas.get(ch.schema_id)
-                        self._add_channel(ch.topic, sch, cid, st.channel_message_counts.get(cid, 0))
+                        self._add_channel(
+                            ch.topic, sch, cid, st.channel_message_counts.get(cid, 0)
+                        )
                     if st.message_count:
                         self._update_time(st.message_start_time, st.message_end_time)
                     self.message_count += st.message_count
                     return
-            # No usable summary (e.g. recording killed hard): scan all messages; raises if truncated.
+            # No usable summary (e.g. recording killed hard): scan all messages; raises if
+            # truncated.
             with f.open("rb") as stream:
                 for sch, ch, msg in make_reader(stream).iter_messages(log_time_order=False):
                     self._add_channel(ch.topic, sch, ch.id, 1)
@@ -116,16 +129,22 @@ class BagReader:
         except Exception as err:  # noqa: BLE001 - mcap raises assorted errors on corrupt input
             plain = isinstance(err, (McapError, EOFError, ValueError, KeyError, OSError))
             why = str(err) if plain and str(err) else repr(err)
-            raise BagError(f"{f} is not a readable MCAP file (truncated or corrupt?): {why}; "
-                           f"`ego2hands bag recover` rebuilds what is readable") from err
+            raise BagError(
+                f"{f} is not a readable MCAP file (truncated or corrupt?): {why}; "
+                f"`ego2hands bag recover` rebuilds what is readable"
+            ) from err
 
     def _add_channel(self, topic: str, schema, cid: int, count: int) -> None:
         msgtype = schema.name if schema is not None else ""
         info = self.topics.get(topic)
         if info is None:
             info = self.topics[topic] = TopicInfo(
-                topic, msgtype, 0, schema.data.decode(errors="replace") if schema is not None else "",
-                schema.encoding if schema is not None else "")
+                topic,
+                msgtype,
+                0,
+                schema.data.decode(errors="replace") if schema is not None else "",
+                schema.encoding if schema is not None else "",
+            )
         if cid not in info.channel_ids:
             info.channel_ids.append(cid)
         info.count += count
@@ -140,7 +159,9 @@ class BagReader:
             return 0.0
         return (self.end_ns - self.start_ns) / 1e9
 
-    def messages(self, topics: "list[str] | None" = None, start_ns: "int | None" = None) -> Iterator[RawMessage]:
+    def messages(
+        self, topics: "list[str] | None" = None, start_ns: "int | None" = None
+    ) -> Iterator[RawMessage]:
         """Raw messages in log-time order (per file), optionally filtered by topic and start time."""
         from mcap.reader import make_reader
 
@@ -149,8 +170,13 @@ class BagReader:
             try:
                 with f.open("rb") as stream:
                     for sch, ch, msg in make_reader(stream).iter_messages(
-                            topics=list(wanted) if wanted else None, start_time=start_ns, log_time_order=True):
-                        yield RawMessage(ch.topic, sch.name if sch else "", msg.log_time, bytes(msg.data))
+                        topics=list(wanted) if wanted else None,
+                        start_time=start_ns,
+                        log_time_order=True,
+                    ):
+                        yield RawMessage(
+                            ch.topic, sch.name if sch else "", msg.log_time, bytes(msg.data)
+                        )
             except BagError:
                 raise
             except Exception as err:  # noqa: BLE001
@@ -168,6 +194,8 @@ class BagReader:
                 msg = store.deserialize_cdr(raw.data, raw.msgtype)
             except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
                 where = f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns"
-                raise BagError(f"{where} is not a valid {raw.msgtype} (corrupt bag or wrong "
-                               f"schema?): {err}") from err
+                raise BagError(
+                    f"{where} is not a valid {raw.msgtype} (corrupt bag or wrong "
+                    f"schema?): {err}"
+                ) from err
             yield raw, msg

@@ -1,7 +1,9 @@
 """``ego2hands bag record``: write subscribed topics' raw CDR messages to a rosbag2 MCAP directory.
 
-Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is in
-the bag; the signal only ends the spin loop, after which the file is finalised and moved into place.
+Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is
+in
+the bag; the signal only ends the spin loop, after which the file is finalised and moved into
+place.
 The pending chunk is flushed to the file every ``flush_s`` (1 s), so a recorder killed with
 SIGKILL leaves ``OUT.partial/`` holding everything up to the last flush (``ego2hands bag recover``
 rebuilds it). A full disk stops the recording with a clear error and the bag written so far
@@ -32,7 +34,9 @@ class RecordOptions:
     qos_depth: int = 1000
     overwrite: bool = False
     node_name: str = "ego2hands_bag_recorder"
-    ready_file: "str | None" = None  # touched once the ready_topics (default: all requested) are subscribed
+    ready_file: "str | None" = (
+        None  # touched once the ready_topics (default: all requested) are subscribed
+    )
     ready_topics: "tuple[str, ...] | None" = None
     flush_s: float = 1.0  # write the pending chunk to the file at least this often
     reserve_bytes: int = 1 << 20  # kept free for finalising the bag when the disk fills
@@ -63,7 +67,9 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(node)
             try:
-                _record_loop(opts, node, executor, writer, store, subs, total, warned, stop, t_begin, log)
+                _record_loop(
+                    opts, node, executor, writer, store, subs, total, warned, stop, t_begin, log
+                )
             finally:
                 for sub in subs.values():
                     node.destroy_subscription(sub)
@@ -83,13 +89,26 @@ def _finish(writer: BagWriter, failure: "BagError | None", log) -> None:
     try:
         writer.close()
     except (OSError, BagError) as err:
-        log(f"error: finalising {writer.path} failed ({err}); what reached the file is in "
-            f"{writer.tmp}: `ego2hands bag recover {writer.tmp}` rebuilds it")
+        log(
+            f"error: finalising {writer.path} failed ({err}); what reached the file is in "
+            f"{writer.tmp}: `ego2hands bag recover {writer.tmp}` rebuilds it"
+        )
         raise
 
 
-def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, subs: dict, total: dict,
-                 warned: set, stop, t_begin: float, log) -> None:
+def _record_loop(
+    opts: RecordOptions,
+    node,
+    executor,
+    writer: BagWriter,
+    store,
+    subs: dict,
+    total: dict,
+    warned: set,
+    stop,
+    t_begin: float,
+    log,
+) -> None:
     """Subscribe to the wanted topics as they appear and spin until stopped; messages are written in
     the callbacks, so everything received is in the bag."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -114,9 +133,16 @@ def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, 
                     warned.add(name)
                 continue
             infos = node.get_publishers_info_by_topic(name)
-            best_effort = any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos)
-            qos = QoSProfile(depth=opts.qos_depth, history=HistoryPolicy.KEEP_LAST,
-                             reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+            best_effort = any(
+                i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos
+            )
+            qos = QoSProfile(
+                depth=opts.qos_depth,
+                history=HistoryPolicy.KEEP_LAST,
+                reliability=(
+                    ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE
+                ),
+            )
             writer.add_topic(name, msgtype)
 
             def callback(data: bytes, topic=name) -> None:
@@ -160,4 +186,3 @@ def _record_loop(opts: RecordOptions, node, executor, writer: BagWriter, store, 
     end = time.monotonic() + 0.3
     while time.monotonic() < end and total["failure"] is None:
         executor.spin_once(timeout_sec=0.02)
-

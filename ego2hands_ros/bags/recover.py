@@ -52,16 +52,21 @@ class RecoverReport:
             out.append(f"time range: {self.first_ns / 1e9:.3f} .. {self.last_ns / 1e9:.3f} s")
         if self.lost_bytes:
             last_s = (self.last_ns or 0) / 1e9
-            out.append(f"lost: the last {self.lost_bytes} of {self.file_bytes} bytes (a record "
-                       f"cut off: {self.tail_error}); messages logged after {last_s:.3f} s that "
-                       "were not yet flushed are not in the file and cannot be counted")
+            out.append(
+                f"lost: the last {self.lost_bytes} of {self.file_bytes} bytes (a record "
+                f"cut off: {self.tail_error}); messages logged after {last_s:.3f} s that "
+                "were not yet flushed are not in the file and cannot be counted"
+            )
         else:
-            out.append("lost: no byte of the file; messages received after its last flush (at "
-                       "most the recorder's flush interval, 1 s by default) never reached it and "
-                       "cannot be counted")
+            out.append(
+                "lost: no byte of the file; messages received after its last flush (at "
+                "most the recorder's flush interval, 1 s by default) never reached it and "
+                "cannot be counted"
+            )
         for a, b in self.damaged_chunks:
-            out.append(f"lost: a damaged chunk with the messages of {a / 1e9:.3f} .. "
-                       f"{b / 1e9:.3f} s")
+            out.append(
+                f"lost: a damaged chunk with the messages of {a / 1e9:.3f} .. " f"{b / 1e9:.3f} s"
+            )
         for t, why in self.skipped_topics.items():
             out.append(f"not kept: {t} ({why})")
         out.append(f"the original is left untouched in {self.source}")
@@ -93,8 +98,9 @@ def default_output(path: Path) -> Path:
     return path.with_name(path.name + "_recovered")
 
 
-def recover(path: str | Path, out: "str | Path | None" = None,
-            overwrite: bool = False) -> RecoverReport:
+def recover(
+    path: str | Path, out: "str | Path | None" = None, overwrite: bool = False
+) -> RecoverReport:
     """Rebuild ``path`` (a bag directory, its ``.partial`` directory or a .mcap) into ``out``.
 
     Streams: each message is written as it is read (memory stays flat for large recordings)."""
@@ -118,11 +124,14 @@ def recover(path: str | Path, out: "str | Path | None" = None,
             except Exception as err:  # noqa: BLE001 - the cut-off or damaged tail
                 rep.tail_error = f"{type(err).__name__}: {err}"[:200]
                 if rep.good_bytes == 0:
-                    raise BagError(f"{mcap}: not an MCAP file, nothing to recover "
-                                   f"({rep.tail_error})") from err
+                    raise BagError(
+                        f"{mcap}: not an MCAP file, nothing to recover " f"({rep.tail_error})"
+                    ) from err
         if sink.writer is None:
-            raise BagError(f"{rep.source}: no message could be recovered "
-                           f"({rep.tail_error or 'the file holds no complete chunk'})")
+            raise BagError(
+                f"{rep.source}: no message could be recovered "
+                f"({rep.tail_error or 'the file holds no complete chunk'})"
+            )
         sink.writer.close()
     except BaseException:
         if sink.writer is not None:
@@ -169,10 +178,19 @@ class _Sink:
         if ch is None or ch.topic in self.rep.skipped_topics:
             return None
         sch = self.schemas.get(ch.schema_id)
-        why = ("no schema" if sch is None else f"encoding {ch.message_encoding}"
-               if ch.message_encoding != "cdr" else
-               f"unknown type {sch.name} without a definition"
-               if sch.name not in self.store.fielddefs and not sch.data else "")
+        why = (
+            "no schema"
+            if sch is None
+            else (
+                f"encoding {ch.message_encoding}"
+                if ch.message_encoding != "cdr"
+                else (
+                    f"unknown type {sch.name} without a definition"
+                    if sch.name not in self.store.fielddefs and not sch.data
+                    else ""
+                )
+            )
+        )
         if why:
             self.rep.skipped_topics[ch.topic] = why
             return None

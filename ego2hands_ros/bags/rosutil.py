@@ -21,8 +21,10 @@ def message_class(msgtype: str):
     try:
         return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
     except (ImportError, AttributeError) as err:
-        raise BagError(f"unknown message type {msgtype!r}: no Python module {pkg}.{kind}.{name} "
-                       "is installed in this environment") from err
+        raise BagError(
+            f"unknown message type {msgtype!r}: no Python module {pkg}.{kind}.{name} "
+            "is installed in this environment"
+        ) from err
 
 
 class StopFlag:
@@ -39,8 +41,10 @@ class StopFlag:
 def signal_safe_node(name: str) -> Iterator[tuple[object, object, StopFlag]]:
     """(context, node, stop) on a private rclpy context whose SIGINT/SIGTERM only set ``stop``.
 
-    rclpy's own handler would shut the context down mid-write; tools that must finish cleanly (record
-    finalises its bag, play lets the tail be delivered) take the signals themselves. Everything is torn
+    rclpy's own handler would shut the context down mid-write; tools that must finish cleanly
+    (record
+    finalises its bag, play lets the tail be delivered) take the signals themselves. Everything is
+    torn
     down and the previous handlers restored on exit.
     """
     import rclpy

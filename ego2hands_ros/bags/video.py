@@ -39,7 +39,9 @@ class PackOptions:
     @property
     def written_image_topic(self) -> str:
         """The image topic in the bag: ``image_topic``, or ``<image_topic>/compressed`` (image_transport)."""
-        return f"{self.image_topic.rstrip('/')}/compressed" if self.compressed else self.image_topic
+        return (
+            f"{self.image_topic.rstrip('/')}/compressed" if self.compressed else self.image_topic
+        )
 
 
 @dataclass
@@ -107,8 +109,14 @@ def _intrinsics(opts: PackOptions, w: int, h: int) -> tuple[CameraIntrinsics, bo
     return CameraIntrinsics.estimate(w, h, opts.hfov_deg), True
 
 
-def pack_frames(frames: Iterator[np.ndarray], fps: float, out: Path, opts: PackOptions,
-                overwrite: bool = False, progress: bool = True) -> PackResult:
+def pack_frames(
+    frames: Iterator[np.ndarray],
+    fps: float,
+    out: Path,
+    opts: PackOptions,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> PackResult:
     import cv2
     from tqdm import tqdm
 
@@ -125,36 +133,55 @@ def pack_frames(frames: Iterator[np.ndarray], fps: float, out: Path, opts: PackO
     K = None
     estimated = False
     with BagWriter(out, overwrite=overwrite) as w:
-        w.add_topic(image_topic, "sensor_msgs/msg/CompressedImage" if opts.compressed else "sensor_msgs/msg/Image")
+        w.add_topic(
+            image_topic,
+            "sensor_msgs/msg/CompressedImage" if opts.compressed else "sensor_msgs/msg/Image",
+        )
         w.add_topic(opts.info_topic, "sensor_msgs/msg/CameraInfo")
-        for rgb in tqdm(frames, desc="packing", unit="frame", disable=not progress,
-                        total=opts.max_frames):
+        for rgb in tqdm(
+            frames, desc="packing", unit="frame", disable=not progress, total=opts.max_frames
+        ):
             if opts.max_frames is not None and n >= opts.max_frames:
                 break
             if opts.width and opts.height and rgb.shape[:2] != (opts.height, opts.width):
-                rgb = cv2.resize(np.ascontiguousarray(rgb), (opts.width, opts.height), interpolation=cv2.INTER_AREA)
+                rgb = cv2.resize(
+                    np.ascontiguousarray(rgb),
+                    (opts.width, opts.height),
+                    interpolation=cv2.INTER_AREA,
+                )
             h, wd = rgb.shape[:2]
             if K is None:
                 K, estimated = _intrinsics(opts, wd, h)
             stamp = start_ns + int(round(n * period_ns))
             rgb = np.ascontiguousarray(rgb)
             if opts.compressed:
-                msg = messages.compressed_image(rgb, stamp, opts.frame_id, opts.compressed, opts.quality, store=w.store)
+                msg = messages.compressed_image(
+                    rgb, stamp, opts.frame_id, opts.compressed, opts.quality, store=w.store
+                )
             else:
                 msg = messages.image(rgb, stamp, opts.frame_id, store=w.store)
             w.write(image_topic, stamp, msg)
-            w.write(opts.info_topic, stamp, messages.camera_info(K, stamp, opts.frame_id, store=w.store))
+            w.write(
+                opts.info_topic,
+                stamp,
+                messages.camera_info(K, stamp, opts.frame_id, store=w.store),
+            )
             n += 1
         if n == 0:
             raise BagError("no frames were written")
     return PackResult(Path(out), n, fps, K, estimated)
 
 
-def pack_video(video: Path, out: Path, opts: PackOptions, overwrite: bool = False, progress: bool = True) -> PackResult:
+def pack_video(
+    video: Path, out: Path, opts: PackOptions, overwrite: bool = False, progress: bool = True
+) -> PackResult:
     frames, fps = _video_frames(Path(video))
     return pack_frames(frames, opts.fps or fps, out, opts, overwrite, progress)
 
 
-def pack_images(directory: Path, out: Path, opts: PackOptions, overwrite: bool = False,
-                progress: bool = True) -> PackResult:
-    return pack_frames(_image_frames(Path(directory)), opts.fps or 30.0, out, opts, overwrite, progress)
+def pack_images(
+    directory: Path, out: Path, opts: PackOptions, overwrite: bool = False, progress: bool = True
+) -> PackResult:
+    return pack_frames(
+        _image_frames(Path(directory)), opts.fps or 30.0, out, opts, overwrite, progress
+    )

@@ -49,19 +49,28 @@ class DiskFullError(BagError):
 class BagWriter:
     """Usage::
 
-        with BagWriter("out_bag") as w:
-            w.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
-            w.write("/camera/image_raw", stamp_ns, msg_or_cdr_bytes)
+    with BagWriter("out_bag") as w:
+        w.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
+        w.write("/camera/image_raw", stamp_ns, msg_or_cdr_bytes)
     """
 
-    def __init__(self, path: str | Path, overwrite: bool = False, typestore=None,
-                 compress: bool = True, reserve_bytes: int = 0, tmp_suffix: str = ".partial"):
+    def __init__(
+        self,
+        path: str | Path,
+        overwrite: bool = False,
+        typestore=None,
+        compress: bool = True,
+        reserve_bytes: int = 0,
+        tmp_suffix: str = ".partial",
+    ):
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
         self.path = Path(path)
         if self.path.suffix == ".mcap":
-            raise BagError(f"{self.path}: give a directory name for the rosbag2 bag, not a .mcap file name")
+            raise BagError(
+                f"{self.path}: give a directory name for the rosbag2 bag, not a .mcap file name"
+            )
         if self.path.exists() and not overwrite:
             raise BagError(f"{self.path} exists already (use --overwrite to replace it)")
         if not self.path.parent.is_dir():
@@ -69,14 +78,17 @@ class BagWriter:
         self.tmp = self.path.with_name(self.path.name + tmp_suffix)
         if self.tmp.exists():
             if not overwrite:
-                raise BagError(f"{self.tmp} exists (an interrupted recording?): salvage it with "
-                               f"`ego2hands bag recover {self.tmp}`, or remove it (or use "
-                               "--overwrite)")
+                raise BagError(
+                    f"{self.tmp} exists (an interrupted recording?): salvage it with "
+                    f"`ego2hands bag recover {self.tmp}`, or remove it (or use "
+                    "--overwrite)"
+                )
             shutil.rmtree(self.tmp)
         self.store = typestore or get_typestore()
         self._writer = Writer(self.tmp, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:
-            # zstd chunk compression inside the MCAP file (not whole-file or per-message compression):
+            # zstd chunk compression inside the MCAP file (not whole-file or per-message
+            # compression):
             # every MCAP reader decompresses it transparently and raw CDR bytes are kept.
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
@@ -89,8 +101,10 @@ class BagWriter:
             except OSError as err:
                 self._writer.abort()
                 shutil.rmtree(self.tmp, ignore_errors=True)
-                raise BagError(f"{self.path.parent}: not even {reserve_bytes} bytes free to start "
-                               f"a bag: {err.strerror or err}") from err
+                raise BagError(
+                    f"{self.path.parent}: not even {reserve_bytes} bytes free to start "
+                    f"a bag: {err.strerror or err}"
+                ) from err
         self._conns: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self._unflushed: collections.Counter = collections.Counter()  # topic -> not in the file
@@ -114,7 +128,9 @@ class BagWriter:
         self._conns[topic] = conn
         self.counts[topic] = 0
 
-    def write(self, topic: str, stamp_ns: int, msg: "bytes | object", msgtype: "str | None" = None) -> None:
+    def write(
+        self, topic: str, stamp_ns: int, msg: "bytes | object", msgtype: "str | None" = None
+    ) -> None:
         """Write one message: raw CDR bytes, or a typestore message object (serialised here)."""
         if self.closed:
             raise BagError(f"{self.path}: the bag is closed")
@@ -123,8 +139,11 @@ class BagWriter:
                 raise BagError(f"topic {topic} was not added")
             self.add_topic(topic, msgtype)
         conn = self._conns[topic]
-        data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else \
-            self.store.serialize_cdr(msg, conn.msgtype)
+        data = (
+            msg
+            if isinstance(msg, (bytes, bytearray, memoryview))
+            else self.store.serialize_cdr(msg, conn.msgtype)
+        )
         self.counts[topic] += 1
         self._unflushed[topic] += 1
         try:
@@ -160,9 +179,10 @@ class BagWriter:
     def _on_write_error(self, err: OSError) -> None:
         """Disk full (with a reserve): keep what reached the file, finalise, DiskFullError."""
         if err.errno not in FULL_DISK_ERRNOS or self._reserve is None:
-            raise BagError(f"writing {self.tmp} failed: {err.strerror or err}; what reached the "
-                           f"file may be salvaged with `ego2hands bag recover {self.tmp}`") \
-                from err
+            raise BagError(
+                f"writing {self.tmp} failed: {err.strerror or err}; what reached the "
+                f"file may be salvaged with `ego2hands bag recover {self.tmp}`"
+            ) from err
         from io import BytesIO
 
         from rosbags.rosbag2.storage_mcap import PendingChunk
@@ -177,7 +197,7 @@ class BagWriter:
         os.truncate(storage.path, self._good_offset)
         storage.bio = storage.path.open("r+b")
         storage.bio.seek(self._good_offset)
-        del storage.chunks[self._good_chunks:]
+        del storage.chunks[self._good_chunks :]
         storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), collections.defaultdict(list))
         for topic, n in lost.items():
             self.counts[topic] -= n
@@ -190,12 +210,17 @@ class BagWriter:
         try:
             self.close()
         except (OSError, BagError) as err2:
-            raise BagError(f"disk full writing {self.tmp} ({err.strerror}), and finalising failed "
-                           f"too ({err2}): salvage it with `ego2hands bag recover {self.tmp}`") \
-                from err
-        raise DiskFullError(f"disk full writing {self.path} ({err.strerror}): stopped; the bag "
-                            f"holds the {saved} messages written before, {n_lost} of the last "
-                            "chunk were lost", saved, n_lost) from err
+            raise BagError(
+                f"disk full writing {self.tmp} ({err.strerror}), and finalising failed "
+                f"too ({err2}): salvage it with `ego2hands bag recover {self.tmp}`"
+            ) from err
+        raise DiskFullError(
+            f"disk full writing {self.path} ({err.strerror}): stopped; the bag "
+            f"holds the {saved} messages written before, {n_lost} of the last "
+            "chunk were lost",
+            saved,
+            n_lost,
+        ) from err
 
     def close(self) -> Path:
         """Finalise the bag and move it into place. Returns the bag path."""

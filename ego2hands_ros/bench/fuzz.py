@@ -88,11 +88,11 @@ def make_base(src: Path, out: Path, compress: bool = True) -> Path:
         for t, info in r.topics.items():
             w.add_topic(t, info.msgtype)
             if t.startswith(GT_PREFIX):
-                w.add_topic(PRED_PREFIX + t[len(GT_PREFIX):], info.msgtype)
+                w.add_topic(PRED_PREFIX + t[len(GT_PREFIX) :], info.msgtype)
         for m in r.messages():
             w.write(m.topic, m.log_time_ns, m.data)
             if m.topic.startswith(GT_PREFIX):
-                w.write(PRED_PREFIX + m.topic[len(GT_PREFIX):], m.log_time_ns, m.data)
+                w.write(PRED_PREFIX + m.topic[len(GT_PREFIX) :], m.log_time_ns, m.data)
     return out
 
 
@@ -121,9 +121,10 @@ def _bitflip(bag: Path, rng: random.Random) -> str:
 def _truncate(bag: Path, rng: random.Random) -> str:
     f = _mcap_of(bag)
     data = f.read_bytes()
-    cut = rng.choice((rng.randrange(len(data)), len(data) - rng.randint(1, 512),
-                      rng.randint(0, 64)))
-    f.write_bytes(data[:max(0, cut)])
+    cut = rng.choice(
+        (rng.randrange(len(data)), len(data) - rng.randint(1, 512), rng.randint(0, 64))
+    )
+    f.write_bytes(data[: max(0, cut)])
     return f"truncated to {max(0, cut)} of {len(data)} bytes"
 
 
@@ -131,7 +132,7 @@ def _zero(bag: Path, rng: random.Random) -> str:
     f = _mcap_of(bag)
     data = bytearray(f.read_bytes())
     a, n = _rand_range(rng, len(data), rng.choice((8, 256, 4096, 65536)))
-    data[a:a + n] = bytes(n)
+    data[a : a + n] = bytes(n)
     f.write_bytes(bytes(data))
     return f"{n} bytes zeroed at {a}"
 
@@ -142,17 +143,21 @@ def _splice(bag: Path, rng: random.Random) -> str:
     a, n = _rand_range(rng, len(data), rng.choice((16, 1024, 65536)))
     b = rng.randrange(len(data))
     if rng.random() < 0.5:  # overwrite at b with the bytes from a
-        out = data[:b] + data[a:a + n] + data[b + n:]
+        out = data[:b] + data[a : a + n] + data[b + n :]
         how = "copied over"
     else:  # insert (the file grows)
-        out = data[:b] + data[a:a + n] + data[b:]
+        out = data[:b] + data[a : a + n] + data[b:]
         how = "inserted"
-    f.write_bytes(out[:len(data) + n])
+    f.write_bytes(out[: len(data) + n])
     return f"{n} bytes from {a} {how} at {b}"
 
 
 _BAD_METADATA = (
-    "", "\x00\x01\x02garbage", "[]", "42", "rosbag2_bagfile_information: 5",
+    "",
+    "\x00\x01\x02garbage",
+    "[]",
+    "42",
+    "rosbag2_bagfile_information: 5",
     "rosbag2_bagfile_information: {}",
     "rosbag2_bagfile_information: {storage_identifier: sqlite3, relative_file_paths: [S]}",
     "rosbag2_bagfile_information: {storage_identifier: mcap, relative_file_paths: 7}",
@@ -174,8 +179,11 @@ def _metadata(bag: Path, rng: random.Random) -> str:
     mcap_name = _mcap_of(bag).name
     choice = rng.randrange(len(_BAD_METADATA) + 3)
     if choice < len(_BAD_METADATA):
-        meta.write_text(_BAD_METADATA[choice].replace("[S]", f"[{mcap_name}]")
-                        .replace("../../S", "../../etc/passwd"))
+        meta.write_text(
+            _BAD_METADATA[choice]
+            .replace("[S]", f"[{mcap_name}]")
+            .replace("../../S", "../../etc/passwd")
+        )
         return f"metadata.yaml replaced by {_BAD_METADATA[choice][:60]!r}"
     if choice == len(_BAD_METADATA):
         meta.unlink()
@@ -194,8 +202,10 @@ def _read_mcap(f: Path) -> tuple[dict, dict, list]:
     with f.open("rb") as s:
         rd = make_reader(s)
         summary = rd.get_summary()
-        messages = [(m.channel_id, m.log_time, m.publish_time, bytes(m.data))
-                    for _, _, m in rd.iter_messages(log_time_order=False)]
+        messages = [
+            (m.channel_id, m.log_time, m.publish_time, bytes(m.data))
+            for _, _, m in rd.iter_messages(log_time_order=False)
+        ]
     return dict(summary.schemas), dict(summary.channels), messages
 
 
@@ -208,14 +218,17 @@ def _write_mcap(f: Path, schemas: dict, channels: dict, messages: list, channel_
     with out.open("wb") as s:
         w = Writer(s)
         w.start(profile="ros2", library="ego2hands fuzz")
-        sid_map = {sid: w.register_schema(sch.name, sch.encoding, sch.data)
-                   for sid, sch in schemas.items()}
+        sid_map = {
+            sid: w.register_schema(sch.name, sch.encoding, sch.data)
+            for sid, sch in schemas.items()
+        }
         cid_map = {}
         for cid, c in channels.items():
-            sid, enc = (channel_fn(cid, c, w, sid_map) if channel_fn else (None, None))
+            sid, enc = channel_fn(cid, c, w, sid_map) if channel_fn else (None, None)
             sid = sid_map.get(c.schema_id, 0) if sid is None else sid
-            cid_map[cid] = w.register_channel(c.topic, enc or c.message_encoding, sid,
-                                              dict(c.metadata))
+            cid_map[cid] = w.register_channel(
+                c.topic, enc or c.message_encoding, sid, dict(c.metadata)
+            )
         for cid, log, pub, data in messages:
             w.add_message(cid_map[cid], log_time=log, publish_time=pub, data=data)
         w.finish()
@@ -267,10 +280,10 @@ def _cdr(bag: Path, rng: random.Random) -> str:
                 j = rng.randrange(len(d))
                 d[j] ^= 1 << rng.randrange(8)
         elif kind == "cut":
-            d = d[:rng.randrange(len(d) + 1)]
+            d = d[: rng.randrange(len(d) + 1)]
         elif kind == "zero" and d:
             a, n = _rand_range(rng, len(d), 64)
-            d[a:a + n] = bytes(n)
+            d[a : a + n] = bytes(n)
         elif kind == "grow":
             d += bytes(rng.randrange(256) for _ in range(rng.randint(1, 64)))
         elif d:  # the 4-byte encapsulation header and the first length/count fields
@@ -283,8 +296,15 @@ def _cdr(bag: Path, rng: random.Random) -> str:
     return f"{k} message(s) damaged ({', '.join(how)})"
 
 
-MUTATORS = {"bitflip": _bitflip, "truncate": _truncate, "zero": _zero, "splice": _splice,
-            "metadata": _metadata, "schema": _schema, "cdr": _cdr}
+MUTATORS = {
+    "bitflip": _bitflip,
+    "truncate": _truncate,
+    "zero": _zero,
+    "splice": _splice,
+    "metadata": _metadata,
+    "schema": _schema,
+    "cdr": _cdr,
+}
 
 
 def mutate(base: Path, out: Path, mutation: str, rng: random.Random) -> str:
@@ -359,14 +379,24 @@ class Worker:
     """One worker process; ``ask`` returns (status, message), or ('hang', ...) after killing it."""
 
     def __init__(self, cfg: FuzzConfig, log_path: Path):
-        env = dict(os.environ, ROS_DOMAIN_ID=str(cfg.domain_id),
-                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", OMP_NUM_THREADS="1",
-                   PYTHONUNBUFFERED="1")
+        env = dict(
+            os.environ,
+            ROS_DOMAIN_ID=str(cfg.domain_id),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+            OMP_NUM_THREADS="1",
+            PYTHONUNBUFFERED="1",
+        )
         env.setdefault("PYTHONPATH", str(REPO))
         self.log = log_path.open("ab")
         cmd = [sys.executable, "-m", "ego2hands_ros.bench.fuzz", "--worker"]
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=self.log, env=env, start_new_session=True)
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self.log,
+            env=env,
+            start_new_session=True,
+        )
 
     def ask(self, target: str, bag: str, cfg: FuzzConfig) -> tuple[str, str]:
         req = json.dumps({"target": target, "bag": bag, "play_rate": cfg.play_rate}) + "\n"
@@ -492,10 +522,18 @@ def summarise(results: list[CaseResult], cfg: FuzzConfig, wall_s: float) -> dict
         m["crashes"] += r.crashed
         m["hangs"] += r.hung
     bad = [asdict(r) for r in results if r.crashed or r.hung]
-    return {"cases": len(results), "crashes": sum(r.crashed for r in results),
-            "hangs": sum(r.hung for r in results), "seed": cfg.seed, "jobs": cfg.jobs,
-            "timeout_s": cfg.timeout_s, "wall_s": round(wall_s, 1), "by_target": by_target,
-            "by_mutation": by_mutation, "failures": bad[:50]}
+    return {
+        "cases": len(results),
+        "crashes": sum(r.crashed for r in results),
+        "hangs": sum(r.hung for r in results),
+        "seed": cfg.seed,
+        "jobs": cfg.jobs,
+        "timeout_s": cfg.timeout_s,
+        "wall_s": round(wall_s, 1),
+        "by_target": by_target,
+        "by_mutation": by_mutation,
+        "failures": bad[:50],
+    }
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -503,8 +541,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n", type=int, default=DEFAULTS.n, help=f"cases (default {DEFAULTS.n})")
     parser.add_argument("--seed", type=int, default=DEFAULTS.seed, help="seed of the mutations")
     parser.add_argument("--jobs", type=int, default=DEFAULTS.jobs, help="worker processes at once")
-    parser.add_argument("--timeout", type=float, default=DEFAULTS.timeout_s, metavar="SEC",
-                        help="per target and case: past it the case counts as a hang")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULTS.timeout_s,
+        metavar="SEC",
+        help="per target and case: past it the case counts as a hang",
+    )
     parser.add_argument("--bag", type=Path, default=SAMPLE, help="base bag (default bags/sample)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -524,8 +567,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         if s["interrupted"]:
             print(f"interrupted: {s['cases']} of {cfg.n} cases ran")
-        print(f"{s['cases']} cases, {s['crashes']} crashes, {s['hangs']} hangs in "
-              f"{s['wall_s']:.0f} s (seed {s['seed']}, {s['jobs']} worker(s))")
+        print(
+            f"{s['cases']} cases, {s['crashes']} crashes, {s['hangs']} hangs in "
+            f"{s['wall_s']:.0f} s (seed {s['seed']}, {s['jobs']} worker(s))"
+        )
         for t, c in s["by_target"].items():
             print(f"  {t:<7} " + "  ".join(f"{k} {v}" for k, v in c.items()))
         for m, c in s["by_mutation"].items():

@@ -40,36 +40,65 @@ MODES = ("fast", "fast_true_shape", "adam_public", "adam_converged")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--quick", action="store_true",
-                        help="a short run (4 px only, about a minute)")
+    parser.add_argument(
+        "--quick", action="store_true", help="a short run (4 px only, about a minute)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--frames", type=int, default=None,
-                        help="frames per sequence (default 90, quick 30)")
-    parser.add_argument("--sequences", type=int, default=None,
-                        help="sequences per level (default 3, quick 1)")
-    parser.add_argument("--adam-frames", type=int, default=None,
-                        help="frames per sequence for the adam solvers (default 30, quick 8)")
-    parser.add_argument("--adam-sequences", type=int, default=1,
-                        help="sequences for the adam solvers")
-    parser.add_argument("--sigma-px", type=float, nargs="+", default=None,
-                        help="2D noise levels in pixels (default 2 4 6; quick 4)")
-    parser.add_argument("--stage3", choices=("network", "mediapipe"), default=None,
-                        help="whose measured 3D error the input gets "
-                             "(default: stage 3's default source)")
-    parser.add_argument("--sigma-3d", type=float, default=None,
-                        help="3D canonical per-joint noise, key-bone units "
-                             "(default: as measured, --stage3)")
-    parser.add_argument("--rot-3d-deg", type=float, default=None,
-                        help="3D canonical rotation error per axis, degrees "
-                             "(default: as measured, --stage3)")
-    parser.add_argument("--conversion-frames", type=int, default=None,
-                        help="frames of single-image fits "
-                             "(conversion protocol; default 10, quick 3)")
-    parser.add_argument("--no-smoothing", action="store_true",
-                        help="score the raw fits (ManoFitConfig(smoothing=False)); default: as "
-                             "published, smoothed")
-    parser.add_argument("--threads", type=int, default=1,
-                        help="torch threads (default 1, as the node)")
+    parser.add_argument(
+        "--frames", type=int, default=None, help="frames per sequence (default 90, quick 30)"
+    )
+    parser.add_argument(
+        "--sequences", type=int, default=None, help="sequences per level (default 3, quick 1)"
+    )
+    parser.add_argument(
+        "--adam-frames",
+        type=int,
+        default=None,
+        help="frames per sequence for the adam solvers (default 30, quick 8)",
+    )
+    parser.add_argument(
+        "--adam-sequences", type=int, default=1, help="sequences for the adam solvers"
+    )
+    parser.add_argument(
+        "--sigma-px",
+        type=float,
+        nargs="+",
+        default=None,
+        help="2D noise levels in pixels (default 2 4 6; quick 4)",
+    )
+    parser.add_argument(
+        "--stage3",
+        choices=("network", "mediapipe"),
+        default=None,
+        help="whose measured 3D error the input gets " "(default: stage 3's default source)",
+    )
+    parser.add_argument(
+        "--sigma-3d",
+        type=float,
+        default=None,
+        help="3D canonical per-joint noise, key-bone units " "(default: as measured, --stage3)",
+    )
+    parser.add_argument(
+        "--rot-3d-deg",
+        type=float,
+        default=None,
+        help="3D canonical rotation error per axis, degrees " "(default: as measured, --stage3)",
+    )
+    parser.add_argument(
+        "--conversion-frames",
+        type=int,
+        default=None,
+        help="frames of single-image fits " "(conversion protocol; default 10, quick 3)",
+    )
+    parser.add_argument(
+        "--no-smoothing",
+        action="store_true",
+        help="score the raw fits (ManoFitConfig(smoothing=False)); default: as "
+        "published, smoothed",
+    )
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch threads (default 1, as the node)"
+    )
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -82,9 +111,9 @@ class Record:
     wall_s: float
     cpu_s: float
     hands_seen: int
-    epe: list[float] = field(default_factory=list)      # metres, per fitted hand
+    epe: list[float] = field(default_factory=list)  # metres, per fitted hand
     root: list[float] = field(default_factory=list)
-    epe_sa: list[float] = field(default_factory=list)   # after the best scale about the camera
+    epe_sa: list[float] = field(default_factory=list)  # after the best scale about the camera
     predicted_epe: list[float] = field(default_factory=list)  # hands not seen, from the prediction
     states: list[str] = field(default_factory=list)
 
@@ -99,8 +128,9 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
         for n, f in enumerate(frames):
             t0, c0 = time.perf_counter(), time.process_time()
             res = tracker.update(f.observations, intr, f.stamp_ns)
-            rec = Record(s, n, time.perf_counter() - t0, time.process_time() - c0,
-                         len(f.observations))
+            rec = Record(
+                s, n, time.perf_counter() - t0, time.process_time() - c0, len(f.observations)
+            )
             for r in res:
                 rec.states.append(r.state)
                 if r.ok and r.state == "predicted":
@@ -141,15 +171,20 @@ def summarise(recs: list[Record]) -> dict:
         return 100.0 * float(f(a)) if len(a) else float("nan")
 
     return {
-        "frames": len(recs), "excluded_from_timing": 0,
+        "frames": len(recs),
+        "excluded_from_timing": 0,
         "ms_per_frame": 1e3 * float(wall.mean()),
         "ms_per_frame_median": 1e3 * float(np.median(wall)),
         "ms_per_frame_p95": 1e3 * float(np.percentile(wall, 95)),
         "cpu_ms_per_frame": 1e3 * float(cpu.mean()),
-        "epe_cm": cm(epe, np.mean), "epe_cm_median": cm(epe, np.median),
-        "root_cm": cm(root, np.mean), "root_cm_median": cm(root, np.median),
+        "epe_cm": cm(epe, np.mean),
+        "epe_cm_median": cm(epe, np.median),
+        "root_cm": cm(root, np.mean),
+        "root_cm_median": cm(root, np.median),
         "epe_scale_aligned_cm": cm(epe_sa, np.mean),
-        "hands_observed": seen, "hands_fitted": fitted, "hands_failed_or_lost": seen - fitted,
+        "hands_observed": seen,
+        "hands_fitted": fitted,
+        "hands_failed_or_lost": seen - fitted,
         "hands_predicted": sum(len(r.predicted_epe) for r in recs),
         "predicted_epe_cm": cm(np.array([e for r in recs for e in r.predicted_epe]), np.mean),
         "reinitialised": int(sum(s == "new" for s in states)),
@@ -176,10 +211,12 @@ def conversion(solver: str, frames, model, intr) -> dict:
     res = fit_unsupervised(obs, intr, model, ManoFitConfig(solver=solver))
     dt = time.perf_counter() - t0
     conv = [_conversion_epe(r.joints, g) for r, g in zip(res, gts) if r.ok]
-    return {"conversion_epe_cm": 100 * float(np.mean(conv)) if conv else float("nan"),
-            "conversion_ms_per_hand": 1e3 * dt / max(len(obs), 1), "conversion_hands": len(obs),
-            "conversion_ok": len(conv)}
-
+    return {
+        "conversion_epe_cm": 100 * float(np.mean(conv)) if conv else float("nan"),
+        "conversion_ms_per_hand": 1e3 * dt / max(len(obs), 1),
+        "conversion_hands": len(obs),
+        "conversion_ok": len(conv),
+    }
 
 
 def run(args) -> int:
@@ -190,11 +227,15 @@ def run(args) -> int:
     from ..core.manofit import ManoFitConfig
     from ..core.manofit.adam import converged_config
     from ..core.manofit.synthetic import (
-        STAGE3_ERROR, RealisticNoise, model_with_shape, realistic_sequence,
+        STAGE3_ERROR,
+        RealisticNoise,
+        model_with_shape,
+        realistic_sequence,
     )
     from ..core.types import CameraIntrinsics
 
     levels = tuple(args.sigma_px) if args.sigma_px else ((HEADLINE_PX,) if args.quick else LEVELS)
+
     def pick(value, quick, full):
         return (quick if args.quick else full) if value is None else value
 
@@ -205,8 +246,11 @@ def run(args) -> int:
     for name, v in (("--frames", n_frames), ("--sequences", n_seq), ("--threads", args.threads)):
         if v < 1:
             raise InputError(f"{name} must be >= 1, got {v}")
-    for name, v in (("--adam-frames", a_frames), ("--adam-sequences", args.adam_sequences),
-                    ("--conversion-frames", n_conv)):
+    for name, v in (
+        ("--adam-frames", a_frames),
+        ("--adam-sequences", args.adam_sequences),
+        ("--conversion-frames", n_conv),
+    ):
         if v < 0:
             raise InputError(f"{name} must be >= 0, got {v}")
     a_frames = min(a_frames, n_frames)
@@ -225,23 +269,35 @@ def run(args) -> int:
     intr = CameraIntrinsics.estimate(640, 480, hfov_deg=70.0)
     t_start = time.perf_counter()
     out: dict = {
-        "image": "640x480, hfov 70 deg", "torch_threads": args.threads, "levels_px": list(levels),
-        "sequences": n_seq, "frames_per_sequence": n_frames, "adam_sequences": a_seq,
-        "adam_frames_per_sequence": a_frames, "stage3_error_of": stage3, "sigma_3d": sigma_3d,
+        "image": "640x480, hfov 70 deg",
+        "torch_threads": args.threads,
+        "levels_px": list(levels),
+        "sequences": n_seq,
+        "frames_per_sequence": n_frames,
+        "adam_sequences": a_seq,
+        "adam_frames_per_sequence": a_frames,
+        "stage3_error_of": stage3,
+        "sigma_3d": sigma_3d,
         "rot_3d_deg": rot_deg,
-        "noise": {k: v for k, v in vars(base).items()
-                  if k not in ("sigma_px", "sigma_3d", "rot_deg")},
+        "noise": {
+            k: v for k, v in vars(base).items() if k not in ("sigma_px", "sigma_3d", "rot_deg")
+        },
         "levels": {},
     }
     base_cfg = ManoFitConfig(smoothing=False) if args.no_smoothing else ManoFitConfig()
-    configs = {"fast": base_cfg, "fast_true_shape": base_cfg,
-               "adam_public": replace(base_cfg, solver="adam", reinit_rms_px=float("inf")),
-               "adam_converged": converged_config(base_cfg)}
+    configs = {
+        "fast": base_cfg,
+        "fast_true_shape": base_cfg,
+        "adam_public": replace(base_cfg, solver="adam", reinit_rms_px=float("inf")),
+        "adam_converged": converged_config(base_cfg),
+    }
     out["smoothing"] = bool(base_cfg.smoothing)
     for level in levels:
         noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
-        seqs = [realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise)
-                for s in range(n_seq)]
+        seqs = [
+            realistic_sequence(model, n_frames, intr, seed=args.seed + s, noise=noise)
+            for s in range(n_seq)
+        ]
         shaped = {}
 
         def true_model(s: int):
@@ -270,28 +326,34 @@ def run(args) -> int:
         out["levels"][f"{level:g}"] = lv
     head = out["levels"].get(f"{HEADLINE_PX:g}") or out["levels"][f"{levels[0]:g}"]
     out["headline_px"] = HEADLINE_PX if f"{HEADLINE_PX:g}" in out["levels"] else levels[0]
-    out.update({
-        "fast_ms_per_frame": head["fast"]["ms_per_frame"],
-        "fast_cpu_ms_per_frame": head["fast"]["cpu_ms_per_frame"],
-        "fast_epe_cm": head["fast"]["epe_cm"], "fast_root_cm": head["fast"]["root_cm"],
-        "fast_hand_fits_per_s": head["fast"]["hand_fits_per_s"],
-        "fast_true_shape_epe_cm": head["fast_true_shape"]["epe_cm"],
-        "fast_true_shape_ratio": head["true_shape_ratio"],
-    })
+    out.update(
+        {
+            "fast_ms_per_frame": head["fast"]["ms_per_frame"],
+            "fast_cpu_ms_per_frame": head["fast"]["cpu_ms_per_frame"],
+            "fast_epe_cm": head["fast"]["epe_cm"],
+            "fast_root_cm": head["fast"]["root_cm"],
+            "fast_hand_fits_per_s": head["fast"]["hand_fits_per_s"],
+            "fast_true_shape_epe_cm": head["fast_true_shape"]["epe_cm"],
+            "fast_true_shape_ratio": head["true_shape_ratio"],
+        }
+    )
     if "adam_converged" in head:
-        out.update({
-            "adam_converged_ms_per_frame": head["adam_converged"]["ms_per_frame"],
-            "adam_converged_epe_cm": head["adam_converged"]["epe_cm"],
-            "adam_converged_root_cm": head["adam_converged"]["root_cm"],
-            "adam_public_ms_per_frame": head["adam_public"]["ms_per_frame"],
-            "adam_public_epe_cm": head["adam_public"]["epe_cm"],
-            "fast_epe_cm_on_adam_frames": head["fast_on_adam_frames"]["epe_cm"],
-            "speedup_vs_converged": head["speedup_vs_converged"],
-        })
+        out.update(
+            {
+                "adam_converged_ms_per_frame": head["adam_converged"]["ms_per_frame"],
+                "adam_converged_epe_cm": head["adam_converged"]["epe_cm"],
+                "adam_converged_root_cm": head["adam_converged"]["root_cm"],
+                "adam_public_ms_per_frame": head["adam_public"]["ms_per_frame"],
+                "adam_public_epe_cm": head["adam_public"]["epe_cm"],
+                "fast_epe_cm_on_adam_frames": head["fast_on_adam_frames"]["epe_cm"],
+                "speedup_vs_converged": head["speedup_vs_converged"],
+            }
+        )
     if n_conv > 0:
         noise = RealisticNoise(sigma_px=out["headline_px"], sigma_3d=sigma_3d, rot_deg=rot_deg)
-        frames = realistic_sequence(model, n_conv, intr, seed=args.seed + 100, noise=noise,
-                                    amplitude=1.5)
+        frames = realistic_sequence(
+            model, n_conv, intr, seed=args.seed + 100, noise=noise, amplitude=1.5
+        )
         for solver in ("fast", "adam"):
             for k, v in conversion(solver, frames, model, intr).items():
                 out[f"{solver}_{k}"] = v
@@ -318,30 +380,51 @@ def _default_stage3_source() -> str:
 def _targets(out: dict) -> dict:
     t = {
         f"fast EPE <= 1.5 cm at {out['headline_px']:g} px": bool(out["fast_epe_cm"] <= 1.5),
-        "fast EPE within 1.2x of the fit given the true shape":
-            bool(out["fast_true_shape_ratio"] <= 1.2),
+        "fast EPE within 1.2x of the fit given the true shape": bool(
+            out["fast_true_shape_ratio"] <= 1.2
+        ),
         ">= 500 hand-fits/s": bool(out["fast_hand_fits_per_s"] >= 500),
     }
     if "adam_converged_epe_cm" in out:
         t["fast EPE no worse than converged adam (same frames)"] = bool(
-            out["fast_epe_cm_on_adam_frames"] <= out["adam_converged_epe_cm"])
+            out["fast_epe_cm_on_adam_frames"] <= out["adam_converged_epe_cm"]
+        )
         t[">= 200x faster than converged adam"] = bool(out["speedup_vs_converged"] >= 200)
     return t
 
 
 def _print(out: dict) -> None:
-    print(f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per "
-          f"sequence (fitted as shape 0), 3D input error of stage 3's {out['stage3_error_of']} "
-          f"source (sigma "
-          f"{out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg); "
-          f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, "
-          f"adam: {out['adam_sequences']} x "
-          f"{out['adam_frames_per_sequence']} frames; every frame timed (none excluded)")
-    cols = ("ms/frame", "CPU ms", "EPE cm", "med cm", "root cm", "s-al. cm", "fits/s", "failed",
-            "re-init")
-    keys = ("ms_per_frame", "cpu_ms_per_frame", "epe_cm", "epe_cm_median", "root_cm",
-            "epe_scale_aligned_cm",
-            "hand_fits_per_s", "hands_failed_or_lost", "reinitialised")
+    print(
+        f"ManoFit benchmark: realistic two-hand sequences ({out['image']}), shapes drawn per "
+        f"sequence (fitted as shape 0), 3D input error of stage 3's {out['stage3_error_of']} "
+        f"source (sigma "
+        f"{out['sigma_3d']:g} key bones + {out['rot_3d_deg']:g} deg); "
+        f"fast: {out['sequences']} x {out['frames_per_sequence']} frames, "
+        f"adam: {out['adam_sequences']} x "
+        f"{out['adam_frames_per_sequence']} frames; every frame timed (none excluded)"
+    )
+    cols = (
+        "ms/frame",
+        "CPU ms",
+        "EPE cm",
+        "med cm",
+        "root cm",
+        "s-al. cm",
+        "fits/s",
+        "failed",
+        "re-init",
+    )
+    keys = (
+        "ms_per_frame",
+        "cpu_ms_per_frame",
+        "epe_cm",
+        "epe_cm_median",
+        "root_cm",
+        "epe_scale_aligned_cm",
+        "hand_fits_per_s",
+        "hands_failed_or_lost",
+        "reinitialised",
+    )
     for level, lv in out["levels"].items():
         print(f"\n2D noise {level} px")
         print(f"  {'':24s}" + "".join(f"{c:>10s}" for c in cols))
@@ -352,15 +435,19 @@ def _print(out: dict) -> None:
             cells = [f"{v:10.2f}" if isinstance(v, float) else f"{v:10d}" for v in vals]
             print(f"  {mode:24s}" + "".join(cells))
         if "speedup_vs_converged" in lv:
-            print(f"  fast vs converged adam (same frames): {lv['speedup_vs_converged']:.0f}x "
-                  f"wall, {lv['speedup_vs_converged_cpu']:.0f}x CPU; "
-                  f"vs public schedule {lv['speedup_vs_public']:.0f}x")
+            print(
+                f"  fast vs converged adam (same frames): {lv['speedup_vs_converged']:.0f}x "
+                f"wall, {lv['speedup_vs_converged_cpu']:.0f}x CPU; "
+                f"vs public schedule {lv['speedup_vs_public']:.0f}x"
+            )
         print(f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x")
     if "fast_conversion_epe_cm" in out:
-        print(f"\nconversion protocol (single frames, key bone scaled, root aligned): fast "
-              f"{out['fast_conversion_epe_cm']:.2f} cm, "
-              f"adam {out['adam_conversion_epe_cm']:.2f} cm "
-              f"({out['fast_conversion_hands']} hands)")
+        print(
+            f"\nconversion protocol (single frames, key bone scaled, root aligned): fast "
+            f"{out['fast_conversion_epe_cm']:.2f} cm, "
+            f"adam {out['adam_conversion_epe_cm']:.2f} cm "
+            f"({out['fast_conversion_hands']} hands)"
+        )
     load = out.get("load_average_1min", float("nan"))
     print(f"\nwall {out['wall_s']:.0f} s, load average {load:.1f}")
     for k, v in out["targets"].items():

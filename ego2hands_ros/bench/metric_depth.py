@@ -34,23 +34,27 @@ SOURCES = ("mediapipe", "network", "none", "gt")
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--data", required=True, help="folder with annotations.json (hands[] with "
-                        "file_name, width, height, side, K, joints_3d_m) and the images")
+    parser.add_argument(
+        "--data",
+        required=True,
+        help="folder with annotations.json (hands[] with "
+        "file_name, width, height, side, K, joints_3d_m) and the images",
+    )
     parser.add_argument("--every", type=int, default=1, help="use every N-th hand (default 1)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 @dataclass
 class _Hand:
-    gt: np.ndarray          # (21, 3) m
+    gt: np.ndarray  # (21, 3) m
     K: np.ndarray
-    size: tuple[int, int]   # width, height
-    side: object            # HandSide MediaPipe gave
-    gt_side: object         # HandSide of the annotation
-    keypoints: np.ndarray   # (21, 2) MediaPipe
+    size: tuple[int, int]  # width, height
+    side: object  # HandSide MediaPipe gave
+    gt_side: object  # HandSide of the annotation
+    keypoints: np.ndarray  # (21, 2) MediaPipe
     confidence: np.ndarray  # (21,)
-    world: np.ndarray       # (21, 3) MediaPipe world landmarks (m)
-    network: np.ndarray     # (21, 3) stage-3 canonical
+    world: np.ndarray  # (21, 3) MediaPipe world landmarks (m)
+    network: np.ndarray  # (21, 3) stage-3 canonical
 
 
 def _bones(j: np.ndarray) -> np.ndarray:
@@ -71,7 +75,7 @@ def _skeleton_model(base, bones: np.ndarray):
 
     rest = base.rest_joints_np()
     out = rest.copy()
-    for k in range(1, 21):   # parents come first in the 21 order
+    for k in range(1, 21):  # parents come first in the 21 order
         d = rest[k] - rest[PARENTS[k]]
         out[k] = out[PARENTS[k]] + d / np.linalg.norm(d) * bones[k - 1]
     t = lambda a: a.detach().cpu().double().numpy()  # noqa: E731
@@ -102,14 +106,26 @@ def collect(data: str, every: int = 1) -> tuple[list[_Hand], int]:
             found = mp.detect(np.ascontiguousarray(img[..., ::-1]))
             if not found:
                 continue
-            h = min(found, key=lambda f: float(np.linalg.norm(f.keypoints - inst.keypoints,
-                                                              axis=1).mean()))
+            h = min(
+                found,
+                key=lambda f: float(np.linalg.norm(f.keypoints - inst.keypoints, axis=1).mean()),
+            )
             intr = CameraIntrinsics.from_K(inst.K, inst.width, inst.height)
             conf = np.full(21, h.score)
             net = predict_canonical(est, [HandPose2D(h.side, h.keypoints, conf)], intr)[0].joints
-            out.append(_Hand(inst.joints_gt, inst.K, (inst.width, inst.height), h.side,
-                             HandSide.parse(inst.side), h.keypoints, conf, h.world,
-                             np.asarray(net, float)))
+            out.append(
+                _Hand(
+                    inst.joints_gt,
+                    inst.K,
+                    (inst.width, inst.height),
+                    h.side,
+                    HandSide.parse(inst.side),
+                    h.keypoints,
+                    conf,
+                    h.world,
+                    np.asarray(net, float),
+                )
+            )
     return out, len(insts)
 
 
@@ -126,8 +142,12 @@ def _row(hands: list[_Hand], source: str, oracle: str) -> dict:
     rel, cs, root, rad = [], [], [], []
     for h in hands:
         intr = CameraIntrinsics.from_K(h.K, *h.size)
-        can = {"mediapipe": _canonical(h.world), "network": h.network, "none": None,
-               "gt": _canonical(h.gt)}[source]
+        can = {
+            "mediapipe": _canonical(h.world),
+            "network": h.network,
+            "none": None,
+            "gt": _canonical(h.gt),
+        }[source]
         kp, side, c, model = h.keypoints, h.side, cfg, base
         if oracle.startswith("2D"):
             kp, side = intr.project(h.gt), h.gt_side
@@ -144,13 +164,23 @@ def _row(hands: list[_Hand], source: str, oracle: str) -> dict:
         root.append(np.linalg.norm(j[9] - g[9]))
         rad.append(np.linalg.norm(j[9]) - np.linalg.norm(g[9]))
     mm = lambda v, f=np.mean: round(1e3 * float(f(v)), 1) if v else None  # noqa: E731
-    return {"input": source, "oracle": oracle or "-", "fitted": len(cs), "rel_mpjpe_mm": mm(rel),
-            "cs_mpjpe_mm": mm(cs), "cs_mpjpe_median_mm": mm(cs, np.median), "root_mm": mm(root),
-            "radial_bias_mm": mm(rad)}
+    return {
+        "input": source,
+        "oracle": oracle or "-",
+        "fitted": len(cs),
+        "rel_mpjpe_mm": mm(rel),
+        "cs_mpjpe_mm": mm(cs),
+        "cs_mpjpe_median_mm": mm(cs, np.median),
+        "root_mm": mm(root),
+        "radial_bias_mm": mm(rad),
+    }
 
 
-ROWS = [(s, "") for s in SOURCES] + [(s, o) for o in ("size", "skeleton") for s in SOURCES] + \
-    [(s, o) for o in ("2D", "2D + skeleton") for s in ("mediapipe", "gt")]
+ROWS = (
+    [(s, "") for s in SOURCES]
+    + [(s, o) for o in ("size", "skeleton") for s in SOURCES]
+    + [(s, o) for o in ("2D", "2D + skeleton") for s in ("mediapipe", "gt")]
+)
 
 
 def run(args) -> int:
@@ -158,21 +188,32 @@ def run(args) -> int:
 
     torch.set_num_threads(1)
     hands, tried = collect(args.data, args.every)
-    mp_rel = [np.linalg.norm((h.world - h.world[9]) - (h.gt - h.gt[9]), axis=1).mean()
-              for h in hands]
+    mp_rel = [
+        np.linalg.norm((h.world - h.world[9]) - (h.gt - h.gt[9]), axis=1).mean() for h in hands
+    ]
     mp_mm = round(1e3 * float(np.mean(mp_rel)), 1) if mp_rel else None
-    out = {"data": args.data, "hands": tried, "found": len(hands),
-           "mediapipe_world_rel_mpjpe_mm": mp_mm,
-           "rows": [_row(hands, s, o) for s, o in ROWS]}
+    out = {
+        "data": args.data,
+        "hands": tried,
+        "found": len(hands),
+        "mediapipe_world_rel_mpjpe_mm": mp_mm,
+        "rows": [_row(hands, s, o) for s, o in ROWS],
+    }
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{out['found']} of {tried} hands found by MediaPipe; its world landmarks alone: "
-          f"root-relative MPJPE {out['mediapipe_world_rel_mpjpe_mm']} mm")
-    print("| 3D input | oracle | root-relative MPJPE | cs MPJPE mean / median | root | "
-          "radial bias |")
+    print(
+        f"{out['found']} of {tried} hands found by MediaPipe; its world landmarks alone: "
+        f"root-relative MPJPE {out['mediapipe_world_rel_mpjpe_mm']} mm"
+    )
+    print(
+        "| 3D input | oracle | root-relative MPJPE | cs MPJPE mean / median | root | "
+        "radial bias |"
+    )
     print("|---|---|---|---|---|---|")
     for r in out["rows"]:
-        print(f"| {r['input']} | {r['oracle']} | {r['rel_mpjpe_mm']} | {r['cs_mpjpe_mm']} / "
-              f"{r['cs_mpjpe_median_mm']} | {r['root_mm']} | {r['radial_bias_mm']} |")
+        print(
+            f"| {r['input']} | {r['oracle']} | {r['rel_mpjpe_mm']} | {r['cs_mpjpe_mm']} / "
+            f"{r['cs_mpjpe_median_mm']} | {r['root_mm']} | {r['radial_bias_mm']} |"
+        )
     return 0

@@ -58,7 +58,9 @@ class PipelineBenchConfig:
     """Defaults of one run."""
 
     rate_hz: float = 30.0
-    saturate_rate_hz: float = 60.0  # publisher rate above capacity (throughput run; not with --quick)
+    saturate_rate_hz: float = (
+        60.0  # publisher rate above capacity (throughput run; not with --quick)
+    )
     measure_s: float = 20.0
     quick_measure_s: float = 10.0
     warmup_s: float = 2.0  # frames published (and not measured) after the first track arrived
@@ -93,7 +95,9 @@ class ModeResult:
     latency_max_ms: "float | None" = None
     hands_per_frame: "float | None" = None  # tracked hands (new/tracking) per received HandTracks
     startup_s: "float | None" = None
-    stages: dict[str, dict[str, float]] = field(default_factory=dict)  # node -> process_ms_p50, dropped_stale, ...
+    stages: dict[str, dict[str, float]] = field(
+        default_factory=dict
+    )  # node -> process_ms_p50, dropped_stale, ...
     error: "str | None" = None
 
 
@@ -126,11 +130,23 @@ def default_input(tmp: Path) -> "tuple[Path | None, str]":
         from ..bags.video import PackOptions, pack_video
 
         out = tmp / "holoassist_bag"
-        pack_video(clip, out, PackOptions(fps=30.0, width=REAL_SIZE[0], height=REAL_SIZE[1],
-                                          hfov_deg=REAL_HFOV_DEG, start_time_s=1_700_000_000.0),
-                   overwrite=True, progress=False)
-        return out, (f"real egocentric two-hand video (HoloAssist {REAL_CLIP}, "
-                     "packed to a temporary bag)")
+        pack_video(
+            clip,
+            out,
+            PackOptions(
+                fps=30.0,
+                width=REAL_SIZE[0],
+                height=REAL_SIZE[1],
+                hfov_deg=REAL_HFOV_DEG,
+                start_time_s=1_700_000_000.0,
+            ),
+            overwrite=True,
+            progress=False,
+        )
+        return out, (
+            f"real egocentric two-hand video (HoloAssist {REAL_CLIP}, "
+            "packed to a temporary bag)"
+        )
     if sample_bag_path().is_dir():
         return sample_bag_path(), "synthetic renders (bags/sample): not a two-hand camera load"
     return None, ""
@@ -154,8 +170,12 @@ def _resize(frames: list, K, size: "tuple[int, int] | None"):
     return frames, CameraIntrinsics.from_K(k, size[0], size[1])
 
 
-def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
-                size: "tuple[int, int] | None" = None, loop: str = "pingpong"):
+def load_frames(
+    bag: "str | Path | None",
+    max_frames: int = DEFAULTS.max_frames,
+    size: "tuple[int, int] | None" = None,
+    loop: str = "pingpong",
+):
     """Frames (list of (H, W, 3) uint8 RGB, in playing order), CameraIntrinsics and a description.
 
     ``bag``: its camera images (Image or CompressedImage; error if unreadable), else the
@@ -171,19 +191,29 @@ def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
 
         path = Path(bag)
         if not path.exists():
-            raise InputError(f"bag {path} does not exist "
-                             "(give an MCAP bag folder or file with --bag)")
+            raise InputError(
+                f"bag {path} does not exist " "(give an MCAP bag folder or file with --bag)"
+            )
         reader = BagReader(path)
-        images = {t: i for t, i in reader.topics.items()
-                  if i.msgtype in ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")}
-        img_topic = (next((t for t in images if t.endswith("image_raw")), None)
-                     or next((t for t in images if t.endswith("image_raw/compressed")), None)
-                     or next(iter(images), None))
+        images = {
+            t: i
+            for t, i in reader.topics.items()
+            if i.msgtype in ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+        }
+        img_topic = (
+            next((t for t in images if t.endswith("image_raw")), None)
+            or next((t for t in images if t.endswith("image_raw/compressed")), None)
+            or next(iter(images), None)
+        )
         if img_topic is None:
-            raise BagError(f"bag {path} has no sensor_msgs/Image or CompressedImage topic "
-                           f"(topics: {', '.join(reader.topics)})")
-        info_topic = next((t for t, i in reader.topics.items()
-                           if i.msgtype == "sensor_msgs/msg/CameraInfo"), None)
+            raise BagError(
+                f"bag {path} has no sensor_msgs/Image or CompressedImage topic "
+                f"(topics: {', '.join(reader.topics)})"
+            )
+        info_topic = next(
+            (t for t, i in reader.topics.items() if i.msgtype == "sensor_msgs/msg/CameraInfo"),
+            None,
+        )
         frames, K = [], None
         for raw, msg in reader.decoded([img_topic] + ([info_topic] if info_topic else [])):
             if raw.topic == info_topic:
@@ -207,8 +237,9 @@ def load_frames(bag: "str | Path | None", max_frames: int = DEFAULTS.max_frames,
     else:
         jpg = fallback_image_path()
         if not jpg.is_file():
-            raise InputError(f"no input: no real or sample bag and no {jpg}; "
-                             "pass a two-hand bag with --bag")
+            raise InputError(
+                f"no input: no real or sample bag and no {jpg}; " "pass a two-hand bag with --bag"
+            )
         import cv2
 
         bgr = cv2.imread(str(jpg))
@@ -262,8 +293,12 @@ class _Bench:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node("ego2hands_bench_pipeline", context=self.context)
-        reliable = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-        self.img_pub = self.node.create_publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
+        reliable = QoSProfile(
+            depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+        )
+        self.img_pub = self.node.create_publisher(
+            Image, "/camera/image_raw", qos_profile_sensor_data
+        )
         self.info_pub = self.node.create_publisher(CameraInfo, "/camera/camera_info", reliable)
         self.node.create_subscription(HandTracks, "/hands/tracks", self._on_tracks, reliable)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
@@ -297,7 +332,9 @@ class _Bench:
         with self.lock:
             for st in msg.status:
                 if st.name.startswith("ego2hands/"):
-                    self.diag[st.name.rsplit("/", 1)[1]] = {kv.key: kv.value for kv in st.values}  # node name
+                    self.diag[st.name.rsplit("/", 1)[1]] = {
+                        kv.key: kv.value for kv in st.values
+                    }  # node name
 
     def publish(self, i: int) -> int:
         stamp = time.time_ns()
@@ -305,8 +342,17 @@ class _Bench:
         fr = self.frames[i % len(self.frames)]
         h, w = fr.shape[:2]
         self.info_pub.publish(self.msgconv.camera_info_msg(self.f, self.K, hdr))
-        self.img_pub.publish(self._Image(header=hdr, height=h, width=w, encoding="rgb8", is_bigendian=0,
-                                         step=w * 3, data=self.payloads[i % len(self.payloads)]))
+        self.img_pub.publish(
+            self._Image(
+                header=hdr,
+                height=h,
+                width=w,
+                encoding="rgb8",
+                is_bigendian=0,
+                step=w * 3,
+                data=self.payloads[i % len(self.payloads)],
+            )
+        )
         return stamp
 
     def reset(self) -> None:
@@ -330,7 +376,14 @@ def _stage_snapshot(diag: dict[str, dict[str, str]]) -> dict[str, dict[str, floa
     out = {}
     for node, values in diag.items():
         d = {}
-        for k in ("process_ms_p50", "latency_ms_p50", "rate_hz", "received", "published", "dropped_stale"):
+        for k in (
+            "process_ms_p50",
+            "latency_ms_p50",
+            "rate_hz",
+            "received",
+            "published",
+            "dropped_stale",
+        ):
             if k in values:
                 try:
                     d[k] = float(values[k])
@@ -340,8 +393,15 @@ def _stage_snapshot(diag: dict[str, dict[str, str]]) -> dict[str, dict[str, floa
     return out
 
 
-def measure(bench: _Bench, mode: str, rate_hz: float, measure_s: float, alive, cfg: PipelineBenchConfig = DEFAULTS,
-            t_started: "float | None" = None) -> ModeResult:
+def measure(
+    bench: _Bench,
+    mode: str,
+    rate_hz: float,
+    measure_s: float,
+    alive,
+    cfg: PipelineBenchConfig = DEFAULTS,
+    t_started: "float | None" = None,
+) -> ModeResult:
     """Publish until the pipeline answers, warm up, then measure ``measure_s`` seconds at
     ``rate_hz``.
 
@@ -440,17 +500,32 @@ def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULT
     close = getattr(seg, "close", None)
     if callable(close):
         close()
-    return {"fps": n / dur, "frames": n, "ms_per_frame": float(np.mean(ms)) if ms else None,
-            "ms_p50": _pct(ms, 50), "ms_p95": _pct(ms, 95),
-            "hands_mean": float(np.mean(hands)) if hands else 0.0}
+    return {
+        "fps": n / dur,
+        "frames": n,
+        "ms_per_frame": float(np.mean(ms)) if ms else None,
+        "ms_p50": _pct(ms, 50),
+        "ms_p95": _pct(ms, 95),
+        "hands_mean": float(np.mean(hands)) if hands else 0.0,
+    }
 
 
-INPROCESS_STEPS = ("image_from_msg", "segmentation", "segmentation_msg", "pose2d", "poses2d_msg",
-                   "canonical3d", "canonical3d_msg", "manofit", "manofit_msgs")
+INPROCESS_STEPS = (
+    "image_from_msg",
+    "segmentation",
+    "segmentation_msg",
+    "pose2d",
+    "poses2d_msg",
+    "canonical3d",
+    "canonical3d_msg",
+    "manofit",
+    "manofit_msgs",
+)
 
 
-def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames,
-                    heatmaps: bool = False) -> dict:
+def bench_inprocess(
+    frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False
+) -> dict:
     """The four stages' code on ``n_frames`` frames in this process, one frame after the other,
     with the conversions each node makes (its input messages decoded, its output encoded) and no
     DDS.
@@ -507,29 +582,49 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames,
         mp_ms.append((time.perf_counter() - t0) * 1e3)
         t0, c0 = time.perf_counter(), time.process_time()
         hdr = msgconv.header(f, stamp, FRAME_ID)
-        img_msg = Image(header=hdr, height=h, width=w, encoding="rgb8", is_bigendian=0, step=w * 3,
-                        data=payloads[n % len(payloads)])
+        img_msg = Image(
+            header=hdr,
+            height=h,
+            width=w,
+            encoding="rgb8",
+            is_bigendian=0,
+            step=w * 3,
+            data=payloads[n % len(payloads)],
+        )
         img = timed("image_from_msg", lambda: msgconv.any_image_to_array(img_msg))
         dets = timed("segmentation", lambda: seg(img, stamp))
         seg_msg = timed("segmentation_msg", lambda: msgconv.segmentation_msg(f, hdr, dets, w, h))
         img2 = timed("image_from_msg", lambda: msgconv.any_image_to_array(img_msg))
-        dets2 = timed("segmentation_msg",
-                      lambda: msgconv.segmentation_from_msg(seg_msg, with_masks=False))
+        dets2 = timed(
+            "segmentation_msg", lambda: msgconv.segmentation_from_msg(seg_msg, with_masks=False)
+        )
         poses = timed("pose2d", lambda: pose(img2, dets2) if dets2 else [])
-        p_msg = timed("poses2d_msg",
-                      lambda: msgconv.poses2d_msg(f, hdr, poses, w, h, include_heatmaps=heatmaps))
-        p_can = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(
-            p_msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=can_maps))
+        p_msg = timed(
+            "poses2d_msg",
+            lambda: msgconv.poses2d_msg(f, hdr, poses, w, h, include_heatmaps=heatmaps),
+        )
+        p_can = timed(
+            "poses2d_msg",
+            lambda: msgconv.poses2d_from_msg(
+                p_msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=can_maps
+            ),
+        )
         p_fit = timed("poses2d_msg", lambda: msgconv.poses2d_from_msg(p_msg, with_heatmaps=False))
         hands3d = timed("canonical3d", lambda: predict_canonical(canon, p_can, K))
         c_msg = timed("canonical3d_msg", lambda: msgconv.canonical_msg(f, hdr, hands3d))
-        c_fit = timed("canonical3d_msg",
-                      lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)})
+        c_fit = timed(
+            "canonical3d_msg", lambda: {c.side: c for c in msgconv.canonical_from_msg(c_msg)}
+        )
         obs = [HandObservation.from_pose2d(p, c_fit.get(p.side)) for p in p_fit]
         res = timed("manofit", lambda: tracker.update(obs, K, stamp))
         tracks = timed("manofit_msgs", lambda: msgconv.tracks_msg(f, hdr, res))
-        timed("manofit_msgs", lambda: (msgconv.tf_message(f, tracks, ""),
-                                       hand_markers(hdr, [r for r in res if r.ok], None)))
+        timed(
+            "manofit_msgs",
+            lambda: (
+                msgconv.tf_message(f, tracks, ""),
+                hand_markers(hdr, [r for r in res if r.ok], None),
+            ),
+        )
         total.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
         hands.append(sum(r.ok and r.state in ("new", "tracking") for r in res))
@@ -539,13 +634,24 @@ def bench_inprocess(frames, K, n_frames: int = DEFAULTS.inprocess_frames,
         close = getattr(s, "close", None)
         if callable(close):
             close()
-    mp = {"frames": n_frames, "ms_per_frame": float(np.mean(mp_ms)), "ms_p50": _pct(mp_ms, 50),
-          "ms_p95": _pct(mp_ms, 95), "fps": 1e3 / float(np.mean(mp_ms)),
-          "hands_mean": float(np.mean(mp_hands))}
-    return {"frames": n_frames, "ms_per_frame": float(np.mean(total)), "ms_p50": _pct(total, 50),
-            "ms_p95": _pct(total, 95), "cpu_ms_per_frame": float(np.mean(cpu)),
-            "hands_per_frame": float(np.mean(hands)),
-            "steps_ms": {k: float(np.mean(v)) for k, v in steps.items()}, "mediapipe": mp}
+    mp = {
+        "frames": n_frames,
+        "ms_per_frame": float(np.mean(mp_ms)),
+        "ms_p50": _pct(mp_ms, 50),
+        "ms_p95": _pct(mp_ms, 95),
+        "fps": 1e3 / float(np.mean(mp_ms)),
+        "hands_mean": float(np.mean(mp_hands)),
+    }
+    return {
+        "frames": n_frames,
+        "ms_per_frame": float(np.mean(total)),
+        "ms_p50": _pct(total, 50),
+        "ms_p95": _pct(total, 95),
+        "cpu_ms_per_frame": float(np.mean(cpu)),
+        "hands_per_frame": float(np.mean(hands)),
+        "steps_ms": {k: float(np.mean(v)) for k, v in steps.items()},
+        "mediapipe": mp,
+    }
 
 
 # -------------------------------------------------------------------------------------- processes
@@ -557,8 +663,16 @@ def _tail(path: Path, n: int = 5) -> str:
     return " | ".join(lines[-n:])
 
 
-def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights: str, log_dir: Path,
-             cfg: PipelineBenchConfig = DEFAULTS, heatmaps: bool = False) -> ModeResult:
+def run_mode(
+    bench: _Bench,
+    mode: str,
+    rate_hz: float,
+    measure_s: float,
+    weights: str,
+    log_dir: Path,
+    cfg: PipelineBenchConfig = DEFAULTS,
+    heatmaps: bool = False,
+) -> ModeResult:
     """Start the pipeline ('processes' or 'composed'), measure, stop it (always)."""
     from ..launcher import PipelineOptions, ProcessPipeline
 
@@ -586,31 +700,70 @@ def run_mode(bench: _Bench, mode: str, rate_hz: float, measure_s: float, weights
 
 # -------------------------------------------------------------------------------------------- CLI
 def add_arguments(p) -> None:
-    p.add_argument("--bag", help="input bag (Image or CompressedImage; default: the real two-hand "
-                                 "HoloAssist bag, else one packed from ../shared/footage/holoassist, "
-                                 "else bags/sample)")
-    p.add_argument("--size",
-                   help="resize frames to WxH (default: 640x360 for the HoloAssist input, else as is)")
-    p.add_argument("--loop", choices=("pingpong", "repeat"), default="pingpong",
-                   help="how the frames loop: forwards then backwards (default), "
-                        "or from the start again")
-    p.add_argument("--inprocess-frames", type=int, default=DEFAULTS.inprocess_frames,
-                   help="frames of the in-process run and of MediaPipe alone beside it "
-                        "(0 = skip both)")
-    p.add_argument("--frames", type=int, default=DEFAULTS.max_frames, help="frames loaded into memory (looped)")
-    p.add_argument("--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate of the measured runs (Hz)")
-    p.add_argument("--saturate-rate", type=float, default=DEFAULTS.saturate_rate_hz,
-                   help="publish rate of the extra throughput run (above capacity; 0 = skip; skipped with --quick)")
+    p.add_argument(
+        "--bag",
+        help="input bag (Image or CompressedImage; default: the real two-hand "
+        "HoloAssist bag, else one packed from ../shared/footage/holoassist, "
+        "else bags/sample)",
+    )
+    p.add_argument(
+        "--size",
+        help="resize frames to WxH (default: 640x360 for the HoloAssist input, else as is)",
+    )
+    p.add_argument(
+        "--loop",
+        choices=("pingpong", "repeat"),
+        default="pingpong",
+        help="how the frames loop: forwards then backwards (default), " "or from the start again",
+    )
+    p.add_argument(
+        "--inprocess-frames",
+        type=int,
+        default=DEFAULTS.inprocess_frames,
+        help="frames of the in-process run and of MediaPipe alone beside it " "(0 = skip both)",
+    )
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=DEFAULTS.max_frames,
+        help="frames loaded into memory (looped)",
+    )
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=DEFAULTS.rate_hz,
+        help="publish rate of the measured runs (Hz)",
+    )
+    p.add_argument(
+        "--saturate-rate",
+        type=float,
+        default=DEFAULTS.saturate_rate_hz,
+        help="publish rate of the extra throughput run (above capacity; 0 = skip; skipped with "
+        "--quick)",
+    )
     p.add_argument("--seconds", type=float, default=None, help="measurement seconds per mode")
-    p.add_argument("--quick", action="store_true", help=f"{DEFAULTS.quick_measure_s:g} s per mode, no throughput run")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--no-composed", action="store_true", help="skip the composed (one-process) mode")
-    p.add_argument("--heatmaps", action="store_true",
-                   help="pose2d_node publishes its 21x56x56 heatmaps (publish_heatmaps), "
-                        "in process too")
-    p.add_argument("--no-mediapipe", action="store_true",
-                   help="skip MediaPipe alone and the in-process run")
-    p.add_argument("--log-dir", help="keep the nodes' logs here (default: a temporary folder, removed)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{DEFAULTS.quick_measure_s:g} s per mode, no throughput run",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of the table"
+    )
+    p.add_argument(
+        "--no-composed", action="store_true", help="skip the composed (one-process) mode"
+    )
+    p.add_argument(
+        "--heatmaps",
+        action="store_true",
+        help="pose2d_node publishes its 21x56x56 heatmaps (publish_heatmaps), " "in process too",
+    )
+    p.add_argument(
+        "--no-mediapipe", action="store_true", help="skip MediaPipe alone and the in-process run"
+    )
+    p.add_argument(
+        "--log-dir", help="keep the nodes' logs here (default: a temporary folder, removed)"
+    )
 
 
 def _fmt(v, spec: str = ".1f") -> str:
@@ -619,35 +772,61 @@ def _fmt(v, spec: str = ".1f") -> str:
 
 def print_table(res: dict) -> None:
     print(f"input:   {res['input']}")
-    print(f"weights: canonical3d {'RANDOM init (speed is the same)' if res['random_weights'] else res['weights']}")
+    print(
+        "weights: canonical3d "
+        f"{'RANDOM init (speed is the same)' if res['random_weights'] else res['weights']}"
+    )
     print(f"machine: {res['machine']}")
-    print(f"\n{'mode':<22} {'rate':>5} {'sent':>5} {'recv':>5} {'drops':>5} {'fps':>6} {'p50 ms':>7} {'p95 ms':>7} "
-          f"{'start s':>7} {'hands':>5}")
+    print(
+        f"\n{'mode':<22} {'rate':>5} {'sent':>5} {'recv':>5} {'drops':>5} {'fps':>6} "
+        f"{'p50 ms':>7} {'p95 ms':>7} "
+        f"{'start s':>7} {'hands':>5}"
+    )
     for r in res["modes"]:
         name = f"{r['mode']}"
-        print(f"{name:<22} {r['rate_hz']:>5g} {r['sent']:>5} {r['received']:>5} {r['drops']:>5} {_fmt(r['fps']):>6} "
-              f"{_fmt(r['latency_p50_ms']):>7} {_fmt(r['latency_p95_ms']):>7} {_fmt(r['startup_s']):>7} "
-              f"{_fmt(r['hands_per_frame'], '.2f'):>5}" + (f"  ERROR {r['error']}" if r.get("error") else ""))
+        print(
+            f"{name:<22} {r['rate_hz']:>5g} {r['sent']:>5} {r['received']:>5} {r['drops']:>5} "
+            f"{_fmt(r['fps']):>6} "
+            f"{_fmt(r['latency_p50_ms']):>7} {_fmt(r['latency_p95_ms']):>7} "
+            f"{_fmt(r['startup_s']):>7} "
+            f"{_fmt(r['hands_per_frame'], '.2f'):>5}"
+            + (f"  ERROR {r['error']}" if r.get("error") else "")
+        )
     mp = res.get("mediapipe")
     if mp:
-        print(f"{'mediapipe alone':<22} {'max':>5} {mp['frames']:>5} {'':>5} {'':>5} {mp['fps']:>6.1f} "
-              f"{_fmt(mp['ms_p50']):>7} {_fmt(mp['ms_p95']):>7}   (per-frame ms; {mp['hands_mean']:.2f} hands/frame)")
+        print(
+            f"{'mediapipe alone':<22} {'max':>5} {mp['frames']:>5} {'':>5} {'':>5} "
+            f"{mp['fps']:>6.1f} "
+            f"{_fmt(mp['ms_p50']):>7} {_fmt(mp['ms_p95']):>7}   (per-frame ms; "
+            f"{mp['hands_mean']:.2f} hands/frame)"
+        )
     print("\nper-stage process_ms_p50 / dropped_stale in the window (node diagnostics):")
     for r in res["modes"]:
-        parts = [f"{n.replace('_node', '')} {_fmt(d.get('process_ms_p50'))}/{int(d.get('dropped_stale', 0))}"
-                 for n, d in sorted(r["stages"].items())]
+        parts = [
+            f"{n.replace('_node', '')} "
+            f"{_fmt(d.get('process_ms_p50'))}/{int(d.get('dropped_stale', 0))}"
+            for n, d in sorted(r["stages"].items())
+        ]
         print(f"  {r['mode']:<20} " + ("  ".join(parts) or "-"))
     ip = res.get("inprocess")
     if ip:
-        print(f"\nin process, {ip['frames']} frames: {ip['ms_per_frame']:.1f} ms per frame (p50 {_fmt(ip['ms_p50'])}, "
-              f"p95 {_fmt(ip['ms_p95'])}; {ip['hands_per_frame']:.2f} hands/frame) vs MediaPipe alone "
-              f"{_fmt(res['mediapipe_ms_per_frame'])} ms: {_fmt(res['inprocess_ratio'], '.2f')}x")
+        print(
+            f"\nin process, {ip['frames']} frames: {ip['ms_per_frame']:.1f} ms per frame (p50 "
+            f"{_fmt(ip['ms_p50'])}, "
+            f"p95 {_fmt(ip['ms_p95'])}; {ip['hands_per_frame']:.2f} hands/frame) vs MediaPipe "
+            "alone "
+            f"{_fmt(res['mediapipe_ms_per_frame'])} ms: {_fmt(res['inprocess_ratio'], '.2f')}x"
+        )
         print("  " + "  ".join(f"{k} {v:.2f}" for k, v in ip["steps_ms"].items()))
     t = res["targets"]
-    print(f"\ndropped {_fmt(res['drop_fraction'] and 100 * res['drop_fraction'])} % (target <= "
-          f"{100 * t['drop_fraction']:g})  p50 {_fmt(res['latency_p50_ms'])} ms (target <= {t['latency_p50_ms']:g})  "
-          f"p95 {_fmt(res['latency_p95_ms'])} ms (target <= {t['latency_p95_ms']:g})  in-process / MediaPipe "
-          f"{_fmt(res['inprocess_ratio'], '.2f')} (target <= {t['inprocess_ratio']:g})")
+    print(
+        f"\ndropped {_fmt(res['drop_fraction'] and 100 * res['drop_fraction'])} % (target <= "
+        f"{100 * t['drop_fraction']:g})  p50 {_fmt(res['latency_p50_ms'])} ms (target <= "
+        f"{t['latency_p50_ms']:g})  "
+        f"p95 {_fmt(res['latency_p95_ms'])} ms (target <= {t['latency_p95_ms']:g})  in-process / "
+        "MediaPipe "
+        f"{_fmt(res['inprocess_ratio'], '.2f')} (target <= {t['inprocess_ratio']:g})"
+    )
 
 
 def _parse_size(text: "str | None") -> "tuple[int, int] | None":
@@ -703,7 +882,11 @@ def run(args) -> int:
         weights, random_w = canonical3d_weights(tmp)
         load0 = os.getloadavg()
         if not args.json:
-            print(f"input: {source}; measuring {measure_s:g} s per mode (load average {load0[0]:.2f})", flush=True)
+            print(
+                f"input: {source}; measuring {measure_s:g} s per mode (load average "
+                f"{load0[0]:.2f})",
+                flush=True,
+            )
         bench = _Bench(frames, K)
         plan = [("processes", args.rate)]
         if not args.no_composed:
@@ -713,16 +896,21 @@ def run(args) -> int:
         for mode, rate in plan:
             if not args.json:
                 print(f"running {mode} at {rate:g} Hz ...", flush=True)
-            modes.append(run_mode(bench, mode, rate, measure_s, weights, log_dir, cfg,
-                                  heatmaps=args.heatmaps))
+            modes.append(
+                run_mode(
+                    bench, mode, rate, measure_s, weights, log_dir, cfg, heatmaps=args.heatmaps
+                )
+            )
         bench.close()
         bench = None
         if not args.no_mediapipe:
             n_ip = args.inprocess_frames
             if n_ip > 0:
                 if not args.json:
-                    print(f"running the stages in process ({n_ip} frames) and MediaPipe alone ...",
-                          flush=True)
+                    print(
+                        f"running the stages in process ({n_ip} frames) and MediaPipe alone ...",
+                        flush=True,
+                    )
                 ip = bench_inprocess(frames, K, n_ip, heatmaps=args.heatmaps)
                 mp = ip.pop("mediapipe")
             else:
@@ -741,8 +929,12 @@ def run(args) -> int:
     best = max((m.fps or 0.0) for m in modes if m.mode == "processes")
     mp_ms = mp["ms_per_frame"] if mp else None
     res = {
-        "fps": main.fps, "latency_p50_ms": main.latency_p50_ms, "latency_p95_ms": main.latency_p95_ms,
-        "drops": main.drops, "sent": main.sent, "rate_hz": args.rate,
+        "fps": main.fps,
+        "latency_p50_ms": main.latency_p50_ms,
+        "latency_p95_ms": main.latency_p95_ms,
+        "drops": main.drops,
+        "sent": main.sent,
+        "rate_hz": args.rate,
         "drop_fraction": (main.drops / main.sent) if main.sent else None,
         "hands_per_frame": main.hands_per_frame,
         "inprocess_ms_per_frame": ip["ms_per_frame"] if ip else None,
@@ -756,17 +948,27 @@ def run(args) -> int:
         "mediapipe_fps": mp["fps"] if mp else None,
         "ratio_fps_mediapipe": (best / mp["fps"]) if mp and mp["fps"] else None,
         "stages_ms": {n: d.get("process_ms_p50") for n, d in main.stages.items()},
-        "heatmaps": bool(args.heatmaps), "input": source, "frames_loaded": len(frames),
+        "heatmaps": bool(args.heatmaps),
+        "input": source,
+        "frames_loaded": len(frames),
         "size": [K.width, K.height],
-        "weights": weights, "random_weights": random_w, "measure_s": measure_s,
-        "load_average": {"start": list(load0), "end": list(load1)}, "cpu_count": os.cpu_count(),
-        "machine": f"{os.cpu_count()} CPUs, load average 1/5/15 min {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f} at "
-                   f"start, {load1[0]:.2f} at end (shared machine: other jobs compete for the CPUs)",
-        "targets": {"drop_fraction": cfg.target_drop_fraction,
-                    "latency_p50_ms": cfg.target_latency_p50_ms,
-                    "latency_p95_ms": cfg.target_latency_p95_ms,
-                    "inprocess_ratio": cfg.target_inprocess_ratio},
-        "modes": [asdict(m) for m in modes], "mediapipe": mp, "inprocess": ip,
+        "weights": weights,
+        "random_weights": random_w,
+        "measure_s": measure_s,
+        "load_average": {"start": list(load0), "end": list(load1)},
+        "cpu_count": os.cpu_count(),
+        "machine": f"{os.cpu_count()} CPUs, load average 1/5/15 min "
+        f"{load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f} at "
+        f"start, {load1[0]:.2f} at end (shared machine: other jobs compete for the CPUs)",
+        "targets": {
+            "drop_fraction": cfg.target_drop_fraction,
+            "latency_p50_ms": cfg.target_latency_p50_ms,
+            "latency_p95_ms": cfg.target_latency_p95_ms,
+            "inprocess_ratio": cfg.target_inprocess_ratio,
+        },
+        "modes": [asdict(m) for m in modes],
+        "mediapipe": mp,
+        "inprocess": ip,
     }
     if args.json:
         print(json.dumps(res, indent=2))
@@ -774,8 +976,11 @@ def run(args) -> int:
         print_table(res)
     failed = [m for m in modes if m.error]
     if failed and not args.json:
-        print(f"error: {len(failed)} mode(s) failed" + ("" if args.log_dir else " (rerun with --log-dir to keep logs)"),
-              file=sys.stderr)
+        print(
+            f"error: {len(failed)} mode(s) failed"
+            + ("" if args.log_dir else " (rerun with --log-dir to keep logs)"),
+            file=sys.stderr,
+        )
     return 1 if failed else 0
 
 

@@ -1,10 +1,15 @@
 """``ego2hands bench transport``: cross-process latency and loss of the pipeline's big messages.
 
-For every case (payload x Fast DDS profile on/off x QoS) one publisher and one subscriber process are
-started (real rclpy, ``python -m ego2hands_ros.bench.transport pub|sub ...``). The publisher waits for
-the subscriber to match, lets discovery settle, sends a few warm-up frames and then ``--frames`` frames
-at ``--rate`` Hz. Each frame's header carries ``time.time_ns()`` as stamp and its sequence number as
-frame_id; the subscriber's latency is its receive wall time minus the stamp (same host, same clock; it
+For every case (payload x Fast DDS profile on/off x QoS) one publisher and one subscriber process
+are
+started (real rclpy, ``python -m ego2hands_ros.bench.transport pub|sub ...``). The publisher waits
+for
+the subscriber to match, lets discovery settle, sends a few warm-up frames and then ``--frames``
+frames
+at ``--rate`` Hz. Each frame's header carries ``time.time_ns()`` as stamp and its sequence number
+as
+frame_id; the subscriber's latency is its receive wall time minus the stamp (same host, same clock;
+it
 includes rclpy's conversion to Python objects, i.e. what a Python node sees). Loss counts measured
 frames that never arrived.
 
@@ -36,7 +41,10 @@ PAYLOADS = {
     "image_800x448": "sensor_msgs/Image 800x448 rgb8 (1.08 MB)",
     "heatmaps_2hands": "ego2hands_msgs/HandPoses2D, 2 hands x 21x56x56 float32 heatmaps (0.53 MB)",
 }
-QOS_NAMES = ("reliable", "sensor")  # reliable depth 10 / qos_profile_sensor_data (best effort, depth 5)
+QOS_NAMES = (
+    "reliable",
+    "sensor",
+)  # reliable depth 10 / qos_profile_sensor_data (best effort, depth 5)
 PROFILE_NAMES = {True: "profile", False: "noprofile"}
 
 
@@ -71,16 +79,21 @@ class CaseResult:
     max_ms: "float | None" = None
     send_rate_hz: "float | None" = None
     recv_rate_hz: "float | None" = None
-    publish_p50_ms: "float | None" = None  # time inside publish() (serialisation + synchronous send)
+    publish_p50_ms: "float | None" = (
+        None  # time inside publish() (serialisation + synchronous send)
+    )
     error: "str | None" = None
-    dds_errors: list[str] = field(default_factory=list)  # Fast DDS "Error" log lines of the children
+    dds_errors: list[str] = field(
+        default_factory=list
+    )  # Fast DDS "Error" log lines of the children
 
     @property
     def key(self) -> str:
         return f"{self.payload}_{PROFILE_NAMES[self.profile]}_{self.qos}"
 
 
-# ================================================================================== child processes
+# ================================================================================== child
+# processes
 def _build_message(payload: str, rng: np.random.Generator):
     from .. import msgconv
     from ..core.types import HandPose2D, HandSide
@@ -88,12 +101,20 @@ def _build_message(payload: str, rng: np.random.Generator):
     f = msgconv.RclpyFactory()
     hdr = msgconv.header(f, 0, "0")
     if payload.startswith("image_"):
-        w, h = (int(v) for v in payload[len("image_"):].split("x"))
+        w, h = (int(v) for v in payload[len("image_") :].split("x"))
         return msgconv.image_msg(f, rng.integers(0, 256, (h, w, 3), dtype=np.uint8), hdr, "rgb8")
     if payload == "heatmaps_2hands":
-        poses = [HandPose2D(side, rng.uniform(0, 640, (21, 2)), rng.uniform(0, 1, 21),
-                            rng.uniform(0, 1, (21, 56, 56)).astype(np.float32), rng.normal(size=(2, 3)), 0.9)
-                 for side in (HandSide.LEFT, HandSide.RIGHT)]
+        poses = [
+            HandPose2D(
+                side,
+                rng.uniform(0, 640, (21, 2)),
+                rng.uniform(0, 1, 21),
+                rng.uniform(0, 1, (21, 56, 56)).astype(np.float32),
+                rng.normal(size=(2, 3)),
+                0.9,
+            )
+            for side in (HandSide.LEFT, HandSide.RIGHT)
+        ]
         return msgconv.poses2d_msg(f, hdr, poses, 640, 480)
     raise InputError(f"unknown payload {payload!r}; choose from {', '.join(PAYLOADS)}")
 
@@ -168,8 +189,13 @@ def _child_pub(a: argparse.Namespace) -> int:
         while time.monotonic() < end and not stop:
             time.sleep(0.05)
         rate = (len(sent_at) - 1) / (sent_at[-1] - sent_at[0]) if len(sent_at) > 1 else None
-        _emit({"sent": len(sent_at), "send_rate_hz": rate,
-               "publish_p50_ms": float(np.median(publish_ms)) if publish_ms else None})
+        _emit(
+            {
+                "sent": len(sent_at),
+                "send_rate_hz": rate,
+                "publish_p50_ms": float(np.median(publish_ms)) if publish_ms else None,
+            }
+        )
         return 0
     finally:
         node.destroy_node()
@@ -202,16 +228,22 @@ def _child_sub(a: argparse.Namespace) -> int:
         print("READY", flush=True)
         while not stop and last not in lat_ns and len(lat_ns) < a.frames:
             rclpy.spin_once(node, timeout_sec=0.05)
-        # the last frame arrived (or we were told to stop): collect stragglers of a reliable stream briefly
+        # the last frame arrived (or we were told to stop): collect stragglers of a reliable stream
+        # briefly
         end = time.monotonic() + (0.2 if not stop else 0.0)
         while time.monotonic() < end and len(lat_ns) < a.frames:
             rclpy.spin_once(node, timeout_sec=0.02)
         lat = np.array(list(lat_ns.values()), np.float64) / 1e6
         rate = (len(recv_at) - 1) / (recv_at[-1] - recv_at[0]) if len(recv_at) > 1 else None
-        _emit({"received": len(lat_ns), "recv_rate_hz": rate,
-               "p50_ms": float(np.median(lat)) if lat.size else None,
-               "p95_ms": float(np.percentile(lat, 95)) if lat.size else None,
-               "max_ms": float(lat.max()) if lat.size else None})
+        _emit(
+            {
+                "received": len(lat_ns),
+                "recv_rate_hz": rate,
+                "p50_ms": float(np.median(lat)) if lat.size else None,
+                "p95_ms": float(np.percentile(lat, 95)) if lat.size else None,
+                "max_ms": float(lat.max()) if lat.size else None,
+            }
+        )
         return 0
     finally:
         node.destroy_node()
@@ -238,7 +270,7 @@ def _child_main(argv: Sequence[str]) -> int:
 def _result_line(out: str) -> dict:
     for line in reversed(out.splitlines()):
         if line.startswith("RESULT "):
-            return json.loads(line[len("RESULT "):])
+            return json.loads(line[len("RESULT ") :])
     return {}
 
 
@@ -256,27 +288,59 @@ def _stop_process(p: subprocess.Popen, grace_s: float = 3.0) -> tuple[str, str]:
         return p.communicate()
 
 
-def run_case(payload: str, profile: bool, qos: str, frames: int, rate_hz: float,
-             cfg: TransportBenchConfig = DEFAULTS, domain_id: "int | None" = None,
-             timeout_s: "float | None" = None) -> CaseResult:
+def run_case(
+    payload: str,
+    profile: bool,
+    qos: str,
+    frames: int,
+    rate_hz: float,
+    cfg: TransportBenchConfig = DEFAULTS,
+    domain_id: "int | None" = None,
+    timeout_s: "float | None" = None,
+) -> CaseResult:
     """Measure one case with a fresh publisher and subscriber process. Never raises for a failed case:
     the result then has ``error`` set (and loss 1.0 if nothing arrived)."""
     from ..transport import ros_env
 
     if payload not in PAYLOADS or qos not in QOS_NAMES:
-        raise InputError(f"unknown case {payload}/{qos}; payloads: {', '.join(PAYLOADS)}; QoS: {', '.join(QOS_NAMES)}")
+        raise InputError(
+            f"unknown case {payload}/{qos}; payloads: {', '.join(PAYLOADS)}; QoS: "
+            f"{', '.join(QOS_NAMES)}"
+        )
     if frames < 1 or rate_hz <= 0:
         raise InputError(f"need frames >= 1 and rate > 0, got frames={frames}, rate={rate_hz}")
     env = ros_env(use_profile=profile, domain_id=domain_id, force=True)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    topic = f"/ego2hands_bench/transport_{os.getpid()}_{payload}_{int(profile)}_{qos}_{time.monotonic_ns() % 10**6}"
-    common = ["--payload", payload, "--qos", qos, "--topic", topic, "--frames", str(frames),
-              "--warmup", str(cfg.warmup), "--rate", str(rate_hz), "--settle", str(cfg.settle_s),
-              "--linger", str(cfg.linger_s), "--match-timeout", str(cfg.match_timeout_s)]
+    stamp = time.monotonic_ns() % 10**6
+    topic = f"/ego2hands_bench/transport_{os.getpid()}_{payload}_{int(profile)}_{qos}_{stamp}"
+    common = [
+        "--payload",
+        payload,
+        "--qos",
+        qos,
+        "--topic",
+        topic,
+        "--frames",
+        str(frames),
+        "--warmup",
+        str(cfg.warmup),
+        "--rate",
+        str(rate_hz),
+        "--settle",
+        str(cfg.settle_s),
+        "--linger",
+        str(cfg.linger_s),
+        "--match-timeout",
+        str(cfg.match_timeout_s),
+    ]
     cmd = [sys.executable, "-m", "ego2hands_ros.bench.transport"]
     res = CaseResult(payload, profile, qos)
     send_s = (cfg.warmup + frames) / rate_hz
-    timeout_s = timeout_s if timeout_s is not None else cfg.match_timeout_s + cfg.settle_s + send_s + cfg.linger_s + 15
+    timeout_s = (
+        timeout_s
+        if timeout_s is not None
+        else cfg.match_timeout_s + cfg.settle_s + send_s + cfg.linger_s + 15
+    )
     procs: list[subprocess.Popen] = []
     try:
         kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -289,20 +353,26 @@ def run_case(payload: str, profile: bool, qos: str, frames: int, rate_hz: float,
         except subprocess.TimeoutExpired:
             pout, perr = _stop_process(pub)
             res.error = f"publisher did not finish within {timeout_s:.0f} s"
-        # the subscriber ends by itself once the last frame arrived; a lost last frame needs a nudge
+        # the subscriber ends by itself once the last frame arrived; a lost last frame needs a
+        # nudge
         try:
             sout, serr = sub.communicate(timeout=1.0)
         except subprocess.TimeoutExpired:
             sout, serr = _stop_process(sub)
         pr, sr = _result_line(pout), _result_line(sout)
         # Fast DDS logs to stdout
-        res.dds_errors = [ln for ln in (_ANSI.sub("", t).strip() for t in (pout + serr + sout + perr).splitlines())
-                          if " Error]" in ln]
+        res.dds_errors = [
+            ln
+            for ln in (_ANSI.sub("", t).strip() for t in (pout + serr + sout + perr).splitlines())
+            if " Error]" in ln
+        ]
         if "error" in pr:
             res.error = pr["error"]
         elif not pr or not sr:
             tail = (perr if not pr else serr).strip().splitlines()[-3:]
-            res.error = res.error or ("child failed: " + " | ".join(tail) if tail else "child gave no result")
+            res.error = res.error or (
+                "child failed: " + " | ".join(tail) if tail else "child gave no result"
+            )
         res.sent = int(pr.get("sent", 0))
         res.received = int(sr.get("received", 0))
         for k in ("send_rate_hz", "publish_p50_ms"):
@@ -318,7 +388,9 @@ def run_case(payload: str, profile: bool, qos: str, frames: int, rate_hz: float,
                 _stop_process(p, grace_s=2.0)
 
 
-def cases(payloads: Sequence[str], profiles: Sequence[bool], qoses: Sequence[str]) -> list[tuple[str, bool, str]]:
+def cases(
+    payloads: Sequence[str], profiles: Sequence[bool], qoses: Sequence[str]
+) -> list[tuple[str, bool, str]]:
     return [(p, pr, q) for p in payloads for pr in profiles for q in qoses]
 
 
@@ -340,35 +412,80 @@ def format_table(results: Sequence[CaseResult]) -> str:
     def f(v: "float | None", fmt: str) -> str:
         return "-" if v is None else format(v, fmt)
 
-    head = (f"{'payload':<16} {'profile':<9} {'qos':<9} {'sent':>5} {'recv':>5} {'loss':>6} "
-            f"{'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'rx Hz':>6} {'pub ms':>6}")
+    head = (
+        f"{'payload':<16} {'profile':<9} {'qos':<9} {'sent':>5} {'recv':>5} {'loss':>6} "
+        f"{'p50 ms':>7} {'p95 ms':>7} {'max ms':>7} {'rx Hz':>6} {'pub ms':>6}"
+    )
     rows = [head, "-" * len(head)]
     for r in results:
-        rows.append(f"{r.payload:<16} {'on' if r.profile else 'off':<9} {r.qos:<9} {r.sent:>5} {r.received:>5} "
-                    f"{f(None if r.loss is None else 100 * r.loss, '.1f') + '%':>6} {f(r.p50_ms, '.2f'):>7} "
-                    f"{f(r.p95_ms, '.2f'):>7} {f(r.max_ms, '.1f'):>7} {f(r.recv_rate_hz, '.1f'):>6} "
-                    f"{f(r.publish_p50_ms, '.2f'):>6}" + (f"  ERROR: {r.error}" if r.error else "")
-                    + (f"  ({len(r.dds_errors)} Fast DDS errors: {r.dds_errors[0]})" if r.dds_errors else ""))
+        rows.append(
+            f"{r.payload:<16} {'on' if r.profile else 'off':<9} {r.qos:<9} {r.sent:>5} "
+            f"{r.received:>5} "
+            f"{f(None if r.loss is None else 100 * r.loss, '.1f') + '%':>6} "
+            f"{f(r.p50_ms, '.2f'):>7} "
+            f"{f(r.p95_ms, '.2f'):>7} {f(r.max_ms, '.1f'):>7} {f(r.recv_rate_hz, '.1f'):>6} "
+            f"{f(r.publish_p50_ms, '.2f'):>6}"
+            + (f"  ERROR: {r.error}" if r.error else "")
+            + (
+                f"  ({len(r.dds_errors)} Fast DDS errors: {r.dds_errors[0]})"
+                if r.dds_errors
+                else ""
+            )
+        )
     return "\n".join(rows)
 
 
 # ================================================================================== CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--quick", action="store_true", help=f"{DEFAULTS.quick_frames} frames per case")
-    parser.add_argument("--frames", type=int, default=None, help=f"measured frames per case (default {DEFAULTS.frames})")
-    parser.add_argument("--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate in Hz (default 30)")
-    parser.add_argument("--payload", action="append", choices=tuple(PAYLOADS), default=None,
-                        help="only this payload (repeatable; default all)")
-    parser.add_argument("--qos", action="append", choices=QOS_NAMES, default=None,
-                        help="only this QoS (repeatable; default reliable and sensor)")
-    parser.add_argument("--profile", choices=("both", "on", "off"), default="both",
-                        help="with the project's Fast DDS profile, without it, or both (default)")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID for the children (default: inherited)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument(
+        "--quick", action="store_true", help=f"{DEFAULTS.quick_frames} frames per case"
+    )
+    parser.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help=f"measured frames per case (default {DEFAULTS.frames})",
+    )
+    parser.add_argument(
+        "--rate", type=float, default=DEFAULTS.rate_hz, help="publish rate in Hz (default 30)"
+    )
+    parser.add_argument(
+        "--payload",
+        action="append",
+        choices=tuple(PAYLOADS),
+        default=None,
+        help="only this payload (repeatable; default all)",
+    )
+    parser.add_argument(
+        "--qos",
+        action="append",
+        choices=QOS_NAMES,
+        default=None,
+        help="only this QoS (repeatable; default reliable and sensor)",
+    )
+    parser.add_argument(
+        "--profile",
+        choices=("both", "on", "off"),
+        default="both",
+        help="with the project's Fast DDS profile, without it, or both (default)",
+    )
+    parser.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID for the children (default: inherited)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of the table"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    frames = args.frames if args.frames is not None else (DEFAULTS.quick_frames if args.quick else DEFAULTS.frames)
+    frames = (
+        args.frames
+        if args.frames is not None
+        else (DEFAULTS.quick_frames if args.quick else DEFAULTS.frames)
+    )
     if frames < 1:
         raise InputError(f"--frames must be >= 1, got {frames}")
     if not args.rate > 0:
@@ -377,20 +494,29 @@ def run(args: argparse.Namespace) -> int:
         import rclpy  # noqa: F401
         import ego2hands_msgs.msg  # noqa: F401
     except ImportError as err:
-        raise Ego2HandsError(f"bench transport needs rclpy and ego2hands_msgs ({err}); install with make setup") from err
+        raise Ego2HandsError(
+            f"bench transport needs rclpy and ego2hands_msgs ({err}); install with make setup"
+        ) from err
     profiles = {"both": (True, False), "on": (True,), "off": (False,)}[args.profile]
     todo = cases(args.payload or tuple(PAYLOADS), profiles, args.qos or QOS_NAMES)
     results: list[CaseResult] = []
 
     def on_term(*_: object) -> None:
-        raise KeyboardInterrupt  # SIGTERM: the same clean-up as Ctrl-C (run_case stops its children)
+        # SIGTERM: the same clean-up as Ctrl-C (run_case stops its children)
+        raise KeyboardInterrupt
 
     old_term = signal.signal(signal.SIGTERM, on_term)
     try:
         for payload, profile, qos in todo:
             if not args.json:
-                print(f"... {payload} profile={'on' if profile else 'off'} qos={qos}", file=sys.stderr, flush=True)
-            results.append(run_case(payload, profile, qos, frames, args.rate, domain_id=args.domain_id))
+                print(
+                    f"... {payload} profile={'on' if profile else 'off'} qos={qos}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            results.append(
+                run_case(payload, profile, qos, frames, args.rate, domain_id=args.domain_id)
+            )
     except KeyboardInterrupt:
         print("interrupted; children stopped", file=sys.stderr)
         return 130
@@ -399,7 +525,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary(results, frames, args.rate), indent=1))
     else:
-        print(f"{frames} frames per case at {args.rate:g} Hz, latency = receive wall time - header stamp")
+        print(
+            f"{frames} frames per case at {args.rate:g} Hz, latency = receive wall time - header "
+            "stamp"
+        )
         print(format_table(results))
     return 1 if any(r.error for r in results) else 0
 

@@ -6,22 +6,47 @@ from __future__ import annotations
 def add_pack_arguments(p) -> None:
     p.add_argument("-o", "--output", required=True, help="output bag directory (must not exist)")
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
-    p.add_argument("--fps", type=float, help="frame rate of the stamps (default: the video's own; images: 30)")
-    p.add_argument("--start-time", type=float, metavar="SEC", help="stamp of the first frame, seconds since epoch (default now)")
+    p.add_argument(
+        "--fps", type=float, help="frame rate of the stamps (default: the video's own; images: 30)"
+    )
+    p.add_argument(
+        "--start-time",
+        type=float,
+        metavar="SEC",
+        help="stamp of the first frame, seconds since epoch (default now)",
+    )
     p.add_argument("--size", metavar="WxH", help="resize frames to W x H pixels")
     p.add_argument("--max-frames", type=int, help="stop after N frames")
-    p.add_argument("--topic", default="/camera/image_raw", help="image topic (default /camera/image_raw)")
+    p.add_argument(
+        "--topic", default="/camera/image_raw", help="image topic (default /camera/image_raw)"
+    )
     p.add_argument("--info-topic", default="/camera/camera_info", help="CameraInfo topic")
     p.add_argument("--frame-id", default="camera_optical_frame", help="header frame_id")
-    p.add_argument("--fx", type=float, help="focal length in pixels (of the output size); without it K is estimated")
+    p.add_argument(
+        "--fx",
+        type=float,
+        help="focal length in pixels (of the output size); without it K is estimated",
+    )
     p.add_argument("--fy", type=float, help="default: fx")
     p.add_argument("--cx", type=float, help="default: width / 2")
     p.add_argument("--cy", type=float, help="default: height / 2")
-    p.add_argument("--hfov", type=float, default=60.0, help="horizontal field of view in degrees for the estimate")
-    p.add_argument("--compressed", nargs="?", const="jpeg", choices=("jpeg", "png"),
-                   help="write sensor_msgs/CompressedImage on TOPIC/compressed (image_transport convention; "
-                        "default format jpeg)")
-    p.add_argument("--quality", type=int, default=90, help="JPEG quality 0-100 with --compressed (default 90)")
+    p.add_argument(
+        "--hfov",
+        type=float,
+        default=60.0,
+        help="horizontal field of view in degrees for the estimate",
+    )
+    p.add_argument(
+        "--compressed",
+        nargs="?",
+        const="jpeg",
+        choices=("jpeg", "png"),
+        help="write sensor_msgs/CompressedImage on TOPIC/compressed (image_transport convention; "
+        "default format jpeg)",
+    )
+    p.add_argument(
+        "--quality", type=int, default=90, help="JPEG quality 0-100 with --compressed (default 90)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -37,15 +62,31 @@ def options_from_args(args):
             raise InputError(f"--size must be WxH, e.g. 640x480, got {args.size!r}") from err
         if w <= 0 or h <= 0:
             raise InputError(f"--size must be positive, got {args.size!r}")
-    return PackOptions(image_topic=args.topic, info_topic=args.info_topic, frame_id=args.frame_id, fps=args.fps,
-                       start_time_s=args.start_time, width=w, height=h, max_frames=args.max_frames,
-                       fx=args.fx, fy=args.fy, cx=args.cx, cy=args.cy, hfov_deg=args.hfov,
-                       compressed=args.compressed, quality=args.quality)
+    return PackOptions(
+        image_topic=args.topic,
+        info_topic=args.info_topic,
+        frame_id=args.frame_id,
+        fps=args.fps,
+        start_time_s=args.start_time,
+        width=w,
+        height=h,
+        max_frames=args.max_frames,
+        fx=args.fx,
+        fy=args.fy,
+        cx=args.cx,
+        cy=args.cy,
+        hfov_deg=args.hfov,
+        compressed=args.compressed,
+        quality=args.quality,
+    )
 
 
 def report(res) -> None:
     k = res.intrinsics
-    how = f"estimated from a {k.width}x{k.height} image and the assumed horizontal FoV" if res.estimated_intrinsics \
+    how = (
+        f"estimated from a {k.width}x{k.height} image and the assumed horizontal FoV"
+        if res.estimated_intrinsics
         else "as given"
+    )
     print(f"wrote {res.path}: {res.frames} frames at {res.fps:.3f} fps")
     print(f"CameraInfo K: fx={k.fx:.2f} fy={k.fy:.2f} cx={k.cx:.2f} cy={k.cy:.2f} ({how})")

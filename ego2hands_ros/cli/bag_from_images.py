@@ -15,6 +15,13 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from ..bags.video import pack_images
 
-    report(pack_images(args.directory, args.output, options_from_args(args), overwrite=args.overwrite,
-                       progress=not args.quiet))
+    report(
+        pack_images(
+            args.directory,
+            args.output,
+            options_from_args(args),
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+        )
+    )
     return 0

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from ._pack_args import add_pack_arguments, options_from_args, report
 
-HELP = "pack a video's frames into sensor_msgs/Image + CameraInfo, stamped at the video's frame rate"
+HELP = (
+    "pack a video's frames into sensor_msgs/Image + CameraInfo, stamped at the video's frame rate"
+)
 
 
 def add_arguments(p) -> None:
@@ -15,6 +17,13 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from ..bags.video import pack_video
 
-    report(pack_video(args.video, args.output, options_from_args(args), overwrite=args.overwrite,
-                      progress=not args.quiet))
+    report(
+        pack_video(
+            args.video,
+            args.output,
+            options_from_args(args),
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+        )
+    )
     return 0

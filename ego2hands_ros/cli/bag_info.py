@@ -17,11 +17,22 @@ def run(args) -> int:
 
     r = BagReader(args.path)
     if args.json:
-        print(json.dumps({
-            "path": str(r.path), "files": [str(f) for f in r.files], "messages": r.message_count,
-            "duration_s": r.duration_s, "start_ns": r.start_ns, "end_ns": r.end_ns,
-            "topics": [{"topic": t.topic, "type": t.msgtype, "count": t.count} for t in r.topics.values()],
-        }))
+        print(
+            json.dumps(
+                {
+                    "path": str(r.path),
+                    "files": [str(f) for f in r.files],
+                    "messages": r.message_count,
+                    "duration_s": r.duration_s,
+                    "start_ns": r.start_ns,
+                    "end_ns": r.end_ns,
+                    "topics": [
+                        {"topic": t.topic, "type": t.msgtype, "count": t.count}
+                        for t in r.topics.values()
+                    ],
+                }
+            )
+        )
         return 0
     size = sum(f.stat().st_size for f in r.files)
     print(f"bag:       {r.path}")

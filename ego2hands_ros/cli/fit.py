@@ -3,19 +3,24 @@
 Two modes (the first positional word):
 
 ``ego2hands fit keypoints IN.json [-o OUT.json]``
-    One image. IN.json: ``{"K": [[fx,0,cx],[0,fy,cy],[0,0,1]] (or 9 values), "width": W, "height": H,
-    "hands": [{"side": "right", "keypoints_2d": 21 x [u, v] or [u, v, conf], "confidence": 21 values
+    One image. IN.json: ``{"K": [[fx,0,cx],[0,fy,cy],[0,0,1]] (or 9 values), "width": W, "height":
+    H,
+    "hands": [{"side": "right", "keypoints_2d": 21 x [u, v] or [u, v, conf], "confidence": 21
+    values
     (optional), "canonical_3d": 21 x [x, y, z] (optional), "init": {"pose": 45, "global_orient": 3,
     "transl": 3} (optional)}]}``. With ``init`` the supervised fit runs (any 1..21 joints, missing
     joints as confidence 0 or null); without, the unsupervised fit (canonical_3d strongly advised).
 ``ego2hands fit coco IN.json -o OUT.json``
     2D->3D conversion of a COCO-style keypoint file (``keypoints`` of 21 x 3 per annotation, or
-    COCO-WholeBody ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags), with a progress bar
+    COCO-WholeBody ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags), with a progress
+    bar
     and per-instance residuals. K per image from ``--focal`` or ``--hfov`` (principal point at the
     image centre); ``--canonical FILE`` may give 3D canonical poses per annotation id.
 
-Output JSON: MANO parameters (shape, pose, global_orient, transl in metres) and global joints (21 x 3,
-metres, camera frame) per hand, with ``ok``, ``message`` and residuals. Files are written atomically.
+Output JSON: MANO parameters (shape, pose, global_orient, transl in metres) and global joints (21 x
+3,
+metres, camera frame) per hand, with ``ok``, ``message`` and residuals. Files are written
+atomically.
 """
 
 from __future__ import annotations
@@ -28,20 +33,43 @@ from pathlib import Path
 
 import numpy as np
 
-HELP = "fit the hand model to 2D (+ 3D canonical) keypoints: one image (keypoints) or a COCO file (coco)"
+HELP = (
+    "fit the hand model to 2D (+ 3D canonical) keypoints: one image (keypoints) or a COCO file "
+    "(coco)"
+)
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("mode", choices=("keypoints", "coco"), help="keypoints: one image's JSON; coco: a COCO-style file")
+    parser.add_argument(
+        "mode",
+        choices=("keypoints", "coco"),
+        help="keypoints: one image's JSON; coco: a COCO-style file",
+    )
     parser.add_argument("input", help="input JSON file")
-    parser.add_argument("-o", "--output", help="output JSON (default: stdout for keypoints, required for coco)")
-    parser.add_argument("--solver", choices=("fast", "adam"), default="fast", help="fitting solver (default fast)")
-    parser.add_argument("--mano", help="path to MANO_RIGHT.pkl (or its folder); default: the open hand model")
-    parser.add_argument("--side", choices=("left", "right"), default="right",
-                        help="coco: side of plain 'keypoints' annotations (default right)")
-    parser.add_argument("--focal", type=float, help="coco: focal length in pixels (default from --hfov)")
-    parser.add_argument("--hfov", type=float, default=60.0, help="coco: horizontal field of view, degrees")
-    parser.add_argument("--canonical", help="coco: JSON {annotation_id: 21 x 3 canonical pose} (optional)")
+    parser.add_argument(
+        "-o", "--output", help="output JSON (default: stdout for keypoints, required for coco)"
+    )
+    parser.add_argument(
+        "--solver", choices=("fast", "adam"), default="fast", help="fitting solver (default fast)"
+    )
+    parser.add_argument(
+        "--mano", help="path to MANO_RIGHT.pkl (or its folder); default: the open hand model"
+    )
+    parser.add_argument(
+        "--side",
+        choices=("left", "right"),
+        default="right",
+        help="coco: side of plain 'keypoints' annotations (default right)",
+    )
+    parser.add_argument(
+        "--focal", type=float, help="coco: focal length in pixels (default from --hfov)"
+    )
+    parser.add_argument(
+        "--hfov", type=float, default=60.0, help="coco: horizontal field of view, degrees"
+    )
+    parser.add_argument(
+        "--canonical", help="coco: JSON {annotation_id: 21 x 3 canonical pose} (optional)"
+    )
     parser.add_argument("--limit", type=int, help="coco: only the first N instances")
     parser.add_argument("--batch", type=int, default=64, help="coco: instances per solver batch")
 
@@ -87,8 +115,17 @@ def _keypoints(raw, where: str) -> tuple[np.ndarray, "np.ndarray | None"]:
     from ..core.errors import InputError
 
     try:
-        arr = np.array([[np.nan if v is None else float(v) for v in row] if row is not None else [np.nan] * 2
-                        for row in raw], dtype=float)
+        arr = np.array(
+            [
+                (
+                    [np.nan if v is None else float(v) for v in row]
+                    if row is not None
+                    else [np.nan] * 2
+                )
+                for row in raw
+            ],
+            dtype=float,
+        )
     except (TypeError, ValueError) as err:
         raise InputError(f"{where}: keypoints_2d must be 21 x [u, v] or [u, v, c]: {err}") from err
     if arr.ndim != 2 or arr.shape[0] != 21 or arr.shape[1] not in (2, 3):
@@ -103,8 +140,12 @@ def _run_keypoints(args) -> int:
 
     data = _read_json(args.input)
     if not isinstance(data, dict) or "K" not in data or "hands" not in data:
-        raise InputError(f"{args.input}: expected an object with 'K', 'width', 'height' and 'hands'")
-    intr = CameraIntrinsics.from_K(data["K"], int(data.get("width", 0) or 0), int(data.get("height", 0) or 0))
+        raise InputError(
+            f"{args.input}: expected an object with 'K', 'width', 'height' and 'hands'"
+        )
+    intr = CameraIntrinsics.from_K(
+        data["K"], int(data.get("width", 0) or 0), int(data.get("height", 0) or 0)
+    )
     cfg = ManoFitConfig(solver=args.solver)
     model = _model(args)
     out = []
@@ -117,8 +158,15 @@ def _run_keypoints(args) -> int:
         obs = HandObservation(HandSide.parse(h.get("side", "right")), q, c, can)
         init = h.get("init")
         if init:
-            r = fit_supervised(obs, intr, init.get("pose", np.zeros(45)), init.get("global_orient", np.zeros(3)),
-                               init.get("transl", [0, 0, 0.5]), model, cfg)
+            r = fit_supervised(
+                obs,
+                intr,
+                init.get("pose", np.zeros(45)),
+                init.get("global_orient", np.zeros(3)),
+                init.get("transl", [0, 0, 0.5]),
+                model,
+                cfg,
+            )
         else:
             r = fit_unsupervised([obs], intr, model, cfg)[0]
         out.append(r.to_dict())
@@ -181,12 +229,14 @@ def _run_coco(args) -> int:
         else:
             intr = CameraIntrinsics.estimate(w, h, args.hfov)
         for s in range(0, len(members), max(1, args.batch)):
-            chunk = members[s:s + args.batch]
+            chunk = members[s : s + args.batch]
             obs = []
             for n in chunk:
                 aid, _, side, k = inst[n]
                 conf = np.where(k[:, 2] > 0, 1.0, 0.0)
-                obs.append(HandObservation(HandSide.parse(side), k[:, :2], conf, canon.get(str(aid))))
+                obs.append(
+                    HandObservation(HandSide.parse(side), k[:, :2], conf, canon.get(str(aid)))
+                )
             for n, r in zip(chunk, fit_unsupervised(obs, intr, model, cfg)):
                 aid, img_id, side, _ = inst[n]
                 d = r.to_dict()
@@ -196,12 +246,26 @@ def _run_coco(args) -> int:
     bar.close()
     ok = [r for r in results if r.get("ok")]
     res2d = [r["residual_2d_px"] for r in ok if r["residual_2d_px"] is not None]
-    summary = {"instances": len(results), "ok": len(ok),
-               "median_residual_2d_px": float(np.median(res2d)) if res2d else None}
-    write_json_atomic(args.output, {"model": model.name, "solver": args.solver, "source": str(args.input),
-                                    "summary": summary, "instances": results})
-    print(f"fitted {len(ok)}/{len(results)} hands, median 2D residual "
-          f"{summary['median_residual_2d_px'] if res2d else float('nan'):.2f} px -> {args.output}", file=sys.stderr)
+    summary = {
+        "instances": len(results),
+        "ok": len(ok),
+        "median_residual_2d_px": float(np.median(res2d)) if res2d else None,
+    }
+    write_json_atomic(
+        args.output,
+        {
+            "model": model.name,
+            "solver": args.solver,
+            "source": str(args.input),
+            "summary": summary,
+            "instances": results,
+        },
+    )
+    print(
+        f"fitted {len(ok)}/{len(results)} hands, median 2D residual "
+        f"{summary['median_residual_2d_px'] if res2d else float('nan'):.2f} px -> {args.output}",
+        file=sys.stderr,
+    )
     return 0
 
 

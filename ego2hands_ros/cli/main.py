@@ -1,6 +1,7 @@
 """Entry point of the ``ego2hands`` command.
 
-Subcommands live in their own modules and are imported only when used, so that ``ego2hands bag info``
+Subcommands live in their own modules and are imported only when used, so that ``ego2hands bag
+info``
 does not pay for importing torch. Each command module exposes::
 
     HELP: str                                # one line for --help
@@ -66,13 +67,17 @@ GROUP_HELP = {
     "bag": "inspect, play, record and create MCAP bags",
     "bench": "benchmarks (medians; compare ratios from the same run)",
     "fit": "fit the hand model to 2D (+ optional 3D canonical) keypoints",
-    "convert": "2D->3D conversion of a COCO keypoint file with acceptance and a review sheet (Ray)",
-    "annotate": "the annotation tool: a local web page to place joints, pose and fit hands, and save",
+    "convert": (
+        "2D->3D conversion of a COCO keypoint file with acceptance and a review sheet (Ray)"
+    ),
+    "annotate": "the annotation tool: a local web page to place joints, pose and fit hands, and "
+    "save",
     "synth": "synthetic MANO3DHands data",
     "train": "train networks",
     "eval": "evaluate stages and bags against ground truth, and tracking stability on any clip",
     "run": "start the four pipeline nodes",
-    "demo": "the main job: sample bag -> four nodes -> recorded outputs, summary and evaluation report",
+    "demo": "the main job: sample bag -> four nodes -> recorded outputs, summary and evaluation "
+    "report",
 }
 
 
@@ -84,12 +89,16 @@ def _load(path: str):
     return importlib.import_module(path)
 
 
-def build_parser(commands: dict[str, dict[str | None, str]] | None = None) -> argparse.ArgumentParser:
+def build_parser(
+    commands: dict[str, dict[str | None, str]] | None = None,
+) -> argparse.ArgumentParser:
     """The full parser; only the modules of the chosen subcommand get imported later."""
     commands = COMMANDS if commands is None else commands
     from .. import __version__
 
-    parser = argparse.ArgumentParser(prog="ego2hands", description="ego2hands_ros: two-hand 3D pose tracking")
+    parser = argparse.ArgumentParser(
+        prog="ego2hands", description="ego2hands_ros: two-hand 3D pose tracking"
+    )
     parser.add_argument("--version", action="version", version=f"ego2hands_ros {__version__}")
     groups = parser.add_subparsers(dest="group", metavar="COMMAND")
     argv = sys.argv[1:]
@@ -98,7 +107,9 @@ def build_parser(commands: dict[str, dict[str | None, str]] | None = None) -> ar
             mod_path = entries[None]
             if not _module_available(mod_path):
                 continue
-            sub = groups.add_parser(group, help=GROUP_HELP.get(group, ""), description=GROUP_HELP.get(group))
+            sub = groups.add_parser(
+                group, help=GROUP_HELP.get(group, ""), description=GROUP_HELP.get(group)
+            )
             # Only import the module (and fill the parser) when this command is the one being run.
             if argv[:1] == [group]:
                 _load(mod_path).add_arguments(sub)
@@ -107,13 +118,17 @@ def build_parser(commands: dict[str, dict[str | None, str]] | None = None) -> ar
         available = {name: p for name, p in entries.items() if _module_available(p)}
         if not available:
             continue
-        gparser = groups.add_parser(group, help=GROUP_HELP.get(group, ""), description=GROUP_HELP.get(group))
+        gparser = groups.add_parser(
+            group, help=GROUP_HELP.get(group, ""), description=GROUP_HELP.get(group)
+        )
         cmds = gparser.add_subparsers(dest="command", metavar="SUBCOMMAND")
         cmds.required = True
         for name, mod_path in available.items():
             if argv[:2] == [group, name]:
                 mod = _load(mod_path)
-                sub = cmds.add_parser(name, help=getattr(mod, "HELP", ""), description=getattr(mod, "HELP", None))
+                sub = cmds.add_parser(
+                    name, help=getattr(mod, "HELP", ""), description=getattr(mod, "HELP", None)
+                )
                 mod.add_arguments(sub)
             else:
                 sub = cmds.add_parser(name, help="")

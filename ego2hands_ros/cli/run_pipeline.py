@@ -25,20 +25,43 @@ def add_arguments(p) -> None:
             p.add_argument(flag, action="store_true", help=a.description)
         else:
             p.add_argument(flag, default=a.default, choices=a.choices or None, help=a.description)
-    p.add_argument("-p", "--param", type=_param, action="append", default=[], metavar="NODE:NAME:=VALUE",
-                   help="override a parameter, e.g. manofit_node:solver:=adam")
+    p.add_argument(
+        "-p",
+        "--param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="NODE:NAME:=VALUE",
+        help="override a parameter, e.g. manofit_node:solver:=adam",
+    )
     p.add_argument("--no-dds-profile", action="store_true", help="the same as --dds-profile none")
-    p.add_argument("--executor", choices=("single", "multi"), default="single",
-                   help="--composed: executor for the callbacks (inference always runs on per-node worker "
-                        "threads); 'multi' = rclpy's MultiThreadedExecutor, measured much slower")
-    p.add_argument("--cpu-affinity", choices=("auto", "none"), default="auto",
-                   help="auto (default): segmentation_node gets a CPU of its own (processes mode only)")
-    p.add_argument("--foxglove", action="store_true",
-                   help="serve the annotated image, the 3D hands and the tracks to the Foxglove app "
-                        "(foxglove-sdk WebSocket server; layout: config/foxglove_layout.json)")
-    p.add_argument("--foxglove-host", default="127.0.0.1", help="address the Foxglove server listens on "
-                                                                "(0.0.0.0: every interface)")
-    p.add_argument("--foxglove-port", type=int, default=8765, help="Foxglove WebSocket port (default 8765)")
+    p.add_argument(
+        "--executor",
+        choices=("single", "multi"),
+        default="single",
+        help="--composed: executor for the callbacks (inference always runs on per-node worker "
+        "threads); 'multi' = rclpy's MultiThreadedExecutor, measured much slower",
+    )
+    p.add_argument(
+        "--cpu-affinity",
+        choices=("auto", "none"),
+        default="auto",
+        help="auto (default): segmentation_node gets a CPU of its own (processes mode only)",
+    )
+    p.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="serve the annotated image, the 3D hands and the tracks to the Foxglove app "
+        "(foxglove-sdk WebSocket server; layout: config/foxglove_layout.json)",
+    )
+    p.add_argument(
+        "--foxglove-host",
+        default="127.0.0.1",
+        help="address the Foxglove server listens on " "(0.0.0.0: every interface)",
+    )
+    p.add_argument(
+        "--foxglove-port", type=int, default=8765, help="Foxglove WebSocket port (default 8765)"
+    )
 
 
 def options(args):
@@ -79,8 +102,11 @@ def _start_foxglove(args, opts):
 
     os.environ.update(child_env(opts))  # the same DDS profile as the nodes
     view = FoxgloveView(args.foxglove_host, args.foxglove_port)
-    print(f"Foxglove: connect the app to ws://{args.foxglove_host}:{view.port} "
-          "(layout: config/foxglove_layout.json)", flush=True)
+    print(
+        f"Foxglove: connect the app to ws://{args.foxglove_host}:{view.port} "
+        "(layout: config/foxglove_layout.json)",
+        flush=True,
+    )
     return FoxgloveBridge(view, namespace=opts.namespace)
 
 

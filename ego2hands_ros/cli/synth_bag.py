@@ -6,11 +6,14 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-HELP = "render a synthetic two-hand sequence (MANO3DHands poses) into an MCAP bag with ground-truth topics"
+HELP = (
+    "render a synthetic two-hand sequence (MANO3DHands poses) into an MCAP bag with ground-truth "
+    "topics"
+)
 
 IMAGE_TOPIC = "/camera/image_raw"
 INFO_TOPIC = "/camera/camera_info"
-DEPTH_TOPIC = "/camera/depth/image_raw"   # 16UC1 mm, registered to the colour image (--depth)
+DEPTH_TOPIC = "/camera/depth/image_raw"  # 16UC1 mm, registered to the colour image (--depth)
 GT_TOPICS = {
     "/hands/gt/segmentation": "ego2hands_msgs/msg/HandSegmentation",
     "/hands/gt/poses2d": "ego2hands_msgs/msg/HandPoses2D",
@@ -25,25 +28,62 @@ def add_arguments(p) -> None:
     p.add_argument("--frames", type=int, default=150, help="number of frames (default 150)")
     p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of the stamps (default 30)")
-    p.add_argument("--seed", type=int, default=0, help="random seed: same seed, same bag (default 0)")
-    p.add_argument("--view", default="ego", choices=("ego", "third"), help="pose distribution (default ego)")
-    p.add_argument("--mano", metavar="PATH", help="MANO_RIGHT.pkl/MANO_LEFT.pkl (or their folder): render the mesh")
-    p.add_argument("--start-time", type=float, metavar="SEC",
-                   help="stamp of the first frame, seconds since epoch (default now)")
-    p.add_argument("--hfov", type=float, default=60.0, help="horizontal field of view of the camera in degrees")
-    p.add_argument("--backgrounds", metavar="DIR",
-                   help="folder of photos/videos to use as backgrounds half of the time (default: procedural only)")
-    p.add_argument("--background-kinds", metavar="K1,K2",
-                   help="procedural kinds to draw from: gradient,noise,stripes,blobs,flat (default all)")
-    p.add_argument("--archetypes", metavar="A1,A2",
-                   help="pose archetypes to sample (e.g. open,point,pinch; 'interaction' = the XR gesture mix); "
-                        "default: the full prior")
-    p.add_argument("--noise", type=float, default=2.0, help="sensor noise std in grey levels (default 2)")
-    p.add_argument("--check-mediapipe", action="store_true",
-                   help="also run MediaPipe's HandLandmarker on every frame and report how often it finds the hands")
-    p.add_argument("--depth", action="store_true",
-                   help=f"also write an aligned depth image ({DEPTH_TOPIC}, 16UC1 mm, with "
-                        "sensor-like noise and holes)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="random seed: same seed, same bag (default 0)"
+    )
+    p.add_argument(
+        "--view", default="ego", choices=("ego", "third"), help="pose distribution (default ego)"
+    )
+    p.add_argument(
+        "--mano",
+        metavar="PATH",
+        help="MANO_RIGHT.pkl/MANO_LEFT.pkl (or their folder): render the mesh",
+    )
+    p.add_argument(
+        "--start-time",
+        type=float,
+        metavar="SEC",
+        help="stamp of the first frame, seconds since epoch (default now)",
+    )
+    p.add_argument(
+        "--hfov",
+        type=float,
+        default=60.0,
+        help="horizontal field of view of the camera in degrees",
+    )
+    p.add_argument(
+        "--backgrounds",
+        metavar="DIR",
+        help="folder of photos/videos to use as backgrounds half of the time (default: procedural "
+        "only)",
+    )
+    p.add_argument(
+        "--background-kinds",
+        metavar="K1,K2",
+        help="procedural kinds to draw from: gradient,noise,stripes,blobs,flat (default all)",
+    )
+    p.add_argument(
+        "--archetypes",
+        metavar="A1,A2",
+        help="pose archetypes to sample (e.g. open,point,pinch; 'interaction' = the XR gesture "
+        "mix); "
+        "default: the full prior",
+    )
+    p.add_argument(
+        "--noise", type=float, default=2.0, help="sensor noise std in grey levels (default 2)"
+    )
+    p.add_argument(
+        "--check-mediapipe",
+        action="store_true",
+        help="also run MediaPipe's HandLandmarker on every frame and report how often it finds "
+        "the hands",
+    )
+    p.add_argument(
+        "--depth",
+        action="store_true",
+        help=f"also write an aligned depth image ({DEPTH_TOPIC}, 16UC1 mm, with "
+        "sensor-like noise and holes)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -80,29 +120,79 @@ def _gt_messages(f, hdr, frame, track_state: str):
 
     K = frame.intrinsics
     seen = [h for h in frame.hands if h.area_px > 0]
-    dets = [HandDetection(side=h.side, box=h.box.astype(np.float64), score=1.0,
-                          mask=np.where(frame.mask == h.label, 255, 0).astype(np.uint8)) for h in seen]
+    dets = [
+        HandDetection(
+            side=h.side,
+            box=h.box.astype(np.float64),
+            score=1.0,
+            mask=np.where(frame.mask == h.label, 255, 0).astype(np.uint8),
+        )
+        for h in seen
+    ]
     seg = msgconv.segmentation_msg(f, hdr, dets, K.width, K.height)
     if not seen:  # keep an (empty) GT label image even when no hand is visible
         seg.mask = msgconv.image_msg(f, frame.mask, hdr, "mono8")
-    p2d = msgconv.poses2d_msg(f, hdr, [HandPose2D(side=h.side, keypoints=h.keypoints_2d,
-                                                  confidence=h.visible.astype(np.float64)) for h in seen],
-                              K.width, K.height, include_heatmaps=False)
-    can = msgconv.canonical_msg(f, hdr, [HandPose3DCanonical(side=h.side, joints=h.canonical,
-                                                             confidence=np.ones(21)) for h in seen])
-    tracks = [HandFitResult(side=h.side, track_id=int(h.side) + 1, state=track_state, ok=True,
-                            shape=h.shape, pose=h.pose, global_orient=h.global_orient, transl=h.transl,
-                            joints=h.joints_3d, residual_2d_px=0.0, residual_3d=0.0) for h in frame.hands]
+    p2d = msgconv.poses2d_msg(
+        f,
+        hdr,
+        [
+            HandPose2D(
+                side=h.side, keypoints=h.keypoints_2d, confidence=h.visible.astype(np.float64)
+            )
+            for h in seen
+        ],
+        K.width,
+        K.height,
+        include_heatmaps=False,
+    )
+    can = msgconv.canonical_msg(
+        f,
+        hdr,
+        [
+            HandPose3DCanonical(side=h.side, joints=h.canonical, confidence=np.ones(21))
+            for h in seen
+        ],
+    )
+    tracks = [
+        HandFitResult(
+            side=h.side,
+            track_id=int(h.side) + 1,
+            state=track_state,
+            ok=True,
+            shape=h.shape,
+            pose=h.pose,
+            global_orient=h.global_orient,
+            transl=h.transl,
+            joints=h.joints_3d,
+            residual_2d_px=0.0,
+            residual_3d=0.0,
+        )
+        for h in frame.hands
+    ]
     trk = msgconv.tracks_msg(f, hdr, tracks, model=frame.model)
     return seg, p2d, can, trk
 
 
-def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, height: int = 480, fps: float = 30.0,
-                    seed: int = 0, view: str = "ego", mano: "str | None" = None, start_time_s: "float | None" = None,
-                    hfov_deg: float = 60.0, backgrounds: "str | None" = None,
-                    background_kinds: "tuple[str, ...] | None" = None, noise_std: float = 2.0,
-                    overwrite: bool = False, progress: bool = True, check_mediapipe: bool = False,
-                    depth: bool = False, **sequence_overrides) -> SynthBagResult:
+def write_synth_bag(
+    out: "str | Path",
+    frames: int = 150,
+    width: int = 640,
+    height: int = 480,
+    fps: float = 30.0,
+    seed: int = 0,
+    view: str = "ego",
+    mano: "str | None" = None,
+    start_time_s: "float | None" = None,
+    hfov_deg: float = 60.0,
+    backgrounds: "str | None" = None,
+    background_kinds: "tuple[str, ...] | None" = None,
+    noise_std: float = 2.0,
+    overwrite: bool = False,
+    progress: bool = True,
+    check_mediapipe: bool = False,
+    depth: bool = False,
+    **sequence_overrides,
+) -> SynthBagResult:
     """Render and write the bag; see the module and docs/synth.md for the topics.
 
     ``depth``: also write :data:`DEPTH_TOPIC` (the render's depth through
@@ -130,7 +220,9 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
     kinds = tuple(background_kinds) if background_kinds else PROCEDURAL_KINDS
     bad = [k for k in kinds if k not in PROCEDURAL_KINDS]
     if bad:
-        raise InputError(f"unknown background kind(s) {bad}: choose from {','.join(PROCEDURAL_KINDS)}")
+        raise InputError(
+            f"unknown background kind(s) {bad}: choose from {','.join(PROCEDURAL_KINDS)}"
+        )
     photos = PhotoSource.from_dir(backgrounds) if backgrounds else None
     model = None
     if mano:
@@ -140,10 +232,19 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
     start_ns = int(round((time.time() if start_time_s is None else float(start_time_s)) * 1e9))
     if start_ns < 0:
         raise InputError(f"--start-time must be >= 0, got {start_time_s}")
-    cfg = replace(DEFAULT_SEQUENCE, fps=float(fps), hfov_deg=float(hfov_deg), start_ns=start_ns,
-                  backgrounds=kinds, noise_std=float(noise_std), **sequence_overrides)
+    cfg = replace(
+        DEFAULT_SEQUENCE,
+        fps=float(fps),
+        hfov_deg=float(hfov_deg),
+        start_ns=start_ns,
+        backgrounds=kinds,
+        noise_std=float(noise_std),
+        **sequence_overrides,
+    )
     K = CameraIntrinsics.estimate(int(width), int(height), hfov_deg)
-    gen = render_sequence(int(frames), K=K, seed=int(seed), view=view, model=model, photos=photos, config=cfg)
+    gen = render_sequence(
+        int(frames), K=K, seed=int(seed), view=view, model=model, photos=photos, config=cfg
+    )
     if progress:
         from tqdm import tqdm
 
@@ -196,7 +297,15 @@ def write_synth_bag(out: "str | Path", frames: int = 150, width: int = 640, heig
 
 
 def _accumulate(total, part) -> None:
-    for name in ("frames", "both_found", "hands", "hands_found", "side_correct", "full_frames", "full_both_found"):
+    for name in (
+        "frames",
+        "both_found",
+        "hands",
+        "hands_found",
+        "side_correct",
+        "full_frames",
+        "full_both_found",
+    ):
         setattr(total, name, getattr(total, name) + getattr(part, name))
     for side, (a, b) in part.per_side.items():
         total.per_side[side][0] += a
@@ -206,20 +315,41 @@ def _accumulate(total, part) -> None:
 
 def run(args) -> int:
     w, h = parse_size(args.size)
-    kinds = tuple(k.strip() for k in args.background_kinds.split(",") if k.strip()) if args.background_kinds else None
+    kinds = (
+        tuple(k.strip() for k in args.background_kinds.split(",") if k.strip())
+        if args.background_kinds
+        else None
+    )
     extra = {}
     if args.archetypes:
         from ..core.synth.sampler import INTERACTION_ARCHETYPES
 
         names = tuple(a.strip() for a in args.archetypes.split(",") if a.strip())
         extra["archetypes"] = INTERACTION_ARCHETYPES if names == ("interaction",) else names
-    res = write_synth_bag(args.output, frames=args.frames, width=w, height=h, fps=args.fps, seed=args.seed,
-                          view=args.view, mano=args.mano, start_time_s=args.start_time, hfov_deg=args.hfov,
-                          backgrounds=args.backgrounds, background_kinds=kinds, noise_std=args.noise,
-                          overwrite=args.overwrite, progress=not args.quiet, check_mediapipe=args.check_mediapipe,
-                          depth=args.depth, **extra)
-    print(f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {w}x{h}, model {res.model}, "
-          f"{1000 * res.seconds / max(res.frames, 1):.0f} ms/frame")
+    res = write_synth_bag(
+        args.output,
+        frames=args.frames,
+        width=w,
+        height=h,
+        fps=args.fps,
+        seed=args.seed,
+        view=args.view,
+        mano=args.mano,
+        start_time_s=args.start_time,
+        hfov_deg=args.hfov,
+        backgrounds=args.backgrounds,
+        background_kinds=kinds,
+        noise_std=args.noise,
+        overwrite=args.overwrite,
+        progress=not args.quiet,
+        check_mediapipe=args.check_mediapipe,
+        depth=args.depth,
+        **extra,
+    )
+    print(
+        f"wrote {res.path}: {res.frames} frames at {res.fps:g} fps, {w}x{h}, model {res.model}, "
+        f"{1000 * res.seconds / max(res.frames, 1):.0f} ms/frame"
+    )
     if res.mediapipe is not None:
         print(res.mediapipe.summary())
     return 0

@@ -1,7 +1,8 @@
 """The one camera model of the project: pinhole intrinsics with projection, viewing rays and
 back-projection (numpy, and torch for the fitters), and the rotation of a viewing ray.
 
-Pixel convention: the origin is the top-left corner of the top-left pixel, u to the right, v down (as
+Pixel convention: the origin is the top-left corner of the top-left pixel, u to the right, v down
+(as
 sensor_msgs/CameraInfo's K); camera optical frame x right, y down, z forward (REP 103).
 """
 
@@ -38,10 +39,14 @@ class CameraIntrinsics:
     def __post_init__(self) -> None:
         vals = np.array([self.fx, self.fy, self.cx, self.cy], dtype=float)
         if not np.all(np.isfinite(vals)):
-            raise CalibrationError(f"camera intrinsics must be finite, got fx={self.fx} fy={self.fy} "
-                                   f"cx={self.cx} cy={self.cy}")
+            raise CalibrationError(
+                f"camera intrinsics must be finite, got fx={self.fx} fy={self.fy} "
+                f"cx={self.cx} cy={self.cy}"
+            )
         if self.fx <= 0 or self.fy <= 0:
-            raise CalibrationError(f"focal lengths must be positive (singular K), got fx={self.fx} fy={self.fy}")
+            raise CalibrationError(
+                f"focal lengths must be positive (singular K), got fx={self.fx} fy={self.fy}"
+            )
         if self.width <= 0 or self.height <= 0:
             raise CalibrationError(f"image size must be positive, got {self.width}x{self.height}")
 
@@ -56,7 +61,9 @@ class CameraIntrinsics:
             raise CalibrationError(f"K is singular or not finite: {k.tolist()}")
         if abs(k[0, 1]) > 1e-9 or abs(k[1, 0]) > 1e-9 or np.any(np.abs(k[2] - [0, 0, 1]) > 1e-9):
             raise CalibrationError(f"K must be [[fx,0,cx],[0,fy,cy],[0,0,1]], got {k.tolist()}")
-        return cls(float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), int(width), int(height))
+        return cls(
+            float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), int(width), int(height)
+        )
 
     @classmethod
     def estimate(cls, width: int, height: int, hfov_deg: float = 60.0) -> CameraIntrinsics:
@@ -72,24 +79,33 @@ class CameraIntrinsics:
     def project(self, points, min_z: float | None = None):
         """Project (..., 3) camera-frame points to (..., 2) pixels.
 
-        Works on numpy arrays (float64 result) and torch tensors (same dtype, differentiable). Points
+        Works on numpy arrays (float64 result) and torch tensors (same dtype, differentiable).
+        Points
         should have z > 0; ``min_z`` clamps z from below first (fits whose iterates may cross the
         image plane).
         """
         if _is_tensor(points):
             z = points[..., 2] if min_z is None else points[..., 2].clamp_min(min_z)
-            return _stack_tensor([self.fx * points[..., 0] / z + self.cx,
-                                  self.fy * points[..., 1] / z + self.cy])
+            return _stack_tensor(
+                [self.fx * points[..., 0] / z + self.cx, self.fy * points[..., 1] / z + self.cy]
+            )
         p = np.asarray(points, dtype=float)
         z = p[..., 2] if min_z is None else np.maximum(p[..., 2], min_z)
-        return np.stack([self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy],
-                        axis=-1)
+        return np.stack(
+            [self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy], axis=-1
+        )
 
     def rays(self, pixels: np.ndarray) -> np.ndarray:
         """(..., 2) pixels -> (..., 3) viewing rays (x/z, y/z, 1) in the camera frame (not unit length)."""
         uv = np.asarray(pixels, dtype=float)
-        return np.stack([(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy,
-                         np.ones(uv.shape[:-1])], axis=-1)
+        return np.stack(
+            [
+                (uv[..., 0] - self.cx) / self.fx,
+                (uv[..., 1] - self.cy) / self.fy,
+                np.ones(uv.shape[:-1]),
+            ],
+            axis=-1,
+        )
 
     def backproject(self, pixels: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
         """(..., 2) pixels and their depth z (metres; (...) or a scalar) -> (..., 3) camera points."""
@@ -98,15 +114,23 @@ class CameraIntrinsics:
     def scaled(self, sx: float, sy: float | None = None) -> CameraIntrinsics:
         """The intrinsics of the image resized by ``sx`` (and ``sy``; default ``sx``), pixel-edge origin."""
         sy = sx if sy is None else sy
-        return CameraIntrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy,
-                                max(int(round(self.width * sx)), 1), max(int(round(self.height * sy)), 1))
+        return CameraIntrinsics(
+            self.fx * sx,
+            self.fy * sy,
+            self.cx * sx,
+            self.cy * sy,
+            max(int(round(self.width * sx)), 1),
+            max(int(round(self.height * sy)), 1),
+        )
 
 
 def ray_rotation(ray):
     """(B, 3) rays -> (B, 3, 3) the smallest rotation taking the optical axis (0, 0, 1) onto each ray.
 
-    Torch tensors in, torch tensors out. Camera-frame vector v = R @ v_view for a vector v_view in the
-    viewing frame (z along the ray). Used by stage 3, whose network regresses the pose in the crop's
+    Torch tensors in, torch tensors out. Camera-frame vector v = R @ v_view for a vector v_view in
+    the
+    viewing frame (z along the ray). Used by stage 3, whose network regresses the pose in the
+    crop's
     viewing frame.
     """
     import torch

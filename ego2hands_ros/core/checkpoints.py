@@ -1,7 +1,9 @@
 """Checkpoint loading shared by the vision networks (segmentation and 2D pose).
 
-Accepted files (``torch.load(..., weights_only=True)``): a bare state dict, or a dict holding one under
-``state_dict`` / ``model_state_dict`` / ``model`` / ``net``; ``module.`` prefixes (DataParallel) are
+Accepted files (``torch.load(..., weights_only=True)``): a bare state dict, or a dict holding one
+under
+``state_dict`` / ``model_state_dict`` / ``model`` / ``net``; ``module.`` prefixes (DataParallel)
+are
 stripped. The project's own checkpoints are ``{"format": ..., "arch": ..., "meta": {...},
 "state_dict": ...}`` written by :func:`save_checkpoint`. Mismatches raise :class:`ModelLoadError`
 listing the first missing, unexpected and wrongly shaped keys.
@@ -35,16 +37,19 @@ def torch_load(path: "str | Path") -> Any:
             lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
             first = lines[0] if lines else type(err).__name__
             why = f"not a readable PyTorch checkpoint, truncated or corrupt? ({first})"
-        raise ModelLoadError(f"cannot read weights file {path}: {why[:200]}. Is it a PyTorch "
-                             "state dict (saved with torch.save(model.state_dict(), ...))?") \
-            from err
+        raise ModelLoadError(
+            f"cannot read weights file {path}: {why[:200]}. Is it a PyTorch "
+            "state dict (saved with torch.save(model.state_dict(), ...))?"
+        ) from err
 
 
 def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]]":
     """Load a checkpoint file. Returns (state_dict with 'module.' stripped, the outer dict's other entries)."""
     p = Path(path).expanduser()
     if not p.is_file():
-        raise ModelLoadError(f"weights file {p} does not exist: give the path of a .pth/.pt checkpoint")
+        raise ModelLoadError(
+            f"weights file {p} does not exist: give the path of a .pth/.pt checkpoint"
+        )
     obj = torch_load(p)
     extra: dict[str, Any] = {}
     if isinstance(obj, dict):
@@ -54,12 +59,16 @@ def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]
                 obj = obj[key]
                 break
     if not isinstance(obj, dict) or not obj or not all(isinstance(k, str) for k in obj):
-        raise ModelLoadError(f"{p} holds no state dict (got {type(obj).__name__}): save model.state_dict()")
+        raise ModelLoadError(
+            f"{p} holds no state dict (got {type(obj).__name__}): save model.state_dict()"
+        )
     sd = {(k[7:] if k.startswith("module.") else k): v for k, v in obj.items()}
     return sd, extra
 
 
-def load_state(model, state: "dict[str, Any]", source: str, allow_missing: "str | None" = None) -> None:
+def load_state(
+    model, state: "dict[str, Any]", source: str, allow_missing: "str | None" = None
+) -> None:
     """Load ``state`` into ``model`` by name, raising ModelLoadError on any mismatch.
 
     ``allow_missing``: a regex of model keys the checkpoint may lack (e.g. unused branches).
@@ -67,10 +76,15 @@ def load_state(model, state: "dict[str, Any]", source: str, allow_missing: "str 
     import torch
 
     own = model.state_dict()
-    missing = [k for k in own if k not in state and not (allow_missing and re.match(allow_missing, k))]
+    missing = [
+        k for k in own if k not in state and not (allow_missing and re.match(allow_missing, k))
+    ]
     unexpected = [k for k in state if k not in own]
-    shapes = [f"{k}: file {tuple(v.shape)} vs model {tuple(own[k].shape)}" for k, v in state.items()
-              if k in own and isinstance(v, torch.Tensor) and tuple(v.shape) != tuple(own[k].shape)]
+    shapes = [
+        f"{k}: file {tuple(v.shape)} vs model {tuple(own[k].shape)}"
+        for k, v in state.items()
+        if k in own and isinstance(v, torch.Tensor) and tuple(v.shape) != tuple(own[k].shape)
+    ]
     if missing or unexpected or shapes:
         parts = []
         if missing:
@@ -79,16 +93,23 @@ def load_state(model, state: "dict[str, Any]", source: str, allow_missing: "str 
             parts.append(f"{len(unexpected)} unexpected keys (e.g. {', '.join(unexpected[:3])})")
         if shapes:
             parts.append(f"{len(shapes)} shape mismatches (e.g. {'; '.join(shapes[:2])})")
-        raise ModelLoadError(f"weights {source} do not match the {type(model).__name__} network: "
-                             f"{'; '.join(parts)}. Check the backend/variant and input channels in the config")
+        raise ModelLoadError(
+            f"weights {source} do not match the {type(model).__name__} network: "
+            f"{'; '.join(parts)}. Check the backend/variant and input channels in the config"
+        )
     model.load_state_dict({k: v for k, v in state.items() if k in own}, strict=False)
 
 
-def save_checkpoint(path: "str | Path", model, fmt: str, arch: str, meta: "dict[str, Any] | None" = None) -> Path:
+def save_checkpoint(
+    path: "str | Path", model, fmt: str, arch: str, meta: "dict[str, Any] | None" = None
+) -> Path:
     """Write the project's checkpoint layout (loadable with weights_only=True)."""
     import torch
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"format": fmt, "arch": arch, "meta": dict(meta or {}), "state_dict": model.state_dict()}, p)
+    torch.save(
+        {"format": fmt, "arch": arch, "meta": dict(meta or {}), "state_dict": model.state_dict()},
+        p,
+    )
     return p

@@ -1,7 +1,9 @@
 """Typed errors of the project.
 
-Every error a user can cause derives from :class:`Ego2HandsError`; the CLI prints its message as one
-``error: ...`` line and exits non-zero, and nodes log it as a warning and drop the offending message.
+Every error a user can cause derives from :class:`Ego2HandsError`; the CLI prints its message as
+one
+``error: ...`` line and exits non-zero, and nodes log it as a warning and drop the offending
+message.
 Messages name the bad value and, where there is one, the fix.
 """
 

@@ -1,9 +1,13 @@
 """Image input checks shared by the vision stages (segmentation and 2D pose).
 
-Accepted: (H, W, 3) uint8 RGB. Converted: (H, W) or (H, W, 1) grayscale -> RGB by repeating the channel,
-(H, W, 4) RGBA -> RGB by dropping alpha. Rejected with :class:`InputError`: anything that is not a numpy
-array, other channel counts, non-uint8 dtypes (convert with ``np.clip(img, 0, 255).astype(np.uint8)``),
-empty images. Images smaller than :data:`MIN_SIDE` in either side are valid but hold no findable hand:
+Accepted: (H, W, 3) uint8 RGB. Converted: (H, W) or (H, W, 1) grayscale -> RGB by repeating the
+channel,
+(H, W, 4) RGBA -> RGB by dropping alpha. Rejected with :class:`InputError`: anything that is not a
+numpy
+array, other channel counts, non-uint8 dtypes (convert with ``np.clip(img, 0,
+255).astype(np.uint8)``),
+empty images. Images smaller than :data:`MIN_SIDE` in either side are valid but hold no findable
+hand:
 callers return an empty result for them.
 """
 
@@ -13,17 +17,22 @@ import numpy as np
 
 from .errors import InputError
 
-#: Below this many pixels in height or width no hand is searched for (an empty result, not an error).
+#: Below this many pixels in height or width no hand is searched for (an empty result, not an
+# error).
 MIN_SIDE = 16
 
 
 def as_rgb_uint8(image: np.ndarray) -> np.ndarray:
     """Check and normalise an image to (H, W, 3) uint8 RGB (see the module docstring for the rules)."""
     if not isinstance(image, np.ndarray):
-        raise InputError(f"image must be a numpy array (H, W, 3) uint8 RGB, got {type(image).__name__}")
+        raise InputError(
+            f"image must be a numpy array (H, W, 3) uint8 RGB, got {type(image).__name__}"
+        )
     if image.dtype != np.uint8:
-        raise InputError(f"image must be uint8, got {image.dtype}: convert with "
-                         f"np.clip(img, 0, 255).astype(np.uint8) (scale floats in [0, 1] by 255 first)")
+        raise InputError(
+            f"image must be uint8, got {image.dtype}: convert with "
+            f"np.clip(img, 0, 255).astype(np.uint8) (scale floats in [0, 1] by 255 first)"
+        )
     if image.ndim == 2:
         image = image[:, :, None]
     if image.ndim != 3:
@@ -37,7 +46,9 @@ def as_rgb_uint8(image: np.ndarray) -> np.ndarray:
         return np.repeat(image, 3, axis=2)
     if c == 4:
         return image[:, :, :3]
-    raise InputError(f"image must have 1 (gray), 3 (RGB) or 4 (RGBA) channels, got {c} (shape {image.shape})")
+    raise InputError(
+        f"image must have 1 (gray), 3 (RGB) or 4 (RGBA) channels, got {c} (shape {image.shape})"
+    )
 
 
 def too_small(image: np.ndarray) -> bool:

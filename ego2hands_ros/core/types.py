@@ -30,7 +30,9 @@ class HandSide(enum.IntEnum):
             try:
                 return cls[value.strip().upper()]
             except KeyError as err:
-                raise ValueError(f"unknown hand side {value!r}: expected 'left' or 'right'") from err
+                raise ValueError(
+                    f"unknown hand side {value!r}: expected 'left' or 'right'"
+                ) from err
         return cls(int(value))
 
 
@@ -58,10 +60,15 @@ class HandPose2D:
     side: HandSide
     keypoints: np.ndarray  # (21, 2) float pixels in the full image
     confidence: np.ndarray  # (21,) float in [0, 1]
-    heatmaps: np.ndarray | None = None  # (21, 56, 56) float32, in crop coordinates (right-hand view)
-    crop_to_image: np.ndarray | None = None  # (2, 3) affine: image_xy = A @ [heatmap_u, heatmap_v, 1]
+    heatmaps: np.ndarray | None = (
+        None  # (21, 56, 56) float32, in crop coordinates (right-hand view)
+    )
+    crop_to_image: np.ndarray | None = (
+        None  # (2, 3) affine: image_xy = A @ [heatmap_u, heatmap_v, 1]
+    )
     score: float = 1.0
-    # (21, 3) metres, hand-centred: 3D landmarks of a backend that regresses them (MediaPipe), or None.
+    # (21, 3) metres, hand-centred: 3D landmarks of a backend that regresses them (MediaPipe), or
+    # None.
     world_landmarks: np.ndarray | None = None
 
 

@@ -1,8 +1,11 @@
 """Read ground truth and predictions from bags and match them hand by hand.
 
-A bag is one sequence. Ground truth comes from the ``/hands/gt/*`` topics that ``ego2hands synth bag``
-writes, predictions from the pipeline's output topics (recorded into the same bag or another one) or
-from :func:`~ego2hands_ros.evaluation.offline.run_pipeline_on_bag`. Hands are matched by header stamp
+A bag is one sequence. Ground truth comes from the ``/hands/gt/*`` topics that ``ego2hands synth
+bag``
+writes, predictions from the pipeline's output topics (recorded into the same bag or another one)
+or
+from :func:`~ego2hands_ros.evaluation.offline.run_pipeline_on_bag`. Hands are matched by header
+stamp
 (exact nanoseconds) and side (one left and one right hand per frame at most).
 """
 
@@ -15,8 +18,15 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..core.errors import BagError, Ego2HandsError
-from ..core.metrics.pose_eval import (ROOT, EvalThresholds, SequenceErrors, errors_2d, errors_3d_canonical,
-                                      global_errors_cm, root_errors)
+from ..core.metrics.pose_eval import (
+    ROOT,
+    EvalThresholds,
+    SequenceErrors,
+    errors_2d,
+    errors_3d_canonical,
+    global_errors_cm,
+    root_errors,
+)
 from ..core.types import CameraIntrinsics, HandDetection, HandSide
 
 
@@ -33,14 +43,20 @@ class StageTopics:
         return (self.segmentation, self.poses2d, self.canonical3d, self.tracks)
 
 
-GT_TOPICS = StageTopics("/hands/gt/segmentation", "/hands/gt/poses2d", "/hands/gt/canonical3d", "/hands/gt/tracks")
-PRED_TOPICS = StageTopics("/hands/segmentation", "/hands/poses2d", "/hands/canonical3d", "/hands/tracks")
+GT_TOPICS = StageTopics(
+    "/hands/gt/segmentation", "/hands/gt/poses2d", "/hands/gt/canonical3d", "/hands/gt/tracks"
+)
+PRED_TOPICS = StageTopics(
+    "/hands/segmentation", "/hands/poses2d", "/hands/canonical3d", "/hands/tracks"
+)
 #: the message type each stage topic (and the CameraInfo topic) must have
-STAGE_TYPES = {"segmentation": "ego2hands_msgs/msg/HandSegmentation",
-               "poses2d": "ego2hands_msgs/msg/HandPoses2D",
-               "canonical3d": "ego2hands_msgs/msg/HandPoses3DCanonical",
-               "tracks": "ego2hands_msgs/msg/HandTracks",
-               "camera_info": "sensor_msgs/msg/CameraInfo"}
+STAGE_TYPES = {
+    "segmentation": "ego2hands_msgs/msg/HandSegmentation",
+    "poses2d": "ego2hands_msgs/msg/HandPoses2D",
+    "canonical3d": "ego2hands_msgs/msg/HandPoses3DCanonical",
+    "tracks": "ego2hands_msgs/msg/HandTracks",
+    "camera_info": "sensor_msgs/msg/CameraInfo",
+}
 IMAGE_TOPIC = "/camera/image_raw"
 CAMERA_INFO_TOPIC = "/camera/camera_info"
 DEPTH_TOPIC = "/camera/depth/image_raw"  # aligned depth (16UC1 mm / 32FC1 m) of RGB-D bags
@@ -52,21 +68,28 @@ PerSide = dict  # HandSide -> value
 class SequenceData:
     """Per-frame, per-side hand data of one source (GT or predictions) of one sequence.
 
-    Every map is ``stamp_ns -> {HandSide: value}``; a missing side is a missing hand. Predictions that
+    Every map is ``stamp_ns -> {HandSide: value}``; a missing side is a missing hand. Predictions
+    that
     could not be decoded (NaN/inf values) are kept as NaN arrays, so they count as wrong.
     """
 
     name: str
     detections: dict[int, list[HandDetection]] = field(default_factory=dict)
-    keypoints_2d: dict[int, PerSide] = field(default_factory=dict)  # (kp (21, 2) px, confidence (21,))
+    keypoints_2d: dict[int, PerSide] = field(
+        default_factory=dict
+    )  # (kp (21, 2) px, confidence (21,))
     canonical: dict[int, PerSide] = field(default_factory=dict)  # (21, 3) key-bone units
     joints: dict[int, PerSide] = field(default_factory=dict)  # (21, 3) metres, camera frame
-    present: set[str] = field(default_factory=set)  # stages with a topic: 'segmentation', 'poses2d', ...
+    present: set[str] = field(
+        default_factory=set
+    )  # stages with a topic: 'segmentation', 'poses2d', ...
     intrinsics: "CameraIntrinsics | None" = None
     notes: list[str] = field(default_factory=list)
 
     def stamps(self) -> set[int]:
-        return set(self.detections) | set(self.keypoints_2d) | set(self.canonical) | set(self.joints)
+        return (
+            set(self.detections) | set(self.keypoints_2d) | set(self.canonical) | set(self.joints)
+        )
 
 
 def open_bag(path: "str | Path"):
@@ -97,7 +120,9 @@ def _decode_each(msg, decode, what: str, notes: list[str]):
         try:
             items = decode(SimpleNamespace(header=msg.header, hands=[h]))
         except InputError as err:
-            notes.append(f"{what}: {side.name.lower()} hand not decodable ({err}); counted as wrong")
+            notes.append(
+                f"{what}: {side.name.lower()} hand not decodable ({err}); counted as wrong"
+            )
             yield side, None
             continue
         yield side, items[0]
@@ -106,25 +131,35 @@ def _decode_each(msg, decode, what: str, notes: list[str]):
 def _put(table: dict, stamp: int, side: HandSide, value, what: str, notes: list[str]) -> None:
     row = table.setdefault(stamp, {})
     if side in row:
-        notes.append(f"{what}: two {side.name.lower()} hands at stamp {stamp}; the first one is kept")
+        notes.append(
+            f"{what}: two {side.name.lower()} hands at stamp {stamp}; the first one is kept"
+        )
         return
     row[side] = value
 
 
-def read_sequence(path: "str | Path", topics: StageTopics, name: "str | None" = None, with_masks: bool = False,
-                  reader=None) -> SequenceData:
+def read_sequence(
+    path: "str | Path",
+    topics: StageTopics,
+    name: "str | None" = None,
+    with_masks: bool = False,
+    reader=None,
+) -> SequenceData:
     """Read one source's hand topics of a bag into a :class:`SequenceData`."""
     from .. import msgconv
 
     reader = reader or open_bag(path)
     data = SequenceData(name or Path(path).name.removesuffix(".mcap"))
     wanted = [t for t in topics.all() if t in reader.topics]
-    stage_of = {t: s for t, s in zip(topics.all(), ("segmentation", "poses2d", "canonical3d", "tracks"))}
+    stage_of = {
+        t: s for t, s in zip(topics.all(), ("segmentation", "poses2d", "canonical3d", "tracks"))
+    }
     for t in wanted + [CAMERA_INFO_TOPIC]:
         want = STAGE_TYPES.get(stage_of.get(t, "camera_info"))
         if t in reader.topics and reader.topics[t].msgtype != want:
-            raise BagError(f"{path}: topic {t} has type {reader.topics[t].msgtype!r}, "
-                           f"expected {want}")
+            raise BagError(
+                f"{path}: topic {t} has type {reader.topics[t].msgtype!r}, " f"expected {want}"
+            )
     data.present = {stage_of[t] for t in wanted if reader.topics[t].count > 0}
     if CAMERA_INFO_TOPIC in reader.topics:
         wanted.append(CAMERA_INFO_TOPIC)
@@ -154,11 +189,20 @@ def read_sequence(path: "str | Path", topics: StageTopics, name: "str | None" = 
         elif stage == "canonical3d":
             data.canonical.setdefault(stamp, {})
             for side, c in _decode_each(msg, msgconv.canonical_from_msg, raw.topic, data.notes):
-                _put(data.canonical, stamp, side, nan3 if c is None else c.joints, raw.topic, data.notes)
+                _put(
+                    data.canonical,
+                    stamp,
+                    side,
+                    nan3 if c is None else c.joints,
+                    raw.topic,
+                    data.notes,
+                )
         else:
             data.joints.setdefault(stamp, {})
             for t in msgconv.tracks_from_msg(msg):
-                if t.state == "failed":  # a failed fit publishes no usable joints: the hand is missed
+                if (
+                    t.state == "failed"
+                ):  # a failed fit publishes no usable joints: the hand is missed
                     continue
                 _put(data.joints, stamp, t.side, t.joints, raw.topic, data.notes)
     return data
@@ -167,17 +211,22 @@ def read_sequence(path: "str | Path", topics: StageTopics, name: "str | None" = 
 def _check_overlap(gt: SequenceData, pred: SequenceData) -> None:
     ps, gs = pred.stamps(), gt.stamps()
     if not ps:
-        raise BagError(f"{pred.name}: no predictions (none of {', '.join(PRED_TOPICS.all())} has messages)")
+        raise BagError(
+            f"{pred.name}: no predictions (none of {', '.join(PRED_TOPICS.all())} has messages)"
+        )
     if not ps & gs:
-        raise BagError(f"{pred.name}: no prediction stamp matches a ground-truth stamp of {gt.name} "
-                       f"(GT {min(gs)}..{max(gs)} ns, predictions {min(ps)}..{max(ps)} ns); predictions must "
-                       "carry the header stamp of the image they came from")
+        raise BagError(
+            f"{pred.name}: no prediction stamp matches a ground-truth stamp of {gt.name} "
+            f"(GT {min(gs)}..{max(gs)} ns, predictions {min(ps)}..{max(ps)} ns); predictions must "
+            "carry the header stamp of the image they came from"
+        )
 
 
 def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
     """Match predictions to ground truth by stamp and side; a GT hand without a prediction is missed.
 
-    Returns the raw errors of every stage present in both sources (see :mod:`..core.metrics.pose_eval`).
+    Returns the raw errors of every stage present in both sources (see
+    :mod:`..core.metrics.pose_eval`).
     """
     _check_overlap(gt, pred)
     se = SequenceErrors(gt.name, frames=len(gt.stamps()), notes=list(gt.notes) + list(pred.notes))
@@ -193,7 +242,8 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
             return False
         return True
 
-    # The GT hands that count: those with a visible keypoint when 2D GT exists (a hand wholly out of view
+    # The GT hands that count: those with a visible keypoint when 2D GT exists (a hand wholly out
+    # of view
     # is not scored in any stage, as the paper does not estimate hands outside the view).
     scored = {s: _gt_hands(gt, s) for s in stamps}
     if both("poses2d"):
@@ -241,7 +291,11 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
 def _gt_hands(gt: SequenceData, stamp: int) -> set[HandSide]:
     """The GT hands of a frame: visible in 2D if 2D GT exists, else any stage's GT hand."""
     if "poses2d" in gt.present:
-        return {s for s, (_, vis) in gt.keypoints_2d.get(stamp, {}).items() if np.any(np.asarray(vis) > 0)}
+        return {
+            s
+            for s, (_, vis) in gt.keypoints_2d.get(stamp, {}).items()
+            if np.any(np.asarray(vis) > 0)
+        }
     out: set[HandSide] = set()
     for table in (gt.canonical, gt.joints):
         out |= set(table.get(stamp, {}))
@@ -253,27 +307,40 @@ def _pred_hands(pred: SequenceData, stamp: int) -> set[HandSide]:
     """The predicted hands of a frame from the earliest stage that was recorded."""
     if "segmentation" in pred.present:
         return {HandSide(d.side) for d in pred.detections.get(stamp, [])}
-    for stage, table in (("poses2d", pred.keypoints_2d), ("canonical3d", pred.canonical), ("tracks", pred.joints)):
+    for stage, table in (
+        ("poses2d", pred.keypoints_2d),
+        ("canonical3d", pred.canonical),
+        ("tracks", pred.joints),
+    ):
         if stage in pred.present:
             return set(table.get(stamp, {}))
     return set()
 
 
-def evaluate_bag(gt_bag: "str | Path", pred: "SequenceData | str | Path | None" = None, name: "str | None" = None) \
-        -> SequenceErrors:
+def evaluate_bag(
+    gt_bag: "str | Path",
+    pred: "SequenceData | str | Path | None" = None,
+    name: "str | None" = None,
+) -> SequenceErrors:
     """Errors of one sequence: GT from ``gt_bag``; predictions from a SequenceData, another bag, or ``gt_bag``."""
     reader = open_bag(gt_bag)
     require_ground_truth(reader, gt_bag)
     gt = read_sequence(gt_bag, GT_TOPICS, name=name, reader=reader)
     if pred is None:
         if not has_any(reader, PRED_TOPICS):
-            raise BagError(f"{gt_bag} holds no prediction topics ({', '.join(PRED_TOPICS.all())}); give --pred "
-                           "or let the command run the pipeline offline")
+            raise BagError(
+                f"{gt_bag} holds no prediction topics ({', '.join(PRED_TOPICS.all())}); give "
+                "--pred "
+                "or let the command run the pipeline offline"
+            )
         pred = read_sequence(gt_bag, PRED_TOPICS, name=gt.name, reader=reader)
     elif not isinstance(pred, SequenceData):
         pr = open_bag(pred)
         if not has_any(pr, PRED_TOPICS):
-            raise BagError(f"prediction bag {pred} holds none of the prediction topics {', '.join(PRED_TOPICS.all())}")
+            raise BagError(
+                f"prediction bag {pred} holds none of the prediction topics "
+                f"{', '.join(PRED_TOPICS.all())}"
+            )
         pred = read_sequence(pred, PRED_TOPICS, name=gt.name, reader=pr)
     return match_sequence(gt, pred)
 
@@ -282,11 +349,26 @@ def require_ground_truth(reader, path: "str | Path") -> None:
     """BagError naming the missing GT topics when a bag has no hand ground truth at all."""
     pose_gt = (GT_TOPICS.poses2d, GT_TOPICS.canonical3d, GT_TOPICS.tracks)
     if not any(t in reader.topics and reader.topics[t].count > 0 for t in pose_gt):
-        raise BagError(f"{path} has no ground-truth hand topics: missing {', '.join(pose_gt)} (write a bag with "
-                       "ground truth with `ego2hands synth bag`)")
+        raise BagError(
+            f"{path} has no ground-truth hand topics: missing {', '.join(pose_gt)} (write a bag "
+            "with "
+            "ground truth with `ego2hands synth bag`)"
+        )
 
 
-__all__ = ["CAMERA_INFO_TOPIC", "DEPTH_TOPIC", "GT_TOPICS", "IMAGE_TOPIC", "PRED_TOPICS",
-           "EvalThresholds", "SequenceData",
-           "StageTopics", "evaluate_bag", "has_any", "match_sequence", "open_bag", "read_sequence",
-           "require_ground_truth"]
+__all__ = [
+    "CAMERA_INFO_TOPIC",
+    "DEPTH_TOPIC",
+    "GT_TOPICS",
+    "IMAGE_TOPIC",
+    "PRED_TOPICS",
+    "EvalThresholds",
+    "SequenceData",
+    "StageTopics",
+    "evaluate_bag",
+    "has_any",
+    "match_sequence",
+    "open_bag",
+    "read_sequence",
+    "require_ground_truth",
+]

@@ -2,8 +2,10 @@
 
 ``run_pipeline_on_bag`` calls the core stages directly, as the nodes do: segmentation -> 2D pose ->
 3D canonical (from the 2D keypoints mapped into the 56x56 heatmap frame) -> ManoFit tracking. In
-``isolated`` mode each stage gets the ground truth of the stages before it instead (the paper's "stage1
-ground truth" study): 2D pose from the GT boxes/masks, 3D canonical from the GT 2D keypoints, ManoFit
+``isolated`` mode each stage gets the ground truth of the stages before it instead (the paper's
+"stage1
+ground truth" study): 2D pose from the GT boxes/masks, 3D canonical from the GT 2D keypoints,
+ManoFit
 from GT 2D + GT canonical joints.
 
 A stage whose module or weights are unavailable is skipped with a note (its metrics are then not
@@ -20,8 +22,15 @@ import numpy as np
 
 from ..core.errors import BagError, Ego2HandsError
 from ..core.types import CameraIntrinsics, HandPose2D, HandSide
-from .bag_eval import (CAMERA_INFO_TOPIC, DEPTH_TOPIC, GT_TOPICS, IMAGE_TOPIC, SequenceData,
-                       open_bag, read_sequence)
+from .bag_eval import (
+    CAMERA_INFO_TOPIC,
+    DEPTH_TOPIC,
+    GT_TOPICS,
+    IMAGE_TOPIC,
+    SequenceData,
+    open_bag,
+    read_sequence,
+)
 
 STAGES = ("segmentation", "poses2d", "canonical3d", "tracks")
 
@@ -47,14 +56,25 @@ def _try(stage: str, notes: list[str], fn):
         return None
 
 
-def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, canonical_config=None,
-                        fit_config=None, *, isolated: bool = False, gt: "SequenceData | None" = None,
-                        max_frames: "int | None" = None, progress: bool = True,
-                        name: "str | None" = None, depth: bool = False) -> PipelineRun:
+def run_pipeline_on_bag(
+    bag: "str | Path",
+    seg_config=None,
+    pose_config=None,
+    canonical_config=None,
+    fit_config=None,
+    *,
+    isolated: bool = False,
+    gt: "SequenceData | None" = None,
+    max_frames: "int | None" = None,
+    progress: bool = True,
+    name: "str | None" = None,
+    depth: bool = False,
+) -> PipelineRun:
     """Run the pipeline on the images of ``bag`` and collect its outputs as predictions.
 
     Args:
-        bag: rosbag2 directory or .mcap with /camera/image_raw (and /camera/camera_info; without it the
+        bag: rosbag2 directory or .mcap with /camera/image_raw (and /camera/camera_info; without it
+        the
             intrinsics are estimated with a 60 degree horizontal field of view).
         seg_config, pose_config, canonical_config, fit_config: SegmentationConfig, Pose2DConfig,
             Canonical3DConfig, ManoFitConfig (None: each stage's defaults).
@@ -78,7 +98,11 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
     pred = run.predictions
     if isolated and gt is None:
         gt = read_sequence(bag, GT_TOPICS, name=name, with_masks=True, reader=reader)
-    elif isolated and gt.detections and all(d.mask is None for ds in gt.detections.values() for d in ds):
+    elif (
+        isolated
+        and gt.detections
+        and all(d.mask is None for ds in gt.detections.values() for d in ds)
+    ):
         gt = read_sequence(bag, GT_TOPICS, name=name, with_masks=True, reader=reader)
 
     seg = pose = canon = tracker = None
@@ -87,7 +111,12 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
     pose = _try("poses2d", notes, lambda: _make_pose(pose_config))
     canon = _try("canonical3d", notes, lambda: _make_canonical(canonical_config))
     tracker = _try("tracks", notes, lambda: _make_tracker(fit_config))
-    for stage, obj in (("segmentation", seg), ("poses2d", pose), ("canonical3d", canon), ("tracks", tracker)):
+    for stage, obj in (
+        ("segmentation", seg),
+        ("poses2d", pose),
+        ("canonical3d", canon),
+        ("tracks", tracker),
+    ):
         if obj is not None:
             pred.present.add(stage)
     if isolated:
@@ -103,12 +132,16 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
         bar = tqdm(total=total, desc=f"pipeline {name}", unit="frame", leave=False)
     intr = gt.intrinsics if gt is not None else None
     if intr is None and CAMERA_INFO_TOPIC in reader.topics:
-        for _, msg in reader.decoded(topics=[CAMERA_INFO_TOPIC]):  # the first CameraInfo (static camera)
+        for _, msg in reader.decoded(
+            topics=[CAMERA_INFO_TOPIC]
+        ):  # the first CameraInfo (static camera)
             intr = _try("camera_info", notes, lambda: msgconv.camera_info_to_intrinsics(msg))
             break
     if depth and (DEPTH_TOPIC not in reader.topics or reader.topics[DEPTH_TOPIC].count == 0):
-        raise BagError(f"{bag} has no {DEPTH_TOPIC} messages: write an RGB-D bag with `ego2hands "
-                       "synth bag --depth` or evaluate without depth")
+        raise BagError(
+            f"{bag} has no {DEPTH_TOPIC} messages: write an RGB-D bag with `ego2hands "
+            "synth bag --depth` or evaluate without depth"
+        )
     try:
         for msg, depth_msg in _frames(reader, depth):
             if run.frames >= total:
@@ -125,8 +158,18 @@ def run_pipeline_on_bag(bag: "str | Path", seg_config=None, pose_config=None, ca
             if intr is None:
                 intr = CameraIntrinsics.estimate(image.shape[1], image.shape[0])
                 notes.append("no usable camera_info: intrinsics estimated (60 deg HFoV)")
-            _run_frame(run, stamp, image, intr, seg, pose, canon, tracker,
-                       gt if isolated else None, depth_m)
+            _run_frame(
+                run,
+                stamp,
+                image,
+                intr,
+                seg,
+                pose,
+                canon,
+                tracker,
+                gt if isolated else None,
+                depth_m,
+            )
             run.frames += 1
             if bar is not None:
                 bar.update(1)
@@ -156,7 +199,7 @@ def _frames(reader, depth: bool):
         (images if raw.topic == IMAGE_TOPIC else depths)[stamp] = msg
         for s in sorted(set(images) & set(depths)):
             yield images.pop(s), depths.pop(s)
-        while len(images) > 2:      # no depth came with this image: fit it from colour alone
+        while len(images) > 2:  # no depth came with this image: fit it from colour alone
             s = min(images)
             yield images.pop(s), None
         while len(depths) > 2:
@@ -179,8 +222,10 @@ def _depth_of(depth_msg, image_msg, notes: list[str]) -> "np.ndarray | None":
             why = str(err)
         else:
             if d.shape != (int(image_msg.height), int(image_msg.width)):
-                why = (f"depth {d.shape[1]}x{d.shape[0]} is not the colour image's "
-                       f"{image_msg.width}x{image_msg.height} (depth must be registered to it)")
+                why = (
+                    f"depth {d.shape[1]}x{d.shape[0]} is not the colour image's "
+                    f"{image_msg.width}x{image_msg.height} (depth must be registered to it)"
+                )
     if why is None:
         return d
     note = f"depth dropped, frame fitted from colour alone: {why}"
@@ -227,8 +272,18 @@ def _timed(run: PipelineRun, stage: str, fn, default=None):
     return out
 
 
-def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntrinsics, seg, pose, canon,
-               tracker, gt: "SequenceData | None", depth_m: "np.ndarray | None" = None) -> None:
+def _run_frame(
+    run: PipelineRun,
+    stamp: int,
+    image: np.ndarray,
+    intr: CameraIntrinsics,
+    seg,
+    pose,
+    canon,
+    tracker,
+    gt: "SequenceData | None",
+    depth_m: "np.ndarray | None" = None,
+) -> None:
     pred = run.predictions
     # Stage 1
     if gt is not None:
@@ -247,9 +302,11 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
             pred.keypoints_2d[stamp].setdefault(HandSide(p.side), (p.keypoints, p.confidence))
     # Inputs of stages 3 and 4: predictions, or the ground truth in isolated mode.
     if gt is not None:
-        hands2d = [HandPose2D(side, np.asarray(kp, float), np.asarray(vis, float))
-                   for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
-                   if np.any(np.asarray(vis) > 0)]
+        hands2d = [
+            HandPose2D(side, np.asarray(kp, float), np.asarray(vis, float))
+            for side, (kp, vis) in gt.keypoints_2d.get(stamp, {}).items()
+            if np.any(np.asarray(vis) > 0)
+        ]
     else:
         hands2d = list(poses)
     # Stage 3 (the node's code path: core.canonical3d.poses.predict_canonical, rays from K)
@@ -268,10 +325,18 @@ def _run_frame(run: PipelineRun, stamp: int, image: np.ndarray, intr: CameraIntr
         from ..core.manofit.depth import sample_depth
 
         can_in = gt.canonical.get(stamp, {}) if gt is not None else canon_out
-        obs = [HandObservation.from_pose2d(
-            hp, can_in.get(HandSide(hp.side)),
-            depth_samples=None if depth_m is None else
-            sample_depth(depth_m, hp.keypoints, np.asarray(hp.confidence) > 0)) for hp in hands2d]
+        obs = [
+            HandObservation.from_pose2d(
+                hp,
+                can_in.get(HandSide(hp.side)),
+                depth_samples=(
+                    None
+                    if depth_m is None
+                    else sample_depth(depth_m, hp.keypoints, np.asarray(hp.confidence) > 0)
+                ),
+            )
+            for hp in hands2d
+        ]
         results = _timed(run, "tracks", lambda: tracker.update(obs, intr, stamp), [])
         pred.joints[stamp] = {}
         for r in results:

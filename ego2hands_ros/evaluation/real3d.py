@@ -156,8 +156,10 @@ class Real3DPipeline:
         fits: dict[str, list] = {}
         for k, tracker in self.trackers.items():
             tracker.reset()
-            obs = [HandObservation.from_pose2d(p, None if k == "none" else canon[k][i])
-                   for i, p in enumerate(poses)]
+            obs = [
+                HandObservation.from_pose2d(p, None if k == "none" else canon[k][i])
+                for i, p in enumerate(poses)
+            ]
             fits[k] = tracker.update(obs, intr, 0) if obs else []
         for gi, pi in _match(gts, [p.keypoints for p in poses]).items():
             r = records[gi]
@@ -335,9 +337,14 @@ def summarise(
         "default_source": default_source,
         "detection_rate": len(matched) / n if n else None,
         # the pipeline's output side: ManoFit's tracker decides it (stage 2's where the fit failed)
-        "side_accuracy": (sum(r.fit_sides.get(default_source, r.side) == r.gt.side for r in sided)
-                          / len(sided) if sided else None),
-        "side_accuracy_stage2": sum(r.side == r.gt.side for r in sided) / len(sided) if sided else None,
+        "side_accuracy": (
+            sum(r.fit_sides.get(default_source, r.side) == r.gt.side for r in sided) / len(sided)
+            if sided
+            else None
+        ),
+        "side_accuracy_stage2": (
+            sum(r.side == r.gt.side for r in sided) / len(sided) if sided else None
+        ),
         "side_known": len(sided),
         "fit_failed": fit_failed,
     }

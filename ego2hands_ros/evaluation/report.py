@@ -17,8 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.metrics.pose_eval import (METRIC_TITLES, METRIC_UNITS, METRICS, EvalThresholds, SequenceMetrics,
-                                      paper_table)
+from ..core.metrics.pose_eval import (
+    METRIC_TITLES,
+    METRIC_UNITS,
+    METRICS,
+    EvalThresholds,
+    SequenceMetrics,
+    paper_table,
+)
 
 
 @dataclass
@@ -38,15 +44,29 @@ class EvalReport:
         mean = self.mean.to_dict()
         return {
             "mode": self.mode,
-            "thresholds": {"pck2d_px": list(th.pck2d_px), "pck3d_keybone": list(th.pck3d_keybone),
-                           "root_angle_deg": list(th.root_angle_deg), "root_radius_cm": list(th.root_radius_cm),
-                           "steps": th.steps},
+            "thresholds": {
+                "pck2d_px": list(th.pck2d_px),
+                "pck3d_keybone": list(th.pck3d_keybone),
+                "root_angle_deg": list(th.root_angle_deg),
+                "root_radius_cm": list(th.root_radius_cm),
+                "steps": th.steps,
+            },
             "sequences": [s.to_dict() for s in self.sequences],
             "mean": mean,
             "pooled": self.pooled.to_dict(),
             # Flat keys of the mean row, for scripts.
-            **{k: mean[k] for k in ("auc_2d", "auc_3d_canonical", "auc_root_angle", "auc_root_radius",
-                                    "epe_global_cm", "root_error_cm", "detection_rate")},
+            **{
+                k: mean[k]
+                for k in (
+                    "auc_2d",
+                    "auc_3d_canonical",
+                    "auc_root_angle",
+                    "auc_root_radius",
+                    "epe_global_cm",
+                    "root_error_cm",
+                    "detection_rate",
+                )
+            },
             "notes": list(self.notes),
             "timings_ms": self.timings_ms,
         }
@@ -63,31 +83,48 @@ def _dedupe(notes: list[str], limit: int = 40) -> list[str]:
 def markdown(report: EvalReport, plots: "list[str] | None" = None) -> str:
     th = report.thresholds
     lines = [
-        "# Pose evaluation report", "",
-        f"Mode: **{report.mode}** ({len(report.sequences)} sequence(s)). AUC is the normalised area under the PCK "
-        "curve over the range given below; a ground-truth hand without a prediction counts as wrong at every "
-        "threshold, and NaN predictions count as wrong.", "",
-        paper_table(report.sequences, report.mean), "",
-        f"Pooled over all hands: AUC_2D {_f(report.pooled.auc('2d'))}, AUC_3D {_f(report.pooled.auc('3d_canonical'))}, "
-        f"AUC_angle {_f(report.pooled.auc('root_angle'))}, AUC_radius {_f(report.pooled.auc('root_radius'))}, "
+        "# Pose evaluation report",
+        "",
+        f"Mode: **{report.mode}** ({len(report.sequences)} sequence(s)). AUC is the normalised "
+        "area under the PCK "
+        "curve over the range given below; a ground-truth hand without a prediction counts as "
+        "wrong at every "
+        "threshold, and NaN predictions count as wrong.",
+        "",
+        paper_table(report.sequences, report.mean),
+        "",
+        f"Pooled over all hands: AUC_2D {_f(report.pooled.auc('2d'))}, AUC_3D "
+        f"{_f(report.pooled.auc('3d_canonical'))}, "
+        f"AUC_angle {_f(report.pooled.auc('root_angle'))}, AUC_radius "
+        f"{_f(report.pooled.auc('root_radius'))}, "
         f"EPE global {_f(report.pooled.epe_global_cm, '{:.2f}')} cm, detection rate "
-        f"{_f(report.pooled.detection_rate)}.", "",
-        "## Metrics", "",
+        f"{_f(report.pooled.detection_rate)}.",
+        "",
+        "## Metrics",
+        "",
         f"- **AUC_2D**: PCK of the 2D keypoints (visible GT keypoints only), thresholds "
         f"{th.pck2d_px[0]:g}-{th.pck2d_px[1]:g} px.",
-        f"- **AUC_3D**: PCK of the canonical 3D joints (middle-MCP centred, key bone = 1; the root itself left out), "
+        "- **AUC_3D**: PCK of the canonical 3D joints (middle-MCP centred, key bone = 1; the "
+        "root itself left out), "
         f"thresholds {th.pck3d_keybone[0]:g}-{th.pck3d_keybone[1]:g} key bones.",
-        f"- **AUC_angle**: root (middle MCP) in spherical coordinates around the camera (Lin et al. 2019): angle "
-        f"between the GT and predicted root rays, {th.root_angle_deg[0]:g}-{th.root_angle_deg[1]:g} degrees.",
+        "- **AUC_angle**: root (middle MCP) in spherical coordinates around the camera (Lin et "
+        "al. 2019): angle "
+        "between the GT and predicted root rays, "
+        f"{th.root_angle_deg[0]:g}-{th.root_angle_deg[1]:g} degrees.",
         f"- **AUC_radius**: |r_gt - r_pred| of the root's distance from the camera, "
         f"{th.root_radius_cm[0]:g}-{th.root_radius_cm[1]:g} cm.",
-        "- **EPE global**: mean 3D distance over the 21 joints of matched hands, camera frame, cm; "
+        "- **EPE global**: mean 3D distance over the 21 joints of matched hands, camera frame, "
+        "cm; "
         "**root err**: the same for the root joint only.",
-        "- **det. rate**: matched GT hands / GT hands (stamp and side), from the earliest recorded stage.",
-        "- **Average** row: unweighted mean of the sequences' values (as the paper's table).", "",
+        "- **det. rate**: matched GT hands / GT hands (stamp and side), from the earliest "
+        "recorded stage.",
+        "- **Average** row: unweighted mean of the sequences' values (as the paper's table).",
+        "",
     ]
     if plots:
-        lines += ["## PCK curves", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
+        lines += (
+            ["## PCK curves", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
+        )
     if report.timings_ms:  # {sequence: {stage: median ms or None}}
         lines += ["## Stage times (median ms per call, this machine)", ""]
         for seq, med in report.timings_ms.items():
@@ -152,7 +189,9 @@ def write_report(report: EvalReport, out: "str | Path") -> list[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
     try:
         plots = plot_curves(report, tmp)
-        (tmp / "report.json").write_text(json.dumps(report.to_dict(), indent=2, default=_json_default) + "\n")
+        (tmp / "report.json").write_text(
+            json.dumps(report.to_dict(), indent=2, default=_json_default) + "\n"
+        )
         (tmp / "report.md").write_text(markdown(report, [p.name for p in plots]))
         names = [p.name for p in sorted(tmp.iterdir())]
         if not out.exists():

@@ -1,18 +1,26 @@
 """Which input should stage 3 consume: the 2D keypoints, or the heatmaps that stage 2 publishes?
 
-Stage 2 publishes, per hand, 21 keypoints and 21 56x56 heatmaps (the default MediaPipe backend renders
-its maps as sigma-2 Gaussians of its own keypoints; HRNet would publish its raw output). Stage 3's network
-was trained, as in the authors' public code, on sigma-4 Gaussians re-rendered from 2D keypoints. Three
+Stage 2 publishes, per hand, 21 keypoints and 21 56x56 heatmaps (the default MediaPipe backend
+renders
+its maps as sigma-2 Gaussians of its own keypoints; HRNet would publish its raw output). Stage 3's
+network
+was trained, as in the authors' public code, on sigma-4 Gaussians re-rendered from 2D keypoints.
+Three
 ways to feed it are measured on the same hands:
 
-- ``keypoints``: the keypoints mapped into the hand's heatmap crop, re-rendered at sigma 4 (today's path);
-- ``heatmaps``: the received maps decoded (sub-pixel argmax, peak = confidence) and re-rendered at sigma 4
+- ``keypoints``: the keypoints mapped into the hand's heatmap crop, re-rendered at sigma 4 (today's
+  path);
+- ``heatmaps``: the received maps decoded (sub-pixel argmax, peak = confidence) and re-rendered at
+  sigma 4
   (:meth:`Canonical3DEstimator.predict_from_heatmaps`: "the heatmaps it receives, resampled");
 - ``heatmaps_raw``: the received maps fed to the network as they are (no re-rendering).
 
-On rendered poses (the held-out synthetic test set, stage-2 maps simulated as the MediaPipe backend makes
-them) and on real photos (``ge2019_dev``: MediaPipe stages 1+2 on each image, GT canonical pose from the
-3D annotation). Scores: mean error and PCK AUC of the root-relative, key-bone-normalised joints (0-1 key
+On rendered poses (the held-out synthetic test set, stage-2 maps simulated as the MediaPipe backend
+makes
+them) and on real photos (``ge2019_dev``: MediaPipe stages 1+2 on each image, GT canonical pose
+from the
+3D annotation). Scores: mean error and PCK AUC of the root-relative, key-bone-normalised joints
+(0-1 key
 bone), as ``ego2hands eval canonical3d``.
 """
 
@@ -42,18 +50,31 @@ class InputScores:
 
     def to_dict(self) -> dict:
         r = lambda d: {k: round(v, 4) for k, v in d.items()}  # noqa: E731
-        return {"n": self.n, "epe": r(self.epe), "auc": r(self.auc), "ms_per_hand": r(self.ms_per_hand)}
+        return {
+            "n": self.n,
+            "epe": r(self.epe),
+            "auc": r(self.auc),
+            "ms_per_hand": r(self.ms_per_hand),
+        }
 
 
 def _score(pred: dict[str, np.ndarray], gt: np.ndarray, ms: dict[str, float]) -> InputScores:
     from ..core.synth.eval_canonical3d import score
 
     res = {k: score(v, gt) for k, v in pred.items()}
-    return InputScores(len(gt), {k: r.epe for k, r in res.items()}, {k: r.auc for k, r in res.items()}, ms)
+    return InputScores(
+        len(gt), {k: r.epe for k, r in res.items()}, {k: r.auc for k, r in res.items()}, ms
+    )
 
 
-def _three_ways(est, uv56: np.ndarray, conf: np.ndarray, maps: np.ndarray, is_left: np.ndarray,
-                ray: np.ndarray | None) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+def _three_ways(
+    est,
+    uv56: np.ndarray,
+    conf: np.ndarray,
+    maps: np.ndarray,
+    is_left: np.ndarray,
+    ray: np.ndarray | None,
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Stage 3 on the same hands from each input (inputs in the right-hand view of the crop)."""
     import torch
 
@@ -65,8 +86,9 @@ def _three_ways(est, uv56: np.ndarray, conf: np.ndarray, maps: np.ndarray, is_le
     out["heatmaps"] = est.predict_from_heatmaps(maps, is_left, mirrored=True, ray=ray)
     ms["heatmaps"] = (time.perf_counter() - t) * 1e3 / len(uv56)
     t = time.perf_counter()
-    out["heatmaps_raw"] = est._run(torch.as_tensor(maps, dtype=torch.float32), np.asarray(is_left, bool),
-                                   ray)
+    out["heatmaps_raw"] = est._run(
+        torch.as_tensor(maps, dtype=torch.float32), np.asarray(is_left, bool), ray
+    )
     ms["heatmaps_raw"] = (time.perf_counter() - t) * 1e3 / len(uv56)
     return out, ms
 
@@ -80,8 +102,12 @@ def rendered(est, n: int = 5000, view: str = "ego") -> InputScores:
     from ..core.synth.heatmaps import HeatmapAugConfig, make_heatmap_batch
 
     joints, is_left = make_test_set(view, n)
-    hb = make_heatmap_batch(torch.as_tensor(joints, dtype=torch.float32), torch.as_tensor(is_left),
-                            torch.Generator().manual_seed(TEST_SEED), HeatmapAugConfig())
+    hb = make_heatmap_batch(
+        torch.as_tensor(joints, dtype=torch.float32),
+        torch.as_tensor(is_left),
+        torch.Generator().manual_seed(TEST_SEED),
+        HeatmapAugConfig(),
+    )
     uv = hb.uv.numpy()
     vis = hb.visible.numpy()
     maps = render_heatmaps(uv, HEATMAP_SIZE, STAGE2_SIGMA, visible=vis)
@@ -140,7 +166,9 @@ def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputS
     import torch
 
     left = np.array(lefts)
-    pred, ms = _three_ways(est, np.stack(uvs), np.stack(confs), np.stack(maps), left, np.stack(rays))
+    pred, ms = _three_ways(
+        est, np.stack(uvs), np.stack(confs), np.stack(maps), left, np.stack(rays)
+    )
     gt = normalise_canonical(torch.as_tensor(np.stack(gts), dtype=torch.float32)).numpy()
     return _score(pred, gt, ms), len(uvs), len(hands)
 

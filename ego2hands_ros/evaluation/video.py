@@ -79,8 +79,9 @@ def open_frames(path: "str | Path", max_frames: "int | None" = None) -> Frames:
     return src
 
 
-def _checked(frames: Iterator[tuple[int, np.ndarray]], name: str,
-             max_frames: "int | None") -> Iterator[tuple[int, np.ndarray]]:
+def _checked(
+    frames: Iterator[tuple[int, np.ndarray]], name: str, max_frames: "int | None"
+) -> Iterator[tuple[int, np.ndarray]]:
     size = None
     for n, (stamp, img) in enumerate(frames):
         if max_frames is not None and n >= max_frames:
@@ -88,9 +89,11 @@ def _checked(frames: Iterator[tuple[int, np.ndarray]], name: str,
         if size is None:
             size = img.shape[:2]
         elif img.shape[:2] != size:
-            raise InputError(f"{name}: frame {n} is {img.shape[1]}x{img.shape[0]} but the first "
-                             f"frame was {size[1]}x{size[0]}: frames of changing size cannot be "
-                             f"tracked with one camera model (resize them first)")
+            raise InputError(
+                f"{name}: frame {n} is {img.shape[1]}x{img.shape[0]} but the first "
+                f"frame was {size[1]}x{size[0]}: frames of changing size cannot be "
+                f"tracked with one camera model (resize them first)"
+            )
         yield stamp, img
 
 
@@ -147,8 +150,9 @@ def _bag_frames(p: Path) -> Frames:
     reader = BagReader(p)
     topics = {t: i for t, i in reader.topics.items() if i.msgtype in IMAGE_TYPES and i.count > 0}
     if not topics:
-        raise BagError(f"{p} has no sensor_msgs/Image or CompressedImage messages: nothing to "
-                       f"track")
+        raise BagError(
+            f"{p} has no sensor_msgs/Image or CompressedImage messages: nothing to " f"track"
+        )
     # the conventional camera topic first, then the one with most messages
     topic = min(topics, key=lambda t: (not t.startswith("/camera/image_raw"), -topics[t].count))
     intr = None
@@ -180,10 +184,10 @@ class FrameRecord:
     """What one frame produced: MediaPipe's hands and the tracker's published hands."""
 
     stamp_ns: int
-    mediapipe: list[tuple[HandSide, np.ndarray]]       # (label, (2,) wrist px)
+    mediapipe: list[tuple[HandSide, np.ndarray]]  # (label, (2,) wrist px)
     # side, id, state, wrist (3,) metres, wrist (2,) px
     tracked: list[tuple[HandSide, int, str, np.ndarray, np.ndarray]]
-    ms: dict[str, float]                                  # wall time per stage
+    ms: dict[str, float]  # wall time per stage
     cpu_ms: dict[str, float] = field(default_factory=dict)  # process CPU time per stage
 
 
@@ -226,8 +230,14 @@ class VideoReport:
         return asdict(self)
 
 
-def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
-              max_frames: "int | None" = None, progress: bool = False) -> VideoReport:
+def run_video(
+    path: "str | Path",
+    fit_config=None,
+    *,
+    hfov_deg: float = 60.0,
+    max_frames: "int | None" = None,
+    progress: bool = False,
+) -> VideoReport:
     """Track the hands of every frame of ``path`` and measure the stability figures."""
     from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
     from ..core.canonical3d.poses import predict_canonical
@@ -240,8 +250,10 @@ def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
     seg = create_segmenter(SegmentationConfig())
     pose = create_pose_estimator(Pose2DConfig())
     canon = Canonical3DEstimator(Canonical3DConfig())
-    trackers = {on: HandTracker(config=replace(cfg, smoothing=on))
-                for on in (cfg.smoothing, not cfg.smoothing)}
+    trackers = {
+        on: HandTracker(config=replace(cfg, smoothing=on))
+        for on in (cfg.smoothing, not cfg.smoothing)
+    }
     records: dict[bool, list[FrameRecord]] = {on: [] for on in trackers}
     intr = src.intrinsics
     size = None
@@ -254,11 +266,15 @@ def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
         for stamp, img in src.frames:
             if intr is None:
                 intr = CameraIntrinsics.estimate(img.shape[1], img.shape[0], hfov_deg)
-                src.notes.append(f"no CameraInfo: intrinsics estimated ({hfov_deg:g} deg "
-                                 f"horizontal field of view)")
+                src.notes.append(
+                    f"no CameraInfo: intrinsics estimated ({hfov_deg:g} deg "
+                    f"horizontal field of view)"
+                )
             if (intr.width, intr.height) != (img.shape[1], img.shape[0]):
-                raise InputError(f"{src.name}: CameraInfo is {intr.width}x{intr.height} but the "
-                                 f"images are {img.shape[1]}x{img.shape[0]}")
+                raise InputError(
+                    f"{src.name}: CameraInfo is {intr.width}x{intr.height} but the "
+                    f"images are {img.shape[1]}x{img.shape[0]}"
+                )
             size = (img.shape[1], img.shape[0])
             ms: dict[str, float] = {}
             cpu: dict[str, float] = {}
@@ -274,8 +290,17 @@ def run_video(path: "str | Path", fit_config=None, *, hfov_deg: float = 60.0,
                 tms, tcpu = dict(ms), dict(cpu)
                 with _timed("tracks", tms, tcpu):
                     res = tracker.update(obs, intr, stamp)
-                tracked = [(HandSide(r.side), int(r.track_id), r.state, r.joints[0].copy(),
-                            intr.project(r.joints[0])) for r in res if r.ok]
+                tracked = [
+                    (
+                        HandSide(r.side),
+                        int(r.track_id),
+                        r.state,
+                        r.joints[0].copy(),
+                        intr.project(r.joints[0]),
+                    )
+                    for r in res
+                    if r.ok
+                ]
                 records[on].append(FrameRecord(stamp, mp, tracked, tms, tcpu))
             if bar is not None:
                 bar.update(1)
@@ -312,26 +337,52 @@ def stability_from_recording(bag: "str | Path", fit_config=None) -> VideoReport:
         break
     seg = {}
     for _, msg in reader.decoded(topics=[seg_t]):
-        seg[msgconv.stamp_ns(msg.header)] = [(HandSide(d.side), _wrist_px(d))
-                                             for d in msgconv.segmentation_from_msg(msg, False)]
+        seg[msgconv.stamp_ns(msg.header)] = [
+            (HandSide(d.side), _wrist_px(d)) for d in msgconv.segmentation_from_msg(msg, False)
+        ]
         if intr is None:
             intr = CameraIntrinsics.estimate(int(msg.width), int(msg.height))
-    tracks = {msgconv.stamp_ns(msg.header): msgconv.tracks_from_msg(msg)
-              for _, msg in reader.decoded(topics=[trk_t])}
+    tracks = {
+        msgconv.stamp_ns(msg.header): msgconv.tracks_from_msg(msg)
+        for _, msg in reader.decoded(topics=[trk_t])
+    }
     if not seg or intr is None:
         raise BagError(f"{bag}: no {seg_t} messages")
     recs = []
     for stamp in sorted(s for s in seg if s in tracks):
         res = [r for r in tracks[stamp] if r.ok]
-        recs.append(FrameRecord(stamp, seg[stamp], [
-            (HandSide(r.side), int(r.track_id), r.state, r.joints[0].copy(),
-             intr.project(r.joints[0])) for r in res if r.joints[0, 2] > 0], {}))
+        recs.append(
+            FrameRecord(
+                stamp,
+                seg[stamp],
+                [
+                    (
+                        HandSide(r.side),
+                        int(r.track_id),
+                        r.state,
+                        r.joints[0].copy(),
+                        intr.project(r.joints[0]),
+                    )
+                    for r in res
+                    if r.joints[0, 2] > 0
+                ],
+                {},
+            )
+        )
     n_img = max((i.count for t, i in reader.topics.items() if i.msgtype in IMAGE_TYPES), default=0)
     dur = reader.duration_s
-    src = Frames(Path(bag).name, "recording", (len(recs) - 1) / dur if dur > 0 else 0.0, iter(()),
-                 notes=[f"recorded run: {len(recs)} frames reached hands/tracks ({len(seg)} "
-                        f"reached stage 1" + (f", of {n_img} camera images" if n_img else "")
-                        + "); the others were dropped as stale by a busy node, not counted"])
+    src = Frames(
+        Path(bag).name,
+        "recording",
+        (len(recs) - 1) / dur if dur > 0 else 0.0,
+        iter(()),
+        notes=[
+            f"recorded run: {len(recs)} frames reached hands/tracks ({len(seg)} "
+            f"reached stage 1"
+            + (f", of {n_img} camera images" if n_img else "")
+            + "); the others were dropped as stale by a busy node, not counted"
+        ],
+    )
     return _report(src, recs, [], cfg, intr, (intr.width, intr.height))
 
 
@@ -342,8 +393,14 @@ def _wrist_px(det) -> np.ndarray:
     return np.array([(b[0] + b[2]) / 2, b[3]])
 
 
-def _report(src: Frames, recs: list[FrameRecord], recs_other: list[FrameRecord], cfg,
-            intr: CameraIntrinsics, size) -> VideoReport:
+def _report(
+    src: Frames,
+    recs: list[FrameRecord],
+    recs_other: list[FrameRecord],
+    cfg,
+    intr: CameraIntrinsics,
+    size,
+) -> VideoReport:
     from ..core.manofit.smoothing import one_euro_lag_s
 
     n = len(recs)
@@ -365,35 +422,51 @@ def _report(src: Frames, recs: list[FrameRecord], recs_other: list[FrameRecord],
                 ids += a[i][1] != b[j][1]
         return sides, ids
 
-    side_swaps, id_switches = pair_changes([[(s, tid, px) for s, tid, _, _, px in r.tracked]
-                                            for r in recs])
+    side_swaps, id_switches = pair_changes(
+        [[(s, tid, px) for s, tid, _, _, px in r.tracked] for r in recs]
+    )
     mp_swaps, _ = pair_changes([[(s, 0, px) for s, px in r.mediapipe] for r in recs])
     on = cfg.smoothing
     jit = {on: _jitter_mm(recs), not on: _jitter_mm(recs_other) if recs_other else None}
+
     def medians(get) -> dict[str, float]:
         out = {k: float(np.median([get(r)[k] for r in recs])) for k in get(recs[0])}
         if out:
             out["total"] = float(np.median([sum(get(r).values()) for r in recs]))
         return {k: round(v, 2) for k, v in out.items()}
 
-    lat = {f"{v:g} m/s": 1e3 * one_euro_lag_s(v, cfg.smooth_min_cutoff_hz, cfg.smooth_beta_transl)
-           for v in (0.0, 0.1, 0.3)}
+    lat = {
+        f"{v:g} m/s": 1e3 * one_euro_lag_s(v, cfg.smooth_min_cutoff_hz, cfg.smooth_beta_transl)
+        for v in (0.0, 0.1, 0.3)
+    }
     after = slice(first, None) if first is not None else slice(0, 0)
     return VideoReport(
-        source=src.name, frames=n, fps=round(src.fps, 3), image_size=tuple(size or (0, 0)),
+        source=src.name,
+        frames=n,
+        fps=round(src.fps, 3),
+        image_size=tuple(size or (0, 0)),
         first_both_frame=first,
         two_hand_fraction=_mean_or_none(n_tr[after] >= 2),
         mediapipe_two_hand_fraction=_mean_or_none(n_mp[after] >= 2),
-        tracked_hands_fraction=fractions(n_tr), mediapipe_hands_fraction=fractions(n_mp),
-        predicted_fraction=float(np.mean([h[2] == "predicted" for r in recs for h in r.tracked]))
-        if n_tr.sum() else 0.0,
-        side_swaps=int(side_swaps), mediapipe_side_swaps=int(mp_swaps),
+        tracked_hands_fraction=fractions(n_tr),
+        mediapipe_hands_fraction=fractions(n_mp),
+        predicted_fraction=(
+            float(np.mean([h[2] == "predicted" for r in recs for h in r.tracked]))
+            if n_tr.sum()
+            else 0.0
+        ),
+        side_swaps=int(side_swaps),
+        mediapipe_side_swaps=int(mp_swaps),
         id_switches=int(id_switches),
         track_ids=len({h[1] for r in recs for h in r.tracked}),
-        jitter_mm=jit[True], jitter_mm_unsmoothed=jit[False], smoothing_latency_ms=lat,
-        ms_per_frame=medians(lambda r: r.ms), cpu_ms_per_frame=medians(lambda r: r.cpu_ms),
+        jitter_mm=jit[True],
+        jitter_mm_unsmoothed=jit[False],
+        smoothing_latency_ms=lat,
+        ms_per_frame=medians(lambda r: r.ms),
+        cpu_ms_per_frame=medians(lambda r: r.cpu_ms),
         intrinsics={"fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy},
-        notes=list(src.notes))
+        notes=list(src.notes),
+    )
 
 
 def _mean_or_none(v: np.ndarray) -> "float | None":
@@ -427,6 +500,7 @@ def _jitter_mm(recs: list[FrameRecord]) -> "float | None":
 
 def format_report(r: VideoReport) -> str:
     """A short human-readable summary of one clip."""
+
     def pct(v: "float | None") -> str:
         return "-" if v is None else f"{100 * v:.1f} %"
 
@@ -438,8 +512,8 @@ def format_report(r: VideoReport) -> str:
         f"  both hands first found by MediaPipe at frame {r.first_both_frame}; two tracked hands "
         f"after that: {pct(r.two_hand_fraction)} "
         f"(MediaPipe alone: {pct(r.mediapipe_two_hand_fraction)})",
-        "  frames with 0/1/2 tracked hands: " + " / ".join(pct(r.tracked_hands_fraction[k])
-                                                           for k in ("0", "1", "2"))
+        "  frames with 0/1/2 tracked hands: "
+        + " / ".join(pct(r.tracked_hands_fraction[k]) for k in ("0", "1", "2"))
         + "   MediaPipe: "
         + " / ".join(pct(r.mediapipe_hands_fraction[k]) for k in ("0", "1", "2")),
         f"  track ids: {r.track_ids}, id switches: {r.id_switches}, side swaps: {r.side_swaps} "
@@ -447,15 +521,27 @@ def format_report(r: VideoReport) -> str:
         f"tracked hands",
         f"  3D wrist jitter: {mm(r.jitter_mm)} smoothed, {mm(r.jitter_mm_unsmoothed)} unsmoothed "
         "(smoothing lag "
-        + ", ".join(f"{v:.0f} ms at {k}" for k, v in r.smoothing_latency_ms.items()) + ")",
+        + ", ".join(f"{v:.0f} ms at {k}" for k, v in r.smoothing_latency_ms.items())
+        + ")",
     ]
     if r.ms_per_frame:
-        lines.append("  ms per frame (median, wall / process CPU): " + ", ".join(
-            f"{k} {v:.1f} / {r.cpu_ms_per_frame.get(k, float('nan')):.1f}"
-            for k, v in r.ms_per_frame.items()))
+        lines.append(
+            "  ms per frame (median, wall / process CPU): "
+            + ", ".join(
+                f"{k} {v:.1f} / {r.cpu_ms_per_frame.get(k, float('nan')):.1f}"
+                for k, v in r.ms_per_frame.items()
+            )
+        )
     lines += [f"  note: {n}" for n in r.notes]
     return "\n".join(lines)
 
 
-__all__ = ["FrameRecord", "Frames", "VideoReport", "format_report", "open_frames", "run_video",
-           "stability_from_recording"]
+__all__ = [
+    "FrameRecord",
+    "Frames",
+    "VideoReport",
+    "format_report",
+    "open_frames",
+    "run_video",
+    "stability_from_recording",
+]

@@ -24,8 +24,9 @@ from ..msgconv import RclpyFactory
 from .diagnostics import Status, WindowStats
 
 #: Reliable, small queue: stage-to-stage topics (the consumer decides drops, not the transport).
-STAGE_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
-                       reliability=ReliabilityPolicy.RELIABLE)
+STAGE_QOS = QoSProfile(
+    depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+)
 SENSOR_QOS = qos_profile_sensor_data
 
 #: values of the ``image_transport`` parameter (image_transport's plugin names)
@@ -67,17 +68,27 @@ class StageNode(LifecycleNode):
         self._extras: dict[str, Callable[[Any], None]] = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.stats.window_s = self.declare_extra(
-            "diagnostics_window_s", 10.0,
-            "rates, drops and timings in /diagnostics cover this many seconds", read_only=False,
-            apply=lambda v: setattr(self.stats, "window_s", float(v)), min_max=(0.5, 3600.0))
+            "diagnostics_window_s",
+            10.0,
+            "rates, drops and timings in /diagnostics cover this many seconds",
+            read_only=False,
+            apply=lambda v: setattr(self.stats, "window_s", float(v)),
+            min_max=(0.5, 3600.0),
+        )
         self.stats.stale_s = self.declare_extra(
-            "diagnostics_stale_s", 3.0,
-            "/diagnostics level STALE when no input came for this many seconds", read_only=False,
-            apply=lambda v: setattr(self.stats, "stale_s", float(v)), min_max=(0.1, 3600.0))
+            "diagnostics_stale_s",
+            3.0,
+            "/diagnostics level STALE when no input came for this many seconds",
+            read_only=False,
+            apply=lambda v: setattr(self.stats, "stale_s", float(v)),
+            min_max=(0.1, 3600.0),
+        )
         self.managed = self.declare_extra(
-            "managed", False,
+            "managed",
+            False,
             "lifecycle node: configure loads the models, activate starts the subscriptions "
-            "(ros2 lifecycle set); false: both at start")
+            "(ros2 lifecycle set); false: both at start",
+        )
         self.built = False
         self.active = False
         self._subs: list = []
@@ -106,8 +117,9 @@ class StageNode(LifecycleNode):
         if self.image_input:
             self.declare_image_transport()  # a bad value stops the node here, in either mode
         if self.managed:
-            self.get_logger().info("managed: waiting for configure "
-                                   "(ros2 lifecycle set <node> configure)")
+            self.get_logger().info(
+                "managed: waiting for configure " "(ros2 lifecycle set <node> configure)"
+            )
             return
         self._configure_error = None
         if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -154,9 +166,15 @@ class StageNode(LifecycleNode):
         """Apply later changes of a config (called by ``params.declare_config``)."""
         self._bindings.append(binding)
 
-    def declare_extra(self, name: str, default: Any, description: str, read_only: bool = True,
-                      apply: "Callable[[Any], None] | None" = None,
-                      min_max: "tuple[float, float] | None" = None) -> Any:
+    def declare_extra(
+        self,
+        name: str,
+        default: Any,
+        description: str,
+        read_only: bool = True,
+        apply: "Callable[[Any], None] | None" = None,
+        min_max: "tuple[float, float] | None" = None,
+    ) -> Any:
         """Declare a parameter that is not a config field (e.g. ``publish_heatmaps``).
 
         Writable ones call ``apply(value)`` when changed; ``min_max`` is a double parameter's
@@ -166,8 +184,9 @@ class StageNode(LifecycleNode):
 
         desc = ParameterDescriptor(description=description, read_only=read_only)
         if min_max is not None:
-            desc.floating_point_range = [FloatingPointRange(from_value=min_max[0],
-                                                            to_value=min_max[1], step=0.0)]
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=min_max[0], to_value=min_max[1], step=0.0)
+            ]
         value = self.declare_parameter(name, default, desc).value
         if not read_only and apply is not None:
             self._extras[name] = apply
@@ -188,8 +207,9 @@ class StageNode(LifecycleNode):
                     raise InputError(f"{b.cls.__name__} cannot change at run time")
                 b.apply(cfg)
                 b.current = cfg
-                self.get_logger().info(f"parameters changed: {b.cls.__name__} now "
-                                       f"{self._diff(b, params)}")
+                self.get_logger().info(
+                    f"parameters changed: {b.cls.__name__} now " f"{self._diff(b, params)}"
+                )
         except Ego2HandsError as err:
             return SetParametersResult(successful=False, reason=str(err))
         for p in params:
@@ -216,8 +236,9 @@ class StageNode(LifecycleNode):
         if last is not None and stamp < last:
             self._backwards += 1
             if self._backwards >= BACKWARDS_RESET_COUNT:
-                self.get_logger().warning("stamps went backwards repeatedly: assuming a restarted "
-                                          "source, resetting")
+                self.get_logger().warning(
+                    "stamps went backwards repeatedly: assuming a restarted " "source, resetting"
+                )
                 self._backwards = 0
                 self._last_stamp = stamp
                 self.on_reset()
@@ -238,14 +259,17 @@ class StageNode(LifecycleNode):
 
             desc = ParameterDescriptor(
                 description="camera image transport: raw (sensor_msgs/Image on camera/image_raw) "
-                            "or compressed (sensor_msgs/CompressedImage on "
-                            "camera/image_raw/compressed)",
-                additional_constraints="one of: raw, compressed", read_only=True)
+                "or compressed (sensor_msgs/CompressedImage on "
+                "camera/image_raw/compressed)",
+                additional_constraints="one of: raw, compressed",
+                read_only=True,
+            )
             value = self.declare_parameter("image_transport", "raw", desc).value
             if value not in IMAGE_TRANSPORTS:
                 choices = ", ".join(IMAGE_TRANSPORTS)
-                raise Ego2HandsError(f"image_transport must be one of {choices}, "
-                                     f"got {value!r}")
+                raise Ego2HandsError(
+                    f"image_transport must be one of {choices}, " f"got {value!r}"
+                )
         return self.get_parameter("image_transport").value
 
     def create_image_subscription(self, callback: Callable[[Any], None]):
@@ -274,11 +298,14 @@ class StageNode(LifecycleNode):
         self.intrinsics = None
         self.distortion = None
         self.image_rectified = self.declare_extra(
-            "image_rectified", False,
+            "image_rectified",
+            False,
             "the images are rectified (image_rect): use CameraInfo's P, ignore D; "
-            "false: raw images, keypoints are undistorted with D before the geometry")
-        self.create_subscription(CameraInfo, "camera/camera_info", self._on_camera_info,
-                                 SENSOR_QOS)
+            "false: raw images, keypoints are undistorted with D before the geometry",
+        )
+        self.create_subscription(
+            CameraInfo, "camera/camera_info", self._on_camera_info, SENSOR_QOS
+        )
 
     def _on_camera_info(self, msg) -> None:
         try:
@@ -308,8 +335,10 @@ class StageNode(LifecycleNode):
         """
         K = self.intrinsics
         if K is not None and width and (K.width, K.height) != (int(width), int(height)):
-            raise CalibrationError(f"CameraInfo is for {K.width}x{K.height} but the image is "
-                                   f"{width}x{height}: publish the CameraInfo of this camera")
+            raise CalibrationError(
+                f"CameraInfo is for {K.width}x{K.height} but the image is "
+                f"{width}x{height}: publish the CameraInfo of this camera"
+            )
         return K
 
     def submit(self, *item: Any) -> None:
@@ -382,8 +411,13 @@ class StageNode(LifecycleNode):
     def _publish_diagnostics(self) -> None:
         st = self.diagnostics()
         values = [KeyValue(key=k, value=v) for k, v in st.values.items()]
-        msg = DiagnosticStatus(level=bytes([st.level]), name=self.diagnostic_name(),
-                               hardware_id="ego2hands", message=st.message, values=values)
+        msg = DiagnosticStatus(
+            level=bytes([st.level]),
+            name=self.diagnostic_name(),
+            hardware_id="ego2hands",
+            message=st.message,
+            values=values,
+        )
         arr = DiagnosticArray(status=[msg])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)

@@ -1,10 +1,12 @@
 """Stage 3 node: HandPoses2D -> HandPoses3DCanonical (root-relative, key-bone-normalised joints).
 
 Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays);
-publishes ``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried on the 2D
+publishes ``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried
+on the 2D
 poses (``mediapipe``, the default), the paper's network, whose input is re-rendered from the 2D
 keypoints mapped into each hand's 56x56 heatmap frame as the authors' code does (``network``; also
-every hand without world landmarks), or a blend (``fused``); each output hand's ``source`` says which
+every hand without world landmarks), or a blend (``fused``); each output hand's ``source`` says
+which
 it got. Heatmaps in the message are validated but not needed. Parameters: fields of
 :class:`~ego2hands_ros.core.canonical3d.Canonical3DConfig`.
 """
@@ -28,7 +30,8 @@ class Canonical3DNode(StageNode):
         self.cfg = declare_config(self, Canonical3DConfig, apply=self.apply_config)
         self.estimator = None
         self.pub = self.create_publisher(HandPoses3DCanonical, "hands/canonical3d", STAGE_QOS)
-        # K gives each crop's viewing ray (the network predicts in the crop's frame); without it the crops
+        # K gives each crop's viewing ray (the network predicts in the crop's frame); without it
+        # the crops
         # are taken as centred on the optical axis.
         self.subscribe_camera_info()
         self.start()
@@ -57,8 +60,9 @@ class Canonical3DNode(StageNode):
         K = self.intrinsics_for(msg.image_width, msg.image_height)
         # decoding 21x56x56 floats per hand costs: only if used
         heatmaps = self.cfg.input == "heatmaps"
-        poses = msgconv.poses2d_from_msg(msg, expect_heatmap_size=HEATMAP_SIZE,
-                                         with_heatmaps=heatmaps)
+        poses = msgconv.poses2d_from_msg(
+            msg, expect_heatmap_size=HEATMAP_SIZE, with_heatmaps=heatmaps
+        )
         hands = predict_canonical(self.estimator, self.undistorted(poses), K)
         hdr = msgconv.copy_header(self.f, msg.header)
         self.pub.publish(msgconv.canonical_msg(self.f, hdr, hands))

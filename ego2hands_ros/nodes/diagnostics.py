@@ -25,8 +25,10 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
 
 #: header-stamp latencies outside this range (ms) mean the stamps are not on the node's clock
 PLAUSIBLE_LATENCY_MS = (-1000.0, 60_000.0)
-CLOCK_MISMATCH = ("n/a: header stamps are not on this node's clock (play bags with --clock and "
-                  "run the nodes with use_sim_time)")
+CLOCK_MISMATCH = (
+    "n/a: header stamps are not on this node's clock (play bags with --clock and "
+    "run the nodes with use_sim_time)"
+)
 
 
 @dataclass
@@ -85,9 +87,11 @@ class WindowStats:
     def status(self, now_ns: int) -> Status:
         self._trim(now_ns)
         window = collections.Counter(k for _, k in self._events)
-        values = {"rate_hz": f"{self._rate('published', now_ns):.2f}",
-                  "input_rate_hz": f"{self._rate('received', now_ns):.2f}",
-                  "window_s": f"{self.window_s:g}"}
+        values = {
+            "rate_hz": f"{self._rate('published', now_ns):.2f}",
+            "input_rate_hz": f"{self._rate('received', now_ns):.2f}",
+            "window_s": f"{self.window_s:g}",
+        }
         for name, q in sorted(self._samples.items()):
             if q:
                 v = np.array([x for _, x in q])
@@ -98,7 +102,7 @@ class WindowStats:
         values.update({k: str(v) for k, v in sorted(self.totals.items())})
         drops = {k: n for k, n in sorted(window.items()) if k.startswith("dropped_")}
         values.update({f"window_{k}": str(n) for k, n in drops.items()})
-        bad = {k[len("dropped_"):]: n for k, n in drops.items() if k != "dropped_stale"}
+        bad = {k[len("dropped_") :]: n for k, n in drops.items() if k != "dropped_stale"}
         if self._last_input_ns is None:
             return Status(STALE, "waiting for input", values)
         idle_s = (now_ns - self._last_input_ns) / 1e9

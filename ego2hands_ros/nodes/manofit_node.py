@@ -1,12 +1,14 @@
 """Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks, markers, annotated image.
 
 Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``
-(the newest is used) and, when ``publish_annotated`` is true and ``hands/annotated`` has a subscriber,
+(the newest is used) and, when ``publish_annotated`` is true and ``hands/annotated`` has a
+subscriber,
 ``camera/image_raw``; with ``depth_topic`` set, that aligned depth image (16UC1 mm or 32FC1 m,
 registered to the colour image; matched by stamp; a missing, malformed or misregistered one is
 dropped with a warning and the frame is fitted from colour alone). Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
-(MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus ``mano_path``,
+(MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus
+``mano_path``,
 ``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``, ``tf_joints`` and
 ``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's frame_id,
 optionally the 21 keypoints under them).
@@ -39,34 +41,65 @@ class ManoFitNode(StageNode):
     def __init__(self, **kwargs):
         super().__init__("manofit_node", **kwargs)
         self.cfg = declare_config(self, ManoFitConfig, apply=self.apply_config)
-        self.mano_path = self.declare_extra("mano_path", "", "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; "
-                                       "'' = the open model")
-        self.publish_annotated = self.declare_extra("publish_annotated", True,
-                                                    "publish hands/annotated (image with the fitted skeletons)")
-        self.publish_markers = self.declare_extra("publish_markers", True, "publish hands/markers (MarkerArray)")
-        self.tf_pub = self._tf_publisher(self.declare_extra(
-            "publish_tf", True, "publish each tracked hand's wrist frame on /tf under the image's frame_id"))
+        self.mano_path = self.declare_extra(
+            "mano_path",
+            "",
+            "MANO_RIGHT.pkl (or its folder) to fit the MANO mesh; " "'' = the open model",
+        )
+        self.publish_annotated = self.declare_extra(
+            "publish_annotated", True, "publish hands/annotated (image with the fitted skeletons)"
+        )
+        self.publish_markers = self.declare_extra(
+            "publish_markers", True, "publish hands/markers (MarkerArray)"
+        )
+        self.tf_pub = self._tf_publisher(
+            self.declare_extra(
+                "publish_tf",
+                True,
+                "publish each tracked hand's wrist frame on /tf under the image's frame_id",
+            )
+        )
         self.tf_joints = self.declare_extra(
-            "tf_joints", False, "also publish the 21 keypoints as frames under each wrist frame",
-            read_only=False, apply=lambda v: setattr(self, "tf_joints", bool(v)))
+            "tf_joints",
+            False,
+            "also publish the 21 keypoints as frames under each wrist frame",
+            read_only=False,
+            apply=lambda v: setattr(self, "tf_joints", bool(v)),
+        )
         self.tf_prefix = self.declare_extra(
-            "tf_prefix", "", "prefix of the hand frame names (<prefix>left_hand, <prefix>left_hand_index_tip)",
-            read_only=False, apply=lambda v: setattr(self, "tf_prefix", str(v)))
+            "tf_prefix",
+            "",
+            "prefix of the hand frame names (<prefix>left_hand, <prefix>left_hand_index_tip)",
+            read_only=False,
+            apply=lambda v: setattr(self, "tf_prefix", str(v)),
+        )
         self.depth_topic = self.declare_extra(
-            "depth_topic", "", "aligned depth image (sensor_msgs/Image 16UC1 mm or 32FC1 m, "
+            "depth_topic",
+            "",
+            "aligned depth image (sensor_msgs/Image 16UC1 mm or 32FC1 m, "
             "registered to the colour image: same size and K) for the root depth and hand size; "
-            "'' = none")
+            "'' = none",
+        )
         self.model_name = "mano" if self.mano_path else "open"
         self.tracker = None
         self._images: dict[int, Image] = {}
         self.sync = StampSync(2, lambda stamp, p2d, can: self.submit(p2d, can))
         self.pub = self.create_publisher(HandTracks, "hands/tracks", STAGE_QOS)
-        self.marker_pub = self.create_publisher(MarkerArray, "hands/markers", STAGE_QOS) if self.publish_markers else None
-        self.image_pub = self.create_publisher(Image, "hands/annotated", SENSOR_QOS) if self.publish_annotated else None
+        self.marker_pub = (
+            self.create_publisher(MarkerArray, "hands/markers", STAGE_QOS)
+            if self.publish_markers
+            else None
+        )
+        self.image_pub = (
+            self.create_publisher(Image, "hands/annotated", SENSOR_QOS)
+            if self.publish_annotated
+            else None
+        )
         self.subscribe_camera_info()
         self._depths: dict[int, Image] = {}
         self._depth_lock = threading.Lock()
-        # The annotated image needs every camera frame: subscribe to them only while someone listens.
+        # The annotated image needs every camera frame: subscribe to them only while someone
+        # listens.
         self._image_sub = None
         if self.publish_annotated:
             self.create_timer(1.0, self._update_image_subscription)
@@ -79,16 +112,24 @@ class ManoFitNode(StageNode):
 
             model = load_mano_model(self.mano_path)
         self.tracker = HandTracker(model, self.cfg)
-        self.get_logger().info(f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})")
+        self.get_logger().info(
+            f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})"
+        )
 
     def teardown(self) -> None:
         self.tracker = None
 
     def create_inputs(self) -> list:
-        subs = [self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS),
-                self.create_subscription(HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS)]
+        subs = [
+            self.create_subscription(HandPoses2D, "hands/poses2d", self.on_poses2d, STAGE_QOS),
+            self.create_subscription(
+                HandPoses3DCanonical, "hands/canonical3d", self.on_canonical, STAGE_QOS
+            ),
+        ]
         if self.depth_topic:
-            subs.append(self.create_subscription(Image, self.depth_topic, self.on_depth, SENSOR_QOS))
+            subs.append(
+                self.create_subscription(Image, self.depth_topic, self.on_depth, SENSOR_QOS)
+            )
         if self.publish_annotated:
             self._update_image_subscription(active=True)
         return subs
@@ -100,12 +141,16 @@ class ManoFitNode(StageNode):
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
-            self.get_logger().warning("publish_tf: tf2_msgs is not installed (reinstall with `make setup`, "
-                                      "which builds it); no hand frames on /tf")
+            self.get_logger().warning(
+                "publish_tf: tf2_msgs is not installed (reinstall with `make setup`, "
+                "which builds it); no hand frames on /tf"
+            )
             return None
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        return self.create_publisher(TFMessage, "/tf", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        return self.create_publisher(
+            TFMessage, "/tf", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        )
 
     def apply_config(self, cfg: ManoFitConfig) -> None:
         """A run-time parameter change: a tracker with the new config (tracks restart; same hand model)."""
@@ -141,8 +186,11 @@ class ManoFitNode(StageNode):
             for s in [s for s in self._depths if s < stamp]:
                 del self._depths[s]
         if msg is None:
-            self.warn("no_depth", f"no depth image on {self.depth_topic} with the frame's stamp: "
-                      "fitted without depth")
+            self.warn(
+                "no_depth",
+                f"no depth image on {self.depth_topic} with the frame's stamp: "
+                "fitted without depth",
+            )
             return None
         try:
             d = msgconv.depth_image_to_metres(msg)
@@ -150,8 +198,11 @@ class ManoFitNode(StageNode):
             self.warn("bad_depth", f"depth image dropped: {err}")
             return None
         if width and height and d.shape != (height, width):
-            self.warn("depth_size", f"depth image dropped: {d.shape[1]}x{d.shape[0]} is not the "
-                      f"colour image's {width}x{height} (depth must be registered to colour)")
+            self.warn(
+                "depth_size",
+                f"depth image dropped: {d.shape[1]}x{d.shape[0]} is not the "
+                f"colour image's {width}x{height} (depth must be registered to colour)",
+            )
             return None
         return d
 
@@ -171,9 +222,16 @@ class ManoFitNode(StageNode):
         import torch
 
         with torch.no_grad():
-            t = lambda name: torch.as_tensor(np.stack([getattr(r, name) for r in results]), dtype=torch.float32)  # noqa: E731
-            out = model(t("shape"), t("pose"), t("global_orient"), t("transl"),
-                        is_left=torch.as_tensor([HandSide(r.side) == HandSide.LEFT for r in results]))
+            t = lambda name: torch.as_tensor(
+                np.stack([getattr(r, name) for r in results]), dtype=torch.float32
+            )  # noqa: E731
+            out = model(
+                t("shape"),
+                t("pose"),
+                t("global_orient"),
+                t("transl"),
+                is_left=torch.as_tensor([HandSide(r.side) == HandSide.LEFT for r in results]),
+            )
         if out.vertices is None:
             return None
         # hand_scale: the mesh grows about the wrist like the fitted joints
@@ -181,8 +239,10 @@ class ManoFitNode(StageNode):
         s = s[:, None, None]
         wrist = out.joints[:, :1]
         verts = wrist + s * (out.vertices - wrist)
-        return {k: (verts[k].numpy(), model.faces_for(HandSide(r.side) == HandSide.LEFT).numpy())
-                for k, r in enumerate(results)}
+        return {
+            k: (verts[k].numpy(), model.faces_for(HandSide(r.side) == HandSide.LEFT).numpy())
+            for k, r in enumerate(results)
+        }
 
     def on_reset(self) -> None:
         if self.tracker is not None:
@@ -196,14 +256,22 @@ class ManoFitNode(StageNode):
             return
         poses = msgconv.poses2d_from_msg(p2d, with_heatmaps=False)
         canon = {h.side: h for h in msgconv.canonical_from_msg(can)}
-        depth = self._depth_for(stamp, int(p2d.image_width), int(p2d.image_height)) \
-            if self.depth_topic else None
+        depth = (
+            self._depth_for(stamp, int(p2d.image_width), int(p2d.image_height))
+            if self.depth_topic
+            else None
+        )
         win = self.cfg.depth_window_px
         # raw-image keypoints -> the ideal pinhole image of K (CameraInfo's D; none without
         # one); depth is registered to the raw colour image: sampled at the raw keypoints
-        obs = [HandObservation.from_pose2d(u, canon.get(p.side), None if depth is None else
-                                           sample_depth(depth, p.keypoints, p.confidence > 0, win))
-               for p, u in zip(poses, self.undistorted(poses))]
+        obs = [
+            HandObservation.from_pose2d(
+                u,
+                canon.get(p.side),
+                None if depth is None else sample_depth(depth, p.keypoints, p.confidence > 0, win),
+            )
+            for p, u in zip(poses, self.undistorted(poses))
+        ]
         results = self.tracker.update(obs, K, stamp)
         hdr = msgconv.copy_header(self.f, p2d.header)
         tracks = msgconv.tracks_msg(self.f, hdr, results, model=self.model_name)
@@ -223,7 +291,9 @@ class ManoFitNode(StageNode):
             img_msg = self._images.pop(stamp, None)
             if img_msg is not None:
                 img = msgconv.any_image_to_array(img_msg)
-                img = np.ascontiguousarray(np.repeat(img[..., None], 3, 2) if img.ndim == 2 else img.copy())
+                img = np.ascontiguousarray(
+                    np.repeat(img[..., None], 3, 2) if img.ndim == 2 else img.copy()
+                )
                 for p in poses:
                     draw_skeleton(img, p.keypoints, p.side, valid=p.confidence > 0, thickness=1)
                 for r in results:

@@ -20,8 +20,12 @@ def _colour(side: HandSide, a: float = 1.0) -> ColorRGBA:
     return ColorRGBA(r=r / 255.0, g=g / 255.0, b=b / 255.0, a=a)
 
 
-def hand_markers(header, tracks: Sequence, meshes: "dict[int, tuple[np.ndarray, np.ndarray]] | None" = None,
-                 lifetime_s: float = 0.5) -> MarkerArray:
+def hand_markers(
+    header,
+    tracks: Sequence,
+    meshes: "dict[int, tuple[np.ndarray, np.ndarray]] | None" = None,
+    lifetime_s: float = 0.5,
+) -> MarkerArray:
     """Markers for each track (objects with side, track_id, joints (21,3) m, state).
 
     ``meshes`` maps a track index to (vertices (V,3) m, faces (F,3)) when a mesh model is in use.
@@ -36,12 +40,20 @@ def hand_markers(header, tracks: Sequence, meshes: "dict[int, tuple[np.ndarray, 
         j = np.asarray(t.joints, float)
         side = HandSide(t.side)
         ns = f"hand_{side.name.lower()}"
-        lines = Marker(header=header, ns=ns, id=0, type=Marker.LINE_LIST, action=Marker.ADD, lifetime=life)
+        lines = Marker(
+            header=header, ns=ns, id=0, type=Marker.LINE_LIST, action=Marker.ADD, lifetime=life
+        )
         lines.scale.x = 0.004
         lines.color = _colour(side)
         lines.pose.orientation.w = 1.0
-        lines.points = [Point(x=float(j[i, 0]), y=float(j[i, 1]), z=float(j[i, 2])) for a, b in BONES for i in (a, b)]
-        spheres = Marker(header=header, ns=ns, id=1, type=Marker.SPHERE_LIST, action=Marker.ADD, lifetime=life)
+        lines.points = [
+            Point(x=float(j[i, 0]), y=float(j[i, 1]), z=float(j[i, 2]))
+            for a, b in BONES
+            for i in (a, b)
+        ]
+        spheres = Marker(
+            header=header, ns=ns, id=1, type=Marker.SPHERE_LIST, action=Marker.ADD, lifetime=life
+        )
         spheres.scale.x = spheres.scale.y = spheres.scale.z = 0.008
         spheres.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
         spheres.pose.orientation.w = 1.0
@@ -49,7 +61,14 @@ def hand_markers(header, tracks: Sequence, meshes: "dict[int, tuple[np.ndarray, 
         arr.markers += [lines, spheres]
         if meshes and k in meshes:
             v, f = meshes[k]
-            mesh = Marker(header=header, ns=ns, id=2, type=Marker.TRIANGLE_LIST, action=Marker.ADD, lifetime=life)
+            mesh = Marker(
+                header=header,
+                ns=ns,
+                id=2,
+                type=Marker.TRIANGLE_LIST,
+                action=Marker.ADD,
+                lifetime=life,
+            )
             mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
             mesh.color = _colour(side, 0.6)
             mesh.pose.orientation.w = 1.0

@@ -53,54 +53,81 @@ THREADS = Rule(range=(-1, 256), read_only=True)  # -1 = leave torch's setting
 RULES: dict[str, dict[str, Rule]] = {
     "SegmentationConfig": {
         "backend": Rule(choices=("mediapipe", "ego2hands", "icnet"), read_only=True),
-        "weights": RO, "device": RO, "input_edge": RO, "allow_random_weights": RO,
+        "weights": RO,
+        "device": RO,
+        "input_edge": RO,
+        "allow_random_weights": RO,
         "num_threads": THREADS,
         "input_height": Rule(range=(32, 4096), read_only=True),
         "input_width": Rule(range=(32, 4096), read_only=True),
-        "energy_threshold": UNIT, "morph_kernel": Rule(range=(1, 31)),
-        "morph_op": Rule(choices=("close", "open")), "min_hand_pixels": Rule(range=(0, 1_000_000)),
-        "num_hands": Rule(range=(1, 2)), "min_detection_confidence": UNIT,
+        "energy_threshold": UNIT,
+        "morph_kernel": Rule(range=(1, 31)),
+        "morph_op": Rule(choices=("close", "open")),
+        "min_hand_pixels": Rule(range=(0, 1_000_000)),
+        "num_hands": Rule(range=(1, 2)),
+        "min_detection_confidence": UNIT,
         "min_tracking_confidence": UNIT,
-        "box_margin": Rule(range=(0.0, 2.0)), "mask_finger_width": Rule(range=(0.01, 1.0)),
+        "box_margin": Rule(range=(0.0, 2.0)),
+        "mask_finger_width": Rule(range=(0.01, 1.0)),
         "mask_dilate": Rule(range=(0.0, 1.0)),
         "duplicate_side": Rule(choices=("reassign", "drop")),
     },
     "Pose2DConfig": {
         "backend": Rule(choices=("mediapipe", "hrnet"), read_only=True),
-        "weights": RO, "device": RO, "variant": RO, "use_other_mask": RO,
+        "weights": RO,
+        "device": RO,
+        "variant": RO,
+        "use_other_mask": RO,
         "allow_random_weights": RO,
-        "num_maps": Rule(range=(21, 22), read_only=True), "num_threads": THREADS,
-        "crop_scale": Rule(range=(1.0, 4.0)), "heatmap_sigma": Rule(range=(0.5, 10.0)),
+        "num_maps": Rule(range=(21, 22), read_only=True),
+        "num_threads": THREADS,
+        "crop_scale": Rule(range=(1.0, 4.0)),
+        "heatmap_sigma": Rule(range=(0.5, 10.0)),
         "fallback_crop_scale": Rule(range=(1.0, 6.0)),
         "fallback_crop_size": Rule(range=(32, 1024)),
         "min_detection_confidence": UNIT,
     },
     "Canonical3DConfig": {
-        "weights": RO, "view": Rule(choices=("ego", "third"), read_only=True), "device": RO,
+        "weights": RO,
+        "view": Rule(choices=("ego", "third"), read_only=True),
+        "device": RO,
         "fuse": RO,
-        "num_threads": THREADS, "min_confidence": UNIT,
+        "num_threads": THREADS,
+        "min_confidence": UNIT,
         "input": Rule(choices=("keypoints", "heatmaps")),
         "source": Rule(choices=("network", "mediapipe", "fused")),
     },
     "ManoFitConfig": {
         "solver": Rule(choices=("fast", "adam")),
         "translation_init": Rule(choices=("projection", "linear")),
-        "min_confidence": UNIT, "min_joints": Rule(range=(1, 21)),
-        "min_depth_m": Rule(range=(0.001, 10.0)), "max_depth_m": Rule(range=(0.01, 100.0)),
-        "lost_rms_px": Rule(range=(0.0, 1000.0)), "reinit_rms_px": Rule(range=(0.0, 1000.0)),
-        "max_missed_frames": Rule(range=(0, 1000)), "max_gap_s": Rule(range=(0.0, 60.0)),
-        "fast_w3d": Rule(range=(0.0, 1000.0)), "fast_w3d_track": Rule(range=(0.0, 1000.0)),
+        "min_confidence": UNIT,
+        "min_joints": Rule(range=(1, 21)),
+        "min_depth_m": Rule(range=(0.001, 10.0)),
+        "max_depth_m": Rule(range=(0.01, 100.0)),
+        "lost_rms_px": Rule(range=(0.0, 1000.0)),
+        "reinit_rms_px": Rule(range=(0.0, 1000.0)),
+        "max_missed_frames": Rule(range=(0, 1000)),
+        "max_gap_s": Rule(range=(0.0, 60.0)),
+        "fast_w3d": Rule(range=(0.0, 1000.0)),
+        "fast_w3d_track": Rule(range=(0.0, 1000.0)),
         "fast_iters_articulation": Rule(range=(0, 1000)),
         "fast_iters_translation": Rule(range=(0, 1000)),
-        "fast_iters_full": Rule(range=(0, 1000)), "fast_iters_track": Rule(range=(0, 1000)),
-        "fast_stop_rel": Rule(range=(0.0, 1.0)), "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
-        "fast_lambda0": Rule(range=(0.0, 1e6)), "fast_predict": Rule(range=(0.0, 1.0)),
+        "fast_iters_full": Rule(range=(0, 1000)),
+        "fast_iters_track": Rule(range=(0, 1000)),
+        "fast_stop_rel": Rule(range=(0.0, 1.0)),
+        "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
+        "fast_lambda0": Rule(range=(0.0, 1e6)),
+        "fast_predict": Rule(range=(0.0, 1.0)),
         "supervised_prior": Rule(range=(0.0, 1e6)),
         "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
-        "reinit_relative": Rule(range=(0.0, 100.0)), "lost_rms_rel": Rule(range=(0.0, 10.0)),
-        "max_hands": Rule(range=(1, 8)), "associate_gate": Rule(range=(0.0, 100.0)),
-        "duplicate_overlap": Rule(range=(0.0, 10.0)), "side_decay": Rule(range=(0.001, 1.0)),
-        "side_label_max": Rule(range=(0.0, 20.0)), "side_default_score": UNIT,
+        "reinit_relative": Rule(range=(0.0, 100.0)),
+        "lost_rms_rel": Rule(range=(0.0, 10.0)),
+        "max_hands": Rule(range=(1, 8)),
+        "associate_gate": Rule(range=(0.0, 100.0)),
+        "duplicate_overlap": Rule(range=(0.0, 10.0)),
+        "side_decay": Rule(range=(0.001, 1.0)),
+        "side_label_max": Rule(range=(0.0, 20.0)),
+        "side_default_score": UNIT,
         "side_position_weight": Rule(range=(0.0, 20.0)),
         "side_arm_weight": Rule(range=(0.0, 20.0)),
         "side_hysteresis": Rule(range=(0.0, 1000.0)),
@@ -108,16 +135,28 @@ RULES: dict[str, dict[str, Rule]] = {
         "smooth_beta_angle": Rule(range=(0.0, 1e4)),
         "smooth_beta_transl": Rule(range=(0.0, 1e4)),
         "smooth_d_cutoff_hz": Rule(range=(0.01, 100.0)),
-        "hand_scale": Rule(range=(0.5, 2.0)), "fast_robust_px": Rule(range=(0.0, 1000.0)),
-        "fast_w_depth": Rule(range=(0.0, 1e6)), "depth_surface_offset_m": Rule(range=(0.0, 0.1)),
-        "depth_window_px": Rule(range=(1, 51)), "depth_min_joints": Rule(range=(1, 21)),
+        "hand_scale": Rule(range=(0.5, 2.0)),
+        "fast_robust_px": Rule(range=(0.0, 1000.0)),
+        "fast_w_depth": Rule(range=(0.0, 1e6)),
+        "depth_surface_offset_m": Rule(range=(0.0, 0.1)),
+        "depth_window_px": Rule(range=(1, 51)),
+        "depth_min_joints": Rule(range=(1, 21)),
         "size_window": Rule(range=(1, 10000)),
     },
 }
 
-_BOOL_WORDS = {"true": True, "yes": True, "on": True, "1": True,
-               "false": False, "no": False, "off": False,
-               "0": False, "auto": None, "": None}
+_BOOL_WORDS = {
+    "true": True,
+    "yes": True,
+    "on": True,
+    "1": True,
+    "false": False,
+    "no": False,
+    "off": False,
+    "0": False,
+    "auto": None,
+    "": None,
+}
 
 
 def _comments(cls) -> dict[str, str]:
@@ -185,10 +224,13 @@ def _descriptor(f: dataclasses.Field, rule: Rule, note: str) -> ParameterDescrip
         d.dynamic_typing = True  # a YAML/-p boolean, or the string 'auto'
         d.additional_constraints = "true, false or auto (auto = unset)"
         return d
-    d.type = {"str": ParameterType.PARAMETER_STRING, "int": ParameterType.PARAMETER_INTEGER,
-              "float": ParameterType.PARAMETER_DOUBLE, "bool": ParameterType.PARAMETER_BOOL,
-              "tuple": ParameterType.PARAMETER_DOUBLE_ARRAY}.get(base,
-                                                                 ParameterType.PARAMETER_NOT_SET)
+    d.type = {
+        "str": ParameterType.PARAMETER_STRING,
+        "int": ParameterType.PARAMETER_INTEGER,
+        "float": ParameterType.PARAMETER_DOUBLE,
+        "bool": ParameterType.PARAMETER_BOOL,
+        "tuple": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    }.get(base, ParameterType.PARAMETER_NOT_SET)
     if isinstance(f.default, tuple) and f.default and all(isinstance(x, int) for x in f.default):
         d.type = ParameterType.PARAMETER_INTEGER_ARRAY
     if rule.choices:
@@ -201,8 +243,9 @@ def _descriptor(f: dataclasses.Field, rule: Rule, note: str) -> ParameterDescrip
         if base == "int":
             d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
         elif base == "float":
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                         step=0.0)]
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
     return d
 
 
@@ -224,10 +267,16 @@ def specs(cls, prefix: str = "", skip: tuple[str, ...] = ()) -> list[Spec]:
     """List the parameter specs of a config dataclass (not ``skip`` fields or required ones)."""
     notes = _comments(cls)
     rules = RULES.get(cls.__name__, {})
-    return [Spec(f, prefix + f.name, _ros_default(f),
-                 _descriptor(f, rules.get(f.name, Rule()), notes.get(f.name, "")))
-            for f in dataclasses.fields(cls)
-            if f.name not in skip and f.default is not dataclasses.MISSING]
+    return [
+        Spec(
+            f,
+            prefix + f.name,
+            _ros_default(f),
+            _descriptor(f, rules.get(f.name, Rule()), notes.get(f.name, "")),
+        )
+        for f in dataclasses.fields(cls)
+        if f.name not in skip and f.default is not dataclasses.MISSING
+    ]
 
 
 def _coerce_override(node, spec: Spec) -> None:
@@ -236,8 +285,11 @@ def _coerce_override(node, spec: Spec) -> None:
     if not isinstance(overrides, dict) or spec.name not in overrides:
         return
     p = overrides[spec.name]
-    if spec.descriptor.type == ParameterType.PARAMETER_DOUBLE and isinstance(p.value, int) \
-            and not isinstance(p.value, bool):
+    if (
+        spec.descriptor.type == ParameterType.PARAMETER_DOUBLE
+        and isinstance(p.value, int)
+        and not isinstance(p.value, bool)
+    ):
         from rclpy.parameter import Parameter
 
         overrides[spec.name] = Parameter(spec.name, value=float(p.value))
@@ -297,9 +349,14 @@ class ConfigBinding:
             raise InputError(str(err)) from err
 
 
-def declare_config(node, cls, prefix: str = "", overrides: "dict[str, Any] | None" = None,
-                   skip: tuple[str, ...] = (),
-                   apply: "Callable[[Any], None] | None" = None) -> Any:
+def declare_config(
+    node,
+    cls,
+    prefix: str = "",
+    overrides: "dict[str, Any] | None" = None,
+    skip: tuple[str, ...] = (),
+    apply: "Callable[[Any], None] | None" = None,
+) -> Any:
     """Declare one parameter per field of ``cls`` and return an instance built from their values.
 
     With ``apply`` (and a node that has ``bind_config``, i.e. a StageNode) later changes of the

@@ -25,11 +25,14 @@ class Pose2DNode(StageNode):
         super().__init__("pose2d_node", **kwargs)
         self.cfg = declare_config(self, Pose2DConfig, apply=self.apply_config)
         self.publish_heatmaps = self.declare_extra(
-            "publish_heatmaps", False,
+            "publish_heatmaps",
+            False,
             "include the 21x56x56 heatmaps in hands/poses2d (264 KB per hand; a debug output: "
             "stage 3 "
-            "uses them only with input:=heatmaps)", read_only=False,
-            apply=lambda v: setattr(self, "publish_heatmaps", bool(v)))
+            "uses them only with input:=heatmaps)",
+            read_only=False,
+            apply=lambda v: setattr(self, "publish_heatmaps", bool(v)),
+        )
         self.estimator = None
         self.sync = StampSync(2, lambda stamp, img, seg: self.submit(img, seg))
         self.pub = self.create_publisher(HandPoses2D, "hands/poses2d", STAGE_QOS)
@@ -43,9 +46,12 @@ class Pose2DNode(StageNode):
         self.estimator = None
 
     def create_inputs(self) -> list:
-        return [self.create_image_subscription(self.on_image),
-                self.create_subscription(HandSegmentation, "hands/segmentation", self.on_seg,
-                                         STAGE_QOS)]
+        return [
+            self.create_image_subscription(self.on_image),
+            self.create_subscription(
+                HandSegmentation, "hands/segmentation", self.on_seg, STAGE_QOS
+            ),
+        ]
 
     def apply_config(self, cfg: Pose2DConfig) -> None:
         """Apply a run-time parameter change: a new estimator from the new config."""
@@ -66,8 +72,9 @@ class Pose2DNode(StageNode):
         dets = msgconv.segmentation_from_msg(seg, with_masks=self.cfg.backend != "mediapipe")
         poses = self.estimator(img, dets) if dets else []
         hdr = msgconv.copy_header(self.f, seg.header)
-        out = msgconv.poses2d_msg(self.f, hdr, poses, img.shape[1], img.shape[0],
-                                  include_heatmaps=self.publish_heatmaps)
+        out = msgconv.poses2d_msg(
+            self.f, hdr, poses, img.shape[1], img.shape[0], include_heatmaps=self.publish_heatmaps
+        )
         self.pub.publish(out)
         self.published(stamp_ns(seg.header))
 

@@ -64,10 +64,15 @@ def test_undecodable_video(tmp_path: Path) -> None:
 
 def test_images_dir_errors(tmp_path: Path) -> None:
     (tmp_path / "imgs").mkdir()
-    _assert_clean_error(run_cli("bag", "from-images", str(tmp_path / "imgs"), "-o", str(tmp_path / "o")), "no images")
+    _assert_clean_error(
+        run_cli("bag", "from-images", str(tmp_path / "imgs"), "-o", str(tmp_path / "o")),
+        "no images",
+    )
     (tmp_path / "imgs" / "a.png").write_bytes(b"garbage")
-    _assert_clean_error(run_cli("bag", "from-images", str(tmp_path / "imgs"), "-o", str(tmp_path / "o")),
-                        "cannot decode")
+    _assert_clean_error(
+        run_cli("bag", "from-images", str(tmp_path / "imgs"), "-o", str(tmp_path / "o")),
+        "cannot decode",
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -79,8 +84,18 @@ def test_from_images_and_video_ok(tmp_path: Path) -> None:
     d.mkdir()
     for i in range(4):
         cv2.imwrite(str(d / f"{i:03d}.png"), np.full((40, 60, 3), 40 * i, np.uint8))
-    res = run_cli("bag", "from-images", str(d), "-o", str(tmp_path / "ib"), "--fps", "10", "--start-time", "5",
-                  "--quiet")
+    res = run_cli(
+        "bag",
+        "from-images",
+        str(d),
+        "-o",
+        str(tmp_path / "ib"),
+        "--fps",
+        "10",
+        "--start-time",
+        "5",
+        "--quiet",
+    )
     assert res.returncode == 0, res.stderr
     assert "estimated" in res.stdout  # the K estimate is stated
     from ego2hands_ros.bags import BagReader
@@ -93,7 +108,9 @@ def test_from_images_and_video_ok(tmp_path: Path) -> None:
     for i in range(6):
         vw.write(np.full((48, 64, 3), 30 * i, np.uint8))
     vw.release()
-    res = run_cli("bag", "from-video", str(vid), "-o", str(tmp_path / "vb"), "--fx", "80", "--quiet")
+    res = run_cli(
+        "bag", "from-video", str(vid), "-o", str(tmp_path / "vb"), "--fx", "80", "--quiet"
+    )
     assert res.returncode == 0, res.stderr
     r = BagReader(tmp_path / "vb")
     assert r.topics["/camera/image_raw"].count == 6 and abs(r.duration_s - 0.25) < 1e-6

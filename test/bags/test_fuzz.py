@@ -27,6 +27,7 @@ def cli_main(monkeypatch):
 
     def use(fn) -> None:
         monkeypatch.setattr(m, "main", fn)
+
     return use
 
 
@@ -65,12 +66,18 @@ def bag_copy(tmp_path: Path, small_bag: Path) -> Path:
     return out
 
 
-@pytest.mark.parametrize("text", ["[]", "rosbag2_bagfile_information: &a [*a]", "42",
-                                  "rosbag2_bagfile_information: {storage_identifier: mcap, "
-                                  "relative_file_paths: 7}",
-                                  "rosbag2_bagfile_information: {storage_identifier: mcap, "
-                                  "relative_file_paths: [../../etc/passwd]}",
-                                  "\x00\x01garbage"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "[]",
+        "rosbag2_bagfile_information: &a [*a]",
+        "42",
+        "rosbag2_bagfile_information: {storage_identifier: mcap, " "relative_file_paths: 7}",
+        "rosbag2_bagfile_information: {storage_identifier: mcap, "
+        "relative_file_paths: [../../etc/passwd]}",
+        "\x00\x01garbage",
+    ],
+)
 def test_bad_metadata_is_a_bag_error(bag_copy: Path, text: str) -> None:
     from ego2hands_ros.bags import BagReader
 

@@ -29,7 +29,9 @@ def test_rosbags_reads_project_bag(small_bag: Path) -> None:
 
     store = get_typestore()
     with Reader(small_bag) as reader:
-        msgs = [(c.topic, t, store.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()]
+        msgs = [
+            (c.topic, t, store.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()
+        ]
     imgs = [m for topic, _, m in msgs if topic == "/camera/image_raw"]
     assert len(imgs) == 10 and imgs[0].width == 64 and imgs[0].encoding == "rgb8"
     assert all(m.header.stamp.sec == 100 + (i // 10) for i, m in enumerate(imgs))
@@ -52,11 +54,13 @@ def test_custom_types_roundtrip_through_bag(tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     kp = rng.uniform(0, 100, (21, 2))
     hm = rng.uniform(0, 1, (21, 56, 56)).astype(np.float32)
-    pose = HandPose2D(HandSide.LEFT, kp, np.ones(21), hm, np.array([[1.0, 0, 5], [0, 1.0, 7]]), 0.9)
+    pose = HandPose2D(
+        HandSide.LEFT, kp, np.ones(21), hm, np.array([[1.0, 0, 5], [0, 1.0, 7]]), 0.9
+    )
     msg = msgconv.poses2d_msg(f, msgconv.header(f, 123, "cam"), [pose], 640, 480)
     with BagWriter(tmp_path / "b") as w:
         w.write("/hands/poses2d", 123, msg, msgtype="ego2hands_msgs/msg/HandPoses2D")
-    (raw, back), = list(BagReader(tmp_path / "b").decoded())
+    ((raw, back),) = list(BagReader(tmp_path / "b").decoded())
     got = msgconv.poses2d_from_msg(back)[0]
     assert got.side == HandSide.LEFT
     np.testing.assert_allclose(got.keypoints, kp, rtol=1e-6)

@@ -41,8 +41,11 @@ time.sleep(60)
 
 
 def _killed_writer(out: Path, flushed: int, unflushed: int) -> Path:
-    p = subprocess.Popen([sys.executable, "-c", CHILD, str(out), str(flushed), str(unflushed)],
-                         stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(out), str(flushed), str(unflushed)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert p.stdout.readline().strip() == "ready"
     finally:
@@ -100,7 +103,7 @@ def test_recover_skips_a_damaged_chunk(tmp_path: Path) -> None:
     c = chunks[2]
     data = bytearray(mcap.read_bytes())
     body = c.chunk_start_offset + c.chunk_length - c.compressed_size
-    data[body:body + c.compressed_size] = bytes(c.compressed_size)
+    data[body : body + c.compressed_size] = bytes(c.compressed_size)
     mcap.write_bytes(bytes(data))
     res = run_cli("bag", "recover", str(out), "--json")
     assert res.returncode == 0, res.stderr

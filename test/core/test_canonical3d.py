@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from ego2hands_ros.core.canonical3d import (PAPER_NET, Canonical3DConfig, Canonical3DEstimator, Canonical3DNet,
-                                            Canonical3DNetConfig, load_weights, map_public_state_dict, save_weights)
+from ego2hands_ros.core.canonical3d import (
+    PAPER_NET,
+    Canonical3DConfig,
+    Canonical3DEstimator,
+    Canonical3DNet,
+    Canonical3DNetConfig,
+    load_weights,
+    map_public_state_dict,
+    save_weights,
+)
 from ego2hands_ros.core.synth.eval_canonical3d import reverse_fingers, score, tips_first
 from ego2hands_ros.core.synth.train_canonical3d import TrainConfig, train
 from ego2hands_ros.core.errors import ModelLoadError
@@ -16,12 +24,31 @@ from ego2hands_ros.core.geometry import heatmaps_from_keypoints
 TINY = Canonical3DNetConfig(widths=(8, 8, 16, 16), fc_width=32)
 
 # A flat right hand in key-bone units (x right = thumb side, y down = towards the wrist).
-_TEMPLATE = np.array([
-    [0, 1.0, 0], [-0.35, 0.8, 0], [-0.55, 0.55, 0], [-0.7, 0.3, 0], [-0.8, 0.1, 0],
-    [-0.25, 0.05, 0], [-0.28, -0.35, 0], [-0.3, -0.6, 0], [-0.32, -0.8, 0],
-    [0, 0, 0], [0, -0.45, 0], [0, -0.72, 0], [0, -0.95, 0],
-    [0.22, 0.03, 0], [0.24, -0.38, 0], [0.26, -0.63, 0], [0.28, -0.85, 0],
-    [0.42, 0.12, 0], [0.46, -0.2, 0], [0.5, -0.4, 0], [0.53, -0.58, 0]])
+_TEMPLATE = np.array(
+    [
+        [0, 1.0, 0],
+        [-0.35, 0.8, 0],
+        [-0.55, 0.55, 0],
+        [-0.7, 0.3, 0],
+        [-0.8, 0.1, 0],
+        [-0.25, 0.05, 0],
+        [-0.28, -0.35, 0],
+        [-0.3, -0.6, 0],
+        [-0.32, -0.8, 0],
+        [0, 0, 0],
+        [0, -0.45, 0],
+        [0, -0.72, 0],
+        [0, -0.95, 0],
+        [0.22, 0.03, 0],
+        [0.24, -0.38, 0],
+        [0.26, -0.63, 0],
+        [0.28, -0.85, 0],
+        [0.42, 0.12, 0],
+        [0.46, -0.2, 0],
+        [0.5, -0.4, 0],
+        [0.53, -0.58, 0],
+    ]
+)
 
 
 def fake_source(n: int, view: str, rng: np.random.Generator):
@@ -58,7 +85,10 @@ def test_public_checkpoint_layout_loads(tmp_path):
 
 def test_wrong_shapes_give_clear_error(tmp_path):
     save_weights(tmp_path / "tiny.pt", Canonical3DNet(TINY), "ego")
-    with pytest.raises(ModelLoadError, match=r"key 'conv1.weight' has shape \(8, 21, 7, 7\).*expects \(32, 21, 7, 7\)"):
+    with pytest.raises(
+        ModelLoadError,
+        match=r"key 'conv1.weight' has shape \(8, 21, 7, 7\).*expects \(32, 21, 7, 7\)",
+    ):
         load_weights(tmp_path / "tiny.pt", expect=Canonical3DNetConfig())
     sd = Canonical3DNet(TINY).state_dict()
     sd["fc_out.weight"] = torch.zeros(60, 32)
@@ -80,15 +110,23 @@ def test_save_load_roundtrip_half(tmp_path):
 
 def test_training_lowers_loss_and_resumes(tmp_path):
     torch.set_num_threads(1)
-    cfg = TrainConfig(view="ego", steps=60, batch_size=16, warmup=5, ckpt_every=30, net=TINY, lr=3e-3)
-    res = train(cfg, tmp_path, source=fake_source, progress=False, log_every=10, max_steps_this_run=30)
+    cfg = TrainConfig(
+        view="ego", steps=60, batch_size=16, warmup=5, ckpt_every=30, net=TINY, lr=3e-3
+    )
+    res = train(
+        cfg, tmp_path, source=fake_source, progress=False, log_every=10, max_steps_this_run=30
+    )
     assert res.steps_done == 30 and (tmp_path / "ckpt_last.pt").exists()
     res2 = train(cfg, tmp_path, source=fake_source, progress=False, log_every=10)
     assert res2.steps_done == 60 and len(res2.losses) == 6
     assert np.mean(res2.losses[-2:]) < 0.8 * res2.losses[0], res2.losses
     with pytest.raises(ModelLoadError, match="another configuration"):
-        train(TrainConfig(view="ego", steps=61, batch_size=16, net=TINY), tmp_path, source=fake_source,
-              progress=False)
+        train(
+            TrainConfig(view="ego", steps=61, batch_size=16, net=TINY),
+            tmp_path,
+            source=fake_source,
+            progress=False,
+        )
 
 
 def _estimator() -> Canonical3DEstimator:
@@ -166,7 +204,8 @@ def test_committed_weights_load_and_score(view):
     assert est.info["format"] == "ego2hands" and est.info["view"] == view
     joints, left = make_test_set(view, 400)
     pred, gt = predict_test_set(est, joints, left, HeatmapAugConfig())
-    # well above an untrained network (~0.06) and the mean-pose baseline; the full figures are in the docs
+    # well above an untrained network (~0.06) and the mean-pose baseline; the full figures are in
+    # the docs
     assert score(pred, gt).auc > 0.7
 
 
@@ -177,11 +216,16 @@ def test_ray_rotates_output_to_camera_axes():
     est = _estimator()
     uv = np.random.default_rng(3).uniform(8, 48, (2, 21, 2)).astype(np.float32)
     plain = est.predict_from_keypoints(uv, None, [False, True])
-    np.testing.assert_allclose(est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, 1.0]] * 2), plain,
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, 1.0]] * 2),
+        plain,
+        atol=1e-6,
+    )
     ray = np.array([[0.3, -0.1, 1.0], [0.3, -0.1, 1.0]])
     rot = est.predict_from_keypoints(uv, None, [False, True], ray=ray)
-    r = ray_rotation(torch.tensor([[0.3, -0.1, 1.0], [-0.3, -0.1, 1.0]])).numpy()  # left: mirrored ray
+    r = ray_rotation(
+        torch.tensor([[0.3, -0.1, 1.0], [-0.3, -0.1, 1.0]])
+    ).numpy()  # left: mirrored ray
     expect_right = plain[0] @ r[0].T
     np.testing.assert_allclose(rot[0], expect_right, atol=1e-5)
     left_view = plain[1] * [-1, 1, 1]  # back to the network's (mirrored) output

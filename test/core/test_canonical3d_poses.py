@@ -39,9 +39,21 @@ def test_left_hand_is_the_mirror_of_the_right() -> None:
     kp = rng.uniform(250, 330, (21, 2))
     kp_m = kp.copy()
     kp_m[:, 0] = 2 * K.cx - kp[:, 0]  # the mirror image about the principal point
-    box = lambda k: np.array([k[:, 0].min(), k[:, 1].min(), k[:, 0].max(), k[:, 1].max()])  # noqa: E731
-    right = HandPose2D(HandSide.RIGHT, kp, np.ones(21), crop_to_image=heatmap_crop(box(kp), HandSide.RIGHT, 1.25).crop_to_image)
-    left = HandPose2D(HandSide.LEFT, kp_m, np.ones(21), crop_to_image=heatmap_crop(box(kp_m), HandSide.LEFT, 1.25).crop_to_image)
+    box = lambda k: np.array(
+        [k[:, 0].min(), k[:, 1].min(), k[:, 0].max(), k[:, 1].max()]
+    )  # noqa: E731
+    right = HandPose2D(
+        HandSide.RIGHT,
+        kp,
+        np.ones(21),
+        crop_to_image=heatmap_crop(box(kp), HandSide.RIGHT, 1.25).crop_to_image,
+    )
+    left = HandPose2D(
+        HandSide.LEFT,
+        kp_m,
+        np.ones(21),
+        crop_to_image=heatmap_crop(box(kp_m), HandSide.LEFT, 1.25).crop_to_image,
+    )
     r, l = predict_canonical(est, [right, left], K)
     np.testing.assert_allclose(l.joints[:, 0], -r.joints[:, 0], atol=1e-4)
     np.testing.assert_allclose(l.joints[:, 1:], r.joints[:, 1:], atol=1e-4)

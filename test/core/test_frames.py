@@ -26,7 +26,9 @@ def test_wrist_frame_axes_both_sides() -> None:
         pos, q = wrist_frame(j, side)
         np.testing.assert_allclose(pos, j[0])
         R = Rotation.from_quat(q).as_matrix()
-        np.testing.assert_allclose(R @ [1, 0, 0], [0, -1, 0], atol=1e-9)  # x: towards the middle MCP
+        np.testing.assert_allclose(
+            R @ [1, 0, 0], [0, -1, 0], atol=1e-9
+        )  # x: towards the middle MCP
         # palm faces the camera, so the outward palm normal points at it (-z), for both sides
         np.testing.assert_allclose(R @ [0, 0, 1], [0, 0, -1], atol=1e-9)
         assert np.isclose(np.linalg.det(R), 1.0)
@@ -54,11 +56,13 @@ def test_one_mirror_convention_for_crops_training_and_stage3() -> None:
     mirrored = square_crop_transform(box, HEATMAP_SIZE, 1.5, mirror=True).to_crop(pts)
     np.testing.assert_allclose(mirrored[:, 0], mirror_u(plain[:, 0]), atol=1e-9)
     np.testing.assert_allclose(mirrored[:, 1], plain[:, 1], atol=1e-9)
-    # training: mirroring in 3D (x -> -x) and projecting is mirroring the image about the optical axis;
+    # training: mirroring in 3D (x -> -x) and projecting is mirroring the image about the optical
+    # axis;
     # the crop of the mirrored points is mirror_u of the crop of the originals
     uvn = torch.as_tensor(rng.uniform(-0.3, 0.3, (1, 21, 2)))
     scale, shift = torch.full((1,), 1.5, dtype=uvn.dtype), torch.zeros(1, 2, dtype=uvn.dtype)
     a = crop_keypoints(uvn, HEATMAP_SIZE, scale, shift).numpy()[0]
-    b = crop_keypoints(uvn * torch.tensor([-1.0, 1.0], dtype=uvn.dtype), HEATMAP_SIZE, scale,
-                       shift).numpy()[0]
+    b = crop_keypoints(
+        uvn * torch.tensor([-1.0, 1.0], dtype=uvn.dtype), HEATMAP_SIZE, scale, shift
+    ).numpy()[0]
     np.testing.assert_allclose(b[:, 0], mirror_u(a[:, 0]), atol=1e-9)

@@ -9,10 +9,19 @@ import torch
 from ego2hands_ros.core.errors import InputError
 from ego2hands_ros.core.handmodel import HandModelOutput, default_hand_model
 from ego2hands_ros.core.handmodel.limits import (
-    FREE_AXES_NP, POSE_LOWER, POSE_MEAN, POSE_REG_WEIGHTS, POSE_UPPER, clamp_pose, pose_regularizer,
+    FREE_AXES_NP,
+    POSE_LOWER,
+    POSE_MEAN,
+    POSE_REG_WEIGHTS,
+    POSE_UPPER,
+    clamp_pose,
+    pose_regularizer,
 )
 from ego2hands_ros.core.handmodel.rotations import (
-    axis_angle_to_matrix, axis_angle_to_matrix_np, matrix_to_axis_angle_np, wrap_axis_angle_np,
+    axis_angle_to_matrix,
+    axis_angle_to_matrix_np,
+    matrix_to_axis_angle_np,
+    wrap_axis_angle_np,
 )
 from ego2hands_ros.core.joints import FINGERS
 
@@ -24,8 +33,12 @@ def model():
 
 def _params(b: int, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
-    return (torch.randn(b, 10, generator=g) * 0.5, torch.randn(b, 45, generator=g) * 0.3,
-            torch.randn(b, 3, generator=g), torch.randn(b, 3, generator=g))
+    return (
+        torch.randn(b, 10, generator=g) * 0.5,
+        torch.randn(b, 45, generator=g) * 0.3,
+        torch.randn(b, 3, generator=g),
+        torch.randn(b, 3, generator=g),
+    )
 
 
 def test_rest_pose_geometry(model):
@@ -91,7 +104,9 @@ def test_left_hand_is_mirror_image(model):
     sh, po, go, tr = _params(4, seed=1)
     right = model(sh, po, go, tr).joints
     left = model(sh, po, go, tr, is_left=True).joints
-    assert torch.allclose(left[..., 0], -right[..., 0]) and torch.allclose(left[..., 1:], right[..., 1:])
+    assert torch.allclose(left[..., 0], -right[..., 0]) and torch.allclose(
+        left[..., 1:], right[..., 1:]
+    )
     mixed = model(sh, po, go, tr, is_left=torch.tensor([True, False, True, False])).joints
     assert torch.allclose(mixed[0], left[0]) and torch.allclose(mixed[1], right[1])
 
@@ -107,7 +122,10 @@ def test_shape_scales_bones(model):
     shape[0, 5] = 2.0  # middle finger length only
     j1 = model(shape, torch.zeros(1, 45), z, z).joints[0].numpy()
     j0 = model(torch.zeros(1, 10), torch.zeros(1, 45), z, z).joints[0].numpy()
-    assert np.allclose(j1[:9], j0[:9]) and np.linalg.norm(j1[12] - j1[9]) > np.linalg.norm(j0[12] - j0[9]) * 1.09
+    assert (
+        np.allclose(j1[:9], j0[:9])
+        and np.linalg.norm(j1[12] - j1[9]) > np.linalg.norm(j0[12] - j0[9]) * 1.09
+    )
 
 
 def test_gradients_flow(model):
@@ -130,7 +148,11 @@ def test_bad_shapes_raise(model):
 def test_limits_table():
     assert POSE_LOWER.shape == (45,) and (POSE_LOWER <= POSE_UPPER).all()
     # index MCP, pinky PIP, thumb CMC/IP as in the public code
-    assert POSE_LOWER[0:3].tolist() == [-0.25, -0.5, -1.0] and POSE_UPPER[0:3].tolist() == [0.25, 0.5, 1.5]
+    assert POSE_LOWER[0:3].tolist() == [-0.25, -0.5, -1.0] and POSE_UPPER[0:3].tolist() == [
+        0.25,
+        0.5,
+        1.5,
+    ]
     assert POSE_LOWER[21].item() == -1.0 and POSE_UPPER[21].item() == 1.0
     assert POSE_LOWER[36].item() == POSE_UPPER[36].item() == -0.5
     assert POSE_LOWER[44].item() == POSE_UPPER[44].item() == -0.5
@@ -144,10 +166,14 @@ def test_clamp_and_regulariser():
     assert torch.allclose(c[0], POSE_UPPER)
     assert pose_regularizer(POSE_MEAN[None]).item() == 0.0
     q = POSE_MEAN.clone()[None]
-    q[0, 0] += 0.1   # index MCP twist, weight 1e4
-    q[0, 2] += 0.5   # index MCP flexion, weight 0
+    q[0, 0] += 0.1  # index MCP twist, weight 1e4
+    q[0, 2] += 0.5  # index MCP flexion, weight 0
     assert abs(pose_regularizer(q).item() - 1e4 * 0.01) < 1e-2
-    assert POSE_REG_WEIGHTS[2].item() == 0.0 and POSE_REG_WEIGHTS[1].item() == 0.0 and POSE_REG_WEIGHTS[4].item() == 1e4
+    assert (
+        POSE_REG_WEIGHTS[2].item() == 0.0
+        and POSE_REG_WEIGHTS[1].item() == 0.0
+        and POSE_REG_WEIGHTS[4].item() == 1e4
+    )
 
 
 def test_rotation_helpers_roundtrip():
@@ -161,4 +187,6 @@ def test_rotation_helpers_roundtrip():
     assert np.abs(axis_angle_to_matrix(torch.tensor(aa)).numpy() - r).max() < 1e-6
     big = np.array([[0.0, 0.0, 2 * np.pi + 0.3]])
     w = wrap_axis_angle_np(big)
-    assert np.linalg.norm(w) <= np.pi and np.allclose(axis_angle_to_matrix_np(w), axis_angle_to_matrix_np(big))
+    assert np.linalg.norm(w) <= np.pi and np.allclose(
+        axis_angle_to_matrix_np(w), axis_angle_to_matrix_np(big)
+    )

@@ -41,7 +41,13 @@ def _fake_mano(nv: int = 800, seed: int = 0) -> dict:
     v = np.repeat(native[:16], nv // 16, axis=0) + rng.normal(0, 1e-3, (nv // 16 * 16, 3))
     v = v[:nv]
     owner = np.repeat(np.arange(16), nv // 16)[:nv]
-    tips_owner = {745: 15, 317: 3, 444: 6, 556: 12, 673: 9}  # thumb, index, middle, ring, pinky distal joints
+    tips_owner = {
+        745: 15,
+        317: 3,
+        444: 6,
+        556: 12,
+        673: 9,
+    }  # thumb, index, middle, ring, pinky distal joints
     for t, (vid, j) in enumerate(tips_owner.items()):
         v[vid] = native[16 + t]
         owner[vid] = j
@@ -55,10 +61,16 @@ def _fake_mano(nv: int = 800, seed: int = 0) -> dict:
     for vid, j in tips_owner.items():
         weights[vid, j] = 1.0
     return {
-        "v_template": v, "shapedirs": rng.normal(0, 1e-3, (nv, 3, 10)), "posedirs": np.zeros((nv, 3, 135)),
-        "J_regressor": scipy.sparse.csc_matrix(jreg), "weights": weights,
-        "f": rng.integers(0, nv, (50, 3)), "hands_mean": np.zeros(45),
-        "kintree_table": np.array([[2 ** 32 - 1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14], list(range(16))]),
+        "v_template": v,
+        "shapedirs": rng.normal(0, 1e-3, (nv, 3, 10)),
+        "posedirs": np.zeros((nv, 3, 135)),
+        "J_regressor": scipy.sparse.csc_matrix(jreg),
+        "weights": weights,
+        "f": rng.integers(0, nv, (50, 3)),
+        "hands_mean": np.zeros(45),
+        "kintree_table": np.array(
+            [[2**32 - 1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14], list(range(16))]
+        ),
         "hands_components": np.eye(45),
     }
 

@@ -11,7 +11,12 @@ import torch
 from ego2hands_ros.core.errors import CalibrationError, FitError, InputError
 from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.manofit import (
-    HandObservation, HandTracker, ManoFitConfig, fit_supervised, fit_unsupervised, init_translation,
+    HandObservation,
+    HandTracker,
+    ManoFitConfig,
+    fit_supervised,
+    fit_unsupervised,
+    init_translation,
 )
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
@@ -73,8 +78,18 @@ def test_left_hand_result_is_real_geometry(model, clean):
     r = fit_unsupervised([left], K, model)[0]
     # a left hand's joints are reported unmirrored; the parameters describe the mirrored right hand
     assert r.joints[9, 0] < 0 and r.transl[0] > 0
-    out = model(torch.zeros(1, 10), torch.tensor(r.pose[None]), torch.tensor(r.global_orient[None]),
-                torch.tensor(r.transl[None]), is_left=True).joints[0].double().numpy()
+    out = (
+        model(
+            torch.zeros(1, 10),
+            torch.tensor(r.pose[None]),
+            torch.tensor(r.global_orient[None]),
+            torch.tensor(r.transl[None]),
+            is_left=True,
+        )
+        .joints[0]
+        .double()
+        .numpy()
+    )
     assert np.abs(out - r.joints).max() < 1e-4
 
 
@@ -90,7 +105,9 @@ def test_supervised_fit_with_subsets(model, clean):
     o = [o for o in f.observations if o.side == HandSide.RIGHT][0]
     gt = f.params_gt[HandSide.RIGHT]
     rng = np.random.default_rng(1)
-    init = gt + np.concatenate([rng.normal(0, 0.1, 3), rng.normal(0, 0.1, 45), rng.normal(0, 0.01, 3)])
+    init = gt + np.concatenate(
+        [rng.normal(0, 0.1, 3), rng.normal(0, 0.1, 45), rng.normal(0, 0.01, 3)]
+    )
     for keep in ([0, 4, 8, 12, 16, 20], [9], list(range(21))):
         conf = np.zeros(21)
         conf[keep] = 1.0
@@ -148,8 +165,10 @@ def test_adam_solver_reference(model, clean):
 def test_adam_tracker_keeps_solver_state(model, clean):
     """The paper's tracking keeps the Adam state across frames: a new track stores it, the next frame uses it.
 
-    The project's re-fit rule (``reinit_rms_px``) is off here: the public schedule's early stops leave more
-    than its 6 px, and a re-fit would start a new state (the paper re-fits only on reappearance)."""
+    The project's re-fit rule (``reinit_rms_px``) is off here: the public schedule's early stops
+    leave more
+    than its 6 px, and a re-fit would start a new state (the paper re-fits only on reappearance).
+    """
     tr = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
     first = tr.update(clean[0].observations, K, 0)
     assert all(r.ok and r.state == "new" for r in first), [r.message for r in first]
@@ -157,7 +176,11 @@ def test_adam_tracker_keeps_solver_state(model, clean):
     second = tr.update(clean[1].observations, K, 33_000_000)
     for r in second:
         # (its accuracy is the bench's business: the paper's early stops leave ~3.5 cm on average)
-        assert r.ok and r.state == "tracking" and r.track_id == first[[f.side for f in first].index(r.side)].track_id
+        assert (
+            r.ok
+            and r.state == "tracking"
+            and r.track_id == first[[f.side for f in first].index(r.side)].track_id
+        )
     assert all(t.adam_state for t in tr._tracks)
 
 
@@ -180,7 +203,9 @@ def test_bad_input_never_raises(model, noisy):
     r = tr.update([HandObservation(HandSide.RIGHT, part, np.ones(21), good.canonical_3d)], K, 4)[0]
     assert r.ok, r.message
     # bad canonical: ignored with a note
-    r = tr.update([HandObservation(HandSide.RIGHT, good.keypoints_2d, None, np.full((21, 3), np.nan))], K, 5)[0]
+    r = tr.update(
+        [HandObservation(HandSide.RIGHT, good.keypoints_2d, None, np.full((21, 3), np.nan))], K, 5
+    )[0]
     assert "canonical_3d ignored" in r.message
     # duplicate side in one frame
     res = tr.update([good, good], K, 6)
@@ -214,7 +239,9 @@ def test_config_validation():
 
 def test_adam_converged_schedule_tracks_accurately(model, clean):
     """The converged schedule (the paper's counts every frame, no early stop) is the accuracy reference:
-    on clean input it must track well, keep its state, and run far more iterations than the public one."""
+    on clean input it must track well, keep its state, and run far more iterations than the public
+    one.
+    """
     from ego2hands_ros.core.manofit.adam import converged_config
 
     conv = HandTracker(model, converged_config())
@@ -236,11 +263,16 @@ def test_adam_schedule_is_checked():
 
 
 def test_realistic_sequence(model):
-    from ego2hands_ros.core.manofit.synthetic import RealisticNoise, model_with_shape, realistic_sequence
+    from ego2hands_ros.core.manofit.synthetic import (
+        RealisticNoise,
+        model_with_shape,
+        realistic_sequence,
+    )
 
     a = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=2.0))
     b = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=6.0))
-    # one person per sequence, the same for every noise level of a seed, and not the solvers' shape 0
+    # one person per sequence, the same for every noise level of a seed, and not the solvers' shape
+    # 0
     assert np.abs(a[0].shape_gt).max() > 0.1
     np.testing.assert_array_equal(a[0].shape_gt, b[-1].shape_gt)
     for fa, fb in zip(a, b):
@@ -250,15 +282,24 @@ def test_realistic_sequence(model):
     shaped = model_with_shape(model, a[0].shape_gt)
     p = a[5].params_gt[HandSide.RIGHT]
     with torch.no_grad():
-        j = shaped(torch.zeros(1, 10), torch.tensor(p[None, 3:48], dtype=torch.float32),
-                   torch.tensor(p[None, 0:3], dtype=torch.float32), torch.tensor(p[None, 48:51], dtype=torch.float32),
-                   is_left=False).joints[0].double().numpy()
+        j = (
+            shaped(
+                torch.zeros(1, 10),
+                torch.tensor(p[None, 3:48], dtype=torch.float32),
+                torch.tensor(p[None, 0:3], dtype=torch.float32),
+                torch.tensor(p[None, 48:51], dtype=torch.float32),
+                is_left=False,
+            )
+            .joints[0]
+            .double()
+            .numpy()
+        )
     np.testing.assert_allclose(j, a[5].joints_gt[HandSide.RIGHT], atol=1e-5)
     obs = [o for f in a for o in f.observations]
-    assert 0 < 80 - len(obs) < 10                       # hands missed in some frames
+    assert 0 < 80 - len(obs) < 10  # hands missed in some frames
     conf = np.stack([o.confidence for o in obs])
-    assert 0.02 < np.mean(conf == 0) < 0.1              # dropped joints
-    assert np.any((conf > 0) & (conf < 1))              # occluded fingers
+    assert 0.02 < np.mean(conf == 0) < 0.1  # dropped joints
+    assert np.any((conf > 0) & (conf < 1))  # occluded fingers
     err = []
     for f in a:
         for o in f.observations:

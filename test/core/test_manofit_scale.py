@@ -78,7 +78,7 @@ def test_robust_2d_loss_resists_an_outlier_joint(model, frame):
     o = frame.observations[1]
     g = frame.joints_gt[o.side]
     bad = o.keypoints_2d.copy()
-    bad[8] += [80.0, -60.0]                     # the index tip 100 px off
+    bad[8] += [80.0, -60.0]  # the index tip 100 px off
     obs = [HandObservation(o.side, bad, np.ones(21), o.canonical_3d)]
     cfg = ManoFitConfig()
     ls = fit_unsupervised(obs, K, model, cfg)[0]
@@ -89,9 +89,16 @@ def test_robust_2d_loss_resists_an_outlier_joint(model, frame):
     assert e_rb < 0.7 * e_ls, (e_rb, e_ls)
 
 
-@pytest.mark.parametrize("kw", [{"hand_scale": 0.0}, {"hand_scale": float("nan")},
-                                {"hand_scale": 3.0}, {"fast_robust_px": -1.0},
-                                {"fast_robust_px": float("inf")}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"hand_scale": 0.0},
+        {"hand_scale": float("nan")},
+        {"hand_scale": 3.0},
+        {"fast_robust_px": -1.0},
+        {"fast_robust_px": float("inf")},
+    ],
+)
 def test_bad_size_and_robust_settings_are_rejected(kw):
     with pytest.raises(InputError, match=next(iter(kw))):
         ManoFitConfig(**kw)

@@ -20,8 +20,14 @@ SMALL = "hrnet_w18_small"
 
 
 def _det(side, box, kp=None, mask=None):
-    return HandDetection(side=side, box=np.asarray(box, float), score=0.9, keypoints=kp, mask=mask,
-                         keypoint_confidence=None if kp is None else np.full(21, 0.9))
+    return HandDetection(
+        side=side,
+        box=np.asarray(box, float),
+        score=0.9,
+        keypoints=kp,
+        mask=mask,
+        keypoint_confidence=None if kp is None else np.full(21, 0.9),
+    )
 
 
 def _fake_kp(cx=60.0, cy=50.0):
@@ -54,10 +60,15 @@ def test_bad_detections_and_images(mp_pose):
     kp = _fake_kp()
     assert mp_pose(img, []) == []
     assert mp_pose(img, [_det(HandSide.RIGHT, [np.nan, 0, 10, 10], kp)]) == []
-    assert mp_pose(img, [_det(HandSide.RIGHT, [500, 500, 600, 600], kp)]) == []  # crop outside the image
+    assert (
+        mp_pose(img, [_det(HandSide.RIGHT, [500, 500, 600, 600], kp)]) == []
+    )  # crop outside the image
     assert mp_pose(img, [_det(HandSide.RIGHT, [30, 30, 30, 40], kp)]) == []  # zero width
     assert mp_pose(np.zeros((1, 1, 3), np.uint8), [_det(HandSide.RIGHT, [0, 0, 1, 1], kp)]) == []
-    good = mp_pose(img, [_det(HandSide.RIGHT, [np.inf, 0, 9, 9], kp), _det(HandSide.LEFT, [35, 25, 85, 75], kp)])
+    good = mp_pose(
+        img,
+        [_det(HandSide.RIGHT, [np.inf, 0, 9, 9], kp), _det(HandSide.LEFT, [35, 25, 85, 75], kp)],
+    )
     assert [p.side for p in good] == [HandSide.LEFT]  # the bad one is skipped, the good one kept
     with pytest.raises(InputError, match="channels"):
         mp_pose(np.zeros((50, 50, 2), np.uint8), [_det(HandSide.RIGHT, [0, 0, 10, 10], kp)])
@@ -80,22 +91,31 @@ def test_hrnet_needs_weights_and_valid_config():
     with pytest.raises(InputError, match="unknown 2D pose backend"):
         create_pose_estimator(Pose2DConfig(backend="openpose"))
     with pytest.raises(InputError, match="variant"):
-        create_pose_estimator(Pose2DConfig(backend="hrnet", variant="resnet50", allow_random_weights=True))
+        create_pose_estimator(
+            Pose2DConfig(backend="hrnet", variant="resnet50", allow_random_weights=True)
+        )
 
 
 def test_hrnet_random_weights_outputs(tmp_path):
     torch.manual_seed(0)
-    pose = create_pose_estimator(Pose2DConfig(backend="hrnet", variant=SMALL, allow_random_weights=True))
+    pose = create_pose_estimator(
+        Pose2DConfig(backend="hrnet", variant=SMALL, allow_random_weights=True)
+    )
     img = np.random.default_rng(0).integers(0, 255, (120, 160, 3), np.uint8)
     mask = np.zeros((120, 160), np.uint8)
     mask[20:60, 80:120] = 255
-    dets = [_det(HandSide.LEFT, [10, 10, 70, 80]), _det(HandSide.RIGHT, [80, 20, 120, 60], mask=mask),
-            _det(HandSide.RIGHT, [np.nan, 1, 2, 3])]
+    dets = [
+        _det(HandSide.LEFT, [10, 10, 70, 80]),
+        _det(HandSide.RIGHT, [80, 20, 120, 60], mask=mask),
+        _det(HandSide.RIGHT, [np.nan, 1, 2, 3]),
+    ]
     out = pose(img, dets)
     assert [p.side for p in out] == [HandSide.LEFT, HandSide.RIGHT]
     for p in out:
         assert p.keypoints.shape == (21, 2) and p.heatmaps.shape == (21, 56, 56)
-        assert np.all(np.isfinite(p.keypoints)) and np.all((p.confidence >= 0) & (p.confidence <= 1))
+        assert np.all(np.isfinite(p.keypoints)) and np.all(
+            (p.confidence >= 0) & (p.confidence <= 1)
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             uv, _ = decode_heatmaps(p.heatmaps)
         assert np.allclose(uv @ p.crop_to_image[:, :2].T + p.crop_to_image[:, 2], p.keypoints)
@@ -105,21 +125,36 @@ def test_authors_checkpoint_layout_loads(tmp_path):
     """Official pose-HRNet names (no 'backbone.'), 22 maps, 3 channels, last module fusing only branch 0."""
     net = HRNetHeatmap(SMALL, in_channels=3, num_maps=22)
     sd = {k.replace("backbone.", "", 1): v for k, v in net.state_dict().items()}
-    sd = {k: v for k, v in sd.items() if not k.startswith("stage4.0.fuse_layers.1")
-          and not k.startswith("stage4.0.fuse_layers.2") and not k.startswith("stage4.0.fuse_layers.3")}
+    sd = {
+        k: v
+        for k, v in sd.items()
+        if not k.startswith("stage4.0.fuse_layers.1")
+        and not k.startswith("stage4.0.fuse_layers.2")
+        and not k.startswith("stage4.0.fuse_layers.3")
+    }
     torch.save({"state_dict": {"module." + k: v for k, v in sd.items()}}, tmp_path / "authors.pth")
-    pose = create_pose_estimator(Pose2DConfig(backend="hrnet", variant=SMALL, weights=str(tmp_path / "authors.pth")))
+    pose = create_pose_estimator(
+        Pose2DConfig(backend="hrnet", variant=SMALL, weights=str(tmp_path / "authors.pth"))
+    )
     assert not pose.uses_mask and pose.net.num_maps == 22
     x = torch.randn(1, 3, 64, 64)
     with torch.no_grad():
         assert torch.allclose(pose.net.eval()(x), net.eval()(x))
     with pytest.raises(ModelLoadError, match="use_other_mask"):
-        create_pose_estimator(Pose2DConfig(backend="hrnet", variant=SMALL, weights=str(tmp_path / "authors.pth"),
-                                           use_other_mask=True))
+        create_pose_estimator(
+            Pose2DConfig(
+                backend="hrnet",
+                variant=SMALL,
+                weights=str(tmp_path / "authors.pth"),
+                use_other_mask=True,
+            )
+        )
     del sd["layer1.0.conv1.weight"]
     torch.save(sd, tmp_path / "broken.pth")
     with pytest.raises(ModelLoadError, match="missing keys"):
-        create_pose_estimator(Pose2DConfig(backend="hrnet", variant=SMALL, weights=str(tmp_path / "broken.pth")))
+        create_pose_estimator(
+            Pose2DConfig(backend="hrnet", variant=SMALL, weights=str(tmp_path / "broken.pth"))
+        )
     with pytest.raises(ModelLoadError, match="does not exist"):
         create_pose_estimator(Pose2DConfig(backend="hrnet", weights=str(tmp_path / "nope.pth")))
 
@@ -134,14 +169,27 @@ def _tiny_set(root):
         images.append({"file_name": f"{i}.jpg", "height": 96, "width": 96, "id": i})
         for j, cx in enumerate((36, 60)):
             kp = np.c_[np.array([cx, 48.0]) + rng.uniform(-15, 15, (21, 2)), np.ones(21)]
-            anns.append({"image_id": i, "id": 10 * i + j, "keypoints": kp.reshape(-1).tolist(),
-                         "bbox": [cx - 15, 33, 30, 30]})
-    (root / "test_tiny.json").write_text(json.dumps({"images": images, "annotations": anns, "info": {}}))
+            anns.append(
+                {
+                    "image_id": i,
+                    "id": 10 * i + j,
+                    "keypoints": kp.reshape(-1).tolist(),
+                    "bbox": [cx - 15, 33, 30, 30],
+                }
+            )
+    (root / "test_tiny.json").write_text(
+        json.dumps({"images": images, "annotations": anns, "info": {}})
+    )
     return root
 
 
 def test_training_lowers_the_loss(tmp_path):
-    from ego2hands_ros.core.pose2d.train import HandCrops, Pose2DTrainConfig, heatmap_loss, train_pose2d
+    from ego2hands_ros.core.pose2d.train import (
+        HandCrops,
+        Pose2DTrainConfig,
+        heatmap_loss,
+        train_pose2d,
+    )
 
     data = _tiny_set(tmp_path / "tiny")
     cfg = Pose2DTrainConfig(variant=SMALL, input_size=64, batch_size=2, steps=1, seed=0)
@@ -149,7 +197,9 @@ def test_training_lowers_the_loss(tmp_path):
     items = [ds.item() for _ in range(6)]
     x, t, w = items[0]
     assert x.shape == (4, 64, 64) and t.shape == (22, 16, 16) and w.shape == (22,)
-    assert max(it[0][3].max() for it in items) == 1.0  # the other annotated hand appears in the mask channel
+    assert (
+        max(it[0][3].max() for it in items) == 1.0
+    )  # the other annotated hand appears in the mask channel
     torch.manual_seed(0)
     net = HRNetHeatmap(SMALL, 4, 22).train()
     xs, ts, ws = (torch.from_numpy(np.stack(a)) for a in zip(*(ds.item() for _ in range(2))))
@@ -166,7 +216,9 @@ def test_training_lowers_the_loss(tmp_path):
     train_pose2d(data, out, cfg, log=None)
     pose = create_pose_estimator(Pose2DConfig(backend="hrnet", weights=str(out)))
     assert pose.net.variant == SMALL and pose.uses_mask
-    assert len(pose(np.zeros((96, 96, 3), np.uint8), [_det(HandSide.RIGHT, [10, 10, 50, 50])])) == 1
+    assert (
+        len(pose(np.zeros((96, 96, 3), np.uint8), [_det(HandSide.RIGHT, [10, 10, 50, 50])])) == 1
+    )
 
 
 def test_reassigned_detection_keeps_its_landmarks(mp_pose):

@@ -5,9 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ego2hands_ros.core.metrics.pose_eval import (ROOT, EvalThresholds, SequenceErrors, average_row, errors_2d,
-                                                  errors_3d_canonical, global_errors_cm, paper_table, pooled,
-                                                  root_errors, sequence_metrics)
+from ego2hands_ros.core.metrics.pose_eval import (
+    ROOT,
+    EvalThresholds,
+    SequenceErrors,
+    average_row,
+    errors_2d,
+    errors_3d_canonical,
+    global_errors_cm,
+    paper_table,
+    pooled,
+    root_errors,
+    sequence_metrics,
+)
 
 TH = EvalThresholds()
 
@@ -22,8 +32,14 @@ def _hands(n: int = 4, seed: int = 0) -> np.ndarray:
 def test_perfect_predictions_give_auc_one_and_zero_epe() -> None:
     gt = _hands()
     kp = np.random.default_rng(1).uniform(0, 640, (4, 21, 2))
-    se = SequenceErrors("s", frames=2, gt_hands=4, detected_hands=4, errors_2d=errors_2d(kp, kp),
-                        errors_3d=errors_3d_canonical(gt, gt))
+    se = SequenceErrors(
+        "s",
+        frames=2,
+        gt_hands=4,
+        detected_hands=4,
+        errors_2d=errors_2d(kp, kp),
+        errors_3d=errors_3d_canonical(gt, gt),
+    )
     se.root_angle, se.root_radius = root_errors(gt[:, ROOT], gt[:, ROOT])
     se.global_cm = global_errors_cm(gt, gt)
     m = sequence_metrics(se, TH)
@@ -67,15 +83,18 @@ def test_nan_predictions_count_as_wrong_not_crash() -> None:
     e = errors_3d_canonical(pred, gt)
     assert e.shape == (2, 20)
     assert np.isinf(e).sum() == 1
-    a, r = root_errors(np.array([[np.nan, 0, 1.0], [0, 0, 1.0]]), np.array([[0, 0, 1.0], [0, 0, 1.0]]))
+    a, r = root_errors(
+        np.array([[np.nan, 0, 1.0], [0, 0, 1.0]]), np.array([[0, 0, 1.0], [0, 0, 1.0]])
+    )
     assert np.isinf(a[0]) and np.isinf(r[0]) and a[1] == 0 and r[1] == 0
 
 
 def test_root_spherical_errors_known_geometry() -> None:
     gt = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.5]])
     ang = np.radians(5.0)
-    pred = np.array([[0.5 * np.sin(ang), 0.0, 0.5 * np.cos(ang)],  # 5 deg off, same distance
-                     [0.0, 0.0, 0.53]])  # on the ray, 3 cm farther
+    pred = np.array(
+        [[0.5 * np.sin(ang), 0.0, 0.5 * np.cos(ang)], [0.0, 0.0, 0.53]]  # 5 deg off, same distance
+    )  # on the ray, 3 cm farther
     a, r = root_errors(pred, gt)
     assert a == pytest.approx([5.0, 0.0], abs=1e-9)
     assert r == pytest.approx([0.0, 3.0], abs=1e-9)
@@ -97,8 +116,13 @@ def test_global_epe_in_cm_and_3d_canonical_threshold_range() -> None:
 
 def test_average_row_is_mean_of_sequences_and_pooled_weights_hands() -> None:
     a = SequenceErrors("a", frames=1, gt_hands=2, detected_hands=2, errors_2d=np.zeros((2, 21)))
-    b = SequenceErrors("b", frames=1, gt_hands=2, detected_hands=1,
-                       errors_2d=np.vstack([np.zeros((1, 21)), np.full((1, 21), np.inf)]))
+    b = SequenceErrors(
+        "b",
+        frames=1,
+        gt_hands=2,
+        detected_hands=1,
+        errors_2d=np.vstack([np.zeros((1, 21)), np.full((1, 21), np.inf)]),
+    )
     rows = [sequence_metrics(a), sequence_metrics(b)]
     avg = average_row(rows)
     assert rows[0].auc("2d") == pytest.approx(1.0) and rows[1].auc("2d") == pytest.approx(0.5)

@@ -237,7 +237,10 @@ def test_committed_fine_tuned_weights_load_by_name_and_carry_their_record() -> N
     est = Canonical3DEstimator(Canonical3DConfig(weights="canonical3d_ego_realnoise.pt"))
     assert est.weights_path == WEIGHTS_DIR / "canonical3d_ego_realnoise.pt"
     rec = json.loads((WEIGHTS_DIR / "canonical3d_ego_realnoise.json").read_text())
-    assert rec["command"].startswith("ego2hands train canonical3d") and "--outlier-prob" in rec["command"]
+    assert (
+        rec["command"].startswith("ego2hands train canonical3d")
+        and "--outlier-prob" in rec["command"]
+    )
     assert rec["train_config"]["aug"]["outlier_prob"] == 0.1
     assert resolve_weights_path(None, "ego") == WEIGHTS_DIR / "canonical3d_ego.pt"
     from ego2hands_ros.core.errors import ModelLoadError

@@ -7,13 +7,19 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.synth.render import (hand_primitives, intersect_round_cone,
-                                             rasterize_mesh, raycast)
+from ego2hands_ros.core.synth.render import (
+    hand_primitives,
+    intersect_round_cone,
+    rasterize_mesh,
+    raycast,
+)
 from ego2hands_ros.core.synth.sequence import canonical_joints, render_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
 
-def _round_cone_sdf(p: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: float) -> np.ndarray:
+def _round_cone_sdf(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: float
+) -> np.ndarray:
     """Brute-force signed distance of points (N, 3) to the union of spheres along a -> b."""
     t = np.linspace(0.0, 1.0, 2001)
     c = a[None] + t[:, None] * (b - a)[None]
@@ -23,8 +29,14 @@ def _round_cone_sdf(p: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: 
 
 
 def test_cylinder_hit_depth_and_normal():
-    z, n = intersect_round_cone(np.zeros(3), np.array([[0.05, 0.0, 1.0]]), np.array([0.0, 0.0, 1.0]),
-                                np.array([0.1, 0.0, 1.0]), 0.02, 0.02)
+    z, n = intersect_round_cone(
+        np.zeros(3),
+        np.array([[0.05, 0.0, 1.0]]),
+        np.array([0.0, 0.0, 1.0]),
+        np.array([0.1, 0.0, 1.0]),
+        0.02,
+        0.02,
+    )
     assert z[0] == pytest.approx(0.98, abs=1e-9)
     np.testing.assert_allclose(n[0], [0.0, 0.0, -1.0], atol=1e-9)
 
@@ -32,15 +44,21 @@ def test_cylinder_hit_depth_and_normal():
 def test_tapered_cone_hits_lie_on_the_surface():
     rng = np.random.default_rng(0)
     a, b, ra, rb = np.array([-0.03, 0.01, 0.5]), np.array([0.04, -0.02, 0.56]), 0.015, 0.006
-    d = np.column_stack([rng.uniform(-0.12, 0.12, 4000), rng.uniform(-0.1, 0.1, 4000), np.ones(4000)])
+    d = np.column_stack(
+        [rng.uniform(-0.12, 0.12, 4000), rng.uniform(-0.1, 0.1, 4000), np.ones(4000)]
+    )
     z, n = intersect_round_cone(np.zeros(3), d, a, b, ra, rb)
     hit = np.isfinite(z)
     assert 200 < hit.sum() < 4000
     p = d[hit] * z[hit, None]
     np.testing.assert_allclose(_round_cone_sdf(p, a, b, ra, rb), 0.0, atol=2e-5)
     # Nothing of the solid lies in front of the hit along the ray: a point 1 mm nearer is outside.
-    assert np.all(_round_cone_sdf(p - d[hit] / np.linalg.norm(d[hit], axis=1, keepdims=True) * 1e-3,
-                                  a, b, ra, rb) > 0)
+    assert np.all(
+        _round_cone_sdf(
+            p - d[hit] / np.linalg.norm(d[hit], axis=1, keepdims=True) * 1e-3, a, b, ra, rb
+        )
+        > 0
+    )
     # Missed rays really miss: sample the ray densely.
     miss = np.nonzero(~hit)[0][:200]
     zs = np.linspace(0.3, 0.8, 400)
@@ -56,7 +74,9 @@ def _flat_hand(offset=(0.0, 0.0, 0.4), is_left=False) -> np.ndarray:
 
     m = default_hand_model()
     # Palm towards the camera, fingers up: hand frame (-x fingers, -y palm) -> camera (-y, -z).
-    orient = torch.tensor([[-1.2092, -1.2092, -1.2092]])  # rotation x->y, y->z, z->x (120 deg about (1,1,1))
+    orient = torch.tensor(
+        [[-1.2092, -1.2092, -1.2092]]
+    )  # rotation x->y, y->z, z->x (120 deg about (1,1,1))
     out = m(torch.zeros(1, 10), torch.zeros(1, 45), -orient, torch.zeros(1, 3), is_left=is_left)
     j = out.joints[0].double().numpy()
     return j - j[9] + np.asarray(offset)
@@ -68,7 +88,11 @@ def test_occlusion_follows_depth():
     near = _flat_hand((0.03, 0.01, 0.38))
     alone_far = raycast(hand_primitives(far, HandSide.RIGHT, 0)[:-1], K)
     alone_near = raycast(hand_primitives(near, HandSide.RIGHT, 1)[:-1], K)
-    both = raycast(hand_primitives(far, HandSide.RIGHT, 0)[:-1] + hand_primitives(near, HandSide.RIGHT, 1)[:-1], K)
+    both = raycast(
+        hand_primitives(far, HandSide.RIGHT, 0)[:-1]
+        + hand_primitives(near, HandSide.RIGHT, 1)[:-1],
+        K,
+    )
     overlap = (alone_far.hand >= 0) & (alone_near.hand >= 0)
     assert overlap.sum() > 300
     np.testing.assert_array_equal(both.depth, np.minimum(alone_far.depth, alone_near.depth))
@@ -76,7 +100,11 @@ def test_occlusion_follows_depth():
     assert np.all(both.hand[overlap & nearer] == 1)
     assert np.all(both.hand[overlap & ~nearer] == 0)
     # The order in which primitives are drawn does not matter.
-    rev = raycast(hand_primitives(near, HandSide.RIGHT, 1)[:-1] + hand_primitives(far, HandSide.RIGHT, 0)[:-1], K)
+    rev = raycast(
+        hand_primitives(near, HandSide.RIGHT, 1)[:-1]
+        + hand_primitives(far, HandSide.RIGHT, 0)[:-1],
+        K,
+    )
     np.testing.assert_array_equal(rev.hand, both.hand)
 
 
@@ -91,15 +119,22 @@ def test_mesh_rasteriser_draws_a_sphere():
     K = CameraIntrinsics.estimate(160, 120)
     # Icosphere-ish: a UV sphere of radius 5 cm at 50 cm.
     th, ph = np.meshgrid(np.linspace(0, np.pi, 25), np.linspace(0, 2 * np.pi, 49), indexing="ij")
-    v = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3) * 0.05
+    v = (
+        np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+        * 0.05
+    )
     v[:, 2] += 0.5
     idx = np.arange(25 * 49).reshape(25, 49)
-    f = np.concatenate([np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:]], -1).reshape(-1, 3),
-                        np.stack([idx[:-1, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 3)])
+    f = np.concatenate(
+        [
+            np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:]], -1).reshape(-1, 3),
+            np.stack([idx[:-1, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 3),
+        ]
+    )
     buf = rasterize_mesh(v, f, K, 0)
     area = (buf.hand == 0).sum()
-    r_px = K.fx * 0.05 / np.sqrt(0.5 ** 2 - 0.05 ** 2)
-    assert area == pytest.approx(np.pi * r_px ** 2, rel=0.05)
+    r_px = K.fx * 0.05 / np.sqrt(0.5**2 - 0.05**2)
+    assert area == pytest.approx(np.pi * r_px**2, rel=0.05)
     cy, cx = int(K.cy), int(K.cx)
     assert buf.depth[cy, cx] == pytest.approx(0.45, abs=1e-3)
     assert buf.normal[cy, cx, 2] < -0.99
@@ -133,11 +168,23 @@ def test_gt_matches_the_rendered_hands(frames):
             rows, cols = np.floor(kp[:, 1]).astype(int), np.floor(kp[:, 0]).astype(int)
             assert np.all(fr.mask[rows, cols] == h.label)
             assert np.all((kp[:, 0] >= h.box[0]) & (kp[:, 0] <= h.box[2]))
-            np.testing.assert_allclose(h.keypoints_2d, fr.intrinsics.project(h.joints_3d), atol=1e-9)
+            np.testing.assert_allclose(
+                h.keypoints_2d, fr.intrinsics.project(h.joints_3d), atol=1e-9
+            )
             # The parameters reproduce the joints through the hand model.
             t = lambda a: torch.as_tensor(a, dtype=torch.float32)[None]  # noqa: E731
-            j = model(t(h.shape), t(h.pose), t(h.global_orient), t(h.transl),
-                      is_left=h.side == HandSide.LEFT).joints[0].double().numpy()
+            j = (
+                model(
+                    t(h.shape),
+                    t(h.pose),
+                    t(h.global_orient),
+                    t(h.transl),
+                    is_left=h.side == HandSide.LEFT,
+                )
+                .joints[0]
+                .double()
+                .numpy()
+            )
             np.testing.assert_allclose(j, h.joints_3d, atol=2e-4)
             c = h.canonical
             np.testing.assert_allclose(c[9], 0.0, atol=1e-12)
@@ -153,8 +200,11 @@ def test_invisible_keypoints_are_occluded_or_outside(frames):
             inside = (kp[:, 0] >= 0) & (kp[:, 0] < 192) & (kp[:, 1] >= 0) & (kp[:, 1] < 144)
             hidden = inside & ~h.visible
             if np.any(hidden):
-                rows, cols = np.floor(kp[hidden, 1]).astype(int), np.floor(kp[hidden, 0]).astype(int)
-                # Either another label is there, or the surface there is well in front of the joint.
+                rows, cols = np.floor(kp[hidden, 1]).astype(int), np.floor(kp[hidden, 0]).astype(
+                    int
+                )
+                # Either another label is there, or the surface there is well in front of the
+                # joint.
                 other = fr.mask[rows, cols] != h.label
                 front = fr.depth[rows, cols] < h.joints_3d[hidden, 2] - 0.012
                 assert np.all(other | front)
@@ -174,7 +224,9 @@ def test_seed_reproducible_and_distinct():
 def test_motion_is_smooth():
     fr = list(render_sequence(12, width=128, height=96, seed=5, view="third"))
     j = np.stack([f.hands[1].joints_3d for f in fr])
-    step = np.linalg.norm(np.diff(j, axis=0), axis=-1).max(axis=-1)  # per frame, worst joint, metres
+    step = np.linalg.norm(np.diff(j, axis=0), axis=-1).max(
+        axis=-1
+    )  # per frame, worst joint, metres
     assert step.max() < 0.05  # < 5 cm per 33 ms frame
     assert step.sum() > 0.005  # and it moves
     stamps = [f.stamp_ns for f in fr]

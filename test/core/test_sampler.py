@@ -8,9 +8,19 @@ import torch
 
 from ego2hands_ros.core.errors import InputError
 from ego2hands_ros.core.handmodel.limits import POSE_LOWER_NP, POSE_UPPER_NP
-from ego2hands_ros.core.synth.heatmaps import HeatmapAugConfig, crop_image_keypoints, make_heatmap_batch
-from ego2hands_ros.core.synth.sampler import (ARCHETYPE_NAMES, hand_joints, interpolate_samples, sample_hand_poses,
-                                              segment_distances, self_intersecting)
+from ego2hands_ros.core.synth.heatmaps import (
+    HeatmapAugConfig,
+    crop_image_keypoints,
+    make_heatmap_batch,
+)
+from ego2hands_ros.core.synth.sampler import (
+    ARCHETYPE_NAMES,
+    hand_joints,
+    interpolate_samples,
+    sample_hand_poses,
+    segment_distances,
+    self_intersecting,
+)
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +37,11 @@ def test_seed_reproduces_and_differs(ego):
 
 
 def test_limits_shapes_and_joint_consistency(ego):
-    assert ego.pose.shape == (300, 45) and ego.shape.shape == (300, 10) and ego.joints.shape == (300, 21, 3)
+    assert (
+        ego.pose.shape == (300, 45)
+        and ego.shape.shape == (300, 10)
+        and ego.joints.shape == (300, 21, 3)
+    )
     assert np.all(ego.pose >= POSE_LOWER_NP - 1e-9) and np.all(ego.pose <= POSE_UPPER_NP + 1e-9)
     # the fixed axes stay at their fixed values, the free ones actually vary
     free = POSE_UPPER_NP > POSE_LOWER_NP
@@ -64,8 +78,12 @@ def test_third_view_orientation_is_spread():
 
 def test_segment_distance_and_intersection():
     p0, p1 = np.array([0.0, 0, 0]), np.array([1.0, 0, 0])
-    assert segment_distances(p0, p1, np.array([0.5, 1, -1.0]), np.array([0.5, 1, 1.0])) == pytest.approx(1.0)
-    assert segment_distances(p0, p1, np.array([2.0, 0, 1]), np.array([3.0, 0, 1])) == pytest.approx(np.sqrt(2))
+    assert segment_distances(
+        p0, p1, np.array([0.5, 1, -1.0]), np.array([0.5, 1, 1.0])
+    ) == pytest.approx(1.0)
+    assert segment_distances(
+        p0, p1, np.array([2.0, 0, 1]), np.array([3.0, 0, 1])
+    ) == pytest.approx(np.sqrt(2))
     s = sample_hand_poses(1, "ego", 3)
     crossed = s.joints.copy()
     crossed[0, 6:9] = crossed[0, 10:13]  # index phalanges moved onto the middle finger's
@@ -79,7 +97,9 @@ def test_interpolation_endpoints():
     b.joints[:] = hand_joints(b.pose, a.shape, b.global_orient, b.transl, a.is_left)
     np.testing.assert_allclose(interpolate_samples(a, b, 0.0).joints, a.joints, atol=1e-5)
     mid = interpolate_samples(a, b, 0.5)
-    np.testing.assert_allclose(mid.joints[:, 9], 0.5 * (a.joints[:, 9] + b.joints[:, 9]), atol=1e-5)
+    np.testing.assert_allclose(
+        mid.joints[:, 9], 0.5 * (a.joints[:, 9] + b.joints[:, 9]), atol=1e-5
+    )
 
 
 def test_heatmap_batch(ego):
@@ -92,7 +112,11 @@ def test_heatmap_batch(ego):
     assert hb.heatmaps.shape == (50, 21, 56, 56)
     assert torch.all((hb.uv > -5) & (hb.uv < 61))
     dropped = ~hb.visible
-    assert torch.all(dropped.sum(1) >= 1) and torch.all(dropped.sum(1) <= 2) and not dropped[:, [0, 9]].any()
+    assert (
+        torch.all(dropped.sum(1) >= 1)
+        and torch.all(dropped.sum(1) <= 2)
+        and not dropped[:, [0, 9]].any()
+    )
     assert torch.all(hb.heatmaps[dropped].amax(dim=(-1, -2)) == 0)
     torch.testing.assert_close(hb.canonical[:, 9], torch.zeros(50, 3))
     torch.testing.assert_close(torch.linalg.norm(hb.canonical[:, 0], dim=-1), torch.ones(50))
@@ -116,8 +140,12 @@ def test_crop_image_keypoints_mirror():
 
 def test_archetype_selection_restricts_the_mixture() -> None:
     from ego2hands_ros.core.errors import InputError
-    from ego2hands_ros.core.synth.sampler import (ARCHETYPE_NAMES, INTERACTION_ARCHETYPES, SamplerConfig,
-                                                  sample_hand_poses)
+    from ego2hands_ros.core.synth.sampler import (
+        ARCHETYPE_NAMES,
+        INTERACTION_ARCHETYPES,
+        SamplerConfig,
+        sample_hand_poses,
+    )
 
     s = sample_hand_poses(300, "ego", 0, cfg=SamplerConfig(archetypes=INTERACTION_ARCHETYPES))
     names = {ARCHETYPE_NAMES[a] for a in s.archetype}

@@ -8,8 +8,13 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError, ModelLoadError
-from ego2hands_ros.core.segmentation import SegmentationConfig, create_segmenter, energy_to_box, landmark_mask, \
-    one_per_side
+from ego2hands_ros.core.segmentation import (
+    SegmentationConfig,
+    create_segmenter,
+    energy_to_box,
+    landmark_mask,
+    one_per_side,
+)
 from ego2hands_ros.core.segmentation.model import CSMNet, ICNetSeg
 from ego2hands_ros.core.types import HandDetection, HandSide
 
@@ -25,14 +30,17 @@ def _rgb(path) -> np.ndarray:
     return cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.zeros((0, 0, 3), np.uint8), "empty"),
-    (np.zeros((40, 0, 3), np.uint8), "empty"),
-    (np.zeros((40, 40, 5), np.uint8), "channels"),
-    (np.zeros((40, 40, 3), np.float32), "uint8"),
-    (np.zeros((2, 40, 40, 3), np.uint8), "shape"),
-    ([[1, 2, 3]], "numpy array"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((0, 0, 3), np.uint8), "empty"),
+        (np.zeros((40, 0, 3), np.uint8), "empty"),
+        (np.zeros((40, 40, 5), np.uint8), "channels"),
+        (np.zeros((40, 40, 3), np.float32), "uint8"),
+        (np.zeros((2, 40, 40, 3), np.uint8), "shape"),
+        ([[1, 2, 3]], "numpy array"),
+    ],
+)
 def test_bad_images_raise_input_error(mp_seg, bad, match):
     with pytest.raises(InputError, match=match):
         mp_seg(bad)
@@ -55,7 +63,9 @@ def test_mediapipe_finds_right_hand_with_landmarks_and_mask(mp_seg, realdata):
     dets = mp_seg(img)
     assert len(dets) == 1 and dets[0].side == HandSide.RIGHT  # FreiHAND: right hands, unmirrored
     d = dets[0]
-    assert d.keypoints.shape == (21, 2) and d.mask.shape == img.shape[:2] and d.mask.dtype == np.uint8
+    assert (
+        d.keypoints.shape == (21, 2) and d.mask.shape == img.shape[:2] and d.mask.dtype == np.uint8
+    )
     x0, y0, x1, y1 = d.box
     assert np.all((d.keypoints >= [x0, y0]) & (d.keypoints <= [x1, y1]))
     kp = np.round(d.keypoints).astype(int)
@@ -93,7 +103,9 @@ def test_unknown_backend():
 
 
 def test_one_per_side_reassigns_or_drops():
-    mk = lambda s, sc: HandDetection(side=s, box=np.array([0, 0, 10, 10.0]), score=sc)  # noqa: E731
+    mk = lambda s, sc: HandDetection(
+        side=s, box=np.array([0, 0, 10, 10.0]), score=sc
+    )  # noqa: E731
     dets = [mk(HandSide.LEFT, 0.6), mk(HandSide.LEFT, 0.9)]
     out = one_per_side(dets, "reassign")
     assert [(d.side, d.score) for d in out] == [(HandSide.LEFT, 0.9), (HandSide.RIGHT, 0.6)]
@@ -120,12 +132,17 @@ def test_landmark_mask_handles_nan_and_offimage():
     assert landmark_mask(np.full((21, 2), -500.0), 80, 80)[0].max() == 0
 
 
-@pytest.mark.parametrize("net, sizes", [(CSMNet, [(16, 32), (32, 64)]), (ICNetSeg, [(4, 8), (16, 32)])])
+@pytest.mark.parametrize(
+    "net, sizes", [(CSMNet, [(16, 32), (32, 64)]), (ICNetSeg, [(4, 8), (16, 32)])]
+)
 def test_network_output_shapes(net, sizes):
     with torch.no_grad():
         outs = net(in_channels=2).eval()(torch.zeros(1, 2, 64, 128))
     assert [tuple(o.logits.shape[-2:]) for o in outs] == sizes
-    assert all(o.logits.shape[1] == 3 and 0 <= float(o.energy.min()) <= float(o.energy.max()) <= 1 for o in outs)
+    assert all(
+        o.logits.shape[1] == 3 and 0 <= float(o.energy.min()) <= float(o.energy.max()) <= 1
+        for o in outs
+    )
 
 
 def test_network_backend_needs_weights():
@@ -136,10 +153,14 @@ def test_network_backend_needs_weights():
 def test_checkpoint_round_trip_and_mismatches(tmp_path):
     from ego2hands_ros.core.checkpoints import save_checkpoint
 
-    cfg = SegmentationConfig(backend="icnet", input_height=64, input_width=128, allow_random_weights=True)
+    cfg = SegmentationConfig(
+        backend="icnet", input_height=64, input_width=128, allow_random_weights=True
+    )
     seg = create_segmenter(cfg)
     p = save_checkpoint(tmp_path / "icnet.pth", seg.net, "test", "icnet")
-    loaded = create_segmenter(SegmentationConfig(backend="icnet", weights=str(p), input_height=64, input_width=128))
+    loaded = create_segmenter(
+        SegmentationConfig(backend="icnet", weights=str(p), input_height=64, input_width=128)
+    )
     img = np.random.default_rng(1).integers(0, 255, (120, 160, 3), np.uint8)
     assert np.allclose(seg.infer(img)[1], loaded.infer(img)[1])
     dets = loaded(img)  # random weights: whatever it finds must be well-formed
@@ -147,8 +168,12 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path):
     with pytest.raises(ModelLoadError, match="'icnet' checkpoint"):
         create_segmenter(SegmentationConfig(backend="ego2hands", weights=str(p)))
     torch.save({"module." + k: v for k, v in seg.net.state_dict().items()}, tmp_path / "bare.pth")
-    with pytest.raises(ModelLoadError, match="do not match the CSMNet"):  # icnet weights, CSM layout
-        create_segmenter(SegmentationConfig(backend="ego2hands", weights=str(tmp_path / "bare.pth")))
+    with pytest.raises(
+        ModelLoadError, match="do not match the CSMNet"
+    ):  # icnet weights, CSM layout
+        create_segmenter(
+            SegmentationConfig(backend="ego2hands", weights=str(tmp_path / "bare.pth"))
+        )
     (tmp_path / "junk.pth").write_bytes(b"not a checkpoint")
     with pytest.raises(ModelLoadError, match="cannot read"):
         create_segmenter(SegmentationConfig(backend="icnet", weights=str(tmp_path / "junk.pth")))
@@ -157,8 +182,13 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path):
 def test_public_csm_layout_loads_by_name(tmp_path):
     """A CSM state dict saved under DataParallel ('module.' keys), as the public code does, loads."""
     net = CSMNet(in_channels=1)
-    torch.save({"model_state_dict": {"module." + k: v for k, v in net.state_dict().items()}}, tmp_path / "c.pth")
-    seg = create_segmenter(SegmentationConfig(backend="ego2hands", weights=str(tmp_path / "c.pth")))
+    torch.save(
+        {"model_state_dict": {"module." + k: v for k, v in net.state_dict().items()}},
+        tmp_path / "c.pth",
+    )
+    seg = create_segmenter(
+        SegmentationConfig(backend="ego2hands", weights=str(tmp_path / "c.pth"))
+    )
     assert seg.net.in_channels == 1 and not seg.edge
 
 
@@ -171,7 +201,9 @@ def _make_ego2hands_dir(root):
         rgba = np.zeros((72, 128, 4), np.uint8)
         cx, cy = 40 + 10 * i, 36
         cv2.ellipse(rgba, (cx, cy), (14, 22), 15 * i, 0, 360, (60, 120, 200, 255), -1)
-        cv2.rectangle(rgba, (cx + 8, cy - 30), (cx + 12, cy - 10), (60, 120, 200, 255), -1)  # a "finger"
+        cv2.rectangle(
+            rgba, (cx + 8, cy - 30), (cx + 12, cy - 10), (60, 120, 200, 255), -1
+        )  # a "finger"
         energy = np.zeros((72, 128), np.uint8)
         cv2.ellipse(energy, (cx, cy), (10, 16), 15 * i, 0, 360, 255, -1)
         cv2.imwrite(str(hands / f"{i:05d}.png"), rgba)
@@ -181,8 +213,13 @@ def _make_ego2hands_dir(root):
 
 
 def test_composition_and_training_lower_the_loss(tmp_path):
-    from ego2hands_ros.core.segmentation.train import Ego2HandsComposer, SegTrainConfig, seg_loss, to_input, \
-        train_segmentation
+    from ego2hands_ros.core.segmentation.train import (
+        Ego2HandsComposer,
+        SegTrainConfig,
+        seg_loss,
+        to_input,
+        train_segmentation,
+    )
 
     train_dir, bg_dir = _make_ego2hands_dir(tmp_path)
     comp = Ego2HandsComposer(train_dir, bg_dir, 64, 128, seed=3, min_hand_pixels=500)
@@ -205,9 +242,16 @@ def test_composition_and_training_lower_the_loss(tmp_path):
         losses.append(loss.item())
     assert losses[-1] < 0.7 * losses[0]
     out = tmp_path / "seg.pth"
-    train_segmentation(train_dir, bg_dir, out, SegTrainConfig(arch="icnet", height=64, width=128, batch_size=2,
-                                                               steps=2), log=None)
-    seg = create_segmenter(SegmentationConfig(backend="icnet", weights=str(out), input_height=64, input_width=128))
+    train_segmentation(
+        train_dir,
+        bg_dir,
+        out,
+        SegTrainConfig(arch="icnet", height=64, width=128, batch_size=2, steps=2),
+        log=None,
+    )
+    seg = create_segmenter(
+        SegmentationConfig(backend="icnet", weights=str(out), input_height=64, input_width=128)
+    )
     assert isinstance(seg(np.zeros((64, 128, 3), np.uint8)), list)
 
 

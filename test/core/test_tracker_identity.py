@@ -74,8 +74,11 @@ def test_both_hands_keep_one_id_each(model, seq):
 def test_missed_frames_are_predicted_and_reassociated(model, seq):
     cfg = ManoFitConfig(max_missed_frames=3)
     miss = range(10, 13)  # 3 frames without the left hand
-    out = _run(HandTracker(model, cfg), seq, lambda n,
-               obs: [o for o in obs if n not in miss or o.side == R])
+    out = _run(
+        HandTracker(model, cfg),
+        seq,
+        lambda n, obs: [o for o in obs if n not in miss or o.side == R],
+    )
     for n in miss:
         r = out[n][L]
         assert r.state == "predicted" and r.ok and "predicted" in r.message
@@ -125,8 +128,9 @@ def test_a_wrong_label_from_the_first_frame_is_corrected(model, seq):
     out = _run(
         HandTracker(model, cfg),
         seq[:12],
-        lambda n, obs: ([o for o in obs if o.side == R] if n else [_relabel(_obs(seq[0], R), L,
-                        0.6)]),
+        lambda n, obs: (
+            [o for o in obs if o.side == R] if n else [_relabel(_obs(seq[0], R), L, 0.6)]
+        ),
     )
     sides = [per[R].side for per in out]
     assert sides[-1] == R and len(_ids(out, R)) == 1
@@ -135,8 +139,9 @@ def test_a_wrong_label_from_the_first_frame_is_corrected(model, seq):
 def _crossing(model, n_frames=40):
     """The right hand moves from the image's right to its left, the left hand the other way, one
     above the other (translation lerp between the sequence's start positions)."""
-    frames = two_hand_sequence(model, n_frames, K, seed=9, sigma_px=0.5, sigma_3d=0.05,
-                               amplitude=0.0)
+    frames = two_hand_sequence(
+        model, n_frames, K, seed=9, sigma_px=0.5, sigma_3d=0.05, amplitude=0.0
+    )
     out = []
     for n, f in enumerate(frames):
         t = n / (n_frames - 1)
@@ -148,8 +153,13 @@ def _crossing(model, n_frames=40):
             with torch.no_grad():
                 pt = torch.tensor(p[None], dtype=torch.float32)
                 j = (
-                    model(torch.zeros(1, 10), pt[:, 3:48], pt[:, 0:3], pt[:, 48:51],
-                          is_left=o.side == L)
+                    model(
+                        torch.zeros(1, 10),
+                        pt[:, 3:48],
+                        pt[:, 0:3],
+                        pt[:, 48:51],
+                        is_left=o.side == L,
+                    )
                     .joints[0]
                     .double()
                     .numpy()
@@ -196,8 +206,10 @@ def test_smoothing_reduces_jitter(model):
     for on in (False, True):
         tr = HandTracker(model, ManoFitConfig(smoothing=on))
         w = np.array(
-            [[r.joints[0] for r in tr.update(f.observations, K,
-             f.stamp_ns) if r.side == R][0] for f in still]
+            [
+                [r.joints[0] for r in tr.update(f.observations, K, f.stamp_ns) if r.side == R][0]
+                for f in still
+            ]
         )[10:]
         spread[on] = float(np.linalg.norm(w - w.mean(0), axis=1).mean())
     assert spread[True] < 0.6 * spread[False], spread

@@ -30,8 +30,13 @@ def qos_for(topic: str):
 class NodeHarness:
     """One stage node + a feeder/collector node on their own context and executor thread."""
 
-    def __init__(self, node_cls, params: "dict[str, Any] | None" = None, outputs: "dict[str, type] | None" = None,
-                 namespace: str = ""):
+    def __init__(
+        self,
+        node_cls,
+        params: "dict[str, Any] | None" = None,
+        outputs: "dict[str, type] | None" = None,
+        namespace: str = "",
+    ):
         """``namespace`` keeps this harness's (relative) topics apart from other harnesses alive at the same time."""
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
@@ -42,7 +47,9 @@ class NodeHarness:
         self._cond = threading.Condition()
         self._pubs: dict[str, Any] = {}
         for topic, cls in (outputs or {}).items():
-            self.feeder.create_subscription(cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic))
+            self.feeder.create_subscription(
+                cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic)
+            )
         self.ex = MultiThreadedExecutor(num_threads=3, context=self.ctx)
         self.ex.add_node(self.node)
         self.ex.add_node(self.feeder)
@@ -120,7 +127,9 @@ class TopicCollector:
         self.received: dict[str, list] = collections.defaultdict(list)
         self._lock = threading.Lock()
         for topic, cls in topics.items():
-            self.node.create_subscription(cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic.lstrip("/")))
+            self.node.create_subscription(
+                cls, topic, lambda m, t=topic: self._on(t, m), qos_for(topic.lstrip("/"))
+            )
         self.ex = MultiThreadedExecutor(num_threads=2, context=self.ctx)
         self.ex.add_node(self.node)
         self._thread = threading.Thread(target=self.ex.spin, daemon=True)

@@ -15,7 +15,11 @@ from sample_messages import build_all  # noqa: E402
 def main() -> None:
     rclpy.init()
     node = rclpy.create_node("e2h_test_publisher")
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    qos = QoSProfile(
+        depth=10,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
     msgs = build_all()
     pubs = {t: node.create_publisher(type(m), t, qos) for t, m in msgs.items()}
     end = time.monotonic() + 30

@@ -25,7 +25,9 @@ def _cli(*args: str) -> list[str]:
 def _smooth_rgb(h: int = 48, w: int = 64) -> np.ndarray:
     """A smooth colour image (JPEG keeps it within a few grey levels)."""
     y, x = np.mgrid[0:h, 0:w]
-    return np.stack([x * 255 // (w - 1), y * 255 // (h - 1), np.full_like(x, 90)], -1).astype(np.uint8)
+    return np.stack([x * 255 // (w - 1), y * 255 // (h - 1), np.full_like(x, 90)], -1).astype(
+        np.uint8
+    )
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +59,9 @@ def test_compressed_rclpy_message_and_bare_format() -> None:
     from sensor_msgs.msg import CompressedImage
 
     rgb = _smooth_rgb()
-    msg = msgconv.compressed_image_msg(msgconv.RclpyFactory(), rgb, _hdr(msgconv.RclpyFactory()), "png")
+    msg = msgconv.compressed_image_msg(
+        msgconv.RclpyFactory(), rgb, _hdr(msgconv.RclpyFactory()), "png"
+    )
     assert isinstance(msg, CompressedImage)
     assert np.array_equal(msgconv.any_image_to_array(msg), rgb)
     # older publishers write a bare "jpeg"/"png" format string
@@ -66,13 +70,16 @@ def test_compressed_rclpy_message_and_bare_format() -> None:
     assert np.array_equal(msgconv.compressed_image_to_array(bare), rgb)
 
 
-@pytest.mark.parametrize("fmt, data, match", [
-    ("jpeg", b"not a jpeg at all", "does not decode"),
-    ("jpeg", b"", "no data"),
-    ("16UC1; compressedDepth png", b"\x89PNG", "unsupported CompressedImage format"),
-    ("theora", b"\x00" * 10, "unsupported CompressedImage format"),
-    ("", b"\x00" * 10, "unsupported CompressedImage format"),
-])
+@pytest.mark.parametrize(
+    "fmt, data, match",
+    [
+        ("jpeg", b"not a jpeg at all", "does not decode"),
+        ("jpeg", b"", "no data"),
+        ("16UC1; compressedDepth png", b"\x89PNG", "unsupported CompressedImage format"),
+        ("theora", b"\x00" * 10, "unsupported CompressedImage format"),
+        ("", b"\x00" * 10, "unsupported CompressedImage format"),
+    ],
+)
 def test_compressed_bad_input(factory, fmt: str, data: bytes, match: str) -> None:
     cls = factory.cls("sensor_msgs/msg/CompressedImage")
     msg = cls(header=_hdr(factory), format=fmt, data=np.frombuffer(data, np.uint8))
@@ -103,16 +110,35 @@ def test_bag_from_images_compressed(tmp_path: Path, fmt: str) -> None:
     from mcap_ros2.decoder import DecoderFactory
 
     out = tmp_path / "bag"
-    r = subprocess.run(_cli("bag", "from-images", str(_image_dir(tmp_path)), "-o", str(out), "--compressed", fmt,
-                            "--quiet"), capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        _cli(
+            "bag",
+            "from-images",
+            str(_image_dir(tmp_path)),
+            "-o",
+            str(out),
+            "--compressed",
+            fmt,
+            "--quiet",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     # an independent reader decodes the standard type
     with open(next(out.glob("*.mcap")), "rb") as fh:
-        msgs = [(ch.topic, schema.name, m) for schema, ch, _, m in
-                make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+        msgs = [
+            (ch.topic, schema.name, m)
+            for schema, ch, _, m in make_reader(
+                fh, decoder_factories=[DecoderFactory()]
+            ).iter_decoded_messages()
+        ]
     topics = {(t, s) for t, s, _ in msgs}
-    assert topics == {("/camera/image_raw/compressed", "sensor_msgs/msg/CompressedImage"),
-                      ("/camera/camera_info", "sensor_msgs/msg/CameraInfo")}
+    assert topics == {
+        ("/camera/image_raw/compressed", "sensor_msgs/msg/CompressedImage"),
+        ("/camera/camera_info", "sensor_msgs/msg/CameraInfo"),
+    }
     imgs = [m for t, _, m in msgs if t.endswith("compressed")]
     assert len(imgs) == 4 and all(fmt in m.format for m in imgs)
     a = msgconv.compressed_image_to_array(imgs[0])
@@ -130,21 +156,44 @@ def test_bag_from_video_compressed_and_bad_quality(tmp_path: Path) -> None:
         wr.write(np.roll(_smooth_rgb(), i, axis=0)[..., ::-1].copy())
     wr.release()
     out = tmp_path / "bag"
-    r = subprocess.run(_cli("bag", "from-video", str(video), "-o", str(out), "--compressed", "--quiet"),
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        _cli("bag", "from-video", str(video), "-o", str(out), "--compressed", "--quiet"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     from ego2hands_ros.bags import BagReader
 
     rd = BagReader(out)
     assert rd.topics["/camera/image_raw/compressed"].msgtype == "sensor_msgs/msg/CompressedImage"
     assert rd.topics["/camera/image_raw/compressed"].count == 5
-    bad = subprocess.run(_cli("bag", "from-video", str(video), "-o", str(tmp_path / "b2"), "--compressed",
-                              "--quality", "150", "--quiet"), capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 1 and "error:" in bad.stderr + bad.stdout and "quality" in bad.stderr + bad.stdout
+    bad = subprocess.run(
+        _cli(
+            "bag",
+            "from-video",
+            str(video),
+            "-o",
+            str(tmp_path / "b2"),
+            "--compressed",
+            "--quality",
+            "150",
+            "--quiet",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (
+        bad.returncode == 1
+        and "error:" in bad.stderr + bad.stdout
+        and "quality" in bad.stderr + bad.stdout
+    )
     assert not (tmp_path / "b2").exists()
 
 
-# ---------------------------------------------------------------------------------------------- nodes
+# ----------------------------------------------------------------------------------------------
+# nodes
 @pytest.mark.ros
 def test_segmentation_node_compressed_input_and_undecodable_drop() -> None:
     """image_transport=compressed: the node subscribes <camera/image_raw>/compressed (after remapping),
@@ -164,11 +213,17 @@ def test_segmentation_node_compressed_input_and_undecodable_drop() -> None:
     def good_msg():
         return msgconv.compressed_image_msg(F, rgb, msgconv.header(F, next_stamp(), "cam"), "jpeg")
 
-    with NodeHarness(SegmentationNode, params={"image_transport": "compressed"},
-                     outputs={"hands/segmentation": HandSegmentation}, namespace="/compressed_test") as h:
+    with NodeHarness(
+        SegmentationNode,
+        params={"image_transport": "compressed"},
+        outputs={"hands/segmentation": HandSegmentation},
+        namespace="/compressed_test",
+    ) as h:
         topic = "camera/image_raw/compressed"
-        assert h.node.resolve_topic_name("camera/image_raw") + "/compressed" == \
-            "/compressed_test/camera/image_raw/compressed"
+        assert (
+            h.node.resolve_topic_name("camera/image_raw") + "/compressed"
+            == "/compressed_test/camera/image_raw/compressed"
+        )
         h.wait_connected({topic: CompressedImage})
         h.publish(topic, CompressedImage, good_msg())
         assert h.wait_for("hands/segmentation", 1, timeout=30), dict(h.node.counts)
@@ -180,8 +235,13 @@ def test_segmentation_node_compressed_input_and_undecodable_drop() -> None:
             m.data = b"\xff\xd8 truncated"
             h.publish(topic, CompressedImage, m)
 
-        expect_drop_then_alive(h, "hands/segmentation", "dropped_invalid", bad,
-                               lambda: h.publish(topic, CompressedImage, good_msg()))
+        expect_drop_then_alive(
+            h,
+            "hands/segmentation",
+            "dropped_invalid",
+            bad,
+            lambda: h.publish(topic, CompressedImage, good_msg()),
+        )
 
 
 @pytest.mark.ros
@@ -197,12 +257,15 @@ def test_bad_image_transport_value_is_refused() -> None:
     rclpy.init(context=ctx)
     try:
         with pytest.raises(Ego2HandsError, match="image_transport must be one of raw, compressed"):
-            SegmentationNode(context=ctx, parameter_overrides=[Parameter("image_transport", value="theora")])
+            SegmentationNode(
+                context=ctx, parameter_overrides=[Parameter("image_transport", value="theora")]
+            )
     finally:
         rclpy.try_shutdown(context=ctx)
 
 
-# ---------------------------------------------------------------------------------------------- pipeline
+# ----------------------------------------------------------------------------------------------
+# pipeline
 def _compressed_copy(src: Path, out: Path) -> int:
     """The sample bag's camera topics with the images as JPEG CompressedImage on /camera/image_raw/compressed."""
     from ego2hands_ros.bags import BagReader, BagWriter, messages
@@ -216,9 +279,13 @@ def _compressed_copy(src: Path, out: Path) -> int:
             w.write(m.topic, m.log_time_ns, m.data)
         for _, img in r.decoded(["/camera/image_raw"]):
             stamp = msgconv.stamp_ns(img.header)
-            w.write("/camera/image_raw/compressed", stamp,
-                    messages.compressed_image(msgconv.image_to_array(img), stamp, img.header.frame_id,
-                                              store=w.store))
+            w.write(
+                "/camera/image_raw/compressed",
+                stamp,
+                messages.compressed_image(
+                    msgconv.image_to_array(img), stamp, img.header.frame_id, store=w.store
+                ),
+            )
             n += 1
     return n
 
@@ -227,7 +294,9 @@ def _compressed_copy(src: Path, out: Path) -> int:
 @pytest.mark.slow
 def test_compressed_bag_through_pipeline(tmp_path: Path) -> None:
     """The sample bag re-encoded as CompressedImage, played into the four nodes (separate processes,
-    ``image_transport:=compressed``): every stage publishes, with the images' stamps, and hands are found."""
+    ``image_transport:=compressed``): every stage publishes, with the images' stamps, and hands are
+    found.
+    """
     if not SAMPLE.is_dir():
         pytest.skip("bags/sample is absent")
     pytest.importorskip("rclpy")
@@ -245,15 +314,30 @@ def test_compressed_bag_through_pipeline(tmp_path: Path) -> None:
     for _, m in BagReader(bag).decoded(["/camera/image_raw/compressed"]):
         stamps.add(msgconv.stamp_ns(m.header))
     assert len(stamps) == n
-    pipe = ProcessPipeline(PipelineOptions(image_transport="compressed"), log_dir=tmp_path / "logs")
+    pipe = ProcessPipeline(
+        PipelineOptions(image_transport="compressed"), log_dir=tmp_path / "logs"
+    )
     col = TopicCollector({"/hands/tracks": HandTracks, "/hands/poses2d": HandPoses2D})
     play = None
     try:
         pipe.start()
-        play = subprocess.Popen(_cli("bag", "play", str(bag), "-r", "0.3", "--wait-for-subscribers", "90",
-                                     "--min-subscribers", "/camera/image_raw/compressed:=2",
-                                     "/camera/camera_info:=1"),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        play = subprocess.Popen(
+            _cli(
+                "bag",
+                "play",
+                str(bag),
+                "-r",
+                "0.3",
+                "--wait-for-subscribers",
+                "90",
+                "--min-subscribers",
+                "/camera/image_raw/compressed:=2",
+                "/camera/camera_info:=1",
+            ),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         play.wait(timeout=150)
         assert play.returncode == 0, play.stderr.read()
         alive = lambda: not pipe.failed()  # noqa: E731

@@ -1,5 +1,6 @@
 """Node diagnostics: a window on the node's clock (old drops age out), STALE when the input stops,
-latency from header stamps only when they are on the node's clock, fully qualified status names, and
+latency from header stamps only when they are on the node's clock, fully qualified status names,
+and
 use_sim_time (the window and the latency follow /clock)."""
 
 from __future__ import annotations
@@ -26,13 +27,17 @@ def test_window_drops_age_out_and_stale() -> None:
     now = t + 29 * S // 10
     s = st.status(now)
     assert s.level == WARN and "invalid 1" in s.message
-    assert abs(float(s.values["rate_hz"]) - 10.0) < 0.01 and s.values["window_dropped_invalid"] == "1"
+    assert (
+        abs(float(s.values["rate_hz"]) - 10.0) < 0.01 and s.values["window_dropped_invalid"] == "1"
+    )
     for i in range(30, 70):  # 4 s more of good input: the drop leaves the 5 s window
         st.event("received", t + i * S // 10)
         st.event("published", t + i * S // 10)
     s = st.status(t + 69 * S // 10)
     assert s.level == OK, s
-    assert s.values["dropped_invalid"] == "1" and "window_dropped_invalid" not in s.values  # total kept
+    assert (
+        s.values["dropped_invalid"] == "1" and "window_dropped_invalid" not in s.values
+    )  # total kept
     s = st.status(t + 69 * S // 10 + 3 * S)  # input stopped 3 s ago
     assert s.level == STALE and "no input for 3.0 s" in s.message and s.values["rate_hz"] == "0.00"
 
@@ -65,11 +70,13 @@ def test_clock_going_back_empties_the_window() -> None:
     assert s.level == STALE and "window_dropped_invalid" not in s.values
 
 
-# ---------------------------------------------------------------------------------------------- in a node
+# ---------------------------------------------------------------------------------------------- in
+# a node
 @pytest.mark.ros
 def test_node_diagnostics_with_sim_time() -> None:
     """canonical3d_node with use_sim_time: /diagnostics is stamped with /clock, the name is the node's
-    fully qualified name, latency is /clock minus the input's stamp, a bad message WARNs only while it
+    fully qualified name, latency is /clock minus the input's stamp, a bad message WARNs only while
+    it
     is in the window, and the status goes STALE when the input stops."""
     pytest.importorskip("rclpy")
     from diagnostic_msgs.msg import DiagnosticArray
@@ -86,10 +93,12 @@ def test_node_diagnostics_with_sim_time() -> None:
     rng = np.random.default_rng(0)
     kp = rng.uniform(200, 300, (21, 2))
     base = 1_700_000_000 * S
-    with NodeHarness(Canonical3DNode, params={"use_sim_time": True, "diagnostics_window_s": 2.0,
-                                              "diagnostics_stale_s": 1.5},
-                     outputs={"hands/canonical3d": HandPoses3DCanonical, "/diagnostics": DiagnosticArray},
-                     namespace="/diag_test") as h:
+    with NodeHarness(
+        Canonical3DNode,
+        params={"use_sim_time": True, "diagnostics_window_s": 2.0, "diagnostics_stale_s": 1.5},
+        outputs={"hands/canonical3d": HandPoses3DCanonical, "/diagnostics": DiagnosticArray},
+        namespace="/diag_test",
+    ) as h:
         clock = h.feeder.create_publisher(Clock, "/clock", 10)
         h.wait_connected({"hands/poses2d": HandPoses2D})
         state = {"t": base}
@@ -104,8 +113,13 @@ def test_node_diagnostics_with_sim_time() -> None:
                     k[3] = np.nan
                     bad = False
                 # the frame was "captured" 30 ms before now on the sim clock
-                msg = msgconv.poses2d_msg(F, msgconv.header(F, state["t"] - 30_000_000, "cam"),
-                                          [HandPose2D(HandSide.RIGHT, k, np.ones(21), None, None, 0.9)], K.width, K.height)
+                msg = msgconv.poses2d_msg(
+                    F,
+                    msgconv.header(F, state["t"] - 30_000_000, "cam"),
+                    [HandPose2D(HandSide.RIGHT, k, np.ones(21), None, None, 0.9)],
+                    K.width,
+                    K.height,
+                )
                 n = h.count("hands/canonical3d")
                 h.publish("hands/poses2d", HandPoses2D, msg)
                 if not np.isnan(k).any():
@@ -125,7 +139,9 @@ def test_node_diagnostics_with_sim_time() -> None:
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline:
                 for arr in reversed(h.received["/diagnostics"]):
-                    st = [s for s in arr.status if s.name == "ego2hands/diag_test/canonical3d_node"]
+                    st = [
+                        s for s in arr.status if s.name == "ego2hands/diag_test/canonical3d_node"
+                    ]
                     if st and msgconv.stamp_ns(arr.header) >= after_ns:
                         return arr, st[0]
                 time.sleep(0.05)
@@ -136,18 +152,24 @@ def test_node_diagnostics_with_sim_time() -> None:
         t_last = state["t"]
         advance(1.05)
         arr, st = last_status(t_last)
-        assert msgconv.stamp_ns(arr.header) - state["t"] < 2 * S, "diagnostics not stamped with /clock"
+        assert (
+            msgconv.stamp_ns(arr.header) - state["t"] < 2 * S
+        ), "diagnostics not stamped with /clock"
         values = {kv.key: kv.value for kv in st.values}
         assert st.level == bytes([WARN]) and "invalid 1" in st.message, (st.message, values)
         lat = float(values["latency_ms_p50"])
-        assert 30.0 <= lat < 60.0, values  # 30 ms on the sim clock + the sim time passing while processing
+        assert (
+            30.0 <= lat < 60.0
+        ), values  # 30 ms on the sim clock + the sim time passing while processing
         tick(50)  # 2.5 s of sim time: the drop leaves the 2 s window
         t_last = state["t"]
         advance(1.05)
         arr, st = last_status(t_last)
         values = {kv.key: kv.value for kv in st.values}
         assert st.level == bytes([OK]), (st.message, values)
-        assert values["dropped_invalid"] == "1" and abs(float(values["rate_hz"]) - 20.0) < 2.0, values
+        assert (
+            values["dropped_invalid"] == "1" and abs(float(values["rate_hz"]) - 20.0) < 2.0
+        ), values
         # input stops; sim time goes on
         t_last = state["t"]
         advance(2.0)

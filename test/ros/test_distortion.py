@@ -17,8 +17,11 @@ K = CameraIntrinsics(260.0, 260.0, 320.0, 240.0, 640, 480)  # wide angle: 102 de
 OFFSET = np.array([0.12, 0.07, 0.0])
 #: a wide-angle lens (barrel distortion, like a typical 100-degree webcam or head-mounted camera)
 PLUMB_BOB = [-0.32, 0.12, 0.0008, -0.0012, -0.02]
-MODELS = {"plumb_bob": PLUMB_BOB, "rational_polynomial": [-0.32, 0.12, 0.0008, -0.0012, -0.02, 0.01, 0.0, 0.0],
-          "equidistant": [0.1, -0.05, 0.01, 0.0]}
+MODELS = {
+    "plumb_bob": PLUMB_BOB,
+    "rational_polynomial": [-0.32, 0.12, 0.0008, -0.0012, -0.02, 0.01, 0.0, 0.0],
+    "equidistant": [0.1, -0.05, 0.01, 0.0],
+}
 
 
 @pytest.mark.parametrize("model", list(MODELS))
@@ -78,8 +81,12 @@ def _fit_errors(d_in_info: bool, seed: int = 5) -> tuple[float, float]:
     frames = two_hand_sequence(default_hand_model(), 3, K, seed=seed, sigma_px=0.0, sigma_3d=0.0)
     errs, shift = [], []
     ns = "/dist_on" if d_in_info else "/dist_off"
-    with NodeHarness(ManoFitNode, params={"publish_annotated": False, "publish_tf": False},
-                     outputs={"hands/tracks": HandTracks}, namespace=ns) as h:
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": False, "publish_tf": False},
+        outputs={"hands/tracks": HandTracks},
+        namespace=ns,
+    ) as h:
         h.wait_connected(MANOFIT_IN)
         info = msgconv.camera_info_msg(F, K, hdr(next_stamp()))
         if d_in_info:
@@ -98,9 +105,16 @@ def _fit_errors(d_in_info: bool, seed: int = 5) -> tuple[float, float]:
                 p2d.append(HandPose2D(o.side, raw, np.ones(21), None, None, 0.9))
                 can.append(HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)))
             n = h.count("hands/tracks")
-            h.publish("hands/canonical3d", MANOFIT_IN["hands/canonical3d"], msgconv.canonical_msg(F, hdr(stamp), can))
-            h.publish("hands/poses2d", MANOFIT_IN["hands/poses2d"],
-                      msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height))
+            h.publish(
+                "hands/canonical3d",
+                MANOFIT_IN["hands/canonical3d"],
+                msgconv.canonical_msg(F, hdr(stamp), can),
+            )
+            h.publish(
+                "hands/poses2d",
+                MANOFIT_IN["hands/poses2d"],
+                msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height),
+            )
             assert h.wait_for("hands/tracks", n + 1, timeout=30)
             for t in msgconv.tracks_from_msg(h.received["hands/tracks"][-1]):
                 if t.ok:
@@ -115,8 +129,11 @@ def test_manofit_undistorts_keypoints() -> None:
     pytest.importorskip("rclpy")
     with_d, shift = _fit_errors(True)
     without_d, _ = _fit_errors(False)
-    print(f"lens moves keypoints by {shift:.1f} px (median); global joint error {with_d:.2f} cm with D, "
-          f"{without_d:.2f} cm with D ignored")
+    print(
+        f"lens moves keypoints by {shift:.1f} px (median); global joint error {with_d:.2f} cm "
+        "with D, "
+        f"{without_d:.2f} cm with D ignored"
+    )
     assert shift > 2.0
     assert with_d < 1.0, with_d
     assert without_d > 2 * with_d and without_d > 1.0, (with_d, without_d)

@@ -30,15 +30,18 @@ class Client:
     """A minimal Foxglove WebSocket protocol client (subprotocol foxglove.sdk.v1)."""
 
     def __init__(self, port: int) -> None:
-        self.ws = websocket.create_connection(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],
-                                              timeout=10)
+        self.ws = websocket.create_connection(
+            f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], timeout=10
+        )
         self.channels: dict[int, dict] = {}
         self.subs: dict[int, int] = {}  # subscription id -> channel id
 
     def read_advertised(self, topics: set[str], timeout: float = 10.0) -> None:
         deadline = time.monotonic() + timeout
         while {c["topic"] for c in self.channels.values()} < topics:
-            assert time.monotonic() < deadline, f"advertised: {[c['topic'] for c in self.channels.values()]}"
+            assert (
+                time.monotonic() < deadline
+            ), f"advertised: {[c['topic'] for c in self.channels.values()]}"
             m = self.ws.recv()
             if isinstance(m, str):
                 op = json.loads(m)
@@ -47,8 +50,14 @@ class Client:
 
     def subscribe_all(self) -> None:
         self.subs = {i + 1: cid for i, cid in enumerate(self.channels)}
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": s, "channelId": c}
-                                                                    for s, c in self.subs.items()]}))
+        self.ws.send(
+            json.dumps(
+                {
+                    "op": "subscribe",
+                    "subscriptions": [{"id": s, "channelId": c} for s, c in self.subs.items()],
+                }
+            )
+        )
 
     def messages(self, want: set[str], timeout: float = 20.0) -> dict[str, bytes]:
         """The first binary message data of each topic in ``want``."""
@@ -59,7 +68,9 @@ class Client:
                 m = self.ws.recv()
             except websocket.WebSocketTimeoutException:
                 continue
-            if isinstance(m, bytes) and m[0] == 1:  # MessageData: opcode, subscription id, log time, payload
+            if (
+                isinstance(m, bytes) and m[0] == 1
+            ):  # MessageData: opcode, subscription id, log time, payload
                 sub, _log_time = struct.unpack_from("<IQ", m, 1)
                 got.setdefault(self.channels[self.subs[sub]]["topic"], m[13:])
         return got
@@ -110,8 +121,9 @@ def test_bridge_serves_the_channels(frame) -> None:
         img_pub = feeder.create_publisher(Image, "hands/annotated", SENSOR_QOS)
         trk_pub = feeder.create_publisher(HandTracks, "hands/tracks", STAGE_QOS)
         deadline = time.monotonic() + 10
-        while (img_pub.get_subscription_count() < 1 or trk_pub.get_subscription_count() < 1) \
-                and time.monotonic() < deadline:
+        while (
+            img_pub.get_subscription_count() < 1 or trk_pub.get_subscription_count() < 1
+        ) and time.monotonic() < deadline:
             time.sleep(0.05)
         client = Client(view.port)
         client.read_advertised(TOPICS)
@@ -125,7 +137,9 @@ def test_bridge_serves_the_channels(frame) -> None:
         for _ in range(5):  # a few frames: the first may pass before the subscription is active
             img_pub.publish(msgconv.image_msg(F, rgb, hdr, "rgb8"))
             trk_pub.publish(msgconv.tracks_msg(F, hdr, frame))
-            got.update({k: v for k, v in client.messages(TOPICS, timeout=3).items() if k not in got})
+            got.update(
+                {k: v for k, v in client.messages(TOPICS, timeout=3).items() if k not in got}
+            )
             if set(got) == TOPICS:
                 break
         assert set(got) == TOPICS, f"received only {sorted(got)}"
@@ -133,11 +147,17 @@ def test_bridge_serves_the_channels(frame) -> None:
         assert tracks["frame_id"] == "camera_optical_frame" and tracks["stamp_ns"] == 2_000_000_000
         assert sorted(h["side"] for h in tracks["hands"]) == ["left", "right"]
         image = client.decode("/hands/annotated", got["/hands/annotated"])
-        assert (image.width, image.height, image.encoding) == (64, 48, "rgb8") and image.data[:3] == b"\xc8\x00\x00"
+        assert (image.width, image.height, image.encoding) == (64, 48, "rgb8") and image.data[
+            :3
+        ] == b"\xc8\x00\x00"
         scene = client.decode("/hands/scene", got["/hands/scene"])
         assert sorted(e.id for e in scene.entities) == ["left_hand", "right_hand"]
         e = scene.entities[0]
-        assert len(e.spheres) == 21 and len(e.lines[0].points) == 40 and e.frame_id == "camera_optical_frame"
+        assert (
+            len(e.spheres) == 21
+            and len(e.lines[0].points) == 40
+            and e.frame_id == "camera_optical_frame"
+        )
         r = next(r for r in frame if f"{r.side.name.lower()}_hand" == e.id)
         p = e.spheres[8].pose.position
         assert np.allclose([p.x, p.y, p.z], r.joints[8], atol=1e-6)  # metres, camera frame
@@ -161,7 +181,9 @@ def test_bad_port_and_busy_port() -> None:
         FoxgloveView(port=70000)
     v = FoxgloveView(port=0)
     try:
-        with pytest.raises(Ego2HandsError, match=f"cannot start the Foxglove server on 127.0.0.1:{v.port}"):
+        with pytest.raises(
+            Ego2HandsError, match=f"cannot start the Foxglove server on 127.0.0.1:{v.port}"
+        ):
             FoxgloveView(port=v.port)
     finally:
         v.close()
@@ -185,9 +207,23 @@ def test_run_foxglove_busy_port_is_one_error_line() -> None:
 
     v = FoxgloveView(port=0)
     try:
-        r = subprocess.run([sys.executable, "-m", "ego2hands_ros.cli.main", "run", "--foxglove",
-                            "--foxglove-port", str(v.port)], capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ego2hands_ros.cli.main",
+                "run",
+                "--foxglove",
+                "--foxglove-port",
+                str(v.port),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         v.close()
-    assert r.returncode == 1 and "error: cannot start the Foxglove server" in r.stderr, r.stderr[-1500:]
+    assert r.returncode == 1 and "error: cannot start the Foxglove server" in r.stderr, r.stderr[
+        -1500:
+    ]
     assert "Traceback" not in r.stderr

@@ -1,5 +1,6 @@
 """Lifecycle (managed) nodes: ``managed:=true`` waits unconfigured; configure loads the model, activate
-creates the subscriptions, deactivate removes them, cleanup drops the model; weights that do not load make
+creates the subscriptions, deactivate removes them, cleanup drops the model; weights that do not
+load make
 configure fail (the node lives on), and an unmanaged node with them stops with one error line."""
 
 from __future__ import annotations
@@ -42,14 +43,20 @@ def _state(h: NodeHarness, node: str) -> int:
 
 
 def _transition(h: NodeHarness, node: str, tid: int) -> bool:
-    return _call(h, ChangeState, f"{node}/change_state", ChangeState.Request(
-        transition=Transition(id=tid))).success
+    return _call(
+        h, ChangeState, f"{node}/change_state", ChangeState.Request(transition=Transition(id=tid))
+    ).success
 
 
 def _poses(stamp: int):
     kp = np.random.default_rng(0).uniform(200, 300, (21, 2))
-    return msgconv.poses2d_msg(F, hdr(stamp), [HandPose2D(HandSide.RIGHT, kp, np.ones(21), None, None, 0.9)],
-                               K.width, K.height)
+    return msgconv.poses2d_msg(
+        F,
+        hdr(stamp),
+        [HandPose2D(HandSide.RIGHT, kp, np.ones(21), None, None, 0.9)],
+        K.width,
+        K.height,
+    )
 
 
 def _subscribers(h: NodeHarness, topic: str) -> int:
@@ -67,11 +74,17 @@ def _wait(cond, timeout: float = 10.0) -> bool:
 
 def test_managed_node_transitions() -> None:
     node = "/lc_test/canonical3d_node"
-    with NodeHarness(Canonical3DNode, params={"managed": True}, outputs={"hands/canonical3d": HandPoses3DCanonical},
-                     namespace="/lc_test") as h:
+    with NodeHarness(
+        Canonical3DNode,
+        params={"managed": True},
+        outputs={"hands/canonical3d": HandPoses3DCanonical},
+        namespace="/lc_test",
+    ) as h:
         assert _state(h, node) == State.PRIMARY_STATE_UNCONFIGURED
         assert h.node.estimator is None
-        assert not _wait(lambda: _subscribers(h, "hands/poses2d") > 0, timeout=1.0), "subscribed before activate"
+        assert not _wait(
+            lambda: _subscribers(h, "hands/poses2d") > 0, timeout=1.0
+        ), "subscribed before activate"
         assert _transition(h, node, Transition.TRANSITION_CONFIGURE)
         assert _state(h, node) == State.PRIMARY_STATE_INACTIVE and h.node.estimator is not None
         assert _subscribers(h, "hands/poses2d") == 0
@@ -81,7 +94,9 @@ def test_managed_node_transitions() -> None:
         h.publish("hands/poses2d", HandPoses2D, _poses(next_stamp()))
         assert h.wait_for("hands/canonical3d", 1, timeout=30), dict(h.node.counts)
         assert _transition(h, node, Transition.TRANSITION_DEACTIVATE)
-        assert _wait(lambda: _subscribers(h, "hands/poses2d") == 0), "still subscribed after deactivate"
+        assert _wait(
+            lambda: _subscribers(h, "hands/poses2d") == 0
+        ), "still subscribed after deactivate"
         assert _transition(h, node, Transition.TRANSITION_CLEANUP)
         assert _state(h, node) == State.PRIMARY_STATE_UNCONFIGURED and h.node.estimator is None
 
@@ -90,7 +105,9 @@ def test_configure_fails_on_bad_weights(tmp_path) -> None:
     bad = tmp_path / "broken.pt"
     bad.write_bytes(b"not a checkpoint")
     node = "/lc_bad/canonical3d_node"
-    with NodeHarness(Canonical3DNode, params={"managed": True, "weights": str(bad)}, namespace="/lc_bad") as h:
+    with NodeHarness(
+        Canonical3DNode, params={"managed": True, "weights": str(bad)}, namespace="/lc_bad"
+    ) as h:
         assert not _transition(h, node, Transition.TRANSITION_CONFIGURE)
         assert _state(h, node) == State.PRIMARY_STATE_UNCONFIGURED  # the node lives on
         assert h.node.estimator is None
@@ -99,8 +116,19 @@ def test_configure_fails_on_bad_weights(tmp_path) -> None:
 def test_unmanaged_bad_weights_is_one_error_line(tmp_path) -> None:
     bad = tmp_path / "broken.pt"
     bad.write_bytes(b"not a checkpoint")
-    r = subprocess.run([sys.executable, "-m", "ego2hands_ros.nodes.canonical3d_node", "--ros-args",
-                        "-p", f"weights:={bad}"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.nodes.canonical3d_node",
+            "--ros-args",
+            "-p",
+            f"weights:={bad}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     out = r.stdout + r.stderr
     assert r.returncode == 1 and "error: cannot start:" in out and str(bad) in out, out[-2000:]
     assert "Traceback" not in out, out[-2000:]

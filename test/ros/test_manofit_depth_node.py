@@ -20,14 +20,17 @@ from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandTracks  # 
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
-from ego2hands_ros.core.types import (CameraIntrinsics, HandPose2D,  # noqa: E402
-                                      HandPose3DCanonical)
+from ego2hands_ros.core.types import (  # noqa: E402
+    CameraIntrinsics,
+    HandPose2D,
+    HandPose3DCanonical,
+)
 
 from .node_harness import NodeHarness  # noqa: E402
 
 F = msgconv.RclpyFactory()
 K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
-SIZE = 1.15   # the hands are 15 % larger (and farther) than the model's default: the same image
+SIZE = 1.15  # the hands are 15 % larger (and farther) than the model's default: the same image
 DEPTH = "camera/depth/image_raw"
 _stamps = itertools.count(1_700_000_100_000_000_000, 33_000_000)
 
@@ -51,7 +54,7 @@ def depth_mm(frame) -> np.ndarray:
         g = SIZE * frame.joints_gt[o.side]
         for (u, v), z in zip(o.keypoints_2d, g[:, 2]):
             u, v = int(round(u)), int(round(v))
-            d[max(v - 3, 0):v + 4, max(u - 3, 0):u + 4] = int(round((z - 0.01) * 1000))
+            d[max(v - 3, 0) : v + 4, max(u - 3, 0) : u + 4] = int(round((z - 0.01) * 1000))
     return d
 
 
@@ -78,15 +81,32 @@ def send(h: NodeHarness, frame, depth: "str | None") -> int:
     stamp = next(_stamps)
     if depth is not None:
         h.publish(DEPTH, Image, depth_msg(stamp, frame, depth))
-        deadline = time.monotonic() + 10.0   # a camera's depth comes long before stage 3's output
+        deadline = time.monotonic() + 10.0  # a camera's depth comes long before stage 3's output
         while stamp not in h.node._depths and time.monotonic() < deadline:
             time.sleep(0.01)
-    h.publish("hands/canonical3d", HandPoses3DCanonical, msgconv.canonical_msg(
-        F, hdr(stamp), [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21))
-                        for o in frame.observations]))
-    h.publish("hands/poses2d", HandPoses2D, msgconv.poses2d_msg(
-        F, hdr(stamp), [HandPose2D(o.side, o.keypoints_2d, np.ones(21), None, None, 0.9)
-                        for o in frame.observations], K.width, K.height))
+    h.publish(
+        "hands/canonical3d",
+        HandPoses3DCanonical,
+        msgconv.canonical_msg(
+            F,
+            hdr(stamp),
+            [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)) for o in frame.observations],
+        ),
+    )
+    h.publish(
+        "hands/poses2d",
+        HandPoses2D,
+        msgconv.poses2d_msg(
+            F,
+            hdr(stamp),
+            [
+                HandPose2D(o.side, o.keypoints_2d, np.ones(21), None, None, 0.9)
+                for o in frame.observations
+            ],
+            K.width,
+            K.height,
+        ),
+    )
     return stamp
 
 
@@ -104,8 +124,14 @@ def node(frame):
     # max_gap_s 0: every frame a new fit
     params = {"publish_annotated": False, "depth_topic": DEPTH, "max_gap_s": 0.0}
     with NodeHarness(ManoFitNode, params=params, outputs={"hands/tracks": HandTracks}) as h:
-        h.wait_connected({"hands/poses2d": HandPoses2D, "hands/canonical3d": HandPoses3DCanonical,
-                          "camera/camera_info": CameraInfo, DEPTH: Image})
+        h.wait_connected(
+            {
+                "hands/poses2d": HandPoses2D,
+                "hands/canonical3d": HandPoses3DCanonical,
+                "camera/camera_info": CameraInfo,
+                DEPTH: Image,
+            }
+        )
         info = msgconv.camera_info_msg(F, K, hdr(next(_stamps)))
         h.publish("camera/camera_info", CameraInfo, info)
         while h.node.intrinsics is None:
@@ -122,16 +148,22 @@ def test_depth_sets_root_and_size(node, frame) -> None:
     assert all(abs(x.hand_scale - SIZE) < 0.05 for x in t), [x.hand_scale for x in t]
 
 
-@pytest.mark.parametrize("kind,reason", [
-    ("small", "dropped_depth_size"), ("rgb8", "dropped_bad_depth"), ("short", "dropped_bad_depth"),
-    (None, "dropped_no_depth")])
+@pytest.mark.parametrize(
+    "kind,reason",
+    [
+        ("small", "dropped_depth_size"),
+        ("rgb8", "dropped_bad_depth"),
+        ("short", "dropped_bad_depth"),
+        (None, "dropped_no_depth"),
+    ],
+)
 def test_bad_depth_is_dropped_and_the_frame_fitted_without(node, frame, kind, reason) -> None:
     before = node.node.counts[reason]
     n = node.count("hands/tracks")
     send(node, frame, kind)
     errs = root_errors(node, frame, n)
     assert node.wait_counts(reason, before + 1), dict(node.node.counts)
-    assert min(errs) > 0.03, errs        # the colour-only fit: the default size, 1/1.15 the depth
+    assert min(errs) > 0.03, errs  # the colour-only fit: the default size, 1/1.15 the depth
 
 
 @pytest.mark.parametrize("kind", ["nan", "zeros"])
@@ -140,5 +172,5 @@ def test_depth_without_measurements_gives_the_colour_fit(node, frame, kind) -> N
     send(node, frame, kind)
     errs = root_errors(node, frame, n)
     assert min(errs) > 0.03, errs
-    send(node, frame, "good")            # still alive, and depth works again
+    send(node, frame, "good")  # still alive, and depth works again
     assert max(root_errors(node, frame, n + 1)) < 0.01

@@ -21,16 +21,26 @@ def test_all_custom_types_cross_process() -> None:
     from .sample_messages import build_all
 
     expected = build_all()
-    child = subprocess.Popen([sys.executable, str(Path(__file__).with_name("pub_child.py"))],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("pub_child.py"))],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("e2h_test_subscriber", context=ctx)
     got: dict = {}
     try:
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        qos = QoSProfile(
+            depth=10,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         for topic, msg in expected.items():
-            node.create_subscription(type(msg), topic, lambda m, t=topic: got.setdefault(t, m), qos)
+            node.create_subscription(
+                type(msg), topic, lambda m, t=topic: got.setdefault(t, m), qos
+            )
         from rclpy.executors import SingleThreadedExecutor
 
         ex = SingleThreadedExecutor(context=ctx)

@@ -22,8 +22,12 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "bags" / "sample"
 WEIGHTS = REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt"
-STAGE_TOPICS = {"segmentation_node": "/hands/segmentation", "pose2d_node": "/hands/poses2d",
-                "canonical3d_node": "/hands/canonical3d", "manofit_node": "/hands/tracks"}
+STAGE_TOPICS = {
+    "segmentation_node": "/hands/segmentation",
+    "pose2d_node": "/hands/poses2d",
+    "canonical3d_node": "/hands/canonical3d",
+    "manofit_node": "/hands/tracks",
+}
 
 
 def _cli(*args: str) -> list[str]:
@@ -39,22 +43,45 @@ def test_each_node_killed_and_restarted(tmp_path: Path) -> None:
 
     from .node_harness import TopicCollector
 
-    types = {"/hands/segmentation": HandSegmentation, "/hands/poses2d": HandPoses2D,
-             "/hands/canonical3d": HandPoses3DCanonical, "/hands/tracks": HandTracks}
-    pipe = ProcessPipeline(PipelineOptions(params={"canonical3d_node": {"weights": str(WEIGHTS)}}),
-                           log_dir=tmp_path / "logs")
+    types = {
+        "/hands/segmentation": HandSegmentation,
+        "/hands/poses2d": HandPoses2D,
+        "/hands/canonical3d": HandPoses3DCanonical,
+        "/hands/tracks": HandTracks,
+    }
+    pipe = ProcessPipeline(
+        PipelineOptions(params={"canonical3d_node": {"weights": str(WEIGHTS)}}),
+        log_dir=tmp_path / "logs",
+    )
     col = TopicCollector(types)
     play = None
     try:
         pipe.start()
-        play = subprocess.Popen(_cli("bag", "play", str(SAMPLE), "--loop", "-r", "0.5",
-                                     "--topics", "/camera/image_raw", "/camera/camera_info",
-                                     "--wait-for-subscribers", "120",
-                                     "--min-subscribers", "/camera/image_raw:=2", "/camera/camera_info:=2"),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        play = subprocess.Popen(
+            _cli(
+                "bag",
+                "play",
+                str(SAMPLE),
+                "--loop",
+                "-r",
+                "0.5",
+                "--topics",
+                "/camera/image_raw",
+                "/camera/camera_info",
+                "--wait-for-subscribers",
+                "120",
+                "--min-subscribers",
+                "/camera/image_raw:=2",
+                "/camera/camera_info:=2",
+            ),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         alive = lambda: not pipe.failed() and play.poll() is None  # noqa: E731
-        assert col.wait_since("/hands/tracks", 0.0, 3, timeout=180, alive=alive), \
-            f"no tracks before the first kill; exited: {pipe.failed()}, player rc {play.poll()}"
+        assert col.wait_since(
+            "/hands/tracks", 0.0, 3, timeout=180, alive=alive
+        ), f"no tracks before the first kill; exited: {pipe.failed()}, player rc {play.poll()}"
         gaps: dict = {}
         for node in NODES:
             others = {n: p.pid for n, p in pipe.procs.items() if n != node}
@@ -64,25 +91,36 @@ def test_each_node_killed_and_restarted(tmp_path: Path) -> None:
             t_kill = time.monotonic()
             time.sleep(3.0)
             # the stages before the killed one go on publishing while it is down
-            for up in NODES[:NODES.index(node)]:
+            for up in NODES[: NODES.index(node)]:
                 ok = col.wait_since(STAGE_TOPICS[up], t_kill + 1.5, 3, timeout=60)
                 first = col.since(STAGE_TOPICS[up], t_kill + 1.5)
                 gaps[(node, up)] = (time.monotonic() - t_kill) if not first else None
-                print(f"{node} down: {STAGE_TOPICS[up]} {'goes on' if ok else 'STOPPED'}; "
-                      f"{len(col.since(STAGE_TOPICS[up], t_kill))} messages since the kill")
+                print(
+                    f"{node} down: {STAGE_TOPICS[up]} {'goes on' if ok else 'STOPPED'}; "
+                    f"{len(col.since(STAGE_TOPICS[up], t_kill))} messages since the kill"
+                )
                 assert ok, f"{STAGE_TOPICS[up]} stopped while {node} was down"
-            assert not col.since(STAGE_TOPICS[node], t_kill + 0.5), f"{node} published after SIGKILL"
+            assert not col.since(
+                STAGE_TOPICS[node], t_kill + 0.5
+            ), f"{node} published after SIGKILL"
             # (what was in flight downstream may still come out just after the kill)
-            assert not col.since("/hands/tracks", t_kill + 1.5), f"tracks kept coming without {node}"
+            assert not col.since(
+                "/hands/tracks", t_kill + 1.5
+            ), f"tracks kept coming without {node}"
             new = pipe.start_node(node)
             assert new.pid != old.pid
             t_restart = time.monotonic()
-            resumed = col.wait_since("/hands/tracks", t_restart, 3, timeout=120,
-                                     alive=lambda: new.poll() is None)
-            assert resumed, f"tracking did not resume after restarting {node} (rc {new.poll()}; " \
-                            f"log {(tmp_path / 'logs' / f'{node}.log').read_text()[-1500:]})"
+            resumed = col.wait_since(
+                "/hands/tracks", t_restart, 3, timeout=120, alive=lambda: new.poll() is None
+            )
+            assert resumed, (
+                f"tracking did not resume after restarting {node} (rc {new.poll()}; "
+                f"log {(tmp_path / 'logs' / f'{node}.log').read_text()[-1500:]})"
+            )
             print(f"{node}: tracks resumed {time.monotonic() - t_restart:.1f} s after the restart")
-            assert {n: p.pid for n, p in pipe.procs.items() if n != node} == others, "another node restarted"
+            assert {
+                n: p.pid for n, p in pipe.procs.items() if n != node
+            } == others, "another node restarted"
             assert not pipe.failed(), f"a node exited: {pipe.failed()}"
             assert play.poll() is None, "the player stopped"
     finally:

@@ -1,7 +1,8 @@
 """Stage nodes under bad input: each bad message is dropped with one counted reason, nothing is published
 for it, and the next good message still produces output (the node is alive).
 
-The nodes run in-process (one per module, own rclpy context) with a feeder node publishing test messages.
+The nodes run in-process (one per module, own rclpy context) with a feeder node publishing test
+messages.
 """
 
 from __future__ import annotations
@@ -16,12 +17,23 @@ import pytest
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ego2hands_msgs.msg import (HandKeypoints2D, HandKeypoints3D, HandPoses2D, HandPoses3DCanonical,  # noqa: E402
-                                  HandSegmentation, HandTracks)
+from ego2hands_msgs.msg import (
+    HandKeypoints2D,
+    HandKeypoints3D,
+    HandPoses2D,
+    HandPoses3DCanonical,  # noqa: E402
+    HandSegmentation,
+    HandTracks,
+)
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
-from ego2hands_ros.core.types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide  # noqa: E402
+from ego2hands_ros.core.types import (
+    CameraIntrinsics,
+    HandPose2D,
+    HandPose3DCanonical,
+    HandSide,
+)  # noqa: E402
 
 from .node_harness import NodeHarness  # noqa: E402
 
@@ -58,16 +70,32 @@ def poses2d(stamp: int, frame, nan: bool = False):
 
 
 def canonical(stamp: int, frame):
-    return msgconv.canonical_msg(F, hdr(stamp), [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21))
-                                                 for o in frame.observations])
+    return msgconv.canonical_msg(
+        F,
+        hdr(stamp),
+        [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)) for o in frame.observations],
+    )
 
 
-def raw_image(stamp: int, encoding: str = "rgb8", w: int = 64, h: int = 48, step: "int | None" = None,
-              nbytes: "int | None" = None) -> Image:
+def raw_image(
+    stamp: int,
+    encoding: str = "rgb8",
+    w: int = 64,
+    h: int = 48,
+    step: "int | None" = None,
+    nbytes: "int | None" = None,
+) -> Image:
     step = w * 3 if step is None else step
     n = step * h if nbytes is None else nbytes
-    return Image(header=hdr(stamp), height=h, width=w, encoding=encoding, is_bigendian=0, step=step,
-                 data=bytes(n))
+    return Image(
+        header=hdr(stamp),
+        height=h,
+        width=w,
+        encoding=encoding,
+        is_bigendian=0,
+        step=step,
+        data=bytes(n),
+    )
 
 
 def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: float = 10.0) -> None:
@@ -83,15 +111,21 @@ def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: flo
             return
 
 
-def expect_drop_then_alive(h: NodeHarness, out_topic: str, reason: str, send_bad, send_good) -> None:
+def expect_drop_then_alive(
+    h: NodeHarness, out_topic: str, reason: str, send_bad, send_good
+) -> None:
     """send_bad() must add exactly one count to ``reason`` and publish nothing; send_good() must publish."""
     _settle(h, out_topic)  # a late output of an earlier test must not count as this test's
     before = dict(h.node.counts)
     n_out = h.count(out_topic)
     send_bad()
-    assert h.wait_counts(reason, before.get(reason, 0) + 1), f"{reason} not counted: {dict(h.node.counts)}"
+    assert h.wait_counts(
+        reason, before.get(reason, 0) + 1
+    ), f"{reason} not counted: {dict(h.node.counts)}"
     send_good()
-    assert h.wait_for(out_topic, n_out + 1, timeout=20), f"no output after a good message: {dict(h.node.counts)}"
+    assert h.wait_for(
+        out_topic, n_out + 1, timeout=20
+    ), f"no output after a good message: {dict(h.node.counts)}"
     assert h.count(out_topic) == n_out + 1, "the bad message produced output"
     after = dict(h.node.counts)
     changed = {k for k in after if k.startswith("dropped_") and after[k] != before.get(k, 0)}
@@ -99,7 +133,8 @@ def expect_drop_then_alive(h: NodeHarness, out_topic: str, reason: str, send_bad
     assert after[reason] == before.get(reason, 0) + 1
 
 
-# ---------------------------------------------------------------------------------------------- segmentation
+# ----------------------------------------------------------------------------------------------
+# segmentation
 @pytest.fixture(scope="module")
 def seg():
     from ego2hands_ros.nodes.segmentation_node import SegmentationNode
@@ -113,26 +148,41 @@ def seg():
         yield h
 
 
-@pytest.mark.parametrize("bad", [
-    dict(encoding="yuv422_weird"),
-    dict(w=0, h=0, nbytes=0),
-    dict(step=100),            # rows of 100 bytes but 64x48 rgb8 needs 192
-    dict(nbytes=1000),         # step is right but the data is short
-], ids=["unknown_encoding", "zero_size", "step_too_small", "data_short"])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(encoding="yuv422_weird"),
+        dict(w=0, h=0, nbytes=0),
+        dict(step=100),  # rows of 100 bytes but 64x48 rgb8 needs 192
+        dict(nbytes=1000),  # step is right but the data is short
+    ],
+    ids=["unknown_encoding", "zero_size", "step_too_small", "data_short"],
+)
 def test_segmentation_drops_bad_image(seg, bad) -> None:
-    expect_drop_then_alive(seg, "hands/segmentation", "dropped_invalid",
-                           lambda: seg.publish("camera/image_raw", Image, raw_image(next_stamp(), **bad)), seg.good)
+    expect_drop_then_alive(
+        seg,
+        "hands/segmentation",
+        "dropped_invalid",
+        lambda: seg.publish("camera/image_raw", Image, raw_image(next_stamp(), **bad)),
+        seg.good,
+    )
 
 
 def test_segmentation_drops_backwards_stamp(seg) -> None:
     t = next_stamp()
     seg.publish("camera/image_raw", Image, raw_image(t))
     assert seg.wait_counts("published", seg.node.counts["published"] + 1)
-    expect_drop_then_alive(seg, "hands/segmentation", "dropped_stamp_backwards",
-                           lambda: seg.publish("camera/image_raw", Image, raw_image(t - 10_000_000)), seg.good)
+    expect_drop_then_alive(
+        seg,
+        "hands/segmentation",
+        "dropped_stamp_backwards",
+        lambda: seg.publish("camera/image_raw", Image, raw_image(t - 10_000_000)),
+        seg.good,
+    )
 
 
-# ---------------------------------------------------------------------------------------------- canonical3d
+# ----------------------------------------------------------------------------------------------
+# canonical3d
 @pytest.fixture(scope="module")
 def can(tmp_path_factory, frame):
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
@@ -141,8 +191,11 @@ def can(tmp_path_factory, frame):
 
     path = Path(tmp_path_factory.mktemp("c3d")) / "random_ego.pt"
     save_weights(path, Canonical3DNet(), "ego")
-    with NodeHarness(Canonical3DNode, params={"weights": str(path)},
-                     outputs={"hands/canonical3d": HandPoses3DCanonical}) as h:
+    with NodeHarness(
+        Canonical3DNode,
+        params={"weights": str(path)},
+        outputs={"hands/canonical3d": HandPoses3DCanonical},
+    ) as h:
         h.wait_connected({"hands/poses2d": HandPoses2D})
         h.good = lambda: h.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame))
         yield h
@@ -151,10 +204,15 @@ def can(tmp_path_factory, frame):
 def _with_heatmaps(msg, size: int, n_values: int, all_hands: bool = False):
     for k in range(len(msg.hands) if all_hands else 1):
         hand = msg.hands[k]
-        msg.hands[k] = HandKeypoints2D(side=hand.side, score=hand.score, keypoints=hand.keypoints,
-                                       confidence=hand.confidence, heatmap_size=size,
-                                       heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
-                                       crop_to_image=hand.crop_to_image)
+        msg.hands[k] = HandKeypoints2D(
+            side=hand.side,
+            score=hand.score,
+            keypoints=hand.keypoints,
+            confidence=hand.confidence,
+            heatmap_size=size,
+            heatmaps=F.f32_seq(np.full(n_values, 0.1, np.float32)),
+            crop_to_image=hand.crop_to_image,
+        )
     return msg
 
 
@@ -176,40 +234,63 @@ def can_hm(tmp_path_factory, frame):
 
     path = Path(tmp_path_factory.mktemp("c3d_hm")) / "random_ego.pt"
     save_weights(path, Canonical3DNet(), "ego")
-    with NodeHarness(Canonical3DNode, params={"weights": str(path), "input": "heatmaps"},
-                     outputs={"hands/canonical3d": HandPoses3DCanonical}) as h:
+    with NodeHarness(
+        Canonical3DNode,
+        params={"weights": str(path), "input": "heatmaps"},
+        outputs={"hands/canonical3d": HandPoses3DCanonical},
+    ) as h:
         h.wait_connected({"hands/poses2d": HandPoses2D})
-        good = lambda: _with_heatmaps(poses2d(next_stamp(), frame), 56, 21 * 56 * 56, all_hands=True)  # noqa: E731
+        good = lambda: _with_heatmaps(
+            poses2d(next_stamp(), frame), 56, 21 * 56 * 56, all_hands=True
+        )  # noqa: E731
         h.good = lambda: h.publish("hands/poses2d", HandPoses2D, good())
         yield h
 
 
-@pytest.mark.parametrize("size,n_values", [(56, 100), (40, 21 * 40 * 40)], ids=["56_with_100_values", "21x40x40"])
+@pytest.mark.parametrize(
+    "size,n_values", [(56, 100), (40, 21 * 40 * 40)], ids=["56_with_100_values", "21x40x40"]
+)
 def test_canonical3d_drops_bad_heatmaps(can_hm, frame, size, n_values) -> None:
     expect_drop_then_alive(
-        can_hm, "hands/canonical3d", "dropped_invalid",
-        lambda: can_hm.publish("hands/poses2d", HandPoses2D,
-                               _with_heatmaps(poses2d(next_stamp(), frame), size, n_values)),
-        can_hm.good)
+        can_hm,
+        "hands/canonical3d",
+        "dropped_invalid",
+        lambda: can_hm.publish(
+            "hands/poses2d",
+            HandPoses2D,
+            _with_heatmaps(poses2d(next_stamp(), frame), size, n_values),
+        ),
+        can_hm.good,
+    )
 
 
 def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(can_hm, frame) -> None:
-    expect_drop_then_alive(can_hm, "hands/canonical3d", "dropped_invalid",
-                           lambda: can_hm.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame)),
-                           can_hm.good)
+    expect_drop_then_alive(
+        can_hm,
+        "hands/canonical3d",
+        "dropped_invalid",
+        lambda: can_hm.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame)),
+        can_hm.good,
+    )
 
 
 def test_canonical3d_keypoint_input_ignores_heatmaps(can, frame) -> None:
     """With the default input (keypoints) the heatmaps are not decoded, so even malformed ones pass."""
     n = can.count("hands/canonical3d")
-    can.publish("hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), 56, 100))
+    can.publish(
+        "hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), 56, 100)
+    )
     assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
 
 
 def test_canonical3d_drops_nan_keypoints(can, frame) -> None:
-    expect_drop_then_alive(can, "hands/canonical3d", "dropped_invalid",
-                           lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame, nan=True)),
-                           can.good)
+    expect_drop_then_alive(
+        can,
+        "hands/canonical3d",
+        "dropped_invalid",
+        lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(next_stamp(), frame, nan=True)),
+        can.good,
+    )
 
 
 def test_canonical3d_drops_backwards_stamp(can, frame) -> None:
@@ -217,13 +298,23 @@ def test_canonical3d_drops_backwards_stamp(can, frame) -> None:
     n = can.count("hands/canonical3d")
     can.publish("hands/poses2d", HandPoses2D, poses2d(t, frame))
     assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
-    expect_drop_then_alive(can, "hands/canonical3d", "dropped_stamp_backwards",
-                           lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(t - 1, frame)), can.good)
+    expect_drop_then_alive(
+        can,
+        "hands/canonical3d",
+        "dropped_stamp_backwards",
+        lambda: can.publish("hands/poses2d", HandPoses2D, poses2d(t - 1, frame)),
+        can.good,
+    )
 
 
-# ---------------------------------------------------------------------------------------------- manofit
+# ----------------------------------------------------------------------------------------------
+# manofit
 MANOFIT_OUT = {"hands/tracks": HandTracks}
-MANOFIT_IN = {"hands/poses2d": HandPoses2D, "hands/canonical3d": HandPoses3DCanonical, "camera/camera_info": CameraInfo}
+MANOFIT_IN = {
+    "hands/poses2d": HandPoses2D,
+    "hands/canonical3d": HandPoses3DCanonical,
+    "camera/camera_info": CameraInfo,
+}
 
 
 def _send_pair(h: NodeHarness, stamp: int, frame, nan: bool = False) -> None:
@@ -275,8 +366,13 @@ def test_manofit_tracks_good_frames(mano, frame) -> None:
 
 def test_manofit_drops_nan_keypoints(mano, frame) -> None:
     _send_info(mano)
-    expect_drop_then_alive(mano, "hands/tracks", "dropped_invalid",
-                           lambda: _send_pair(mano, next_stamp(), frame, nan=True), mano.good)
+    expect_drop_then_alive(
+        mano,
+        "hands/tracks",
+        "dropped_invalid",
+        lambda: _send_pair(mano, next_stamp(), frame, nan=True),
+        mano.good,
+    )
 
 
 def test_manofit_drops_backwards_stamp(mano, frame) -> None:
@@ -285,16 +381,24 @@ def test_manofit_drops_backwards_stamp(mano, frame) -> None:
     n = mano.count("hands/tracks")
     _send_pair(mano, t, frame)
     assert mano.wait_for("hands/tracks", n + 1, timeout=30)
-    expect_drop_then_alive(mano, "hands/tracks", "dropped_stamp_backwards",
-                           lambda: _send_pair(mano, t - 1, frame), mano.good)
+    expect_drop_then_alive(
+        mano,
+        "hands/tracks",
+        "dropped_stamp_backwards",
+        lambda: _send_pair(mano, t - 1, frame),
+        mano.good,
+    )
 
 
-# ---------------------------------------------------------------------------------------------- the warning
+# ----------------------------------------------------------------------------------------------
+# the warning
 def test_one_clear_warning_per_reason(seg, capfd) -> None:
     """A burst of bad images logs one 'dropping message: ...' line naming the problem, counts all of them."""
     seg.node._warned.clear()  # forget earlier warnings (they are throttled per reason)
     n0 = seg.node.counts["dropped_invalid"]
-    for i in range(3):  # one at a time: a newer input replaces a still-waiting one (counted as stale)
+    for i in range(
+        3
+    ):  # one at a time: a newer input replaces a still-waiting one (counted as stale)
         seg.publish("camera/image_raw", Image, raw_image(next_stamp(), encoding="yuv422_weird"))
         assert seg.wait_counts("dropped_invalid", n0 + i + 1)
     err = capfd.readouterr().err
@@ -317,16 +421,21 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
 
     pkl = tmp_path / "MANO_RIGHT.pkl"
     _write(pkl, _fake_mano())
-    with NodeHarness(ManoFitNode, params={"publish_annotated": False, "mano_path": str(pkl)},
-                     outputs={"hands/tracks": HandTracks, "hands/markers": MarkerArray},
-                     namespace="/mesh_test") as h:  # apart from the module's `mano` harness, still alive
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": False, "mano_path": str(pkl)},
+        outputs={"hands/tracks": HandTracks, "hands/markers": MarkerArray},
+        namespace="/mesh_test",
+    ) as h:  # apart from the module's `mano` harness, still alive
         h.wait_connected(MANOFIT_IN)
         _send_info(h)
         while h.node.intrinsics is None:
             pass
         _send_pair(h, next_stamp(), frame)
         # the two topics may arrive in either order
-        assert h.wait_for("hands/markers", 1, timeout=30) and h.wait_for("hands/tracks", 1, timeout=30)
+        assert h.wait_for("hands/markers", 1, timeout=30) and h.wait_for(
+            "hands/tracks", 1, timeout=30
+        )
         tracks = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
         markers = h.received["hands/markers"][-1].markers
     ok = [t for t in tracks if t.state in ("new", "tracking")]
@@ -341,14 +450,19 @@ def test_manofit_annotated_image_only_while_subscribed(frame) -> None:
 
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
-    with NodeHarness(ManoFitNode, params={"publish_annotated": True},
-                     outputs={"hands/tracks": HandTracks, "hands/annotated": Image},
-                     namespace="/annotated_test") as h:
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": True},
+        outputs={"hands/tracks": HandTracks, "hands/annotated": Image},
+        namespace="/annotated_test",
+    ) as h:
         h.wait_connected(MANOFIT_IN)
         deadline = _time.monotonic() + 10
         while h.node._image_sub is None and _time.monotonic() < deadline:
             _time.sleep(0.05)
-        assert h.node._image_sub is not None, "the image subscription should follow the annotated subscriber"
+        assert (
+            h.node._image_sub is not None
+        ), "the image subscription should follow the annotated subscriber"
         h.wait_connected({"camera/image_raw": Image})
         _send_info(h)
         while h.node.intrinsics is None:

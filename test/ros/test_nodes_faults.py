@@ -1,6 +1,8 @@
 """More bad input for the stage nodes (issue 14): 4K frames, CameraInfo with K zero or NaN, CameraInfo
-of another size than the image, stamps jumping hours forward; and nodes that cannot load their model
-at start-up (a corrupt weights file, a MANO path that is a directory of junk) exit with one error line.
+of another size than the image, stamps jumping hours forward; and nodes that cannot load their
+model
+at start-up (a corrupt weights file, a MANO path that is a directory of junk) exit with one error
+line.
 
 Run-time cases use in-process harnesses (as test_nodes_bad_input.py); start-up cases run the node
 executables as a user would.
@@ -20,14 +22,27 @@ import pytest
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandSegmentation, HandTracks  # noqa: E402
+from ego2hands_msgs.msg import (
+    HandPoses2D,
+    HandPoses3DCanonical,
+    HandSegmentation,
+    HandTracks,
+)  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
 from ego2hands_ros.core.types import CameraIntrinsics  # noqa: E402
 
 from .node_harness import NodeHarness  # noqa: E402
-from .test_nodes_bad_input import F, K, frame, hdr, next_stamp, poses2d, raw_image  # noqa: E402,F401
+from .test_nodes_bad_input import (
+    F,
+    K,
+    frame,
+    hdr,
+    next_stamp,
+    poses2d,
+    raw_image,
+)  # noqa: E402,F401
 
 HOURS_NS = 3 * 3600 * 10**9
 REPO = Path(__file__).resolve().parents[2]
@@ -55,21 +70,27 @@ def _set_info(h: NodeHarness, msg: CameraInfo, bad: bool = False) -> None:
     raise AssertionError(f"the node never took the CameraInfo {want}")
 
 
-BAD_K = {"zeros": [0.0] * 9, "nan": [math.nan] * 9,
-         "nan_focal": [math.nan, 0.0, 320.0, 0.0, 400.0, 240.0, 0.0, 0.0, 1.0],
-         "zero_focal": [0.0, 0.0, 320.0, 0.0, 0.0, 240.0, 0.0, 0.0, 1.0]}
+BAD_K = {
+    "zeros": [0.0] * 9,
+    "nan": [math.nan] * 9,
+    "nan_focal": [math.nan, 0.0, 320.0, 0.0, 400.0, 240.0, 0.0, 0.0, 1.0],
+    "zero_focal": [0.0, 0.0, 320.0, 0.0, 0.0, 240.0, 0.0, 0.0, 1.0],
+}
 
 
-# ---------------------------------------------------------------------------------------- segmentation
+# ----------------------------------------------------------------------------------------
+# segmentation
 @pytest.fixture(scope="module")
 def seg():
     from ego2hands_ros.nodes.segmentation_node import SegmentationNode
 
-    with NodeHarness(SegmentationNode, outputs={"hands/segmentation": HandSegmentation},
-                     namespace="/faults_seg") as h:
+    with NodeHarness(
+        SegmentationNode, outputs={"hands/segmentation": HandSegmentation}, namespace="/faults_seg"
+    ) as h:
         h.wait_connected({"camera/image_raw": Image})
-        h.good = lambda stamp=None: h.publish("camera/image_raw", Image,  # noqa: E731
-                                              raw_image(stamp or next_stamp()))
+        h.good = lambda stamp=None: h.publish(
+            "camera/image_raw", Image, raw_image(stamp or next_stamp())  # noqa: E731
+        )
         h.good()
         assert h.wait_for("hands/segmentation", 1, timeout=60), dict(h.node.counts)
         yield h
@@ -85,14 +106,18 @@ def test_segmentation_4k_frame(seg) -> None:
     assert seg.wait_for("hands/segmentation", n + 1, timeout=90), dict(seg.node.counts)
     out = seg.received["hands/segmentation"][-1]
     assert msgconv.stamp_ns(out.header) == t
-    assert (out.mask.width, out.mask.height) in ((3840, 2160), (0, 0)), (out.mask.width, out.mask.height)
+    assert (out.mask.width, out.mask.height) in ((3840, 2160), (0, 0)), (
+        out.mask.width,
+        out.mask.height,
+    )
     seg.good()
     assert seg.wait_for("hands/segmentation", n + 2, timeout=30)
 
 
 def test_segmentation_stamp_jumping_hours_forward(seg) -> None:
     """One frame stamped 3 h ahead: accepted; the following normal frames are older than it, so the
-    node drops them as going backwards (one warning) until the third in a row, then takes the stream
+    node drops them as going backwards (one warning) until the third in a row, then takes the
+    stream
     as restarted and goes on: output resumes within 3 frames, nothing crashes."""
     t = next_stamp()
     seg.good(t)
@@ -109,7 +134,8 @@ def test_segmentation_stamp_jumping_hours_forward(seg) -> None:
     assert seg.node.counts["dropped_error"] == 0, dict(seg.node.counts)
 
 
-# ---------------------------------------------------------------------------------------- canonical3d
+# ----------------------------------------------------------------------------------------
+# canonical3d
 @pytest.fixture(scope="module")
 def can(tmp_path_factory):
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
@@ -118,8 +144,12 @@ def can(tmp_path_factory):
 
     path = Path(tmp_path_factory.mktemp("c3d")) / "random_ego.pt"
     save_weights(path, Canonical3DNet(), "ego")
-    with NodeHarness(Canonical3DNode, params={"weights": str(path)},
-                     outputs={"hands/canonical3d": HandPoses3DCanonical}, namespace="/faults_can") as h:
+    with NodeHarness(
+        Canonical3DNode,
+        params={"weights": str(path)},
+        outputs={"hands/canonical3d": HandPoses3DCanonical},
+        namespace="/faults_can",
+    ) as h:
         h.wait_connected({"hands/poses2d": HandPoses2D, "camera/camera_info": CameraInfo})
         yield h
 
@@ -157,18 +187,30 @@ def test_canonical3d_camera_info_of_another_size(can, frame) -> None:
 def mano():
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
-    with NodeHarness(ManoFitNode, params={"publish_annotated": False}, outputs={"hands/tracks": HandTracks},
-                     namespace="/faults_mano") as h:
-        h.wait_connected({"hands/poses2d": HandPoses2D, "hands/canonical3d": HandPoses3DCanonical,
-                          "camera/camera_info": CameraInfo})
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": False},
+        outputs={"hands/tracks": HandTracks},
+        namespace="/faults_mano",
+    ) as h:
+        h.wait_connected(
+            {
+                "hands/poses2d": HandPoses2D,
+                "hands/canonical3d": HandPoses3DCanonical,
+                "camera/camera_info": CameraInfo,
+            }
+        )
         yield h
 
 
 def _send_pair(h: NodeHarness, frame, stamp: int) -> None:
     from ego2hands_ros.core.types import HandPose3DCanonical
 
-    can = msgconv.canonical_msg(F, hdr(stamp), [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21))
-                                                for o in frame.observations])
+    can = msgconv.canonical_msg(
+        F,
+        hdr(stamp),
+        [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)) for o in frame.observations],
+    )
     h.publish("hands/canonical3d", HandPoses3DCanonical, can)
     h.publish("hands/poses2d", HandPoses2D, poses2d(stamp, frame))
 
@@ -200,13 +242,16 @@ def test_manofit_camera_info_of_another_size(mano, frame) -> None:
 
 def test_manofit_stamp_jumping_hours_forward(mano, frame) -> None:
     """A 3 h jump is a gap: the tracks restart (new ids, joints still right), and the frames after it,
-    older than the jump, are dropped until the stream counts as restarted; tracking then resumes."""
+    older than the jump, are dropped until the stream counts as restarted; tracking then resumes.
+    """
     _set_info(mano, _info())
     t = next_stamp()
     before = {tr.side: tr.track_id for tr in _tracked(mano, frame, t)}
     jumped = _tracked(mano, frame, t + HOURS_NS)
     assert jumped and all(np.all(np.isfinite(tr.joints)) for tr in jumped)
-    assert all(tr.track_id != before.get(tr.side) for tr in jumped), "a 3 h gap must restart the tracks"
+    assert all(
+        tr.track_id != before.get(tr.side) for tr in jumped
+    ), "a 3 h gap must restart the tracks"
     err = max(np.linalg.norm(tr.joints - frame.joints_gt[tr.side], axis=1).mean() for tr in jumped)
     assert err < 0.03, err
     back0, n = mano.node.counts["dropped_stamp_backwards"], mano.count("hands/tracks")
@@ -224,7 +269,9 @@ def _junk_files(d: Path) -> dict[str, Path]:
     junk = d / "junk.pt"
     junk.write_bytes(rng.bytes(5000))
     cut = d / "cut.pt"
-    cut.write_bytes((REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt").read_bytes()[:50_000])
+    cut.write_bytes(
+        (REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt").read_bytes()[:50_000]
+    )
     task = d / "junk.task"
     task.write_bytes(b"PK\x03\x04" + rng.bytes(2000))
     mano_dir = d / "mano_junk"
@@ -240,20 +287,45 @@ def _junk_files(d: Path) -> dict[str, Path]:
 
 STARTUP_CASES = {
     "canonical3d_junk_weights": ("canonical3d_node", ["weights:={junk}"], "cannot read weights"),
-    "canonical3d_truncated_weights": ("canonical3d_node", ["weights:={cut}"], "cannot read weights"),
+    "canonical3d_truncated_weights": (
+        "canonical3d_node",
+        ["weights:={cut}"],
+        "cannot read weights",
+    ),
     "canonical3d_weights_is_a_directory": ("canonical3d_node", ["weights:={mano_dir}"], "weights"),
-    "segmentation_junk_task": ("segmentation_node", ["weights:={task}"], "MediaPipe could not load"),
-    "segmentation_icnet_junk": ("segmentation_node", ["backend:=icnet", "weights:={junk}"],
-                                "cannot read weights"),
-    "pose2d_hrnet_junk": ("pose2d_node", ["backend:=hrnet", "weights:={junk}"], "cannot read weights"),
-    "manofit_mano_dir_of_junk": ("manofit_node", ["mano_path:={mano_dir}"], "not a readable MANO pkl"),
-    "manofit_mano_dir_without_models": ("manofit_node", ["mano_path:={mano_empty}"], "no MANO_RIGHT.pkl"),
+    "segmentation_junk_task": (
+        "segmentation_node",
+        ["weights:={task}"],
+        "MediaPipe could not load",
+    ),
+    "segmentation_icnet_junk": (
+        "segmentation_node",
+        ["backend:=icnet", "weights:={junk}"],
+        "cannot read weights",
+    ),
+    "pose2d_hrnet_junk": (
+        "pose2d_node",
+        ["backend:=hrnet", "weights:={junk}"],
+        "cannot read weights",
+    ),
+    "manofit_mano_dir_of_junk": (
+        "manofit_node",
+        ["mano_path:={mano_dir}"],
+        "not a readable MANO pkl",
+    ),
+    "manofit_mano_dir_without_models": (
+        "manofit_node",
+        ["mano_path:={mano_empty}"],
+        "no MANO_RIGHT.pkl",
+    ),
 }
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(STARTUP_CASES))
-def test_node_that_cannot_load_its_model_exits_with_one_error_line(tmp_path: Path, case: str) -> None:
+def test_node_that_cannot_load_its_model_exits_with_one_error_line(
+    tmp_path: Path, case: str
+) -> None:
     node, params, needle = STARTUP_CASES[case]
     files = {k: str(v) for k, v in _junk_files(tmp_path).items()}
     cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", "--ros-args"]

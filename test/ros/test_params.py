@@ -1,5 +1,7 @@
 """Node parameters: descriptors built from the config dataclasses (types, ranges, choices, read-only),
-YAML and ``-p`` values of every type, run-time changes that take effect, and refusals with a reason."""
+YAML and ``-p`` values of every type, run-time changes that take effect, and refusals with a
+reason.
+"""
 
 from __future__ import annotations
 
@@ -33,7 +35,9 @@ def _spec(cls, name: str) -> params.Spec:
 
 def test_rules_name_real_fields() -> None:
     """Every rule refers to a field of its config (a renamed field must not silently lose its range)."""
-    classes = {c.__name__: c for c in (SegmentationConfig, Pose2DConfig, Canonical3DConfig, ManoFitConfig)}
+    classes = {
+        c.__name__: c for c in (SegmentationConfig, Pose2DConfig, Canonical3DConfig, ManoFitConfig)
+    }
     for cls_name, rules in params.RULES.items():
         fields = {f.name for f in dataclasses.fields(classes[cls_name])}
         assert set(rules) <= fields, f"{cls_name}: rules for unknown fields {set(rules) - fields}"
@@ -54,8 +58,14 @@ def test_descriptors() -> None:
     assert d.type == ParameterType.PARAMETER_INTEGER_ARRAY
     s = _spec(Pose2DConfig, "use_other_mask")
     assert s.descriptor.dynamic_typing and s.default == "auto"
-    assert [s.from_ros(v) for v in (True, False, "auto", "true", "False", "")] == [True, False, None, True, False,
-                                                                                 None]
+    assert [s.from_ros(v) for v in (True, False, "auto", "true", "False", "")] == [
+        True,
+        False,
+        None,
+        True,
+        False,
+        None,
+    ]
     with pytest.raises(Exception, match="true, false or auto"):
         s.from_ros("maybe")
     n = _spec(Pose2DConfig, "num_threads")
@@ -89,17 +99,25 @@ def test_yaml_and_cli_values_of_every_type(ctx_args) -> None:
     unset integer, a tuple as a list: the node starts and the config holds the typed values."""
     from ego2hands_ros.nodes.pose2d_node import Pose2DNode
 
-    yaml = ("/**/pose2d_node:\n  ros__parameters:\n    use_other_mask: true\n    crop_scale: 2\n"
-            "    num_threads: -1\n    weights: ''\n")
+    yaml = (
+        "/**/pose2d_node:\n  ros__parameters:\n    use_other_mask: true\n    crop_scale: 2\n"
+        "    num_threads: -1\n    weights: ''\n"
+    )
     node = Pose2DNode(context=ctx_args("-p", "publish_heatmaps:=false", yaml=yaml))
     try:
-        assert node.cfg.use_other_mask is True and node.cfg.crop_scale == 2.0 and node.cfg.num_threads is None
+        assert (
+            node.cfg.use_other_mask is True
+            and node.cfg.crop_scale == 2.0
+            and node.cfg.num_threads is None
+        )
         assert node.cfg.weights is None and node.publish_heatmaps is False
     finally:
         node.destroy_node()
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
-    node = ManoFitNode(context=ctx_args("-p", "adam_lr:=[0.5, 0.01, 1.0, 0.01]", "-p", "publish_annotated:=false"))
+    node = ManoFitNode(
+        context=ctx_args("-p", "adam_lr:=[0.5, 0.01, 1.0, 0.01]", "-p", "publish_annotated:=false")
+    )
     try:
         assert node.cfg.adam_lr == (0.5, 0.01, 1.0, 0.01) and isinstance(node.cfg.adam_lr, tuple)
     finally:
@@ -127,34 +145,66 @@ def test_refusals_name_the_reason(ctx_args) -> None:
             (res,) = _set(node, **{name: value})
             assert not res.successful, name
             assert reason.lower() in res.reason.lower(), (name, res.reason)
-            assert node.get_parameter(name).value == getattr(before, name), f"{name} changed anyway"
+            assert node.get_parameter(name).value == getattr(
+                before, name
+            ), f"{name} changed anyway"
         assert node.cfg is before
         # all or nothing: one bad value refuses the whole set
-        res = node.set_parameters_atomically([Parameter("energy_threshold", value=0.7),
-                                              Parameter("morph_op", value="dilate")])
+        res = node.set_parameters_atomically(
+            [Parameter("energy_threshold", value=0.7), Parameter("morph_op", value="dilate")]
+        )
         assert not res.successful and node.cfg.energy_threshold == 0.5
         (res,) = _set(node, energy_threshold=0.7)
-        assert res.successful and node.cfg.energy_threshold == 0.7 and node.segmenter.config.energy_threshold == 0.7
+        assert (
+            res.successful
+            and node.cfg.energy_threshold == 0.7
+            and node.segmenter.config.energy_threshold == 0.7
+        )
     finally:
         node.destroy_node()
 
 
 def test_bad_start_value_is_a_clear_error() -> None:
-    r = subprocess.run([sys.executable, "-m", "ego2hands_ros.nodes.segmentation_node", "--ros-args",
-                        "-p", "energy_threshold:=5.0"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.nodes.segmentation_node",
+            "--ros-args",
+            "-p",
+            "energy_threshold:=5.0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     out = r.stdout + r.stderr
     assert r.returncode == 1, out
     assert "error: cannot start: parameter energy_threshold" in out and "0.0 .. 1.0" in out, out
     assert "Traceback" not in out, out
-    r = subprocess.run([sys.executable, "-m", "ego2hands_ros.nodes.manofit_node", "--ros-args",
-                        "-p", "solver:=newton"], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.nodes.manofit_node",
+            "--ros-args",
+            "-p",
+            "solver:=newton",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     out = r.stdout + r.stderr
-    assert r.returncode == 1 and "solver must be one of: fast, adam" in out and "Traceback" not in out, out
+    assert (
+        r.returncode == 1 and "solver must be one of: fast, adam" in out and "Traceback" not in out
+    ), out
 
 
 def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
     """``ros2 param set manofit_node min_confidence 0.9`` (here: the SetParameters service from another
-    node): joints at confidence 0.5 then count as missing and the next frame's hands fail to fit."""
+    node): joints at confidence 0.5 then count as missing and the next frame's hands fail to fit.
+    """
     from ego2hands_msgs.msg import HandTracks
     from rclpy.parameter_client import AsyncParameterClient
 
@@ -170,14 +220,28 @@ def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
 
     def send(h, fr):
         stamp = next_stamp()
-        p2d = [HandPose2D(o.side, o.keypoints_2d, np.full(21, 0.5), None, None, 0.9) for o in fr.observations]
+        p2d = [
+            HandPose2D(o.side, o.keypoints_2d, np.full(21, 0.5), None, None, 0.9)
+            for o in fr.observations
+        ]
         can = [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)) for o in fr.observations]
-        h.publish("hands/canonical3d", MANOFIT_IN["hands/canonical3d"], msgconv.canonical_msg(F, hdr(stamp), can))
-        h.publish("hands/poses2d", MANOFIT_IN["hands/poses2d"],
-                  msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height))
+        h.publish(
+            "hands/canonical3d",
+            MANOFIT_IN["hands/canonical3d"],
+            msgconv.canonical_msg(F, hdr(stamp), can),
+        )
+        h.publish(
+            "hands/poses2d",
+            MANOFIT_IN["hands/poses2d"],
+            msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height),
+        )
 
-    with NodeHarness(ManoFitNode, params={"publish_annotated": False}, outputs={"hands/tracks": HandTracks},
-                     namespace="/param_test") as h:
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": False},
+        outputs={"hands/tracks": HandTracks},
+        namespace="/param_test",
+    ) as h:
         h.wait_connected(MANOFIT_IN)
         _send_info(h)
         while h.node.intrinsics is None:

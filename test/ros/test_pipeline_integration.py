@@ -1,8 +1,10 @@
 """The four stage nodes as separate processes on a bag (over DDS), and a node killed and restarted mid-stream.
 
-Bag: the committed sample bag bags/sample when it exists (rendered hands, ground truth on /hands/gt/*),
+Bag: the committed sample bag bags/sample when it exists (rendered hands, ground truth on
+/hands/gt/*),
 else 12 copies of ../shared/footage/tfjs_hands/hands.jpg (two real hands) at 640x480, 5 fps.
-canonical3d uses the committed default weights when present, else a random-init file (the checks here
+canonical3d uses the committed default weights when present, else a random-init file (the checks
+here
 are about the plumbing and the geometry of the outputs, not the 3D accuracy).
 """
 
@@ -25,12 +27,17 @@ REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "bags" / "sample"
 DEFAULT_WEIGHTS = REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt"
 STAGE_TOPICS = ("/hands/segmentation", "/hands/poses2d", "/hands/canonical3d", "/hands/tracks")
-#: median over hands of the per-hand median 2D keypoint error of /hands/poses2d vs the nearest /hands/gt/poses2d
-#: hand (px). Matched by position, not side label: on the sample bag MediaPipe's handedness often disagrees with
-#: the GT side (measured agreement 25-35%), which the print shows. Measured on bags/sample at rate 0.3:
-#: median 13.4-27.0 px over 74-81 detected hands (of 168 GT hands; MediaPipe misses about half of them) in 3 runs.
+#: median over hands of the per-hand median 2D keypoint error of /hands/poses2d vs the nearest
+# /hands/gt/poses2d
+#: hand (px). Matched by position, not side label: on the sample bag MediaPipe's handedness often
+# disagrees with
+#: the GT side (measured agreement 25-35%), which the print shows. Measured on bags/sample at rate
+# 0.3:
+#: median 13.4-27.0 px over 74-81 detected hands (of 168 GT hands; MediaPipe misses about half of
+# them) in 3 runs.
 GT_MEDIAN_PX = 40.0
-#: playback rate: the 30 fps sample bag at full rate leaves ~1 frame in 6 on a loaded 2-core machine
+#: playback rate: the 30 fps sample bag at full rate leaves ~1 frame in 6 on a loaded 2-core
+# machine
 RATE = 0.3
 
 
@@ -50,8 +57,10 @@ def gt_bag() -> "Path | None":
 def bag(request, tmp_path_factory, gt_bag) -> Path:
     """The camera topics of the sample bag (GT compared from the original), else a bag of hands.jpg copies.
 
-    Only the camera topics: ``ego2hands demo`` on a bag with /hands/gt/* waits forever for its recorder
-    (see the report; the recorder's ready file needs every recorded topic in the graph before play starts).
+    Only the camera topics: ``ego2hands demo`` on a bag with /hands/gt/* waits forever for its
+    recorder
+    (see the report; the recorder's ready file needs every recorded topic in the graph before play
+    starts).
     """
     if gt_bag is not None:
         from ego2hands_ros.bags import BagReader, BagWriter
@@ -72,8 +81,25 @@ def bag(request, tmp_path_factory, gt_bag) -> Path:
     for i in range(12):
         shutil.copy(src, d / f"frame{i:02d}.jpg")
     out = d / "bag"
-    r = subprocess.run(_cli("bag", "from-images", str(d), "-o", str(out), "--size", "640x480", "--fps", "5",
-                            "--frame-id", "cam_test", "--quiet"), capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        _cli(
+            "bag",
+            "from-images",
+            str(d),
+            "-o",
+            str(out),
+            "--size",
+            "640x480",
+            "--fps",
+            "5",
+            "--frame-id",
+            "cam_test",
+            "--quiet",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     return out
 
@@ -100,14 +126,32 @@ def _by_stamp(bag: Path, topic: str) -> dict[int, object]:
     return {stamp_ns(m.header): m for _, m in r.decoded([topic])}
 
 
-def test_demo_processes_on_bag(bag: Path, gt_bag: "Path | None", weights: Path, tmp_path: Path) -> None:
+def test_demo_processes_on_bag(
+    bag: Path, gt_bag: "Path | None", weights: Path, tmp_path: Path
+) -> None:
     """Every stage publishes with the input images' stamps and frame_id; tracks are finite and in front of
-    the camera; with ground truth in the bag, 2D keypoints are within GT_MEDIAN_PX (median) of it."""
+    the camera; with ground truth in the bag, 2D keypoints are within GT_MEDIAN_PX (median) of it.
+    """
     from ego2hands_ros import msgconv
 
     out = tmp_path / "demo"
-    r = subprocess.run(_cli("demo", "--bag", str(bag), "-o", str(out), "--no-eval", "--rate", str(RATE),
-                            "-p", f"canonical3d_node:weights:={weights}"), capture_output=True, text=True, timeout=240)
+    r = subprocess.run(
+        _cli(
+            "demo",
+            "--bag",
+            str(bag),
+            "-o",
+            str(out),
+            "--no-eval",
+            "--rate",
+            str(RATE),
+            "-p",
+            f"canonical3d_node:weights:={weights}",
+        ),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     rec = out / "outputs"
     images = _by_stamp(bag, "/camera/image_raw")
@@ -129,7 +173,9 @@ def test_demo_processes_on_bag(bag: Path, gt_bag: "Path | None", weights: Path, 
             states.append(t.state)
             assert np.all(np.isfinite(t.joints)), t
             if t.state in ("tracking", "new"):
-                assert np.all(t.joints[:, 2] > 0.05), f"{t.state} joints behind the camera: {t.joints[:, 2]}"
+                assert np.all(
+                    t.joints[:, 2] > 0.05
+                ), f"{t.state} joints behind the camera: {t.joints[:, 2]}"
     assert states, "no hand in /hands/tracks"
     print("track states:", {s: states.count(s) for s in set(states)})
     gt = _by_stamp(gt_bag, "/hands/gt/poses2d") if gt_bag is not None else {}
@@ -137,8 +183,10 @@ def test_demo_processes_on_bag(bag: Path, gt_bag: "Path | None", weights: Path, 
         err, same_side = _gt_errors(poses, gt)
         assert err.size, "no predicted hand on a frame with ground truth"
         med = float(np.median(err))
-        print(f"2D vs GT: median {med:.2f} px over {err.size} hands (nearest GT hand), "
-              f"side label agrees for {same_side.mean():.0%}")
+        print(
+            f"2D vs GT: median {med:.2f} px over {err.size} hands (nearest GT hand), "
+            f"side label agrees for {same_side.mean():.0%}"
+        )
         assert med < GT_MEDIAN_PX, f"median 2D keypoint error {med:.1f} px"
 
 
@@ -150,8 +198,16 @@ def _gt_errors(poses: dict, gt: dict) -> tuple[np.ndarray, np.ndarray]:
     for s, m in gt.items():
         g = msgconv.poses2d_from_msg(m)
         for p in poses.get(s, []):
-            d = [float(np.median(np.linalg.norm(p.keypoints[h.confidence > 0] - h.keypoints[h.confidence > 0], axis=1)))
-                 for h in g]
+            d = [
+                float(
+                    np.median(
+                        np.linalg.norm(
+                            p.keypoints[h.confidence > 0] - h.keypoints[h.confidence > 0], axis=1
+                        )
+                    )
+                )
+                for h in g
+            ]
             if d:
                 k = int(np.argmin(d))
                 errs.append(d[k])
@@ -167,29 +223,48 @@ def test_manofit_kill_and_restart(bag: Path, weights: Path, tmp_path: Path) -> N
 
     from .node_harness import TopicCollector
 
-    pipe = ProcessPipeline(PipelineOptions(params={"canonical3d_node": {"weights": str(weights)}}),
-                           log_dir=tmp_path / "logs")
+    pipe = ProcessPipeline(
+        PipelineOptions(params={"canonical3d_node": {"weights": str(weights)}}),
+        log_dir=tmp_path / "logs",
+    )
     col = TopicCollector({"/hands/tracks": HandTracks})
     play = None
     try:
         pipe.start()
-        play = subprocess.Popen(_cli("bag", "play", str(bag), "--loop", "--wait-for-subscribers", "90",
-                                     "--min-subscribers", "/camera/image_raw:=3", "/camera/camera_info:=1"),
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        play = subprocess.Popen(
+            _cli(
+                "bag",
+                "play",
+                str(bag),
+                "--loop",
+                "--wait-for-subscribers",
+                "90",
+                "--min-subscribers",
+                "/camera/image_raw:=3",
+                "/camera/camera_info:=1",
+            ),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         alive = lambda: not pipe.failed() and play.poll() is None  # noqa: E731
-        assert col.wait_since("/hands/tracks", 0.0, 3, timeout=120, alive=alive), \
-            f"no tracks before the kill; exited: {pipe.failed()}, player rc {play.poll()}"
+        assert col.wait_since(
+            "/hands/tracks", 0.0, 3, timeout=120, alive=alive
+        ), f"no tracks before the kill; exited: {pipe.failed()}, player rc {play.poll()}"
         others = {n: p.pid for n, p in pipe.procs.items() if n != "manofit_node"}
         old = pipe.procs["manofit_node"]
         old.kill()
         old.wait(10)
         t_restart = time.monotonic()
         time.sleep(1.0)
-        assert not col.since("/hands/tracks", t_restart + 0.5), "tracks kept coming from a killed node"
+        assert not col.since(
+            "/hands/tracks", t_restart + 0.5
+        ), "tracks kept coming from a killed node"
         new = pipe.start_node("manofit_node")
         assert new.pid != old.pid
-        assert col.wait_since("/hands/tracks", t_restart, 3, timeout=90, alive=lambda: new.poll() is None), \
-            f"hands/tracks did not resume after the restart (manofit rc {new.poll()})"
+        assert col.wait_since(
+            "/hands/tracks", t_restart, 3, timeout=90, alive=lambda: new.poll() is None
+        ), f"hands/tracks did not resume after the restart (manofit rc {new.poll()})"
         assert {n: p.pid for n, p in pipe.procs.items() if n != "manofit_node"} == others
         assert not {n: rc for n, rc in pipe.failed().items()}, "a node exited"
     finally:

@@ -28,11 +28,28 @@ def _stamps(bag: Path, topic: str) -> list[int]:
 def test_play_then_record_roundtrip(small_bag: Path, tmp_path: Path) -> None:
     out = tmp_path / "recorded"
     ready = tmp_path / "ready"
-    rec = subprocess.Popen(_cli("bag", "record", "-o", str(out), "/camera/image_raw", "/camera/camera_info",
-                                "--ready-file", str(ready)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rec = subprocess.Popen(
+        _cli(
+            "bag",
+            "record",
+            "-o",
+            str(out),
+            "/camera/image_raw",
+            "/camera/camera_info",
+            "--ready-file",
+            str(ready),
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        play = subprocess.run(_cli("bag", "play", str(small_bag), "--wait-for-subscribers", "20", "--rate", "2"),
-                              capture_output=True, text=True, timeout=90)
+        play = subprocess.run(
+            _cli("bag", "play", str(small_bag), "--wait-for-subscribers", "20", "--rate", "2"),
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
         assert play.returncode == 0, play.stderr
         assert "published 20 messages" in play.stdout
         time.sleep(1.0)
@@ -55,12 +72,29 @@ def test_play_then_record_roundtrip(small_bag: Path, tmp_path: Path) -> None:
 
 def test_record_sigterm_keeps_messages(small_bag: Path, tmp_path: Path) -> None:
     out = tmp_path / "rec2"
-    rec = subprocess.Popen(_cli("bag", "record", "-o", str(out), "/camera/image_raw"),
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rec = subprocess.Popen(
+        _cli("bag", "record", "-o", str(out), "/camera/image_raw"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        play = subprocess.run(_cli("bag", "play", str(small_bag), "--topics", "/camera/image_raw",
-                                   "--wait-for-subscribers", "20", "--remap", "/camera/image_raw:=/camera/image_raw"),
-                              capture_output=True, text=True, timeout=90)
+        play = subprocess.run(
+            _cli(
+                "bag",
+                "play",
+                str(small_bag),
+                "--topics",
+                "/camera/image_raw",
+                "--wait-for-subscribers",
+                "20",
+                "--remap",
+                "/camera/image_raw:=/camera/image_raw",
+            ),
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
         assert play.returncode == 0, play.stderr
         time.sleep(0.5)
     finally:

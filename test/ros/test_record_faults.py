@@ -38,8 +38,12 @@ def _wait_file(p: Path, proc: subprocess.Popen, timeout: float = 60) -> None:
 
 
 def _player(bag: Path) -> subprocess.Popen:
-    return subprocess.Popen(_cli("bag", "play", str(bag), "--loop", "--topics", *CAMERA),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        _cli("bag", "play", str(bag), "--loop", "--topics", *CAMERA),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _stop(p: "subprocess.Popen | None") -> None:
@@ -79,11 +83,13 @@ def test_sigkilled_recorder_is_recovered(camera_bag: Path, tmp_path: Path) -> No
             rec.kill()
     partial = tmp_path / "rec.partial"
     assert partial.is_dir() and not out.exists()
-    info = subprocess.run(_cli("bag", "info", str(partial)), capture_output=True, text=True,
-                          timeout=60)
+    info = subprocess.run(
+        _cli("bag", "info", str(partial)), capture_output=True, text=True, timeout=60
+    )
     assert info.returncode == 1 and "ego2hands bag recover" in info.stderr, info.stderr
-    res = subprocess.run(_cli("bag", "recover", str(partial)), capture_output=True, text=True,
-                         timeout=120)
+    res = subprocess.run(
+        _cli("bag", "recover", str(partial)), capture_output=True, text=True, timeout=120
+    )
     assert res.returncode == 0, res.stderr
     print(res.stdout)
     r = BagReader(out)

@@ -1,5 +1,6 @@
 """Hand frames on /tf: tf2_msgs/TFMessage (built at install time where no wheel exists) with the same type
-hash as ROS 2 Jazzy's, wrist frames under the image frame_id, optional keypoint frames, and a message
+hash as ROS 2 Jazzy's, wrist frames under the image frame_id, optional keypoint frames, and a
+message
 from the node decoded with the standard Jazzy type definitions (rosbags' typestore)."""
 
 from __future__ import annotations
@@ -40,16 +41,34 @@ def _compose(tf: dict, frame: str, parent: str, p: np.ndarray) -> np.ndarray:
 
 
 def _as_dict(msg) -> dict:
-    return {ts.child_frame_id: (np.array([ts.transform.translation.x, ts.transform.translation.y,
-                                          ts.transform.translation.z]),
-                                np.array([ts.transform.rotation.x, ts.transform.rotation.y,
-                                          ts.transform.rotation.z, ts.transform.rotation.w]),
-                                ts.header.frame_id) for ts in msg.transforms}
+    return {
+        ts.child_frame_id: (
+            np.array(
+                [
+                    ts.transform.translation.x,
+                    ts.transform.translation.y,
+                    ts.transform.translation.z,
+                ]
+            ),
+            np.array(
+                [
+                    ts.transform.rotation.x,
+                    ts.transform.rotation.y,
+                    ts.transform.rotation.z,
+                    ts.transform.rotation.w,
+                ]
+            ),
+            ts.header.frame_id,
+        )
+        for ts in msg.transforms
+    }
 
 
 def test_tf_message_frames_and_joints(results) -> None:
     f = msgconv.RosbagsFactory()
-    tracks = msgconv.tracks_msg(f, msgconv.header(f, 1_000_000_000, "camera_optical_frame"), results)
+    tracks = msgconv.tracks_msg(
+        f, msgconv.header(f, 1_000_000_000, "camera_optical_frame"), results
+    )
     wrists = msgconv.tf_message(f, tracks)
     assert {ts.child_frame_id for ts in wrists.transforms} == {"left_hand", "right_hand"}
     assert all(ts.header.frame_id == "camera_optical_frame" for ts in wrists.transforms)
@@ -58,7 +77,9 @@ def test_tf_message_frames_and_joints(results) -> None:
     assert len(full) == 2 * 22
     for r in results:
         names = msgconv.hand_frame_names(r.side, "robot1/")
-        assert np.allclose(full[names[0]][0], r.joints[0], atol=1e-6)  # wrist frame origin = wrist joint
+        assert np.allclose(
+            full[names[0]][0], r.joints[0], atol=1e-6
+        )  # wrist frame origin = wrist joint
         for k, name in enumerate(names[1:]):
             assert full[name][2] == names[0]
             got = _compose(full, name, "camera_optical_frame", np.zeros(3))
@@ -69,8 +90,10 @@ def test_tf_leaves_out_lost_failed_and_nan(results) -> None:
     import dataclasses
 
     f = msgconv.RosbagsFactory()
-    bad = [dataclasses.replace(results[0], state="lost", ok=False),
-           dataclasses.replace(results[1], joints=np.full((21, 3), np.nan))]
+    bad = [
+        dataclasses.replace(results[0], state="lost", ok=False),
+        dataclasses.replace(results[1], joints=np.full((21, 3), np.nan)),
+    ]
     tracks = msgconv.tracks_msg(f, msgconv.header(f, 5, "cam"), bad)
     assert msgconv.tf_message(f, tracks, joints=True).transforms == []
 
@@ -92,7 +115,9 @@ def test_type_hash_matches_jazzy() -> None:
     from the upstream definitions), so a real ROS graph matches /tf."""
     from rosbags.typesys import Stores, get_typestore
 
-    assert _generated_hash() == get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
+    assert _generated_hash() == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(
+        "tf2_msgs/msg/TFMessage"
+    )
 
 
 @pytest.mark.ros
@@ -115,8 +140,12 @@ def test_node_publishes_wrist_frames_decodable_with_the_standard_type() -> None:
     from .test_nodes_bad_input import MANOFIT_IN, _send_info, _send_pair, next_stamp
 
     frames = two_hand_sequence(default_hand_model(), 2, K_TEST, seed=3, sigma_px=0.0, sigma_3d=0.0)
-    with NodeHarness(ManoFitNode, params={"publish_annotated": False},
-                     outputs={"hands/tracks": HandTracks, "/tf": TFMessage}, namespace="/tf_test") as h:
+    with NodeHarness(
+        ManoFitNode,
+        params={"publish_annotated": False},
+        outputs={"hands/tracks": HandTracks, "/tf": TFMessage},
+        namespace="/tf_test",
+    ) as h:
         h.wait_connected(MANOFIT_IN)
         _send_info(h)
         while h.node.intrinsics is None:
@@ -127,7 +156,9 @@ def test_node_publishes_wrist_frames_decodable_with_the_standard_type() -> None:
         msg = h.received["/tf"][-1]
         tracks = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
         # decode the bytes as a ROS 2 Jazzy graph would, with the upstream definition
-        std = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(serialize_message(msg), "tf2_msgs/msg/TFMessage")
+        std = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(
+            serialize_message(msg), "tf2_msgs/msg/TFMessage"
+        )
         frames_std = {ts.child_frame_id: ts for ts in std.transforms}
         assert set(frames_std) == {"left_hand", "right_hand"}
         for t in tracks:

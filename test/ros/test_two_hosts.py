@@ -6,7 +6,8 @@ Host A (namespace 1) plays the camera topics and runs segmentation_node + pose2d
 cross the link. The reference run has everything in namespace 1. Frames are played slowly (rate
 0.05) so that nodes rarely drop a frame; a frame's outputs are compared exactly where both runs
 processed the same frames before it (MediaPipe's tracking mode and ManoFit's tracker depend on the
-frames before), and a loaded machine that dropped different frames in the two runs is reported. The namespaces, the veth pair and its link-local /30 exist only for the test; nothing else
+frames before), and a loaded machine that dropped different frames in the two runs is reported. The
+namespaces, the veth pair and its link-local /30 exist only for the test; nothing else
 is touched. Needs root and ip(8); skipped elsewhere.
 """
 
@@ -62,11 +63,15 @@ def two_hosts():
         yield ns[0], ns[1], veth[0]
     finally:
         for n in ns:
-            subprocess.run(["ip", "netns", "del", n], capture_output=True)  # the veth pair goes with it
+            subprocess.run(
+                ["ip", "netns", "del", n], capture_output=True
+            )  # the veth pair goes with it
 
 
 def _veth_bytes(ns: str, dev: str) -> int:
-    out = subprocess.run(["ip", "-n", ns, "-s", "link", "show", dev], capture_output=True, text=True).stdout
+    out = subprocess.run(
+        ["ip", "-n", ns, "-s", "link", "show", dev], capture_output=True, text=True
+    ).stdout
     lines = out.splitlines()
     rx = int(lines[lines.index(next(ln for ln in lines if "RX:" in ln)) + 1].split()[0])
     tx = int(lines[lines.index(next(ln for ln in lines if "TX:" in ln)) + 1].split()[0])
@@ -98,29 +103,42 @@ class _Run:
     def __init__(self, tmp: Path, domain: int):
         from ego2hands_ros.launcher import PipelineOptions, child_env
 
-        self.opts = PipelineOptions(dds_profile="lan", cpu_affinity="none",
-                                    params={"canonical3d_node": {"weights": str(WEIGHTS)}})
+        self.opts = PipelineOptions(
+            dds_profile="lan",
+            cpu_affinity="none",
+            params={"canonical3d_node": {"weights": str(WEIGHTS)}},
+        )
         self.env = child_env(self.opts)
-        self.env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
-                        PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH"))
-                                                   if p))
+        self.env.update(
+            ROS_DOMAIN_ID=str(domain),
+            ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
+            PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH")) if p),
+        )
         self.tmp = tmp
         self.procs: list[subprocess.Popen] = []
 
-    def spawn(self, ns: str, name: str, cmd: list[str], peer: "str | None" = None) -> subprocess.Popen:
+    def spawn(
+        self, ns: str, name: str, cmd: list[str], peer: "str | None" = None
+    ) -> subprocess.Popen:
         env = dict(self.env)
         if peer:
             env["ROS_STATIC_PEERS"] = peer
         log = open(self.tmp / f"{name}.log", "wb")
-        p = subprocess.Popen(["ip", "netns", "exec", ns, *cmd], env=env, stdout=log, stderr=subprocess.STDOUT)
+        p = subprocess.Popen(
+            ["ip", "netns", "exec", ns, *cmd], env=env, stdout=log, stderr=subprocess.STDOUT
+        )
         self.procs.append(p)
         return p
 
     def node(self, ns: str, node: str, peer: "str | None" = None) -> subprocess.Popen:
         from ego2hands_ros.launcher import ros_args
 
-        return self.spawn(ns, node, [sys.executable, "-m", f"ego2hands_ros.nodes.{node}",
-                                     *ros_args(node, self.opts)], peer)
+        return self.spawn(
+            ns,
+            node,
+            [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)],
+            peer,
+        )
 
     def close(self) -> None:
         for p in self.procs:
@@ -138,8 +156,15 @@ def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "ego2hands_ros.cli.main", *args]
 
 
-def _pipeline(tmp: Path, bag: Path, ns_nodes: dict[str, str], ns_rec: str, ns_play: str,
-              peers: dict[str, str], domain: int) -> Path:
+def _pipeline(
+    tmp: Path,
+    bag: Path,
+    ns_nodes: dict[str, str],
+    ns_rec: str,
+    ns_play: str,
+    peers: dict[str, str],
+    domain: int,
+) -> Path:
     """Run the four nodes where ``ns_nodes`` says, record in ``ns_rec``, play in ``ns_play``."""
     tmp.mkdir()
     run = _Run(tmp, domain)
@@ -148,16 +173,35 @@ def _pipeline(tmp: Path, bag: Path, ns_nodes: dict[str, str], ns_rec: str, ns_pl
         for node, ns in ns_nodes.items():
             run.node(ns, node, peers.get(ns))
         ready = tmp / "ready"
-        rec = run.spawn(ns_rec, "record", _cli("bag", "record", "-o", str(out), *RECORDED, "--ready-file",
-                                                str(ready)), peers.get(ns_rec))
+        rec = run.spawn(
+            ns_rec,
+            "record",
+            _cli("bag", "record", "-o", str(out), *RECORDED, "--ready-file", str(ready)),
+            peers.get(ns_rec),
+        )
         deadline = time.monotonic() + 240
         while not ready.exists():
-            assert rec.poll() is None and time.monotonic() < deadline, \
-                f"the recorder never saw {RECORDED}: {(tmp / 'record.log').read_text()[-2000:]}"
+            assert (
+                rec.poll() is None and time.monotonic() < deadline
+            ), f"the recorder never saw {RECORDED}: {(tmp / 'record.log').read_text()[-2000:]}"
             time.sleep(0.2)
-        play = run.spawn(ns_play, "play", _cli("bag", "play", str(bag), "-r", "0.05", "--wait-for-subscribers",
-                                                "240", "--min-subscribers", "/camera/image_raw:=1",
-                                                "/camera/camera_info:=2"), peers.get(ns_play))
+        play = run.spawn(
+            ns_play,
+            "play",
+            _cli(
+                "bag",
+                "play",
+                str(bag),
+                "-r",
+                "0.05",
+                "--wait-for-subscribers",
+                "240",
+                "--min-subscribers",
+                "/camera/image_raw:=1",
+                "/camera/camera_info:=2",
+            ),
+            peers.get(ns_play),
+        )
         assert play.wait(400) == 0, (tmp / "play.log").read_text()[-2000:]
         time.sleep(5.0)  # the last frames through the four stages
         rec.send_signal(signal.SIGINT)
@@ -176,19 +220,40 @@ def _by_stamp(bag: Path, topic: str) -> dict:
     return {stamp_ns(m.header): m for _, m in BagReader(bag).decoded([topic])}
 
 
-def test_split_over_two_hosts_gives_the_same_output(two_hosts, short_bag: Path, tmp_path: Path) -> None:
+def test_split_over_two_hosts_gives_the_same_output(
+    two_hosts, short_bag: Path, tmp_path: Path
+) -> None:
     from ego2hands_ros import msgconv
 
     ns_a, ns_b, veth_a = two_hosts
     domain = 60 + os.getpid() % 30
-    one = _pipeline(tmp_path / "one_host", short_bag, dict.fromkeys(
-        ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node"), ns_a), ns_a, ns_a, {},
-        domain)
+    one = _pipeline(
+        tmp_path / "one_host",
+        short_bag,
+        dict.fromkeys(
+            ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node"), ns_a
+        ),
+        ns_a,
+        ns_a,
+        {},
+        domain,
+    )
     bytes0 = _veth_bytes(ns_a, veth_a)
     peers = {ns_a: SUBNET[1], ns_b: SUBNET[0]}
-    two = _pipeline(tmp_path / "two_hosts", short_bag, {"segmentation_node": ns_a, "pose2d_node": ns_a,
-                                                       "canonical3d_node": ns_b, "manofit_node": ns_b},
-                    ns_b, ns_a, peers, domain)
+    two = _pipeline(
+        tmp_path / "two_hosts",
+        short_bag,
+        {
+            "segmentation_node": ns_a,
+            "pose2d_node": ns_a,
+            "canonical3d_node": ns_b,
+            "manofit_node": ns_b,
+        },
+        ns_b,
+        ns_a,
+        peers,
+        domain,
+    )
     crossed = _veth_bytes(ns_a, veth_a) - bytes0
     print(f"{crossed / 1e6:.2f} MB crossed the veth pair")
     assert crossed > 100_000, "the two-host run's traffic did not cross the link"
@@ -211,4 +276,7 @@ def test_split_over_two_hosts_gives_the_same_output(two_hosts, short_bag: Path, 
                 ta, tb = msgconv.tracks_from_msg(a[s]), msgconv.tracks_from_msg(b[s])
                 assert [(t.side, t.state) for t in ta] == [(t.side, t.state) for t in tb], s
                 for x, y in zip(ta, tb):
-                    assert np.allclose(x.joints, y.joints, atol=0.005), (s, np.abs(x.joints - y.joints).max())
+                    assert np.allclose(x.joints, y.joints, atol=0.005), (
+                        s,
+                        np.abs(x.joints - y.joints).max(),
+                    )

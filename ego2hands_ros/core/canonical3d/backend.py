@@ -2,15 +2,21 @@
 
 Inputs are in the 56x56 heatmap pixels of the hand crop. By default they are taken as *unmirrored*
 (the real image geometry): left hands are mirrored about the crop centre here (u -> 56 - u,
-:func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u`), run through the right-hand network, and the x of the result negated back, so the returned
-joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already in the
-right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with ``square_crop_transform(mirror=True)``);
+:func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u`), run through the right-hand network, and
+the x of the result negated back, so the returned
+joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already
+in the
+right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with
+``square_crop_transform(mirror=True)``);
 then only the output is un-mirrored.
 
-``ray`` (B, 3) is the viewing ray through the crop centre in the (real, unmirrored) camera frame, e.g.
+``ray`` (B, 3) is the viewing ray through the crop centre in the (real, unmirrored) camera frame,
+e.g.
 ``CameraIntrinsics.rays(crop_centres(HandPose2D.crop_to_image))``.
-The network regresses the pose in the crop's viewing frame; the ray rotates it to camera axes. Without a
-ray the crop is taken as centred on the optical axis (exact for a centred hand, off by the ray angle
+The network regresses the pose in the crop's viewing frame; the ray rotates it to camera axes.
+Without a
+ray the crop is taken as centred on the optical axis (exact for a centred hand, off by the ray
+angle
 otherwise).
 """
 
@@ -24,8 +30,13 @@ import torch
 
 from ..camera import ray_rotation
 from ..errors import InputError
-from ..geometry.heatmaps import (CANONICAL_SIGMA, HEATMAP_SIZE, decode_heatmaps, heatmaps_from_keypoints,
-                                 mirror_u)
+from ..geometry.heatmaps import (
+    CANONICAL_SIGMA,
+    HEATMAP_SIZE,
+    decode_heatmaps,
+    heatmaps_from_keypoints,
+    mirror_u,
+)
 from ..joints import NUM_KEYPOINTS
 from .model import Canonical3DNet, normalise_canonical
 from .weights import VIEWS, load_weights, resolve_weights_path
@@ -56,13 +67,22 @@ class Canonical3DConfig:
     device: str = "cpu"
     min_confidence: float = 0.05
     num_threads: "int | None" = None
-    fuse: bool = True  # fold BatchNorm into the convolutions and use channels-last (about 1.7x faster on CPU)
-    # What the network is fed: 'keypoints' (stage 2's keypoints re-rendered, the default: measured as
-    # accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps' (decode the
+    fuse: bool = (
+        # fold BatchNorm into the convolutions and use channels-last (about 1.7x faster on CPU)
+        True
+    )
+    # What the network is fed: 'keypoints' (stage 2's keypoints re-rendered, the default: measured
+    # as
+    # accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps' (decode
+    # the
     # heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps true)
     input: str = "keypoints"
-    source: str = "mediapipe"  # 'network', 'mediapipe' (MediaPipe world landmarks) or 'fused' (blend)
-    world_ray: bool = True  # rotate MediaPipe's world landmarks from the crop's viewing frame (crop ray)
+    source: str = (
+        "mediapipe"  # 'network', 'mediapipe' (MediaPipe world landmarks) or 'fused' (blend)
+    )
+    world_ray: bool = (
+        True  # rotate MediaPipe's world landmarks from the crop's viewing frame (crop ray)
+    )
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
@@ -79,7 +99,9 @@ def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
             b.conv1, b.bn1 = fuse_conv_bn_eval(b.conv1, b.bn1), torch.nn.Identity()
             b.conv2, b.bn2 = fuse_conv_bn_eval(b.conv2, b.bn2), torch.nn.Identity()
             if b.downsample is not None:
-                b.downsample = torch.nn.Sequential(fuse_conv_bn_eval(b.downsample[0], b.downsample[1]))
+                b.downsample = torch.nn.Sequential(
+                    fuse_conv_bn_eval(b.downsample[0], b.downsample[1])
+                )
     return f.to(memory_format=torch.channels_last)
 
 
@@ -97,7 +119,9 @@ def _as_bool(is_left, b: int) -> np.ndarray:
 class Canonical3DEstimator:
     """Loads the network once; thread-compatible for sequential calls."""
 
-    def __init__(self, config: Canonical3DConfig = Canonical3DConfig(), net: "Canonical3DNet | None" = None) -> None:
+    def __init__(
+        self, config: Canonical3DConfig = Canonical3DConfig(), net: "Canonical3DNet | None" = None
+    ) -> None:
         if config.view not in VIEWS:
             raise InputError(f"unknown view {config.view!r}: expected one of {VIEWS}")
         if config.input not in INPUTS:
@@ -114,28 +138,43 @@ class Canonical3DEstimator:
             self.weights_path: "Path | None" = path
             self.info = info
         else:
-            self.weights_path, self.info = None, {"format": "in-memory", "view": config.view, "meta": {}}
-        #: the loaded network (project key layout); ``net`` is what inference runs (fused when config.fuse)
+            self.weights_path, self.info = None, {
+                "format": "in-memory",
+                "view": config.view,
+                "meta": {},
+            }
+        #: the loaded network (project key layout); ``net`` is what inference runs (fused when
+        # config.fuse)
         self.model = net.to(self.device).eval()
         self.net = fuse_for_inference(self.model) if config.fuse else self.model
 
     @torch.inference_mode()
-    def _run(self, maps: torch.Tensor, is_left: np.ndarray, ray: "np.ndarray | None") -> np.ndarray:
+    def _run(
+        self, maps: torch.Tensor, is_left: np.ndarray, ray: "np.ndarray | None"
+    ) -> np.ndarray:
         x = maps.to(self.device).contiguous(memory_format=torch.channels_last)
         out = normalise_canonical(self.net(x).float()).cpu()
         if ray is not None:
             r = np.array(ray, dtype=np.float64, copy=True).reshape(-1, 3)
             if r.shape[0] != out.shape[0] or not np.all(np.isfinite(r)) or np.any(r[:, 2] <= 0):
-                raise InputError(f"ray must be (B, 3) finite with z > 0 for B={out.shape[0]}, got {np.asarray(ray).shape}")
+                raise InputError(
+                    f"ray must be (B, 3) finite with z > 0 for B={out.shape[0]}, got "
+                    f"{np.asarray(ray).shape}"
+                )
             r[is_left, 0] *= -1.0  # the ray of the mirrored (right-hand) view
             out = out @ ray_rotation(torch.as_tensor(r, dtype=torch.float32)).transpose(1, 2)
         out = out.numpy()
         out[is_left, :, 0] *= -1.0
         return out.astype(np.float32)
 
-    def predict_from_keypoints(self, uv56: np.ndarray, confidence: "np.ndarray | None" = None,
-                               is_left: "np.ndarray | None" = None, mirrored: bool = False,
-                               ray: "np.ndarray | None" = None) -> np.ndarray:
+    def predict_from_keypoints(
+        self,
+        uv56: np.ndarray,
+        confidence: "np.ndarray | None" = None,
+        is_left: "np.ndarray | None" = None,
+        mirrored: bool = False,
+        ray: "np.ndarray | None" = None,
+    ) -> np.ndarray:
         """(B, 21, 2) heatmap-pixel keypoints (+ (B, 21) confidence, (B, 3) crop-centre rays)
         -> (B, 21, 3) float32 canonical joints in camera-aligned axes."""
         uv = np.array(uv56, dtype=np.float32, copy=True)
@@ -149,22 +188,31 @@ class Canonical3DEstimator:
         conf = None
         if confidence is not None:
             conf = np.asarray(confidence, np.float32).reshape(uv.shape[0], -1)
-        maps = heatmaps_from_keypoints(uv, conf, HEATMAP_SIZE, CANONICAL_SIGMA,
-                                       self.config.min_confidence)
+        maps = heatmaps_from_keypoints(
+            uv, conf, HEATMAP_SIZE, CANONICAL_SIGMA, self.config.min_confidence
+        )
         return self._run(maps, left, ray)
 
-    def predict_from_heatmaps(self, heatmaps: np.ndarray, is_left: "np.ndarray | None" = None,
-                              mirrored: bool = False, ray: "np.ndarray | None" = None) -> np.ndarray:
+    def predict_from_heatmaps(
+        self,
+        heatmaps: np.ndarray,
+        is_left: "np.ndarray | None" = None,
+        mirrored: bool = False,
+        ray: "np.ndarray | None" = None,
+    ) -> np.ndarray:
         """(B, 21, H, W) heatmaps of the crop -> (B, 21, 3) float32 canonical joints.
 
-        The maps are decoded (sub-pixel argmax; peak = confidence) and re-rendered as sigma-4 Gaussians
+        The maps are decoded (sub-pixel argmax; peak = confidence) and re-rendered as sigma-4
+        Gaussians
         in 56x56, as the public pipeline does, so any stage-2 map sharpness or size works.
         """
         m = np.asarray(heatmaps, np.float32)
         if m.ndim == 3:
             m = m[None]
         if m.ndim != 4 or m.shape[1] != NUM_KEYPOINTS:
-            raise InputError(f"heatmaps must have shape (B, 21, H, W), got {np.asarray(heatmaps).shape}")
+            raise InputError(
+                f"heatmaps must have shape (B, 21, H, W), got {np.asarray(heatmaps).shape}"
+            )
         if not np.all(np.isfinite(m)):
             raise InputError("heatmaps contain NaN or inf")
         with np.errstate(divide="ignore", invalid="ignore"):  # empty maps: masked out by decode

@@ -5,8 +5,10 @@ Output: (B, 21, 3) root-relative joints, middle MCP (joint 9) centred, divided b
 (wrist -> middle MCP), in camera-aligned axes (x right, y down, z forward).
 
 The state-dict layout follows the torchvision-style ResNet that the authors' public 3D model uses
-(``conv1``, ``bn1``, ``layer1.0.conv1`` ... ``layer4.0.downsample.1``, ``fc1``, ``fc2``, ``fc_out``), so
-the same class holds the paper's widths (64..512, fc 512, no activation between the fc layers, as in the
+(``conv1``, ``bn1``, ``layer1.0.conv1`` ... ``layer4.0.downsample.1``, ``fc1``, ``fc2``,
+``fc_out``), so
+the same class holds the paper's widths (64..512, fc 512, no activation between the fc layers, as
+in the
 public code) and the narrower default the project trains on a CPU (see :data:`DEFAULT_NET`).
 """
 
@@ -50,7 +52,8 @@ class Canonical3DNetConfig:
 
 #: The project's shipped size (trained on 2 shared CPU cores; see docs/canonical3d.md).
 DEFAULT_NET = Canonical3DNetConfig()
-#: The paper's / public code's size (ResNet widths 64..512, fc 512 -> 512 -> 512 -> 63, linear fc stack).
+#: The paper's / public code's size (ResNet widths 64..512, fc 512 -> 512 -> 512 -> 63, linear fc
+# stack).
 PAPER_NET = Canonical3DNetConfig(widths=(64, 128, 256, 512), fc_width=512, fc_activation=False)
 
 
@@ -66,7 +69,9 @@ class BasicBlock(nn.Module):
         self.relu = nn.ReLU(inplace=True)
         self.downsample = None
         if stride != 1 or cin != cout:
-            self.downsample = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+            self.downsample = nn.Sequential(
+                nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout)
+            )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out = self.relu(self.bn1(self.conv1(x)))
@@ -117,6 +122,6 @@ def normalise_canonical(joints: torch.Tensor, eps: float = 1e-6) -> torch.Tensor
 
     Works on ground truth in metres and on raw network output alike.
     """
-    centred = joints - joints[:, MIDDLE_MCP:MIDDLE_MCP + 1]
+    centred = joints - joints[:, MIDDLE_MCP : MIDDLE_MCP + 1]
     key = torch.linalg.norm(joints[:, KEY_BONE[1]] - joints[:, KEY_BONE[0]], dim=-1)
     return centred / key.clamp_min(eps)[:, None, None]

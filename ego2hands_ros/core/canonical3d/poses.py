@@ -1,8 +1,11 @@
 """Stage 3 on stage-2 output: HandPose2D list (+ intrinsics) -> HandPose3DCanonical list.
 
-The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's mirroring
-of left hands), computes the crop-centre viewing rays from K, and calls the estimator with the configured
-input (``Canonical3DConfig.input``: the keypoints by default, or the published heatmaps). The node and the
+The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's
+mirroring
+of left hands), computes the crop-centre viewing rays from K, and calls the estimator with the
+configured
+input (``Canonical3DConfig.input``: the keypoints by default, or the published heatmaps). The node
+and the
 offline evaluation both use it.
 """
 
@@ -22,11 +25,13 @@ from .world import SOURCES, canonical_from_world, fuse, world_is_usable
 FALLBACK_CROP_SCALE = 1.25
 
 
-def heatmap_frame(pose: HandPose2D,
-                  crop_scale: float = FALLBACK_CROP_SCALE) -> tuple[np.ndarray, np.ndarray]:
+def heatmap_frame(
+    pose: HandPose2D, crop_scale: float = FALLBACK_CROP_SCALE
+) -> tuple[np.ndarray, np.ndarray]:
     """(21, 2) heatmap-frame keypoints and the (2, 3) crop-to-image affine of one hand.
 
-    Uses stage 2's ``crop_to_image`` when present (left hands mirrored), else the stage-2 heatmap crop of
+    Uses stage 2's ``crop_to_image`` when present (left hands mirrored), else the stage-2 heatmap
+    crop of
     the keypoints' box. InputError when neither is usable.
     """
     kp = np.asarray(pose.keypoints, float)
@@ -47,9 +52,12 @@ def heatmap_frame(pose: HandPose2D,
     return crop.to_crop(kp), crop.crop_to_image
 
 
-def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
-                      intrinsics: CameraIntrinsics | None = None, source: str | None = None
-                      ) -> list[HandPose3DCanonical]:
+def predict_canonical(
+    estimator: Canonical3DEstimator,
+    poses: Sequence[HandPose2D],
+    intrinsics: CameraIntrinsics | None = None,
+    source: str | None = None,
+) -> list[HandPose3DCanonical]:
     """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the
     axis.
 
@@ -61,9 +69,12 @@ def predict_canonical(estimator: Canonical3DEstimator, poses: Sequence[HandPose2
     return predict_canonical_sources(estimator, poses, intrinsics, (src,))[src]
 
 
-def predict_canonical_sources(estimator: Canonical3DEstimator, poses: Sequence[HandPose2D],
-                              intrinsics: CameraIntrinsics | None, sources: Sequence[str] = SOURCES
-                              ) -> dict[str, list[HandPose3DCanonical]]:
+def predict_canonical_sources(
+    estimator: Canonical3DEstimator,
+    poses: Sequence[HandPose2D],
+    intrinsics: CameraIntrinsics | None,
+    sources: Sequence[str] = SOURCES,
+) -> dict[str, list[HandPose3DCanonical]]:
     """:func:`predict_canonical` for several sources at once (the network runs once):
     {source: hands}."""
     bad = [s for s in sources if s not in SOURCES]
@@ -82,10 +93,13 @@ def predict_canonical_sources(estimator: Canonical3DEstimator, poses: Sequence[H
         is_left = np.array([HandSide(p.side) == HandSide.LEFT for p in poses])
         if estimator.config.input == "heatmaps":
             if any(p.heatmaps is None for p in poses):
-                raise InputError("stage 3 input is 'heatmaps' but a hand has none: publish them "
-                                 "(pose2d_node publish_heatmaps:=true) or use input 'keypoints'")
-            net = estimator.predict_from_heatmaps(np.stack([p.heatmaps for p in poses]), is_left,
-                                                  mirrored=True, ray=ray)
+                raise InputError(
+                    "stage 3 input is 'heatmaps' but a hand has none: publish them "
+                    "(pose2d_node publish_heatmaps:=true) or use input 'keypoints'"
+                )
+            net = estimator.predict_from_heatmaps(
+                np.stack([p.heatmaps for p in poses]), is_left, mirrored=True, ray=ray
+            )
         else:
             uv = np.stack([f[0] for f in frames])
             net = estimator.predict_from_keypoints(uv, conf, is_left, mirrored=True, ray=ray)
@@ -98,8 +112,8 @@ def predict_canonical_sources(estimator: Canonical3DEstimator, poses: Sequence[H
                 hands.append(HandPose3DCanonical(p.side, net[i], conf_i, source="network"))
                 continue
             use_ray = ray is not None and estimator.config.world_ray
-            mp = canonical_from_world(p.world_landmarks, ray[i:i + 1] if use_ray else None)
-            j = mp[0] if s == "mediapipe" else fuse(net[i:i + 1], mp)[0]
+            mp = canonical_from_world(p.world_landmarks, ray[i : i + 1] if use_ray else None)
+            j = mp[0] if s == "mediapipe" else fuse(net[i : i + 1], mp)[0]
             hands.append(HandPose3DCanonical(p.side, j, conf_i, source=s))
         out[s] = hands
     return out

@@ -1,6 +1,7 @@
 """Square crops around hand boxes, as 2x3 affines, with optional horizontal mirroring.
 
-Left hands are processed as mirrored right hands: the crop affine then includes the flip, so decoding
+Left hands are processed as mirrored right hands: the crop affine then includes the flip, so
+decoding
 keypoints through :meth:`CropTransform.crop_to_image` returns unmirrored image pixels.
 """
 
@@ -19,7 +20,8 @@ from .heatmaps import HEATMAP_SIZE
 class CropTransform:
     """Affine map between full-image pixels and a ``size`` x ``size`` crop.
 
-    ``image_to_crop`` is (2, 3): crop_xy = A @ [x, y, 1]. ``mirrored`` tells whether the crop is flipped.
+    ``image_to_crop`` is (2, 3): crop_xy = A @ [x, y, 1]. ``mirrored`` tells whether the crop is
+    flipped.
     """
 
     image_to_crop: np.ndarray
@@ -51,15 +53,27 @@ class CropTransform:
         """Sample the crop from ``image`` (H, W[, C]) with bilinear interpolation (OpenCV)."""
         import cv2
 
-        return cv2.warpAffine(image, self.image_to_crop.astype(np.float64), (self.size, self.size),
-                              flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=border_value)
+        return cv2.warpAffine(
+            image,
+            self.image_to_crop.astype(np.float64),
+            (self.size, self.size),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=border_value,
+        )
 
 
-def square_crop_transform(box: np.ndarray, size: int, scale: float = 1.5, mirror: bool = False,
-                          shift: tuple[float, float] = (0.0, 0.0)) -> CropTransform:
+def square_crop_transform(
+    box: np.ndarray,
+    size: int,
+    scale: float = 1.5,
+    mirror: bool = False,
+    shift: tuple[float, float] = (0.0, 0.0),
+) -> CropTransform:
     """Square crop centred on ``box`` (x0, y0, x1, y1), side = scale * max(box side), output size x size.
 
-    ``shift`` moves the centre by a fraction of the side (crop jitter). The crop may extend past the
+    ``shift`` moves the centre by a fraction of the side (crop jitter). The crop may extend past
+    the
     image: out-of-image pixels are filled by :meth:`CropTransform.warp`.
     """
     b = np.asarray(box, float).reshape(-1)

@@ -41,16 +41,18 @@ class Distortion:
         if d.size == 0 or not np.any(d):
             return None
         if model not in MODELS:
-            raise CalibrationError(f"distortion model {model!r} is not supported "
-                                   f"(supported: {', '.join(MODELS)})")
+            raise CalibrationError(
+                f"distortion model {model!r} is not supported " f"(supported: {', '.join(MODELS)})"
+            )
         if not np.all(np.isfinite(d)):
             raise CalibrationError(f"distortion coefficients must be finite, got {d.tolist()}")
         n = MODELS[model]
         if model == "plumb_bob" and d.size in (4, 5):
             d = np.pad(d, (0, 5 - d.size))
         if d.size != n:
-            raise CalibrationError(f"distortion model {model!r} has {n} coefficients, "
-                                   f"got {d.size}")
+            raise CalibrationError(
+                f"distortion model {model!r} has {n} coefficients, " f"got {d.size}"
+            )
         k = np.asarray(K, dtype=float).reshape(3, 3)
         return cls(model, tuple(d.tolist()), tuple(k.reshape(-1).tolist()))
 

@@ -1,13 +1,17 @@
 """Gaussian keypoint heatmaps (rendering, numpy and torch, batched; sub-pixel decoding) and the
 heatmap contract shared by stages 2 and 3.
 
-Pixel convention: a keypoint at heatmap coordinate (u, v) peaks at column u, row v (pixel centres at
+Pixel convention: a keypoint at heatmap coordinate (u, v) peaks at column u, row v (pixel centres
+at
 integer coordinates), so decoding returns the same (u, v) for an unclipped Gaussian.
 
 Crop convention (:func:`~ego2hands_ros.core.geometry.crop.square_crop_transform`, and the synthetic
-training crops): the crop centre maps to (size / 2, size / 2) = (28, 28), and a left hand is the mirror
-image about that centre, so mirroring a keypoint is ``u -> size - u`` (:func:`mirror_u`). Flipping a map
-*array* (``maps[..., ::-1]``) is a different map, ``u -> size - 1 - u``: mirror keypoints, not arrays.
+training crops): the crop centre maps to (size / 2, size / 2) = (28, 28), and a left hand is the
+mirror
+image about that centre, so mirroring a keypoint is ``u -> size - u`` (:func:`mirror_u`). Flipping
+a map
+*array* (``maps[..., ::-1]``) is a different map, ``u -> size - 1 - u``: mirror keypoints, not
+arrays.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from ..joints import NUM_KEYPOINTS
 
 #: Side of the square heatmaps of stages 2 and 3 (the one definition).
 HEATMAP_SIZE = 56
-#: Gaussian sigma (heatmap pixels) of stage 3's input maps, re-rendered from 2D keypoints as the public
+#: Gaussian sigma (heatmap pixels) of stage 3's input maps, re-rendered from 2D keypoints as the
+# public
 #: code does.
 CANONICAL_SIGMA = 4.0
 
@@ -27,14 +32,16 @@ CANONICAL_SIGMA = 4.0
 def mirror_u(u, size: int = HEATMAP_SIZE):
     """Mirror heatmap u coordinates about the crop centre (``size / 2``): ``size - u``.
 
-    Turns a left hand's keypoints in an unmirrored crop into the right-hand view of the same crop (and
+    Turns a left hand's keypoints in an unmirrored crop into the right-hand view of the same crop
+    (and
     back). Works on numpy arrays, torch tensors and floats.
     """
     return size - u
 
 
-def render_heatmaps(uv: np.ndarray, size: int = HEATMAP_SIZE, sigma: float = 2.0,
-                    visible: np.ndarray | None = None) -> np.ndarray:
+def render_heatmaps(
+    uv: np.ndarray, size: int = HEATMAP_SIZE, sigma: float = 2.0, visible: np.ndarray | None = None
+) -> np.ndarray:
     """Render one Gaussian map per keypoint.
 
     Args:
@@ -114,8 +121,13 @@ def decode_heatmaps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uv, score
 
 
-def heatmaps_from_keypoints(uv, confidence=None, size: int = HEATMAP_SIZE,
-                            sigma: float = CANONICAL_SIGMA, min_confidence: float = 0.0):
+def heatmaps_from_keypoints(
+    uv,
+    confidence=None,
+    size: int = HEATMAP_SIZE,
+    sigma: float = CANONICAL_SIGMA,
+    min_confidence: float = 0.0,
+):
     """Stage 3's network input maps from 2D keypoints already in heatmap pixels.
 
     Args:
@@ -132,9 +144,12 @@ def heatmaps_from_keypoints(uv, confidence=None, size: int = HEATMAP_SIZE,
         raise InputError(f"keypoints must have shape (B, 21, 2), got {tuple(t.shape)}")
     visible = None
     if confidence is not None:
-        c = torch.as_tensor(np.asarray(confidence, np.float32) if not torch.is_tensor(confidence)
-                            else confidence)
+        c = torch.as_tensor(
+            np.asarray(confidence, np.float32) if not torch.is_tensor(confidence) else confidence
+        )
         if c.shape != t.shape[:2]:
-            raise InputError(f"confidence must have shape {tuple(t.shape[:2])}, got {tuple(c.shape)}")
+            raise InputError(
+                f"confidence must have shape {tuple(t.shape[:2])}, got {tuple(c.shape)}"
+            )
         visible = c.float() > min_confidence
     return render_heatmaps_torch(t, size=size, sigma=sigma, visible=visible).float()

@@ -1,9 +1,11 @@
 """Approximate hand masks drawn from 21 landmarks (shared by stage 1's MediaPipe backend, stage 2's
 other-hand channel and its training).
 
-:func:`landmark_mask`: MediaPipe has no segmentation output, so the mask is the filled convex hull of the
+:func:`landmark_mask`: MediaPipe has no segmentation output, so the mask is the filled convex hull
+of the
 palm points plus capsules along the finger bones, with widths proportional to the hand's size, then
-dilated. It follows the visible silhouette only roughly (finger widths are a fixed fraction, the wrist
+dilated. It follows the visible silhouette only roughly (finger widths are a fixed fraction, the
+wrist
 ends at the wrist landmark, no occlusion reasoning) and is meant for the other-hand channel and for
 visualisation, not as a segmentation metric.
 """
@@ -23,8 +25,13 @@ def hand_scale(keypoints: np.ndarray) -> float:
     return float(max(np.linalg.norm(k[9] - k[0]), 1.3 * np.linalg.norm(k[17] - k[5]), 1.0))
 
 
-def landmark_mask(keypoints: np.ndarray, height: int, width: int, finger_width: float = 0.22,
-                  dilate: float = 0.06) -> tuple[np.ndarray, np.ndarray]:
+def landmark_mask(
+    keypoints: np.ndarray,
+    height: int,
+    width: int,
+    finger_width: float = 0.22,
+    dilate: float = 0.06,
+) -> tuple[np.ndarray, np.ndarray]:
     """Approximate hand mask from 21 landmarks (see the module docstring).
 
     Args:

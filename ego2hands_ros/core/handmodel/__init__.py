@@ -1,6 +1,7 @@
 """Hand model layer: the open default model, the MANO pkl loader, joint limits.
 
-    from ego2hands_ros.core.handmodel import HandModel, HandModelOutput, default_hand_model, load_mano_model
+from ego2hands_ros.core.handmodel import HandModel, HandModelOutput, default_hand_model,
+load_mano_model
 """
 
 from __future__ import annotations

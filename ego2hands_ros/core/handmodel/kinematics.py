@@ -3,7 +3,8 @@
 
 Tree: the wrist (root, rotated by the global orientation) carries five base joints (thumb CMC,
 finger MCPs), each finger is a chain base -> 2nd -> 3rd joint -> tip. Joint k's local rotation is
-``R0_k Exp(theta_k + hands_mean_k) R0_k^T`` (R0_k: its rest frame, identity for MANO itself) and moves
+``R0_k Exp(theta_k + hands_mean_k) R0_k^T`` (R0_k: its rest frame, identity for MANO itself) and
+moves
 every joint after it in its finger (MANO's LBS skeleton, Romero et al. 2017, Eq. 4).
 
 Positions are relative to the wrist, which sits at ``transl``.
@@ -15,19 +16,28 @@ import numpy as np
 import torch
 
 from ..joints import FINGERS, MANO_TO_OPENPOSE
-from .rotations import axis_angle_to_matrix, axis_angle_to_matrix_np, rotation_and_right_jacobian_np, skew_np
+from .rotations import (
+    axis_angle_to_matrix,
+    axis_angle_to_matrix_np,
+    rotation_and_right_jacobian_np,
+    skew_np,
+)
 
 #: 21-order indices per tree level: bases, 2nd joints, 3rd joints, tips (each thumb..pinky).
 LEVELS: tuple[tuple[int, ...], ...] = tuple(tuple(ch[s] for ch in FINGERS) for s in range(4))
 # MANO_TO_OPENPOSE[op] is the native index of 21-order joint op (native 16..20 being the tips).
 _OP_TO_NATIVE = {op: n for op, n in enumerate(MANO_TO_OPENPOSE)}
 #: MANO native joint id (1..15) of each articulated 21-order joint, per level (thumb..pinky).
-LEVEL_NATIVE: tuple[tuple[int, ...], ...] = tuple(tuple(_OP_TO_NATIVE[k] for k in lv) for lv in LEVELS[:3])
+LEVEL_NATIVE: tuple[tuple[int, ...], ...] = tuple(
+    tuple(_OP_TO_NATIVE[k] for k in lv) for lv in LEVELS[:3]
+)
 #: (15,) 21-order index of MANO native joints 1..15.
 NATIVE_TO_OP: tuple[int, ...] = tuple(MANO_TO_OPENPOSE.index(n) for n in range(1, 16))
 
 
-def local_rotations(pose: torch.Tensor, hands_mean: torch.Tensor, rest_frames: torch.Tensor) -> torch.Tensor:
+def local_rotations(
+    pose: torch.Tensor, hands_mean: torch.Tensor, rest_frames: torch.Tensor
+) -> torch.Tensor:
     """Per-joint local rotation matrices.
 
     Args:
@@ -43,8 +53,9 @@ def local_rotations(pose: torch.Tensor, hands_mean: torch.Tensor, rest_frames: t
     return f @ r @ f.transpose(-1, -2)
 
 
-def forward_kinematics(joints_rest: torch.Tensor, local_rot: torch.Tensor,
-                       global_rot: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def forward_kinematics(
+    joints_rest: torch.Tensor, local_rot: torch.Tensor, global_rot: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Posed joints relative to the wrist.
 
     Args:
@@ -52,11 +63,14 @@ def forward_kinematics(joints_rest: torch.Tensor, local_rot: torch.Tensor,
         local_rot: (B, 15, 3, 3) local rotations, MANO native order.
         global_rot: (B, 3, 3) global orientation.
     Returns:
-        positions (B, 21, 3) relative to the wrist, and world rotations (B, 16, 3, 3) in MANO native
+        positions (B, 21, 3) relative to the wrist, and world rotations (B, 16, 3, 3) in MANO
+        native
         order (0 = wrist), the latter for skinning.
     """
     b = joints_rest.shape[0]
-    pos: list[torch.Tensor] = [torch.zeros(b, 5, 3, dtype=joints_rest.dtype, device=joints_rest.device)]
+    pos: list[torch.Tensor] = [
+        torch.zeros(b, 5, 3, dtype=joints_rest.dtype, device=joints_rest.device)
+    ]
     world = [global_rot[:, None].expand(b, 5, 3, 3)]
     parent_idx = [0] * 5
     prev_pos = pos[0]
@@ -88,7 +102,9 @@ class KinematicsNP:
 
     N_PARAMS = 51
 
-    def __init__(self, joints_rest: np.ndarray, rest_frames: np.ndarray, hands_mean: np.ndarray) -> None:
+    def __init__(
+        self, joints_rest: np.ndarray, rest_frames: np.ndarray, hands_mean: np.ndarray
+    ) -> None:
         """joints_rest: (21, 3) rest joints for the hand's shape; rest_frames (21, 3, 3); hands_mean (45,)."""
         self.joints_rest = np.asarray(joints_rest, np.float64)
         self.rest_frames = np.asarray(rest_frames, np.float64)
@@ -98,10 +114,13 @@ class KinematicsNP:
         self._frames_lv_t = [np.swapaxes(f, -1, -2) for f in self._frames_lv]
         self._native_lv = [np.array(LEVEL_NATIVE[s]) - 1 for s in range(3)]
         parents = [[0] * 5, list(LEVELS[0]), list(LEVELS[1]), list(LEVELS[2])]
-        self._rel = [self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)]
+        self._rel = [
+            self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)
+        ]
 
-    def forward(self, x: np.ndarray, jacobian: bool = True,
-                scale: "np.ndarray | None" = None) -> tuple[np.ndarray, "np.ndarray | None"]:
+    def forward(
+        self, x: np.ndarray, jacobian: bool = True, scale: "np.ndarray | None" = None
+    ) -> tuple[np.ndarray, "np.ndarray | None"]:
         """x: (B, 51) -> joints (B, 21, 3) in the camera frame (right-hand geometry) and, if asked,
         d joints / d x as (B, 21, 3, 51).
 
@@ -120,7 +139,7 @@ class KinematicsNP:
             return joints, jac
         aa = np.concatenate([x[:, None, :3], (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)], 1)
         if jacobian:
-            rot, jr = rotation_and_right_jacobian_np(aa)     # (B, 16, 3, 3) each
+            rot, jr = rotation_and_right_jacobian_np(aa)  # (B, 16, 3, 3) each
         else:
             rot, jr = axis_angle_to_matrix_np(aa), None
         rg = rot[:, 0]
@@ -135,7 +154,7 @@ class KinematicsNP:
                 w = world[-1] @ (f @ rot[:, nat] @ self._frames_lv_t[s])
                 world.append(w)
                 if jacobian:
-                    axes.append(w @ f @ jr[:, nat])                 # (B, 5, 3, 3) world axes
+                    axes.append(w @ f @ jr[:, nat])  # (B, 5, 3, 3) world axes
         joints = np.zeros((b, 21, 3))
         for s in range(4):
             joints[:, self._levels[s]] = pos[s + 1]
@@ -146,10 +165,12 @@ class KinematicsNP:
         jac[..., 0:3] = -skew_np(joints) @ (rg @ jr[:, 0])[:, None]
         jpose = np.zeros((b, 21, 3, 15, 3))
         for s in range(3):
-            later = np.stack(pos[s + 2:], 2)                     # (B, 5, L, 3)
-            blk = -skew_np(later - pos[s + 1][:, :, None]) @ axes[s][:, :, None]   # (B, 5, L, 3, 3)
+            later = np.stack(pos[s + 2 :], 2)  # (B, 5, L, 3)
+            blk = -skew_np(later - pos[s + 1][:, :, None]) @ axes[s][:, :, None]  # (B, 5, L, 3, 3)
             for t in range(s + 1, 4):
-                jpose[:, self._levels[t], :, self._native_lv[s], :] = np.moveaxis(blk[:, :, t - s - 1], 1, 0)
+                jpose[:, self._levels[t], :, self._native_lv[s], :] = np.moveaxis(
+                    blk[:, :, t - s - 1], 1, 0
+                )
         jac[..., 3:48] = jpose.reshape(b, 21, 3, 45)
         jac[..., 48:51] = np.eye(3)
         return joints + x[:, None, 48:51], jac

@@ -1,7 +1,8 @@
 """Loader for the official MANO_RIGHT.pkl / MANO_LEFT.pkl (never shipped: licence-restricted).
 
 The files are Python-2 pickles that reference chumpy and scipy.sparse objects. They are read with a
-restricted unpickler: only numpy's array reconstruction and a fixed set of class names are resolved,
+restricted unpickler: only numpy's array reconstruction and a fixed set of class names are
+resolved,
 chumpy arrays and scipy sparse matrices are replaced by inert stand-ins whose state is converted to
 numpy; any other global (``os.system``, ``builtins.eval``, ...) raises :class:`ModelLoadError`, so
 no pickled code can run.
@@ -50,8 +51,11 @@ class _SparseStub(_Inert):
 
 
 _NUMPY_OK = {
-    ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
-    ("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "scalar"),
+    ("numpy.core.multiarray", "_reconstruct"),
+    ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy", "ndarray"),
+    ("numpy", "dtype"),
+    ("numpy.core.multiarray", "scalar"),
     ("numpy._core.multiarray", "scalar"),
 }
 
@@ -68,9 +72,15 @@ class _RestrictedUnpickler(pickle.Unpickler):
             return _safe_encode
         if module.startswith("chumpy"):
             return _ChStub
-        if module.startswith("scipy.sparse") and name in ("csc_matrix", "csr_matrix", "coo_matrix"):
+        if module.startswith("scipy.sparse") and name in (
+            "csc_matrix",
+            "csr_matrix",
+            "coo_matrix",
+        ):
             return _SparseStub
-        raise ModelLoadError(f"refusing to load {module}.{name} from a MANO pkl (only arrays are allowed)")
+        raise ModelLoadError(
+            f"refusing to load {module}.{name} from a MANO pkl (only arrays are allowed)"
+        )
 
 
 def _safe_encode(obj, encoding="utf-8"):
@@ -92,7 +102,9 @@ def _to_array(v: object, key: str) -> np.ndarray:
         for k in ("x", "a", "_x"):
             if k in st:
                 return _to_array(st[k], key)
-        raise ModelLoadError(f"MANO pkl: cannot read chumpy array {key!r} (state keys {sorted(st)})")
+        raise ModelLoadError(
+            f"MANO pkl: cannot read chumpy array {key!r} (state keys {sorted(st)})"
+        )
     if isinstance(v, _SparseStub):
         st = v.state if isinstance(v.state, dict) else {}
         try:
@@ -103,7 +115,7 @@ def _to_array(v: object, key: str) -> np.ndarray:
         dense = np.zeros(shape)
         # CSC: column j holds data[ptr[j]:ptr[j+1]] at rows ind[...]
         for j in range(len(ptr) - 1):
-            dense[ind[ptr[j]:ptr[j + 1]], j] = data[ptr[j]:ptr[j + 1]]
+            dense[ind[ptr[j] : ptr[j + 1]], j] = data[ptr[j] : ptr[j + 1]]
         return dense
     try:
         return np.asarray(v, dtype=np.float64) if key != "f" else np.asarray(v, dtype=np.int64)
@@ -123,23 +135,35 @@ def read_mano_pkl(path: "str | Path") -> dict[str, np.ndarray]:
     except ModelLoadError:
         raise
     except Exception as err:
-        raise ModelLoadError(f"{p} is not a readable MANO pkl: {type(err).__name__}: {err}") from err
+        raise ModelLoadError(
+            f"{p} is not a readable MANO pkl: {type(err).__name__}: {err}"
+        ) from err
     if not isinstance(data, dict):
         raise ModelLoadError(f"{p}: expected a dict of arrays, got {type(data).__name__}")
     missing = [k for k in REQUIRED if k not in data]
     if missing:
-        raise ModelLoadError(f"{p}: missing keys {missing} (is this MANO_RIGHT.pkl / MANO_LEFT.pkl?)")
+        raise ModelLoadError(
+            f"{p}: missing keys {missing} (is this MANO_RIGHT.pkl / MANO_LEFT.pkl?)"
+        )
     out = {k: _to_array(data[k], k) for k in REQUIRED}
     v = out["v_template"].shape[0]
-    checks = {"v_template": (v, 3), "shapedirs": (v, 3, 10), "posedirs": (v, 3, 135), "J_regressor": (16, v),
-              "weights": (v, 16), "hands_mean": (45,)}
+    checks = {
+        "v_template": (v, 3),
+        "shapedirs": (v, 3, 10),
+        "posedirs": (v, 3, 135),
+        "J_regressor": (16, v),
+        "weights": (v, 16),
+        "hands_mean": (45,),
+    }
     for k, shp in checks.items():
         if out[k].shape != shp:
             raise ModelLoadError(f"{p}: {k} has shape {out[k].shape}, expected {shp}")
     if out["f"].ndim != 2 or out["f"].shape[1] != 3:
         raise ModelLoadError(f"{p}: f has shape {out['f'].shape}, expected (F, 3)")
     if v <= max(MANO_TIP_VERTICES):
-        raise ModelLoadError(f"{p}: {v} vertices, the fingertip vertices need at least {max(MANO_TIP_VERTICES) + 1}")
+        raise ModelLoadError(
+            f"{p}: {v} vertices, the fingertip vertices need at least {max(MANO_TIP_VERTICES) + 1}"
+        )
     return out
 
 
@@ -174,8 +198,10 @@ def load_mano_model(path: "str | Path"):
                 p = p / name
                 break
         else:
-            raise ModelLoadError(f"no MANO_RIGHT.pkl or MANO_LEFT.pkl in {p} (download them from "
-                                 "https://mano.is.tue.mpg.de after registering; they are not shipped)")
+            raise ModelLoadError(
+                f"no MANO_RIGHT.pkl or MANO_LEFT.pkl in {p} (download them from "
+                "https://mano.is.tue.mpg.de after registering; they are not shipped)"
+            )
     if not p.is_file():
         raise ModelLoadError(f"MANO file {p} does not exist")
     d = read_mano_pkl(p)
@@ -187,7 +213,20 @@ def load_mano_model(path: "str | Path"):
     native = np.concatenate([j16, d["v_template"][tips]], 0)
     native_d = np.concatenate([jd16, d["shapedirs"][tips]], 0)
     order = list(MANO_TO_OPENPOSE)
-    mesh = {"v_template": d["v_template"], "shapedirs": d["shapedirs"], "posedirs": d["posedirs"],
-            "J_regressor": d["J_regressor"], "weights": d["weights"], "faces": d["f"]}
-    return HandModel(native[order], native_d[order], np.tile(np.eye(3), (21, 1, 1)), d["hands_mean"],
-                     name="mano", pinky_coupling=True, mesh=mesh)
+    mesh = {
+        "v_template": d["v_template"],
+        "shapedirs": d["shapedirs"],
+        "posedirs": d["posedirs"],
+        "J_regressor": d["J_regressor"],
+        "weights": d["weights"],
+        "faces": d["f"],
+    }
+    return HandModel(
+        native[order],
+        native_d[order],
+        np.tile(np.eye(3), (21, 1, 1)),
+        d["hands_mean"],
+        name="mano",
+        pinky_coupling=True,
+        mesh=mesh,
+    )

@@ -1,13 +1,18 @@
 """The hand model layer: a torch module mapping MANO parameters to 21 joints (and a mesh for MANO).
 
-``HandModel`` holds only data (buffers) and is stateless; fitters own the parameters. Two sources of
+``HandModel`` holds only data (buffers) and is stateless; fitters own the parameters. Two sources
+of
 data: :func:`default_hand_model` (the open skeleton of :mod:`.open_model`, no mesh) and
-:func:`~ego2hands_ros.core.handmodel.mano_loader.load_mano_model` (the official MANO pkl, with mesh and
+:func:`~ego2hands_ros.core.handmodel.mano_loader.load_mano_model` (the official MANO pkl, with mesh
+and
 linear blend skinning).
 
-Output convention: metres, camera optical frame (x right, y down, z forward), the project's 21 order,
-wrist at ``transl`` for a right hand. A left hand is the mirror image (x -> -x) of the right hand with
-the same parameters: ``model(..., is_left=True).joints == mirror(model(..., is_left=False).joints)``,
+Output convention: metres, camera optical frame (x right, y down, z forward), the project's 21
+order,
+wrist at ``transl`` for a right hand. A left hand is the mirror image (x -> -x) of the right hand
+with
+the same parameters: ``model(..., is_left=True).joints == mirror(model(...,
+is_left=False).joints)``,
 translation included (a left hand at camera x = +0.1 m has ``transl[0] = -0.1``).
 """
 
@@ -40,9 +45,16 @@ class HandModel(nn.Module):
     NUM_POSE = 45
     NUM_JOINTS = 21
 
-    def __init__(self, joint_template: np.ndarray, joint_shapedirs: np.ndarray, rest_frames: np.ndarray,
-                 hands_mean: np.ndarray, name: str = "open", pinky_coupling: bool = False,
-                 mesh: "dict[str, np.ndarray] | None" = None) -> None:
+    def __init__(
+        self,
+        joint_template: np.ndarray,
+        joint_shapedirs: np.ndarray,
+        rest_frames: np.ndarray,
+        hands_mean: np.ndarray,
+        name: str = "open",
+        pinky_coupling: bool = False,
+        mesh: "dict[str, np.ndarray] | None" = None,
+    ) -> None:
         """
         Args:
             joint_template: (21, 3) rest joints (shape 0), 21 order, metres.
@@ -50,7 +62,8 @@ class HandModel(nn.Module):
             rest_frames: (21, 3, 3) local joint frames (columns = local x, y, z axes).
             hands_mean: (45,) offset added to the pose vector.
             name: "open" or "mano".
-            pinky_coupling: fitters tie pose[21] = -pose[23] (the public code's fix for MANO's pinky axes).
+            pinky_coupling: fitters tie pose[21] = -pose[23] (the public code's fix for MANO's
+            pinky axes).
             mesh: optional MANO data: v_template (V,3), shapedirs (V,3,10), posedirs (V,3,135),
                 J_regressor (16,V), weights (V,16), faces (F,3).
         """
@@ -66,7 +79,9 @@ class HandModel(nn.Module):
         if mesh is not None:
             self.register_buffer("v_template", torch.tensor(mesh["v_template"], **f32))
             self.register_buffer("shapedirs", torch.tensor(mesh["shapedirs"], **f32))
-            self.register_buffer("posedirs", torch.tensor(mesh["posedirs"], **f32).reshape(-1, 135).T.contiguous())
+            self.register_buffer(
+                "posedirs", torch.tensor(mesh["posedirs"], **f32).reshape(-1, 135).T.contiguous()
+            )
             self.register_buffer("J_regressor", torch.tensor(mesh["J_regressor"], **f32))
             self.register_buffer("lbs_weights", torch.tensor(mesh["weights"], **f32))
             self.register_buffer("faces", torch.tensor(np.asarray(mesh["faces"], np.int64)))
@@ -94,11 +109,15 @@ class HandModel(nn.Module):
     def kinematics_np(self, shape: "np.ndarray | None" = None) -> KinematicsNP:
         """The numpy skeleton (joints + Jacobian) for one shape, used by the fast solver.
 
-        For the MANO model the fingertips are rigidly attached to the distal joints (pose blend shapes
+        For the MANO model the fingertips are rigidly attached to the distal joints (pose blend
+        shapes
         and skinning-weight mixing ignored), which moves the tips by at most a few millimetres.
         """
-        return KinematicsNP(self.rest_joints_np(shape), self.rest_frames.detach().cpu().double().numpy(),
-                            self.hands_mean.detach().cpu().double().numpy())
+        return KinematicsNP(
+            self.rest_joints_np(shape),
+            self.rest_frames.detach().cpu().double().numpy(),
+            self.hands_mean.detach().cpu().double().numpy(),
+        )
 
     @staticmethod
     def _check(name: str, t: torch.Tensor, width: int) -> torch.Tensor:
@@ -109,8 +128,14 @@ class HandModel(nn.Module):
         return t
 
     # ------------------------------------------------------------------ forward
-    def forward(self, shape: torch.Tensor, pose: torch.Tensor, global_orient: torch.Tensor,
-                transl: torch.Tensor, is_left: "bool | torch.Tensor" = False) -> HandModelOutput:
+    def forward(
+        self,
+        shape: torch.Tensor,
+        pose: torch.Tensor,
+        global_orient: torch.Tensor,
+        transl: torch.Tensor,
+        is_left: "bool | torch.Tensor" = False,
+    ) -> HandModelOutput:
         """Joints (and vertices for MANO) for a batch of hands.
 
         Args:
@@ -128,7 +153,9 @@ class HandModel(nn.Module):
         shape, pose = shape.expand(b, -1), pose.expand(b, -1)
         global_orient, transl = global_orient.expand(b, -1), transl.expand(b, -1)
         dtype = self.joint_template.dtype
-        shape, pose, global_orient, transl = (t.to(dtype) for t in (shape, pose, global_orient, transl))
+        shape, pose, global_orient, transl = (
+            t.to(dtype) for t in (shape, pose, global_orient, transl)
+        )
 
         loc = local_rotations(pose, self.hands_mean, self.rest_frames)
         rg = axis_angle_to_matrix(global_orient)
@@ -151,8 +178,9 @@ class HandModel(nn.Module):
                 verts = verts * sign
         return HandModelOutput(joints=joints, vertices=verts)
 
-    def _lbs(self, shape: torch.Tensor, pose: torch.Tensor, loc: torch.Tensor,
-             rg: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _lbs(
+        self, shape: torch.Tensor, pose: torch.Tensor, loc: torch.Tensor, rg: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """MANO linear blend skinning (Romero et al. 2017, Eqs. 2-7). Returns joints, vertices
         relative to the wrist."""
         b = shape.shape[0]
@@ -170,7 +198,9 @@ class HandModel(nn.Module):
         # vertex = sum_j w_j (W_j (v - J_j) + p_j)
         t = torch.einsum("vj,bjcd->bvcd", self.lbs_weights, w16)
         off = p16 - torch.einsum("bjcd,bjd->bjc", w16, j16)
-        verts = torch.einsum("bvcd,bvd->bvc", t, v_posed) + torch.einsum("vj,bjc->bvc", self.lbs_weights, off)
+        verts = torch.einsum("bvcd,bvd->bvc", t, v_posed) + torch.einsum(
+            "vj,bjc->bvc", self.lbs_weights, off
+        )
         tips = verts[:, list(MANO_TIP_VERTICES)]
         joints = joints.clone()
         joints[:, [4, 8, 12, 16, 20]] = tips
@@ -188,4 +218,6 @@ def default_hand_model() -> HandModel:
     from .open_model import open_model_arrays
 
     a = open_model_arrays()
-    return HandModel(a["joint_template"], a["joint_shapedirs"], a["rest_frames"], a["hands_mean"], name="open")
+    return HandModel(
+        a["joint_template"], a["joint_shapedirs"], a["rest_frames"], a["hands_mean"], name="open"
+    )

@@ -1,6 +1,7 @@
 """The open, licence-free default hand model: MANO's kinematic tree with anatomical bone lengths.
 
-Frame ("hand frame", the frame of MANO's parameters, right hand): origin at the wrist, fingers point
+Frame ("hand frame", the frame of MANO's parameters, right hand): origin at the wrist, fingers
+point
 along -x, the palm faces -y, the thumb lies on the +z side. With a zero global orientation the hand
 frame equals the camera frame. All figures are metres.
 
@@ -9,18 +10,22 @@ Rest pose (the flat hand, pose = 0 after the hands_mean offset):
 * Phalanx lengths (joint centre to joint centre; the last segment runs to the skin at the fingertip
   and is therefore a few millimetres longer than the distal phalanx bone) follow the adult means of
   Buryanov & Kotiuk, "Proportions of Hand Segments", Int. J. Morphol. 28(3):755-758, 2010 (rounded,
-  mm): index 40/23/20, middle 45/27/21, ring 42/26/21, little 33/18/19, thumb 44 (metacarpal)/31/27.
+  mm): index 40/23/20, middle 45/27/21, ring 42/26/21, little 33/18/19, thumb 44
+  (metacarpal)/31/27.
 * Wrist -> MCP distances (metacarpal length plus the carpal row) are set so that the key bone
   wrist -> middle MCP is 9.0 cm, close to the adult mean middle metacarpal (about 6.5-6.8 cm,
   Buryanov & Kotiuk 2010) plus the capitate (about 2.3 cm, Gray's Anatomy 41st ed., ch. 49); the
-  public ManoFit code rescales MANO to 10 cm, which the shape parameter beta_0 can reproduce (+2.2).
+  public ManoFit code rescales MANO to 10 cm, which the shape parameter beta_0 can reproduce
+  (+2.2).
 * MCP spread and the transverse palmar arch (the ring/little MCPs lie a few mm towards the palm),
-  finger splay (index +6 deg, ring -6 deg, little -13 deg about the palm normal) and the thumb's rest
+  finger splay (index +6 deg, ring -6 deg, little -13 deg about the palm normal) and the thumb's
+  rest
   direction (about 45 deg from the index ray in the palm plane, 15-20 deg towards the palm) are the
   common figures for a relaxed flat hand (e.g. Kapandji, *The Physiology of the Joints*, vol. 1).
 
 Local joint axes follow MANO's convention as the public joint limits assume: for the four fingers
-x = twist (along the bone, pointing back towards the wrist), y = side (abduction, positive towards the
+x = twist (along the bone, pointing back towards the wrist), y = side (abduction, positive towards
+the
 thumb), z = flexion (positive flexes towards the palm). For the thumb, x = twist along the bone,
 y = flexion (negative flexes across the palm, as the limits [-1.5, 1.0] of the IP joint imply) and
 z = palmar abduction (positive moves the thumb away from the palm plane towards the palm side).
@@ -30,7 +35,8 @@ so a pose clipped to the limits has the thumb in its rest geometry at those axes
 
 Shape (10, MANO's shape vector length) acts linearly on the joint positions, 5 % per unit:
 0 global scale, 1 palm width (MCP/CMC lateral offsets), 2 length of the four fingers, 3-7 length of
-thumb, index, middle, ring, little finger, 8 palm length (wrist -> MCP distances), 9 thumb base offset
+thumb, index, middle, ring, little finger, 8 palm length (wrist -> MCP distances), 9 thumb base
+offset
 (CMC position). The MANO fitting in the paper keeps shape at 0.
 """
 
@@ -44,11 +50,11 @@ MM = 1e-3
 
 # Base joint (MCP, or CMC for the thumb) positions relative to the wrist, hand frame, mm.
 _BASES_MM = {
-    0: (-22.0, -12.0, 24.0),   # thumb CMC
-    1: (-84.0, -3.0, 23.0),    # index MCP
-    2: (-90.0, 0.0, 0.0),      # middle MCP (key bone 90 mm)
-    3: (-84.0, -3.0, -19.0),   # ring MCP
-    4: (-76.0, -7.0, -36.0),   # little MCP
+    0: (-22.0, -12.0, 24.0),  # thumb CMC
+    1: (-84.0, -3.0, 23.0),  # index MCP
+    2: (-90.0, 0.0, 0.0),  # middle MCP (key bone 90 mm)
+    3: (-84.0, -3.0, -19.0),  # ring MCP
+    4: (-76.0, -7.0, -36.0),  # little MCP
 }
 _SEGMENTS_MM = {
     0: (44.0, 31.0, 27.0),
@@ -141,8 +147,8 @@ def shape_dirs(joints: np.ndarray) -> np.ndarray:
 def hands_mean() -> np.ndarray:
     """(45,) offset added to the pose parameters (cancels the fixed thumb values of the limits)."""
     m = np.zeros(45)
-    m[12 * 3 + 0] = 0.5   # thumb CMC twist, fixed at -0.5 by the limits
-    m[14 * 3 + 2] = 0.5   # thumb IP z, fixed at -0.5 by the limits
+    m[12 * 3 + 0] = 0.5  # thumb CMC twist, fixed at -0.5 by the limits
+    m[14 * 3 + 2] = 0.5  # thumb IP z, fixed at -0.5 by the limits
     return m
 
 

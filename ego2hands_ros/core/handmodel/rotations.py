@@ -1,8 +1,10 @@
 """Axis-angle rotations (Rodrigues) in torch and numpy, and the SO(3) right Jacobian.
 
-The right Jacobian ``J_r(theta)`` relates a change of the axis-angle vector to a body-frame rotation
+The right Jacobian ``J_r(theta)`` relates a change of the axis-angle vector to a body-frame
+rotation
 increment: ``Exp(theta + d) ~= Exp(theta) Exp(J_r(theta) d)`` (Chirikjian, *Stochastic Models,
-Information Theory, and Lie Groups*, vol. 2, eq. 10.86). The fast ManoFit solver uses it for analytic
+Information Theory, and Lie Groups*, vol. 2, eq. 10.86). The fast ManoFit solver uses it for
+analytic
 Jacobians of joint positions with respect to MANO's axis-angle parameters.
 """
 
@@ -34,7 +36,7 @@ def _coeffs_np(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     safe = np.where(small, 1.0, angle)
     a = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - a2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    c = np.where(small, 1.0 / 6.0 - a2 / 120.0, (safe - np.sin(safe)) / (safe ** 3))
+    c = np.where(small, 1.0 / 6.0 - a2 / 120.0, (safe - np.sin(safe)) / (safe**3))
     return a, b, c
 
 
@@ -56,8 +58,10 @@ def rotation_and_right_jacobian_np(aa: np.ndarray) -> tuple[np.ndarray, np.ndarr
     """(..., 3) axis-angle -> rotation matrices and right Jacobians, both (..., 3, 3), in one pass."""
     a, b, c, k, k2 = _series_np(aa)
     eye = np.eye(3)
-    return (eye + a[..., None, None] * k + b[..., None, None] * k2,
-            eye - b[..., None, None] * k + c[..., None, None] * k2)
+    return (
+        eye + a[..., None, None] * k + b[..., None, None] * k2,
+        eye - b[..., None, None] * k + c[..., None, None] * k2,
+    )
 
 
 def right_jacobian_np(aa: np.ndarray) -> np.ndarray:
@@ -71,11 +75,13 @@ def matrix_to_axis_angle_np(rot: np.ndarray) -> np.ndarray:
     r = np.asarray(rot, dtype=np.float64)
     cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     angle = np.arccos(cos)
-    w = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1)
+    w = np.stack(
+        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]], -1
+    )
     sin = np.sin(angle)
     out = np.empty(r.shape[:-2] + (3,))
     general = sin > 1e-6
-    out[general] = (w[general] * (angle[general] / (2.0 * sin[general]))[..., None])
+    out[general] = w[general] * (angle[general] / (2.0 * sin[general]))[..., None]
     small = (~general) & (angle < 1.0)
     out[small] = 0.5 * w[small]
     near_pi = (~general) & (angle >= 1.0)

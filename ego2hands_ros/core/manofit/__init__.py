@@ -1,7 +1,7 @@
 """ManoFit: fitting the hand model to 2D (+ 3D canonical) keypoints, and two-hand tracking.
 
-    from ego2hands_ros.core.manofit import (ManoFitConfig, HandObservation, HandFitResult, HandTracker,
-                                            fit_supervised, fit_unsupervised, init_translation)
+from ego2hands_ros.core.manofit import (ManoFitConfig, HandObservation, HandFitResult, HandTracker,
+                                        fit_supervised, fit_unsupervised, init_translation)
 """
 
 from __future__ import annotations
@@ -10,8 +10,15 @@ from .config import HandFitResult, HandObservation, ManoFitConfig
 from .init import init_translation
 from .tracker import HandTracker
 
-__all__ = ["ManoFitConfig", "HandObservation", "HandFitResult", "HandTracker", "fit_supervised",
-           "fit_unsupervised", "init_translation"]
+__all__ = [
+    "ManoFitConfig",
+    "HandObservation",
+    "HandFitResult",
+    "HandTracker",
+    "fit_supervised",
+    "fit_unsupervised",
+    "init_translation",
+]
 
 
 def __getattr__(name: str):

@@ -44,8 +44,9 @@ _STAGE_PARAMS = (("orient",), ("orient", "pose"), ("transl",), ("orient", "pose"
 
 
 class AdamSolver:
-    def __init__(self, model: HandModel, cfg: ManoFitConfig, kb: float,
-                 reg_mean: np.ndarray) -> None:
+    def __init__(
+        self, model: HandModel, cfg: ManoFitConfig, kb: float, reg_mean: np.ndarray
+    ) -> None:
         self.model = model
         self.cfg = cfg
         self.kb = kb
@@ -57,19 +58,28 @@ class AdamSolver:
         pc = clamp_pose(pose)
         t = transl_cm[:, None] / 100.0
         j = self.model(torch.zeros(b, 10), pc, orient, transl_cm / 100.0).joints
-        j = t + size[:, None, None] * (j - t)   # hand_scale: offsets from the wrist scale
-        rel = (j - j[:, ROOT:ROOT + 1]) / (self.kb * size[:, None, None])
+        j = t + size[:, None, None] * (j - t)  # hand_scale: offsets from the wrist scale
+        rel = (j - j[:, ROOT : ROOT + 1]) / (self.kb * size[:, None, None])
         l3d = self.cfg.w3d_paper * ((rel - target) ** 2).mean((1, 2)) * has3d
         z = j[..., 2].clamp_min(1e-4)
-        uv = torch.stack([intr.fx * j[..., 0] / z + intr.cx,
-                          intr.fy * j[..., 1] / z + intr.cy], -1)
+        uv = torch.stack(
+            [intr.fx * j[..., 0] / z + intr.cx, intr.fy * j[..., 1] / z + intr.cy], -1
+        )
         l2d = ((((uv - obs) * scale2d) ** 2).sum(-1) * (w2d > 0)).sum(-1)
         lreg = (((pc - self.reg_mean) ** 2) * POSE_REG_WEIGHTS).sum(-1)
         return l3d, l2d, lreg, j
 
-    def run(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics, targets: np.ndarray,
-            x0: np.ndarray, states: list[dict], new: np.ndarray,
-            schedule: str = "track") -> FastOutput:
+    def run(
+        self,
+        prep: Prepared,
+        idx: np.ndarray,
+        intr: CameraIntrinsics,
+        targets: np.ndarray,
+        x0: np.ndarray,
+        states: list[dict],
+        new: np.ndarray,
+        schedule: str = "track",
+    ) -> FastOutput:
         cfg = self.cfg
         n = len(idx)
         x = np.array(x0, np.float64)
@@ -106,8 +116,14 @@ class AdamSolver:
                 active &= has3d > 0
             if stage == 2 and new.any():
                 # the projection algorithm sets the translation on each hand's (re)appearance
-                xt = np.concatenate([params["orient"].numpy(), params["pose"].numpy(),
-                                     params["transl"].numpy() / 100.0], 1).astype(np.float64)
+                xt = np.concatenate(
+                    [
+                        params["orient"].numpy(),
+                        params["pose"].numpy(),
+                        params["transl"].numpy() / 100.0,
+                    ],
+                    1,
+                ).astype(np.float64)
                 sel = np.flatnonzero(new)
                 xs = xt[sel]
                 okp, mp = _place(self.kin, xs, prep, idx[sel], intr, cfg.translation_init)
@@ -125,15 +141,27 @@ class AdamSolver:
                 for k in range(n):
                     st = states[k].setdefault((stage, name), None)
                     if st is None:
-                        states[k][(stage, name)] = [np.zeros(params[name].shape[1]),
-                                                    np.zeros(params[name].shape[1]), 0]
+                        states[k][(stage, name)] = [
+                            np.zeros(params[name].shape[1]),
+                            np.zeros(params[name].shape[1]),
+                            0,
+                        ]
             for _ in range(iters[stage]):
                 if not bool(active.any()):
                     break
                 leaves = {k: v.clone().requires_grad_(k in names) for k, v in params.items()}
-                l3d, l2d, lreg, _ = self._losses(leaves["orient"], leaves["pose"],
-                                                leaves["transl"], obs, w2d_stage, target, has3d,
-                                                scale2d, intr, size)
+                l3d, l2d, lreg, _ = self._losses(
+                    leaves["orient"],
+                    leaves["pose"],
+                    leaves["transl"],
+                    obs,
+                    w2d_stage,
+                    target,
+                    has3d,
+                    scale2d,
+                    intr,
+                    size,
+                )
                 loss = (l3d, l3d + lreg, l2d, l2d + lreg)[stage]
                 if public:
                     thr = cfg.adam_stop_3d if stage < 2 else cfg.adam_stop_2d
@@ -150,7 +178,7 @@ class AdamSolver:
                         t += 1
                         m = b1 * m + (1 - b1) * g[k]
                         v = b2 * v + (1 - b2) * g[k] ** 2
-                        step = (m / (1 - b1 ** t)) / (np.sqrt(v / (1 - b2 ** t)) + 1e-8)
+                        step = (m / (1 - b1**t)) / (np.sqrt(v / (1 - b2**t)) + 1e-8)
                         upd[k] = lr[name] * step
                         states[k][(stage, name)] = [m, v, t]
                     params[name] = params[name] - torch.tensor(upd, dtype=torch.float32)
@@ -158,10 +186,21 @@ class AdamSolver:
                     params["pose"][:, 21] = -params["pose"][:, 23]
         with torch.no_grad():
             pc = clamp_pose(params["pose"])
-            _, _, _, j = self._losses(params["orient"], pc, params["transl"], obs, w2d, target,
-                                      has3d, scale2d, intr, size)
-        xo = np.concatenate([params["orient"].numpy(), pc.numpy(),
-                             params["transl"].numpy() / 100.0], 1)
+            _, _, _, j = self._losses(
+                params["orient"],
+                pc,
+                params["transl"],
+                obs,
+                w2d,
+                target,
+                has3d,
+                scale2d,
+                intr,
+                size,
+            )
+        xo = np.concatenate(
+            [params["orient"].numpy(), pc.numpy(), params["transl"].numpy() / 100.0], 1
+        )
         return FastOutput(xo.astype(np.float64), np.zeros(n), its, j.double().numpy(), ok, msgs)
 
 
@@ -180,8 +219,12 @@ def converged_config(base: "ManoFitConfig | None" = None) -> ManoFitConfig:
     reappearance)."""
     from dataclasses import replace
 
-    return replace(base or ManoFitConfig(), solver="adam", adam_schedule="converged",
-                   reinit_rms_px=float("inf"))
+    return replace(
+        base or ManoFitConfig(),
+        solver="adam",
+        adam_schedule="converged",
+        reinit_rms_px=float("inf"),
+    )
 
 
 __all__ = ["AdamSolver", "converged_config"]

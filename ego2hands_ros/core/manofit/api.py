@@ -15,15 +15,23 @@ from .prepare import check_intrinsics, prepare
 from .tracker import Solver, failed_result
 
 
-def fit_supervised(observation: HandObservation, intrinsics: CameraIntrinsics, pose: np.ndarray,
-                   global_orient: np.ndarray, transl: np.ndarray, model: "HandModel | None" = None,
-                   config: ManoFitConfig = ManoFitConfig(), iterations: int = 50) -> HandFitResult:
+def fit_supervised(
+    observation: HandObservation,
+    intrinsics: CameraIntrinsics,
+    pose: np.ndarray,
+    global_orient: np.ndarray,
+    transl: np.ndarray,
+    model: "HandModel | None" = None,
+    config: ManoFitConfig = ManoFitConfig(),
+    iterations: int = 50,
+) -> HandFitResult:
     """Paper section "Supervised ManoFit": refine a user-given pose on any subset (1..21) of 2D joints.
 
     Minimises L_2d (real K) + L_reg (mean (min+max)/2) from the initial parameters (pose (45,),
     global_orient (3,), transl (3,) metres, as the model defines them for the observation's side).
     The ``fast`` solver adds a weak prior to the initial parameters so that fits on very few joints
-    stay near the user's pose; ``adam`` runs the paper's stage 4 (lr 0.01, stop when the loss has not
+    stay near the user's pose; ``adam`` runs the paper's stage 4 (lr 0.01, stop when the loss has
+    not
     improved for 10 iterations).
     """
     from ..handmodel.limits import POSE_MEAN_NP
@@ -37,21 +45,39 @@ def fit_supervised(observation: HandObservation, intrinsics: CameraIntrinsics, p
     if not prep.ok[0]:
         return failed_result(prep.sides[0], prep.messages[0])
     try:
-        x0 = np.concatenate([np.asarray(global_orient, float).reshape(3), np.asarray(pose, float).reshape(45),
-                             np.asarray(transl, float).reshape(3)])[None]
+        x0 = np.concatenate(
+            [
+                np.asarray(global_orient, float).reshape(3),
+                np.asarray(pose, float).reshape(45),
+                np.asarray(transl, float).reshape(3),
+            ]
+        )[None]
     except ValueError as err:
-        raise InputError(f"initial parameters need pose (45,), global_orient (3,), transl (3,): {err}") from err
+        raise InputError(
+            f"initial parameters need pose (45,), global_orient (3,), transl (3,): {err}"
+        ) from err
     if not np.all(np.isfinite(x0)):
         raise InputError("initial parameters must be finite")
     idx = np.array([0])
     if config.solver == "fast":
-        o = fast.fast_supervised(sv.kin, sv.kb, prep, idx, intrinsics, config, x0, POSE_MEAN_NP, iterations,
-                                 sv.pinky)
+        o = fast.fast_supervised(
+            sv.kin, sv.kb, prep, idx, intrinsics, config, x0, POSE_MEAN_NP, iterations, sv.pinky
+        )
     else:
         o = _adam_supervised(sv, prep, intrinsics, x0, iterations)
     targets = np.zeros((1, 21, 3))
-    return sv.result(prep, 0, o.x[0], o.joints[0], 0, "new", int(o.iterations[0]),
-                     (time.perf_counter() - t0) * 1e3, targets, intrinsics)
+    return sv.result(
+        prep,
+        0,
+        o.x[0],
+        o.joints[0],
+        0,
+        "new",
+        int(o.iterations[0]),
+        (time.perf_counter() - t0) * 1e3,
+        targets,
+        intrinsics,
+    )
 
 
 def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
@@ -61,8 +87,11 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
     from .fast import FastOutput
 
     cfg = sv.config
-    params = torch.tensor(np.concatenate([x0[:, :48], x0[:, 48:] * 100.0], 1), dtype=torch.float32,
-                          requires_grad=True)
+    params = torch.tensor(
+        np.concatenate([x0[:, :48], x0[:, 48:] * 100.0], 1),
+        dtype=torch.float32,
+        requires_grad=True,
+    )
     opt = torch.optim.Adam([params], lr=cfg.adam_lr[3], betas=cfg.adam_betas)
     obs = torch.tensor(prep.obs, dtype=torch.float32)
     valid = torch.tensor(prep.w2d > 0)
@@ -73,12 +102,14 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
         pc = clamp_pose(params[:, 3:48])
         j = sv.model(torch.zeros(1, 10), pc, params[:, :3], params[:, 48:] / 100.0).joints
         uv = intr.project(j, min_z=1e-4)
-        loss = ((((uv - obs) * scale) ** 2).sum(-1) * valid).sum() + (((pc - POSE_MEAN) ** 2) * POSE_REG_WEIGHTS).sum()
+        loss = ((((uv - obs) * scale) ** 2).sum(-1) * valid).sum() + (
+            ((pc - POSE_MEAN) ** 2) * POSE_REG_WEIGHTS
+        ).sum()
         if loss.item() < best - 1e-6:
             best, since = loss.item(), 0
         else:
             since += 1
-            if since >= 10:   # the paper: stop when the loss ceases to improve for 10 iterations
+            if since >= 10:  # the paper: stop when the loss ceases to improve for 10 iterations
                 break
         loss.backward()
         opt.step()
@@ -89,10 +120,15 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
     return FastOutput(x, np.zeros(1), np.array([its]), j.double().numpy(), np.ones(1, bool), [""])
 
 
-def fit_unsupervised(observations: list[HandObservation], intrinsics: CameraIntrinsics,
-                     model: "HandModel | None" = None, config: ManoFitConfig = ManoFitConfig()) -> list[HandFitResult]:
+def fit_unsupervised(
+    observations: list[HandObservation],
+    intrinsics: CameraIntrinsics,
+    model: "HandModel | None" = None,
+    config: ManoFitConfig = ManoFitConfig(),
+) -> list[HandFitResult]:
     """Paper section "Unsupervised ManoFit": the 4-stage fit of full 2D keypoints + 3D canonical poses
-    (the 2D->3D dataset conversion). All observations are independent instances, solved in one batch.
+    (the 2D->3D dataset conversion). All observations are independent instances, solved in one
+    batch.
     Bad instances come back with ``ok=False``; never raises for bad keypoints."""
     t0 = time.perf_counter()
     why = check_intrinsics(intrinsics)
@@ -101,7 +137,9 @@ def fit_unsupervised(observations: list[HandObservation], intrinsics: CameraIntr
     sv = Solver(model, config)
     prep = prepare(list(observations), intrinsics, config)
     targets = sv.targets(prep)
-    results: list[HandFitResult] = [failed_result(prep.sides[i], prep.messages[i]) for i in range(len(observations))]
+    results: list[HandFitResult] = [
+        failed_result(prep.sides[i], prep.messages[i]) for i in range(len(observations))
+    ]
     idx = np.flatnonzero(prep.ok)
     if len(idx) == 0:
         return results
@@ -111,6 +149,16 @@ def fit_unsupervised(observations: list[HandObservation], intrinsics: CameraIntr
         if not o.ok[n]:
             results[i] = failed_result(prep.sides[i], o.messages[n] or "initialisation failed")
             continue
-        results[i] = sv.result(prep, i, o.x[n], o.joints[n], int(i), "new", int(o.iterations[n]), per,
-                               targets, intrinsics)
+        results[i] = sv.result(
+            prep,
+            i,
+            o.x[n],
+            o.joints[n],
+            int(i),
+            "new",
+            int(o.iterations[n]),
+            per,
+            targets,
+            intrinsics,
+        )
     return results

@@ -42,8 +42,9 @@ def depth_to_metres(data: np.ndarray, encoding: str) -> np.ndarray:
         enc = "16UC1"
     a = np.asarray(data)
     if enc not in DEPTH_ENCODINGS:
-        raise InputError(f"unsupported depth encoding {encoding!r}: expected 16UC1 (mm) or "
-                         "32FC1 (m)")
+        raise InputError(
+            f"unsupported depth encoding {encoding!r}: expected 16UC1 (mm) or " "32FC1 (m)"
+        )
     if a.ndim != 2 or a.size == 0:
         raise InputError(f"a depth image must be a non-empty (H, W) array, got {a.shape}")
     if enc == "16UC1":
@@ -59,8 +60,13 @@ def depth_to_metres(data: np.ndarray, encoding: str) -> np.ndarray:
     return m
 
 
-def sample_depth(depth_m: np.ndarray, keypoints: np.ndarray, valid: np.ndarray | None = None,
-                 window_px: int = 5, percentile: float = 25.0) -> np.ndarray:
+def sample_depth(
+    depth_m: np.ndarray,
+    keypoints: np.ndarray,
+    valid: np.ndarray | None = None,
+    window_px: int = 5,
+    percentile: float = 25.0,
+) -> np.ndarray:
     """Sample the depth at each keypoint: (K,) metres, NaN outside the image, invalid or none.
 
     ``depth_m`` is (H, W) float32 metres with NaN holes (:func:`depth_to_metres`), registered to
@@ -82,7 +88,7 @@ def sample_depth(depth_m: np.ndarray, keypoints: np.ndarray, valid: np.ndarray |
         u, v = int(round(q[k, 0])), int(round(q[k, 1]))
         if not (0 <= u < w and 0 <= v < h):
             continue
-        patch = d[max(v - r, 0):v + r + 1, max(u - r, 0):u + r + 1]
+        patch = d[max(v - r, 0) : v + r + 1, max(u - r, 0) : u + r + 1]
         vals = patch[np.isfinite(patch) & (patch > 0)]
         if vals.size:
             out[k] = float(np.percentile(vals, percentile))
@@ -95,11 +101,16 @@ class RootDepth:
 
     z: float
     inliers: int
-    spread: float   # robust spread (1.4826 MAD, metres) of the per-joint estimates
+    spread: float  # robust spread (1.4826 MAD, metres) of the per-joint estimates
 
 
-def root_depth(samples: np.ndarray, rel_z: np.ndarray, surface_offset: float = 0.01,
-               min_joints: int = 4, gate_m: float = 0.015) -> RootDepth | None:
+def root_depth(
+    samples: np.ndarray,
+    rel_z: np.ndarray,
+    surface_offset: float = 0.01,
+    min_joints: int = 4,
+    gate_m: float = 0.015,
+) -> RootDepth | None:
     """Estimate the root depth robustly from per-keypoint depth samples.
 
     ``samples`` (21,) is the surface depth at each keypoint in metres (NaN = none); ``rel_z`` (21,)

@@ -19,31 +19,57 @@ from .prepare import Prepared
 
 @dataclass
 class FastOutput:
-    x: np.ndarray          # (n, 51)
-    lam: np.ndarray        # (n,)
+    x: np.ndarray  # (n, 51)
+    lam: np.ndarray  # (n,)
     iterations: np.ndarray  # (n,) int
-    joints: np.ndarray     # (n, 21, 3) right-hand geometry
-    ok: np.ndarray         # (n,) bool
+    joints: np.ndarray  # (n, 21, 3) right-hand geometry
+    ok: np.ndarray  # (n,) bool
     messages: list[str]
     scale_meas: np.ndarray | None = None  # (n,) size measured from depth this frame, NaN = none
 
 
-def _problem(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-             cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, w3d: float, kb_px: np.ndarray,
-             use_2d: bool = True, pinky: bool = False,
-             depth: np.ndarray | None = None) -> lm.Problem:
+def _problem(
+    kin: KinematicsNP,
+    kb: float,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    targets: np.ndarray,
+    reg_mean: np.ndarray,
+    w3d: float,
+    kb_px: np.ndarray,
+    use_2d: bool = True,
+    pinky: bool = False,
+    depth: np.ndarray | None = None,
+) -> lm.Problem:
     has = prep.has3d[idx]
     return lm.Problem(
-        kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx], w2d=prep.w2d[idx],
+        kin=kin,
+        fx=intr.fx,
+        fy=intr.fy,
+        cx=intr.cx,
+        cy=intr.cy,
+        kb=kb,
+        obs=prep.obs[idx],
+        w2d=prep.w2d[idx],
         target=targets[idx] if has.any() and w3d > 0 else None,
-        w3d=np.where(has, w3d * kb_px ** 2, 0.0), reg_mean=reg_mean, use_2d=use_2d,
-        min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky,
-        scale=prep.scale[idx], robust_px=cfg.fast_robust_px, depth_target=depth,
-        w_depth=cfg.fast_w_depth * 1e4)
+        w3d=np.where(has, w3d * kb_px**2, 0.0),
+        reg_mean=reg_mean,
+        use_2d=use_2d,
+        min_depth=cfg.min_depth_m,
+        max_depth=cfg.max_depth_m,
+        pinky_coupling=pinky,
+        scale=prep.scale[idx],
+        robust_px=cfg.fast_robust_px,
+        depth_target=depth,
+        w_depth=cfg.fast_w_depth * 1e4,
+    )
 
 
-def depth_targets(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray,
-                  cfg: ManoFitConfig) -> np.ndarray:
+def depth_targets(
+    kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, cfg: ManoFitConfig
+) -> np.ndarray:
     """(n,) root depth measured from each hand's depth samples, with the relative joint depths of
     the pose ``x`` (n, 51); NaN where a hand has no usable measurement."""
     out = np.full(len(idx), np.nan)
@@ -52,15 +78,25 @@ def depth_targets(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndar
         return out
     j, _ = kin.forward(x, False, prep.scale[idx])
     for n in np.flatnonzero(d):
-        m = root_depth(prep.depth[idx[n]], j[n, :, 2] - j[n, ROOT, 2], cfg.depth_surface_offset_m,
-                       cfg.depth_min_joints)
+        m = root_depth(
+            prep.depth[idx[n]],
+            j[n, :, 2] - j[n, ROOT, 2],
+            cfg.depth_surface_offset_m,
+            cfg.depth_min_joints,
+        )
         if m is not None:
             out[n] = m.z
     return out
 
 
-def scale_from_depth(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray,
-                     intr: CameraIntrinsics, z_root: np.ndarray) -> np.ndarray:
+def scale_from_depth(
+    kin: KinematicsNP,
+    x: np.ndarray,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    z_root: np.ndarray,
+) -> np.ndarray:
     """(n,) hand size that makes the pose ``x`` explain the 2D keypoints at the measured root depth
     ``z_root`` (NaN where none): the size times the measured over the 2D-only root depth (the 2D
     alone fixes only size / depth)."""
@@ -69,29 +105,39 @@ def scale_from_depth(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.n
     for n in np.flatnonzero(np.isfinite(z_root)):
         i = idx[n]
         try:
-            root = init_translation(prep.obs[i], j[n] - j[n, ROOT], intr, valid=prep.w2d[i] > 0,
-                                    method="linear")
+            root = init_translation(
+                prep.obs[i], j[n] - j[n, ROOT], intr, valid=prep.w2d[i] > 0, method="linear"
+            )
         except FitError:
             continue
         out[n] = prep.scale[i] * z_root[n] / root[2]
     return out
 
 
-def _kb_px_from_x(kin: KinematicsNP, x: np.ndarray, kb: float, fx: float,
-                  scale: np.ndarray) -> np.ndarray:
+def _kb_px_from_x(
+    kin: KinematicsNP, x: np.ndarray, kb: float, fx: float, scale: np.ndarray
+) -> np.ndarray:
     j, _ = kin.forward(x, False, scale)
     return fx * kb * scale / np.maximum(j[:, ROOT, 2], 1e-3)
 
 
-def _place(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-           method: str) -> tuple[np.ndarray, list[str]]:
+def _place(
+    kin: KinematicsNP,
+    x: np.ndarray,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    method: str,
+) -> tuple[np.ndarray, list[str]]:
     """Set the translation of each hand with the projection algorithm (or linear LS)."""
     j, _ = kin.forward(x, False, prep.scale[idx])
     msgs = []
     ok = np.ones(len(idx), bool)
     for n, i in enumerate(idx):
         try:
-            root = init_translation(prep.obs[i], j[n] - x[n, 48:51], intr, valid=prep.w2d[i] > 0, method=method)
+            root = init_translation(
+                prep.obs[i], j[n] - x[n, 48:51], intr, valid=prep.w2d[i] > 0, method=method
+            )
             x[n, 48:51] = root - (j[n, ROOT] - x[n, 48:51])
             msgs.append("")
         except FitError as err:
@@ -100,11 +146,13 @@ def _place(kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, in
     return ok, msgs
 
 
-def initial_orientation(kin: KinematicsNP, x: np.ndarray, targets: np.ndarray, kb: float) -> np.ndarray:
+def initial_orientation(
+    kin: KinematicsNP, x: np.ndarray, targets: np.ndarray, kb: float
+) -> np.ndarray:
     """Stage 1 in closed form: (n, 3) orientations aligning the model's palm (at pose x) with the
     canonical targets' palm (Kabsch). x: (n, 51); targets: (n, 21, 3)."""
     j0, _ = kin.forward(x, False)
-    rel = (j0 - j0[:, ROOT:ROOT + 1]) / kb
+    rel = (j0 - j0[:, ROOT : ROOT + 1]) / kb
     return matrix_to_axis_angle_np(kabsch(rel[:, list(PALM)], targets[:, list(PALM)]))
 
 
@@ -114,20 +162,34 @@ def _orientation_candidates(n: int) -> np.ndarray:
     cands = []
     for flip in (0.0, np.pi):
         for k in range(6):
-            r = axis_angle_to_matrix_np(np.array([0.0, 0.0, k * np.pi / 3])) @ \
-                axis_angle_to_matrix_np(np.array([flip, 0.0, 0.0])) @ \
-                axis_angle_to_matrix_np(np.array([np.pi / 2, 0.0, 0.0]))
+            r = (
+                axis_angle_to_matrix_np(np.array([0.0, 0.0, k * np.pi / 3]))
+                @ axis_angle_to_matrix_np(np.array([flip, 0.0, 0.0]))
+                @ axis_angle_to_matrix_np(np.array([np.pi / 2, 0.0, 0.0]))
+            )
             cands.append(matrix_to_axis_angle_np(r))
     return np.tile(np.array(cands), (n, 1))
 
 
-def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-              cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, pinky: bool = False) -> FastOutput:
+def fast_init(
+    kin: KinematicsNP,
+    kb: float,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    targets: np.ndarray,
+    reg_mean: np.ndarray,
+    pinky: bool = False,
+) -> FastOutput:
     """The 4-stage unsupervised fit (orientation, articulation, translation, full) for hands ``idx``."""
     n = len(idx)
     x = np.zeros((n, 51))
     x[:, 3:48] = reg_mean
-    x = lm.project(lm.Problem(kin, 1, 1, 0, 0, kb, prep.obs[idx], prep.w2d[idx], None, np.zeros(n), reg_mean), x)
+    x = lm.project(
+        lm.Problem(kin, 1, 1, 0, 0, kb, prep.obs[idx], prep.w2d[idx], None, np.zeros(n), reg_mean),
+        x,
+    )
     its = np.zeros(n, int)
     has = prep.has3d[idx]
     kb_px = prep.kb_px[idx].copy()
@@ -137,10 +199,24 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
     if has.any():
         h = np.flatnonzero(has)
         x[h, 0:3] = initial_orientation(kin, x[h], targets[idx[h]], kb)
-        pb = _problem(kin, kb, prep, idx[h], intr, cfg, targets, reg_mean, max(cfg.fast_w3d, 1e-3),
-                      kb_px[h], use_2d=False, pinky=pinky)
+        pb = _problem(
+            kin,
+            kb,
+            prep,
+            idx[h],
+            intr,
+            cfg,
+            targets,
+            reg_mean,
+            max(cfg.fast_w3d, 1e-3),
+            kb_px[h],
+            use_2d=False,
+            pinky=pinky,
+        )
         free = lm.MASK_ORIENT | lm.MASK_POSE
-        x[h], _, _, it, _ = lm.solve(pb, x[h], free, cfg.fast_iters_articulation, stop_rel=cfg.fast_stop_rel)
+        x[h], _, _, it, _ = lm.solve(
+            pb, x[h], free, cfg.fast_iters_articulation, stop_rel=cfg.fast_stop_rel
+        )
         its[h] += it
     # --- stage 3: translation (projection algorithm, then LM on the 2D loss)
     if has.any():
@@ -152,36 +228,74 @@ def fast_init(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, int
             msgs[a] = b
     no3d = np.flatnonzero(~has)
     if len(no3d):
-        x[no3d], okn, mn, itn = _search_orientation(kin, kb, prep, idx[no3d], intr, cfg, targets, reg_mean, pinky)
+        x[no3d], okn, mn, itn = _search_orientation(
+            kin, kb, prep, idx[no3d], intr, cfg, targets, reg_mean, pinky
+        )
         ok[no3d], its[no3d] = okn, its[no3d] + itn
         for a, b in zip(no3d, mn):
             msgs[a] = b
     good = np.flatnonzero(ok)
     if len(good):
-        pb = _problem(kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, 0.0, kb_px[good], pinky=pinky)
-        x[good], _, _, it, _ = lm.solve(pb, x[good], lm.MASK_TRANSL, cfg.fast_iters_translation,
-                                        stop_rel=cfg.fast_stop_rel)
+        pb = _problem(
+            kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, 0.0, kb_px[good], pinky=pinky
+        )
+        x[good], _, _, it, _ = lm.solve(
+            pb, x[good], lm.MASK_TRANSL, cfg.fast_iters_translation, stop_rel=cfg.fast_stop_rel
+        )
         its[good] += it
         # --- stage 4: everything on 2D + L_reg (+ the 3D canonical term)
         kb_px[good] = _kb_px_from_x(kin, x[good], kb, intr.fx, prep.scale[idx[good]])
-        pb = _problem(kin, kb, prep, idx[good], intr, cfg, targets, reg_mean, cfg.fast_w3d, kb_px[good], pinky=pinky)
+        pb = _problem(
+            kin,
+            kb,
+            prep,
+            idx[good],
+            intr,
+            cfg,
+            targets,
+            reg_mean,
+            cfg.fast_w3d,
+            kb_px[good],
+            pinky=pinky,
+        )
         free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
-        x[good], _, lam, it, _ = lm.solve(pb, x[good], free, cfg.fast_iters_full, lam=np.full(len(good), cfg.fast_lambda0),
-                                          stop_rel=cfg.fast_stop_rel)
+        x[good], _, lam, it, _ = lm.solve(
+            pb,
+            x[good],
+            free,
+            cfg.fast_iters_full,
+            lam=np.full(len(good), cfg.fast_lambda0),
+            stop_rel=cfg.fast_stop_rel,
+        )
         its[good] += it
     lam_all = np.full(n, cfg.fast_lambda0)
     if len(good):
         lam_all[good] = lam
     scale_meas = np.full(n, np.nan)
     if len(good):
-        its[good] += _depth_stage(kin, kb, prep, idx, good, x, lam_all, scale_meas, intr, cfg,
-                                  targets, reg_mean, kb_px, pinky)
+        its[good] += _depth_stage(
+            kin,
+            kb,
+            prep,
+            idx,
+            good,
+            x,
+            lam_all,
+            scale_meas,
+            intr,
+            cfg,
+            targets,
+            reg_mean,
+            kb_px,
+            pinky,
+        )
     joints, _ = kin.forward(x, False, prep.scale[idx])
     return FastOutput(x, lam_all, its, joints, ok, msgs, scale_meas)
 
 
-def _depth_stage(kin, kb, prep, idx, good, x, lam, scale_meas, intr, cfg, targets, reg_mean, kb_px,
-                 pinky):
+def _depth_stage(
+    kin, kb, prep, idx, good, x, lam, scale_meas, intr, cfg, targets, reg_mean, kb_px, pinky
+):
     """Stage 5 (RGB-D) of a new hand, in place on x / lam / scale_meas / prep.scale: measure the
     root depth and the size; with ``depth_fit_scale`` scale the hand about the camera centre to the
     measured depth (the same image); then refit everything with the root-depth term. Returns the
@@ -203,11 +317,24 @@ def _depth_stage(kin, kb, prep, idx, good, x, lam, scale_meas, intr, cfg, target
     g, zg = g[keep], zt[d][keep]
     if not len(g):
         return its
-    pb = _problem(kin, kb, prep, idx[g], intr, cfg, targets, reg_mean, cfg.fast_w3d, kb_px[g],
-                  pinky=pinky, depth=zg)
+    pb = _problem(
+        kin,
+        kb,
+        prep,
+        idx[g],
+        intr,
+        cfg,
+        targets,
+        reg_mean,
+        cfg.fast_w3d,
+        kb_px[g],
+        pinky=pinky,
+        depth=zg,
+    )
     free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
-    x[g], _, lam[g], it, _ = lm.solve(pb, x[g], free, cfg.fast_iters_full, lam=lam[g],
-                                      stop_rel=cfg.fast_stop_rel)
+    x[g], _, lam[g], it, _ = lm.solve(
+        pb, x[g], free, cfg.fast_iters_full, lam=lam[g], stop_rel=cfg.fast_stop_rel
+    )
     its[np.searchsorted(good, g)] = it
     return its
 
@@ -223,7 +350,9 @@ def _search_orientation(kin, kb, prep, idx, intr, cfg, targets, reg_mean, pinky)
     x[:, 0:3] = cand
     x[:, 3:48] = reg_mean
     okc, _ = _place(kin, x, prep, rep, intr, "linear")
-    pb = _problem(kin, kb, prep, rep, intr, cfg, targets, reg_mean, 0.0, prep.kb_px[rep], pinky=pinky)
+    pb = _problem(
+        kin, kb, prep, rep, intr, cfg, targets, reg_mean, 0.0, prep.kb_px[rep], pinky=pinky
+    )
     free = lm.MASK_ORIENT | lm.MASK_TRANSL | lm.MASK_POSE
     x, cost, _, it, _ = lm.solve(pb, x, free, 8, stop_rel=cfg.fast_stop_rel, active=okc)
     cost = np.where(okc, cost, np.inf).reshape(n, m)
@@ -234,33 +363,84 @@ def _search_orientation(kin, kb, prep, idx, intr, cfg, targets, reg_mean, pinky)
     return x[sel], ok, msgs, it.reshape(n, m).sum(1)
 
 
-def fast_track(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-               cfg: ManoFitConfig, targets: np.ndarray, reg_mean: np.ndarray, x_prev: np.ndarray,
-               lam_prev: np.ndarray, pinky: bool = False) -> FastOutput:
+def fast_track(
+    kin: KinematicsNP,
+    kb: float,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    targets: np.ndarray,
+    reg_mean: np.ndarray,
+    x_prev: np.ndarray,
+    lam_prev: np.ndarray,
+    pinky: bool = False,
+) -> FastOutput:
     """Warm-started full fit (2D + L_reg + 3D term) from the previous frame's parameters and damping."""
     kb_px = _kb_px_from_x(kin, x_prev, kb, intr.fx, prep.scale[idx])
     zt = np.full(len(idx), np.nan)
     if cfg.fast_w_depth > 0:
         zt = depth_targets(kin, x_prev, prep, idx, cfg)
     has_d = np.isfinite(zt).any()
-    pb = _problem(kin, kb, prep, idx, intr, cfg, targets, reg_mean, cfg.fast_w3d_track, kb_px,
-                  pinky=pinky, depth=zt if has_d else None)
+    pb = _problem(
+        kin,
+        kb,
+        prep,
+        idx,
+        intr,
+        cfg,
+        targets,
+        reg_mean,
+        cfg.fast_w3d_track,
+        kb_px,
+        pinky=pinky,
+        depth=zt if has_d else None,
+    )
     free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
-    x, _, lam, it, joints = lm.solve(pb, x_prev, free, cfg.fast_iters_track,
-                                     lam=np.maximum(lam_prev, 1e-5), stop_rel=cfg.fast_stop_rel_track)
+    x, _, lam, it, joints = lm.solve(
+        pb,
+        x_prev,
+        free,
+        cfg.fast_iters_track,
+        lam=np.maximum(lam_prev, 1e-5),
+        stop_rel=cfg.fast_stop_rel_track,
+    )
     meas = scale_from_depth(kin, x, prep, idx, intr, zt) if has_d else np.full(len(idx), np.nan)
     return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx), meas)
 
 
-def fast_supervised(kin: KinematicsNP, kb: float, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-                    cfg: ManoFitConfig, x_init: np.ndarray, reg_mean: np.ndarray, iters: int = 50,
-                    pinky: bool = False) -> FastOutput:
+def fast_supervised(
+    kin: KinematicsNP,
+    kb: float,
+    prep: Prepared,
+    idx: np.ndarray,
+    intr: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    x_init: np.ndarray,
+    reg_mean: np.ndarray,
+    iters: int = 50,
+    pinky: bool = False,
+) -> FastOutput:
     """Supervised fit: 2D loss on the given joints + L_reg + a prior to the user's initial pose."""
-    pb = lm.Problem(kin=kin, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy, kb=kb, obs=prep.obs[idx],
-                    w2d=prep.w2d[idx], target=None, w3d=np.zeros(len(idx)), reg_mean=reg_mean,
-                    prior_x=np.array(x_init, np.float64), prior=cfg.supervised_prior,
-                    min_depth=cfg.min_depth_m, max_depth=cfg.max_depth_m, pinky_coupling=pinky,
-                    scale=prep.scale[idx])
+    pb = lm.Problem(
+        kin=kin,
+        fx=intr.fx,
+        fy=intr.fy,
+        cx=intr.cx,
+        cy=intr.cy,
+        kb=kb,
+        obs=prep.obs[idx],
+        w2d=prep.w2d[idx],
+        target=None,
+        w3d=np.zeros(len(idx)),
+        reg_mean=reg_mean,
+        prior_x=np.array(x_init, np.float64),
+        prior=cfg.supervised_prior,
+        min_depth=cfg.min_depth_m,
+        max_depth=cfg.max_depth_m,
+        pinky_coupling=pinky,
+        scale=prep.scale[idx],
+    )
     free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
     x, _, lam, it, joints = lm.solve(pb, x_init, free, iters, stop_rel=cfg.fast_stop_rel * 0.1)
     return FastOutput(x, lam, it, joints, np.ones(len(idx), bool), [""] * len(idx))

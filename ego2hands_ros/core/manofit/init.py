@@ -38,14 +38,14 @@ def resize_bones(target: np.ndarray, model_rel: np.ndarray) -> np.ndarray:
         length = np.linalg.norm(m[:, child] - m[:, par], axis=-1, keepdims=True)
         unit = np.where(n > 1e-9, d / np.maximum(n, 1e-12), 0.0)
         out[:, child] = out[:, par] + unit * length
-    return out - out[:, ROOT:ROOT + 1]
+    return out - out[:, ROOT : ROOT + 1]
 
 
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """Rotations R (B, 3, 3) minimising sum ||R src_k - dst_k||^2 for centred (B, N, 3) point sets."""
     s = src - src.mean(1, keepdims=True)
     d = dst - dst.mean(1, keepdims=True)
-    h = np.swapaxes(s, 1, 2) @ d                        # (B, 3, 3)
+    h = np.swapaxes(s, 1, 2) @ d  # (B, 3, 3)
     u, _, vt = np.linalg.svd(h)
     det = np.linalg.det(np.swapaxes(vt, 1, 2) @ np.swapaxes(u, 1, 2))
     fix = np.ones((len(h), 3))
@@ -55,8 +55,14 @@ def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 def _rays(intr: CameraIntrinsics, px: np.ndarray) -> np.ndarray:
     """(..., 2) pixels -> (..., 3) unit viewing rays."""
-    r = np.stack([(px[..., 0] - intr.cx) / intr.fx, (px[..., 1] - intr.cy) / intr.fy,
-                  np.ones(px.shape[:-1])], -1)
+    r = np.stack(
+        [
+            (px[..., 0] - intr.cx) / intr.fx,
+            (px[..., 1] - intr.cy) / intr.fy,
+            np.ones(px.shape[:-1]),
+        ],
+        -1,
+    )
     return r / np.linalg.norm(r, axis=-1, keepdims=True)
 
 
@@ -72,22 +78,32 @@ def _rotation_to_z(d: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(ang) * k + (1 - np.cos(ang)) * (k @ k)
 
 
-def init_translation(keypoints_2d: np.ndarray, joints_rel: np.ndarray, intrinsics: CameraIntrinsics,
-                     valid: "np.ndarray | None" = None, method: str = "projection") -> np.ndarray:
+def init_translation(
+    keypoints_2d: np.ndarray,
+    joints_rel: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    valid: "np.ndarray | None" = None,
+    method: str = "projection",
+) -> np.ndarray:
     """Camera-frame position (3,) of the root joint (middle MCP, joint 9) of one hand.
 
-    ``method='projection'`` is the paper's projection algorithm (Lin et al. 2019): the root's viewing
+    ``method='projection'`` is the paper's projection algorithm (Lin et al. 2019): the root's
+    viewing
     ray fixes the direction; the partner joint (wrist or pinky MCP, whichever lies farther from the
     root in the image) is rotated with the pose into a virtual camera looking along that ray, and
-    similar triangles ``r = h / l2d`` (h: the partner's lateral offset from the ray in metres, l2d its
+    similar triangles ``r = h / l2d`` (h: the partner's lateral offset from the ray in metres, l2d
+    its
     normalised image distance) give the partner's depth; the root's depth is ``r - w`` (w: the
-    partner's depth offset). ``method='linear'`` solves the translation by linear least squares over
-    all valid joints (the DLT form of the projection equations). The projection method falls back to
+    partner's depth offset). ``method='linear'`` solves the translation by linear least squares
+    over
+    all valid joints (the DLT form of the projection equations). The projection method falls back
+    to
     the linear one when the root or both partners are missing or degenerate.
 
     Args:
         keypoints_2d: (21, 2) pixels.
-        joints_rel: (21, 3) the hand's 3D joints in metres in camera-aligned axes, any origin (e.g. the
+        joints_rel: (21, 3) the hand's 3D joints in metres in camera-aligned axes, any origin (e.g.
+        the
             canonical pose times the model's key bone, or the model's current joints).
         intrinsics: the camera.
         valid: (21,) bool mask of usable 2D joints (default: all finite).

@@ -66,10 +66,10 @@ class Problem:
     min_depth: float = 0.05
     max_depth: float = 10.0
     pinky_coupling: bool = False
-    scale: np.ndarray | None = None     # (B,) hand size relative to the skeleton (None = 1)
-    robust_px: float = 0.0              # Huber threshold of each joint's 2D residual (0: squares)
+    scale: np.ndarray | None = None  # (B,) hand size relative to the skeleton (None = 1)
+    robust_px: float = 0.0  # Huber threshold of each joint's 2D residual (0: squares)
     depth_target: np.ndarray | None = None  # (B,) measured root depth in metres, NaN = none
-    w_depth: float = 0.0                # weight of (z_root - depth_target)^2, per m^2
+    w_depth: float = 0.0  # weight of (z_root - depth_target)^2, per m^2
 
 
 def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarray | None" = None):
@@ -97,8 +97,12 @@ def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarr
             sw = sw * huber_factor(np.hypot(du, dv), pb.robust_px)
         rs.append((sw[..., None] * np.stack([du, dv], -1)).reshape(b, 42))
         if jacobian:
-            ju = (pb.fx / z)[..., None] * jac[..., 0, :] - (pb.fx * joints[..., 0] / z ** 2)[..., None] * jac[..., 2, :]
-            jv = (pb.fy / z)[..., None] * jac[..., 1, :] - (pb.fy * joints[..., 1] / z ** 2)[..., None] * jac[..., 2, :]
+            ju = (pb.fx / z)[..., None] * jac[..., 0, :] - (pb.fx * joints[..., 0] / z**2)[
+                ..., None
+            ] * jac[..., 2, :]
+            jv = (pb.fy / z)[..., None] * jac[..., 1, :] - (pb.fy * joints[..., 1] / z**2)[
+                ..., None
+            ] * jac[..., 2, :]
             js.append((sw[..., None, None] * np.stack([ju, jv], 2)).reshape(b, 42, nc))
     if pb.target is not None:
         s = np.sqrt(pb.w3d)[:, None, None]
@@ -136,7 +140,7 @@ def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
     """Factor on a residual of norm ``err`` that turns its square into Huber's loss
     (err^2 below ``delta``, 2 delta err - delta^2 above), the weight held fixed in the Jacobian."""
     e = np.maximum(err, 1e-12)
-    return np.where(err > delta, np.sqrt(np.maximum(2.0 * delta * e - delta ** 2, 0.0)) / e, 1.0)
+    return np.where(err > delta, np.sqrt(np.maximum(2.0 * delta * e - delta**2, 0.0)) / e, 1.0)
 
 
 _REG_IDX = np.flatnonzero((POSE_REG_WEIGHTS_NP > 0) & FREE_AXES_NP)
@@ -160,12 +164,20 @@ def project(pb: Problem, x: np.ndarray) -> np.ndarray:
     return x
 
 
-def solve(pb: Problem, x0: np.ndarray, free: np.ndarray, iters: int, lam: "np.ndarray | None" = None,
-          stop_rel: float = 1e-4, active: "np.ndarray | None" = None):
+def solve(
+    pb: Problem,
+    x0: np.ndarray,
+    free: np.ndarray,
+    iters: int,
+    lam: "np.ndarray | None" = None,
+    stop_rel: float = 1e-4,
+    active: "np.ndarray | None" = None,
+):
     """Run up to ``iters`` LM iterations.
 
     Args:
-        x0: (B, 51) start; free: (51,) bool mask of the parameters to move; lam: (B,) damping (warm).
+        x0: (B, 51) start; free: (51,) bool mask of the parameters to move; lam: (B,) damping
+        (warm).
         active: (B,) bool, hands that take part (others are left as they are).
     Returns:
         x (B, 51), cost (B,), lam (B,), iterations (B,) int, joints (B, 21, 3).

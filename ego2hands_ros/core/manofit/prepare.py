@@ -15,30 +15,39 @@ from .init import ROOT, resize_bones
 class Prepared:
     """A batch of checked observations in right-hand geometry. B = number of observations."""
 
-    ok: np.ndarray                 # (B,) bool: usable
-    messages: list[str]            # why not usable ('' when ok), or notes
+    ok: np.ndarray  # (B,) bool: usable
+    messages: list[str]  # why not usable ('' when ok), or notes
     sides: list[HandSide]
-    obs: np.ndarray                # (B, 21, 2) pixels, mirrored (u -> 2 cx - u) for left hands
-    w2d: np.ndarray                # (B, 21) weights (confidence), 0 = missing
-    canonical: np.ndarray          # (B, 21, 3) raw canonical (mirrored for left), zeros where absent
-    has3d: np.ndarray              # (B,) bool
-    kb_px: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (B,) key-bone length estimate in px
-    scale: np.ndarray = field(default_factory=lambda: np.ones(0))   # (B,) size (x the model's)
+    obs: np.ndarray  # (B, 21, 2) pixels, mirrored (u -> 2 cx - u) for left hands
+    w2d: np.ndarray  # (B, 21) weights (confidence), 0 = missing
+    canonical: np.ndarray  # (B, 21, 3) raw canonical (mirrored for left), zeros where absent
+    has3d: np.ndarray  # (B,) bool
+    kb_px: np.ndarray = field(
+        default_factory=lambda: np.zeros(0)
+    )  # (B,) key-bone length estimate in px
+    scale: np.ndarray = field(default_factory=lambda: np.ones(0))  # (B,) size (x the model's)
     depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 21)))  # (B, 21) m, NaN = none
 
 
 def check_intrinsics(intrinsics: object) -> "str | None":
     """Why ``intrinsics`` cannot be used (None if it can)."""
     if not isinstance(intrinsics, CameraIntrinsics):
-        return f"intrinsics must be a CameraIntrinsics (built with CameraIntrinsics.from_K), got {type(intrinsics).__name__}"
+        return (
+            "intrinsics must be a CameraIntrinsics (built with CameraIntrinsics.from_K), got "
+            f"{type(intrinsics).__name__}"
+        )
     vals = np.array([intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy], float)
     if not np.all(np.isfinite(vals)) or intrinsics.fx <= 0 or intrinsics.fy <= 0:
         return f"singular or non-finite intrinsics fx={intrinsics.fx} fy={intrinsics.fy}"
     return None
 
 
-def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, cfg: ManoFitConfig,
-            min_joints: "int | None" = None) -> Prepared:
+def prepare(
+    observations: list[HandObservation],
+    intrinsics: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    min_joints: "int | None" = None,
+) -> Prepared:
     """Check every observation (never raises for bad values; marks them not ok with a message)."""
     n = len(observations)
     min_joints = cfg.min_joints if min_joints is None else min_joints
@@ -84,8 +93,9 @@ def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, c
         if nvalid < min_joints:
             bad = int((~finite).sum())
             ok[i] = False
-            msgs[i] = (f"only {nvalid} valid 2D joints (need {min_joints})"
-                       + (f"; {bad} keypoints are NaN/inf" if bad else ""))
+            msgs[i] = f"only {nvalid} valid 2D joints (need {min_joints})" + (
+                f"; {bad} keypoints are NaN/inf" if bad else ""
+            )
             continue
         q = np.where(finite[:, None], q, 0.0)
         if side == HandSide.LEFT:
@@ -96,17 +106,24 @@ def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, c
                 p = np.asarray(o.canonical_3d, dtype=np.float64)
             except (TypeError, ValueError):
                 p = np.zeros(0)
-            if p.shape == (21, 3) and np.all(np.isfinite(p)) and np.linalg.norm(p[0] - p[ROOT]) > 1e-6:
+            if (
+                p.shape == (21, 3)
+                and np.all(np.isfinite(p))
+                and np.linalg.norm(p[0] - p[ROOT]) > 1e-6
+            ):
                 p = (p - p[ROOT]) / np.linalg.norm(p[0] - p[ROOT])
                 if side == HandSide.LEFT:
                     p = p * np.array([-1.0, 1.0, 1.0])
                 can[i], has3d[i] = p, True
             else:
-                msgs[i] = "canonical_3d ignored (not a finite (21, 3) array with a non-zero key bone)"
+                msgs[i] = (
+                    "canonical_3d ignored (not a finite (21, 3) array with a non-zero key bone)"
+                )
         depth[i], note = _depth_samples(getattr(o, "depth_samples", None), c > 0, cfg)
         if note:
             msgs[i] = "; ".join(m for m in (msgs[i], note) if m)
-        # key-bone length in pixels: foreshortening only shrinks image distances, so take the largest
+        # key-bone length in pixels: foreshortening only shrinks image distances, so take the
+        # largest
         # ratio over the palm's image distances to the root
         ref = can[i] if has3d[i] else None
         kb_px[i] = _kb_px_estimate(q, c, ref)
@@ -114,8 +131,9 @@ def prepare(observations: list[HandObservation], intrinsics: CameraIntrinsics, c
     return Prepared(ok, msgs, sides, obs, w2d, can, has3d, kb_px, scale, depth)
 
 
-def _depth_samples(samples: object, valid2d: np.ndarray,
-                   cfg: ManoFitConfig) -> tuple[np.ndarray, str]:
+def _depth_samples(
+    samples: object, valid2d: np.ndarray, cfg: ManoFitConfig
+) -> tuple[np.ndarray, str]:
     """(21,) usable depth samples (NaN elsewhere), and a note when the observation's are not."""
     none = np.full(21, np.nan)
     if samples is None:
@@ -130,12 +148,15 @@ def _depth_samples(samples: object, valid2d: np.ndarray,
         good = np.isfinite(d) & (d >= cfg.min_depth_m) & (d <= cfg.max_depth_m) & valid2d
     d = np.where(good, d, np.nan)
     if good.sum() < cfg.depth_min_joints:
-        return none, (f"no depth measurement ({int(good.sum())} usable depth samples, need "
-                      f"{cfg.depth_min_joints})")
+        return none, (
+            f"no depth measurement ({int(good.sum())} usable depth samples, need "
+            f"{cfg.depth_min_joints})"
+        )
     return d, ""
 
 
-# rest-pose palm distances to the root in key-bone units (open model, used when no canonical exists)
+# rest-pose palm distances to the root in key-bone units (open model, used when no canonical
+# exists)
 _PALM_REL = {0: 1.0, 5: 0.28, 13: 0.24, 17: 0.49}
 
 

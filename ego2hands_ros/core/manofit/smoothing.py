@@ -41,8 +41,12 @@ class OneEuroFilter:
     1 / (the element's unit per second)); ``d_cutoff_hz`` low-passes the speed estimate.
     """
 
-    def __init__(self, min_cutoff_hz: "float | np.ndarray", beta: "float | np.ndarray",
-                 d_cutoff_hz: float = 1.0) -> None:
+    def __init__(
+        self,
+        min_cutoff_hz: "float | np.ndarray",
+        beta: "float | np.ndarray",
+        d_cutoff_hz: float = 1.0,
+    ) -> None:
         self.min_cutoff = np.asarray(min_cutoff_hz, float)
         self.beta = np.asarray(beta, float)
         self.d_cutoff = float(d_cutoff_hz)
@@ -78,8 +82,9 @@ class ParamSmoother:
     translation uses ``beta_transl`` (per m/s).
     """
 
-    def __init__(self, min_cutoff_hz: float, beta_angle: float, beta_transl: float,
-                 d_cutoff_hz: float = 1.0) -> None:
+    def __init__(
+        self, min_cutoff_hz: float, beta_angle: float, beta_transl: float, d_cutoff_hz: float = 1.0
+    ) -> None:
         beta = np.r_[np.full(4 + 45, beta_angle), np.full(3, beta_transl)]
         self.filter = OneEuroFilter(min_cutoff_hz, beta, d_cutoff_hz)
         self._q_prev: "np.ndarray | None" = None

@@ -22,7 +22,11 @@ import torch
 
 from ..handmodel import HandModel
 from ..handmodel.limits import (
-    FREE_AXES_NP, POSE_LOWER_NP, POSE_MEAN_REALWORLD_NP, POSE_REG_WEIGHTS_NP, POSE_UPPER_NP,
+    FREE_AXES_NP,
+    POSE_LOWER_NP,
+    POSE_MEAN_REALWORLD_NP,
+    POSE_REG_WEIGHTS_NP,
+    POSE_UPPER_NP,
 )
 from ..handmodel.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_np
 from ..joints import FINGERS, MIDDLE_MCP, WRIST
@@ -34,21 +38,28 @@ from .config import HandObservation
 class SyntheticFrame:
     stamp_ns: int
     observations: list[HandObservation]
-    joints_gt: dict[HandSide, np.ndarray]      # (21, 3) metres, camera frame
-    params_gt: dict[HandSide, np.ndarray]      # (51,) orient, pose, transl
+    joints_gt: dict[HandSide, np.ndarray]  # (21, 3) metres, camera frame
+    params_gt: dict[HandSide, np.ndarray]  # (51,) orient, pose, transl
     shape_gt: np.ndarray = field(default_factory=lambda: np.zeros(10))  # (10,) both hands
 
 
 def _base_orientation() -> np.ndarray:
-    f = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)     # fingers: up in the image and away
+    f = np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)  # fingers: up in the image and away
     back = np.array([0.0, -1.0, -1.0]) / np.sqrt(2.0)  # back of the hand towards the camera
     r = np.stack([-f, back, np.cross(-f, back)], axis=1)
     return matrix_to_axis_angle_np(r)
 
 
-def two_hand_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrinsics, seed: int = 0,
-                      sigma_px: float = 2.0, sigma_3d: float = 0.05, fps: float = 30.0,
-                      amplitude: float = 1.0) -> list[SyntheticFrame]:
+def two_hand_sequence(
+    model: HandModel,
+    n_frames: int,
+    intrinsics: CameraIntrinsics,
+    seed: int = 0,
+    sigma_px: float = 2.0,
+    sigma_3d: float = 0.05,
+    fps: float = 30.0,
+    amplitude: float = 1.0,
+) -> list[SyntheticFrame]:
     """``n_frames`` frames of a left and a right hand of shape 0. sigma_3d is in key-bone units."""
     rng = np.random.default_rng(seed)
     t = np.arange(n_frames) / fps
@@ -63,15 +74,20 @@ def two_hand_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrins
             jgt[side] = j
             uv = intrinsics.project(j) + rng.normal(0, sigma_px, (21, 2))
             can = _canonical(j) + rng.normal(0, sigma_3d, (21, 3))
-            obs.append(HandObservation(side=side, keypoints_2d=uv, confidence=np.ones(21),
-                                       canonical_3d=can))
-        frames.append(SyntheticFrame(int(n * 1e9 / fps), obs, jgt,
-                                     {s: params[s][n] for s in params}))
+            obs.append(
+                HandObservation(
+                    side=side, keypoints_2d=uv, confidence=np.ones(21), canonical_3d=can
+                )
+            )
+        frames.append(
+            SyntheticFrame(int(n * 1e9 / fps), obs, jgt, {s: params[s][n] for s in params})
+        )
     return frames
 
 
-def _motion(rng: np.random.Generator, t: np.ndarray, amplitude: float
-            ) -> dict[HandSide, np.ndarray]:
+def _motion(
+    rng: np.random.Generator, t: np.ndarray, amplitude: float
+) -> dict[HandSide, np.ndarray]:
     """(T, 51) parameters per side: smooth egocentric motion (see the module docstring)."""
     base_r = axis_angle_to_matrix_np(_base_orientation())
     params = {}
@@ -98,8 +114,9 @@ def _motion(rng: np.random.Generator, t: np.ndarray, amplitude: float
     return params
 
 
-def _joints(model: HandModel, params: dict[HandSide, np.ndarray], shape: np.ndarray
-            ) -> dict[HandSide, np.ndarray]:
+def _joints(
+    model: HandModel, params: dict[HandSide, np.ndarray], shape: np.ndarray
+) -> dict[HandSide, np.ndarray]:
     joints = {}
     with torch.no_grad():
         for side, p in params.items():
@@ -159,10 +176,15 @@ def draw_shape(rng: np.random.Generator, noise: RealisticNoise) -> np.ndarray:
     return np.clip(rng.normal(0.0, noise.shape_std, 10), -noise.shape_clip, noise.shape_clip)
 
 
-def realistic_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrinsics,
-                       seed: int = 0,
-                       noise: RealisticNoise = RealisticNoise(), fps: float = 30.0,
-                       amplitude: float = 1.0) -> list[SyntheticFrame]:
+def realistic_sequence(
+    model: HandModel,
+    n_frames: int,
+    intrinsics: CameraIntrinsics,
+    seed: int = 0,
+    noise: RealisticNoise = RealisticNoise(),
+    fps: float = 30.0,
+    amplitude: float = 1.0,
+) -> list[SyntheticFrame]:
     """``n_frames`` frames of one person's two hands (shape from ``noise``) with realistic input
     errors.
 
@@ -201,13 +223,22 @@ def realistic_sequence(model: HandModel, n_frames: int, intrinsics: CameraIntrin
             uv = intrinsics.project(j) + err.normal(0, 1, (21, 2)) * sigma[:, None]
             rot_now = err.normal(0, np.radians(noise.rot_deg) * f_now, 3)
             rot = axis_angle_to_matrix_np(rot_fixed[side] + rot_now)
-            can = (_canonical(j) @ rot.T + off_fixed[side]
-                   + err.normal(0, noise.sigma_3d * f_now, (21, 3)))
+            can = (
+                _canonical(j) @ rot.T
+                + off_fixed[side]
+                + err.normal(0, noise.sigma_3d * f_now, (21, 3))
+            )
             if seen:
-                obs.append(HandObservation(side=side, keypoints_2d=uv, confidence=conf,
-                                           canonical_3d=_canonical(can)))
-        frames.append(SyntheticFrame(int(n * 1e9 / fps), obs, jgt,
-                                     {s: params[s][n] for s in params}, shape.copy()))
+                obs.append(
+                    HandObservation(
+                        side=side, keypoints_2d=uv, confidence=conf, canonical_3d=_canonical(can)
+                    )
+                )
+        frames.append(
+            SyntheticFrame(
+                int(n * 1e9 / fps), obs, jgt, {s: params[s][n] for s in params}, shape.copy()
+            )
+        )
     return frames
 
 
@@ -217,6 +248,11 @@ def model_with_shape(model: HandModel, shape: np.ndarray) -> HandModel:
 
     if model.has_mesh:
         raise ValueError("model_with_shape supports joint-only models")
-    return _HandModel(model.rest_joints_np(shape), model.joint_shapedirs.numpy(),
-                      model.rest_frames.numpy(), model.hands_mean.numpy(), name=model.name,
-                      pinky_coupling=model.pinky_coupling)
+    return _HandModel(
+        model.rest_joints_np(shape),
+        model.joint_shapedirs.numpy(),
+        model.rest_frames.numpy(),
+        model.hands_mean.numpy(),
+        name=model.name,
+        pinky_coupling=model.pinky_coupling,
+    )

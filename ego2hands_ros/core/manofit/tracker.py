@@ -80,8 +80,15 @@ class Solver:
     def targets(self, prep: Prepared) -> np.ndarray:
         return resized_targets(prep, self.rest_rel_kb)
 
-    def initialise(self, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics,
-                   targets: np.ndarray, schedule: str, states: "list[dict] | None" = None):
+    def initialise(
+        self,
+        prep: Prepared,
+        idx: np.ndarray,
+        intr: CameraIntrinsics,
+        targets: np.ndarray,
+        schedule: str,
+        states: "list[dict] | None" = None,
+    ):
         """Fit hands ``idx`` from scratch with the configured solver (the projection initialiser,
         then the stages); ``schedule`` picks the adam iteration counts ('track' or 'convert').
         Returns a FastOutput.
@@ -90,15 +97,34 @@ class Solver:
         tracker for the warm start of the next frame); ignored by the fast solver.
         """
         if self.config.solver == "fast":
-            return fast.fast_init(self.kin, self.kb, prep, idx, intr, self.config, targets,
-                                  self.reg_mean, self.pinky)
+            return fast.fast_init(
+                self.kin, self.kb, prep, idx, intr, self.config, targets, self.reg_mean, self.pinky
+            )
         states = [dict() for _ in idx] if states is None else states
-        return self.adam.run(prep, idx, intr, targets, np.zeros((len(idx), 51)), states,
-                             new=np.ones(len(idx), bool), schedule=schedule)
+        return self.adam.run(
+            prep,
+            idx,
+            intr,
+            targets,
+            np.zeros((len(idx), 51)),
+            states,
+            new=np.ones(len(idx), bool),
+            schedule=schedule,
+        )
 
-    def result(self, prep: Prepared, i: int, x: np.ndarray, joints_right: np.ndarray,
-               track_id: int, state: str, iterations: int, time_ms: float, targets: np.ndarray,
-               intr: CameraIntrinsics) -> HandFitResult:
+    def result(
+        self,
+        prep: Prepared,
+        i: int,
+        x: np.ndarray,
+        joints_right: np.ndarray,
+        track_id: int,
+        state: str,
+        iterations: int,
+        time_ms: float,
+        targets: np.ndarray,
+        intr: CameraIntrinsics,
+    ) -> HandFitResult:
         """Build the user-facing result (unmirrored joints, residuals)."""
         side = prep.sides[i]
         z = np.maximum(joints_right[:, 2], 1e-9)
@@ -116,11 +142,23 @@ class Solver:
         msg = prep.messages[i]
         if behind:
             msg = "fit places joints behind the camera"
-        return HandFitResult(side=side, track_id=track_id, state=state if ok else "failed", ok=ok,
-                             message=msg, shape=self.shape.copy(), pose=x[3:48].copy(),
-                             global_orient=x[0:3].copy(), transl=x[48:51].copy(), joints=joints,
-                             residual_2d_px=res2d, residual_3d=res3d, iterations=int(iterations),
-                             time_ms=time_ms, hand_scale=float(prep.scale[i]))
+        return HandFitResult(
+            side=side,
+            track_id=track_id,
+            state=state if ok else "failed",
+            ok=ok,
+            message=msg,
+            shape=self.shape.copy(),
+            pose=x[3:48].copy(),
+            global_orient=x[0:3].copy(),
+            transl=x[48:51].copy(),
+            joints=joints,
+            residual_2d_px=res2d,
+            residual_3d=res3d,
+            iterations=int(iterations),
+            time_ms=time_ms,
+            hand_scale=float(prep.scale[i]),
+        )
 
 
 def failed_result(side: HandSide, message: str, track_id: int = -1) -> HandFitResult:
@@ -178,8 +216,9 @@ class HandTracker:
         self._next_id += 1
         return self._next_id
 
-    def update(self, observations: list[HandObservation], intrinsics: CameraIntrinsics,
-               stamp_ns: int) -> list[HandFitResult]:
+    def update(
+        self, observations: list[HandObservation], intrinsics: CameraIntrinsics, stamp_ns: int
+    ) -> list[HandFitResult]:
         """Track the hands of one frame.
 
         Returns one result per observation, in order, then one 'predicted' result per track that no
@@ -208,8 +247,9 @@ class HandTracker:
         owner = self._associate(observations, check, intrinsics, stamp)
         for i in np.flatnonzero(check.ok):
             if i not in owner:
-                results[i] = failed_result(check.sides[i],
-                                           f"more than max_hands={cfg.max_hands} hands")
+                results[i] = failed_result(
+                    check.sides[i], f"more than max_hands={cfg.max_hands} hands"
+                )
         for i, tr in owner.items():
             self._add_evidence(tr, observations[i], check, i, intrinsics)
         flipped = self._decide_sides()
@@ -221,10 +261,14 @@ class HandTracker:
         for i, tr in owner.items():
             o = observations[i]
             same = check.sides[i] == tr.side
-            fit_obs[i] = HandObservation(tr.side, o.keypoints_2d, o.confidence,
-                                         o.canonical_3d if same else None, getattr(o,
-                                         "side_score", None),
-                                         depth_samples=getattr(o, "depth_samples", None))
+            fit_obs[i] = HandObservation(
+                tr.side,
+                o.keypoints_2d,
+                o.confidence,
+                o.canonical_3d if same else None,
+                getattr(o, "side_score", None),
+                depth_samples=getattr(o, "depth_samples", None),
+            )
         prep = prepare(fit_obs, intrinsics, cfg)
         for i in list(owner):
             if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
@@ -258,8 +302,10 @@ class HandTracker:
                 continue
             why = r.message if r is not None else "not fitted"
             results[i] = self._predicted(tr, intrinsics, stamp, f"fit rejected ({why})")
-        out = [r if r is not None else failed_result(_side_of(o), "not fitted") for r,
-               o in zip(results, observations)]
+        out = [
+            r if r is not None else failed_result(_side_of(o), "not fitted")
+            for r, o in zip(results, observations)
+        ]
         return out + extra
 
     def _drop_duplicates(self, observations: list, check: Prepared) -> None:
@@ -333,8 +379,9 @@ class HandTracker:
                 owner[i] = tracks[a]
         return owner
 
-    def _add_evidence(self, tr: _Track, o: HandObservation, check: Prepared, i: int,
-                      intr: CameraIntrinsics) -> None:
+    def _add_evidence(
+        self, tr: _Track, o: HandObservation, check: Prepared, i: int, intr: CameraIntrinsics
+    ) -> None:
         cfg = self.config
         score = getattr(o, "side_score", None)
         score = cfg.side_default_score if score is None or not np.isfinite(score) else float(score)
@@ -343,8 +390,9 @@ class HandTracker:
         e = label if check.sides[i] == HandSide.RIGHT else -label
         kp, w = _image_keypoints(o), check.w2d[i] > 0
         if w[0]:
-            e += cfg.side_position_weight * float(np.clip((kp[0,
-                                                  0] - intr.cx) / (0.5 * intr.width), -1, 1))
+            e += cfg.side_position_weight * float(
+                np.clip((kp[0, 0] - intr.cx) / (0.5 * intr.width), -1, 1)
+            )
             if w[9]:
                 d = kp[9] - kp[0]
                 n = float(np.linalg.norm(d))
@@ -415,16 +463,27 @@ class HandTracker:
         if not cfg.smoothing:
             return r
         if tr.smoother is None:
-            tr.smoother = ParamSmoother(cfg.smooth_min_cutoff_hz, cfg.smooth_beta_angle,
-                                        cfg.smooth_beta_transl, cfg.smooth_d_cutoff_hz)
+            tr.smoother = ParamSmoother(
+                cfg.smooth_min_cutoff_hz,
+                cfg.smooth_beta_angle,
+                cfg.smooth_beta_transl,
+                cfg.smooth_d_cutoff_hz,
+            )
         x = tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9)
         joints = self._real_joints(x, tr.side, tr.hand_scale)
         if np.any(joints[:, 2] <= 0):
             return r
         return replace(r, global_orient=x[0:3], pose=x[3:48], transl=x[48:51], joints=joints)
 
-    def _fit(self, prep: Prepared, owner: dict[int, _Track], intr: CameraIntrinsics, stamp: int,
-             results: list, t0: float) -> None:
+    def _fit(
+        self,
+        prep: Prepared,
+        owner: dict[int, _Track],
+        intr: CameraIntrinsics,
+        stamp: int,
+        results: list,
+        t0: float,
+    ) -> None:
         cfg = self.config
         sv = self.solver
         if not owner:
@@ -437,8 +496,12 @@ class HandTracker:
         refitted: set[int] = set()
         if len(track):
             # a hand back after misses starts from its prediction
-            x_prev = np.stack([self._predict_x(owner[i], stamp) if owner[i].missed else owner[i].x
-                               for i in track])
+            x_prev = np.stack(
+                [
+                    self._predict_x(owner[i], stamp) if owner[i].missed else owner[i].x
+                    for i in track
+                ]
+            )
             if cfg.solver == "fast" and cfg.fast_predict > 0:
                 # constant-velocity warm start (orientation and translation only)
                 for n, i in enumerate(track):
@@ -448,15 +511,38 @@ class HandTracker:
                         x_prev[n, 48:51] += cfg.fast_predict * v[48:51]
             if cfg.solver == "fast":
                 lam = np.array([owner[i].lam for i in track])
-                o = fast.fast_track(sv.kin, sv.kb, prep, track, intr, cfg, targets, sv.reg_mean,
-                                    x_prev, lam, sv.pinky)
+                o = fast.fast_track(
+                    sv.kin,
+                    sv.kb,
+                    prep,
+                    track,
+                    intr,
+                    cfg,
+                    targets,
+                    sv.reg_mean,
+                    x_prev,
+                    lam,
+                    sv.pinky,
+                )
             else:
                 states = [owner[i].adam_state for i in track]
-                o = sv.adam.run(prep, track, intr, targets, x_prev, states,
-                                new=np.zeros(len(track), bool), schedule="track")
+                o = sv.adam.run(
+                    prep,
+                    track,
+                    intr,
+                    targets,
+                    x_prev,
+                    states,
+                    new=np.zeros(len(track), bool),
+                    schedule="track",
+                )
             for n, i in enumerate(track):
-                out_x[i], out_j[i], out_its[i], out_state[i] = (o.x[n], o.joints[n],
-                                                                o.iterations[n], "tracking")
+                out_x[i], out_j[i], out_its[i], out_state[i] = (
+                    o.x[n],
+                    o.joints[n],
+                    o.iterations[n],
+                    "tracking",
+                )
                 owner[i].lam = float(o.lam[n])
             self._measure_sizes(owner, track, o)
             # drifted tracks are re-fitted from scratch; the better fit is kept (and the id)
@@ -472,12 +558,13 @@ class HandTracker:
                 tr = owner[i]
                 if not o.ok[n]:
                     if i not in out_x:
-                        results[i] = failed_result(tr.side,
-                                                   o.messages[n] or "initialisation failed",
-                                                   tr.track_id)
+                        results[i] = failed_result(
+                            tr.side, o.messages[n] or "initialisation failed", tr.track_id
+                        )
                     continue
-                if i in out_x and (_rms(out_j[i], prep, i, intr)
-                                   <= _rms(o.joints[n], prep, i, intr)):
+                if i in out_x and (
+                    _rms(out_j[i], prep, i, intr) <= _rms(o.joints[n], prep, i, intr)
+                ):
                     out_its[i] += o.iterations[n]
                     continue
                 its_before = out_its.get(i, 0)
@@ -490,14 +577,26 @@ class HandTracker:
         elapsed = (time.perf_counter() - t0) * 1e3
         for i in [k for k in out_x]:
             tr = owner[i]
-            r = sv.result(prep, i, out_x[i], out_j[i], tr.track_id, out_state[i], out_its[i],
-                          elapsed / max(len(out_x), 1), targets, intr)
+            r = sv.result(
+                prep,
+                i,
+                out_x[i],
+                out_j[i],
+                tr.track_id,
+                out_state[i],
+                out_its[i],
+                elapsed / max(len(out_x), 1),
+                targets,
+                intr,
+            )
             size = _hand_px(prep.obs[i][prep.w2d[i] > 0])
             lost_px = max(cfg.lost_rms_px, cfg.lost_rms_rel * size)
             if r.ok and r.residual_2d_px > lost_px:
                 r.ok, r.state = False, "lost"
-                r.message = (f"2D residual {r.residual_2d_px:.1f} px above {lost_px:.1f} px "
-                             f"(lost_rms_px={cfg.lost_rms_px}, lost_rms_rel={cfg.lost_rms_rel})")
+                r.message = (
+                    f"2D residual {r.residual_2d_px:.1f} px above {lost_px:.1f} px "
+                    f"(lost_rms_px={cfg.lost_rms_px}, lost_rms_rel={cfg.lost_rms_rel})"
+                )
             if not r.ok:
                 results[i] = r  # the caller turns it into a prediction (or drops the track)
                 continue
@@ -519,7 +618,7 @@ class HandTracker:
                 r.message = (
                     r.message + "; " if r.message else ""
                 ) + "re-fitted from scratch (track kept)"
-            tr.hand_scale = float(prep.scale[i])   # the size this fit used
+            tr.hand_scale = float(prep.scale[i])  # the size this fit used
             r.hand_scale, r.side_confidence = tr.hand_scale, tr.side_confidence
             results[i] = self._smooth(tr, r, stamp)
 

@@ -1,7 +1,9 @@
 """PCK (percentage of correct keypoints) curves and their normalised area under the curve.
 
-The same functions serve 2D (pixels), 3D (key-bone units or mm) and root errors: they take per-keypoint
-errors and a threshold range. AUC is the trapezoidal area under the PCK curve divided by the range, so
+The same functions serve 2D (pixels), 3D (key-bone units or mm) and root errors: they take
+per-keypoint
+errors and a threshold range. AUC is the trapezoidal area under the PCK curve divided by the range,
+so
 it lies in [0, 1].
 """
 
@@ -42,5 +44,8 @@ def auc(errors: np.ndarray, t_min: float, t_max: float, steps: int = 101) -> flo
         raise ValueError(f"need t_max > t_min, got {t_min}..{t_max}")
     t = np.linspace(t_min, t_max, steps)
     curve = pck_curve(errors, t)
-    return float(np.trapezoid(curve, t) / (t_max - t_min)) if hasattr(np, "trapezoid") else \
-        float(np.trapz(curve, t) / (t_max - t_min))
+    return (
+        float(np.trapezoid(curve, t) / (t_max - t_min))
+        if hasattr(np, "trapezoid")
+        else float(np.trapz(curve, t) / (t_max - t_min))
+    )

@@ -4,18 +4,22 @@ Every ``*_errors`` function returns per-item errors with one convention that the
 :mod:`.pck` understand:
 
 * ``NaN``: the item does not count (no ground truth, e.g. an invisible 2D keypoint);
-* ``inf``: the item counts and is wrong at every threshold (the hand was missed, or the prediction is
+* ``inf``: the item counts and is wrong at every threshold (the hand was missed, or the prediction
+  is
   NaN/inf);
 * otherwise the finite error.
 
-So a missed hand lowers PCK and AUC, and is left out of the EPE means (which are over matched hands).
+So a missed hand lowers PCK and AUC, and is left out of the EPE means (which are over matched
+hands).
 
 Thresholds (the paper gives none; ours, see docs/evaluation.md):
 
 * 2D: pixels, 0..20 px;
 * 3D canonical: key-bone units (middle-MCP centred, key bone = 1), 0..1.0 (as the paper's Table 2);
-* root (middle MCP, joint 9) in spherical coordinates around the camera centre, following Lin et al.
-  2019: direction error = angle between the GT and predicted root rays, 0..10 degrees; distance error =
+* root (middle MCP, joint 9) in spherical coordinates around the camera centre, following Lin et
+  al.
+  2019: direction error = angle between the GT and predicted root rays, 0..10 degrees; distance
+  error =
   |r_gt - r_pred|, 0..10 cm.
 """
 
@@ -31,9 +35,18 @@ from .pck import auc, pck_curve
 ROOT = 9  # middle-finger MCP: the canonical frame's origin and the root of the spherical PCK
 
 METRICS = ("2d", "3d_canonical", "root_angle", "root_radius")
-METRIC_TITLES = {"2d": "2D PCK", "3d_canonical": "3D canonical PCK", "root_angle": "root direction PCK",
-                 "root_radius": "root distance PCK"}
-METRIC_UNITS = {"2d": "px", "3d_canonical": "key bones", "root_angle": "degrees", "root_radius": "cm"}
+METRIC_TITLES = {
+    "2d": "2D PCK",
+    "3d_canonical": "3D canonical PCK",
+    "root_angle": "root direction PCK",
+    "root_radius": "root distance PCK",
+}
+METRIC_UNITS = {
+    "2d": "px",
+    "3d_canonical": "key bones",
+    "root_angle": "degrees",
+    "root_radius": "cm",
+}
 
 
 @dataclass(frozen=True)
@@ -47,8 +60,12 @@ class EvalThresholds:
     steps: int = 101
 
     def range_of(self, metric: str) -> tuple[float, float]:
-        return {"2d": self.pck2d_px, "3d_canonical": self.pck3d_keybone, "root_angle": self.root_angle_deg,
-                "root_radius": self.root_radius_cm}[metric]
+        return {
+            "2d": self.pck2d_px,
+            "3d_canonical": self.pck3d_keybone,
+            "root_angle": self.root_angle_deg,
+            "root_radius": self.root_radius_cm,
+        }[metric]
 
     def thresholds(self, metric: str) -> np.ndarray:
         lo, hi = self.range_of(metric)
@@ -63,7 +80,9 @@ def _finalise(err: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return np.where(counts, out, np.nan)
 
 
-def keypoint_errors(pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None) -> np.ndarray:
+def keypoint_errors(
+    pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None
+) -> np.ndarray:
     """Per-keypoint Euclidean errors of matched-or-missed hands.
 
     Args:
@@ -114,7 +133,8 @@ def root_errors(pred_root: np.ndarray, gt_root: np.ndarray) -> tuple[np.ndarray,
     Args:
         pred_root, gt_root: (N, 3) metres, camera frame; a missed hand is a NaN row.
     Returns:
-        angle (N,) degrees between the two rays from the camera centre, radius (N,) |r_gt - r_pred| in cm.
+        angle (N,) degrees between the two rays from the camera centre, radius (N,) |r_gt - r_pred|
+        in cm.
     """
     rp, up = spherical(pred_root)
     rg, ug = spherical(gt_root)
@@ -162,7 +182,9 @@ class MetricResult:
         lo, hi = th.range_of(name)
         if n == 0:
             return cls(name, e, None, np.zeros(th.steps), None, 0)
-        return cls(name, e, auc(e, lo, hi, th.steps), pck_curve(e, th.thresholds(name)), finite_mean(e), n)
+        return cls(
+            name, e, auc(e, lo, hi, th.steps), pck_curve(e, th.thresholds(name)), finite_mean(e), n
+        )
 
 
 @dataclass
@@ -199,8 +221,12 @@ class SequenceMetrics:
         return None if m is None else m.auc
 
     def to_dict(self) -> dict:
-        d = {"name": self.name, "frames": self.frames, "gt_hands": self.gt_hands,
-             "detection_rate": self.detection_rate}
+        d = {
+            "name": self.name,
+            "frames": self.frames,
+            "gt_hands": self.gt_hands,
+            "detection_rate": self.detection_rate,
+        }
         for k in METRICS:
             m = self.metrics.get(k)
             d[f"auc_{k}"] = None if m is None else m.auc
@@ -221,14 +247,26 @@ def _root_dist_cm(global_cm: "np.ndarray | None") -> "float | None":
 def sequence_metrics(se: SequenceErrors, th: EvalThresholds = EvalThresholds()) -> SequenceMetrics:
     """Errors of one sequence -> its PCK curves, AUCs, EPEs and detection rate."""
     metrics: dict[str, MetricResult] = {}
-    for key, errs in (("2d", se.errors_2d), ("3d_canonical", se.errors_3d), ("root_angle", se.root_angle),
-                      ("root_radius", se.root_radius)):
+    for key, errs in (
+        ("2d", se.errors_2d),
+        ("3d_canonical", se.errors_3d),
+        ("root_angle", se.root_angle),
+        ("root_radius", se.root_radius),
+    ):
         if errs is not None:
             metrics[key] = MetricResult.from_errors(key, errs, th)
     det = se.detected_hands / se.gt_hands if se.gt_hands else None
     epe = finite_mean(se.global_cm) if se.global_cm is not None else None
-    return SequenceMetrics(se.name, se.frames, se.gt_hands, det, metrics, epe, _root_dist_cm(se.global_cm),
-                           list(se.notes))
+    return SequenceMetrics(
+        se.name,
+        se.frames,
+        se.gt_hands,
+        det,
+        metrics,
+        epe,
+        _root_dist_cm(se.global_cm),
+        list(se.notes),
+    )
 
 
 def _cat(arrs: list["np.ndarray | None"]) -> "np.ndarray | None":
@@ -236,15 +274,27 @@ def _cat(arrs: list["np.ndarray | None"]) -> "np.ndarray | None":
     return np.concatenate(got) if got else None
 
 
-def pooled(seqs: list[SequenceErrors], th: EvalThresholds = EvalThresholds(), name: str = "pooled") \
-        -> SequenceMetrics:
+def pooled(
+    seqs: list[SequenceErrors], th: EvalThresholds = EvalThresholds(), name: str = "pooled"
+) -> SequenceMetrics:
     """All sequences' hands together (one curve over every frame)."""
-    se = SequenceErrors(name, sum(s.frames for s in seqs), sum(s.gt_hands for s in seqs),
-                        sum(s.detected_hands for s in seqs), _cat([s.errors_2d for s in seqs]),
-                        _cat([s.errors_3d for s in seqs]), _cat([s.root_angle for s in seqs]),
-                        _cat([s.root_radius for s in seqs]), None)
+    se = SequenceErrors(
+        name,
+        sum(s.frames for s in seqs),
+        sum(s.gt_hands for s in seqs),
+        sum(s.detected_hands for s in seqs),
+        _cat([s.errors_2d for s in seqs]),
+        _cat([s.errors_3d for s in seqs]),
+        _cat([s.root_angle for s in seqs]),
+        _cat([s.root_radius for s in seqs]),
+        None,
+    )
     out = sequence_metrics(se, th)
-    g = [np.asarray(s.global_cm, float).reshape(-1, NUM_KEYPOINTS) for s in seqs if s.global_cm is not None]
+    g = [
+        np.asarray(s.global_cm, float).reshape(-1, NUM_KEYPOINTS)
+        for s in seqs
+        if s.global_cm is not None
+    ]
     if g:
         allg = np.concatenate(g)
         out.epe_global_cm = finite_mean(allg)
@@ -257,8 +307,9 @@ def _mean(vals: list["float | None"]) -> "float | None":
     return float(np.mean(v)) if v else None
 
 
-def average_row(rows: list[SequenceMetrics], th: EvalThresholds = EvalThresholds(),
-                name: str = "Average") -> SequenceMetrics:
+def average_row(
+    rows: list[SequenceMetrics], th: EvalThresholds = EvalThresholds(), name: str = "Average"
+) -> SequenceMetrics:
     """The paper table's "Average" row: the unweighted mean of the per-sequence values.
 
     Its curves are the mean of the per-sequence curves (sequences where the metric was evaluated).
@@ -267,16 +318,31 @@ def average_row(rows: list[SequenceMetrics], th: EvalThresholds = EvalThresholds
     for k in METRICS:
         ms = [r.metrics[k] for r in rows if k in r.metrics and r.metrics[k].count]
         if ms:
-            metrics[k] = MetricResult(k, np.concatenate([m.errors for m in ms]), _mean([m.auc for m in ms]),
-                                      np.mean([m.curve for m in ms], axis=0), _mean([m.mean_error for m in ms]),
-                                      sum(m.count for m in ms))
-    return SequenceMetrics(name, sum(r.frames for r in rows), sum(r.gt_hands for r in rows),
-                           _mean([r.detection_rate for r in rows]), metrics,
-                           _mean([r.epe_global_cm for r in rows]), _mean([r.root_error_cm for r in rows]))
+            metrics[k] = MetricResult(
+                k,
+                np.concatenate([m.errors for m in ms]),
+                _mean([m.auc for m in ms]),
+                np.mean([m.curve for m in ms], axis=0),
+                _mean([m.mean_error for m in ms]),
+                sum(m.count for m in ms),
+            )
+    return SequenceMetrics(
+        name,
+        sum(r.frames for r in rows),
+        sum(r.gt_hands for r in rows),
+        _mean([r.detection_rate for r in rows]),
+        metrics,
+        _mean([r.epe_global_cm for r in rows]),
+        _mean([r.root_error_cm for r in rows]),
+    )
 
 
-TABLE_COLUMNS = (("AUC_2D", "2d"), ("AUC_3D", "3d_canonical"), ("AUC_angle", "root_angle"),
-                 ("AUC_radius", "root_radius"))
+TABLE_COLUMNS = (
+    ("AUC_2D", "2d"),
+    ("AUC_3D", "3d_canonical"),
+    ("AUC_angle", "root_angle"),
+    ("AUC_radius", "root_radius"),
+)
 
 
 def paper_table(rows: list[SequenceMetrics], average: "SequenceMetrics | None" = None) -> str:
@@ -285,12 +351,27 @@ def paper_table(rows: list[SequenceMetrics], average: "SequenceMetrics | None" =
     def f(v: "float | None", fmt: str = "{:.3f}") -> str:
         return "-" if v is None else fmt.format(v)
 
-    head = ["Sequence", *[c for c, _ in TABLE_COLUMNS], "EPE global (cm)", "root err (cm)", "det. rate",
-            "GT hands"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|"]
+    head = [
+        "Sequence",
+        *[c for c, _ in TABLE_COLUMNS],
+        "EPE global (cm)",
+        "root err (cm)",
+        "det. rate",
+        "GT hands",
+    ]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join(["---"] + ["---:"] * (len(head) - 1)) + "|",
+    ]
     for r in [*rows, *([average] if average is not None else [])]:
-        cells = [r.name, *[f(r.auc(k)) for _, k in TABLE_COLUMNS], f(r.epe_global_cm, "{:.2f}"),
-                 f(r.root_error_cm, "{:.2f}"), f(r.detection_rate), str(r.gt_hands)]
+        cells = [
+            r.name,
+            *[f(r.auc(k)) for _, k in TABLE_COLUMNS],
+            f(r.epe_global_cm, "{:.2f}"),
+            f(r.root_error_cm, "{:.2f}"),
+            f(r.detection_rate),
+            str(r.gt_hands),
+        ]
         if average is not None and r is average:
             cells = [f"**{c}**" for c in cells]
         lines.append("| " + " | ".join(cells) + " |")

@@ -1,15 +1,20 @@
 """Stage 2 backends: (image, detections) -> one :class:`HandPose2D` per usable detection.
 
-``mediapipe`` (default): the landmarks stage 1 already found (``HandDetection.keypoints``; no second
+``mediapipe`` (default): the landmarks stage 1 already found (``HandDetection.keypoints``; no
+second
 inference), or, for a detection without them, MediaPipe run on a crop around its box. Heatmaps are
 rendered from the keypoints (Gaussian, sigma 2) in the 56x56 hand crop.
 
 ``hrnet``: HRNet (timm) on 224x224 crops, left hands mirrored, optional 4th channel with the other
-hand's mask, sub-pixel decoding of the 56x56 maps. Runs only with user weights (none are public here).
+hand's mask, sub-pixel decoding of the 56x56 maps. Runs only with user weights (none are public
+here).
 
-In both, the heatmap crop is the square ``crop_scale`` x the box's longer side around its centre, in
-the right-hand view (left hands mirrored); ``crop_to_image`` maps heatmap (u, v, 1) to image pixels.
-Detections with a NaN/empty box, or a box that lies outside the image, are skipped (no pose for them).
+In both, the heatmap crop is the square ``crop_scale`` x the box's longer side around its centre,
+in
+the right-hand view (left hands mirrored); ``crop_to_image`` maps heatmap (u, v, 1) to image
+pixels.
+Detections with a NaN/empty box, or a box that lies outside the image, are skipped (no pose for
+them).
 """
 
 from __future__ import annotations
@@ -67,8 +72,9 @@ class PoseEstimator:
         usable = [d for d in dets if box_is_usable(d.box, w, h)]
         return self._estimate(img, usable, list(dets)) if usable else []
 
-    def _estimate(self, image: np.ndarray, dets: list[HandDetection],
-                  all_dets: list[HandDetection]) -> list[HandPose2D]:
+    def _estimate(
+        self, image: np.ndarray, dets: list[HandDetection], all_dets: list[HandDetection]
+    ) -> list[HandPose2D]:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -86,32 +92,51 @@ class MediaPipePose(PoseEstimator):
         if self._hands is None:
             from ..mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
 
-            self._hands = MediaPipeHands(MediaPipeHandsConfig(
-                model_path=self.config.weights, num_hands=2,
-                min_detection_confidence=self.config.min_detection_confidence))
+            self._hands = MediaPipeHands(
+                MediaPipeHandsConfig(
+                    model_path=self.config.weights,
+                    num_hands=2,
+                    min_detection_confidence=self.config.min_detection_confidence,
+                )
+            )
         return self._hands
 
-    def _landmarks_in_crop(self, image: np.ndarray,
-                           det: HandDetection) -> tuple[np.ndarray, float, np.ndarray] | None:
+    def _landmarks_in_crop(
+        self, image: np.ndarray, det: HandDetection
+    ) -> tuple[np.ndarray, float, np.ndarray] | None:
         c = self.config
         ct = square_crop_transform(det.box, c.fallback_crop_size, scale=c.fallback_crop_scale)
         hands = self._landmarker().detect(ct.warp(image))
         if not hands:
             return None
         centre = c.fallback_crop_size / 2.0
-        best = min(hands, key=lambda hd: (hd.side != det.side,
-                                          float(np.linalg.norm(hd.keypoints.mean(0) - centre))))
+        best = min(
+            hands,
+            key=lambda hd: (
+                hd.side != det.side,
+                float(np.linalg.norm(hd.keypoints.mean(0) - centre)),
+            ),
+        )
         return ct.to_image(best.keypoints), best.score, best.world
 
     def _estimate(self, image, dets, all_dets):
         c = self.config
         out = []
         for d in dets:
-            if d.keypoints is not None and np.asarray(d.keypoints).shape == (21, 2) \
-                    and np.all(np.isfinite(d.keypoints)):
+            if (
+                d.keypoints is not None
+                and np.asarray(d.keypoints).shape == (21, 2)
+                and np.all(np.isfinite(d.keypoints))
+            ):
                 kp = np.asarray(d.keypoints, float)
-                conf = np.asarray(d.keypoint_confidence if d.keypoint_confidence is not None
-                                  else np.full(21, d.score), float)
+                conf = np.asarray(
+                    (
+                        d.keypoint_confidence
+                        if d.keypoint_confidence is not None
+                        else np.full(21, d.score)
+                    ),
+                    float,
+                )
                 score = float(d.score)
                 world = d.world_landmarks
             else:
@@ -122,8 +147,17 @@ class MediaPipePose(PoseEstimator):
                 conf = np.full(21, score)
             ct = heatmap_crop(d.box, d.side, c.crop_scale)
             maps = render_heatmaps(ct.to_crop(kp), HEATMAP_SIZE, c.heatmap_sigma)
-            out.append(HandPose2D(side=d.side, keypoints=kp, confidence=conf, heatmaps=maps,
-                                  crop_to_image=ct.crop_to_image, score=score, world_landmarks=world))
+            out.append(
+                HandPose2D(
+                    side=d.side,
+                    keypoints=kp,
+                    confidence=conf,
+                    heatmaps=maps,
+                    crop_to_image=ct.crop_to_image,
+                    score=score,
+                    world_landmarks=world,
+                )
+            )
         return out
 
     def close(self) -> None:
@@ -155,17 +189,21 @@ class HRNetPose(PoseEstimator):
             in_ch, maps = infer_layout(state)
             variant = extra.get("arch") or variant
             if config.use_other_mask is not None and config.use_other_mask != (in_ch == 4):
-                raise ModelLoadError(f"{config.weights} takes {in_ch} input channels but use_other_mask="
-                                     f"{config.use_other_mask}: set use_other_mask={in_ch == 4} or leave it unset")
+                raise ModelLoadError(
+                    f"{config.weights} takes {in_ch} input channels but use_other_mask="
+                    f"{config.use_other_mask}: set use_other_mask={in_ch == 4} or leave it unset"
+                )
             self.net = HRNetHeatmap(variant, in_ch, maps)
             load_state(self.net, state, str(config.weights), allow_missing=UNUSED_FUSE)
         elif config.allow_random_weights:
             use_mask = True if config.use_other_mask is None else config.use_other_mask
             self.net = HRNetHeatmap(variant, 4 if use_mask else 3, config.num_maps)
         else:
-            raise ModelLoadError("the 'hrnet' 2D pose backend needs weights (no pretrained ones ship with the "
-                                 "project): set weights to a checkpoint (the authors' 22-map layout or one from "
-                                 "`ego2hands train pose2d`), or use backend='mediapipe'")
+            raise ModelLoadError(
+                "the 'hrnet' 2D pose backend needs weights (no pretrained ones ship with the "
+                "project): set weights to a checkpoint (the authors' 22-map layout or one from "
+                "`ego2hands train pose2d`), or use backend='mediapipe'"
+            )
         self.device = torch.device(config.device)
         self.net.to(self.device).eval()
 
@@ -180,12 +218,24 @@ class HRNetPose(PoseEstimator):
         h, w = image.shape[:2]
         batch, crops = [], []
         for d in dets:
-            ct = square_crop_transform(d.box, INPUT_SIZE, scale=c.crop_scale, mirror=d.side == HandSide.LEFT)
+            ct = square_crop_transform(
+                d.box, INPUT_SIZE, scale=c.crop_scale, mirror=d.side == HandSide.LEFT
+            )
             x = normalise_crop(ct.warp(image))
             if self.uses_mask:
-                other = [o for o in all_dets if o is not d and o.side != d.side and o.mask is not None
-                         and np.asarray(o.mask).shape == (h, w)]
-                m = ct.warp(np.asarray(other[0].mask, np.uint8)) if other else np.zeros((INPUT_SIZE,) * 2, np.uint8)
+                other = [
+                    o
+                    for o in all_dets
+                    if o is not d
+                    and o.side != d.side
+                    and o.mask is not None
+                    and np.asarray(o.mask).shape == (h, w)
+                ]
+                m = (
+                    ct.warp(np.asarray(other[0].mask, np.uint8))
+                    if other
+                    else np.zeros((INPUT_SIZE,) * 2, np.uint8)
+                )
                 x = np.concatenate([x, (m > 127).astype(np.float32)[None]], 0)
             batch.append(x)
             crops.append(ct.rescaled(HEATMAP_SIZE))
@@ -198,19 +248,31 @@ class HRNetPose(PoseEstimator):
         out = []
         for d, ct, m, u, p in zip(dets, crops, maps, uv, peak):
             conf = np.clip(p, 0.0, 1.0)
-            out.append(HandPose2D(side=d.side, keypoints=ct.to_image(u), confidence=conf,
-                                  heatmaps=m.astype(np.float32), crop_to_image=ct.crop_to_image,
-                                  score=float(conf.mean())))
+            out.append(
+                HandPose2D(
+                    side=d.side,
+                    keypoints=ct.to_image(u),
+                    confidence=conf,
+                    heatmaps=m.astype(np.float32),
+                    crop_to_image=ct.crop_to_image,
+                    score=float(conf.mean()),
+                )
+            )
         return out
 
 
-_FACTORY: dict[str, Callable[[Pose2DConfig], PoseEstimator]] = {"mediapipe": MediaPipePose, "hrnet": HRNetPose}
+_FACTORY: dict[str, Callable[[Pose2DConfig], PoseEstimator]] = {
+    "mediapipe": MediaPipePose,
+    "hrnet": HRNetPose,
+}
 
 
 def create_pose_estimator(config: Pose2DConfig = Pose2DConfig()) -> PoseEstimator:
     """Build the stage 2 backend named by ``config.backend``."""
     if config.backend not in _FACTORY:
-        raise InputError(f"unknown 2D pose backend {config.backend!r}: choose one of {list(BACKENDS)}")
+        raise InputError(
+            f"unknown 2D pose backend {config.backend!r}: choose one of {list(BACKENDS)}"
+        )
     if not config.crop_scale > 0:
         raise InputError(f"crop_scale must be positive, got {config.crop_scale}")
     return _FACTORY[config.backend](config)

@@ -1,12 +1,16 @@
 """Readers for COCO-style 2D hand keypoint files (the test sets under ../shared/realdata and the full
-public releases in the same mmpose layout): FreiHAND, RHD, OneHand10K, CMU Panoptic, COCO-WholeBody.
+public releases in the same mmpose layout): FreiHAND, RHD, OneHand10K, CMU Panoptic,
+COCO-WholeBody.
 
 Each file is read into :class:`HandSample` rows, one per annotated hand, keypoints in the project's
-21 order. Formats (checked per file): ``keypoints`` as a flat list of 63 numbers or a 21 x 3 nested list
+21 order. Formats (checked per file): ``keypoints`` as a flat list of 63 numbers or a 21 x 3 nested
+list
 (RHD); COCO-WholeBody stores ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags and
 ``*_box`` per person. RHD's file (mmpose test data) keeps RHD's own order: wrist, then each finger
-tip -> MCP (thumb..pinky); it is reordered with :data:`RHD_TO_OPENPOSE` (checked: MediaPipe's median
-error on it drops from 16-22 px to 3-6 px with the reordering). Side: FreiHAND is right hands only; RHD has ``hand_type``; Panoptic file names end
+tip -> MCP (thumb..pinky); it is reordered with :data:`RHD_TO_OPENPOSE` (checked: MediaPipe's
+median
+error on it drops from 16-22 px to 3-6 px with the reordering). Side: FreiHAND is right hands only;
+RHD has ``hand_type``; Panoptic file names end
 in ``_l`` / ``_r``; COCO-WholeBody from the key; OneHand10K has none (None).
 """
 
@@ -20,7 +24,6 @@ import numpy as np
 
 from ..errors import InputError
 from ..types import HandSide
-
 
 #: RHD order (wrist, then per finger tip..MCP) -> the project's 21 order.
 RHD_TO_OPENPOSE: tuple[int, ...] = (0, *[4 * f + j for f in range(5) for j in (4, 3, 2, 1)])
@@ -113,11 +116,18 @@ def find_sets(root: "str | Path") -> dict[str, Path]:
     """{set name: json} for one set folder (holding a *.json) or a folder of such folders."""
     r = Path(root)
     if not r.is_dir():
-        raise InputError(f"--data {r} is not a directory: give a set folder (e.g. realdata/freihand) or realdata/")
+        raise InputError(
+            f"--data {r} is not a directory: give a set folder (e.g. realdata/freihand) or "
+            "realdata/"
+        )
     own = sorted(r.glob("*.json"))
     if own:
         return {r.name: own[0]}
-    sets = {d.name: sorted(d.glob("*.json"))[0] for d in sorted(r.iterdir()) if d.is_dir() and any(d.glob("*.json"))}
+    sets = {
+        d.name: sorted(d.glob("*.json"))[0]
+        for d in sorted(r.iterdir())
+        if d.is_dir() and any(d.glob("*.json"))
+    }
     if not sets:
         raise InputError(f"no COCO-style *.json under {r} or its sub-folders")
     return sets

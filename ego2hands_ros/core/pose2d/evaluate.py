@@ -1,12 +1,16 @@
 """Evaluation of stages 1 + 2 on labelled 2D hand sets (see :mod:`.datasets`).
 
 Two protocols per set:
-- ``pipeline``: stage 1 (segmentation backend, IMAGE mode) + stage 2 on the full image; each GT hand is
-  matched to at most one predicted hand (greedy, smallest mean keypoint error, accepted when that error is
+- ``pipeline``: stage 1 (segmentation backend, IMAGE mode) + stage 2 on the full image; each GT
+  hand is
+  matched to at most one predicted hand (greedy, smallest mean keypoint error, accepted when that
+  error is
   below half the GT hand size). Detection rate = matched / GT hands; PCK/AUC over matched hands;
   handedness accuracy over matched hands whose GT side is known.
-- ``gt_box``: stage 2 alone on the GT hand box (the paper's protocol, GT crops), no landmarks given: the
-  mediapipe backend then runs the landmarker on the crop; ``found_rate`` = hands it returned a pose for;
+- ``gt_box``: stage 2 alone on the GT hand box (the paper's protocol, GT crops), no landmarks
+  given: the
+  mediapipe backend then runs the landmarker on the crop; ``found_rate`` = hands it returned a pose
+  for;
   PCK/AUC over those.
 
 PCK thresholds: 0..20 px (``auc_px``), and 0..0.2 x the GT size (the longer side of the visible
@@ -49,14 +53,16 @@ class _Acc:
         px = np.concatenate(self.px) if self.px else np.zeros(0)
         nm = np.concatenate(self.norm) if self.norm else np.zeros(0)
         return {
-            "hands": self.hands, "matched": self.matched,
+            "hands": self.hands,
+            "matched": self.matched,
             "detection_rate": self.matched / self.hands if self.hands else None,
             "handedness_accuracy": self.side_ok / self.side_known if self.side_known else None,
             "handedness_known": self.side_known,
             "auc_px": auc(px, 0.0, PX_MAX) if px.size else None,
             "auc_norm": auc(nm, 0.0, NORM_MAX) if nm.size else None,
             "epe_px_median": float(np.nanmedian(px)) if px.size else None,
-            "pck_px": pck_curve(px, PX_T).tolist(), "pck_norm": pck_curve(nm, NORM_T).tolist(),
+            "pck_px": pck_curve(px, PX_T).tolist(),
+            "pck_norm": pck_curve(nm, NORM_T).tolist(),
         }
 
 
@@ -130,8 +136,13 @@ def evaluate(data: "str | Path", segmenter, pose) -> dict[str, Any]:
     gtb["found_rate"] = gtb.pop("detection_rate")
     for k in ("handedness_accuracy", "handedness_known"):
         gtb.pop(k)
-    return {**pipe, "gt_box": gtb, "sets": per_set, "thresholds_px": PX_T.tolist(),
-            "thresholds_norm": NORM_T.tolist()}
+    return {
+        **pipe,
+        "gt_box": gtb,
+        "sets": per_set,
+        "thresholds_px": PX_T.tolist(),
+        "thresholds_norm": NORM_T.tolist(),
+    }
 
 
 def plot_curves(result: dict[str, Any], out_dir: "str | Path", title: str = "") -> list[Path]:
@@ -144,8 +155,10 @@ def plot_curves(result: dict[str, Any], out_dir: "str | Path", title: str = "") 
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     files = []
-    for unit, tkey, xlabel in (("px", "thresholds_px", "threshold (px)"),
-                               ("norm", "thresholds_norm", "threshold (fraction of GT hand size)")):
+    for unit, tkey, xlabel in (
+        ("px", "thresholds_px", "threshold (px)"),
+        ("norm", "thresholds_norm", "threshold (fraction of GT hand size)"),
+    ):
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
         for ax, proto in zip(axes, ("pipeline", "gt_box")):
             for name, r in [*result["sets"].items(), ("all", result)]:
@@ -153,8 +166,12 @@ def plot_curves(result: dict[str, Any], out_dir: "str | Path", title: str = "") 
                 a = rr[f"auc_{unit}"]
                 if a is None:
                     continue
-                ax.plot(result[tkey], rr[f"pck_{unit}"], lw=2.5 if name == "all" else 1.2,
-                        label=f"{name} (AUC {a:.3f})")
+                ax.plot(
+                    result[tkey],
+                    rr[f"pck_{unit}"],
+                    lw=2.5 if name == "all" else 1.2,
+                    label=f"{name} (AUC {a:.3f})",
+                )
             ax.set_title(f"{title} {proto}".strip())
             ax.set_xlabel(xlabel)
             ax.grid(alpha=0.3)

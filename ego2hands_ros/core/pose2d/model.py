@@ -3,7 +3,8 @@
 Input (B, C, 224, 224), C = 3 (RGB, (x - 128) / 256) or 4 (plus the other hand's mask in {0, 1});
 output (B, M, 56, 56) heatmaps from the stride-4 (highest-resolution) branch through a 1x1 conv,
 M = 22 (background first, the authors' public layout) or 21. Module names follow the official pose
-HRNet (``conv1`` ... ``stage4``, ``final_layer``), under ``backbone.``, so such checkpoints load by name.
+HRNet (``conv1`` ... ``stage4``, ``final_layer``), under ``backbone.``, so such checkpoints load by
+name.
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ VARIANTS = ("hrnet_w32", "hrnet_w18_small", "hrnet_w18_small_v2", "hrnet_w18")
 
 
 class HRNetHeatmap(nn.Module):
-    def __init__(self, variant: str = "hrnet_w32", in_channels: int = 4, num_maps: int = 22) -> None:
+    def __init__(
+        self, variant: str = "hrnet_w32", in_channels: int = 4, num_maps: int = 22
+    ) -> None:
         super().__init__()
         import timm
 
@@ -24,12 +27,23 @@ class HRNetHeatmap(nn.Module):
         if variant not in VARIANTS:
             raise InputError(f"unknown HRNet variant {variant!r}: choose one of {VARIANTS}")
         if in_channels not in (3, 4):
-            raise InputError(f"HRNet input channels must be 3 (RGB) or 4 (RGB + other-hand mask), got {in_channels}")
+            raise InputError(
+                "HRNet input channels must be 3 (RGB) or 4 (RGB + other-hand mask), got "
+                f"{in_channels}"
+            )
         if num_maps not in (21, 22):
-            raise InputError(f"HRNet output maps must be 21 or 22 (background first), got {num_maps}")
+            raise InputError(
+                f"HRNet output maps must be 21 or 22 (background first), got {num_maps}"
+            )
         self.variant, self.in_channels, self.num_maps = variant, in_channels, num_maps
-        self.backbone = timm.create_model(variant, pretrained=False, features_only=True, feature_location="",
-                                          out_indices=(1,), in_chans=in_channels)
+        self.backbone = timm.create_model(
+            variant,
+            pretrained=False,
+            features_only=True,
+            feature_location="",
+            out_indices=(1,),
+            in_chans=in_channels,
+        )
         width = self.backbone.feature_info.channels()[0]
         self.final_layer = nn.Conv2d(width, num_maps, 1)
 
@@ -45,7 +59,8 @@ def to_project_keys(state: dict) -> dict:
     return {(k if k.startswith("final_layer") else f"backbone.{k}"): v for k, v in state.items()}
 
 
-#: The official pose HRNet's last module outputs only the highest-resolution branch: its checkpoints lack
+#: The official pose HRNet's last module outputs only the highest-resolution branch: its
+# checkpoints lack
 #: the fusion layers towards the lower branches, which this network computes but never uses.
 UNUSED_FUSE = r"backbone\.stage4\.\d+\.fuse_layers\.[1-9]"
 
@@ -57,5 +72,7 @@ def infer_layout(state: dict) -> "tuple[int, int]":
     from ..errors import ModelLoadError
 
     if conv1 is None or final is None:
-        raise ModelLoadError("checkpoint has no conv1.weight / final_layer.weight: not a pose HRNet state dict")
+        raise ModelLoadError(
+            "checkpoint has no conv1.weight / final_layer.weight: not a pose HRNet state dict"
+        )
     return int(conv1.shape[1]), int(final.shape[0])

@@ -1,7 +1,8 @@
 """Training of the ``hrnet`` 2D pose backend on COCO-style hand keypoint sets (:mod:`.datasets`).
 
 Each sample: a square crop of ``crop_scale`` x the GT hand box (random scale x[0.8, 1.25] and shift
-+-0.1 of the side as augmentation), 224x224, left hands mirrored (hands of unknown side are taken as
++-0.1 of the side as augmentation), 224x224, left hands mirrored (hands of unknown side are taken
+as
 they come); the 4th channel, when used, is the other annotated hand of the same image drawn as a
 landmark mask (:func:`..geometry.masks.landmark_mask`), else zeros. Targets: Gaussian maps
 (sigma 2) at 56x56, background map first for the 22-map layout (1 - max of the others); loss: MSE
@@ -48,7 +49,9 @@ class HandCrops:
         import cv2
 
         self.cfg = cfg
-        self.samples: list[HandSample] = [s for j in find_sets(data).values() for s in read_hand_json(j)]
+        self.samples: list[HandSample] = [
+            s for j in find_sets(data).values() for s in read_hand_json(j)
+        ]
         if not self.samples:
             raise InputError(f"no hand annotations under {data}")
         self.by_image: dict[Path, list[HandSample]] = {}
@@ -74,9 +77,13 @@ class HandCrops:
         s = self.samples[r.randrange(len(self.samples))]
         img = self._image(s.image)
         size = c.input_size
-        ct = square_crop_transform(s.box, size, scale=c.crop_scale * r.uniform(0.8, 1.25),
-                                   mirror=s.side == HandSide.LEFT,
-                                   shift=(r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1)))
+        ct = square_crop_transform(
+            s.box,
+            size,
+            scale=c.crop_scale * r.uniform(0.8, 1.25),
+            mirror=s.side == HandSide.LEFT,
+            shift=(r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1)),
+        )
         x = normalise_crop(ct.warp(img))
         if c.use_other_mask:
             m = np.zeros((size, size), np.float32)
@@ -100,7 +107,9 @@ def heatmap_loss(pred, target, weight):
     return (((pred - target) ** 2).mean((-1, -2)) * weight).sum() / weight.sum().clamp(min=1.0)
 
 
-def train_pose2d(data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), log=print) -> list[float]:
+def train_pose2d(
+    data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), log=print
+) -> list[float]:
     """Train the HRNet heatmap network and save a checkpoint. Returns the per-step losses."""
     import torch
 
@@ -118,8 +127,11 @@ def train_pose2d(data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), l
     losses = []
     for step in range(cfg.steps):
         xs, ts, ws = zip(*(ds.item() for _ in range(cfg.batch_size)))
-        loss = heatmap_loss(net(torch.from_numpy(np.stack(xs))), torch.from_numpy(np.stack(ts)),
-                            torch.from_numpy(np.stack(ws)))
+        loss = heatmap_loss(
+            net(torch.from_numpy(np.stack(xs))),
+            torch.from_numpy(np.stack(ts)),
+            torch.from_numpy(np.stack(ws)),
+        )
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -127,6 +139,11 @@ def train_pose2d(data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), l
         losses.append(loss.item())
         if log and (step % 50 == 0 or step == cfg.steps - 1):
             log(f"step {step + 1}/{cfg.steps} loss {losses[-1]:.5f}")
-    save_checkpoint(out_path, net, CHECKPOINT_FORMAT, cfg.variant,
-                    {"num_maps": cfg.num_maps, "use_other_mask": cfg.use_other_mask, "steps": cfg.steps})
+    save_checkpoint(
+        out_path,
+        net,
+        CHECKPOINT_FORMAT,
+        cfg.variant,
+        {"num_maps": cfg.num_maps, "use_other_mask": cfg.use_other_mask, "steps": cfg.steps},
+    )
     return losses

@@ -1,11 +1,13 @@
 """Stage 1 backends: image -> at most one left and one right :class:`HandDetection`.
 
 ``mediapipe`` (default): MediaPipe's pretrained palm detector + landmark model, run once per frame;
-its landmarks ride along in ``HandDetection.keypoints`` so stage 2 needs no second inference. Masks and
+its landmarks ride along in ``HandDetection.keypoints`` so stage 2 needs no second inference. Masks
+and
 energies are approximations drawn from the landmarks (see :mod:`.postprocess`).
 
 ``ego2hands`` / ``icnet``: the paper's segmentation network family (:mod:`.model`) with user-given
-weights: per-pixel classes give the masks, the energy maps give the boxes (energy > tau, morphological
+weights: per-pixel classes give the masks, the energy maps give the boxes (energy > tau,
+morphological
 close with kernel 3, largest blob).
 """
 
@@ -30,7 +32,9 @@ class SegmentationConfig:
     """Defaults of stage 1 (the segmentation node declares its parameters from these)."""
 
     backend: str = "mediapipe"  # 'mediapipe' | 'ego2hands' | 'icnet'
-    weights: "str | None" = None  # network checkpoint (ego2hands/icnet); MediaPipe .task path for mediapipe
+    weights: "str | None" = (
+        None  # network checkpoint (ego2hands/icnet); MediaPipe .task path for mediapipe
+    )
     energy_threshold: float = 0.5  # tau of the paper
     morph_kernel: int = 3  # kernel of the morphological step (paper: close, kernel 3)
     morph_op: str = "close"  # 'close' (paper) or 'open' (the public Ego2Hands code)
@@ -44,13 +48,18 @@ class SegmentationConfig:
     mask_finger_width: float = 0.22  # landmark-mask capsule width / hand size
     mask_dilate: float = 0.06  # landmark-mask dilation / hand size
     # mediapipe: draw approximate per-hand masks/energies from the landmarks (~3 ms per two-hand
-    # frame). Off by default: no default stage reads them; turn on for a 4-channel HRNet or for display
+    # frame). Off by default: no default stage reads them; turn on for a 4-channel HRNet or for
+    # display
     with_masks: bool = False
-    duplicate_side: str = "reassign"  # two hands with one label: 'reassign' the weaker one, or 'drop' it
+    duplicate_side: str = (
+        "reassign"  # two hands with one label: 'reassign' the weaker one, or 'drop' it
+    )
     # Networks
     input_height: int = 288
     input_width: int = 512
-    input_edge: bool = True  # add the Canny edge channel (random-weight networks; a checkpoint decides itself)
+    input_edge: bool = (
+        True  # add the Canny edge channel (random-weight networks; a checkpoint decides itself)
+    )
     allow_random_weights: bool = False  # benchmarks/tests only: run a network without weights
     num_threads: "int | None" = None  # torch CPU threads (None: leave torch's setting)
     device: str = "cpu"
@@ -64,7 +73,9 @@ class Segmenter:
     def __init__(self, config: SegmentationConfig) -> None:
         self.config = config
 
-    def __call__(self, image_rgb: np.ndarray, stamp_ns: "int | None" = None) -> list[HandDetection]:
+    def __call__(
+        self, image_rgb: np.ndarray, stamp_ns: "int | None" = None
+    ) -> list[HandDetection]:
         img = as_rgb_uint8(image_rgb)
         if too_small(img):
             return []
@@ -80,7 +91,8 @@ class Segmenter:
 def one_per_side(dets: list[HandDetection], policy: str = "reassign") -> list[HandDetection]:
     """At most one left and one right hand, best score first.
 
-    With ``policy='reassign'`` a second hand of an already taken side moves to the free side (two hands
+    With ``policy='reassign'`` a second hand of an already taken side moves to the free side (two
+    hands
     in view are, in egocentric use, one left and one right); with 'drop' it is discarded.
     """
     out: dict[HandSide, HandDetection] = {}
@@ -101,10 +113,15 @@ class MediaPipeSegmenter(Segmenter):
         super().__init__(config)
         from ..mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
 
-        self.hands = MediaPipeHands(MediaPipeHandsConfig(
-            model_path=config.weights, num_hands=config.num_hands,
-            min_detection_confidence=config.min_detection_confidence,
-            min_tracking_confidence=config.min_tracking_confidence, image_mirrored=config.image_mirrored))
+        self.hands = MediaPipeHands(
+            MediaPipeHandsConfig(
+                model_path=config.weights,
+                num_hands=config.num_hands,
+                min_detection_confidence=config.min_detection_confidence,
+                min_tracking_confidence=config.min_tracking_confidence,
+                image_mirrored=config.image_mirrored,
+            )
+        )
 
     def _detect(self, image: np.ndarray, stamp_ns: "int | None") -> list[HandDetection]:
         h, w = image.shape[:2]
@@ -118,9 +135,18 @@ class MediaPipeSegmenter(Segmenter):
             mask = energy = None
             if c.with_masks:
                 mask, energy = landmark_mask(kp, h, w, c.mask_finger_width, c.mask_dilate)
-            dets.append(HandDetection(side=hand.side, box=box, score=hand.score, mask=mask, energy=energy,
-                                      keypoints=kp.copy(), keypoint_confidence=np.full(21, hand.score),
-                                      world_landmarks=hand.world.copy()))
+            dets.append(
+                HandDetection(
+                    side=hand.side,
+                    box=box,
+                    score=hand.score,
+                    mask=mask,
+                    energy=energy,
+                    keypoints=kp.copy(),
+                    keypoint_confidence=np.full(21, hand.score),
+                    world_landmarks=hand.world.copy(),
+                )
+            )
         return dets
 
     def close(self) -> None:
@@ -153,28 +179,36 @@ class NetworkSegmenter(Segmenter):
             torch.set_num_threads(int(config.num_threads))
         self.name = config.backend
         if config.input_height % 32 or config.input_width % 32:
-            raise InputError(f"network input size must be multiples of 32, got "
-                             f"{config.input_height}x{config.input_width}")
+            raise InputError(
+                f"network input size must be multiples of 32, got "
+                f"{config.input_height}x{config.input_width}"
+            )
         if config.weights:
             state, extra = read_checkpoint(config.weights)
             if extra.get("arch") and extra["arch"] != config.backend:
-                raise ModelLoadError(f"{config.weights} is a '{extra['arch']}' checkpoint, but backend is "
-                                     f"'{config.backend}': set backend='{extra['arch']}'")
+                raise ModelLoadError(
+                    f"{config.weights} is a '{extra['arch']}' checkpoint, but backend is "
+                    f"'{config.backend}': set backend='{extra['arch']}'"
+                )
             convs = [v for v in state.values() if getattr(v, "ndim", 0) == 4]
             if not convs:
                 raise ModelLoadError(f"{config.weights} holds no convolution weights")
             in_ch = int(convs[0].shape[1])
             if in_ch not in (1, 2):
-                raise ModelLoadError(f"{config.weights}: first conv takes {in_ch} channels, the segmentation "
-                                     f"networks take 1 (gray) or 2 (gray + edge)")
+                raise ModelLoadError(
+                    f"{config.weights}: first conv takes {in_ch} channels, the segmentation "
+                    f"networks take 1 (gray) or 2 (gray + edge)"
+                )
             self.net = build_seg_net(config.backend, in_ch)
             load_state(self.net, state, str(config.weights))
         elif config.allow_random_weights:
             self.net = build_seg_net(config.backend, 2 if config.input_edge else 1)
         else:
-            raise ModelLoadError(f"the '{config.backend}' segmentation backend needs weights: set weights to a "
-                                 f"checkpoint (train one with `ego2hands train segmentation`), or use "
-                                 f"backend='mediapipe' (pretrained, bundled)")
+            raise ModelLoadError(
+                f"the '{config.backend}' segmentation backend needs weights: set weights to a "
+                f"checkpoint (train one with `ego2hands train segmentation`), or use "
+                f"backend='mediapipe' (pretrained, bundled)"
+            )
         self.edge = self.net.in_channels == 2
         self.device = torch.device(config.device)
         self.net.to(self.device).eval()
@@ -184,7 +218,9 @@ class NetworkSegmenter(Segmenter):
         import torch
 
         c = self.config
-        x = torch.from_numpy(_preprocess_gray(image, c.input_height, c.input_width, self.edge))[None]
+        x = torch.from_numpy(_preprocess_gray(image, c.input_height, c.input_width, self.edge))[
+            None
+        ]
         with torch.inference_mode():
             out = self.net(x.to(self.device))[-1]
             prob = torch.softmax(out.logits, 1)[0].cpu().numpy()
@@ -204,26 +240,37 @@ class NetworkSegmenter(Segmenter):
         sx, sy = w / wn, h / hn
         dets = []
         for side, cls in ((HandSide.LEFT, LEFT_CLASS), (HandSide.RIGHT, RIGHT_CLASS)):
-            found = energy_to_box(energy[cls], c.energy_threshold, c.morph_kernel, c.morph_op, c.min_hand_pixels)
+            found = energy_to_box(
+                energy[cls], c.energy_threshold, c.morph_kernel, c.morph_op, c.min_hand_pixels
+            )
             if found is None:
                 continue
             box_n, blob = found
             box = np.array([box_n[0] * sx, box_n[1] * sy, box_n[2] * sx, box_n[3] * sy])
             score = float(energy[cls][blob].mean())
-            mask = cv2.resize((classes == cls).astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_NEAREST)
+            mask = cv2.resize(
+                (classes == cls).astype(np.uint8) * 255, (w, h), interpolation=cv2.INTER_NEAREST
+            )
             e_full = cv2.resize(energy[cls], (w, h), interpolation=cv2.INTER_LINEAR)
             dets.append(HandDetection(side=side, box=box, score=score, mask=mask, energy=e_full))
         return dets
 
 
 _FACTORY: dict[str, Callable[[SegmentationConfig], Segmenter]] = {
-    "mediapipe": MediaPipeSegmenter, "ego2hands": NetworkSegmenter, "icnet": NetworkSegmenter}
+    "mediapipe": MediaPipeSegmenter,
+    "ego2hands": NetworkSegmenter,
+    "icnet": NetworkSegmenter,
+}
 
 
 def create_segmenter(config: SegmentationConfig = SegmentationConfig()) -> Segmenter:
     """Build the stage 1 backend named by ``config.backend``."""
     if config.backend not in _FACTORY:
-        raise InputError(f"unknown segmentation backend {config.backend!r}: choose one of {list(BACKENDS)}")
+        raise InputError(
+            f"unknown segmentation backend {config.backend!r}: choose one of {list(BACKENDS)}"
+        )
     if config.duplicate_side not in ("reassign", "drop"):
-        raise InputError(f"duplicate_side must be 'reassign' or 'drop', got {config.duplicate_side!r}")
+        raise InputError(
+            f"duplicate_side must be 'reassign' or 'drop', got {config.duplicate_side!r}"
+        )
     return _FACTORY[config.backend](config)

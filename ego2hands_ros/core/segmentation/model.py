@@ -3,7 +3,8 @@
 
 - :class:`CSMNet` ("ego2hands"): the public Ego2Hands Convolutional Segmentation Machine layout
   (written here from its published description: grayscale + optional Canny edge input at 288x512,
-  input (x - 128) / 256, a bottleneck encoder to 1/32, a deconvolution decoder, stage 1 at 1/4 and a
+  input (x - 128) / 256, a bottleneck encoder to 1/32, a deconvolution decoder, stage 1 at 1/4 and
+  a
   refining stage 2 at 1/2 of the input that also sees stage 1's outputs). Module names follow that
   layout so its checkpoints load by name.
 - :class:`ICNetSeg` ("icnet"): an ICNet-style cascade (the paper's choice): three input resolutions
@@ -36,7 +37,9 @@ class _Bottleneck(nn.Module):
 
     expansion = 4
 
-    def __init__(self, cin: int, width: int, stride: int = 1, downsample: "nn.Module | None" = None) -> None:
+    def __init__(
+        self, cin: int, width: int, stride: int = 1, downsample: "nn.Module | None" = None
+    ) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(cin, width, 1, bias=False)
         self.bn1 = nn.BatchNorm2d(width)
@@ -58,15 +61,23 @@ class _Bottleneck(nn.Module):
 class _UpBottleneck(nn.Module):
     """Bottleneck whose middle conv is a stride-2 transposed conv when upsampling; output width*expansion."""
 
-    def __init__(self, cin: int, width: int, expansion: int = 2, stride: int = 1,
-                 upsample: "nn.Module | None" = None) -> None:
+    def __init__(
+        self,
+        cin: int,
+        width: int,
+        expansion: int = 2,
+        stride: int = 1,
+        upsample: "nn.Module | None" = None,
+    ) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(cin, width, 1, bias=False)
         self.bn1 = nn.BatchNorm2d(width)
         if stride == 1:
             self.conv2 = nn.Conv2d(width, width, 3, padding=1, bias=False)
         else:
-            self.conv2 = nn.ConvTranspose2d(width, width, 3, stride=stride, padding=1, output_padding=1, bias=False)
+            self.conv2 = nn.ConvTranspose2d(
+                width, width, 3, stride=stride, padding=1, output_padding=1, bias=False
+            )
         self.bn2 = nn.BatchNorm2d(width)
         self.conv3 = nn.Conv2d(width, width * expansion, 1, bias=False)
         self.bn3 = nn.BatchNorm2d(width * expansion)
@@ -82,8 +93,12 @@ class _UpBottleneck(nn.Module):
 
 
 def _tconv1x1(cin: int, cout: int, stride: int) -> nn.Sequential:
-    return nn.Sequential(nn.ConvTranspose2d(cin, cout, 1, stride=stride, output_padding=1 if stride > 1 else 0,
-                                            bias=False), nn.BatchNorm2d(cout))
+    return nn.Sequential(
+        nn.ConvTranspose2d(
+            cin, cout, 1, stride=stride, output_padding=1 if stride > 1 else 0, bias=False
+        ),
+        nn.BatchNorm2d(cout),
+    )
 
 
 class CSMNet(nn.Module):
@@ -92,7 +107,9 @@ class CSMNet(nn.Module):
     Outputs: stage 1 at (H/4, W/4), stage 2 at (H/2, W/2).
     """
 
-    def __init__(self, in_channels: int = 2, num_classes: int = NUM_CLASSES, blocks: int = 3) -> None:
+    def __init__(
+        self, in_channels: int = 2, num_classes: int = NUM_CLASSES, blocks: int = 3
+    ) -> None:
         super().__init__()
         self.in_channels = in_channels
         self._c = 32
@@ -124,14 +141,21 @@ class CSMNet(nn.Module):
     def _down(self, width: int, n: int, stride: int) -> nn.Sequential:
         ds = None
         if stride != 1 or self._c != width * 4:
-            ds = nn.Sequential(nn.Conv2d(self._c, width * 4, 1, stride=stride, bias=False), nn.BatchNorm2d(width * 4))
+            ds = nn.Sequential(
+                nn.Conv2d(self._c, width * 4, 1, stride=stride, bias=False),
+                nn.BatchNorm2d(width * 4),
+            )
         layers = [_Bottleneck(self._c, width, stride, ds)]
         self._c = width * 4
         layers += [_Bottleneck(self._c, width) for _ in range(n - 1)]
         return nn.Sequential(*layers)
 
     def _up(self, width: int, n: int, stride: int) -> nn.Sequential:
-        up = _tconv1x1(self._c, width * 2, stride) if (stride != 1 or self._c != width * 2) else None
+        up = (
+            _tconv1x1(self._c, width * 2, stride)
+            if (stride != 1 or self._c != width * 2)
+            else None
+        )
         layers = [_UpBottleneck(self._c, width, 4) for _ in range(n - 1)]
         layers.append(_UpBottleneck(self._c, width, 2, stride, up))
         self._c = width * 2
@@ -146,12 +170,18 @@ class CSMNet(nn.Module):
         y = torch.cat([self.uplayer1_2(mid), seg1, e1], dim=1)
         y = self.relu(self.bn_2(self.post_cat_2(y)))
         s2 = self.uplayer_stage_2(self.uplayer2_2(y))
-        return [SegOutput(seg1, e1), SegOutput(self.conv_seg_out_2(s2), torch.sigmoid(self.conv_e_out_2(s2)))]
+        return [
+            SegOutput(seg1, e1),
+            SegOutput(self.conv_seg_out_2(s2), torch.sigmoid(self.conv_e_out_2(s2))),
+        ]
 
 
 def _cbr(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
-                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
 
 
 class _CascadeFusion(nn.Module):
@@ -159,7 +189,9 @@ class _CascadeFusion(nn.Module):
 
     def __init__(self, c_low: int, c_high: int, cout: int) -> None:
         super().__init__()
-        self.low = nn.Sequential(nn.Conv2d(c_low, cout, 3, padding=2, dilation=2, bias=False), nn.BatchNorm2d(cout))
+        self.low = nn.Sequential(
+            nn.Conv2d(c_low, cout, 3, padding=2, dilation=2, bias=False), nn.BatchNorm2d(cout)
+        )
         self.high = nn.Sequential(nn.Conv2d(c_high, cout, 1, bias=False), nn.BatchNorm2d(cout))
 
     def forward(self, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
@@ -173,17 +205,26 @@ class ICNetSeg(nn.Module):
     Outputs: auxiliary at (H/16, W/16), main at (H/4, W/4).
     """
 
-    def __init__(self, in_channels: int = 2, num_classes: int = NUM_CLASSES, width: int = 32) -> None:
+    def __init__(
+        self, in_channels: int = 2, num_classes: int = NUM_CLASSES, width: int = 32
+    ) -> None:
         super().__init__()
         w = width
         self.in_channels = in_channels
-        self.shared = nn.Sequential(_cbr(in_channels, w, 2), _cbr(w, w), _cbr(w, 2 * w, 2))  # /4 of its input
+        self.shared = nn.Sequential(
+            _cbr(in_channels, w, 2), _cbr(w, w), _cbr(w, 2 * w, 2)
+        )  # /4 of its input
         self.mid = nn.Sequential(_cbr(2 * w, 2 * w, 2), _cbr(2 * w, 2 * w))  # /8 of its input
-        self.deep = nn.Sequential(_cbr(2 * w, 4 * w), _cbr(4 * w, 4 * w, dilation=2),
-                                  _cbr(4 * w, 4 * w, dilation=4))
+        self.deep = nn.Sequential(
+            _cbr(2 * w, 4 * w), _cbr(4 * w, 4 * w, dilation=2), _cbr(4 * w, 4 * w, dilation=4)
+        )
         self.pool_sizes = (1, 2, 3, 6)
-        self.ppm_proj = nn.Sequential(nn.Conv2d(4 * w, 4 * w, 1, bias=False), nn.BatchNorm2d(4 * w), nn.ReLU(True))
-        self.high = nn.Sequential(_cbr(in_channels, w, 2), _cbr(w, w, 2), _cbr(w, 2 * w, 2))  # full res -> /8
+        self.ppm_proj = nn.Sequential(
+            nn.Conv2d(4 * w, 4 * w, 1, bias=False), nn.BatchNorm2d(4 * w), nn.ReLU(True)
+        )
+        self.high = nn.Sequential(
+            _cbr(in_channels, w, 2), _cbr(w, w, 2), _cbr(w, 2 * w, 2)
+        )  # full res -> /8
         self.cff_low = _CascadeFusion(4 * w, 2 * w, 2 * w)  # -> /16
         self.cff_high = _CascadeFusion(2 * w, 2 * w, 2 * w)  # -> /8
         self.aux_seg = nn.Conv2d(2 * w, num_classes, 1)
@@ -199,14 +240,20 @@ class ICNetSeg(nn.Module):
         low = self.deep(self.mid(self.shared(quarter)))  # (B, 4w, H/32, W/32)
         pooled = low
         for s in self.pool_sizes:
-            pooled = pooled + F.interpolate(F.adaptive_avg_pool2d(low, s), size=low.shape[-2:], mode="bilinear",
-                                            align_corners=False)
+            pooled = pooled + F.interpolate(
+                F.adaptive_avg_pool2d(low, s),
+                size=low.shape[-2:],
+                mode="bilinear",
+                align_corners=False,
+            )
         low = self.ppm_proj(pooled)
         f16 = self.cff_low(low, mid)
         f8 = self.cff_high(f16, self.high(x))
         y = self.head(F.interpolate(f8, scale_factor=2.0, mode="bilinear", align_corners=False))
-        return [SegOutput(self.aux_seg(f16), torch.sigmoid(self.aux_energy(f16))),
-                SegOutput(self.seg(y), torch.sigmoid(self.energy(y)))]
+        return [
+            SegOutput(self.aux_seg(f16), torch.sigmoid(self.aux_energy(f16))),
+            SegOutput(self.seg(y), torch.sigmoid(self.energy(y))),
+        ]
 
 
 ARCHS = {"ego2hands": CSMNet, "icnet": ICNetSeg}

@@ -1,8 +1,10 @@
 """From network outputs or landmarks to per-hand masks, energies and boxes.
 
 - :func:`energy_to_box`: the paper's detection step: threshold the hand energy at ``tau`` (0.5), a
-  morphological close (dilate then erode; the public Ego2Hands code used an open instead: ``op='open'``)
-  with a ``kernel`` x ``kernel`` square (3), then the bounding box of the largest connected component.
+  morphological close (dilate then erode; the public Ego2Hands code used an open instead:
+  ``op='open'``)
+  with a ``kernel`` x ``kernel`` square (3), then the bounding box of the largest connected
+  component.
 - :func:`~ego2hands_ros.core.geometry.masks.landmark_mask` (shared layer, re-exported here): an
   approximate hand mask drawn from 21 landmarks.
 """
@@ -30,14 +32,16 @@ def _morph(binary: np.ndarray, kernel: int, op: str) -> np.ndarray:
     raise InputError(f"morphology op must be 'close' or 'open', got {op!r}")
 
 
-def energy_to_box(energy: np.ndarray, tau: float = 0.5, kernel: int = 3, op: str = "close",
-                  min_area: int = 4) -> "tuple[np.ndarray, np.ndarray] | None":
+def energy_to_box(
+    energy: np.ndarray, tau: float = 0.5, kernel: int = 3, op: str = "close", min_area: int = 4
+) -> "tuple[np.ndarray, np.ndarray] | None":
     """Box of the largest blob of ``energy > tau`` after the morphological step.
 
     Args:
         energy: (H, W) float hand energy in [0, 1].
     Returns:
-        (box (4,) float x0, y0, x1, y1 with x1/y1 exclusive, blob (H, W) bool), or None when no blob
+        (box (4,) float x0, y0, x1, y1 with x1/y1 exclusive, blob (H, W) bool), or None when no
+        blob
         has ``min_area`` pixels.
     """
     import cv2
@@ -56,10 +60,18 @@ def energy_to_box(energy: np.ndarray, tau: float = 0.5, kernel: int = 3, op: str
     return np.array([x, y, x + w, y + h], dtype=float), labels == best
 
 
-def keypoint_box(keypoints: np.ndarray, width: int, height: int, margin: float = 0.15) -> np.ndarray:
+def keypoint_box(
+    keypoints: np.ndarray, width: int, height: int, margin: float = 0.15
+) -> np.ndarray:
     """Box around the keypoints, grown by ``margin`` x its longer side, clipped to the image. (4,) float."""
     k = np.asarray(keypoints, float)
     lo, hi = k.min(0), k.max(0)
     pad = margin * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
-    return np.array([max(lo[0] - pad, 0.0), max(lo[1] - pad, 0.0),
-                     min(hi[0] + pad, float(width)), min(hi[1] + pad, float(height))])
+    return np.array(
+        [
+            max(lo[0] - pad, 0.0),
+            max(lo[1] - pad, 0.0),
+            min(hi[0] + pad, float(width)),
+            min(hi[1] + pad, float(height)),
+        ]
+    )

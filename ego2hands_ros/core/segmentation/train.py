@@ -6,11 +6,15 @@ Expected layout (the public Ego2Hands training release):
     <train_dir>/**/<name>_energy.png   grayscale hand energy (0..255, the arm excluded)
     <bg_dir>/**/*.jpg|*.png|*.jpeg     background images (no hands)
 
-Files whose name contains "energy" or "vis" are not hand images. Each sample composes: a primary right
-hand + a second right hand flipped horizontally (it becomes the left hand) + a random background; both
+Files whose name contains "energy" or "vis" are not hand images. Each sample composes: a primary
+right
+hand + a second right hand flipped horizontally (it becomes the left hand) + a random background;
+both
 hands get a random translation, brightness change and random box blur; the background a brightness
-change, a random flip and blur; the hand with more energy goes on top most of the time; 10% of samples
-keep one hand only; a hand left with fewer than ``min_hand_pixels`` visible pixels is dropped from the
+change, a random flip and blur; the hand with more energy goes on top most of the time; 10% of
+samples
+keep one hand only; a hand left with fewer than ``min_hand_pixels`` visible pixels is dropped from
+the
 labels. Labels: classes 0 background / 1 left / 2 right, energies (background, left, right).
 Input: gray (+ Canny 25/100 edge), (x - 128) / 256, at ``height`` x ``width`` (288 x 512).
 """
@@ -42,19 +46,28 @@ def list_hand_files(train_dir: "str | Path") -> list[tuple[Path, Path]]:
         if e.is_file():
             pairs.append((p, e))
     if not pairs:
-        raise InputError(f"no <name>.png + <name>_energy.png pairs under {root} (see docs/vision.md for the layout)")
+        raise InputError(
+            f"no <name>.png + <name>_energy.png pairs under {root} (see docs/vision.md for the "
+            "layout)"
+        )
     return pairs
 
 
 def list_backgrounds(bg_dir: "str | Path") -> list[Path]:
     root = Path(bg_dir)
-    files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_EXT) if root.is_dir() else []
+    files = (
+        sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_EXT)
+        if root.is_dir()
+        else []
+    )
     if not files:
         raise InputError(f"no background images (*.jpg, *.png) under {root}")
     return files
 
 
-def _brightness(img: np.ndarray, sel: "np.ndarray | None", target: float, rng: random.Random) -> np.ndarray:
+def _brightness(
+    img: np.ndarray, sel: "np.ndarray | None", target: float, rng: random.Random
+) -> np.ndarray:
     cur = float(img[sel].mean()) if sel is not None and sel.any() else float(img.mean())
     if cur <= 1e-3:
         return img
@@ -75,8 +88,12 @@ def _translate(arrs: list[np.ndarray], rng: random.Random, frac: float = 0.25) -
 
     h, w = arrs[0].shape[:2]
     m = np.float32([[1, 0, rng.uniform(-frac, frac) * w], [0, 1, rng.uniform(-frac, frac) * h]])
-    return [cv2.warpAffine(a, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            for a in arrs]
+    return [
+        cv2.warpAffine(
+            a, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
+        for a in arrs
+    ]
 
 
 @dataclass
@@ -89,8 +106,15 @@ class ComposedSample:
 class Ego2HandsComposer:
     """Random two-hand composites from Ego2Hands-layout data (see the module docstring)."""
 
-    def __init__(self, train_dir: "str | Path", bg_dir: "str | Path", height: int = 288, width: int = 512,
-                 seed: int = 0, min_hand_pixels: int = 5000) -> None:
+    def __init__(
+        self,
+        train_dir: "str | Path",
+        bg_dir: "str | Path",
+        height: int = 288,
+        width: int = 512,
+        seed: int = 0,
+        min_hand_pixels: int = 5000,
+    ) -> None:
         self.hands = list_hand_files(train_dir)
         self.bgs = list_backgrounds(bg_dir)
         self.h, self.w = height, width
@@ -104,8 +128,12 @@ class Ego2HandsComposer:
         rgba = cv2.imread(str(img_p), cv2.IMREAD_UNCHANGED)
         energy = cv2.imread(str(e_p), cv2.IMREAD_GRAYSCALE)
         if rgba is None or rgba.ndim != 3 or rgba.shape[2] != 4 or energy is None:
-            raise InputError(f"{img_p} must be an RGBA png with an alpha mask and {e_p} a grayscale energy png")
-        rgba = cv2.resize(cv2.cvtColor(rgba, cv2.COLOR_BGRA2RGBA), (self.w, self.h)).astype(np.float32)
+            raise InputError(
+                f"{img_p} must be an RGBA png with an alpha mask and {e_p} a grayscale energy png"
+            )
+        rgba = cv2.resize(cv2.cvtColor(rgba, cv2.COLOR_BGRA2RGBA), (self.w, self.h)).astype(
+            np.float32
+        )
         energy = cv2.resize(energy, (self.w, self.h)).astype(np.float32) / 255.0
         if flip:
             rgba, energy = rgba[:, ::-1].copy(), energy[:, ::-1].copy()
@@ -135,7 +163,11 @@ class Ego2HandsComposer:
         right = self._hand(False, b)
         mode = self.rng.randrange(10)
         use = {LEFT_CLASS: mode != 8, RIGHT_CLASS: mode != 9}
-        order = [LEFT_CLASS, RIGHT_CLASS] if left[2].sum() > right[2].sum() else [RIGHT_CLASS, LEFT_CLASS]
+        order = (
+            [LEFT_CLASS, RIGHT_CLASS]
+            if left[2].sum() > right[2].sum()
+            else [RIGHT_CLASS, LEFT_CLASS]
+        )
         hands = {LEFT_CLASS: left, RIGHT_CLASS: right}
         img = self._background()
         classes = np.zeros((self.h, self.w), np.int64)
@@ -195,8 +227,9 @@ class SegTrainConfig:
     num_threads: int = 2
 
 
-def train_segmentation(train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTrainConfig(),
-                       log=print) -> list[float]:
+def train_segmentation(
+    train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTrainConfig(), log=print
+) -> list[float]:
     """Train and save a checkpoint. Returns the per-step losses."""
     import torch
 
@@ -224,6 +257,11 @@ def train_segmentation(train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTra
         losses.append(loss.item())
         if log and (step % 50 == 0 or step == cfg.steps - 1):
             log(f"step {step + 1}/{cfg.steps} loss {losses[-1]:.4f}")
-    save_checkpoint(out_path, net, CHECKPOINT_FORMAT, cfg.arch,
-                    {"height": cfg.height, "width": cfg.width, "edge": cfg.edge, "steps": cfg.steps})
+    save_checkpoint(
+        out_path,
+        net,
+        CHECKPOINT_FORMAT,
+        cfg.arch,
+        {"height": cfg.height, "width": cfg.width, "edge": cfg.edge, "steps": cfg.steps},
+    )
     return losses

@@ -3,16 +3,19 @@
 Procedural kinds (all seeded by a ``numpy.random.Generator``):
 
 * ``gradient``: two to four colour stops along a random direction;
-* ``noise``: multi-octave value noise (random grids upsampled bicubically), coloured between two tones;
+* ``noise``: multi-octave value noise (random grids upsampled bicubically), coloured between two
+  tones;
 * ``stripes``: blurred stripes / checks at a random angle (desks, tiles, fabric);
 * ``blobs``: soft ellipses over a gradient (a cluttered room out of focus);
 * ``flat``: a few flat colour regions with crisp edges (posterised noise). It compresses about ten
   times better than the others in zstd-compressed bags, so the committed sample bag uses it.
 
-``photo`` uses frames of image/video files given at run time (e.g. ``../shared/footage``, whose media
+``photo`` uses frames of image/video files given at run time (e.g. ``../shared/footage``, whose
+media
 must not be committed except as its README allows), randomly cropped, scaled and flipped.
 
-Colours avoid the skin hue band at skin-like saturation more often than not (``skin_avoid``), so that
+Colours avoid the skin hue band at skin-like saturation more often than not (``skin_avoid``), so
+that
 the hands stay visible, as they usually are in real footage.
 """
 
@@ -49,13 +52,19 @@ def _grid_noise(rng: np.random.Generator, h: int, w: int, cells: int) -> np.ndar
     return cv2.resize(g, (w, h), interpolation=cv2.INTER_CUBIC)
 
 
-def value_noise(rng: np.random.Generator, h: int, w: int, octaves: int = 4, base_cells: int = 3,
-                persistence: float = 0.5) -> np.ndarray:
+def value_noise(
+    rng: np.random.Generator,
+    h: int,
+    w: int,
+    octaves: int = 4,
+    base_cells: int = 3,
+    persistence: float = 0.5,
+) -> np.ndarray:
     """(h, w) float32 noise in [0, 1]."""
     out = np.zeros((h, w), np.float32)
     amp, total = 1.0, 0.0
     for o in range(octaves):
-        out += amp * _grid_noise(rng, h, w, base_cells * 2 ** o)
+        out += amp * _grid_noise(rng, h, w, base_cells * 2**o)
         total += amp
         amp *= persistence
     out /= total
@@ -72,8 +81,9 @@ def _coords(h: int, w: int, angle: float) -> np.ndarray:
     return (x * np.cos(angle) + y * np.sin(angle)) / max(h, w)
 
 
-def procedural_background(rng: np.random.Generator, height: int, width: int,
-                          kind: "str | None" = None) -> np.ndarray:
+def procedural_background(
+    rng: np.random.Generator, height: int, width: int, kind: "str | None" = None
+) -> np.ndarray:
     """(H, W, 3) uint8 RGB procedural background of ``kind`` (random kind when None)."""
     if kind is None:
         kind = PROCEDURAL_KINDS[int(rng.integers(len(PROCEDURAL_KINDS)))]
@@ -92,7 +102,9 @@ def procedural_background(rng: np.random.Generator, height: int, width: int,
             m = seg == i
             img[m] = stops[i] * (1 - local[m, None]) + stops[i + 1] * local[m, None]
     elif kind == "noise":
-        t = value_noise(rng, h, w, octaves=int(rng.integers(2, 6)), base_cells=int(rng.integers(2, 6)))
+        t = value_noise(
+            rng, h, w, octaves=int(rng.integers(2, 6)), base_cells=int(rng.integers(2, 6))
+        )
         img = _mix(random_colour(rng), random_colour(rng), t)
     elif kind == "stripes":
         period = rng.uniform(0.03, 0.2)
@@ -136,7 +148,9 @@ class PhotoSource:
         root = Path(root)
         if not root.is_dir():
             raise InputError(f"background folder {root} does not exist")
-        files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES + VIDEO_SUFFIXES)
+        files = sorted(
+            p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES + VIDEO_SUFFIXES
+        )
         if not files:
             raise InputError(f"no images or videos under {root} to use as backgrounds")
         return cls(files)
@@ -156,7 +170,7 @@ class PhotoSource:
         cw = int(ch * width / height)
         y0 = int(rng.integers(0, max(ih - ch, 0) + 1))
         x0 = int(rng.integers(0, max(iw - cw, 0) + 1))
-        crop = img[y0:y0 + ch, x0:x0 + cw]
+        crop = img[y0 : y0 + ch, x0 : x0 + cw]
         out = cv2.resize(crop, (width, height), interpolation=cv2.INTER_AREA)
         if rng.random() < 0.5:
             out = out[:, ::-1]
@@ -179,8 +193,14 @@ class PhotoSource:
         return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def random_background(rng: np.random.Generator, height: int, width: int, kinds: "tuple[str, ...] | None" = None,
-                      photos: "PhotoSource | None" = None, photo_prob: float = 0.4) -> np.ndarray:
+def random_background(
+    rng: np.random.Generator,
+    height: int,
+    width: int,
+    kinds: "tuple[str, ...] | None" = None,
+    photos: "PhotoSource | None" = None,
+    photo_prob: float = 0.4,
+) -> np.ndarray:
     """A background of one of ``kinds`` (default all procedural), or a photo with ``photo_prob``."""
     if photos is not None and rng.random() < photo_prob:
         return photos.sample(rng, height, width)

@@ -22,14 +22,17 @@ import numpy as np
 
 @dataclass(frozen=True)
 class DepthSensorConfig:
-    background_m: float = 1.2     # the wall behind the hands
-    edge_jump_m: float = 0.02     # neighbours farther apart than this are a discontinuity
-    edge_dropout: float = 0.5     # fraction of the discontinuity pixels without a measurement
-    hole_fraction: float = 0.01   # other pixels without a measurement
+    background_m: float = 1.2  # the wall behind the hands
+    edge_jump_m: float = 0.02  # neighbours farther apart than this are a discontinuity
+    edge_dropout: float = 0.5  # fraction of the discontinuity pixels without a measurement
+    hole_fraction: float = 0.01  # other pixels without a measurement
 
 
-def sensor_depth_mm(depth_m: np.ndarray, rng: np.random.Generator | int | None = None,
-                    config: DepthSensorConfig = DepthSensorConfig()) -> np.ndarray:
+def sensor_depth_mm(
+    depth_m: np.ndarray,
+    rng: np.random.Generator | int | None = None,
+    config: DepthSensorConfig = DepthSensorConfig(),
+) -> np.ndarray:
     """(H, W) float metres (inf: nothing rendered) -> (H, W) uint16 mm, 0 = no measurement."""
     rng = np.random.default_rng(rng)
     z = np.where(np.isfinite(depth_m), depth_m, config.background_m).astype(np.float64)

@@ -1,13 +1,17 @@
 """Evaluation of the 3D canonical stage: 3D PCK / AUC of root-relative joints, speed, cross-view, RHD.
 
 Metric (documented in docs/canonical3d.md): per-joint Euclidean error between predicted and true
-canonical joints (middle-MCP centred, key bone = 1) over the 20 non-root joints (the root's error is 0
-by construction), PCK over thresholds 0..1.0 key-bone units (101 steps) -> normalised AUC, as in the
-paper's cross-dataset table; the same errors times 100 mm (a 10 cm key bone, the public fitter's scale)
+canonical joints (middle-MCP centred, key bone = 1) over the 20 non-root joints (the root's error
+is 0
+by construction), PCK over thresholds 0..1.0 key-bone units (101 steps) -> normalised AUC, as in
+the
+paper's cross-dataset table; the same errors times 100 mm (a 10 cm key bone, the public fitter's
+scale)
 over 0..50 mm give ``auc_mm``.
 
 Test sets: seeded MANO3DHands samples of each view, drawn from a seed stream disjoint from training
-(``TEST_SEED``), inputs made with the training augmentation (crop jitter, keypoint noise, dropped joints)
+(``TEST_SEED``), inputs made with the training augmentation (crop jitter, keypoint noise, dropped
+joints)
 and, separately, clean (keypoints exact, crop at 1.5x the keypoint box).
 """
 
@@ -48,8 +52,13 @@ class EvalResult:
     n: int
 
     def to_dict(self) -> dict:
-        return {"auc": round(self.auc, 4), "auc_mm": round(self.auc_mm, 4), "epe": round(self.epe, 4),
-                "epe_mm": round(self.epe_mm, 2), "n": self.n}
+        return {
+            "auc": round(self.auc, 4),
+            "auc_mm": round(self.auc_mm, 4),
+            "epe": round(self.epe, 4),
+            "epe_mm": round(self.epe_mm, 2),
+            "n": self.n,
+        }
 
 
 def score(pred: np.ndarray, gt: np.ndarray) -> EvalResult:
@@ -59,12 +68,18 @@ def score(pred: np.ndarray, gt: np.ndarray) -> EvalResult:
     if pred.shape != gt.shape or pred.ndim != 3:
         raise InputError(f"pred and gt must both be (N, 21, 3), got {pred.shape} and {gt.shape}")
     e = epe(pred, gt)[:, NON_ROOT]
-    return EvalResult(auc(e, *AUC_RANGE), auc(e * KEY_BONE_MM, *AUC_RANGE_MM), float(np.nanmean(e)),
-                      float(np.nanmean(e) * KEY_BONE_MM), int(pred.shape[0]))
+    return EvalResult(
+        auc(e, *AUC_RANGE),
+        auc(e * KEY_BONE_MM, *AUC_RANGE_MM),
+        float(np.nanmean(e)),
+        float(np.nanmean(e) * KEY_BONE_MM),
+        int(pred.shape[0]),
+    )
 
 
-def make_test_set(view: str, n: int, source: JointSource = synth_joint_source, chunk: int = 2000
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def make_test_set(
+    view: str, n: int, source: JointSource = synth_joint_source, chunk: int = 2000
+) -> tuple[np.ndarray, np.ndarray]:
     """The seeded held-out poses of ``view``: joints (n, 21, 3), is_left (n,). The first m of n are the
     same for every n (drawn in fixed chunks)."""
     if view not in VIEWS:
@@ -79,16 +94,27 @@ def make_test_set(view: str, n: int, source: JointSource = synth_joint_source, c
 
 
 @torch.inference_mode()
-def predict_test_set(est: Canonical3DEstimator, joints: np.ndarray, is_left: np.ndarray,
-                     aug: HeatmapAugConfig, batch: int = 1000, seed: int = TEST_SEED
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def predict_test_set(
+    est: Canonical3DEstimator,
+    joints: np.ndarray,
+    is_left: np.ndarray,
+    aug: HeatmapAugConfig,
+    batch: int = 1000,
+    seed: int = TEST_SEED,
+) -> tuple[np.ndarray, np.ndarray]:
     """Run the network on a test set. Returns (pred, gt) camera-aligned canonical joints in the right-hand
-    view (the prediction rotated from the crop's viewing frame with the crop-centre ray, as at run time)."""
+    view (the prediction rotated from the crop's viewing frame with the crop-centre ray, as at run
+    time).
+    """
     gen = torch.Generator().manual_seed(seed)
     preds, gts = [], []
     for i in range(0, len(joints), batch):
-        hb = make_heatmap_batch(torch.as_tensor(joints[i:i + batch], dtype=torch.float32),
-                                torch.as_tensor(is_left[i:i + batch]), gen, aug)
+        hb = make_heatmap_batch(
+            torch.as_tensor(joints[i : i + batch], dtype=torch.float32),
+            torch.as_tensor(is_left[i : i + batch]),
+            gen,
+            aug,
+        )
         out = normalise_canonical(est.net(hb.heatmaps.to(est.device)).float()).cpu()
         preds.append((out @ ray_rotation(hb.ray).transpose(1, 2)).numpy())
         gts.append(hb.canonical.numpy())
@@ -110,7 +136,8 @@ def benchmark_ms_per_hand(est: Canonical3DEstimator, repeats: int = 200, batch: 
     return float(np.median(times) * 1e3 / batch)
 
 
-# ---------------------------------------------------------------------------------------------- RHD
+# ----------------------------------------------------------------------------------------------
+# RHD
 def tips_first(joints: np.ndarray) -> np.ndarray:
     """(N, 21, 3) -> (N,) bool: True where each finger is listed tip-to-base (RHD's raw order: wrist,
     then every finger tip..MCP), decided from 3D distances to the wrist."""
@@ -123,7 +150,7 @@ def reverse_fingers(arr: np.ndarray, which: np.ndarray) -> np.ndarray:
     """Reverse every finger chain of the hands selected by ``which`` (N,) in (N, 21, D) ``arr``."""
     out = np.asarray(arr, float).copy()
     for base in (1, 5, 9, 13, 17):
-        out[which, base:base + 4] = out[which, base:base + 4][:, ::-1]
+        out[which, base : base + 4] = out[which, base : base + 4][:, ::-1]
     return out
 
 
@@ -155,23 +182,38 @@ def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, 
         raise InputError(f"no annotation with joint_cam in {files}")
     j3a, k2a = np.stack(j3), np.stack(k2)
     flip = tips_first(j3a)
-    return reverse_fingers(j3a, flip), reverse_fingers(k2a, flip), np.asarray(left, bool), np.stack(ks)
+    return (
+        reverse_fingers(j3a, flip),
+        reverse_fingers(k2a, flip),
+        np.asarray(left, bool),
+        np.stack(ks),
+    )
 
 
 def evaluate_rhd(est: Canonical3DEstimator, folder: "str | Path") -> dict:
     """AUC on the RHD frames: inputs re-rendered from the given 2D keypoints (crop 1.5x their box)."""
     j3, k2, left, K = load_rhd(folder)
     uv56, centre = crop_image_keypoints(k2, scale=1.5, mirror=left)
-    ray = np.stack([(centre[:, 0] - K[:, 0, 2]) / K[:, 0, 0], (centre[:, 1] - K[:, 1, 2]) / K[:, 1, 1],
-                    np.ones(len(centre))], -1)
+    ray = np.stack(
+        [
+            (centre[:, 0] - K[:, 0, 2]) / K[:, 0, 0],
+            (centre[:, 1] - K[:, 1, 2]) / K[:, 1, 1],
+            np.ones(len(centre)),
+        ],
+        -1,
+    )
     pred = est.predict_from_keypoints(uv56, None, left, mirrored=True, ray=ray)
     gt = normalise_canonical(torch.as_tensor(j3)).numpy()
     return score(pred, gt).to_dict()
 
 
-def cross_view_table(estimators: dict[str, Canonical3DEstimator], n: int,
-                     source: JointSource = synth_joint_source, aug: HeatmapAugConfig = HeatmapAugConfig(),
-                     progress: "Callable[[str], None] | None" = None) -> dict[str, dict[str, dict]]:
+def cross_view_table(
+    estimators: dict[str, Canonical3DEstimator],
+    n: int,
+    source: JointSource = synth_joint_source,
+    aug: HeatmapAugConfig = HeatmapAugConfig(),
+    progress: "Callable[[str], None] | None" = None,
+) -> dict[str, dict[str, dict]]:
     """{train_view: {test_view: EvalResult dict}} for every given estimator and both test views."""
     table: dict[str, dict[str, dict]] = {k: {} for k in estimators}
     for test_view in VIEWS:
@@ -184,5 +226,16 @@ def cross_view_table(estimators: dict[str, Canonical3DEstimator], n: int,
     return table
 
 
-__all__ = ["CLEAN", "EvalResult", "score", "make_test_set", "predict_test_set", "benchmark_ms_per_hand",
-           "load_rhd", "evaluate_rhd", "cross_view_table", "tips_first", "reverse_fingers"]
+__all__ = [
+    "CLEAN",
+    "EvalResult",
+    "score",
+    "make_test_set",
+    "predict_test_set",
+    "benchmark_ms_per_hand",
+    "load_rhd",
+    "evaluate_rhd",
+    "cross_view_table",
+    "tips_first",
+    "reverse_fingers",
+]

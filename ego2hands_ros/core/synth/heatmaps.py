@@ -1,26 +1,36 @@
 """Network inputs for the 3D canonical stage from 3D joints: projection, crop, jitter, noise, dropped joints.
 
-The 3D canonical network never sees pixels, only 21 Gaussian maps (sigma 4 in a 56x56 crop, as the public
-code re-renders them from decoded 2D keypoints). Training data is therefore made directly from 3D joints:
+The 3D canonical network never sees pixels, only 21 Gaussian maps (sigma 4 in a 56x56 crop, as the
+public
+code re-renders them from decoded 2D keypoints). Training data is therefore made directly from 3D
+joints:
 
-1. left hands are mirrored to right hands in 3D (x -> -x in the camera frame, which is a horizontal flip
+1. left hands are mirrored to right hands in 3D (x -> -x in the camera frame, which is a horizontal
+   flip
    of the image about the principal point), so the network only ever sees right hands;
-2. joints are projected with a pinhole camera (the focal length cancels out in the crop, so normalised
+2. joints are projected with a pinhole camera (the focal length cancels out in the crop, so
+   normalised
    coordinates x/z, y/z are used);
 3. a square crop is placed around the keypoints' bounding box, side = ``scale`` x its longer side
-   (``scale`` uniform in ``crop_scale``), its centre shifted by up to ``crop_shift`` of the side (the
+   (``scale`` uniform in ``crop_scale``), its centre shifted by up to ``crop_shift`` of the side
+   (the
    detector's box jitter); keypoints are mapped to 56x56 heatmap pixels as in
    :func:`~ego2hands_ros.core.geometry.crop.square_crop_transform` (crop centre at pixel 28);
 4. Gaussian keypoint noise (``noise_px`` std in heatmap pixels, standing in for stage-2 errors),
-   optional per-joint outliers (``outlier_prob``, ``outlier_px``: the heavy tail of real 2D errors) and
+   optional per-joint outliers (``outlier_prob``, ``outlier_px``: the heavy tail of real 2D errors)
+   and
    dropped (occluded / undetected) joints, whose maps are all zero;
 5. Gaussians rendered with :func:`~ego2hands_ros.core.geometry.heatmaps.render_heatmaps_torch`.
 
 The target is the canonical pose of the (mirrored) 3D joints: middle-MCP centred, key bone = 1, in
-camera-aligned axes (``canonical``). A crop does not show where it lies in the image, yet a hand seen off
-the optical axis looks rotated by the ray angle (up to ~20 deg in the ego view), so the network regresses
-the pose in the crop's *viewing frame* (``canonical_ray``: camera axes rotated by :func:`ray_rotation` so
-that z is the ray through the crop centre); the estimator rotates its output back to camera axes with the
+camera-aligned axes (``canonical``). A crop does not show where it lies in the image, yet a hand
+seen off
+the optical axis looks rotated by the ray angle (up to ~20 deg in the ego view), so the network
+regresses
+the pose in the crop's *viewing frame* (``canonical_ray``: camera axes rotated by
+:func:`ray_rotation` so
+that z is the ray through the crop centre); the estimator rotates its output back to camera axes
+with the
 crop centre's ray (known at run time from the box and K), or leaves it as is when no ray is given.
 """
 
@@ -54,7 +64,9 @@ class HeatmapAugConfig:
 
 
 #: The clean setting: crop at 1.5x the keypoint box, no jitter, noise or drops.
-CLEAN = HeatmapAugConfig(crop_scale=(1.5, 1.5), crop_shift=0.0, noise_px=0.0, noise_prob=0.0, drop_prob=0.0)
+CLEAN = HeatmapAugConfig(
+    crop_scale=(1.5, 1.5), crop_shift=0.0, noise_px=0.0, noise_prob=0.0, drop_prob=0.0
+)
 
 
 @dataclass
@@ -64,9 +76,13 @@ class HeatmapBatch:
     heatmaps: torch.Tensor  # (B, 21, size, size) float32, right-hand view
     uv: torch.Tensor  # (B, 21, 2) keypoints in heatmap pixels (after noise), right-hand view
     visible: torch.Tensor  # (B, 21) bool, False for dropped joints
-    canonical: torch.Tensor  # (B, 21, 3) float32 camera-aligned canonical joints (mirrored for left hands)
+    canonical: (
+        torch.Tensor
+    )  # (B, 21, 3) float32 camera-aligned canonical joints (mirrored for left hands)
     ray: torch.Tensor  # (B, 3) crop-centre viewing ray (x/z, y/z, 1) in the right-hand view
-    canonical_ray: torch.Tensor  # (B, 21, 3) the training target: canonical in the crop's viewing frame
+    canonical_ray: (
+        torch.Tensor
+    )  # (B, 21, 3) the training target: canonical in the crop's viewing frame
 
 
 def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
@@ -77,8 +93,13 @@ def mirror_joints(joints: torch.Tensor, is_left: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torch.Tensor,
-                   return_centre: bool = False):
+def crop_keypoints(
+    uv: torch.Tensor,
+    size: int,
+    scale: torch.Tensor,
+    shift: torch.Tensor,
+    return_centre: bool = False,
+):
     """Map keypoints to a square crop around their bounding box.
 
     Args:
@@ -87,7 +108,8 @@ def crop_keypoints(uv: torch.Tensor, size: int, scale: torch.Tensor, shift: torc
         scale: (B,) crop side / longer side of the keypoint box.
         shift: (B, 2) crop-centre shift as a fraction of the crop side.
     Returns:
-        (B, K, 2) keypoints in crop pixels (crop centre at size / 2), and with ``return_centre`` also the
+        (B, K, 2) keypoints in crop pixels (crop centre at size / 2), and with ``return_centre``
+        also the
         (B, 2) crop centre in the input units.
     """
     lo = uv.min(dim=1).values
@@ -105,8 +127,12 @@ def canonicalise(joints: torch.Tensor) -> torch.Tensor:
     return normalise_canonical(joints)
 
 
-def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generator: torch.Generator,
-                       cfg: HeatmapAugConfig = HeatmapAugConfig()) -> HeatmapBatch:
+def make_heatmap_batch(
+    joints_cam: torch.Tensor,
+    is_left: torch.Tensor,
+    generator: torch.Generator,
+    cfg: HeatmapAugConfig = HeatmapAugConfig(),
+) -> HeatmapBatch:
     """Synthetic network inputs from 3D joints in the camera frame.
 
     Args:
@@ -152,19 +178,29 @@ def make_heatmap_batch(joints_cam: torch.Tensor, is_left: torch.Tensor, generato
     return HeatmapBatch(maps.float(), uv, visible, canon, ray, canon_ray)
 
 
-def crop_image_keypoints(uv_px: np.ndarray, scale: float = 1.5, size: int = HEATMAP_SIZE,
-                         mirror: "np.ndarray | None" = None) -> tuple[np.ndarray, np.ndarray]:
+def crop_image_keypoints(
+    uv_px: np.ndarray,
+    scale: float = 1.5,
+    size: int = HEATMAP_SIZE,
+    mirror: "np.ndarray | None" = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Image-pixel keypoints (B, 21, 2) -> heatmap pixels of a square crop at ``scale`` x their box.
 
     ``mirror`` (B,) bool mirrors the crop about its centre (u -> size - u, as
-    :func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u` and the stage-2 crops), for left hands. Used
+    :func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u` and the stage-2 crops), for left hands.
+    Used
     for real data that comes with 2D keypoints (e.g. RHD).
     Returns (uv56 (B, 21, 2), crop centres (B, 2) in image pixels, unmirrored).
     """
     t = torch.as_tensor(np.asarray(uv_px, np.float64))
     b = t.shape[0]
-    out, centre = crop_keypoints(t, size, torch.full((b,), float(scale), dtype=t.dtype),
-                                 torch.zeros(b, 2, dtype=t.dtype), return_centre=True)
+    out, centre = crop_keypoints(
+        t,
+        size,
+        torch.full((b,), float(scale), dtype=t.dtype),
+        torch.zeros(b, 2, dtype=t.dtype),
+        return_centre=True,
+    )
     out = out.numpy()
     if mirror is not None:
         m = np.asarray(mirror, bool)

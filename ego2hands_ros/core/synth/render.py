@@ -1,23 +1,35 @@
 """A small CPU ray caster for synthetic two-hand images (numpy + OpenCV, no ROS, no GPU).
 
 The open hand model has joints but no mesh, so the hand surface is built around the skeleton from
-*round cones* (the convex hull of two spheres: a tapered capsule) along the bones, a flattened set of
-round cones for the palm (wrist to each MCP, the knuckle bar, the thenar eminence and the thumb web)
+*round cones* (the convex hull of two spheres: a tapered capsule) along the bones, a flattened set
+of
+round cones for the palm (wrist to each MCP, the knuckle bar, the thenar eminence and the thumb
+web)
 and a forearm whose first centimetres are skin and the rest a sleeve. When a MANO file gives mesh
 vertices, :func:`rasterize_mesh` draws the triangle mesh into the same buffers instead.
 
-Every primitive is intersected exactly with the perspective ray of each pixel in its screen bounding
-box (a quadratic for the cone's side, one per end sphere), and a z-buffer keeps the nearest surface, so
-hands occlude each other and themselves correctly and the label mask comes straight from the z-buffer.
+Every primitive is intersected exactly with the perspective ray of each pixel in its screen
+bounding
+box (a quadratic for the cone's side, one per end sphere), and a z-buffer keeps the nearest
+surface, so
+hands occlude each other and themselves correctly and the label mask comes straight from the
+z-buffer.
 
-Ray and cone algebra (derived here; ray ``P(Z) = o + Z d`` with ``d = ((u-cx)/fx, (v-cy)/fy, 1)`` so
-that ``Z`` is the camera-frame depth for ``o = 0``): for a round cone from ``A`` (radius ``ra``) to ``B``
-(radius ``rb``), axis ``u = (B-A)/L`` and ``k = (ra-rb)/L``, a point with axial coordinate ``x`` and
+Ray and cone algebra (derived here; ray ``P(Z) = o + Z d`` with ``d = ((u-cx)/fx, (v-cy)/fy, 1)``
+so
+that ``Z`` is the camera-frame depth for ``o = 0``): for a round cone from ``A`` (radius ``ra``) to
+``B``
+(radius ``rb``), axis ``u = (B-A)/L`` and ``k = (ra-rb)/L``, a point with axial coordinate ``x``
+and
 distance ``rho`` from the axis lies on the side surface when ``k x + sqrt(1-k^2) rho = ra`` and
-``k ra <= x <= L + k rb`` (the tangent line of both end circles in the axial half plane); squaring gives
-``(1-k^2)(|q|^2 - x^2) = (ra - k x)^2`` with ``q = P - A``, a quadratic in ``Z``. The side's normal is
-``k u + sqrt(1-k^2) rho_hat``. Flattened primitives (the palm) are solved in a space stretched along
-the palm normal by ``s`` (``P' = O + S (P - O)``, ``S = I + (s-1) n n^T``), where the ray stays a ray;
+``k ra <= x <= L + k rb`` (the tangent line of both end circles in the axial half plane); squaring
+gives
+``(1-k^2)(|q|^2 - x^2) = (ra - k x)^2`` with ``q = P - A``, a quadratic in ``Z``. The side's normal
+is
+``k u + sqrt(1-k^2) rho_hat``. Flattened primitives (the palm) are solved in a space stretched
+along
+the palm normal by ``s`` (``P' = O + S (P - O)``, ``S = I + (s-1) n n^T``), where the ray stays a
+ray;
 normals map back with ``S`` (symmetric) and are renormalised.
 
 Shading: Lambertian + ambient + Blinn-Phong specular under one directional light, a palm-side tint,
@@ -44,11 +56,22 @@ MAT_SLEEVE = 3
 #: Label values of the mask (as in ego2hands_msgs/HandSegmentation): 0 background, 1 left, 2 right.
 LABEL_OF_SIDE = {HandSide.LEFT: 1, HandSide.RIGHT: 2}
 
-# Realistic skin base colours (sRGB), light to dark, from which a hand's tone is drawn and jittered.
-SKIN_TONES = np.array([
-    (241, 204, 182), (232, 190, 165), (226, 176, 146), (214, 160, 126), (199, 142, 108),
-    (178, 120, 88), (150, 98, 70), (118, 78, 56), (92, 60, 44),
-], dtype=np.float64)
+# Realistic skin base colours (sRGB), light to dark, from which a hand's tone is drawn and
+# jittered.
+SKIN_TONES = np.array(
+    [
+        (241, 204, 182),
+        (232, 190, 165),
+        (226, 176, 146),
+        (214, 160, 126),
+        (199, 142, 108),
+        (178, 120, 88),
+        (150, 98, 70),
+        (118, 78, 56),
+        (92, 60, 44),
+    ],
+    dtype=np.float64,
+)
 
 
 @dataclass(frozen=True)
@@ -60,21 +83,26 @@ class HandSurfaceConfig:
     """
 
     finger_radii: tuple[tuple[float, float, float, float], ...] = (
-        (0.0150, 0.0110, 0.0096, 0.0086),   # thumb CMC (thenar), MCP, IP, tip
-        (0.0098, 0.0088, 0.0078, 0.0069),   # index
-        (0.0101, 0.0091, 0.0080, 0.0071),   # middle
-        (0.0095, 0.0085, 0.0075, 0.0067),   # ring
-        (0.0085, 0.0075, 0.0067, 0.0060),   # pinky
+        (0.0150, 0.0110, 0.0096, 0.0086),  # thumb CMC (thenar), MCP, IP, tip
+        (0.0098, 0.0088, 0.0078, 0.0069),  # index
+        (0.0101, 0.0091, 0.0080, 0.0071),  # middle
+        (0.0095, 0.0085, 0.0075, 0.0067),  # ring
+        (0.0085, 0.0075, 0.0067, 0.0060),  # pinky
     )
-    # Scale of the palm primitives' space along the palm normal (> 1 thinner, < 1 thicker palm). 0.9 gives
-    # a palm about 24 mm thick at the knuckles and 78 mm broad (adult hands: 25-30 mm, 75-90 mm); the
-    # earlier 1.75 (17 mm, small knuckle balls sticking out) halved MediaPipe's detections of third-person
+    # Scale of the palm primitives' space along the palm normal (> 1 thinner, < 1 thicker palm).
+    # 0.9 gives
+    # a palm about 24 mm thick at the knuckles and 78 mm broad (adult hands: 25-30 mm, 75-90 mm);
+    # the
+    # earlier 1.75 (17 mm, small knuckle balls sticking out) halved MediaPipe's detections of
+    # third-person
     # and dorsal views (docs/synth.md).
     palm_flatten: float = 0.9
     wrist_radius: float = 0.0170
-    wrist_half_width: float = 0.0090  # lateral offset of the wrist-side ends of the palm's outer cones
+    wrist_half_width: float = (
+        0.0090  # lateral offset of the wrist-side ends of the palm's outer cones
+    )
     forearm_radius: float = 0.0235
-    forearm_skin: float = 0.030      # metres of bare skin on the forearm before the sleeve
+    forearm_skin: float = 0.030  # metres of bare skin on the forearm before the sleeve
     forearm_length: float = 0.32
     sleeve_radius: float = 0.033
 
@@ -94,7 +122,9 @@ class Primitive:
     flat_stretch: float = 1.0
     # A sleeve starts at this axial distance from ``a`` (metres); before it the primitive is skin.
     sleeve_from: float = np.inf
-    nail_dir: "np.ndarray | None" = None  # dorsal direction of a distal phalanx (nails drawn there)
+    nail_dir: "np.ndarray | None" = (
+        None  # dorsal direction of a distal phalanx (nails drawn there)
+    )
 
 
 @dataclass
@@ -108,10 +138,12 @@ class RenderBuffers:
 
     @classmethod
     def empty(cls, height: int, width: int) -> "RenderBuffers":
-        return cls(depth=np.full((height, width), np.inf, np.float32),
-                   hand=np.full((height, width), -1, np.int16),
-                   material=np.zeros((height, width), np.uint8),
-                   normal=np.zeros((height, width, 3), np.float32))
+        return cls(
+            depth=np.full((height, width), np.inf, np.float32),
+            hand=np.full((height, width), -1, np.int16),
+            material=np.zeros((height, width), np.uint8),
+            normal=np.zeros((height, width, 3), np.float32),
+        )
 
 
 @dataclass
@@ -131,10 +163,17 @@ class HandAppearance:
         # Palms are lighter and pinker than the back of the hand, more so for darker skin.
         palm = skin + (np.array([236.0, 178.0, 160.0]) - skin) * rng.uniform(0.25, 0.5)
         nail = skin + (np.array([245.0, 205.0, 200.0]) - skin) * 0.55
-        hsv = np.array([[[rng.uniform(0, 180), rng.uniform(40, 220), rng.uniform(40, 220)]]], np.uint8)
+        hsv = np.array(
+            [[[rng.uniform(0, 180), rng.uniform(40, 220), rng.uniform(40, 220)]]], np.uint8
+        )
         sleeve = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float64)
-        return cls(skin=np.clip(skin, 0, 255), palm=np.clip(palm, 0, 255), nail=nail, sleeve=sleeve,
-                   thickness=float(rng.uniform(0.95, 1.1)))
+        return cls(
+            skin=np.clip(skin, 0, 255),
+            palm=np.clip(palm, 0, 255),
+            nail=nail,
+            sleeve=sleeve,
+            thickness=float(rng.uniform(0.95, 1.1)),
+        )
 
 
 @dataclass(frozen=True)
@@ -151,8 +190,13 @@ class Light:
     def random(cls, rng: np.random.Generator) -> "Light":
         d = np.array([rng.uniform(-0.7, 0.7), rng.uniform(-0.9, 0.1), -rng.uniform(0.5, 1.0)])
         d /= np.linalg.norm(d)
-        return cls(direction=tuple(d), ambient=float(rng.uniform(0.35, 0.5)), diffuse=float(rng.uniform(0.55, 0.75)),
-                   specular=float(rng.uniform(0.05, 0.18)), shininess=float(rng.uniform(10, 30)))
+        return cls(
+            direction=tuple(d),
+            ambient=float(rng.uniform(0.35, 0.5)),
+            diffuse=float(rng.uniform(0.55, 0.75)),
+            specular=float(rng.uniform(0.05, 0.18)),
+            shininess=float(rng.uniform(10, 30)),
+        )
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -169,16 +213,22 @@ def palm_frame(joints: np.ndarray, side: HandSide) -> tuple[np.ndarray, np.ndarr
     lateral = joints[5] - joints[17]
     lateral = _unit(lateral - along * (lateral @ along))
     normal = np.cross(lateral, along)
-    # Right hand (open model): fingers -x, thumb +z, palm faces -y: cross(z, -x) = -y. Mirrored for left.
+    # Right hand (open model): fingers -x, thumb +z, palm faces -y: cross(z, -x) = -y. Mirrored for
+    # left.
     if side == HandSide.LEFT:
         normal = -normal
     return along, lateral, normal
 
 
-def forearm_direction(joints: np.ndarray, side: HandSide, shoulder: "np.ndarray | None" = None,
-                      max_bend_deg: float = 55.0) -> np.ndarray:
+def forearm_direction(
+    joints: np.ndarray,
+    side: HandSide,
+    shoulder: "np.ndarray | None" = None,
+    max_bend_deg: float = 55.0,
+) -> np.ndarray:
     """Unit direction wrist -> elbow: the back-extension of the palm, bent at the wrist towards the
-    ``shoulder`` point (camera frame) by at most ``max_bend_deg`` (wrist flexion/deviation range)."""
+    ``shoulder`` point (camera frame) by at most ``max_bend_deg`` (wrist flexion/deviation range).
+    """
     along, _, normal = palm_frame(joints, side)
     base = _unit(-along + normal * 0.08)
     if shoulder is None:
@@ -192,12 +242,18 @@ def forearm_direction(joints: np.ndarray, side: HandSide, shoulder: "np.ndarray 
     return np.cos(lim) * base + np.sin(lim) * perp
 
 
-def hand_primitives(joints: np.ndarray, side: HandSide, hand: int,
-                    config: HandSurfaceConfig = HandSurfaceConfig(), thickness: float = 1.0,
-                    shoulder: "np.ndarray | None" = None) -> list[Primitive]:
+def hand_primitives(
+    joints: np.ndarray,
+    side: HandSide,
+    hand: int,
+    config: HandSurfaceConfig = HandSurfaceConfig(),
+    thickness: float = 1.0,
+    shoulder: "np.ndarray | None" = None,
+) -> list[Primitive]:
     """Round cones of one hand's surface from its (21, 3) camera-frame joints (metres).
 
-    The forearm points towards ``shoulder`` (camera frame) as far as the wrist allows, else straight
+    The forearm points towards ``shoulder`` (camera frame) as far as the wrist allows, else
+    straight
     back from the palm; it is the last primitive of the list.
     """
     j = np.asarray(joints, dtype=np.float64)
@@ -208,7 +264,8 @@ def hand_primitives(joints: np.ndarray, side: HandSide, hand: int,
     along, lateral, normal = palm_frame(j, side)
     prims: list[Primitive] = []
     radii = [[r * t for r in rr] for rr in c.finger_radii]
-    # Fingers (and thumb): three segments each; the tip sphere is pulled back so the skin ends at the tip.
+    # Fingers (and thumb): three segments each; the tip sphere is pulled back so the skin ends at
+    # the tip.
     for f, chain in enumerate(FINGERS):
         for s in range(1 if f == 0 else 0, 3):
             k0, k1 = chain[s], chain[s + 1]
@@ -219,18 +276,28 @@ def hand_primitives(joints: np.ndarray, side: HandSide, hand: int,
                 d = _unit(b - a)
                 b = b - d * rb * 0.9
                 dorsal = -normal - d * ((-normal) @ d)
-                # Flexion rotates the dorsal direction about the lateral axis: re-derive it per bone.
-                dorsal = _unit(np.cross(d, np.cross(-normal, d))) if np.linalg.norm(dorsal) > 1e-6 else -normal
+                # Flexion rotates the dorsal direction about the lateral axis: re-derive it per
+                # bone.
+                dorsal = (
+                    _unit(np.cross(d, np.cross(-normal, d)))
+                    if np.linalg.norm(dorsal) > 1e-6
+                    else -normal
+                )
                 nail = dorsal
             prims.append(Primitive(a, b, ra, rb, hand, nail_dir=nail))
     # Palm: flattened cones sharing one stretch along the palm normal.
     w = j[0]
     centre = (j[0] + j[9]) * 0.5
     flat = dict(flat_centre=centre, flat_normal=normal, flat_stretch=c.palm_flatten)
-    wr = c.wrist_radius * t * c.palm_flatten ** 0.5
+    wr = c.wrist_radius * t * c.palm_flatten**0.5
     hw = c.wrist_half_width * t
-    mcp_r = [radii[f][0] * 1.15 * c.palm_flatten ** 0.5 for f in range(1, 5)]
-    starts = [w + lateral * hw * 0.8, w + lateral * hw * 0.25, w - lateral * hw * 0.3, w - lateral * hw]
+    mcp_r = [radii[f][0] * 1.15 * c.palm_flatten**0.5 for f in range(1, 5)]
+    starts = [
+        w + lateral * hw * 0.8,
+        w + lateral * hw * 0.25,
+        w - lateral * hw * 0.3,
+        w - lateral * hw,
+    ]
     for i, k in enumerate((5, 9, 13, 17)):
         prims.append(Primitive(starts[i], j[k], wr, mcp_r[i], hand, **flat))
     for k0, k1, i in ((5, 9, 0), (9, 13, 1), (13, 17, 2)):
@@ -245,16 +312,27 @@ def hand_primitives(joints: np.ndarray, side: HandSide, hand: int,
     # Forearm: continues the wrist away from the fingers, bare skin then a sleeve.
     arm_dir = forearm_direction(j, side, shoulder)
     arm_end = w + arm_dir * c.forearm_length * t
-    prims.append(Primitive(w - along * 0.004, arm_end, c.forearm_radius * t, c.sleeve_radius * t, hand,
-                           flat_centre=w, flat_normal=normal, flat_stretch=1.3,
-                           sleeve_from=c.forearm_skin * t))
+    prims.append(
+        Primitive(
+            w - along * 0.004,
+            arm_end,
+            c.forearm_radius * t,
+            c.sleeve_radius * t,
+            hand,
+            flat_centre=w,
+            flat_normal=normal,
+            flat_stretch=1.3,
+            sleeve_from=c.forearm_skin * t,
+        )
+    )
     return prims
 
 
 def pixel_rays(K: CameraIntrinsics, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
     """(h, w, 3) ray directions ((u-cx)/fx, (v-cy)/fy, 1) through the pixel centres of [u0, u1) x [v0, v1).
 
-    Pixel coordinates as in ego2hands_msgs: origin at the top-left corner of the top-left pixel, so the
+    Pixel coordinates as in ego2hands_msgs: origin at the top-left corner of the top-left pixel, so
+    the
     centre of pixel column i is u = i + 0.5.
     """
     u = (np.arange(u0, u1, dtype=np.float64) + 0.5 - K.cx) / K.fx
@@ -285,7 +363,9 @@ def _screen_box(p: Primitive, K: CameraIntrinsics) -> "tuple[int, int, int, int]
     return u0, v0, u1, v1
 
 
-def _sphere_hit(o: np.ndarray, d: np.ndarray, dd: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
+def _sphere_hit(
+    o: np.ndarray, d: np.ndarray, dd: np.ndarray, c: np.ndarray, r: float
+) -> np.ndarray:
     """Front hit parameter Z of rays o + Z d with a sphere (inf where missed). d: (..., 3)."""
     oc = o - c
     b = d @ oc  # half linear coefficient
@@ -298,8 +378,9 @@ def _sphere_hit(o: np.ndarray, d: np.ndarray, dd: np.ndarray, c: np.ndarray, r: 
     return z
 
 
-def intersect_round_cone(o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float,
-                         rb: float) -> tuple[np.ndarray, np.ndarray]:
+def intersect_round_cone(
+    o: np.ndarray, d: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Front intersection of rays ``o + Z d`` (d: (N, 3)) with a round cone.
 
     Returns:
@@ -385,7 +466,9 @@ def _candidates(p: Primitive, K: CameraIntrinsics, box: tuple[int, int, int, int
     return (rows + v0) * K.width + (cols + u0)
 
 
-def raycast(prims: list[Primitive], K: CameraIntrinsics, buffers: "RenderBuffers | None" = None) -> RenderBuffers:
+def raycast(
+    prims: list[Primitive], K: CameraIntrinsics, buffers: "RenderBuffers | None" = None
+) -> RenderBuffers:
     """Z-buffered ray casting of primitives into (new or given) buffers."""
     buf = buffers or RenderBuffers.empty(K.height, K.width)
     depth = buf.depth.reshape(-1)
@@ -409,7 +492,9 @@ def raycast(prims: list[Primitive], K: CameraIntrinsics, buffers: "RenderBuffers
             nrm = p.flat_normal
             S = np.eye(3) + (stretch - 1.0) * np.outer(nrm, nrm)
             c = p.flat_centre
-            z, n = intersect_round_cone(c - S @ c, d @ S, c + S @ (a - c), c + S @ (b - c), p.ra, p.rb)
+            z, n = intersect_round_cone(
+                c - S @ c, d @ S, c + S @ (a - c), c + S @ (b - c), p.ra, p.rb
+            )
             n = n @ S
             n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
         else:
@@ -436,8 +521,13 @@ def raycast(prims: list[Primitive], K: CameraIntrinsics, buffers: "RenderBuffers
     return buf
 
 
-def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics, hand: int,
-                   buffers: "RenderBuffers | None" = None) -> RenderBuffers:
+def rasterize_mesh(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    K: CameraIntrinsics,
+    hand: int,
+    buffers: "RenderBuffers | None" = None,
+) -> RenderBuffers:
     """Z-buffered rasterisation of a triangle mesh (a MANO hand) with interpolated vertex normals.
 
     Args:
@@ -473,21 +563,39 @@ def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics,
         px = lo[idx, 0, None] + gx.reshape(1, -1)
         py = lo[idx, 1, None] + gy.reshape(1, -1)
         p0, p1, p2 = t2[idx, 0], t2[idx, 1], t2[idx, 2]
-        den = (p1[:, 1] - p2[:, 1]) * (p0[:, 0] - p2[:, 0]) + (p2[:, 0] - p1[:, 0]) * (p0[:, 1] - p2[:, 1])
+        den = (p1[:, 1] - p2[:, 1]) * (p0[:, 0] - p2[:, 0]) + (p2[:, 0] - p1[:, 0]) * (
+            p0[:, 1] - p2[:, 1]
+        )
         good = np.abs(den) > 1e-12
         den = np.where(good, den, 1.0)
-        w0 = ((p1[:, 1, None] - p2[:, 1, None]) * (px - p2[:, 0, None])
-              + (p2[:, 0, None] - p1[:, 0, None]) * (py - p2[:, 1, None])) / den[:, None]
-        w1 = ((p2[:, 1, None] - p0[:, 1, None]) * (px - p2[:, 0, None])
-              + (p0[:, 0, None] - p2[:, 0, None]) * (py - p2[:, 1, None])) / den[:, None]
+        w0 = (
+            (p1[:, 1, None] - p2[:, 1, None]) * (px - p2[:, 0, None])
+            + (p2[:, 0, None] - p1[:, 0, None]) * (py - p2[:, 1, None])
+        ) / den[:, None]
+        w1 = (
+            (p2[:, 1, None] - p0[:, 1, None]) * (px - p2[:, 0, None])
+            + (p0[:, 0, None] - p2[:, 0, None]) * (py - p2[:, 1, None])
+        ) / den[:, None]
         w2 = 1.0 - w0 - w1
-        inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0) & good[:, None] & (px <= hi[idx, 0, None]) \
-            & (py <= hi[idx, 1, None]) & (px < K.width) & (py < K.height)
+        inside = (
+            (w0 >= 0)
+            & (w1 >= 0)
+            & (w2 >= 0)
+            & good[:, None]
+            & (px <= hi[idx, 0, None])
+            & (py <= hi[idx, 1, None])
+            & (px < K.width)
+            & (py < K.height)
+        )
         if not np.any(inside):
             continue
         fi, pi = np.nonzero(inside)
         # Perspective-correct depth: interpolate 1/z.
-        iz = (w0[fi, pi] / tri[idx[fi], 0, 2] + w1[fi, pi] / tri[idx[fi], 1, 2] + w2[fi, pi] / tri[idx[fi], 2, 2])
+        iz = (
+            w0[fi, pi] / tri[idx[fi], 0, 2]
+            + w1[fi, pi] / tri[idx[fi], 1, 2]
+            + w2[fi, pi] / tri[idx[fi], 2, 2]
+        )
         z = 1.0 / iz
         xs, ys = px[fi, pi], py[fi, pi]
         order = np.lexsort((z, ys * K.width + xs))
@@ -505,7 +613,9 @@ def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics,
         nrm = a0[:, None] * vn[f[ff, 0]] + a1[:, None] * vn[f[ff, 1]] + a2[:, None] * vn[f[ff, 2]]
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
         # Seen from the camera the visible side faces it: flip normals of back faces.
-        ray = np.stack([(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones_like(z)], axis=1)
+        ray = np.stack(
+            [(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones_like(z)], axis=1
+        )
         flip = np.einsum("ij,ij->i", nrm, ray) > 0
         nrm[flip] *= -1
         buf.depth[ys, xs] = z
@@ -515,21 +625,37 @@ def rasterize_mesh(vertices: np.ndarray, faces: np.ndarray, K: CameraIntrinsics,
     return buf
 
 
-def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppearance],
-          palm_normals: list[np.ndarray], light: Light, rng: np.random.Generator, K: CameraIntrinsics,
-          blur_sigma: float = 0.6, noise: "float | np.ndarray" = 2.0, skin_texture: float = 0.025,
-          sleeve_levels: int = 0, occlusion: float = 0.0, occlusion_radius_m: float = 0.012,
-          wrap: float = 0.0, sky: float = 0.0) -> np.ndarray:
+def shade(
+    buf: RenderBuffers,
+    background: np.ndarray,
+    appearances: list[HandAppearance],
+    palm_normals: list[np.ndarray],
+    light: Light,
+    rng: np.random.Generator,
+    K: CameraIntrinsics,
+    blur_sigma: float = 0.6,
+    noise: "float | np.ndarray" = 2.0,
+    skin_texture: float = 0.025,
+    sleeve_levels: int = 0,
+    occlusion: float = 0.0,
+    occlusion_radius_m: float = 0.012,
+    wrap: float = 0.0,
+    sky: float = 0.0,
+) -> np.ndarray:
     """Shade the hit pixels over an (H, W, 3) uint8 background; returns (H, W, 3) uint8 RGB.
 
-    ``noise`` is the std of Gaussian sensor noise (grey levels), or an (H, W, 3) float32 array to add
+    ``noise`` is the std of Gaussian sensor noise (grey levels), or an (H, W, 3) float32 array to
+    add
     (sequences pass crops of one precomputed noise field, which is much cheaper than drawing it);
     ``skin_texture`` is the relative std of a per-pixel brightness variation of the skin;
     ``sleeve_levels`` > 0 posterises the sleeves' shading to that many levels (compresses better);
-    ``occlusion`` (0..1) darkens creases and contact regions by screen-space ambient occlusion of the
-    depth buffer (neighbours up to ``occlusion_radius_m`` away that lie in front of a pixel occlude it);
+    ``occlusion`` (0..1) darkens creases and contact regions by screen-space ambient occlusion of
+    the
+    depth buffer (neighbours up to ``occlusion_radius_m`` away that lie in front of a pixel occlude
+    it);
     ``wrap`` > 0 wraps the diffuse term round the terminator (light scattered under the skin);
-    ``sky`` > 0 makes the ambient term brighter for normals facing up (light from above, a darker floor).
+    ``sky`` > 0 makes the ambient term brighter for normals facing up (light from above, a darker
+    floor).
     """
     img = background.astype(np.float32).copy()
     hit = buf.hand >= 0
@@ -551,7 +677,9 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
             base[sel] = col
         ldir = np.asarray(light.direction, dtype=np.float64)
         ndl = np.clip((n @ ldir + wrap) / (1.0 + wrap), 0.0, 1.0)
-        view = -np.stack([(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones(xs.size)], axis=1)
+        view = -np.stack(
+            [(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones(xs.size)], axis=1
+        )
         view /= np.linalg.norm(view, axis=1, keepdims=True)
         half = view + ldir
         half /= np.maximum(np.linalg.norm(half, axis=1, keepdims=True), 1e-12)
@@ -567,7 +695,9 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
             sl = mats == MAT_SLEEVE
             lit[sl] = np.round(lit[sl] * sleeve_levels) / sleeve_levels
             spec_w[sl] = 0.0
-        tint = np.array([1.0, 0.93, 0.9]) + np.array([0.0, 0.07, 0.1]) * np.clip(lit, 0, 1)[:, None]
+        tint = (
+            np.array([1.0, 0.93, 0.9]) + np.array([0.0, 0.07, 0.1]) * np.clip(lit, 0, 1)[:, None]
+        )
         if ao is not None:
             spec = spec * (1.0 - ao)
         col = base * lit[:, None] * tint + 255.0 * light.specular * (spec * spec_w)[:, None]
@@ -585,17 +715,27 @@ def shade(buf: RenderBuffers, background: np.ndarray, appearances: list[HandAppe
 
 
 #: Screen-space sample directions of :func:`ambient_occlusion` (unit vectors, 8 around the circle).
-_AO_DIRS = np.stack([np.cos(np.arange(8) * np.pi / 4 + 0.3), np.sin(np.arange(8) * np.pi / 4 + 0.3)], axis=1)
+_AO_DIRS = np.stack(
+    [np.cos(np.arange(8) * np.pi / 4 + 0.3), np.sin(np.arange(8) * np.pi / 4 + 0.3)], axis=1
+)
 
 
-def ambient_occlusion(depth: np.ndarray, K: CameraIntrinsics, radius_m: float = 0.012,
-                      steps: tuple[float, ...] = (0.35, 0.7, 1.0)) -> np.ndarray:
+def ambient_occlusion(
+    depth: np.ndarray,
+    K: CameraIntrinsics,
+    radius_m: float = 0.012,
+    steps: tuple[float, ...] = (0.35, 0.7, 1.0),
+) -> np.ndarray:
     """(H, W) float32 occlusion in [0, 1] of a depth buffer (inf: background), 0 where nothing was hit.
 
-    Screen-space ambient occlusion: a pixel at depth ``z`` is sampled along 8 directions at distances
-    ``steps * radius_m`` (converted to pixels at the median depth of the hit pixels); a sample that lies
-    in front of it by ``dz`` in (0, 3 radius) occludes it by ``min(dz / radius, 1)``, fading out beyond.
-    That darkens the gaps between fingers, the palm under curled fingers and a hand behind another one.
+    Screen-space ambient occlusion: a pixel at depth ``z`` is sampled along 8 directions at
+    distances
+    ``steps * radius_m`` (converted to pixels at the median depth of the hit pixels); a sample that
+    lies
+    in front of it by ``dz`` in (0, 3 radius) occludes it by ``min(dz / radius, 1)``, fading out
+    beyond.
+    That darkens the gaps between fingers, the palm under curled fingers and a hand behind another
+    one.
     """
     hit = np.isfinite(depth)
     occ = np.zeros(depth.shape, np.float32)
@@ -619,7 +759,7 @@ def ambient_occlusion(depth: np.ndarray, K: CameraIntrinsics, radius_m: float = 
             oy = int(round(dy * s * r_px))
             if ox == 0 and oy == 0:
                 continue
-            nb = big[pad + oy:pad + oy + d.shape[0], pad + ox:pad + ox + d.shape[1]]
+            nb = big[pad + oy : pad + oy + d.shape[0], pad + ox : pad + ox + d.shape[1]]
             dz = d - nb
             acc += np.where(dz < 3.0 * r, np.minimum(np.maximum(dz, 0.0) / r, 1.0), 0.0)
             count += 1

@@ -51,16 +51,23 @@ class DetectionRate:
     def summary(self) -> str:
         ls, rs = self.per_side[HandSide.LEFT], self.per_side[HandSide.RIGHT]
         err = float(np.median(self.median_err_frac)) if self.median_err_frac else float("nan")
-        return (f"MediaPipe HandLandmarker (IMAGE mode, 2 hands) on {self.frames} frames: both hands found in "
-                f"{100 * self.both_rate:.1f} % of frames ({100 * self.full_both_rate:.1f} % of the "
-                f"{self.full_frames} frames with both hands fully in view); hands found {100 * self.hand_rate:.1f} % "
-                f"(left {100 * ls[0] / max(ls[1], 1):.1f} %, right {100 * rs[0] / max(rs[1], 1):.1f} %), "
-                f"handedness correct for {100 * self.side_correct / max(self.hands_found, 1):.1f} % of found hands, "
-                f"median landmark error {100 * err:.1f} % of the hand size")
+        return (
+            f"MediaPipe HandLandmarker (IMAGE mode, 2 hands) on {self.frames} frames: both hands "
+            "found in "
+            f"{100 * self.both_rate:.1f} % of frames ({100 * self.full_both_rate:.1f} % of the "
+            f"{self.full_frames} frames with both hands fully in view); hands found "
+            f"{100 * self.hand_rate:.1f} % "
+            f"(left {100 * ls[0] / max(ls[1], 1):.1f} %, right {100 * rs[0] / max(rs[1], 1):.1f} "
+            "%), "
+            f"handedness correct for {100 * self.side_correct / max(self.hands_found, 1):.1f} % "
+            "of found hands, "
+            f"median landmark error {100 * err:.1f} % of the hand size"
+        )
 
 
-def match_detections(gt_keypoints: list[np.ndarray], det_keypoints: list[np.ndarray],
-                     match_frac: float = 0.2) -> list[tuple[int, int, float]]:
+def match_detections(
+    gt_keypoints: list[np.ndarray], det_keypoints: list[np.ndarray], match_frac: float = 0.2
+) -> list[tuple[int, int, float]]:
     """Greedy matching: (gt index, detection index, median error / hand size) pairs."""
     cand = []
     for g, kp in enumerate(gt_keypoints):
@@ -80,8 +87,13 @@ def match_detections(gt_keypoints: list[np.ndarray], det_keypoints: list[np.ndar
     return out
 
 
-def mediapipe_detection_rate(frames: Iterable, detector=None, match_frac: float = 0.2,
-                             min_area_px: int = 400, progress: bool = False) -> DetectionRate:
+def mediapipe_detection_rate(
+    frames: Iterable,
+    detector=None,
+    match_frac: float = 0.2,
+    min_area_px: int = 400,
+    progress: bool = False,
+) -> DetectionRate:
     """Run MediaPipe (IMAGE mode, 2 hands) on :class:`~ego2hands_ros.core.synth.sequence.SynthFrame` s."""
     from ..mediapipe_hands import MediaPipeHands
 
@@ -97,15 +109,20 @@ def mediapipe_detection_rate(frames: Iterable, detector=None, match_frac: float 
         for fr in it:
             found = det.detect(fr.image)
             gts = [h for h in fr.hands]
-            matches = match_detections([h.keypoints_2d for h in gts], [f.keypoints for f in found], match_frac)
+            matches = match_detections(
+                [h.keypoints_2d for h in gts], [f.keypoints for f in found], match_frac
+            )
             hit = {g: (d, e) for g, d, e in matches}
             rate.frames += 1
             rate.hands += len(gts)
             rate.hands_found += len(hit)
             rate.both_found += int(len(hit) == len(gts))
             w, h = fr.intrinsics.width, fr.intrinsics.height
-            full = all(np.all((g.keypoints_2d >= 0) & (g.keypoints_2d < [w, h])) and g.area_px >= min_area_px
-                       for g in gts)
+            full = all(
+                np.all((g.keypoints_2d >= 0) & (g.keypoints_2d < [w, h]))
+                and g.area_px >= min_area_px
+                for g in gts
+            )
             if full:
                 rate.full_frames += 1
                 rate.full_both_found += int(len(hit) == len(gts))

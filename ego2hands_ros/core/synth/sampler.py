@@ -1,37 +1,56 @@
 """MANO3DHands pose sampler: realistic articulations and global poses for two viewpoints.
 
-The paper draws articulations and ego wrist poses from LeapMotion captures that are not published. This
+The paper draws articulations and ego wrist poses from LeapMotion captures that are not published.
+This
 sampler replaces them with a documented prior (see docs/canonical3d.md):
 
 Articulation (45 MANO axis-angle values, offsets from ``hands_mean``, MANO native joint order):
 
-* A **mixture of grasp and gesture archetypes** (:data:`ARCHETYPES`: open, spread, relaxed, fist, point,
-  pinch, OK, cylinder and sphere grasps, V, thumbs-up, horns, three, call, claw, tabletop, key pinch,
-  tripod) plus a "free" component with independent uniform finger curls for coverage. Each archetype
-  gives per-finger **synergy parameters**: curl ``c`` (0 straight, 1 fully flexed), hook ``h`` (moves
+* A **mixture of grasp and gesture archetypes** (:data:`ARCHETYPES`: open, spread, relaxed, fist,
+  point,
+  pinch, OK, cylinder and sphere grasps, V, thumbs-up, horns, three, call, claw, tabletop, key
+  pinch,
+  tripod) plus a "free" component with independent uniform finger curls for coverage. Each
+  archetype
+  gives per-finger **synergy parameters**: curl ``c`` (0 straight, 1 fully flexed), hook ``h``
+  (moves
   flexion from the MCP to the PIP/DIP joints: claw > 0, tabletop < 0), a hand-wide spread, and four
   thumb parameters (CMC flexion, palmar abduction, MCP and IP flexion, 0..1).
-* **Inter-joint coupling**: MCP flexion = 1.45 (c - h/2), PIP flexion = 1.5 (c + h/2); DIP = 2/3 PIP
-  (the tendon coupling of the distal joints, e.g. Rijpkema & Girard 1991; Kamper et al. 2003); abduction
-  shrinks as the MCP flexes (collateral ligaments tighten in flexion) and is distributed as index +,
-  ring -, little -- about the middle finger; neighbouring fingers' curls are correlated (a shared hand
+* **Inter-joint coupling**: MCP flexion = 1.45 (c - h/2), PIP flexion = 1.5 (c + h/2); DIP = 2/3
+  PIP
+  (the tendon coupling of the distal joints, e.g. Rijpkema & Girard 1991; Kamper et al. 2003);
+  abduction
+  shrinks as the MCP flexes (collateral ligaments tighten in flexion) and is distributed as index
+  +,
+  ring -, little -- about the middle finger; neighbouring fingers' curls are correlated (a shared
+  hand
   curl noise plus a per-finger one, the enslaving effect of the flexor tendons).
-* **Anatomical ranges** (reference-facts.md, degrees): MCP flexion <= 90, hyperextension <= 30 (-0.5 rad
-  here), PIP flexion 100-120 (hyperextension <= ~6), DIP 80-90 (hyperextension <= ~10), abduction about
-  20-25 per side; thumb MCP flexion 50-55, IP 80 / hyperextension 15-20. Then the public code's joint
+* **Anatomical ranges** (reference-facts.md, degrees): MCP flexion <= 90, hyperextension <= 30
+  (-0.5 rad
+  here), PIP flexion 100-120 (hyperextension <= ~6), DIP 80-90 (hyperextension <= ~10), abduction
+  about
+  20-25 per side; thumb MCP flexion 50-55, IP 80 / hyperextension 15-20. Then the public code's
+  joint
   limits are enforced with :func:`~ego2hands_ros.core.handmodel.limits.clamp_pose`.
-* **Self-intersection rejection**: every phalanx is a capsule (radius 7-10 mm by finger, scaled with the
+* **Self-intersection rejection**: every phalanx is a capsule (radius 7-10 mm by finger, scaled
+  with the
   hand); a pose is rejected and redrawn when two segments of different fingers come closer than
   ``penetration`` (0.7) times the sum of their radii (contact is allowed, interpenetration is not).
 
 Global pose (camera optical frame: x right, y down, z forward):
 
-* **ego** (head-mounted camera): finger direction mostly forward and up with the right hand pointing a
-  little to the left (azimuth N(-20, 35) deg, elevation N(+15, 30) deg), palm mostly down / facing away
-  and somewhat medial (roll N(+25, 45) deg about the finger direction, 0 = palm down), with 20 % of hands
-  rolled uniformly (palms shown to the camera, turned hands); the middle MCP at a depth of 20-60 cm in
-  the lower / central field of view (x/z N(+0.12, 0.18), y/z N(+0.20, 0.15)). Left hands are the mirror
-  images (x -> -x) of right-hand draws (the hand model mirrors a left hand's output, translation included).
+* **ego** (head-mounted camera): finger direction mostly forward and up with the right hand
+  pointing a
+  little to the left (azimuth N(-20, 35) deg, elevation N(+15, 30) deg), palm mostly down / facing
+  away
+  and somewhat medial (roll N(+25, 45) deg about the finger direction, 0 = palm down), with 20 % of
+  hands
+  rolled uniformly (palms shown to the camera, turned hands); the middle MCP at a depth of 20-60 cm
+  in
+  the lower / central field of view (x/z N(+0.12, 0.18), y/z N(+0.20, 0.15)). Left hands are the
+  mirror
+  images (x -> -x) of right-hand draws (the hand model mirrors a left hand's output, translation
+  included).
 * **third**: orientation uniform over SO(3), depth 30-100 cm, anywhere in a +-0.35 x/z, y/z field.
 
 Shape: N(0, 1) per component, clipped to +-2. ``is_left``: fair coin. Everything is driven by one
@@ -51,9 +70,13 @@ from ..joints import FINGERS
 
 VIEWS = ("ego", "third")
 
-# ------------------------------------------------------------------------------------------ archetypes
-#: name -> (curls index/middle/ring/pinky, hook, spread, thumb (cmc_flex, abduction, mcp_flex, ip_flex))
-ARCHETYPES: dict[str, tuple[tuple[float, float, float, float], float, float, tuple[float, float, float, float]]] = {
+# ------------------------------------------------------------------------------------------
+# archetypes
+#: name -> (curls index/middle/ring/pinky, hook, spread, thumb (cmc_flex, abduction, mcp_flex,
+# ip_flex))
+ARCHETYPES: dict[
+    str, tuple[tuple[float, float, float, float], float, float, tuple[float, float, float, float]]
+] = {
     "open": ((0.0, 0.0, 0.0, 0.0), 0.0, 0.3, (0.1, 0.2, 0.1, 0.1)),
     "spread": ((-0.1, -0.1, -0.1, -0.1), 0.0, 1.0, (0.0, 0.0, 0.0, 0.0)),
     "relaxed": ((0.25, 0.3, 0.35, 0.4), 0.1, 0.3, (0.3, 0.4, 0.3, 0.3)),
@@ -92,13 +115,24 @@ class SamplerConfig:
     shape_std: float = 1.0
     shape_clip: float = 2.0
     left_prob: float = 0.5
-    # Restrict the mixture to these ARCHETYPE_NAMES (equal weights; "free" keeps free_weight); None: all.
+    # Restrict the mixture to these ARCHETYPE_NAMES (equal weights; "free" keeps free_weight);
+    # None: all.
     archetypes: "tuple[str, ...] | None" = None
 
 
-#: A mix of the open and gesture archetypes used for hand interaction (XR, pointing, pinch selection).
-INTERACTION_ARCHETYPES: tuple[str, ...] = ("open", "spread", "relaxed", "point", "pinch", "ok", "v_sign", "three",
-                                           "horns")
+#: A mix of the open and gesture archetypes used for hand interaction (XR, pointing, pinch
+# selection).
+INTERACTION_ARCHETYPES: tuple[str, ...] = (
+    "open",
+    "spread",
+    "relaxed",
+    "point",
+    "pinch",
+    "ok",
+    "v_sign",
+    "three",
+    "horns",
+)
 
 DEFAULT_SAMPLER = SamplerConfig()
 
@@ -106,11 +140,14 @@ DEFAULT_SAMPLER = SamplerConfig()
 _RADII_M = np.array([0.0100, 0.0085, 0.0085, 0.0080, 0.0070])
 _KEY_REF_M = 0.09
 
-# Native joint index (0-based over the 15 articulated joints) of the MCP of each finger in anatomical
+# Native joint index (0-based over the 15 articulated joints) of the MCP of each finger in
+# anatomical
 # order index, middle, ring, little (MANO's native order is index, middle, pinky, ring, thumb).
 _FINGER_NATIVE = {0: 0, 1: 3, 2: 9, 3: 6}
 _THUMB_NATIVE = 12
-_SPREAD_SIDE = np.array([0.30, 0.05, -0.20, -0.40])  # MCP side (rad per unit spread), + towards the thumb
+_SPREAD_SIDE = np.array(
+    [0.30, 0.05, -0.20, -0.40]
+)  # MCP side (rad per unit spread), + towards the thumb
 
 
 @dataclass
@@ -132,7 +169,9 @@ class HandPoseSample:
     def take(self, idx) -> "HandPoseSample":
         """Subset by index array / mask / slice."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
-        return HandPoseSample(**{k: (v[idx] if isinstance(v, np.ndarray) else v) for k, v in kw.items()})
+        return HandPoseSample(
+            **{k: (v[idx] if isinstance(v, np.ndarray) else v) for k, v in kw.items()}
+        )
 
 
 def _rng(rng: "np.random.Generator | int | None") -> np.random.Generator:
@@ -141,8 +180,11 @@ def _rng(rng: "np.random.Generator | int | None") -> np.random.Generator:
     return np.random.default_rng(rng)
 
 
-# ---------------------------------------------------------------------------------------- articulation
-def synergy_to_pose(curl: np.ndarray, hook: np.ndarray, spread: np.ndarray, thumb: np.ndarray) -> np.ndarray:
+# ----------------------------------------------------------------------------------------
+# articulation
+def synergy_to_pose(
+    curl: np.ndarray, hook: np.ndarray, spread: np.ndarray, thumb: np.ndarray
+) -> np.ndarray:
     """Synergy parameters -> (n, 45) pose (before noise and clamping).
 
     Args:
@@ -171,8 +213,9 @@ def synergy_to_pose(curl: np.ndarray, hook: np.ndarray, spread: np.ndarray, thum
     return pose.reshape(n, 45)
 
 
-def sample_articulation(n: int, rng: np.random.Generator, cfg: SamplerConfig = DEFAULT_SAMPLER
-                        ) -> tuple[np.ndarray, np.ndarray]:
+def sample_articulation(
+    n: int, rng: np.random.Generator, cfg: SamplerConfig = DEFAULT_SAMPLER
+) -> tuple[np.ndarray, np.ndarray]:
     """(n, 45) clipped poses and (n,) archetype ids (no intersection test; see :func:`sample_hand_poses`)."""
     from ..handmodel.limits import clamp_pose_np, FREE_AXES_NP
 
@@ -182,7 +225,10 @@ def sample_articulation(n: int, rng: np.random.Generator, cfg: SamplerConfig = D
     if cfg.archetypes is not None:
         unknown = sorted(set(cfg.archetypes) - set(ARCHETYPE_NAMES))
         if unknown or not cfg.archetypes:
-            raise InputError(f"unknown archetypes {unknown or '(none given)'}: choose from {', '.join(ARCHETYPE_NAMES)}")
+            raise InputError(
+                f"unknown archetypes {unknown or '(none given)'}: choose from "
+                f"{', '.join(ARCHETYPE_NAMES)}"
+            )
         chosen = [ARCHETYPE_NAMES.index(a) for a in cfg.archetypes if a != "free"]
         probs = np.zeros(k + 1)
         free_w = cfg.free_weight if "free" in cfg.archetypes else 0.0
@@ -205,7 +251,11 @@ def sample_articulation(n: int, rng: np.random.Generator, cfg: SamplerConfig = D
     hook[free] = rng.uniform(-0.5, 0.5, (nf, 4))
     spread[free] = rng.uniform(-0.1, 1.0, nf)
     thumb[free] = rng.uniform(0.0, 1.0, (nf, 4))
-    curl = curl + rng.normal(0, cfg.curl_noise_hand, (n, 1)) + rng.normal(0, cfg.curl_noise_finger, (n, 4))
+    curl = (
+        curl
+        + rng.normal(0, cfg.curl_noise_hand, (n, 1))
+        + rng.normal(0, cfg.curl_noise_finger, (n, 4))
+    )
     hook = hook + rng.normal(0, cfg.hook_noise, (n, 4))
     spread = spread + rng.normal(0, cfg.spread_noise, n)
     thumb = thumb + rng.normal(0, cfg.thumb_noise, (n, 4))
@@ -214,12 +264,17 @@ def sample_articulation(n: int, rng: np.random.Generator, cfg: SamplerConfig = D
     return clamp_pose_np(pose), arch
 
 
-# ------------------------------------------------------------------------------------- intersections
+# -------------------------------------------------------------------------------------
+# intersections
 _SEGMENTS = [(ch[s], ch[s + 1], f) for f, ch in enumerate(FINGERS) for s in range(3)]
-_PAIRS = np.array([(a, b) for a in range(15) for b in range(a + 1, 15) if _SEGMENTS[a][2] != _SEGMENTS[b][2]])
+_PAIRS = np.array(
+    [(a, b) for a in range(15) for b in range(a + 1, 15) if _SEGMENTS[a][2] != _SEGMENTS[b][2]]
+)
 
 
-def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+def segment_distances(
+    p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
+) -> np.ndarray:
     """Closest distance between segments p0-p1 and q0-q1, all (..., 3) -> (...,) (clamped parametric)."""
     d1, d2, r = p1 - p0, q1 - q0, p0 - q0
     a = np.einsum("...i,...i", d1, d1)
@@ -238,20 +293,25 @@ def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.nda
     return np.linalg.norm(cp - cq, axis=-1)
 
 
-def self_intersecting(joints: np.ndarray, penetration: float = DEFAULT_SAMPLER.penetration) -> np.ndarray:
+def self_intersecting(
+    joints: np.ndarray, penetration: float = DEFAULT_SAMPLER.penetration
+) -> np.ndarray:
     """(n, 21, 3) joints -> (n,) bool: some phalanx capsules of two different fingers interpenetrate."""
     j = np.asarray(joints, float)
     key = np.linalg.norm(j[:, 9] - j[:, 0], axis=-1)  # radii scale with the hand
     seg = np.array([(s[0], s[1]) for s in _SEGMENTS])
     a, b = _PAIRS[:, 0], _PAIRS[:, 1]
-    d = segment_distances(j[:, seg[a, 0]], j[:, seg[a, 1]], j[:, seg[b, 0]], j[:, seg[b, 1]])  # (n, P)
+    d = segment_distances(
+        j[:, seg[a, 0]], j[:, seg[a, 1]], j[:, seg[b, 0]], j[:, seg[b, 1]]
+    )  # (n, P)
     fa = np.array([_SEGMENTS[i][2] for i in a])
     fb = np.array([_SEGMENTS[i][2] for i in b])
     limit = penetration * (_RADII_M[fa] + _RADII_M[fb])[None] * (key / _KEY_REF_M)[:, None]
     return np.any(d < limit, axis=1)
 
 
-# ---------------------------------------------------------------------------------------- global pose
+# ---------------------------------------------------------------------------------------- global
+# pose
 def _rot_from_frames(d: np.ndarray, n: np.ndarray) -> np.ndarray:
     """(m, 3) finger direction and palm normal -> (m, 3, 3) rotation with columns d, n', d x n'."""
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
@@ -268,7 +328,9 @@ def _rest_frame(is_left: bool) -> np.ndarray:
     model = default_hand_model()
     z = torch.zeros
     with torch.no_grad():
-        j0 = model(z(1, 10), z(1, 45), z(1, 3), z(1, 3), is_left=is_left).joints[0].double().numpy()
+        j0 = (
+            model(z(1, 10), z(1, 45), z(1, 3), z(1, 3), is_left=is_left).joints[0].double().numpy()
+        )
         flex = z(1, 45)
         flex[0, 3 * 3 + 2] = 1.0  # middle MCP flexion: the tip moves towards the palm
         flex[0, 3 * 4 + 2] = 1.0
@@ -304,7 +366,8 @@ def _ego_frames(m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarra
 
 def sample_global(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Right-hand global poses: (n, 3, 3) orientations (hand-model frame -> camera) and (n, 3) middle-MCP
-    positions. The hand model makes a left hand the mirror image (x -> -x) of the right hand with the
+    positions. The hand model makes a left hand the mirror image (x -> -x) of the right hand with
+    the
     same parameters, so using these for a left hand gives the mirrored (left-side) distribution."""
     if view == "ego":
         d, nrm = _ego_frames(n, rng)
@@ -325,9 +388,15 @@ def sample_global(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarr
     return rot, pos
 
 
-# --------------------------------------------------------------------------------------------- public
-def hand_joints(pose: np.ndarray, shape: np.ndarray, global_orient: np.ndarray, transl: np.ndarray,
-                is_left: np.ndarray) -> np.ndarray:
+# ---------------------------------------------------------------------------------------------
+# public
+def hand_joints(
+    pose: np.ndarray,
+    shape: np.ndarray,
+    global_orient: np.ndarray,
+    transl: np.ndarray,
+    is_left: np.ndarray,
+) -> np.ndarray:
     """Joints (n, 21, 3) metres of the default hand model for the given parameters (both sides)."""
     from ..handmodel import default_hand_model
 
@@ -338,13 +407,21 @@ def hand_joints(pose: np.ndarray, shape: np.ndarray, global_orient: np.ndarray, 
         for side in (False, True):
             m = np.asarray(is_left, bool) == side
             if m.any():
-                out[m] = model(t(shape[m]), t(pose[m]), t(global_orient[m]), t(transl[m]),
-                               is_left=side).joints.double().numpy()
+                out[m] = (
+                    model(t(shape[m]), t(pose[m]), t(global_orient[m]), t(transl[m]), is_left=side)
+                    .joints.double()
+                    .numpy()
+                )
     return out
 
 
-def sample_hand_poses(n: int, view: str = "ego", rng: "np.random.Generator | int | None" = None,
-                      cfg: SamplerConfig = DEFAULT_SAMPLER, max_rounds: int = 20) -> HandPoseSample:
+def sample_hand_poses(
+    n: int,
+    view: str = "ego",
+    rng: "np.random.Generator | int | None" = None,
+    cfg: SamplerConfig = DEFAULT_SAMPLER,
+    max_rounds: int = 20,
+) -> HandPoseSample:
     """Draw ``n`` hands of ``view`` ('ego' or 'third'); seeded by ``rng`` (Generator or int).
 
     Self-intersecting articulations are redrawn (up to ``max_rounds`` rounds; what still intersects
@@ -373,8 +450,13 @@ def sample_hand_poses(n: int, view: str = "ego", rng: "np.random.Generator | int
     return HandPoseSample(pose, shape, orient, transl, is_left, joints, arch.astype(int), view)
 
 
-def _place(pose: np.ndarray, shape: np.ndarray, orient: np.ndarray, pos_right: np.ndarray, is_left: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray]:
+def _place(
+    pose: np.ndarray,
+    shape: np.ndarray,
+    orient: np.ndarray,
+    pos_right: np.ndarray,
+    is_left: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """transl putting the middle MCP of the right-hand geometry at ``pos_right`` (a left hand then lands at
     its mirror image), and the resulting joints (n, 21, 3)."""
     zeros = np.zeros_like(orient)
@@ -391,11 +473,15 @@ def interpolate_samples(a: HandPoseSample, b: HandPoseSample, t: float) -> HandP
     if len(a) != len(b) or np.any(a.is_left != b.is_left):
         raise InputError("interpolate_samples needs samples of the same length and the same sides")
     pose = (1 - t) * a.pose + t * b.pose
-    mirror = np.where(a.is_left, -1.0, 1.0)[:, None] * np.array([1.0, 0.0, 0.0]) + np.array([0.0, 1.0, 1.0])
+    mirror = np.where(a.is_left, -1.0, 1.0)[:, None] * np.array([1.0, 0.0, 0.0]) + np.array(
+        [0.0, 1.0, 1.0]
+    )
     pos_mid = ((1 - t) * a.joints[:, 9] + t * b.joints[:, 9]) * mirror  # right-hand geometry
     orient = np.zeros_like(a.global_orient)
     for i in range(len(a)):
         rots = Rotation.from_rotvec(np.stack([a.global_orient[i], b.global_orient[i]]))
         orient[i] = Slerp([0.0, 1.0], rots)([t]).as_rotvec()[0]
     transl, joints = _place(pose, a.shape, orient, pos_mid, a.is_left)
-    return HandPoseSample(pose, a.shape.copy(), orient, transl, a.is_left.copy(), joints, a.archetype.copy(), a.view)
+    return HandPoseSample(
+        pose, a.shape.copy(), orient, transl, a.is_left.copy(), joints, a.archetype.copy(), a.view
+    )

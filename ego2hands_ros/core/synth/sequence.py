@@ -1,12 +1,17 @@
 """Rendered synthetic two-hand sequences with per-frame ground truth (MANO3DHands images).
 
 A sequence is a smooth motion of one left and one right hand: keyframes drawn from the MANO3DHands
-pose sampler (:func:`~ego2hands_ros.core.synth.sampler.sample_hand_poses`, ego or third-person view)
-every 0.7-1.5 s, placed so that each hand is 110-230 px tall and inside the image, and interpolated in
-between (articulation linearly, global orientation by slerp, the middle-MCP path by Catmull-Rom, all
+pose sampler (:func:`~ego2hands_ros.core.synth.sampler.sample_hand_poses`, ego or third-person
+view)
+every 0.7-1.5 s, placed so that each hand is 110-230 px tall and inside the image, and interpolated
+in
+between (articulation linearly, global orientation by slerp, the middle-MCP path by Catmull-Rom,
+all
 with a smooth-step easing). Every frame is rendered by :mod:`.render` over a background of
-:mod:`.backgrounds` that pans slowly (a moving head), and carries the ground truth: label mask from the
-z-buffer, boxes from the mask, 2D keypoints with visibility, camera-frame 3D joints, canonical joints,
+:mod:`.backgrounds` that pans slowly (a moving head), and carries the ground truth: label mask from
+the
+z-buffer, boxes from the mask, 2D keypoints with visibility, camera-frame 3D joints, canonical
+joints,
 the model parameters and the camera intrinsics.
 
 Usage::
@@ -28,8 +33,19 @@ from ..errors import InputError
 from ..joints import FINGERS, KEY_BONE, MIDDLE_MCP
 from ..types import CameraIntrinsics, HandSide
 from .backgrounds import PROCEDURAL_KINDS, PhotoSource, random_background
-from .render import (LABEL_OF_SIDE, MAT_SLEEVE, HandAppearance, HandSurfaceConfig, Light, RenderBuffers,
-                     hand_primitives, palm_frame, rasterize_mesh, raycast, shade)
+from .render import (
+    LABEL_OF_SIDE,
+    MAT_SLEEVE,
+    HandAppearance,
+    HandSurfaceConfig,
+    Light,
+    RenderBuffers,
+    hand_primitives,
+    palm_frame,
+    rasterize_mesh,
+    raycast,
+    shade,
+)
 
 VIEWS = ("ego", "third")
 KEY_CHUNK = 8  # keyframes drawn per random stream
@@ -44,8 +60,12 @@ class SequenceConfig:
     keyframe_s: tuple[float, float] = (0.7, 1.5)  # seconds between pose keyframes
     hand_px: tuple[float, float] = (100.0, 200.0)  # longer side of a hand's projected joint box
     margin_px: float = 6.0  # keep keyframe joint boxes this far inside the image
-    min_hand_gap_m: float = 0.10  # middle MCPs of the two hands at least this far apart at keyframes
-    centre_pull: float = 0.7  # keyframe hand directions (x/z, y/z) scaled by this: fewer cut-off hands
+    min_hand_gap_m: float = (
+        0.10  # middle MCPs of the two hands at least this far apart at keyframes
+    )
+    centre_pull: float = (
+        0.7  # keyframe hand directions (x/z, y/z) scaled by this: fewer cut-off hands
+    )
     backgrounds: tuple[str, ...] = PROCEDURAL_KINDS
     photo_prob: float = 0.5  # when photos are given
     background_pan_px: float = 30.0  # slow pan of the background over the sequence (0: static)
@@ -57,7 +77,9 @@ class SequenceConfig:
     wrap: float = 0.0  # wrapped diffuse lighting (light under the skin)
     sky: float = 0.0  # ambient brighter from above
     start_ns: int = 0
-    archetypes: "tuple[str, ...] | None" = None  # pose archetypes of the sampler (None: the full prior)
+    archetypes: "tuple[str, ...] | None" = (
+        None  # pose archetypes of the sampler (None: the full prior)
+    )
     surface: HandSurfaceConfig = field(default_factory=HandSurfaceConfig)
 
 
@@ -70,10 +92,14 @@ class HandGT:
 
     side: HandSide
     label: int  # value in the mask (1 left, 2 right)
-    box: np.ndarray  # (4,) float [u_min, v_min, u_max, v_max] of the mask pixels; zeros when not visible
+    box: (
+        np.ndarray
+    )  # (4,) float [u_min, v_min, u_max, v_max] of the mask pixels; zeros when not visible
     area_px: int  # mask pixels
     keypoints_2d: np.ndarray  # (21, 2) float pixels (projection of joints_3d)
-    visible: np.ndarray  # (21,) bool: in the image and not occluded (front surface belongs to the joint)
+    visible: (
+        np.ndarray
+    )  # (21,) bool: in the image and not occluded (front surface belongs to the joint)
     joints_3d: np.ndarray  # (21, 3) metres, camera optical frame
     canonical: np.ndarray  # (21, 3) middle-MCP centred, key bone = 1, camera axes, unmirrored
     shape: np.ndarray  # (10,)
@@ -99,7 +125,7 @@ class SynthFrame:
 def canonical_joints(joints: np.ndarray) -> np.ndarray:
     """(..., 21, 3) -> middle-MCP centred joints divided by the key-bone length."""
     j = np.asarray(joints, dtype=np.float64)
-    root = j[..., MIDDLE_MCP:MIDDLE_MCP + 1, :]
+    root = j[..., MIDDLE_MCP : MIDDLE_MCP + 1, :]
     key = np.linalg.norm(j[..., KEY_BONE[1], :] - j[..., KEY_BONE[0], :], axis=-1)[..., None, None]
     return (j - root) / np.maximum(key, 1e-9)
 
@@ -110,7 +136,12 @@ def _smoothstep(t: np.ndarray | float) -> np.ndarray | float:
 
 def _catmull_rom(p0, p1, p2, p3, t: float) -> np.ndarray:
     t2, t3 = t * t, t * t * t
-    return 0.5 * ((2 * p1) + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t3)
+    return 0.5 * (
+        (2 * p1)
+        + (-p0 + p2) * t
+        + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2
+        + (-p0 + 3 * p1 - 3 * p2 + p3) * t3
+    )
 
 
 class _Poser:
@@ -118,15 +149,23 @@ class _Poser:
 
     def __init__(self, model) -> None:
         self.model = model
-        self.mirror = np.array([[-1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])  # left, right: transl -> joints offset
+        self.mirror = np.array(
+            [[-1.0, 1.0, 1.0], [1.0, 1.0, 1.0]]
+        )  # left, right: transl -> joints offset
 
-    def __call__(self, shape: np.ndarray, pose: np.ndarray, orient: np.ndarray, mcp: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, "np.ndarray | None"]:
+    def __call__(
+        self, shape: np.ndarray, pose: np.ndarray, orient: np.ndarray, mcp: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, "np.ndarray | None"]:
         """(2, ...) parameters and (2, 3) middle-MCP targets -> transl (2, 3), joints (2, 21, 3), verts."""
         t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
         with torch.no_grad():
-            out = self.model(t(shape), t(pose), t(orient), torch.zeros(2, 3),
-                             is_left=torch.tensor([True, False]))
+            out = self.model(
+                t(shape),
+                t(pose),
+                t(orient),
+                torch.zeros(2, 3),
+                is_left=torch.tensor([True, False]),
+            )
         j0 = out.joints.double().numpy()
         # model(transl) = model(0) + mirror * transl (a left hand mirrors its translation too).
         transl = (mcp - j0[:, MIDDLE_MCP]) * self.mirror
@@ -140,8 +179,13 @@ def _joint_box(K: CameraIntrinsics, joints: np.ndarray) -> np.ndarray:
     return np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()])
 
 
-def _place(K: CameraIntrinsics, joints: np.ndarray, mcp: np.ndarray, rng: np.random.Generator,
-           cfg: SequenceConfig) -> np.ndarray:
+def _place(
+    K: CameraIntrinsics,
+    joints: np.ndarray,
+    mcp: np.ndarray,
+    rng: np.random.Generator,
+    cfg: SequenceConfig,
+) -> np.ndarray:
     """New middle-MCP position: depth scaled for the target size, shifted to fit the image."""
     rel = joints - mcp
     box = _joint_box(K, joints)
@@ -160,23 +204,38 @@ def _place(K: CameraIntrinsics, joints: np.ndarray, mcp: np.ndarray, rng: np.ran
     return p
 
 
-def _keyframes(n_key: int, view: str, rng: np.random.Generator, archetypes: "tuple[str, ...] | None" = None):
+def _keyframes(
+    n_key: int, view: str, rng: np.random.Generator, archetypes: "tuple[str, ...] | None" = None
+):
     from .sampler import SamplerConfig, sample_hand_poses
 
-    left = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=1.0, archetypes=archetypes))
-    right = sample_hand_poses(n_key, view, rng, cfg=SamplerConfig(left_prob=0.0, archetypes=archetypes))
+    left = sample_hand_poses(
+        n_key, view, rng, cfg=SamplerConfig(left_prob=1.0, archetypes=archetypes)
+    )
+    right = sample_hand_poses(
+        n_key, view, rng, cfg=SamplerConfig(left_prob=0.0, archetypes=archetypes)
+    )
     return left, right
 
 
-def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "CameraIntrinsics | None" = None,
-                    seed: int = 0, view: str = "ego", model=None, photos: "PhotoSource | None" = None,
-                    config: SequenceConfig = DEFAULT_SEQUENCE) -> Iterator[SynthFrame]:
+def render_sequence(
+    n_frames: int,
+    width: int = 640,
+    height: int = 480,
+    K: "CameraIntrinsics | None" = None,
+    seed: int = 0,
+    view: str = "ego",
+    model=None,
+    photos: "PhotoSource | None" = None,
+    config: SequenceConfig = DEFAULT_SEQUENCE,
+) -> Iterator[SynthFrame]:
     """Render ``n_frames`` of a smooth two-hand motion (a generator; frames are made on demand).
 
     Args:
         n_frames: number of frames (>= 1).
         width, height: image size in pixels (ignored when ``K`` is given: K's size is used).
-        K: camera intrinsics; default ``CameraIntrinsics.estimate(width, height, config.hfov_deg)``.
+        K: camera intrinsics; default ``CameraIntrinsics.estimate(width, height,
+        config.hfov_deg)``.
         seed: everything (poses, placement, appearance, light, background, noise) follows from it.
         view: "ego" (head-mounted camera) or "third" (any orientation).
         model: a :class:`~ego2hands_ros.core.handmodel.HandModel`; default the open model. A MANO
@@ -201,7 +260,8 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
         from ..handmodel import default_hand_model
 
         model = default_hand_model()
-    # Independent random streams, so that a longer sequence of the same seed starts like a shorter one:
+    # Independent random streams, so that a longer sequence of the same seed starts like a shorter
+    # one:
     # keyframes come in chunks of KEY_CHUNK, each from its own stream; the look from another.
     rng = np.random.default_rng([int(seed), 0])
     poser = _Poser(model)
@@ -221,41 +281,72 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
     gaps = np.concatenate(gaps)
     times = np.concatenate([[-gaps[0] * 0.5], gaps[1:]]).cumsum()
     shape = np.stack([lefts[0].shape[0], rights[0].shape[0]])
-    pose = np.stack([np.concatenate([x.pose for x in lefts]), np.concatenate([x.pose for x in rights])], 1)
-    orient = np.stack([np.concatenate([x.global_orient for x in lefts]),
-                       np.concatenate([x.global_orient for x in rights])], 1)
-    mcp = np.stack([np.concatenate([x.joints[:, MIDDLE_MCP] for x in lefts]),
-                    np.concatenate([x.joints[:, MIDDLE_MCP] for x in rights])], 1)
+    pose = np.stack(
+        [np.concatenate([x.pose for x in lefts]), np.concatenate([x.pose for x in rights])], 1
+    )
+    orient = np.stack(
+        [
+            np.concatenate([x.global_orient for x in lefts]),
+            np.concatenate([x.global_orient for x in rights]),
+        ],
+        1,
+    )
+    mcp = np.stack(
+        [
+            np.concatenate([x.joints[:, MIDDLE_MCP] for x in lefts]),
+            np.concatenate([x.joints[:, MIDDLE_MCP] for x in rights]),
+        ],
+        1,
+    )
     for k in range(n_key):
         _, joints, _ = poser(shape, pose[k], orient[k], mcp[k])
         for h in range(2):
-            mcp[k, h] = _place(K, joints[h] - joints[h, MIDDLE_MCP] + mcp[k, h], mcp[k, h], key_rngs[k], config)
+            mcp[k, h] = _place(
+                K, joints[h] - joints[h, MIDDLE_MCP] + mcp[k, h], mcp[k, h], key_rngs[k], config
+            )
         gap = mcp[k, 1] - mcp[k, 0]
         dist = float(np.linalg.norm(gap))
         if dist < config.min_hand_gap_m:  # push the hands apart sideways (right hand to the right)
             push = np.array([1.0, 0.0, 0.0]) * (config.min_hand_gap_m - dist) * 0.5
             mcp[k, 0] -= push
             mcp[k, 1] += push
-    slerps = [[Slerp([0.0, 1.0], Rotation.from_rotvec(orient[k:k + 2, h])) for h in range(2)]
-              for k in range(n_key - 1)]
+    slerps = [
+        [Slerp([0.0, 1.0], Rotation.from_rotvec(orient[k : k + 2, h])) for h in range(2)]
+        for k in range(n_key - 1)
+    ]
 
     tone = int(rng.integers(len(_tones())))
     apps = [HandAppearance.random(rng, tone) for _ in range(2)]
     light = Light.random(rng)
     pan = config.background_pan_px
     pad = int(np.ceil(pan)) + 1
-    bg_big = random_background(rng, K.height + 2 * pad, K.width + 2 * pad, config.backgrounds, photos,
-                               config.photo_prob)
+    bg_big = random_background(
+        rng, K.height + 2 * pad, K.width + 2 * pad, config.backgrounds, photos, config.photo_prob
+    )
     pan_phase = rng.uniform(0, 2 * np.pi, 2)
     pan_speed = rng.uniform(0.2, 0.6, 2)
     noise_pad = 16
-    noise_field = (rng.standard_normal((K.height + noise_pad, K.width + noise_pad, 3), dtype=np.float32)
-                   * np.float32(config.noise_std)) if config.noise_std > 0 else None
+    noise_field = (
+        (
+            rng.standard_normal((K.height + noise_pad, K.width + noise_pad, 3), dtype=np.float32)
+            * np.float32(config.noise_std)
+        )
+        if config.noise_std > 0
+        else None
+    )
     sides = (HandSide.LEFT, HandSide.RIGHT)
     # Ego: the arms come from shoulders below and slightly behind the camera.
-    shoulders = [np.array([-0.2, 0.35, -0.1]), np.array([0.2, 0.35, -0.1])] if view == "ego" else [None, None]
+    shoulders = (
+        [np.array([-0.2, 0.35, -0.1]), np.array([0.2, 0.35, -0.1])]
+        if view == "ego"
+        else [None, None]
+    )
     mesh = bool(getattr(model, "has_mesh", False))
-    faces = [model.faces_for(True).cpu().numpy(), model.faces_for(False).cpu().numpy()] if mesh else None
+    faces = (
+        [model.faces_for(True).cpu().numpy(), model.faces_for(False).cpu().numpy()]
+        if mesh
+        else None
+    )
 
     for i in range(int(n_frames)):
         t = i / config.fps
@@ -271,22 +362,39 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
         buf = RenderBuffers.empty(K.height, K.width)
         palm_normals = []
         for h, side in enumerate(sides):
-            prims = hand_primitives(joints[h], side, h, config.surface, apps[h].thickness, shoulders[h])
+            prims = hand_primitives(
+                joints[h], side, h, config.surface, apps[h].thickness, shoulders[h]
+            )
             if mesh:
                 prims = prims[-1:]  # the forearm only; the hand itself is the mesh
                 rasterize_mesh(verts[h], faces[h], K, h, buf)
             raycast(prims, K, buf)
             palm_normals.append(palm_frame(joints[h], side)[2])
         ox = int(np.clip(round(pad + pan * np.sin(pan_phase[0] + pan_speed[0] * t)), 0, 2 * pad))
-        oy = int(np.clip(round(pad + 0.5 * pan * np.sin(pan_phase[1] + pan_speed[1] * t)), 0, 2 * pad))
-        bg = bg_big[oy:oy + K.height, ox:ox + K.width]
+        oy = int(
+            np.clip(round(pad + 0.5 * pan * np.sin(pan_phase[1] + pan_speed[1] * t)), 0, 2 * pad)
+        )
+        bg = bg_big[oy : oy + K.height, ox : ox + K.width]
         noise = 0.0
         if noise_field is not None:
             ny, nx = (int(v) for v in rng.integers(0, noise_pad, 2))
-            noise = noise_field[ny:ny + K.height, nx:nx + K.width]
-        image = shade(buf, bg, apps, palm_normals, light, rng, K, config.blur_sigma, noise,
-                      config.skin_texture, config.sleeve_levels, occlusion=config.occlusion, wrap=config.wrap,
-                      sky=config.sky)
+            noise = noise_field[ny : ny + K.height, nx : nx + K.width]
+        image = shade(
+            buf,
+            bg,
+            apps,
+            palm_normals,
+            light,
+            rng,
+            K,
+            config.blur_sigma,
+            noise,
+            config.skin_texture,
+            config.sleeve_levels,
+            occlusion=config.occlusion,
+            wrap=config.wrap,
+            sky=config.sky,
+        )
         mask = np.zeros((K.height, K.width), np.uint8)
         skin = (buf.hand >= 0) & (buf.material != MAT_SLEEVE)
         hands = []
@@ -294,10 +402,33 @@ def render_sequence(n_frames: int, width: int = 640, height: int = 480, K: "Came
             label = LABEL_OF_SIDE[side]
             mh = skin & (buf.hand == h)
             mask[mh] = label
-            hands.append(_hand_gt(side, label, mh, buf, h, K, joints[h], shape[h], p_i[h], o_i[h], transl[h],
-                                  config.surface, apps[h].thickness))
-        yield SynthFrame(index=i, stamp_ns=int(config.start_ns + round(i * 1e9 / config.fps)), image=image,
-                         mask=mask, depth=buf.depth, hands=hands, intrinsics=K, model=str(model.name))
+            hands.append(
+                _hand_gt(
+                    side,
+                    label,
+                    mh,
+                    buf,
+                    h,
+                    K,
+                    joints[h],
+                    shape[h],
+                    p_i[h],
+                    o_i[h],
+                    transl[h],
+                    config.surface,
+                    apps[h].thickness,
+                )
+            )
+        yield SynthFrame(
+            index=i,
+            stamp_ns=int(config.start_ns + round(i * 1e9 / config.fps)),
+            image=image,
+            mask=mask,
+            depth=buf.depth,
+            hands=hands,
+            intrinsics=K,
+            model=str(model.name),
+        )
 
 
 def _tones():
@@ -316,9 +447,21 @@ def joint_radii(surface: HandSurfaceConfig, thickness: float = 1.0) -> np.ndarra
     return r * thickness
 
 
-def _hand_gt(side: HandSide, label: int, mh: np.ndarray, buf: RenderBuffers, h: int, K: CameraIntrinsics,
-             joints: np.ndarray, shape, pose, orient, transl, surface: HandSurfaceConfig,
-             thickness: float) -> HandGT:
+def _hand_gt(
+    side: HandSide,
+    label: int,
+    mh: np.ndarray,
+    buf: RenderBuffers,
+    h: int,
+    K: CameraIntrinsics,
+    joints: np.ndarray,
+    shape,
+    pose,
+    orient,
+    transl,
+    surface: HandSurfaceConfig,
+    thickness: float,
+) -> HandGT:
     ys, xs = np.nonzero(mh)
     if xs.size:
         box = np.array([xs.min(), ys.min(), xs.max() + 1.0, ys.max() + 1.0])
@@ -335,7 +478,17 @@ def _hand_gt(side: HandSide, label: int, mh: np.ndarray, buf: RenderBuffers, h: 
     # the joint's own skin (another finger of the same hand in front is nearer than that).
     front_ok = buf.depth[rr, cc] >= joints[:, 2] - joint_radii(surface, thickness) - 0.012
     vis = inside & own & front_ok & mh[rr, cc]
-    return HandGT(side=side, label=label, box=box, area_px=int(xs.size), keypoints_2d=uv, visible=vis,
-                  joints_3d=joints.copy(), canonical=canonical_joints(joints), shape=np.asarray(shape, float),
-                  pose=np.asarray(pose, float), global_orient=np.asarray(orient, float),
-                  transl=np.asarray(transl, float))
+    return HandGT(
+        side=side,
+        label=label,
+        box=box,
+        area_px=int(xs.size),
+        keypoints_2d=uv,
+        visible=vis,
+        joints_3d=joints.copy(),
+        canonical=canonical_joints(joints),
+        shape=np.asarray(shape, float),
+        pose=np.asarray(pose, float),
+        global_orient=np.asarray(orient, float),
+        transl=np.asarray(transl, float),
+    )

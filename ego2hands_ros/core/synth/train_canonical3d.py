@@ -1,9 +1,12 @@
 """Training of the 3D canonical network on online-generated MANO3DHands poses (CPU friendly).
 
-Every step draws a fresh batch: poses from :func:`ego2hands_ros.core.synth.sampler.sample_hand_poses`
+Every step draws a fresh batch: poses from
+:func:`ego2hands_ros.core.synth.sampler.sample_hand_poses`
 (seeded with ``(seed, step)``, so a resumed run sees exactly the batches it would have seen), their
-joints from the hand model, and heatmap inputs from :func:`~ego2hands_ros.core.synth.heatmaps.make_heatmap_batch`.
-Loss: L1 between the regressed and the target canonical joints (key-bone units). Adam, linear warm-up then
+joints from the hand model, and heatmap inputs from
+:func:`~ego2hands_ros.core.synth.heatmaps.make_heatmap_batch`.
+Loss: L1 between the regressed and the target canonical joints (key-bone units). Adam, linear
+warm-up then
 cosine decay. A checkpoint (model, optimiser, scheduler, step, loss history) is written every
 ``ckpt_every`` steps and at the end; ``resume=True`` continues from it.
 """
@@ -29,7 +32,9 @@ from .heatmaps import HeatmapAugConfig, make_heatmap_batch
 JointSource = Callable[[int, str, np.random.Generator], "tuple[np.ndarray, np.ndarray]"]
 
 
-def synth_joint_source(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def synth_joint_source(
+    n: int, view: str, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Joints of freshly sampled MANO3DHands poses (the default training data)."""
     from .sampler import sample_hand_poses
 
@@ -56,7 +61,9 @@ class TrainConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["net"] = self.net.to_dict()
-        d["aug"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.aug).items()}
+        d["aug"] = {
+            k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.aug).items()
+        }
         return d
 
 
@@ -83,19 +90,32 @@ def make_batch(step: int, cfg: TrainConfig, source: JointSource):
     rng = np.random.default_rng([cfg.seed, view_id, step])
     joints, is_left = source(cfg.batch_size, cfg.view, rng)
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
-    hb = make_heatmap_batch(torch.as_tensor(np.asarray(joints), dtype=torch.float32),
-                            torch.as_tensor(np.asarray(is_left, bool)), gen, cfg.aug)
+    hb = make_heatmap_batch(
+        torch.as_tensor(np.asarray(joints), dtype=torch.float32),
+        torch.as_tensor(np.asarray(is_left, bool)),
+        gen,
+        cfg.aug,
+    )
     return hb.heatmaps, hb.canonical_ray
 
 
-def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_joint_source, resume: bool = True,
-          progress: bool = True, log: "Callable[[str], None] | None" = None, log_every: int = 50,
-          max_steps_this_run: "int | None" = None) -> TrainResult:
+def train(
+    cfg: TrainConfig,
+    workdir: "str | Path",
+    source: JointSource = synth_joint_source,
+    resume: bool = True,
+    progress: bool = True,
+    log: "Callable[[str], None] | None" = None,
+    log_every: int = 50,
+    max_steps_this_run: "int | None" = None,
+) -> TrainResult:
     """Run (or resume) training; checkpoints go to ``workdir/ckpt_last.pt``."""
     if cfg.view not in VIEWS:
         raise InputError(f"unknown view {cfg.view!r}: expected one of {VIEWS}")
     if cfg.steps <= 0 or cfg.batch_size <= 0:
-        raise InputError(f"steps and batch size must be positive, got {cfg.steps} / {cfg.batch_size}")
+        raise InputError(
+            f"steps and batch size must be positive, got {cfg.steps} / {cfg.batch_size}"
+        )
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     ckpt_path = workdir / "ckpt_last.pt"
@@ -106,8 +126,10 @@ def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_j
 
         start, _ = load_weights(cfg.init)
         if start.config != cfg.net:
-            raise ModelLoadError(f"--init {cfg.init} has the network shape {start.config}, the run "
-                                 f"asks for {cfg.net}: give matching --widths / --fc-width")
+            raise ModelLoadError(
+                f"--init {cfg.init} has the network shape {start.config}, the run "
+                f"asks for {cfg.net}: give matching --widths / --fc-width"
+            )
         net.load_state_dict(start.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: _lr_factor(s, cfg))
@@ -115,8 +137,10 @@ def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_j
     if resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=True)
         if ck.get("config") != json.loads(json.dumps(cfg.to_dict())):
-            raise ModelLoadError(f"checkpoint {ckpt_path} was made with another configuration; "
-                                 f"use a new --workdir or the same options (or --no-resume)")
+            raise ModelLoadError(
+                f"checkpoint {ckpt_path} was made with another configuration; "
+                f"use a new --workdir or the same options (or --no-resume)"
+            )
         load_state_dict_checked(net, ck["model"], str(ckpt_path))
         opt.load_state_dict(ck["opt"])
         sched.load_state_dict(ck["sched"])
@@ -127,9 +151,18 @@ def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_j
 
     def save() -> None:
         tmp = ckpt_path.with_suffix(".tmp")
-        torch.save({"model": net.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
-                    "step": step, "losses": losses, "wall_s": prev_wall + time.perf_counter() - t0,
-                    "config": json.loads(json.dumps(cfg.to_dict()))}, tmp)
+        torch.save(
+            {
+                "model": net.state_dict(),
+                "opt": opt.state_dict(),
+                "sched": sched.state_dict(),
+                "step": step,
+                "losses": losses,
+                "wall_s": prev_wall + time.perf_counter() - t0,
+                "config": json.loads(json.dumps(cfg.to_dict())),
+            },
+            tmp,
+        )
         tmp.replace(ckpt_path)
 
     end = cfg.steps if max_steps_this_run is None else min(cfg.steps, step + max_steps_this_run)
@@ -167,12 +200,17 @@ def train(cfg: TrainConfig, workdir: "str | Path", source: JointSource = synth_j
     return TrainResult(net, losses, step, wall, prev_wall + wall)
 
 
-def export_weights(result: TrainResult, cfg: TrainConfig, out: "str | Path", extra: dict | None = None) -> Path:
+def export_weights(
+    result: TrainResult, cfg: TrainConfig, out: "str | Path", extra: dict | None = None
+) -> Path:
     """Write the shipped weights (float16) and a JSON metadata file beside them."""
-    meta = {"train_config": cfg.to_dict(), "steps_done": result.steps_done,
-            "train_wall_s": round(result.total_wall_s, 1),
-            "final_loss": result.losses[-1] if result.losses else None,
-            "loss_history_every_50": [round(v, 5) for v in result.losses]}
+    meta = {
+        "train_config": cfg.to_dict(),
+        "steps_done": result.steps_done,
+        "train_wall_s": round(result.total_wall_s, 1),
+        "final_loss": result.losses[-1] if result.losses else None,
+        "loss_history_every_50": [round(v, 5) for v in result.losses],
+    }
     meta.update(extra or {})
     path = save_weights(out, result.net, cfg.view, meta)
     side = {k: v for k, v in meta.items() if k != "loss_history_every_50"}
