@@ -61,10 +61,7 @@ class AdamSolver:
         j = t + size[:, None, None] * (j - t)  # hand_scale: offsets from the wrist scale
         rel = (j - j[:, ROOT : ROOT + 1]) / (self.kb * size[:, None, None])
         l3d = self.cfg.w3d_paper * ((rel - target) ** 2).mean((1, 2)) * has3d
-        z = j[..., 2].clamp_min(1e-4)
-        uv = torch.stack(
-            [intr.fx * j[..., 0] / z + intr.cx, intr.fy * j[..., 1] / z + intr.cy], -1
-        )
+        uv = intr.project(j, min_z=1e-4)
         l2d = ((((uv - obs) * scale2d) ** 2).sum(-1) * (w2d > 0)).sum(-1)
         lreg = (((pc - self.reg_mean) ** 2) * POSE_REG_WEIGHTS).sum(-1)
         return l3d, l2d, lreg, j

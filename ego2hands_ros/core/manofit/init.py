@@ -55,14 +55,7 @@ def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 def _rays(intr: CameraIntrinsics, px: np.ndarray) -> np.ndarray:
     """(..., 2) pixels -> (..., 3) unit viewing rays."""
-    r = np.stack(
-        [
-            (px[..., 0] - intr.cx) / intr.fx,
-            (px[..., 1] - intr.cy) / intr.fy,
-            np.ones(px.shape[:-1]),
-        ],
-        -1,
-    )
+    r = intr.rays(px)
     return r / np.linalg.norm(r, axis=-1, keepdims=True)
 
 

@@ -613,9 +613,7 @@ def rasterize_mesh(
         nrm = a0[:, None] * vn[f[ff, 0]] + a1[:, None] * vn[f[ff, 1]] + a2[:, None] * vn[f[ff, 2]]
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
         # Seen from the camera the visible side faces it: flip normals of back faces.
-        ray = np.stack(
-            [(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones_like(z)], axis=1
-        )
+        ray = K.rays(np.stack([xs + 0.5, ys + 0.5], axis=1))  # through the pixel centres
         flip = np.einsum("ij,ij->i", nrm, ray) > 0
         nrm[flip] *= -1
         buf.depth[ys, xs] = z
@@ -677,9 +675,7 @@ def shade(
             base[sel] = col
         ldir = np.asarray(light.direction, dtype=np.float64)
         ndl = np.clip((n @ ldir + wrap) / (1.0 + wrap), 0.0, 1.0)
-        view = -np.stack(
-            [(xs + 0.5 - K.cx) / K.fx, (ys + 0.5 - K.cy) / K.fy, np.ones(xs.size)], axis=1
-        )
+        view = -K.rays(np.stack([xs + 0.5, ys + 0.5], axis=1))
         view /= np.linalg.norm(view, axis=1, keepdims=True)
         half = view + ldir
         half /= np.maximum(np.linalg.norm(half, axis=1, keepdims=True), 1e-12)
