@@ -26,6 +26,8 @@ not scored.
 
 from __future__ import annotations
 
+import argparse
+
 import json
 import os
 import time
@@ -219,7 +221,7 @@ def conversion(solver: str, frames, model, intr) -> dict:
     }
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import torch
 
     from ..core.errors import InputError

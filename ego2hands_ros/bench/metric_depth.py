@@ -23,6 +23,8 @@ knuckles than MANO's), so even the ``gt`` input cannot reach 0.
 
 from __future__ import annotations
 
+import argparse
+
 import json
 from dataclasses import dataclass
 
@@ -183,7 +185,7 @@ ROWS = (
 )
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import torch
 
     torch.set_num_threads(1)

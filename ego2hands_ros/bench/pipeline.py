@@ -29,6 +29,8 @@ The machine may be shared: the load average is printed with the figures.
 
 from __future__ import annotations
 
+import argparse
+
 import json
 import os
 import shutil
@@ -841,7 +843,7 @@ def _parse_size(text: "str | None") -> "tuple[int, int] | None":
     return w, h
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..launcher import PipelineOptions, child_env
 
     if not args.rate > 0:

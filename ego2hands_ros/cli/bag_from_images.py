@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from ._pack_args import add_pack_arguments, options_from_args, report
 
 HELP = "pack a directory of images (sorted by name) into sensor_msgs/Image + CameraInfo"
@@ -12,7 +14,7 @@ def add_arguments(p) -> None:
     add_pack_arguments(p)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bags.video import pack_images
 
     report(

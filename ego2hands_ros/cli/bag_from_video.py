@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from ._pack_args import add_pack_arguments, options_from_args, report
 
 HELP = (
@@ -14,7 +16,7 @@ def add_arguments(p) -> None:
     add_pack_arguments(p)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bags.video import pack_video
 
     report(

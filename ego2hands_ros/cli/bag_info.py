@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 import json
 
 HELP = "topics, types, message counts and duration of a bag (rosbag2 MCAP directory or bare .mcap)"
@@ -12,7 +14,7 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bags.reader import BagReader
 
     r = BagReader(args.path)

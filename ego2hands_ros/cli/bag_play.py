@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "publish a bag at recorded timing (raw CDR, no per-message conversion)"
 
 
@@ -48,7 +50,7 @@ def add_arguments(p) -> None:
     )
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bags.play import PlayOptions, play
 
     opts = PlayOptions(

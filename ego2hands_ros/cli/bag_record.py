@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "record topics to a rosbag2 MCAP directory; Ctrl-C (SIGINT) or SIGTERM finalises it"
 
 
@@ -35,7 +37,7 @@ def argparse_suppress():
     return argparse.SUPPRESS
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..bags.record import RecordOptions, record

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "rebuild a bag from an killed recording (OUT.partial/) or a damaged one; says what is lost"
 
 
@@ -14,7 +16,7 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import json
 
     from ..bags.recover import recover

@@ -11,6 +11,8 @@ CompressedImage, so the image nodes run with ``image_transport:=compressed``);
 
 from __future__ import annotations
 
+import argparse
+
 import json
 import signal
 import subprocess
@@ -82,7 +84,7 @@ def _diag_summary(bag: Path) -> dict[str, dict[str, str]]:
     return last
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..bags.reader import BagReader
     from ..core.errors import BagError
     from ..launcher import PipelineOptions, ProcessPipeline, child_env

@@ -25,6 +25,8 @@ atomically.
 
 from __future__ import annotations
 
+import argparse
+
 import json
 import os
 import sys
@@ -269,7 +271,7 @@ def _run_coco(args) -> int:
     return 0
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     import torch
 
     torch.set_num_threads(min(2, torch.get_num_threads()))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 HELP = "start the four pipeline nodes (separate processes, or --composed in one process)"
 
 
@@ -82,7 +84,7 @@ def options(args):
     return options_from_launch_arguments(values, params, cpu_affinity=args.cpu_affinity)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     opts = options(args)
     bridge = _start_foxglove(args, opts) if args.foxglove else None
     try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -313,7 +315,7 @@ def _accumulate(total, part) -> None:
     total.median_err_frac.extend(part.median_err_frac)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     w, h = parse_size(args.size)
     kinds = (
         tuple(k.strip() for k in args.background_kinds.split(",") if k.strip())

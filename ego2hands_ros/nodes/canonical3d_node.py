@@ -69,7 +69,7 @@ class Canonical3DNode(StageNode):
         self.published(stamp_ns(msg.header))
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     run_node(Canonical3DNode, args)
 
 

@@ -311,7 +311,7 @@ def _label(r) -> str:
     return text + " (predicted)" if r.state == "predicted" else text
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     run_node(ManoFitNode, args)
 
 

@@ -79,7 +79,7 @@ class Pose2DNode(StageNode):
         self.published(stamp_ns(seg.header))
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     run_node(Pose2DNode, args)
 
 

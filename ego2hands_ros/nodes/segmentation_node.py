@@ -61,7 +61,7 @@ class SegmentationNode(StageNode):
         self.published(stamp)
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     run_node(SegmentationNode, args)
 
 
