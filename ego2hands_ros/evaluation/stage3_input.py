@@ -26,7 +26,6 @@ bone), as ``ego2hands eval canonical3d``.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,16 +121,17 @@ def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputS
     Returns (scores over the hands MediaPipe found with the right side, found, total)."""
     import cv2
 
+    from ..core.canonical3d import normalise_canonical
+    from ..core.canonical3d.poses import heatmap_frame
     from ..core.pose2d import Pose2DConfig, create_pose_estimator
     from ..core.segmentation import SegmentationConfig, create_segmenter
-    from ..core.canonical3d import normalise_canonical
-    from ..core.types import CameraIntrinsics, HandSide
+    from ..core.types import HandSide
+    from .real3d_data import load_real3d_set
 
     root = Path(data)
     try:
-        ann = json.loads((root / "annotations.json").read_text())
-        hands = ann["hands"]
-    except (OSError, ValueError, KeyError) as err:
+        hands = load_real3d_set(root).hands
+    except InputError as err:
         raise InputError(f"{root}/annotations.json is missing or malformed: {err}") from err
     hands = hands[:limit] if limit else hands
     seg = create_segmenter(SegmentationConfig())
@@ -139,25 +139,20 @@ def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputS
     uvs, confs, maps, lefts, rays, gts = [], [], [], [], [], []
     try:
         for h in hands:
-            img = cv2.imread(str(root / h["file_name"]), cv2.IMREAD_COLOR)
+            img = cv2.imread(str(h.image), cv2.IMREAD_COLOR)
             if img is None:
                 continue
             rgb = np.ascontiguousarray(img[..., ::-1])
-            K = CameraIntrinsics.from_K(h["K"], int(h["width"]), int(h["height"]))
-            side = HandSide.parse(h["side"])
-            found = [p for p in pose(rgb, seg(rgb, None)) if p.side == side]
+            found = [p for p in pose(rgb, seg(rgb, None)) if p.side == h.side]
             if not found or found[0].heatmaps is None:
                 continue
             p = found[0]
-            a = np.vstack([p.crop_to_image, [0, 0, 1]])
-            inv = np.linalg.inv(a)[:2]
-            uvs.append(p.keypoints @ inv[:, :2].T + inv[:, 2])  # right-hand view for left hands
+            uvs.append(heatmap_frame(p)[0])  # right-hand view of the crop for left hands
             confs.append(p.confidence)
             maps.append(p.heatmaps)
-            lefts.append(side == HandSide.LEFT)
-            rays.append(K.rays(crop_centres(p.crop_to_image))[0])
-            j = np.asarray(h["joints_3d_m"], float)
-            gts.append(j)
+            lefts.append(h.side == HandSide.LEFT)
+            rays.append(h.intrinsics.rays(crop_centres(p.crop_to_image))[0])
+            gts.append(h.joints)
     finally:
         seg.close()
         pose.close()
