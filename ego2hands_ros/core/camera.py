@@ -1,5 +1,5 @@
-"""The one camera model of the project: pinhole intrinsics with projection, viewing rays and
-back-projection (numpy, and torch for the fitters), and the rotation of a viewing ray.
+"""The one camera model of the project: pinhole intrinsics with projection (numpy, and torch for
+the fitters) and viewing rays (a point at depth z is ``rays(uv) * z``), and the rotation of a ray.
 
 Pixel convention: the origin is the top-left corner of the top-left pixel, u to the right, v down
 (as
@@ -105,22 +105,6 @@ class CameraIntrinsics:
                 np.ones(uv.shape[:-1]),
             ],
             axis=-1,
-        )
-
-    def backproject(self, pixels: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
-        """(..., 2) pixels and their depth z (metres; (...) or a scalar) -> (..., 3) camera points."""
-        return self.rays(pixels) * np.asarray(depth, dtype=float)[..., None]
-
-    def scaled(self, sx: float, sy: float | None = None) -> CameraIntrinsics:
-        """The intrinsics of the image resized by ``sx`` (and ``sy``; default ``sx``), pixel-edge origin."""
-        sy = sx if sy is None else sy
-        return CameraIntrinsics(
-            self.fx * sx,
-            self.fy * sy,
-            self.cx * sx,
-            self.cy * sy,
-            max(int(round(self.width * sx)), 1),
-            max(int(round(self.height * sy)), 1),
         )
 
 
