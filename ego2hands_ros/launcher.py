@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .core.errors import InputError
+from .transport import clean_shm_zombies, profile_for, ros_env
 
 NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
 #: the nodes that subscribe the camera images (and so take the ``image_transport`` parameter)
@@ -254,16 +255,8 @@ def ros_args(node: str, opts: PipelineOptions) -> list[str]:
 
 
 def child_env(opts: PipelineOptions) -> dict[str, str]:
-    env = dict(os.environ)
-    try:
-        from .transport import ros_env
-
-        from .transport import profile_for
-
-        profile = profile_for(opts.dds_profile, env)
-        env = ros_env(use_profile=profile is not None, profile=profile or "local")
-    except ImportError:  # pragma: no cover - transport.py ships with the package
-        pass
+    profile = profile_for(opts.dds_profile, os.environ)
+    env = ros_env(use_profile=profile is not None, profile=profile or "local")
     env.setdefault("PYTHONUNBUFFERED", "1")
     # Four processes share the CPU: one BLAS/OpenMP thread each, so idle pools do not spin on cores
     # that another stage needs (a user's own setting wins).
@@ -303,6 +296,10 @@ class ProcessPipeline:
         return self
 
     def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
+        """Start (or restart) one node; a restart first removes the Fast DDS files the dead one left."""
+        old = self.procs.get(node)
+        if old is not None and old.poll() is not None:
+            clean_shm_zombies()
         cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)]
         return self._spawn(node, cmd, env, self.affinity.get(node))
 
@@ -380,6 +377,8 @@ class ProcessPipeline:
                 p.wait(5)
         for f in self._logs:
             f.close()
+        if any(p.returncode is not None and p.returncode < 0 for p in self.procs.values()):
+            clean_shm_zombies()  # a node died by a signal: its shared memory is left behind
 
     def __enter__(self) -> "ProcessPipeline":
         return self.start()

@@ -51,3 +51,48 @@ def test_800x448_images_cross_processes_without_loss() -> None:
     assert r.sent == 30 and r.received == 30 and r.loss == 0.0
     s = summary([r], 30, 30.0)
     assert s["image_800x448_loss"] == 0.0 and s["image_800x448_p50_ms"] is not None
+
+
+_PUBLISHER = """
+import sys, time, rclpy
+from sensor_msgs.msg import Image
+rclpy.init()
+n = rclpy.create_node('e2h_zombie')
+pub = n.create_publisher(Image, 'e2h_zombie_image', 10)
+sub = n.create_subscription(Image, 'e2h_zombie_image', lambda m: None, 10)
+msg = Image(height=448, width=800, encoding='rgb8', step=2400, data=bytes(800 * 448 * 3))
+for _ in range(5):
+    pub.publish(msg)
+    rclpy.spin_once(n, timeout_sec=0.1)
+print('published', flush=True)
+time.sleep(60)
+"""
+
+
+@pytest.mark.skipif(not Path("/dev/shm").is_dir(), reason="no /dev/shm")
+def test_clean_shm_zombies_removes_what_a_killed_node_left() -> None:
+    from ego2hands_ros.transport import clean_shm_zombies
+
+    clean_shm_zombies()
+    before = set(Path("/dev/shm").iterdir())
+    p = subprocess.Popen(
+        [sys.executable, "-c", _PUBLISHER],
+        env=ros_env(force=True),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert p.stdout.readline().strip() == "published"
+        live = {f for f in set(Path("/dev/shm").iterdir()) - before if "fastrtps_" in f.name}
+        # a live participant's files are in use: left alone
+        clean_shm_zombies()
+        assert all(f.exists() for f in live), "a live participant's shared memory was removed"
+    finally:
+        p.kill()
+        p.wait(10)
+    left = {f for f in live if f.exists()}
+    segments = {f for f in left if not f.name.startswith(("fastrtps_port", "sem."))}
+    assert segments, f"the killed node left no segment to clean (new files: {sorted(live)})"
+    assert clean_shm_zombies() >= 1
+    assert not any(f.exists() for f in segments), "zombie segments survived the clean"

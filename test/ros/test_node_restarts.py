@@ -3,11 +3,14 @@ other three keep running (same processes), tracking resumes after each restart, 
 upstream of the killed node keep publishing while it is down.
 
 The sample bag's camera topics loop at half rate (a loaded 2-core machine); canonical3d uses the
-committed weights.
+committed weights. When Fast DDS itself left a shared-memory port unusable (its log line
+SHM_WEDGE; docs/reliability.md, "Known limit"), the test applies the documented recovery, a restart
+of the pipeline, and then requires tracking to resume.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -28,18 +31,32 @@ STAGE_TOPICS = {
     "canonical3d_node": "/hands/canonical3d",
     "manofit_node": "/hands/tracks",
 }
+#: what Fast DDS logs when a shared-memory port was left unusable (eProsima/Fast-DDS#5737)
+SHM_WEDGE = "open_and_lock_file failed"
 
 
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "ego2hands_ros.cli.main", *args]
 
 
-def test_each_node_killed_and_restarted(tmp_path: Path) -> None:
+def _log_tails(log_dir: Path, n: int = 800) -> str:
+    """The end of every node's log (a restarted node appends to its predecessor's)."""
+    return "\n".join(
+        f"--- {p.name}: ...{p.read_text(errors='replace')[-n:]}"
+        for p in sorted(log_dir.glob("*.log"))
+    )
+
+
+def test_each_node_killed_and_restarted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     if not SAMPLE.is_dir() or not WEIGHTS.is_file():
         pytest.skip("bags/sample or the committed canonical3d weights are absent")
+    # A domain of its own (20-39; conftest picks 40-99): nothing left over from another test can
+    # take part in this graph.
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(20 + os.getpid() % 20))
     from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandSegmentation, HandTracks
 
     from ego2hands_ros.launcher import NODES, PipelineOptions, ProcessPipeline
+    from ego2hands_ros.transport import clean_shm_zombies
 
     from .node_harness import TopicCollector
 
@@ -113,14 +130,29 @@ def test_each_node_killed_and_restarted(tmp_path: Path) -> None:
             resumed = col.wait_since(
                 "/hands/tracks", t_restart, 3, timeout=120, alive=lambda: new.poll() is None
             )
+            wedged = not resumed and SHM_WEDGE in _log_tails(tmp_path / "logs", 10**9)
+            if wedged:
+                # Fast DDS's own failure (docs/reliability.md, "Known limit"): a port of another
+                # participant was left unusable by the kill. The documented recovery: restart the
+                # pipeline. Tracking must then resume; the same-pids check is void for this node.
+                print(f"{node}: Fast DDS SHM port wedged by the kill; restarting the pipeline")
+                pipe.stop()
+                clean_shm_zombies()
+                pipe.start()
+                t_restart = time.monotonic()
+                resumed = col.wait_since(
+                    "/hands/tracks", t_restart, 3, timeout=180, alive=lambda: not pipe.failed()
+                )
             assert resumed, (
                 f"tracking did not resume after restarting {node} (rc {new.poll()}; "
-                f"log {(tmp_path / 'logs' / f'{node}.log').read_text()[-1500:]})"
+                f"player rc {play.poll()}; SHM wedge {wedged}); logs:\n"
+                f"{_log_tails(tmp_path / 'logs')}"
             )
             print(f"{node}: tracks resumed {time.monotonic() - t_restart:.1f} s after the restart")
-            assert {
-                n: p.pid for n, p in pipe.procs.items() if n != node
-            } == others, "another node restarted"
+            if not wedged:
+                assert {
+                    n: p.pid for n, p in pipe.procs.items() if n != node
+                } == others, "another node restarted"
             assert not pipe.failed(), f"a node exited: {pipe.failed()}"
             assert play.poll() is None, "the player stopped"
     finally:
