@@ -1,20 +1,16 @@
-"""The four stage nodes as separate processes on a bag (over DDS), and a node killed and restarted mid-stream.
+"""The four stage nodes as separate processes on a bag, over DDS (restarts: test_node_restarts.py).
 
 Bag: the committed sample bag bags/sample when it exists (rendered hands, ground truth on
-/hands/gt/*),
-else 12 copies of ../shared/footage/tfjs_hands/hands.jpg (two real hands) at 640x480, 5 fps.
-canonical3d uses the committed default weights when present, else a random-init file (the checks
-here
-are about the plumbing and the geometry of the outputs, not the 3D accuracy).
+/hands/gt/*), else 12 copies of ../shared/footage/tfjs_hands/hands.jpg (two real hands) at 640x480,
+5 fps. canonical3d uses the committed default weights when present, else a random-init file (the
+checks here are about the plumbing and the geometry of the outputs, not the 3D accuracy).
 """
 
 from __future__ import annotations
 
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -213,66 +209,3 @@ def _gt_errors(poses: dict, gt: dict) -> tuple[np.ndarray, np.ndarray]:
                 errs.append(d[k])
                 same.append(g[k].side == p.side)
     return np.array(errs), np.array(same, bool)
-
-
-def test_manofit_kill_and_restart(bag: Path, weights: Path, tmp_path: Path) -> None:
-    """Killing manofit_node mid-stream and starting it again: hands/tracks resumes, the others keep running."""
-    from ego2hands_msgs.msg import HandTracks
-
-    from ego2hands_ros.launcher import PipelineOptions, ProcessPipeline
-
-    from .node_harness import TopicCollector
-
-    pipe = ProcessPipeline(
-        PipelineOptions(params={"canonical3d_node": {"weights": str(weights)}}),
-        log_dir=tmp_path / "logs",
-    )
-    col = TopicCollector({"/hands/tracks": HandTracks})
-    play = None
-    try:
-        pipe.start()
-        play = subprocess.Popen(
-            _cli(
-                "bag",
-                "play",
-                str(bag),
-                "--loop",
-                "--wait-for-subscribers",
-                "90",
-                "--min-subscribers",
-                "/camera/image_raw:=3",
-                "/camera/camera_info:=1",
-            ),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        alive = lambda: not pipe.failed() and play.poll() is None  # noqa: E731
-        assert col.wait_since(
-            "/hands/tracks", 0.0, 3, timeout=120, alive=alive
-        ), f"no tracks before the kill; exited: {pipe.failed()}, player rc {play.poll()}"
-        others = {n: p.pid for n, p in pipe.procs.items() if n != "manofit_node"}
-        old = pipe.procs["manofit_node"]
-        old.kill()
-        old.wait(10)
-        t_restart = time.monotonic()
-        time.sleep(1.0)
-        assert not col.since(
-            "/hands/tracks", t_restart + 0.5
-        ), "tracks kept coming from a killed node"
-        new = pipe.start_node("manofit_node")
-        assert new.pid != old.pid
-        assert col.wait_since(
-            "/hands/tracks", t_restart, 3, timeout=90, alive=lambda: new.poll() is None
-        ), f"hands/tracks did not resume after the restart (manofit rc {new.poll()})"
-        assert {n: p.pid for n, p in pipe.procs.items() if n != "manofit_node"} == others
-        assert not {n: rc for n, rc in pipe.failed().items()}, "a node exited"
-    finally:
-        if play is not None and play.poll() is None:
-            play.send_signal(signal.SIGINT)
-            try:
-                play.wait(10)
-            except subprocess.TimeoutExpired:
-                play.kill()
-        pipe.stop()
-        col.close()
