@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Distributed execution of independent tasks through Ray (local cores or a cluster, one code
 path).
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Live view in the Foxglove app without a ROS install: the foxglove-sdk WebSocket server, fed from the
 pipeline's topics by an rclpy node in the ``ego2hands run --foxglove`` process.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Starting the four stage nodes: as separate processes (pip installs) or composed in one process.
 
 ``ego2hands run`` uses this; so do ``make demo`` and ``ego2hands bench pipeline``. The same

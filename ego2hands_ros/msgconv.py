@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The one place that knows ego2hands_msgs field names: core dataclasses <-> messages.
 
 Works for both message worlds through a small factory: rclpy classes (nodes) and rosbags typestore

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Where the project's Fast DDS profile lives and the environment that enables it for child processes.
 
 Fast DDS reads its XML profile once, when the first participant of a process is created, from the

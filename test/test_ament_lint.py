@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Run ament's linters (ros-jazzy-ament-flake8 / -pep257 wheels) with the project's configuration.
 
 flake8: ament_flake8's own configuration plus two project conventions (test/lint/flake8.ini:
@@ -6,8 +9,8 @@ summary starts on its first line (D212 checked, D213 not), as everywhere in this
 
 The files listed in test/lint/*_clean.txt must pass (add a file there once it is clean); the
 others are reported with their error counts, not failed, while they are cleaned up (other
-engineers add files all the time). ament_copyright has no pip wheel (none on the registry), so
-there is no copyright check here.
+engineers add files all the time). ament_copyright has no pip wheel (none on the registry): the
+copyright header is checked by test/test_copyright.py instead.
 """
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The annotation tool of the paper as a local web page (``ego2hands annotate DIR_OR_BAG``).
 
 :mod:`.session` holds the data and the hand-model actions (forward, supervised fit, estimate,

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The annotation tool's web server (Flask): a JSON API over :class:`~.session.Session` plus the
 static page (``static/index.html``, ``app.js``, ``style.css``: plain files, no build step).
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The annotation tool's data: the items to annotate, their saved state, and the hand-model
 actions.
 

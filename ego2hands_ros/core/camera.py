@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The one camera model of the project: pinhole intrinsics with projection (numpy, and torch for
 the fitters) and viewing rays (a point at depth z is ``rays(uv) * z``), and the rotation of a ray.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Checkpoint loading shared by the vision networks (segmentation and 2D pose).
 
 Accepted files (``torch.load(..., weights_only=True)``): a bare state dict, or a dict holding one

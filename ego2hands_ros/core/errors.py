@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Typed errors of the project.
 
 Every error a user can cause derives from :class:`Ego2HandsError`; the CLI prints its message as

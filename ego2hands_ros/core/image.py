@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Image input checks shared by the vision stages (segmentation and 2D pose).
 
 Accepted: (H, W, 3) uint8 RGB. Converted: (H, W) or (H, W, 1) grayscale -> RGB by repeating the

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The project's 21-keypoint order and skeleton, and MANO's native joint order.
 
 Output order everywhere (OpenPose / FreiHAND / MediaPipe):

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Data exchanged between the pipeline stages (ROS-free dataclasses).
 
 ``CameraIntrinsics`` lives in :mod:`.camera` and is re-exported here.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """What every stage node shares: newest-frame worker, drop counters, warnings, diagnostics.
 
 Callbacks only hand the newest input to a worker thread and return, so the executor is never

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 3 node: HandPoses2D -> HandPoses3DCanonical (root-relative, key-bone-normalised joints).
 
 Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays);

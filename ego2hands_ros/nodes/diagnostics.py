@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """A stage node's diagnostics over a sliding window of its own clock (no rclpy: unit-testable).
 
 Every event (an input handed to the worker, an output, a drop with its reason) and every timing

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks, markers, annotated image.
 
 Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``

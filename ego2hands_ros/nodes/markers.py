@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """visualization_msgs/MarkerArray for tracked hands: skeleton lines, joint spheres, optional mesh."""
 
 from __future__ import annotations

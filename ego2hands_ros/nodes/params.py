@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ROS parameters from a stage's frozen config dataclass (where defaults live), and their checks.
 
 One parameter per field. Its description is the field's trailing ``# comment`` in the dataclass

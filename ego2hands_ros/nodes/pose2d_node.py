@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 2 node: Image + HandSegmentation -> HandPoses2D (21 keypoints + 56x56 heatmaps per hand).
 
 Subscribes ``camera/image_raw`` (sensor-data QoS) and ``hands/segmentation``, matched by stamp;

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 1 node: Image -> HandSegmentation (masks, energy, boxes, side).
 
 Subscribes ``camera/image_raw`` (sensor-data QoS); publishes ``hands/segmentation``.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 3: 3D canonical hand pose from 2D keypoints / heatmaps of a hand crop.
 
 Public API::

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Inference API of stage 3: 2D keypoints / heatmaps of a hand crop -> 3D canonical joints.
 
 Inputs are in the 56x56 heatmap pixels of the hand crop. By default they are taken as *unmirrored*

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The 3D canonical pose network: a compact ResNet (one BasicBlock per stage) + 3 fully connected layers.
 
 Input: 21 Gaussian heatmaps (B, 21, 56, 56) of a right hand (left hands mirrored by the caller).

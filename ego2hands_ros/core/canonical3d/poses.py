@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 3 on stage-2 output: HandPose2D list (+ intrinsics) -> HandPose3DCanonical list.
 
 The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's

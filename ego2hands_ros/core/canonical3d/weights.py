@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Loading and saving 3D canonical network weights (the project's format and the authors' public layout).
 
 Project format (``torch.save`` of a plain dict, loadable with ``weights_only=True``)::

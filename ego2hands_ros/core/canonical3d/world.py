@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """MediaPipe world landmarks as a stage-3 source, and their fusion with the network's poses.
 
 MediaPipe's landmark model regresses, with every hand it finds, 21 "world" landmarks in metres

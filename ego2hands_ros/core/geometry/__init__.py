@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Geometry shared by the stages: square crops and their affines, heatmap rendering and decoding, the
 heatmap contract of stages 2 and 3 (size, sigma, mirroring), hand frames."""
 

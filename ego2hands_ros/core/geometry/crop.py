@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Square crops around hand boxes, as 2x3 affines, with optional horizontal mirroring.
 
 Left hands are processed as mirrored right hands: the crop affine then includes the flip, so

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Lens distortion (sensor_msgs/CameraInfo's D): raw-image pixels <-> ideal pinhole pixels.
 
 The pipeline's geometry (ManoFit's projection, stage 3's viewing rays) is pinhole with K. Keypoints

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Gaussian keypoint heatmaps (rendering, numpy and torch, batched; sub-pixel decoding) and the
 heatmap contract shared by stages 2 and 3.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Approximate hand masks drawn from 21 landmarks (shared by stage 1's MediaPipe backend, stage 2's
 other-hand channel and its training).
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Hand model layer: the open default model, the MANO pkl loader, joint limits.
 
 from ego2hands_ros.core.handmodel import HandModel, HandModelOutput, default_hand_model,

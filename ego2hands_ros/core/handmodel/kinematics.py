@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Forward kinematics of MANO's tree in the project's 21 order: torch (differentiable) and numpy
 (with the analytic Jacobian used by the fast ManoFit solver).
 

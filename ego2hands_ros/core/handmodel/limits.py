@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Joint limits and the pose regulariser of the paper (Eq. beta_clipped and L_reg).
 
 The 45 articulation values are 15 joints x 3 axis-angle components in MANO's native joint order

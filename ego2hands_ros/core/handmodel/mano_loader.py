@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Loader for the official MANO_RIGHT.pkl / MANO_LEFT.pkl (never shipped: licence-restricted).
 
 The files are Python-2 pickles that reference chumpy and scipy.sparse objects. They are read with a

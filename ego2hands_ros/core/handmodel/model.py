@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The hand model layer: a torch module mapping MANO parameters to 21 joints (and a mesh for MANO).
 
 ``HandModel`` holds only data (buffers) and is stateless; fitters own the parameters. Two sources

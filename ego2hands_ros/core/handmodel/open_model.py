@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The open, licence-free default hand model: MANO's kinematic tree with anatomical bone lengths.
 
 Frame ("hand frame", the frame of MANO's parameters, right hand): origin at the wrist, fingers

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Axis-angle rotations (Rodrigues) in torch and numpy, and the SO(3) right Jacobian.
 
 The right Jacobian ``J_r(theta)`` relates a change of the axis-angle vector to a body-frame

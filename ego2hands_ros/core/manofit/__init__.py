@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ManoFit: fitting the hand model to 2D (+ 3D canonical) keypoints, and two-hand tracking.
 
 from ego2hands_ros.core.manofit import (ManoFitConfig, HandObservation, HandFitResult, HandTracker,

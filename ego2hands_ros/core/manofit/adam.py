@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model, in two
 schedules.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """One-shot fits: supervised (from a user-given initial pose) and unsupervised (2D->3D conversion)."""
 
 from __future__ import annotations

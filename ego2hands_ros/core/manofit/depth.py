@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Depth input of ManoFit (RGB-D cameras): depth images, samples, the root-depth measurement.
 
 Depth images, depth samples at the keypoints, and the robust root-depth measurement that enters the

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Fast solver pipelines (initialisation in 4 stages, warm-started tracking, supervised refit)."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Initialisers: canonical-target preparation, closed-form orientation, the projection algorithm.
 
 All functions work on right-hand geometry (left hands are mirrored by the caller).

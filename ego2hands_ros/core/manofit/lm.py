@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The fast solver: batched projected Levenberg-Marquardt on the ManoFit losses.
 
 Cost per hand (squared pixels as the common unit, like the paper's L_fit):

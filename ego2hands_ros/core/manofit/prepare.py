@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Observation checks and conversion to the solvers' right-hand geometry (left hands mirrored)."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Per-track hand size (``hand_scale``): the estimate a track keeps across frames.
 
 From one colour image only size / depth is observable: a hand twice as large twice as far away

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Synthetic two-hand sequences with ground truth from the hand model, for the benchmark and tests.
 
 Egocentric set-up: both hands 35-60 cm in front of the camera, below its centre, backs of the hands

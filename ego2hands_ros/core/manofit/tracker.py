@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Two-hand tracking via ManoFit (paper section "Hand tracking via ManoFit"): identity, side,
 smoothing.
 

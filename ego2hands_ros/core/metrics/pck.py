@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """PCK (percentage of correct keypoints) curves and their normalised area under the curve.
 
 The same functions serve 2D (pixels), 3D (key-bone units or mm) and root errors: they take

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Per-hand 3D pose metrics in millimetres: root-relative MPJPE, PA-MPJPE, camera-space errors.
 
 Conventions (shared by ``ego2hands eval real3d`` and anything else that scores 3D hands):

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Two-hand pose metrics of the paper's benchmark: 2D, 3D canonical and root spherical PCK/AUC, global EPE.
 
 Every ``*_errors`` function returns per-item errors with one convention that the PCK functions of

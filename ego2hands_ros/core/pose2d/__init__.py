@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 2: 2D hand pose (21 keypoints + 56x56 heatmaps per hand).
 
 from ego2hands_ros.core.pose2d import Pose2DConfig, create_pose_estimator

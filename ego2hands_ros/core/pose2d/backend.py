@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 2 backends: (image, detections) -> one :class:`HandPose2D` per usable detection.
 
 ``mediapipe`` (default): the landmarks stage 1 already found (``HandDetection.keypoints``; no

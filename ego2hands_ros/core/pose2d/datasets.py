@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Readers for COCO-style 2D hand keypoint files (the test sets under ../shared/realdata and the full
 public releases in the same mmpose layout): FreiHAND, RHD, OneHand10K, CMU Panoptic,
 COCO-WholeBody.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Evaluation of stages 1 + 2 on labelled 2D hand sets (see :mod:`.datasets`).
 
 Two protocols per set:

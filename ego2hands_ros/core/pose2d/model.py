@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """HRNet heatmap network for 2D hand pose (timm's HRNet as the backbone).
 
 Input (B, C, 224, 224), C = 3 (RGB, (x - 128) / 256) or 4 (plus the other hand's mask in {0, 1});

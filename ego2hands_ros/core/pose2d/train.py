@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Training of the ``hrnet`` 2D pose backend on COCO-style hand keypoint sets (:mod:`.datasets`).
 
 Each sample: a square crop of ``crop_scale`` x the GT hand box (random scale x[0.8, 1.25] and shift

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 1: two-hand segmentation and detection (image -> per-hand mask, energy, box, side).
 
 from ego2hands_ros.core.segmentation import SegmentationConfig, create_segmenter

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 1 backends: image -> at most one left and one right :class:`HandDetection`.
 
 ``mediapipe`` (default): MediaPipe's pretrained palm detector + landmark model, run once per frame;

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The paper's segmentation network family: per-pixel 3-class logits (background, left, right) plus a
 3-channel hand energy (sigmoid) head.
 

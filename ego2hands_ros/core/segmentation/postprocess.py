@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """From network outputs or landmarks to per-hand masks, energies and boxes.
 
 - :func:`energy_to_box`: the paper's detection step: threshold the hand energy at ``tau`` (0.5), a

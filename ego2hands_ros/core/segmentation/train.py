@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Training of the segmentation networks on Ego2Hands-layout data with the paper's composition.
 
 Expected layout (the public Ego2Hands training release):

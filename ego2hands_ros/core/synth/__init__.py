@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """MANO3DHands synthetic data: the pose sampler and the 3D canonical network's heatmap inputs.
 
 from ego2hands_ros.core.synth import sample_hand_poses, HandPoseSample

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Backgrounds for synthetic hand images: procedural textures (always available) and photos.
 
 Procedural kinds (all seeded by a ``numpy.random.Generator``):

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """A depth camera's view of a rendered frame: the renderer's exact depth as 16UC1 millimetres.
 
 What a structured-light / time-of-flight sensor registered to the colour camera adds to the exact

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Evaluation of the 3D canonical stage: 3D PCK / AUC of root-relative joints, speed, cross-view, RHD.
 
 Metric (documented in docs/canonical3d.md): per-joint Euclidean error between predicted and true

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Network inputs for the 3D canonical stage from 3D joints: projection, crop, jitter, noise, dropped joints.
 
 The 3D canonical network never sees pixels, only 21 Gaussian maps (sigma 4 in a 56x56 crop, as the

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """A small CPU ray caster for synthetic two-hand images (numpy + OpenCV, no ROS, no GPU).
 
 The open hand model has joints but no mesh, so the hand surface is built around the skeleton from

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """How often MediaPipe's HandLandmarker finds the rendered hands (a realism check of the renderer).
 
 A detection matches a ground-truth hand when the median distance between its 21 landmarks and the

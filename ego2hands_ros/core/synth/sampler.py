@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """MANO3DHands pose sampler: realistic articulations and global poses for two viewpoints.
 
 The paper draws articulations and ego wrist poses from LeapMotion captures that are not published.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Rendered synthetic two-hand sequences with per-frame ground truth (MANO3DHands images).
 
 A sequence is a smooth motion of one left and one right hand: keyframes drawn from the MANO3DHands

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Training of the 3D canonical network on online-generated MANO3DHands poses (CPU friendly).
 
 Every step draws a fresh batch: poses from
