@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Distributed execution of independent tasks through Ray (local cores or a cluster, one code
-path).
+"""Distributed execution of independent tasks through Ray (local cores or a cluster).
+
+One code path for both.
 
 Used by ``ego2hands convert`` (one task per chunk of instances), ``ego2hands eval conversion`` and
 ``ego2hands eval bag`` over several bags (one task per bag). Each worker is a Ray actor that builds
@@ -44,10 +45,9 @@ class EngineConfig:
     workers: parallel workers (Ray actors), each on one CPU; 0 = in this process, no Ray;
         None = every local CPU (``os.cpu_count()``), or one per cluster CPU with ``address``.
     address: None = a private local Ray instance; 'auto' or 'ray://HOST:PORT' = an existing
-    cluster.
-    threads_per_worker: torch / BLAS threads inside each worker (1 keeps workers from
-    oversubscribing).
-    max_in_flight: payloads queued per worker ahead of its current one (bounds memory).
+    cluster. threads_per_worker: torch / BLAS threads inside each worker (1 keeps workers from
+    oversubscribing). max_in_flight: payloads queued per worker ahead of its current one (bounds
+    memory).
     """
 
     workers: "int | None" = None
@@ -97,9 +97,12 @@ def _start_ray(config: EngineConfig, n: int):
     pp = os.environ.get("PYTHONPATH")
     if pp and config.address is None:
         env["env_vars"]["PYTHONPATH"] = pp
-    kwargs: dict[str, Any] = dict(
-        include_dashboard=False, log_to_driver=False, configure_logging=False, runtime_env=env
-    )
+    kwargs: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "configure_logging": False,
+        "runtime_env": env,
+    }
     if config.address is None:
         kwargs["num_cpus"] = n
         os.environ.setdefault("RAY_AUTH_MODE", "disabled")

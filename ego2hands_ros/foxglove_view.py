@@ -1,8 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Live view in the Foxglove app without a ROS install: the foxglove-sdk WebSocket server, fed from the
-pipeline's topics by an rclpy node in the ``ego2hands run --foxglove`` process.
+"""Live view in the Foxglove app without a ROS install (the foxglove-sdk WebSocket server).
+
+The server is fed from the pipeline's topics by an rclpy node in the ``ego2hands run --foxglove``
+process.
 
 Channels (open ``config/foxglove_layout.json`` in Foxglove, connect to ``ws://HOST:8765``):
 
@@ -12,9 +14,8 @@ topic                       schema                     content
 ==========================  =========================
 ==================================================
 ``/hands/annotated``        foxglove.RawImage          the image with 2D keypoints and fitted
-skeletons
-``/hands/scene``            foxglove.SceneUpdate       per hand: 21 joint spheres and the bones,
-metres,
+skeletons ``/hands/scene``            foxglove.SceneUpdate       per hand: 21 joint spheres and the
+bones, metres,
                                                        in the image's frame_id
 ``/hands/tracks``           JSON                       per hand: side, track id, state, wrist
 position,
@@ -24,8 +25,7 @@ position,
 ==================================================
 
 :class:`FoxgloveView` (no rclpy) owns the server and channels; :class:`FoxgloveBridge` is the rclpy
-node
-that subscribes ``hands/annotated`` and ``hands/tracks`` and forwards them.
+node that subscribes ``hands/annotated`` and ``hands/tracks`` and forwards them.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def _stamp(stamp_ns: int):
 
 
 def tracks_json(results: list[HandFitResult], stamp_ns: int, frame_id: str) -> dict[str, Any]:
-    """The ``/hands/tracks`` JSON message of one frame."""
+    """Return the ``/hands/tracks`` JSON message of one frame."""
     hands = []
     for r in results:
         hands.append(
@@ -76,7 +76,7 @@ def _num(v: float) -> "float | None":
 
 
 class FoxgloveView:
-    """A foxglove-sdk WebSocket server with the pipeline's channels. ``port=0`` picks a free port."""
+    """A foxglove-sdk WebSocket server with the pipeline's channels (``port=0``: a free port)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "ego2hands") -> None:
         import foxglove
@@ -108,7 +108,7 @@ class FoxgloveView:
         return int(self.server.port)
 
     def log_image(self, rgb: np.ndarray, stamp_ns: int, frame_id: str) -> None:
-        """An (H, W, 3) uint8 RGB (or (H, W) mono) image on ``/hands/annotated``."""
+        """Send an (H, W, 3) uint8 RGB (or (H, W) mono) image on ``/hands/annotated``."""
         from foxglove.messages import RawImage
 
         a = np.ascontiguousarray(rgb, np.uint8)
@@ -126,7 +126,12 @@ class FoxgloveView:
             self.image.log(msg, log_time=int(stamp_ns))
 
     def log_tracks(self, results: list[HandFitResult], stamp_ns: int, frame_id: str) -> None:
-        """One frame's tracks on ``/hands/scene`` (3D skeletons), ``/hands/tracks`` (JSON) and ``/tf``."""
+        """Send one frame's tracks on ``/hands/scene``, ``/hands/tracks`` and ``/tf``.
+
+        ``/hands/scene`` carries the 3D skeletons.
+
+        ``/hands/tracks`` is JSON.
+        """
         from foxglove.messages import (
             Color,
             FrameTransform,
@@ -210,9 +215,12 @@ class FoxgloveView:
 
 
 class FoxgloveBridge:
-    """An rclpy node (own context, own thread) forwarding ``hands/annotated`` and ``hands/tracks`` of a
-    namespace to a :class:`FoxgloveView`. Bad messages are skipped with a counted, rate-limited
-    warning.
+    """An rclpy node forwarding a namespace's annotated image and tracks to a FoxgloveView.
+
+    The view is a :class:`FoxgloveView`.
+
+    The node has its own context and thread and forwards ``hands/annotated`` and ``hands/tracks``.
+    Bad messages are skipped with a counted, rate-limited warning.
     """
 
     def __init__(

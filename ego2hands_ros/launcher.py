@@ -4,13 +4,11 @@
 """Starting the four stage nodes: as separate processes (pip installs) or composed in one process.
 
 ``ego2hands run`` uses this; so do ``make demo`` and ``ego2hands bench pipeline``. The same
-parameter
-files (config/<node>.yaml) and remaps are passed either way. :data:`LAUNCH_ARGUMENTS` is the one
-list
-of launch arguments (names, defaults, descriptions, choices) that both ``ego2hands run`` and
-``launch/ego2hands.launch.py`` offer, and :func:`options_from_launch_arguments` checks their values
-for
-both (a malformed one is an InputError that names it).
+parameter files (config/<node>.yaml) and remaps are passed either way. :data:`LAUNCH_ARGUMENTS` is
+the one list of launch arguments (names, defaults, descriptions, choices) that both
+``ego2hands run`` and ``launch/ego2hands.launch.py`` offer, and
+:func:`options_from_launch_arguments` checks their values for both (a malformed one is an
+InputError that names it).
 """
 
 from __future__ import annotations
@@ -33,8 +31,11 @@ IMAGE_NODES = ("segmentation_node", "pose2d_node", "manofit_node")
 
 
 def config_dir() -> Path:
-    """config/ of the source tree, else share/ego2hands_ros/config of the installation (the ament index's
-    share directory in a colcon install space, ``sys.prefix``'s for pip)."""
+    """Return config/ of the source tree, else share/ego2hands_ros/config of the installation.
+
+    The installation's is the ament index's share directory in a colcon install space,
+    ``sys.prefix``'s for pip.
+    """
     here = Path(__file__).resolve().parents[1] / "config"
     if here.is_dir():
         return here
@@ -106,8 +107,11 @@ _NAME_TOKEN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 def check_ros_name(value: str, what: str, allow_empty: bool = False) -> str:
-    """A topic or namespace name as rcl accepts it ('/a/b' or 'a/b'; tokens of letters, digits and '_',
-    not starting with a digit; no '//', no trailing '/'). InputError names ``what`` otherwise."""
+    """Check a topic or namespace name as rcl accepts it; InputError names ``what`` otherwise.
+
+    '/a/b' or 'a/b'; tokens of letters, digits and '_', not starting with a digit; no '//', no
+    trailing '/'.
+    """
     if value == "" and allow_empty:
         return value
     body = value[1:] if value.startswith("/") else value
@@ -127,8 +131,10 @@ def options_from_launch_arguments(
     params: "dict[str, dict[str, str]] | None" = None,
     cpu_affinity: str = "auto",
 ) -> "PipelineOptions":
-    """PipelineOptions from launch argument strings (missing ones take their defaults); a malformed
-    value raises InputError naming the argument and what it accepts."""
+    """Build PipelineOptions from launch argument strings (missing ones take their defaults).
+
+    A malformed value raises InputError naming the argument and what it accepts.
+    """
     known = {a.name: a for a in LAUNCH_ARGUMENTS}
     unknown = sorted(set(values) - set(known))
     if unknown:
@@ -168,7 +174,10 @@ def options_from_launch_arguments(
 
 
 def _check_params_file(path: Path) -> None:
-    """An existing YAML file of ``<node>: {ros__parameters: {...}}`` mappings, else InputError."""
+    """Check a YAML file of ``<node>: {ros__parameters: {...}}`` mappings (InputError).
+
+    The file must exist.
+    """
     import yaml
 
     if not path.is_file():
@@ -205,7 +214,7 @@ class PipelineOptions:
     )
 
     def node_params(self, node: str) -> dict[str, str]:
-        """The ``-p`` overrides of one node: image_transport (image nodes), then the user's own."""
+        """Return one node's ``-p`` overrides: image_transport (image nodes), then the user's."""
         out = (
             {"image_transport": self.image_transport}
             if node in IMAGE_NODES and self.image_transport != "raw"
@@ -221,11 +230,9 @@ def cpu_plan(mode: str = "auto", cpus: "set[int] | None" = None) -> dict[str, se
     """Which CPUs each node process may use.
 
     MediaPipe in the segmentation node is the pipeline's serial bottleneck and runs on about one
-    core;
-    giving it a core of its own keeps the light stages (and their DDS threads) from preempting it.
-    On a
-    2-core machine this raised throughput from ~28 to ~30 fps at 30 Hz input (see README, Figures).
-    With fewer than 2 usable CPUs, or mode 'none', nothing is pinned.
+    core; giving it a core of its own keeps the light stages (and their DDS threads) from
+    preempting it. On a 2-core machine this raised throughput from ~28 to ~30 fps at 30 Hz input
+    (see README, Figures). With fewer than 2 usable CPUs, or mode 'none', nothing is pinned.
     """
     if mode not in ("auto", "none"):
         raise ValueError(f"cpu_affinity must be 'auto' or 'none', got {mode!r}")
@@ -269,7 +276,8 @@ def child_env(opts: PipelineOptions) -> dict[str, str]:
 
 
 class ProcessPipeline:
-    """The four nodes as separate processes, or (``composed``) one ``ego2hands run --composed`` process;
+    """The four nodes as separate processes, or (``composed``) one ``ego2hands run --composed``.
+
     ``stop()`` sends SIGINT, then kills stragglers. ``procs`` maps node names (or 'composed') to
     processes.
     """
@@ -299,7 +307,7 @@ class ProcessPipeline:
         return self
 
     def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
-        """Start (or restart) one node; a restart first removes the Fast DDS files the dead one left."""
+        """Start (or restart) one node; a restart first removes the dead one's Fast DDS files."""
         old = self.procs.get(node)
         if old is not None and old.poll() is not None:
             clean_shm_zombies()
@@ -307,7 +315,7 @@ class ProcessPipeline:
         return self._spawn(node, cmd, env, self.affinity.get(node))
 
     def start_composed(self, env: "dict | None" = None) -> subprocess.Popen:
-        """All four nodes in one process, with the same parameters, remaps and transport settings."""
+        """Start all four nodes in one process, with the same parameters, remaps and transport."""
         o = self.opts
         cmd = [
             sys.executable,
@@ -400,11 +408,9 @@ def run_composed(
     """All four nodes in this process on one executor (same parameters and remaps).
 
     Each node's inference runs on its own worker thread either way. ``executor='multi'`` uses
-    rclpy's
-    MultiThreadedExecutor for the callbacks too; on the 2-core bench it was 3-15 fps against ~28
-    fps for
-    the default 'single', because its spin loop busy-waits in Python and starves the workers of the
-    GIL.
+    rclpy's MultiThreadedExecutor for the callbacks too; on the 2-core bench it was 3-15 fps
+    against ~28 fps for the default 'single', because its spin loop busy-waits in Python and
+    starves the workers of the GIL.
 
     Parameter files and remaps are applied through a shared ``--ros-args`` list; per-node ``-p``
     overrides use the ``node:param:=value`` form of ROS 2 parameter arguments.
@@ -451,9 +457,8 @@ def run_composed(
     try:
         nodes = [classes[n](context=context) for n in NODES]
         # Callbacks only queue work for each node's worker thread, so one executor thread serves
-        # all four
-        # nodes; rclpy's MultiThreadedExecutor spin loop busy-waits in Python (profiled: half the
-        # process's samples) and starves the workers of the GIL.
+        # all four nodes; rclpy's MultiThreadedExecutor spin loop busy-waits in Python (profiled:
+        # half the process's samples) and starves the workers of the GIL.
         if executor not in ("single", "multi"):
             raise ValueError(f"executor must be 'single' or 'multi', got {executor!r}")
         ex = (

@@ -36,7 +36,10 @@ def side_to_msg(side: HandSide) -> int:
 
 
 def side_from_msg(value: int) -> HandSide:
-    """A message ``side`` value -> core side; InputError for UNKNOWN (0, e.g. a zeroed message) or junk."""
+    """Map a message ``side`` value to the core side.
+
+    InputError for UNKNOWN (0, e.g. a zeroed message) or junk.
+    """
     try:
         return _SIDE_FROM_MSG[int(value)]
     except (KeyError, TypeError, ValueError) as err:
@@ -92,7 +95,7 @@ Factory = RclpyFactory | RosbagsFactory
 # ----------------------------------------------------------------------------------------------
 # headers
 def stamp_ns(header_or_stamp: Any) -> int:
-    """The one stamp of the project: nanoseconds since the epoch, from a Header or a Time."""
+    """Return the project's one stamp: nanoseconds since the epoch, of a Header or a Time."""
     st = getattr(header_or_stamp, "stamp", header_or_stamp)
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
@@ -125,7 +128,10 @@ _CHANNELS = {
 
 
 def image_to_array(msg: Any) -> np.ndarray:
-    """Image message -> (H, W, 3) uint8 RGB, or (H, W[, C]) for mono8/8UCn. InputError on bad input."""
+    """Convert an Image message to (H, W, 3) uint8 RGB, or (H, W[, C]) for mono8/8UCn.
+
+    InputError on bad input.
+    """
     enc = str(msg.encoding).lower()
     channels = _CHANNELS.get(enc)
     if channels is None:
@@ -193,8 +199,7 @@ def compressed_image_to_array(msg: Any) -> np.ndarray:
 
     ``format`` follows image_transport's compressed plugin (``"bgr8; jpeg compressed bgr8"``,
     ``"mono8; png compressed mono8"``) or is a bare ``jpeg`` / ``png``. InputError when the format
-    is not
-    a jpeg/png image (e.g. compressedDepth) or the bytes do not decode.
+    is not a jpeg/png image (e.g. compressedDepth) or the bytes do not decode.
     """
     import cv2
 
@@ -226,7 +231,10 @@ def compressed_image_to_array(msg: Any) -> np.ndarray:
 def compressed_image_msg(
     f: Factory, img: np.ndarray, hdr: Any, fmt: str = "jpeg", quality: int = 90
 ) -> Any:
-    """(H, W, 3) RGB or (H, W) grey uint8 -> sensor_msgs/CompressedImage in image_transport's format."""
+    """Encode (H, W, 3) RGB or (H, W) grey uint8 as sensor_msgs/CompressedImage.
+
+    In image_transport's format.
+    """
     import cv2
 
     a = np.ascontiguousarray(img, np.uint8)
@@ -247,8 +255,11 @@ def compressed_image_msg(
 
 
 def depth_image_to_metres(msg: Any) -> np.ndarray:
-    """Depth Image (16UC1 millimetres or 32FC1 metres, REP 118) -> (H, W) float32 metres, NaN where
-    there is no measurement. InputError for another encoding, zero size or a step/data mismatch."""
+    """Convert a depth Image to (H, W) float32 metres, NaN where there is no measurement.
+
+    The encodings are 16UC1 millimetres or 32FC1 metres (REP 118). InputError for another encoding,
+    zero size or a step/data mismatch.
+    """
     from .core.manofit.depth import DEPTH_ENCODINGS, depth_to_metres
 
     enc = str(msg.encoding).upper()
@@ -289,23 +300,30 @@ def depth_image_msg(f: Factory, depth_mm: np.ndarray, hdr: Any) -> Any:
 
 
 def any_image_to_array(msg: Any) -> np.ndarray:
-    """Image or CompressedImage (told apart by the ``format`` field) -> pixels, as the two functions above."""
+    """Convert an Image or CompressedImage (told apart by ``format``) to pixels.
+
+    As the two functions above.
+    """
     if hasattr(msg, "format"):
         return compressed_image_to_array(msg)
     return image_to_array(msg)
 
 
 def camera_info_to_intrinsics(msg: Any) -> CameraIntrinsics:
-    """CameraInfo -> CameraIntrinsics (K only). CalibrationError for a zero/singular K or zero size."""
+    """Convert CameraInfo to CameraIntrinsics (K only).
+
+    CalibrationError for a zero/singular K or zero size.
+    """
     if int(msg.width) <= 0 or int(msg.height) <= 0:
         raise CalibrationError(f"CameraInfo has zero image size ({msg.width}x{msg.height})")
     return CameraIntrinsics.from_K(np.asarray(msg.k, float), int(msg.width), int(msg.height))
 
 
 def camera_info_distortion(msg: Any) -> Any:
-    """CameraInfo's D as a :class:`~ego2hands_ros.core.geometry.distortion.Distortion` of its K, or None
-    when D is zero/empty. CalibrationError for an unsupported model or a wrong number of
-    coefficients.
+    """Return CameraInfo's D as a Distortion of its K, or None when D is zero/empty.
+
+    The type is :class:`~ego2hands_ros.core.geometry.distortion.Distortion`. CalibrationError for
+    an unsupported model or a wrong number of coefficients.
     """
     from .core.geometry.distortion import Distortion
 
@@ -315,7 +333,7 @@ def camera_info_distortion(msg: Any) -> Any:
 
 
 def camera_info_rectified_intrinsics(msg: Any) -> CameraIntrinsics:
-    """P's left 3x3 as intrinsics: the camera of a rectified image (``image_rect``), where D does not apply."""
+    """Return P's left 3x3 as intrinsics: a rectified image's camera (``image_rect``; no D)."""
     if int(msg.width) <= 0 or int(msg.height) <= 0:
         raise CalibrationError(f"CameraInfo has zero image size ({msg.width}x{msg.height})")
     P = np.asarray(msg.p, float).reshape(3, 4)
@@ -358,7 +376,7 @@ def _finite(a: np.ndarray, what: str) -> np.ndarray:
 def segmentation_msg(
     f: Factory, hdr: Any, dets: Sequence[HandDetection], width: int, height: int
 ) -> Any:
-    """HandSegmentation from stage-1 detections; masks (if any) merged into one label image."""
+    """Build HandSegmentation from stage-1 detections; masks merged into one label image."""
     Det = f.cls("ego2hands_msgs/msg/HandDetection")
     hands = []
     label = None
@@ -497,8 +515,11 @@ def poses2d_msg(
 def poses2d_from_msg(
     msg: Any, expect_heatmap_size: int | None = None, with_heatmaps: bool = True
 ) -> list[HandPose2D]:
-    """HandPoses2D -> stage-2 poses; ``with_heatmaps=False`` skips decoding and checking the heatmaps
-    (``heatmaps`` is then None), for consumers that do not use them."""
+    """Convert HandPoses2D to stage-2 poses.
+
+    ``with_heatmaps=False`` skips decoding and checking the heatmaps (``heatmaps`` is then None),
+    for consumers that do not use them.
+    """
     out = []
     for h in msg.hands:
         kp = _finite(np.asarray(h.keypoints, np.float64).reshape(21, 2), "2D keypoints")
@@ -567,7 +588,7 @@ def canonical_from_msg(msg: Any) -> list[HandPose3DCanonical]:
 # ----------------------------------------------------------------------------------------------
 # stage 4
 def tracks_msg(f: Factory, hdr: Any, tracks: Iterable[HandFitResult], model: str = "open") -> Any:
-    """HandTracks from ManoFit results (the core type of HandTrack)."""
+    """Build HandTracks from ManoFit results (the core type of HandTrack)."""
     T = f.cls("ego2hands_msgs/msg/HandTrack")
     Point = f.cls("geometry_msgs/msg/Point")
     Pose = f.cls("geometry_msgs/msg/Pose")
@@ -604,7 +625,7 @@ def tracks_msg(f: Factory, hdr: Any, tracks: Iterable[HandFitResult], model: str
 
 
 def tracks_from_msg(msg: Any) -> list[HandFitResult]:
-    """HandTracks -> ManoFit results (``ok`` unless the state is lost or failed)."""
+    """Convert HandTracks to ManoFit results (``ok`` unless the state is lost or failed)."""
     out = []
     for t in msg.hands:
         state = STATES[int(t.state)] if int(t.state) < len(STATES) else "failed"
@@ -636,9 +657,10 @@ TF_STATES = ("new", "tracking", "predicted")
 
 
 def hand_frame_names(side: HandSide, prefix: str = "") -> tuple[str, ...]:
-    """TF child frame names of one hand: ``<prefix><side>_hand`` (the wrist frame), then one frame
-    per keypoint (``<prefix><side>_hand_<keypoint>``,
-    :data:`~ego2hands_ros.core.joints.KEYPOINT_NAMES`).
+    """Return the TF child frame names of one hand: the wrist frame, then one per keypoint.
+
+    The wrist frame is ``<prefix><side>_hand``, the keypoints' ``<prefix><side>_hand_<keypoint>``
+    (:data:`~ego2hands_ros.core.joints.KEYPOINT_NAMES`).
     """
     from .core.joints import KEYPOINT_NAMES
 
@@ -659,10 +681,11 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def tf_message(f: Factory, tracks: Any, prefix: str = "", joints: bool = False) -> Any:
-    """tf2_msgs/TFMessage from a HandTracks message: per shown hand, its wrist frame (``wrist_pose``)
-    under the tracks' header frame_id (the image's), and with ``joints`` its 21 keypoints as frames
-    under the wrist frame (translation only). Lost and failed tracks and non-finite poses are left
-    out.
+    """Build a tf2_msgs/TFMessage from a HandTracks message.
+
+    Per shown hand: its wrist frame (``wrist_pose``) under the tracks' header frame_id (the
+    image's), and with ``joints`` its 21 keypoints as frames under the wrist frame (translation
+    only). Lost and failed tracks and non-finite poses are left out.
     """
     TS = f.cls("geometry_msgs/msg/TransformStamped")
     Tf = f.cls("geometry_msgs/msg/Transform")

@@ -1,18 +1,16 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Where the project's Fast DDS profile lives and the environment that enables it for child processes.
+"""Where the project's Fast DDS profile lives, and the child-process environment that enables it.
 
 Fast DDS reads its XML profile once, when the first participant of a process is created, from the
-file
-named by an environment variable: ``FASTRTPS_DEFAULT_PROFILES_FILE`` for Fast DDS 2.x (ROS 2 Jazzy
-ships 2.14) and ``FASTDDS_DEFAULT_PROFILES_FILE`` for Fast DDS 3.x. So the profile is switched on
-per
-process, by the launcher that starts the nodes, with :func:`ros_env`. See docs/transport.md.
+file named by an environment variable: ``FASTRTPS_DEFAULT_PROFILES_FILE`` for Fast DDS 2.x (ROS 2
+Jazzy ships 2.14) and ``FASTDDS_DEFAULT_PROFILES_FILE`` for Fast DDS 3.x. So the profile is
+switched on per process, by the launcher that starts the nodes, with :func:`ros_env`. See
+docs/transport.md.
 
 Users opt out with ``EGO2HANDS_FASTDDS_PROFILE=0`` (or point the standard variable at their own
-file,
-which always wins). This module does not import rclpy.
+file, which always wins). This module does not import rclpy.
 """
 
 from __future__ import annotations
@@ -43,7 +41,10 @@ _FALSE = ("0", "false", "off", "no")
 
 
 def profile_for(mode: str, env: "Mapping[str, str] | None" = None) -> "str | None":
-    """'local', 'lan' or None (no project profile) for a ``dds_profile`` mode (see PROFILE_MODES)."""
+    """Return 'local', 'lan' or None (no project profile) for a ``dds_profile`` mode.
+
+    See PROFILE_MODES.
+    """
     if mode not in PROFILE_MODES:
         raise InputError(f"dds_profile must be one of {', '.join(PROFILE_MODES)}, got {mode!r}")
     if mode == "none":
@@ -56,7 +57,9 @@ def profile_for(mode: str, env: "Mapping[str, str] | None" = None) -> "str | Non
 
 
 def fastdds_profile_path(profile: str = "local") -> Path:
-    """The shipped profile: ``config/fastdds.xml`` in a source tree, else ``<prefix>/share/ego2hands_ros/config``.
+    """Return the shipped profile: ``config/fastdds.xml`` in a source tree, else the installed one.
+
+    The installed one is in ``<prefix>/share/ego2hands_ros/config``.
 
     Raises InputError when neither exists (a broken install).
     """
@@ -80,7 +83,7 @@ def fastdds_profile_path(profile: str = "local") -> Path:
 
 
 def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
-    """False when the user opted out with ``EGO2HANDS_FASTDDS_PROFILE=0``."""
+    """Return False when the user opted out with ``EGO2HANDS_FASTDDS_PROFILE=0``."""
     env = os.environ if env is None else env
     return env.get(OPT_OUT_ENV, "1").strip().lower() not in _FALSE
 
@@ -92,18 +95,19 @@ def ros_env(
     force: bool = False,
     profile: str = "local",
 ) -> dict[str, str]:
-    """Environment for a child ROS process: ``base`` (default os.environ) plus the profile settings.
+    """Return the environment for a child ROS process: ``base`` plus the profile settings.
+
+    ``base`` defaults to os.environ.
 
     use_profile: point both Fast DDS variables at :func:`fastdds_profile_path` of ``profile``
-    ('local'
-        or 'lan'). A profile file the
-        user already named in one of them is kept (both variables then name it), unless ``force``;
-        after the user's opt-out (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless
-        ``force``.
+    ('local' or 'lan'). A profile file the user already named in one of them is kept (both
+    variables then name it), unless ``force``; after the user's opt-out
+    (``EGO2HANDS_FASTDDS_PROFILE=0``) nothing is added unless ``force``.
+
     use_profile=False: do not use the project's profile (variables naming it are removed; a user's
-    own
-        file stays). With ``force`` remove both variables whatever they name and skip
-        ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory: Fast DDS's built-in defaults.
+    own file stays). With ``force`` remove both variables whatever they name and skip
+    ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory: Fast DDS's built-in defaults.
+
     domain_id: sets ROS_DOMAIN_ID (0..232); None keeps the inherited value.
     """
     env = dict(os.environ if base is None else base)
@@ -131,7 +135,9 @@ def ros_env(
 
 
 def clean_shm_zombies(timeout: float = 30.0) -> "int | None":
-    """Remove the Fast DDS shared-memory files no live process holds; the number of segments removed.
+    """Remove the Fast DDS shared-memory files no live process holds; returns how many.
+
+    The count is of segments removed.
 
     A participant that dies without shutting down (SIGKILL, the OOM killer, a crash) leaves its
     segment (up to the profile's 32 MiB) and its port files in /dev/shm. Fast DDS tells such files

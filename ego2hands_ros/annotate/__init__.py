@@ -4,9 +4,8 @@
 """The annotation tool of the paper as a local web page (``ego2hands annotate DIR_OR_BAG``).
 
 :mod:`.session` holds the data and the hand-model actions (forward, supervised fit, estimate,
-save);
-:mod:`.app` serves them as a JSON API with Flask, and ``static/`` holds the page (plain HTML, JS
-and CSS, shipped with the package: nothing to build). See docs/annotate.md.
+save); :mod:`.app` serves them as a JSON API with Flask, and ``static/`` holds the page (plain
+HTML, JS and CSS, shipped with the package: nothing to build). See docs/annotate.md.
 """
 
 from __future__ import annotations

@@ -1,8 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The annotation tool's web server (Flask): a JSON API over :class:`~.session.Session` plus the
-static page (``static/index.html``, ``app.js``, ``style.css``: plain files, no build step).
+"""The annotation tool's web server (Flask): a JSON API over the session, plus the static page.
+
+The API serves :class:`~.session.Session`; the page is ``static/index.html``, ``app.js`` and
+``style.css`` (plain files, no build step).
 
 API (JSON unless stated; errors come back as ``{"error": "..."}`` with status 400 for bad input,
 409 when a save cannot be written, 422 for an image that does not decode)::
@@ -26,7 +28,7 @@ STATIC = Path(__file__).resolve().parent / "static"
 
 
 def create_app(session: Session):
-    """The Flask app serving ``session``."""
+    """Return the Flask app serving ``session``."""
     from flask import Flask, jsonify, request, send_from_directory
 
     from ..core.errors import Ego2HandsError, InputError
@@ -126,9 +128,10 @@ def create_app(session: Session):
 
 
 def serve(session: Session, host: str = "127.0.0.1", port: int = 8765, ready=None) -> None:
-    """Serve until interrupted (werkzeug's threaded server; local use). ``ready(url)`` is called
-    once
-    listening (port 0 picks a free port)."""
+    """Serve until interrupted (werkzeug's threaded server; local use).
+
+    ``ready(url)`` is called once listening (port 0 picks a free port).
+    """
     import socket
 
     from werkzeug.serving import make_server

@@ -1,8 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The annotation tool's data: the items to annotate, their saved state, and the hand-model
-actions.
+"""The annotation tool's data: the items to annotate, their saved state, the hand-model actions.
 
 Sources (``open_session``):
 
@@ -11,8 +10,7 @@ Sources (``open_session``):
 - a rosbag2 folder or ``.mcap`` with ``/camera/image_raw`` (+ ``/camera/camera_info``), every
   ``every``-th frame;
 - an ``ego2hands convert`` output folder (``instances.jsonl``): one item per instance, its fit as
-the
-  start and its automatic verdict, for the manual pass.
+  the start and its automatic verdict, for the manual pass.
 
 One JSON file per item in the output folder (``<key>.json``): both hands' MANO parameters (shape,
 pose, global_orient, transl in metres), the placed 2D joints (null where not placed), the model's
@@ -62,9 +60,11 @@ class Item:
 
 
 def sliders() -> list[dict]:
-    """Slider definitions: global orientation, translation, then every free articulation axis
-    within the
-    joint limits (core/handmodel/limits.py), grouped by finger."""
+    """Return the slider definitions: global orientation, translation, then the articulation axes.
+
+    Every free articulation axis is listed within the joint limits (core/handmodel/limits.py),
+    grouped by finger.
+    """
     out = [
         {
             "group": "global",
@@ -319,7 +319,7 @@ class Session:
         return self.out_dir / f"{self.item(i).key}.json"
 
     def state(self, i: int) -> dict:
-        """Saved state of item ``i`` if any (resumable), else its start; plus the image facts."""
+        """Return the saved state of item ``i`` (resumable) or its start, plus the image facts."""
         it = self.item(i)
         p = self.path_for(i)
         saved = None
@@ -364,7 +364,7 @@ class Session:
 
     # -------------------------------------------------------------- model actions
     def forward(self, side: str, params: dict, intr: CameraIntrinsics) -> dict:
-        """The model's joints for ``params``: joints_3d (21, 3) m and joints_2d (21, 2) px."""
+        """Return the joints for ``params``: joints_3d (21, 3) m and joints_2d (21, 2) px."""
         import torch
 
         from ..core.handmodel.limits import clamp_pose_np
@@ -384,7 +384,7 @@ class Session:
         return {"joints_3d": _rows(j), "joints_2d": _rows(uv)}
 
     def fit(self, i: int, side: str, params: dict, keypoints: list) -> dict:
-        """The paper's supervised fit from the placed 2D joints and the current parameters."""
+        """Run the paper's supervised fit from the placed 2D joints and the current parameters."""
         from ..core.manofit import HandObservation, fit_supervised
 
         intr = self.intrinsics(i)
@@ -415,8 +415,11 @@ class Session:
         return h
 
     def estimate(self, i: int) -> dict:
-        """The pipeline's own result as the start: MediaPipe (stages 1-2), the third-person stage-3
-        network (the paper's annotation tool uses MANO3DHands_3rd) and the unsupervised ManoFit."""
+        """Return the pipeline's own result as the start: MediaPipe, stage-3 network and ManoFit.
+
+        MediaPipe gives stages 1-2, the third-person stage-3 network gives the canonical pose (the
+        paper's annotation tool uses MANO3DHands_3rd) and the unsupervised ManoFit fits the hand.
+        """
         from ..core.manofit import HandObservation, fit_unsupervised
         from ..evaluation.conversion import _crop_rays
 
@@ -576,8 +579,10 @@ def open_session(
     max_frames: int = 500,
     mano_path: "str | None" = None,
 ) -> Session:
-    """Open a folder of images, a bag, or a conversion output folder for annotation (see module
-    doc)."""
+    """Open a folder of images, a bag, or a conversion output folder for annotation.
+
+    See the module docstring for the three kinds of source.
+    """
     src = Path(source)
     if not src.exists():
         raise InputError(f"{src}: no such file or folder")

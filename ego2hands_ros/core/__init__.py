@@ -4,6 +4,5 @@
 """ROS-free core of ego2hands_ros.
 
 Nothing under this package may import rclpy or generated message modules (a test enforces it), so
-the
-hand model, fitting, networks, synthetic data and metrics can be used and tested without ROS.
+the hand model, fitting, networks, synthetic data and metrics can be used and tested without ROS.
 """

@@ -1,12 +1,13 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The one camera model of the project: pinhole intrinsics with projection (numpy, and torch for
-the fitters) and viewing rays (a point at depth z is ``rays(uv) * z``), and the rotation of a ray.
+"""The one camera model of the project: pinhole intrinsics, projection, viewing rays.
+
+Projection comes in numpy and in torch (for the fitters); a point at depth z is ``rays(uv) * z``.
+The module also owns the rotation that takes the optical axis onto a ray.
 
 Pixel convention: the origin is the top-left corner of the top-left pixel, u to the right, v down
-(as
-sensor_msgs/CameraInfo's K); camera optical frame x right, y down, z forward (REP 103).
+(as sensor_msgs/CameraInfo's K); camera optical frame x right, y down, z forward (REP 103).
 """
 
 from __future__ import annotations
@@ -70,7 +71,10 @@ class CameraIntrinsics:
 
     @classmethod
     def estimate(cls, width: int, height: int, hfov_deg: float = 60.0) -> CameraIntrinsics:
-        """A plausible K for an uncalibrated camera: principal point at the centre, given horizontal FoV."""
+        """Return a plausible K for an uncalibrated camera of a given horizontal FoV.
+
+        The principal point is at the centre.
+        """
         f = 0.5 * width / np.tan(np.radians(hfov_deg) / 2.0)
         return cls(float(f), float(f), width / 2.0, height / 2.0, int(width), int(height))
 
@@ -83,9 +87,8 @@ class CameraIntrinsics:
         """Project (..., 3) camera-frame points to (..., 2) pixels.
 
         Works on numpy arrays (float64 result) and torch tensors (same dtype, differentiable).
-        Points
-        should have z > 0; ``min_z`` clamps z from below first (fits whose iterates may cross the
-        image plane).
+        Points should have z > 0; ``min_z`` clamps z from below first (fits whose iterates may
+        cross the image plane).
         """
         if _is_tensor(points):
             z = points[..., 2] if min_z is None else points[..., 2].clamp_min(min_z)
@@ -99,7 +102,10 @@ class CameraIntrinsics:
         )
 
     def rays(self, pixels: np.ndarray) -> np.ndarray:
-        """(..., 2) pixels -> (..., 3) viewing rays (x/z, y/z, 1) in the camera frame (not unit length)."""
+        """Map (..., 2) pixels to (..., 3) camera-frame viewing directions (x/z, y/z, 1).
+
+        The rays are not unit length: a point at depth z is ``rays(uv) * z``.
+        """
         uv = np.asarray(pixels, dtype=float)
         return np.stack(
             [
@@ -112,13 +118,11 @@ class CameraIntrinsics:
 
 
 def ray_rotation(ray):
-    """(B, 3) rays -> (B, 3, 3) the smallest rotation taking the optical axis (0, 0, 1) onto each ray.
+    """Map (B, 3) rays to (B, 3, 3) smallest rotations taking the optical axis (0, 0, 1) onto them.
 
     Torch tensors in, torch tensors out. Camera-frame vector v = R @ v_view for a vector v_view in
-    the
-    viewing frame (z along the ray). Used by stage 3, whose network regresses the pose in the
-    crop's
-    viewing frame.
+    the viewing frame (z along the ray). Used by stage 3, whose network regresses the pose in the
+    crop's viewing frame.
     """
     import torch
 

@@ -4,12 +4,11 @@
 """Checkpoint loading shared by the vision networks (segmentation and 2D pose).
 
 Accepted files (``torch.load(..., weights_only=True)``): a bare state dict, or a dict holding one
-under
-``state_dict`` / ``model_state_dict`` / ``model`` / ``net``; ``module.`` prefixes (DataParallel)
-are
-stripped. The project's own checkpoints are ``{"format": ..., "arch": ..., "meta": {...},
-"state_dict": ...}`` written by :func:`save_checkpoint`. Mismatches raise :class:`ModelLoadError`
-listing the first missing, unexpected and wrongly shaped keys.
+under ``state_dict`` / ``model_state_dict`` / ``model`` / ``net``; ``module.`` prefixes
+(DataParallel) are stripped. The project's own checkpoints are
+``{"format": ..., "arch": ..., "meta": {...}, "state_dict": ...}`` written by
+:func:`save_checkpoint`. Mismatches raise :class:`ModelLoadError` listing the first missing,
+unexpected and wrongly shaped keys.
 """
 
 from __future__ import annotations
@@ -24,8 +23,11 @@ _WRAPPER_KEYS = ("state_dict", "model_state_dict", "model", "net")
 
 
 def torch_load(path: "str | Path") -> Any:
-    """``torch.load(path, weights_only=True)`` on the CPU; a file that is not a PyTorch checkpoint
-    (junk, truncated, a pickle with code in it) raises a one-line :class:`ModelLoadError`."""
+    """Load a checkpoint with ``torch.load(path, weights_only=True)`` on the CPU.
+
+    A file that is not a PyTorch checkpoint (junk, truncated, a pickle with code in it) raises a
+    one-line :class:`ModelLoadError`.
+    """
     import pickle
 
     import torch
@@ -47,7 +49,7 @@ def torch_load(path: "str | Path") -> Any:
 
 
 def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]]":
-    """Load a checkpoint file. Returns (state_dict with 'module.' stripped, the outer dict's other entries)."""
+    """Load a checkpoint file: its state_dict ('module.' stripped) and the other entries."""
     p = Path(path).expanduser()
     if not p.is_file():
         raise ModelLoadError(

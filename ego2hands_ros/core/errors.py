@@ -4,10 +4,8 @@
 """Typed errors of the project.
 
 Every error a user can cause derives from :class:`Ego2HandsError`; the CLI prints its message as
-one
-``error: ...`` line and exits non-zero, and nodes log it as a warning and drop the offending
-message.
-Messages name the bad value and, where there is one, the fix.
+one ``error: ...`` line and exits non-zero, and nodes log it as a warning and drop the offending
+message. Messages name the bad value and, where there is one, the fix.
 """
 
 from __future__ import annotations
@@ -22,7 +20,7 @@ class InputError(Ego2HandsError, ValueError):
 
 
 class CalibrationError(InputError):
-    """Bad camera intrinsics: singular or non-finite K, non-positive focal length, missing CameraInfo."""
+    """Bad camera intrinsics: singular or non-finite K, focal length <= 0, missing CameraInfo."""
 
 
 class ModelLoadError(Ego2HandsError):

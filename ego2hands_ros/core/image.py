@@ -4,14 +4,10 @@
 """Image input checks shared by the vision stages (segmentation and 2D pose).
 
 Accepted: (H, W, 3) uint8 RGB. Converted: (H, W) or (H, W, 1) grayscale -> RGB by repeating the
-channel,
-(H, W, 4) RGBA -> RGB by dropping alpha. Rejected with :class:`InputError`: anything that is not a
-numpy
-array, other channel counts, non-uint8 dtypes (convert with ``np.clip(img, 0,
-255).astype(np.uint8)``),
-empty images. Images smaller than :data:`MIN_SIDE` in either side are valid but hold no findable
-hand:
-callers return an empty result for them.
+channel, (H, W, 4) RGBA -> RGB by dropping alpha. Rejected with :class:`InputError`: anything that
+is not a numpy array, other channel counts, non-uint8 dtypes (convert with
+``np.clip(img, 0, 255).astype(np.uint8)``), empty images. Images smaller than :data:`MIN_SIDE` in
+either side are valid but hold no findable hand: callers return an empty result for them.
 """
 
 from __future__ import annotations
@@ -26,7 +22,7 @@ MIN_SIDE = 16
 
 
 def as_rgb_uint8(image: np.ndarray) -> np.ndarray:
-    """Check and normalise an image to (H, W, 3) uint8 RGB (see the module docstring for the rules)."""
+    """Check and normalise an image to (H, W, 3) uint8 RGB (rules: see the module docstring)."""
     if not isinstance(image, np.ndarray):
         raise InputError(
             f"image must be a numpy array (H, W, 3) uint8 RGB, got {type(image).__name__}"
@@ -55,12 +51,12 @@ def as_rgb_uint8(image: np.ndarray) -> np.ndarray:
 
 
 def too_small(image: np.ndarray) -> bool:
-    """True when the image is below :data:`MIN_SIDE` in either side (callers return no hands)."""
+    """Return True when the image is below :data:`MIN_SIDE` in either side (no hands)."""
     return min(image.shape[0], image.shape[1]) < MIN_SIDE
 
 
 def box_is_usable(box: np.ndarray, width: int, height: int, min_side: float = 2.0) -> bool:
-    """A box (x0, y0, x1, y1) that is finite, has positive size and overlaps the image."""
+    """Return True for a finite box (x0, y0, x1, y1) of positive size overlapping the image."""
     b = np.asarray(box, dtype=float).reshape(-1)
     if b.size != 4 or not np.all(np.isfinite(b)):
         return False

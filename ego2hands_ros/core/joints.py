@@ -3,10 +3,10 @@
 
 """The project's 21-keypoint order and skeleton, and MANO's native joint order.
 
-Output order everywhere (OpenPose / FreiHAND / MediaPipe):
-0 wrist; 1-4 thumb (CMC, MCP, IP, tip); 5-8 index (MCP, PIP, DIP, tip); 9-12 middle; 13-16 ring;
-17-20 pinky.  MANO's native 16 joints are 0 wrist; 1-3 index; 4-6 middle; 7-9 pinky; 10-12 ring;
-13-15 thumb; its fingertips are mesh vertices.
+Output order everywhere (OpenPose / FreiHAND / MediaPipe): 0 wrist; 1-4 thumb (CMC, MCP, IP, tip);
+5-8 index (MCP, PIP, DIP, tip); 9-12 middle; 13-16 ring; 17-20 pinky.  MANO's native 16 joints are
+0 wrist; 1-3 index; 4-6 middle; 7-9 pinky; 10-12 ring; 13-15 thumb; its fingertips are mesh
+vertices.
 """
 
 from __future__ import annotations

@@ -9,10 +9,9 @@ hand_landmarker.task, Google's Apache-2.0 models), so nothing is downloaded at r
 Running modes:
 - IMAGE: every frame is searched with the palm detector (26 ms-ish on this CPU at 640x480).
 - VIDEO ("tracking"): frames with increasing timestamps; MediaPipe tracks the hands from the
-  previous
-  frame's landmarks and runs the palm detector only when a hand is lost (faster). A timestamp that
-  goes
-  backwards by more than ``reset_after_ms`` (a bag looping) restarts the tracker.
+  previous frame's landmarks and runs the palm detector only when a hand is lost (faster). A
+  timestamp that goes backwards by more than ``reset_after_ms`` (a bag looping) restarts the
+  tracker.
 
 Handedness: checked on real labelled data (FreiHAND right hands, RHD hand_type, COCO-WholeBody,
 Panoptic: see docs/vision.md) MediaPipe Tasks' label equals the anatomical hand of an *unmirrored*
@@ -38,18 +37,16 @@ MODEL_PACKAGE = "hand_tracking"
 MODEL_FILE = "hand_landmarker.task"
 
 # MediaPipe's HandLandmarker closes itself in __del__, and a close that runs inside a garbage
-# collection
-# can deadlock (seen: the main thread waiting forever on the task dispatcher's future). So every
-# landmarker
-# is held here with a strong reference until it is closed at a safe point: explicitly by close(),
-# after its
-# wrapper was collected (moved to _RETIRED by a finalizer, closed at the next _make), or at exit.
+# collection can deadlock (seen: the main thread waiting forever on the task dispatcher's future).
+# So every landmarker is held here with a strong reference until it is closed at a safe point:
+# explicitly by close(), after its wrapper was collected (moved to _RETIRED by a finalizer, closed
+# at the next _make), or at exit.
 _OPEN: "dict[int, object]" = {}
 _RETIRED: list = []
 
 
 def _retire(landmarkers: list) -> None:
-    """Finalizer of a collected wrapper: may run inside a GC, so it only queues (never closes)."""
+    """Queue a collected wrapper's landmarker for closing (never closes: may run inside a GC)."""
     _RETIRED.extend(landmarkers)
     landmarkers.clear()
 
@@ -70,10 +67,13 @@ def _close_retired() -> None:
 
 
 def resolve_model_path(path: "str | Path | None" = None) -> Path:
-    """The HandLandmarker bundle: ``path`` if given, else the one inside the hand_tracking package.
+    """Return the HandLandmarker bundle: ``path``, else the hand_tracking package's.
 
-    Raises:
-        ModelLoadError: the file is missing, with the fix.
+    Raises
+    ------
+    ModelLoadError
+        the file is missing, with the fix.
+
     """
     if path:
         p = Path(path).expanduser()
@@ -205,11 +205,17 @@ class MediaPipeHands:
     def detect(self, image_rgb: np.ndarray, stamp_ns: "int | None" = None) -> list[MPHand]:
         """Run the landmarker once.
 
-        Args:
-            image_rgb: (H, W, 3) uint8 RGB, C-contiguous or not.
-            stamp_ns: frame time; given -> VIDEO (tracking) mode, None -> IMAGE mode.
-        Returns:
+        Parameters
+        ----------
+        image_rgb
+            (H, W, 3) uint8 RGB, C-contiguous or not.
+        stamp_ns
+            frame time; given -> VIDEO (tracking) mode, None -> IMAGE mode.
+
+        Returns
+        -------
             the hands found (at most ``num_hands``), in MediaPipe's order.
+
         """
         import mediapipe as mp
 

@@ -21,8 +21,11 @@ from .camera import CameraIntrinsics
 
 
 class HandSide(enum.IntEnum):
-    """Which hand. Python values only: the messages' ``side`` enum (UNKNOWN=0, LEFT=1, RIGHT=2) is mapped
-    by :func:`ego2hands_ros.msgconv.side_to_msg` / ``side_from_msg``."""
+    """Which hand (Python values only).
+
+    The messages' ``side`` enum (UNKNOWN=0, LEFT=1, RIGHT=2) is mapped by
+    :func:`ego2hands_ros.msgconv.side_to_msg` / ``side_from_msg``.
+    """
 
     LEFT = 0
     RIGHT = 1

@@ -44,10 +44,10 @@ class StageNode(LifecycleNode):
     """Base class of the four stage nodes: a lifecycle (managed) node when ``managed:=true``.
 
     Subclasses declare their parameters and publishers in ``__init__`` and end it with
-    ``self.start()``;
-    :meth:`build` loads the models (lifecycle *configure*), :meth:`create_inputs` creates the input
-    subscriptions (*activate*; *deactivate* destroys them) and :meth:`teardown` drops the models
-    (*cleanup*). Unmanaged (the default), the node configures and activates itself at start.
+    ``self.start()``; :meth:`build` loads the models (lifecycle *configure*), :meth:`create_inputs`
+    creates the input subscriptions (*activate*; *deactivate* destroys them) and :meth:`teardown`
+    drops the models (*cleanup*). Unmanaged (the default), the node configures and activates itself
+    at start.
     """
 
     #: the node reads camera images (and so has the ``image_transport`` parameter)

@@ -5,13 +5,11 @@
 
 Subscribes ``hands/poses2d`` and ``camera/camera_info`` (newest; for the crops' viewing rays);
 publishes ``hands/canonical3d``. ``source`` picks the joints: MediaPipe's world landmarks carried
-on the 2D
-poses (``mediapipe``, the default), the paper's network, whose input is re-rendered from the 2D
-keypoints mapped into each hand's 56x56 heatmap frame as the authors' code does (``network``; also
-every hand without world landmarks), or a blend (``fused``); each output hand's ``source`` says
-which
-it got. Heatmaps in the message are validated but not needed. Parameters: fields of
-:class:`~ego2hands_ros.core.canonical3d.Canonical3DConfig`.
+on the 2D poses (``mediapipe``, the default), the paper's network, whose input is re-rendered from
+the 2D keypoints mapped into each hand's 56x56 heatmap frame as the authors' code does
+(``network``; also every hand without world landmarks), or a blend (``fused``); each output hand's
+``source`` says which it got. Heatmaps in the message are validated but not needed. Parameters:
+fields of :class:`~ego2hands_ros.core.canonical3d.Canonical3DConfig`.
 """
 
 from __future__ import annotations
@@ -34,8 +32,7 @@ class Canonical3DNode(StageNode):
         self.estimator = None
         self.pub = self.create_publisher(HandPoses3DCanonical, "hands/canonical3d", STAGE_QOS)
         # K gives each crop's viewing ray (the network predicts in the crop's frame); without it
-        # the crops
-        # are taken as centred on the optical axis.
+        # the crops are taken as centred on the optical axis.
         self.subscribe_camera_info()
         self.start()
 

@@ -1,20 +1,20 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks, markers, annotated image.
+"""Stage 4 node: HandPoses2D + HandPoses3DCanonical + CameraInfo -> HandTracks and markers.
+
+It also publishes the annotated image.
 
 Subscribes ``hands/poses2d`` and ``hands/canonical3d`` (matched by stamp), ``camera/camera_info``
 (the newest is used) and, when ``publish_annotated`` is true and ``hands/annotated`` has a
-subscriber,
-``camera/image_raw``; with ``depth_topic`` set, that aligned depth image (16UC1 mm or 32FC1 m,
-registered to the colour image; matched by stamp; a missing, malformed or misregistered one is
-dropped with a warning and the frame is fitted from colour alone). Publishes
+subscriber, ``camera/image_raw``; with ``depth_topic`` set, that aligned depth image (16UC1 mm or
+32FC1 m, registered to the colour image; matched by stamp; a missing, malformed or misregistered
+one is dropped with a warning and the frame is fitted from colour alone). Publishes
 ``hands/tracks`` (MANO parameters and 21 joints in metres, camera optical frame), ``hands/markers``
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus
-``mano_path``,
-``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``, ``tf_joints`` and
-``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's frame_id,
-optionally the 21 keypoints under them).
+``mano_path``, ``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``,
+``tf_joints`` and ``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's
+frame_id, optionally the 21 keypoints under them).
 """
 
 from __future__ import annotations
@@ -138,7 +138,10 @@ class ManoFitNode(StageNode):
         return subs
 
     def _tf_publisher(self, wanted: bool):
-        """/tf publisher (tf2_ros's QoS: reliable, depth 100), or None when off or tf2_msgs is missing."""
+        """Create the /tf publisher (tf2_ros's QoS: reliable, depth 100), or None.
+
+        None when off or when tf2_msgs is missing.
+        """
         if not wanted:
             return None
         try:
@@ -156,7 +159,10 @@ class ManoFitNode(StageNode):
         )
 
     def apply_config(self, cfg: ManoFitConfig) -> None:
-        """A run-time parameter change: a tracker with the new config (tracks restart; same hand model)."""
+        """Apply a run-time parameter change: a tracker with the new config (same hand model).
+
+        The tracks restart.
+        """
         self.cfg = cfg
         if self.tracker is not None:
             self.tracker = HandTracker(self.tracker.model, cfg)
@@ -183,7 +189,10 @@ class ManoFitNode(StageNode):
                 self._depths.pop(next(iter(self._depths)))
 
     def _depth_for(self, stamp: int, width: int, height: int) -> np.ndarray | None:
-        """The depth image (metres) with this stamp, or None with a warning (never raises)."""
+        """Return the depth image (metres) with this stamp, or None with a warning.
+
+        Never raises.
+        """
         with self._depth_lock:
             msg = self._depths.pop(stamp, None)
             for s in [s for s in self._depths if s < stamp]:
@@ -218,16 +227,21 @@ class ManoFitNode(StageNode):
         self.sync.add(1, stamp_ns(msg.header), msg)
 
     def _meshes(self, results) -> "dict[int, tuple[np.ndarray, np.ndarray]] | None":
-        """MANO mesh vertices of the fitted hands (only with a MANO file: the open model has no mesh)."""
+        """Return the MANO mesh vertices of the fitted hands.
+
+        Only with a MANO file: the open model has no mesh.
+        """
         model = self.tracker.model
         if getattr(model, "faces", None) is None or not results:
             return None
         import torch
 
-        with torch.no_grad():
-            t = lambda name: torch.as_tensor(
+        def t(name: str) -> torch.Tensor:
+            return torch.as_tensor(
                 np.stack([getattr(r, name) for r in results]), dtype=torch.float32
-            )  # noqa: E731
+            )
+
+        with torch.no_grad():
             out = model(
                 t("shape"),
                 t("pose"),

@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""visualization_msgs/MarkerArray for tracked hands: skeleton lines, joint spheres, optional mesh."""
+"""visualization_msgs/MarkerArray for tracked hands: skeleton lines, joint spheres, mesh.
+
+The mesh is optional.
+"""
 
 from __future__ import annotations
 

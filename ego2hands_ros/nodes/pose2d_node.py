@@ -5,8 +5,7 @@
 
 Subscribes ``camera/image_raw`` (sensor-data QoS) and ``hands/segmentation``, matched by stamp;
 publishes ``hands/poses2d``. Parameters: the fields of
-:class:`~ego2hands_ros.core.pose2d.Pose2DConfig`
-plus ``publish_heatmaps``.
+:class:`~ego2hands_ros.core.pose2d.Pose2DConfig` plus ``publish_heatmaps``.
 """
 
 from __future__ import annotations

@@ -11,8 +11,7 @@ Public API::
     joints = est.predict_from_keypoints(uv56, confidence, is_left, ray=rays)
 
 Training and evaluation on synthetic poses live above the stages, in
-:mod:`ego2hands_ros.core.synth`
-(``train_canonical3d``, ``eval_canonical3d``).
+:mod:`ego2hands_ros.core.synth` (``train_canonical3d``, ``eval_canonical3d``).
 """
 
 from __future__ import annotations

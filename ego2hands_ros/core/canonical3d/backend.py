@@ -6,21 +6,15 @@
 Inputs are in the 56x56 heatmap pixels of the hand crop. By default they are taken as *unmirrored*
 (the real image geometry): left hands are mirrored about the crop centre here (u -> 56 - u,
 :func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u`), run through the right-hand network, and
-the x of the result negated back, so the returned
-joints are the real hand's geometry. Pass ``mirrored=True`` when a left hand's inputs are already
-in the
-right-hand view (e.g. ``HandPose2D.heatmaps`` from a crop made with
-``square_crop_transform(mirror=True)``);
-then only the output is un-mirrored.
+the x of the result negated back, so the returned joints are the real hand's geometry. Pass
+``mirrored=True`` when a left hand's inputs are already in the right-hand view (e.g.
+``HandPose2D.heatmaps`` from a crop made with ``square_crop_transform(mirror=True)``); then only
+the output is un-mirrored.
 
 ``ray`` (B, 3) is the viewing ray through the crop centre in the (real, unmirrored) camera frame,
-e.g.
-``CameraIntrinsics.rays(crop_centres(HandPose2D.crop_to_image))``.
-The network regresses the pose in the crop's viewing frame; the ray rotates it to camera axes.
-Without a
-ray the crop is taken as centred on the optical axis (exact for a centred hand, off by the ray
-angle
-otherwise).
+e.g. ``CameraIntrinsics.rays(crop_centres(HandPose2D.crop_to_image))``. The network regresses the
+pose in the crop's viewing frame; the ray rotates it to camera axes. Without a ray the crop is
+taken as centred on the optical axis (exact for a centred hand, off by the ray angle otherwise).
 """
 
 from __future__ import annotations
@@ -55,11 +49,10 @@ class Canonical3DConfig:
 
     weights: .pt file (a bare name such as canonical3d_ego_realnoise.pt picks a committed file);
         None -> the committed default of ``view``.
-    view: 'ego' (head-mounted camera) or 'third' (any orientation).
-    device: torch device string.
+    view: 'ego' (head-mounted camera) or 'third' (any orientation). device: torch device string.
     min_confidence: keypoints at or below this confidence (or heatmap peak) are treated as missing.
-    num_threads: torch intra-op threads to use (None: leave torch's setting).
-    source: 'network' (the paper's network on re-rendered 2D heatmaps), 'mediapipe' (MediaPipe's
+    num_threads: torch intra-op threads to use (None: leave torch's setting). source: 'network'
+    (the paper's network on re-rendered 2D heatmaps), 'mediapipe' (MediaPipe's
         world landmarks, normalised; hands without them fall back to the network) or 'fused'
         (per-joint blend of both); see :mod:`.world` and docs/canonical3d.md for the measurement
         behind the default.
@@ -75,11 +68,10 @@ class Canonical3DConfig:
         True
     )
     # What the network is fed: 'keypoints' (stage 2's keypoints re-rendered, the default: measured
-    # as
-    # accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps' (decode
-    # the
-    # heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps true)
-    input: str = "keypoints"
+    # as accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps'
+    # (decode the heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps
+    # true). The name shadows the builtin only inside the class body; it is the public parameter.
+    input: str = "keypoints"  # noqa: A003
     source: str = (
         "mediapipe"  # 'network', 'mediapipe' (MediaPipe world landmarks) or 'fused' (blend)
     )
@@ -89,8 +81,10 @@ class Canonical3DConfig:
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
-    """A copy of ``net`` (eval mode) with every BatchNorm folded into its convolution, in channels-last
-    memory format; numerically the same outputs (to ~1e-6)."""
+    """Return a copy of ``net`` (eval mode) with every BatchNorm folded into its convolution.
+
+    The copy uses channels-last memory format; its outputs are numerically the same (to ~1e-6).
+    """
     import copy
 
     from torch.nn.utils.fusion import fuse_conv_bn_eval
@@ -178,8 +172,11 @@ class Canonical3DEstimator:
         mirrored: bool = False,
         ray: "np.ndarray | None" = None,
     ) -> np.ndarray:
-        """(B, 21, 2) heatmap-pixel keypoints (+ (B, 21) confidence, (B, 3) crop-centre rays)
-        -> (B, 21, 3) float32 canonical joints in camera-aligned axes."""
+        """Predict (B, 21, 3) float32 canonical joints (camera-aligned axes) from 2D keypoints.
+
+        Input: (B, 21, 2) heatmap-pixel keypoints, with optional (B, 21) confidence and (B, 3)
+        crop-centre rays.
+        """
         uv = np.array(uv56, dtype=np.float32, copy=True)
         if uv.ndim == 2:
             uv = uv[None]
@@ -206,8 +203,8 @@ class Canonical3DEstimator:
         """(B, 21, H, W) heatmaps of the crop -> (B, 21, 3) float32 canonical joints.
 
         The maps are decoded (sub-pixel argmax; peak = confidence) and re-rendered as sigma-4
-        Gaussians
-        in 56x56, as the public pipeline does, so any stage-2 map sharpness or size works.
+        Gaussians in 56x56, as the public pipeline does, so any stage-2 map sharpness or size
+        works.
         """
         m = np.asarray(heatmaps, np.float32)
         if m.ndim == 3:

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The 3D canonical pose network: a compact ResNet (one BasicBlock per stage) + 3 fully connected layers.
+"""The 3D canonical pose network: a compact ResNet (one BasicBlock per stage) + 3 FC layers.
 
 Input: 21 Gaussian heatmaps (B, 21, 56, 56) of a right hand (left hands mirrored by the caller).
 Output: (B, 21, 3) root-relative joints, middle MCP (joint 9) centred, divided by the key bone
@@ -9,10 +9,9 @@ Output: (B, 21, 3) root-relative joints, middle MCP (joint 9) centred, divided b
 
 The state-dict layout follows the torchvision-style ResNet that the authors' public 3D model uses
 (``conv1``, ``bn1``, ``layer1.0.conv1`` ... ``layer4.0.downsample.1``, ``fc1``, ``fc2``,
-``fc_out``), so
-the same class holds the paper's widths (64..512, fc 512, no activation between the fc layers, as
-in the
-public code) and the narrower default the project trains on a CPU (see :data:`DEFAULT_NET`).
+``fc_out``), so the same class holds the paper's widths (64..512, fc 512, no activation between the
+fc layers, as in the public code) and the narrower default the project trains on a CPU (see
+:data:`DEFAULT_NET`).
 """
 
 from __future__ import annotations
@@ -27,11 +26,11 @@ from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS
 
 @dataclass(frozen=True)
 class Canonical3DNetConfig:
-    """Shape of the network (everything that changes the state-dict shapes, plus the fc activation).
+    """Shape of the network: what changes the state-dict shapes, plus the fc activation.
 
-    widths: channels of conv1/layer1 and of layers 2..4 (the paper: 64, 128, 256, 512).
-    fc_width: width of fc1 and fc2 (the paper: 512).
-    fc_activation: ReLU between the fc layers (the public code has none).
+    widths: channels of conv1/layer1 and of layers 2..4 (the paper: 64, 128, 256, 512). fc_width:
+    width of fc1 and fc2 (the paper: 512). fc_activation: ReLU between the fc layers (the public
+    code has none).
     """
 
     widths: tuple[int, int, int, int] = (32, 64, 128, 256)
@@ -61,7 +60,10 @@ PAPER_NET = Canonical3DNetConfig(widths=(64, 128, 256, 512), fc_width=512, fc_ac
 
 
 class BasicBlock(nn.Module):
-    """Two 3x3 convolutions with a residual connection (1x1 conv + BN on the shortcut when shapes change)."""
+    """Two 3x3 convolutions with a residual connection.
+
+    The shortcut gets a 1x1 conv + BN when the shapes change.
+    """
 
     def __init__(self, cin: int, cout: int, stride: int) -> None:
         super().__init__()
@@ -111,7 +113,7 @@ class Canonical3DNet(nn.Module):
                 nn.init.zeros_(m.bias)
 
     def forward(self, heatmaps: torch.Tensor) -> torch.Tensor:
-        """heatmaps (B, 21, H, W) -> raw regressed joints (B, 21, 3) (not re-centred)."""
+        """Regress raw joints (B, 21, 3) from heatmaps (B, 21, H, W) (not re-centred)."""
         x = self.maxpool(self.relu(self.bn1(self.conv1(heatmaps))))
         x = self.layer4(self.layer3(self.layer2(self.layer1(x))))
         x = torch.flatten(self.avgpool(x), 1)

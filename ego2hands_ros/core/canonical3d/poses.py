@@ -4,12 +4,9 @@
 """Stage 3 on stage-2 output: HandPose2D list (+ intrinsics) -> HandPose3DCanonical list.
 
 The one place that maps image keypoints into each hand's 56x56 heatmap frame (with stage 2's
-mirroring
-of left hands), computes the crop-centre viewing rays from K, and calls the estimator with the
-configured
-input (``Canonical3DConfig.input``: the keypoints by default, or the published heatmaps). The node
-and the
-offline evaluation both use it.
+mirroring of left hands), computes the crop-centre viewing rays from K, and calls the estimator
+with the configured input (``Canonical3DConfig.input``: the keypoints by default, or the published
+heatmaps). The node and the offline evaluation both use it.
 """
 
 from __future__ import annotations
@@ -34,8 +31,7 @@ def heatmap_frame(
     """(21, 2) heatmap-frame keypoints and the (2, 3) crop-to-image affine of one hand.
 
     Uses stage 2's ``crop_to_image`` when present (left hands mirrored), else the stage-2 heatmap
-    crop of
-    the keypoints' box. InputError when neither is usable.
+    crop of the keypoints' box. InputError when neither is usable.
     """
     kp = np.asarray(pose.keypoints, float)
     if pose.crop_to_image is not None:
@@ -61,8 +57,9 @@ def predict_canonical(
     intrinsics: CameraIntrinsics | None = None,
     source: str | None = None,
 ) -> list[HandPose3DCanonical]:
-    """Canonical 3D joints for every hand. Without intrinsics the crops count as centred on the
-    axis.
+    """Predict the canonical 3D joints of every hand.
+
+    Without intrinsics the crops count as centred on the optical axis.
 
     ``source`` (default: the estimator's ``config.source``) picks what gives the joints; a hand
     without usable MediaPipe world landmarks gets the network's joints under every source, and each
@@ -78,8 +75,10 @@ def predict_canonical_sources(
     intrinsics: CameraIntrinsics | None,
     sources: Sequence[str] = SOURCES,
 ) -> dict[str, list[HandPose3DCanonical]]:
-    """:func:`predict_canonical` for several sources at once (the network runs once):
-    {source: hands}."""
+    """Run :func:`predict_canonical` for several sources at once (the network runs once).
+
+    Returns {source: hands}.
+    """
     bad = [s for s in sources if s not in SOURCES]
     if bad:
         raise InputError(f"unknown source {bad[0]!r}: expected one of {SOURCES}")

@@ -1,27 +1,22 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Loading and saving 3D canonical network weights (the project's format and the authors' public layout).
+"""Loading and saving 3D canonical network weights (project format and authors' public layout).
 
 Project format (``torch.save`` of a plain dict, loadable with ``weights_only=True``)::
 
     {"format": "ego2hands.canonical3d/1", "net": Canonical3DNetConfig.to_dict(), "view": "ego",
      "state_dict": {name: tensor (float16 or float32)}, "meta": {...training record...}}
 
-Authors' public layout (AlextheEngineer/3DHandsForAll, ``resnet_pose.resnet9``): ``{"state_dict":
-{...}}``
-saved from ``torch.nn.DataParallel``, so every key starts with ``module.``; otherwise the key names
-are the
-torchvision ResNet ones (``conv1``, ``bn1``,
-``layerN.0.{conv1,bn1,conv2,bn2,downsample.0,downsample.1}``)
-plus ``fc1``, ``fc2``, ``fc_out`` (512 -> 512 -> 512 -> 63, no activation between them), with 21
-input
-maps. Our :class:`~.model.Canonical3DNet` uses the same names, so :func:`map_public_state_dict`
-only unwraps
+Authors' public layout (AlextheEngineer/3DHandsForAll, ``resnet_pose.resnet9``):
+``{"state_dict": {...}}`` saved from ``torch.nn.DataParallel``, so every key starts with
+``module.``; otherwise the key names are the torchvision ResNet ones (``conv1``, ``bn1``,
+``layerN.0.{conv1,bn1,conv2,bn2,downsample.0,downsample.1}``) plus ``fc1``, ``fc2``, ``fc_out``
+(512 -> 512 -> 512 -> 63, no activation between them), with 21 input maps. Our
+:class:`~.model.Canonical3DNet` uses the same names, so :func:`map_public_state_dict` only unwraps
 and strips prefixes; the widths are read from the shapes. Not known from the public code: the exact
 output normalisation of their checkpoints (root joint, scale, axes), so a public checkpoint loads
-but is
-not guaranteed to follow this project's canonical convention.
+but is not guaranteed to follow this project's canonical convention.
 """
 
 from __future__ import annotations
@@ -41,16 +36,18 @@ VIEWS = ("ego", "third")
 
 
 def default_weights_path(view: str) -> Path:
-    """The committed weights of a view: ``ego2hands_ros/weights/canonical3d_<view>.pt``."""
+    """Return the committed weights of a view: ``ego2hands_ros/weights/canonical3d_<view>.pt``."""
     if view not in VIEWS:
         raise ModelLoadError(f"unknown view {view!r}: expected one of {VIEWS}")
     return WEIGHTS_DIR / f"canonical3d_{view}.pt"
 
 
 def resolve_weights_path(weights: str | Path | None, view: str) -> Path:
-    """The weights file of a config: ``weights`` as a path, or, for a bare file name that is not a file
-    here, the committed file of that name (e.g. ``canonical3d_ego_realnoise.pt``); None: the view's
-    default."""
+    """Return the weights file of a config (None: the view's default).
+
+    ``weights`` is taken as a path, or, for a bare file name that is not a file here, as the
+    committed file of that name (e.g. ``canonical3d_ego_realnoise.pt``).
+    """
     if not weights:
         return default_weights_path(view)
     p = Path(weights).expanduser()
@@ -60,7 +57,7 @@ def resolve_weights_path(weights: str | Path | None, view: str) -> Path:
 
 
 def map_public_state_dict(obj: Mapping) -> dict[str, torch.Tensor]:
-    """The authors' public checkpoint (or any DataParallel / wrapped dict) -> our key layout.
+    """Map the authors' public checkpoint (or any DataParallel / wrapped dict) to our key layout.
 
     Unwraps ``{"state_dict": ...}`` / ``{"model": ...}`` and strips ``module.`` prefixes.
     """
@@ -100,7 +97,10 @@ def infer_net_config(
 def check_state_dict(
     net: torch.nn.Module, state_dict: Mapping[str, torch.Tensor], source: str = "checkpoint"
 ) -> None:
-    """Raise :class:`ModelLoadError` naming the first missing/unexpected/mismatching key and both shapes."""
+    """Raise :class:`ModelLoadError` naming the first missing/unexpected/mismatching key.
+
+    The message gives both shapes of a mismatching key.
+    """
     expected = net.state_dict()
     for k, v in expected.items():
         if k not in state_dict:
@@ -154,11 +154,17 @@ def load_weights(
 ) -> tuple[Canonical3DNet, dict]:
     """Load a project or public checkpoint into a fresh network (eval mode).
 
-    Args:
-        path: .pt file.
-        expect: if given, the network is built with this config and the checkpoint must match it.
-    Returns:
+    Parameters
+    ----------
+    path
+        .pt file.
+    expect
+        if given, the network is built with this config and the checkpoint must match it.
+
+    Returns
+    -------
         (net, info) where info has "format" ("ego2hands" or "public"), "view" and "meta".
+
     """
     path = Path(path)
     if not path.is_file():

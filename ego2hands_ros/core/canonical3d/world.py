@@ -35,7 +35,7 @@ def _normalise(j: np.ndarray) -> np.ndarray:
 
 
 def world_is_usable(world: np.ndarray | None) -> bool:
-    """True for a finite (21, 3) array with a non-degenerate key bone."""
+    """Return True for a finite (21, 3) array with a non-degenerate key bone."""
     if world is None:
         return False
     w = np.asarray(world, float)
@@ -52,8 +52,11 @@ def canonical_from_world(world: np.ndarray, ray: np.ndarray | None = None) -> np
     crop's viewing frame to camera axes with it (measured on ge2019_dev: root-relative error 18.6
     -> 18.0 mm); None keeps the axes as they are.
 
-    Raises:
-        InputError: wrong shape, NaN/inf values or a zero key bone.
+    Raises
+    ------
+    InputError
+        wrong shape, NaN/inf values or a zero key bone.
+
     """
     w = np.asarray(world, float)
     if w.ndim == 2:
@@ -74,8 +77,10 @@ def canonical_from_world(world: np.ndarray, ray: np.ndarray | None = None) -> np
 
 
 def ray_rotation_np(ray: np.ndarray) -> np.ndarray:
-    """(B, 3) rays -> (B, 3, 3) rotations taking the optical axis onto each ray (numpy front of
-    :func:`~ego2hands_ros.core.camera.ray_rotation`)."""
+    """Map (B, 3) rays to (B, 3, 3) rotations taking the optical axis onto each ray.
+
+    The numpy front of :func:`~ego2hands_ros.core.camera.ray_rotation`.
+    """
     import torch
 
     from ..camera import ray_rotation
@@ -88,8 +93,10 @@ def fuse(
     mediapipe: np.ndarray,
     weights: tuple[float, ...] | np.ndarray = FUSED_WEIGHTS,
 ) -> np.ndarray:
-    """Per-joint blend of two (B, 21, 3) canonical poses, renormalised (middle MCP at 0, key
-    bone 1)."""
+    """Blend two (B, 21, 3) canonical poses per joint and renormalise them.
+
+    Renormalised: middle MCP at 0, key bone 1.
+    """
     w = np.asarray(weights, float).reshape(1, -1, 1)
     if w.shape[1] != NUM_KEYPOINTS:
         raise InputError(f"fused weights must have 21 values, got {w.shape[1]}")

@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Geometry shared by the stages: square crops and their affines, heatmap rendering and decoding, the
-heatmap contract of stages 2 and 3 (size, sigma, mirroring), hand frames."""
+"""Geometry shared by the stages: square crops, heatmaps and their contract, hand frames.
+
+Square crops come with their affines; heatmaps are rendered and decoded here, and the heatmap
+contract of stages 2 and 3 (size, sigma, mirroring) is defined here.
+"""
 
 from .crop import CropTransform, crop_centres, heatmap_crop, square_crop_transform
 from .frames import wrist_frame

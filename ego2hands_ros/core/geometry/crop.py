@@ -4,8 +4,7 @@
 """Square crops around hand boxes, as 2x3 affines, with optional horizontal mirroring.
 
 Left hands are processed as mirrored right hands: the crop affine then includes the flip, so
-decoding
-keypoints through :meth:`CropTransform.crop_to_image` returns unmirrored image pixels.
+decoding keypoints through :meth:`CropTransform.crop_to_image` returns unmirrored image pixels.
 """
 
 from __future__ import annotations
@@ -48,7 +47,7 @@ class CropTransform:
         return np.asarray(pts, float) @ a[:, :2].T + a[:, 2]
 
     def rescaled(self, new_size: int) -> CropTransform:
-        """The same crop sampled at another resolution (e.g. 224 input -> 56 heatmaps)."""
+        """Return the same crop sampled at another resolution (e.g. 224 input -> 56 heatmaps)."""
         s = new_size / self.size
         return CropTransform(self.image_to_crop * s, new_size, self.mirrored)
 
@@ -73,11 +72,12 @@ def square_crop_transform(
     mirror: bool = False,
     shift: tuple[float, float] = (0.0, 0.0),
 ) -> CropTransform:
-    """Square crop centred on ``box`` (x0, y0, x1, y1), side = scale * max(box side), output size x size.
+    """Make a square crop centred on ``box`` (x0, y0, x1, y1), ``size`` x ``size`` pixels.
+
+    The crop's side is ``scale`` * max(box side).
 
     ``shift`` moves the centre by a fraction of the side (crop jitter). The crop may extend past
-    the
-    image: out-of-image pixels are filled by :meth:`CropTransform.warp`.
+    the image: out-of-image pixels are filled by :meth:`CropTransform.warp`.
     """
     b = np.asarray(box, float).reshape(-1)
     if b.size != 4 or not np.all(np.isfinite(b)):
@@ -98,7 +98,7 @@ def square_crop_transform(
 
 
 def heatmap_crop(box: np.ndarray, side: HandSide, scale: float) -> CropTransform:
-    """The 56x56 heatmap crop of a hand box (mirrored for left hands), as stage 2 makes it."""
+    """Return a hand box's 56x56 heatmap crop (mirrored for left hands), as stage 2 makes it."""
     return square_crop_transform(box, HEATMAP_SIZE, scale=scale, mirror=side == HandSide.LEFT)
 
 

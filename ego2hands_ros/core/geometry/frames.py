@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Coordinate frames attached to a hand's 21 joints (the wrist frame published with every track)."""
+"""Coordinate frames attached to a hand's 21 joints (the wrist frame published per track)."""
 
 from __future__ import annotations
 
@@ -15,21 +15,25 @@ _INDEX_MCP, _PINKY_MCP = 5, 17
 
 
 def wrist_frame(joints: np.ndarray, side: HandSide) -> tuple[np.ndarray, np.ndarray]:
-    """The wrist frame of one hand, in the joints' frame.
+    """Return the wrist frame of one hand, in the joints' frame.
 
     Origin at the wrist; x towards the middle MCP; z the palm normal pointing out of the palm; y =
-    z x x.
-    The frame is right-handed for both sides (a left hand's palm normal is computed with the
-    mirrored
-    cross product), so a TF consumer can use it directly.
+    z x x. The frame is right-handed for both sides (a left hand's palm normal is computed with the
+    mirrored cross product), so a TF consumer can use it directly.
 
-    Args:
-        joints: (21, 3) joints in the project's order (metres, any right-handed frame).
-        side: which hand.
-    Returns:
+    Parameters
+    ----------
+    joints
+        (21, 3) joints in the project's order (metres, any right-handed frame).
+    side
+        which hand.
+
+    Returns
+    -------
         position (3,) and orientation quaternion (4,) as (x, y, z, w); the identity orientation
-        when the
-        joints are degenerate or not finite (position then is the wrist as given, possibly NaN).
+        when the joints are degenerate or not finite (position then is the wrist as given, possibly
+        NaN).
+
     """
     j = np.asarray(joints, dtype=float).reshape(21, 3)
     pos = j[WRIST].copy()

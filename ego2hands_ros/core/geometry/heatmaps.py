@@ -1,20 +1,18 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Gaussian keypoint heatmaps (rendering, numpy and torch, batched; sub-pixel decoding) and the
-heatmap contract shared by stages 2 and 3.
+"""Gaussian keypoint heatmaps and the heatmap contract shared by stages 2 and 3.
+
+Rendering in numpy and torch (batched) and sub-pixel decoding.
 
 Pixel convention: a keypoint at heatmap coordinate (u, v) peaks at column u, row v (pixel centres
-at
-integer coordinates), so decoding returns the same (u, v) for an unclipped Gaussian.
+at integer coordinates), so decoding returns the same (u, v) for an unclipped Gaussian.
 
 Crop convention (:func:`~ego2hands_ros.core.geometry.crop.square_crop_transform`, and the synthetic
 training crops): the crop centre maps to (size / 2, size / 2) = (28, 28), and a left hand is the
-mirror
-image about that centre, so mirroring a keypoint is ``u -> size - u`` (:func:`mirror_u`). Flipping
-a map
-*array* (``maps[..., ::-1]``) is a different map, ``u -> size - 1 - u``: mirror keypoints, not
-arrays.
+mirror image about that centre, so mirroring a keypoint is ``u -> size - u`` (:func:`mirror_u`).
+Flipping a map *array* (``maps[..., ::-1]``) is a different map, ``u -> size - 1 - u``: mirror
+keypoints, not arrays.
 """
 
 from __future__ import annotations
@@ -36,8 +34,7 @@ def mirror_u(u, size: int = HEATMAP_SIZE):
     """Mirror heatmap u coordinates about the crop centre (``size / 2``): ``size - u``.
 
     Turns a left hand's keypoints in an unmirrored crop into the right-hand view of the same crop
-    (and
-    back). Works on numpy arrays, torch tensors and floats.
+    (and back). Works on numpy arrays, torch tensors and floats.
     """
     return size - u
 
@@ -47,13 +44,21 @@ def render_heatmaps(
 ) -> np.ndarray:
     """Render one Gaussian map per keypoint.
 
-    Args:
-        uv: (..., K, 2) keypoints in heatmap pixels.
-        size: map side in pixels.
-        sigma: Gaussian std in heatmap pixels.
-        visible: optional (..., K) bool; hidden or non-finite keypoints give all-zero maps.
-    Returns:
+    Parameters
+    ----------
+    uv
+        (..., K, 2) keypoints in heatmap pixels.
+    size
+        map side in pixels.
+    sigma
+        Gaussian std in heatmap pixels.
+    visible
+        optional (..., K) bool; hidden or non-finite keypoints give all-zero maps.
+
+    Returns
+    -------
         (..., K, size, size) float32 maps with peak 1.
+
     """
     uv = np.asarray(uv, np.float32)
     if uv.shape[-1] != 2:
@@ -70,7 +75,10 @@ def render_heatmaps(
 
 
 def render_heatmaps_torch(uv, size: int = HEATMAP_SIZE, sigma: float = 2.0, visible=None):
-    """Torch version of :func:`render_heatmaps` for training: uv (B, K, 2) -> (B, K, size, size)."""
+    """Render heatmaps in torch for training: uv (B, K, 2) -> (B, K, size, size).
+
+    The torch version of :func:`render_heatmaps`.
+    """
     import torch
 
     ok = torch.isfinite(uv).all(-1)
@@ -86,11 +94,16 @@ def render_heatmaps_torch(uv, size: int = HEATMAP_SIZE, sigma: float = 2.0, visi
 def decode_heatmaps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Argmax with sub-pixel refinement (a parabola through the log-values around the peak).
 
-    Args:
-        maps: (..., K, H, W) heatmaps.
-    Returns:
+    Parameters
+    ----------
+    maps
+        (..., K, H, W) heatmaps.
+
+    Returns
+    -------
         uv: (..., K, 2) float64 peak coordinates in heatmap pixels.
         score: (..., K) peak values.
+
     """
     m = np.asarray(maps, np.float64)
     if m.ndim < 3:
@@ -133,12 +146,24 @@ def heatmaps_from_keypoints(
 ):
     """Stage 3's network input maps from 2D keypoints already in heatmap pixels.
 
-    Args:
-        uv: (B, 21, 2) keypoints in ``size`` x ``size`` heatmap pixels (numpy or torch).
-        confidence: optional (B, 21); joints with confidence <= ``min_confidence`` or non-finite
-            coordinates get all-zero maps (treated as dropped).
-    Returns:
+    Parameters
+    ----------
+    uv
+        (B, 21, 2) keypoints in ``size`` x ``size`` heatmap pixels (numpy or torch).
+    confidence
+        optional (B, 21); joints with confidence <= ``min_confidence`` or non-finite
+        coordinates get all-zero maps (treated as dropped).
+    size
+        map side in pixels.
+    sigma
+        Gaussian std in heatmap pixels.
+    min_confidence
+        the confidence at or below which a joint counts as dropped.
+
+    Returns
+    -------
         (B, 21, size, size) float32 torch tensor.
+
     """
     import torch
 

@@ -1,16 +1,15 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Approximate hand masks drawn from 21 landmarks (shared by stage 1's MediaPipe backend, stage 2's
-other-hand channel and its training).
+"""Approximate hand masks drawn from 21 landmarks.
+
+Shared by stage 1's MediaPipe backend, stage 2's other-hand channel and its training.
 
 :func:`landmark_mask`: MediaPipe has no segmentation output, so the mask is the filled convex hull
-of the
-palm points plus capsules along the finger bones, with widths proportional to the hand's size, then
-dilated. It follows the visible silhouette only roughly (finger widths are a fixed fraction, the
-wrist
-ends at the wrist landmark, no occlusion reasoning) and is meant for the other-hand channel and for
-visualisation, not as a segmentation metric.
+of the palm points plus capsules along the finger bones, with widths proportional to the hand's
+size, then dilated. It follows the visible silhouette only roughly (finger widths are a fixed
+fraction, the wrist ends at the wrist landmark, no occlusion reasoning) and is meant for the
+other-hand channel and for visualisation, not as a segmentation metric.
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ PALM = (0, 1, 2, 5, 9, 13, 17)
 
 
 def hand_scale(keypoints: np.ndarray) -> float:
-    """A size of the hand in pixels: max(wrist -> middle MCP, index MCP -> pinky MCP * 1.3)."""
+    """Return a hand size in pixels: max(wrist -> middle MCP, index -> pinky MCP * 1.3)."""
     k = np.asarray(keypoints, float)
     return float(max(np.linalg.norm(k[9] - k[0]), 1.3 * np.linalg.norm(k[17] - k[5]), 1.0))
 
@@ -37,13 +36,22 @@ def landmark_mask(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Approximate hand mask from 21 landmarks (see the module docstring).
 
-    Args:
-        keypoints: (21, 2) pixels in the image.
-        finger_width: capsule diameter as a fraction of :func:`hand_scale`.
-        dilate: dilation radius as a fraction of :func:`hand_scale`.
-    Returns:
+    Parameters
+    ----------
+    keypoints
+        (21, 2) pixels in the image.
+    height, width
+        image size in pixels.
+    finger_width
+        capsule diameter as a fraction of :func:`hand_scale`.
+    dilate
+        dilation radius as a fraction of :func:`hand_scale`.
+
+    Returns
+    -------
         mask (H, W) uint8 0/255 and energy (H, W) float32 in [0, 1] (distance to the mask border,
         normalised, so it peaks on the palm: a stand-in for the Ego2Hands energy).
+
     """
     import cv2
 

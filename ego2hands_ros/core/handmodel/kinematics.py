@@ -1,14 +1,15 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Forward kinematics of MANO's tree in the project's 21 order: torch (differentiable) and numpy
-(with the analytic Jacobian used by the fast ManoFit solver).
+"""Forward kinematics of MANO's tree in the project's 21 order, in torch and numpy.
+
+The torch version is differentiable; the numpy one has the analytic Jacobian used by the fast
+ManoFit solver.
 
 Tree: the wrist (root, rotated by the global orientation) carries five base joints (thumb CMC,
 finger MCPs), each finger is a chain base -> 2nd -> 3rd joint -> tip. Joint k's local rotation is
 ``R0_k Exp(theta_k + hands_mean_k) R0_k^T`` (R0_k: its rest frame, identity for MANO itself) and
-moves
-every joint after it in its finger (MANO's LBS skeleton, Romero et al. 2017, Eq. 4).
+moves every joint after it in its finger (MANO's LBS skeleton, Romero et al. 2017, Eq. 4).
 
 Positions are relative to the wrist, which sits at ``transl``.
 """
@@ -29,7 +30,7 @@ from .rotations import (
 #: 21-order indices per tree level: bases, 2nd joints, 3rd joints, tips (each thumb..pinky).
 LEVELS: tuple[tuple[int, ...], ...] = tuple(tuple(ch[s] for ch in FINGERS) for s in range(4))
 # MANO_TO_OPENPOSE[op] is the native index of 21-order joint op (native 16..20 being the tips).
-_OP_TO_NATIVE = {op: n for op, n in enumerate(MANO_TO_OPENPOSE)}
+_OP_TO_NATIVE = dict(enumerate(MANO_TO_OPENPOSE))
 #: MANO native joint id (1..15) of each articulated 21-order joint, per level (thumb..pinky).
 LEVEL_NATIVE: tuple[tuple[int, ...], ...] = tuple(
     tuple(_OP_TO_NATIVE[k] for k in lv) for lv in LEVELS[:3]
@@ -43,12 +44,19 @@ def local_rotations(
 ) -> torch.Tensor:
     """Per-joint local rotation matrices.
 
-    Args:
-        pose: (B, 45) axis-angle offsets, MANO native order.
-        hands_mean: (45,).
-        rest_frames: (21, 3, 3) rest frames in the 21 order.
-    Returns:
+    Parameters
+    ----------
+    pose
+        (B, 45) axis-angle offsets, MANO native order.
+    hands_mean
+        (45,).
+    rest_frames
+        (21, 3, 3) rest frames in the 21 order.
+
+    Returns
+    -------
         (B, 15, 3, 3) local rotations, MANO native order (joint 1..15).
+
     """
     aa = (pose + hands_mean).reshape(-1, 15, 3)
     r = axis_angle_to_matrix(aa)
@@ -61,14 +69,20 @@ def forward_kinematics(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Posed joints relative to the wrist.
 
-    Args:
-        joints_rest: (B, 21, 3) rest joints (21 order; tips included).
-        local_rot: (B, 15, 3, 3) local rotations, MANO native order.
-        global_rot: (B, 3, 3) global orientation.
-    Returns:
+    Parameters
+    ----------
+    joints_rest
+        (B, 21, 3) rest joints (21 order; tips included).
+    local_rot
+        (B, 15, 3, 3) local rotations, MANO native order.
+    global_rot
+        (B, 3, 3) global orientation.
+
+    Returns
+    -------
         positions (B, 21, 3) relative to the wrist, and world rotations (B, 16, 3, 3) in MANO
-        native
-        order (0 = wrist), the latter for skinning.
+        native order (0 = wrist), the latter for skinning.
+
     """
     b = joints_rest.shape[0]
     pos: list[torch.Tensor] = [
@@ -108,7 +122,11 @@ class KinematicsNP:
     def __init__(
         self, joints_rest: np.ndarray, rest_frames: np.ndarray, hands_mean: np.ndarray
     ) -> None:
-        """joints_rest: (21, 3) rest joints for the hand's shape; rest_frames (21, 3, 3); hands_mean (45,)."""
+        """Build the skeleton from rest joints, rest frames and the pose mean.
+
+        joints_rest: (21, 3) rest joints for the hand's shape; rest_frames (21, 3, 3); hands_mean
+        (45,).
+        """
         self.joints_rest = np.asarray(joints_rest, np.float64)
         self.rest_frames = np.asarray(rest_frames, np.float64)
         self.hands_mean = np.asarray(hands_mean, np.float64)
@@ -124,8 +142,9 @@ class KinematicsNP:
     def forward(
         self, x: np.ndarray, jacobian: bool = True, scale: "np.ndarray | None" = None
     ) -> tuple[np.ndarray, "np.ndarray | None"]:
-        """x: (B, 51) -> joints (B, 21, 3) in the camera frame (right-hand geometry) and, if asked,
-        d joints / d x as (B, 21, 3, 51).
+        """Map x (B, 51) to joints (B, 21, 3) in the camera frame and, if asked, their Jacobian.
+
+        The joints have right-hand geometry; the Jacobian d joints / d x is (B, 21, 3, 51).
 
         ``scale`` (B,): hand size per hand relative to this skeleton (the joints' offsets from the
         wrist are multiplied by it; None = 1).

@@ -4,15 +4,13 @@
 """Joint limits and the pose regulariser of the paper (Eq. beta_clipped and L_reg).
 
 The 45 articulation values are 15 joints x 3 axis-angle components in MANO's native joint order
-(index MCP/PIP/DIP, middle, pinky, ring, thumb CMC/MCP/IP) and in each joint's local axes
-(x = twist along the bone, y = side/abduction, z = flexion for the four fingers; the thumb flexes
-about
+(index MCP/PIP/DIP, middle, pinky, ring, thumb CMC/MCP/IP) and in each joint's local axes (x =
+twist along the bone, y = side/abduction, z = flexion for the four fingers; the thumb flexes about
 y, see :mod:`.open_model`). Values are offsets from the model's ``hands_mean`` (MANO's
 ``flat_hand_mean=False`` convention, as in the authors' public fitter).
 
 Figures (radians) are those of the authors' public code (AlextheEngineer/3DHandsForAll,
-``params.py``,
-``rot_min_list`` / ``rot_max_list``, ``pose_reg_list``), as summarised in
+``params.py``, ``rot_min_list`` / ``rot_max_list``, ``pose_reg_list``), as summarised in
 ``../shared/notes/reference-facts.md``:
 
 ========================  ===================  ================  ====================
@@ -39,15 +37,12 @@ For the thumb, y is the flexion axis (negative = flexion) and z the palmar abduc
 
 Regulariser weights ``POSE_REG_WEIGHTS`` (the omega of Eq. L_reg, for which the paper gives no
 values; these are the public code's ``pose_reg_list``): 1e4 on the twist axis of all three joints
-of each
-finger and on the side axis of the 2nd and 3rd joints; 0 on the MCP side axis and on every flexion
-axis.
-For the thumb (whose flexion is y) the weights are 1e4 on x and z, 0 on y. The mean of Eq. L_reg is
-``POSE_MEAN`` = (min + max) / 2 (the supervised fit, as the paper defines it); the unsupervised fit
-of the
-paper uses a mean from its real-world pose distribution B, which is not published as such: the
-public
-code's figures for it are in ``POSE_MEAN_REALWORLD`` (only the axes with non-zero weight matter).
+of each finger and on the side axis of the 2nd and 3rd joints; 0 on the MCP side axis and on every
+flexion axis. For the thumb (whose flexion is y) the weights are 1e4 on x and z, 0 on y. The mean
+of Eq. L_reg is ``POSE_MEAN`` = (min + max) / 2 (the supervised fit, as the paper defines it); the
+unsupervised fit of the paper uses a mean from its real-world pose distribution B, which is not
+published as such: the public code's figures for it are in ``POSE_MEAN_REALWORLD`` (only the axes
+with non-zero weight matter).
 """
 
 from __future__ import annotations
@@ -133,7 +128,7 @@ def clamp_pose(pose: torch.Tensor) -> torch.Tensor:
 
 
 def clamp_pose_np(pose: np.ndarray) -> np.ndarray:
-    """numpy twin of :func:`clamp_pose`. pose: (..., 45)."""
+    """Clamp like :func:`clamp_pose`, in numpy; pose: (..., 45)."""
     return np.minimum(np.maximum(pose, POSE_LOWER_NP), POSE_UPPER_NP)
 
 
@@ -145,13 +140,21 @@ def pose_regularizer(
 ) -> torch.Tensor:
     """Eq. L_reg: ``sum(omega * (clamp(pose) - mean)^2)`` per hand.
 
-    Args:
-        pose: (B, 45) articulation (offsets from hands_mean).
-        mean: (45,) mean pose; default :data:`POSE_MEAN` ((min + max) / 2).
-        weights: (45,) omega; default :data:`POSE_REG_WEIGHTS`.
-        clamp: clip the pose to the limits first (as the paper does).
-    Returns:
+    Parameters
+    ----------
+    pose
+        (B, 45) articulation (offsets from hands_mean).
+    mean
+        (45,) mean pose; default :data:`POSE_MEAN` ((min + max) / 2).
+    weights
+        (45,) omega; default :data:`POSE_REG_WEIGHTS`.
+    clamp
+        clip the pose to the limits first (as the paper does).
+
+    Returns
+    -------
         (B,) regularisation loss.
+
     """
     p = clamp_pose(pose) if clamp else pose
     m = (POSE_MEAN if mean is None else mean).to(p.device, p.dtype)

@@ -5,10 +5,9 @@
 
 The files are Python-2 pickles that reference chumpy and scipy.sparse objects. They are read with a
 restricted unpickler: only numpy's array reconstruction and a fixed set of class names are
-resolved,
-chumpy arrays and scipy sparse matrices are replaced by inert stand-ins whose state is converted to
-numpy; any other global (``os.system``, ``builtins.eval``, ...) raises :class:`ModelLoadError`, so
-no pickled code can run.
+resolved, chumpy arrays and scipy sparse matrices are replaced by inert stand-ins whose state is
+converted to numpy; any other global (``os.system``, ``builtins.eval``, ...) raises
+:class:`ModelLoadError`, so no pickled code can run.
 
 A left-hand file is mirrored (x -> -x) into a right-hand model, because this project represents a
 left hand as the mirror image of a right hand (see :mod:`.model`).
@@ -127,7 +126,7 @@ def _to_array(v: object, key: str) -> np.ndarray:
 
 
 def read_mano_pkl(path: "str | Path") -> dict[str, np.ndarray]:
-    """The arrays of a MANO pkl as numpy (restricted unpickling)."""
+    """Read the arrays of a MANO pkl as numpy (restricted unpickling)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -186,11 +185,16 @@ def _mirror_left(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def load_mano_model(path: "str | Path"):
-    """A :class:`~ego2hands_ros.core.handmodel.model.HandModel` from MANO_RIGHT.pkl / MANO_LEFT.pkl
-    or a folder holding one (MANO_RIGHT.pkl preferred).
+    """Load a :class:`~ego2hands_ros.core.handmodel.model.HandModel` from a MANO pkl.
 
-    Raises:
-        ModelLoadError: missing file, unsafe or malformed pickle, wrong array shapes.
+    The source is MANO_RIGHT.pkl / MANO_LEFT.pkl or a folder holding one (MANO_RIGHT.pkl
+    preferred).
+
+    Raises
+    ------
+    ModelLoadError
+        missing file, unsafe or malformed pickle, wrong array shapes.
+
     """
     from .model import HandModel
 

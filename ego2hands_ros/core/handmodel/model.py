@@ -4,19 +4,15 @@
 """The hand model layer: a torch module mapping MANO parameters to 21 joints (and a mesh for MANO).
 
 ``HandModel`` holds only data (buffers) and is stateless; fitters own the parameters. Two sources
-of
-data: :func:`default_hand_model` (the open skeleton of :mod:`.open_model`, no mesh) and
+of data: :func:`default_hand_model` (the open skeleton of :mod:`.open_model`, no mesh) and
 :func:`~ego2hands_ros.core.handmodel.mano_loader.load_mano_model` (the official MANO pkl, with mesh
-and
-linear blend skinning).
+and linear blend skinning).
 
 Output convention: metres, camera optical frame (x right, y down, z forward), the project's 21
-order,
-wrist at ``transl`` for a right hand. A left hand is the mirror image (x -> -x) of the right hand
-with
-the same parameters: ``model(..., is_left=True).joints == mirror(model(...,
-is_left=False).joints)``,
-translation included (a left hand at camera x = +0.1 m has ``transl[0] = -0.1``).
+order, wrist at ``transl`` for a right hand. A left hand is the mirror image (x -> -x) of the right
+hand with the same parameters:
+``model(..., is_left=True).joints == mirror(model(..., is_left=False).joints)``, translation
+included (a left hand at camera x = +0.1 m has ``transl[0] = -0.1``).
 """
 
 from __future__ import annotations
@@ -42,7 +38,7 @@ class HandModelOutput:
 
 
 class HandModel(nn.Module):
-    """MANO-compatible hand model: shape (B, 10), pose (B, 45), global_orient (B, 3), transl (B, 3)."""
+    """MANO-compatible hand model: shape (B, 10), pose (B, 45), orient (B, 3), transl (B, 3)."""
 
     NUM_SHAPE = 10
     NUM_POSE = 45
@@ -58,22 +54,31 @@ class HandModel(nn.Module):
         pinky_coupling: bool = False,
         mesh: "dict[str, np.ndarray] | None" = None,
     ) -> None:
-        """
-        Args:
-            joint_template: (21, 3) rest joints (shape 0), 21 order, metres.
-            joint_shapedirs: (21, 3, 10) joint displacement per unit of shape.
-            rest_frames: (21, 3, 3) local joint frames (columns = local x, y, z axes).
-            hands_mean: (45,) offset added to the pose vector.
-            name: "open" or "mano".
-            pinky_coupling: fitters tie pose[21] = -pose[23] (the public code's fix for MANO's
-            pinky axes).
-            mesh: optional MANO data: v_template (V,3), shapedirs (V,3,10), posedirs (V,3,135),
-                J_regressor (16,V), weights (V,16), faces (F,3).
+        """Build the model from its joint arrays (and, for MANO, its mesh data).
+
+        Parameters
+        ----------
+        joint_template
+            (21, 3) rest joints (shape 0), 21 order, metres.
+        joint_shapedirs
+            (21, 3, 10) joint displacement per unit of shape.
+        rest_frames
+            (21, 3, 3) local joint frames (columns = local x, y, z axes).
+        hands_mean
+            (45,) offset added to the pose vector.
+        name
+            "open" or "mano".
+        pinky_coupling
+            fitters tie pose[21] = -pose[23] (the public code's fix for MANO's pinky axes).
+        mesh
+            optional MANO data: v_template (V,3), shapedirs (V,3,10), posedirs (V,3,135),
+            J_regressor (16,V), weights (V,16), faces (F,3).
+
         """
         super().__init__()
         self.name = name
         self.pinky_coupling = bool(pinky_coupling)
-        f32 = dict(dtype=torch.float32)
+        f32 = {"dtype": torch.float32}
         self.register_buffer("joint_template", torch.tensor(joint_template, **f32))
         self.register_buffer("joint_shapedirs", torch.tensor(joint_shapedirs, **f32))
         self.register_buffer("rest_frames", torch.tensor(rest_frames, **f32))
@@ -110,11 +115,11 @@ class HandModel(nn.Module):
         return t + np.einsum("jck,k->jc", d, np.asarray(shape, np.float64))
 
     def kinematics_np(self, shape: "np.ndarray | None" = None) -> KinematicsNP:
-        """The numpy skeleton (joints + Jacobian) for one shape, used by the fast solver.
+        """Return the numpy skeleton (joints + Jacobian) for one shape, used by the fast solver.
 
         For the MANO model the fingertips are rigidly attached to the distal joints (pose blend
-        shapes
-        and skinning-weight mixing ignored), which moves the tips by at most a few millimetres.
+        shapes and skinning-weight mixing ignored), which moves the tips by at most a few
+        millimetres.
         """
         return KinematicsNP(
             self.rest_joints_np(shape),
@@ -141,12 +146,23 @@ class HandModel(nn.Module):
     ) -> HandModelOutput:
         """Joints (and vertices for MANO) for a batch of hands.
 
-        Args:
-            shape: (B, 10); pose: (B, 45) axis-angle (offsets from hands_mean, MANO native order);
-            global_orient: (B, 3) axis-angle, hand frame -> camera; transl: (B, 3) metres (wrist).
-            is_left: bool or (B,) bool tensor; left hands are mirrored (x -> -x).
-        Returns:
+        Parameters
+        ----------
+        shape
+            (B, 10).
+        pose
+            (B, 45) axis-angle (offsets from hands_mean, MANO native order).
+        global_orient
+            (B, 3) axis-angle, hand frame -> camera.
+        transl
+            (B, 3) metres (wrist).
+        is_left
+            bool or (B,) bool tensor; left hands are mirrored (x -> -x).
+
+        Returns
+        -------
             HandModelOutput with joints (B, 21, 3) and vertices (B, V, 3) or None.
+
         """
         shape = self._check("shape", shape, self.NUM_SHAPE)
         pose = self._check("pose", pose, self.NUM_POSE)
@@ -184,8 +200,10 @@ class HandModel(nn.Module):
     def _lbs(
         self, shape: torch.Tensor, pose: torch.Tensor, loc: torch.Tensor, rg: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """MANO linear blend skinning (Romero et al. 2017, Eqs. 2-7). Returns joints, vertices
-        relative to the wrist."""
+        """Run MANO linear blend skinning (Romero et al. 2017, Eqs. 2-7).
+
+        Returns joints and vertices relative to the wrist.
+        """
         b = shape.shape[0]
         v_shaped = self.v_template + torch.einsum("vck,bk->bvc", self.shapedirs, shape)
         j16 = torch.einsum("jv,bvc->bjc", self.J_regressor, v_shaped)
@@ -217,7 +235,7 @@ class HandModel(nn.Module):
 
 
 def default_hand_model() -> HandModel:
-    """The open, licence-free model (:mod:`.open_model`): joints only, ``vertices`` is None."""
+    """Return the open, licence-free model (:mod:`.open_model`): joints only, no vertices."""
     from .open_model import open_model_arrays
 
     a = open_model_arrays()

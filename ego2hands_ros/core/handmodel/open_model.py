@@ -4,9 +4,8 @@
 """The open, licence-free default hand model: MANO's kinematic tree with anatomical bone lengths.
 
 Frame ("hand frame", the frame of MANO's parameters, right hand): origin at the wrist, fingers
-point
-along -x, the palm faces -y, the thumb lies on the +z side. With a zero global orientation the hand
-frame equals the camera frame. All figures are metres.
+point along -x, the palm faces -y, the thumb lies on the +z side. With a zero global orientation
+the hand frame equals the camera frame. All figures are metres.
 
 Rest pose (the flat hand, pose = 0 after the hands_mean offset):
 
@@ -22,24 +21,23 @@ Rest pose (the flat hand, pose = 0 after the hands_mean offset):
   (+2.2).
 * MCP spread and the transverse palmar arch (the ring/little MCPs lie a few mm towards the palm),
   finger splay (index +6 deg, ring -6 deg, little -13 deg about the palm normal) and the thumb's
-  rest
-  direction (about 45 deg from the index ray in the palm plane, 15-20 deg towards the palm) are the
-  common figures for a relaxed flat hand (e.g. Kapandji, *The Physiology of the Joints*, vol. 1).
+  rest direction (about 45 deg from the index ray in the palm plane, 15-20 deg towards the palm)
+  are the common figures for a relaxed flat hand (e.g. Kapandji, *The Physiology of the Joints*,
+  vol. 1).
 
-Local joint axes follow MANO's convention as the public joint limits assume: for the four fingers
-x = twist (along the bone, pointing back towards the wrist), y = side (abduction, positive towards
-the
-thumb), z = flexion (positive flexes towards the palm). For the thumb, x = twist along the bone,
-y = flexion (negative flexes across the palm, as the limits [-1.5, 1.0] of the IP joint imply) and
-z = palmar abduction (positive moves the thumb away from the palm plane towards the palm side).
+Local joint axes follow MANO's convention as the public joint limits assume: for the four fingers x
+= twist (along the bone, pointing back towards the wrist), y = side (abduction, positive towards
+the thumb), z = flexion (positive flexes towards the palm). For the thumb, x = twist along the
+bone, y = flexion (negative flexes across the palm, as the limits [-1.5, 1.0] of the IP joint
+imply) and z = palmar abduction (positive moves the thumb away from the palm plane towards the palm
+side).
 
 ``hands_mean`` cancels the two fixed thumb values of the public limits (CMC twist -0.5, IP z -0.5),
 so a pose clipped to the limits has the thumb in its rest geometry at those axes.
 
-Shape (10, MANO's shape vector length) acts linearly on the joint positions, 5 % per unit:
-0 global scale, 1 palm width (MCP/CMC lateral offsets), 2 length of the four fingers, 3-7 length of
-thumb, index, middle, ring, little finger, 8 palm length (wrist -> MCP distances), 9 thumb base
-offset
+Shape (10, MANO's shape vector length) acts linearly on the joint positions, 5 % per unit: 0 global
+scale, 1 palm width (MCP/CMC lateral offsets), 2 length of the four fingers, 3-7 length of thumb,
+index, middle, ring, little finger, 8 palm length (wrist -> MCP distances), 9 thumb base offset
 (CMC position). The MANO fitting in the paper keeps shape at 0.
 """
 
@@ -100,7 +98,9 @@ def rest_joints() -> np.ndarray:
 
 
 def rest_frames(joints: np.ndarray) -> np.ndarray:
-    """(21, 3, 3) rest frames (columns = local x, y, z in the hand frame); identity for non-articulated.
+    """Return (21, 3, 3) rest frames (columns = local x, y, z in the hand frame).
+
+    Non-articulated joints get the identity.
 
     Fingers: x = -bone, z = bone x palm-ward motion (so +z flexes), y = z x x.
     Thumb: x = -bone, y = m x bone with m the flexion motion (so -y flexes), z = x x y.
@@ -156,8 +156,10 @@ def hands_mean() -> np.ndarray:
 
 
 def open_model_arrays() -> dict[str, np.ndarray]:
-    """All arrays of the open model: joint_template (21,3), joint_shapedirs (21,3,10),
-    rest_frames (21,3,3), hands_mean (45,)."""
+    """Return all arrays of the open model.
+
+    joint_template (21,3), joint_shapedirs (21,3,10), rest_frames (21,3,3), hands_mean (45,).
+    """
     j = rest_joints()
     return {
         "joint_template": j,

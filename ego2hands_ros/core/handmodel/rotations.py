@@ -4,11 +4,9 @@
 """Axis-angle rotations (Rodrigues) in torch and numpy, and the SO(3) right Jacobian.
 
 The right Jacobian ``J_r(theta)`` relates a change of the axis-angle vector to a body-frame
-rotation
-increment: ``Exp(theta + d) ~= Exp(theta) Exp(J_r(theta) d)`` (Chirikjian, *Stochastic Models,
-Information Theory, and Lie Groups*, vol. 2, eq. 10.86). The fast ManoFit solver uses it for
-analytic
-Jacobians of joint positions with respect to MANO's axis-angle parameters.
+rotation increment: ``Exp(theta + d) ~= Exp(theta) Exp(J_r(theta) d)`` (Chirikjian, *Stochastic
+Models, Information Theory, and Lie Groups*, vol. 2, eq. 10.86). The fast ManoFit solver uses it
+for analytic Jacobians of joint positions with respect to MANO's axis-angle parameters.
 """
 
 from __future__ import annotations
@@ -58,7 +56,10 @@ def axis_angle_to_matrix_np(aa: np.ndarray) -> np.ndarray:
 
 
 def rotation_and_right_jacobian_np(aa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(..., 3) axis-angle -> rotation matrices and right Jacobians, both (..., 3, 3), in one pass."""
+    """Map (..., 3) axis-angle to rotation matrices and right Jacobians, both (..., 3, 3).
+
+    Both come from one pass.
+    """
     a, b, c, k, k2 = _series_np(aa)
     eye = np.eye(3)
     return (
@@ -105,7 +106,10 @@ def matrix_to_axis_angle_np(rot: np.ndarray) -> np.ndarray:
 
 
 def wrap_axis_angle_np(aa: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle -> the same rotation with angle <= pi (keeps the optimiser well conditioned)."""
+    """Map (..., 3) axis-angle to the same rotation with angle <= pi.
+
+    This keeps the optimiser well conditioned.
+    """
     aa = np.asarray(aa, dtype=np.float64)
     angle = np.linalg.norm(aa, axis=-1, keepdims=True)
     big = angle[..., 0] > np.pi
@@ -117,7 +121,7 @@ def wrap_axis_angle_np(aa: np.ndarray) -> np.ndarray:
 
 
 def axis_angle_to_matrix(aa: torch.Tensor) -> torch.Tensor:
-    """(..., 3) axis-angle -> (..., 3, 3) rotation matrices; differentiable everywhere (also at 0)."""
+    """Map (..., 3) axis-angle to (..., 3, 3) rotation matrices (differentiable, also at 0)."""
     angle2 = (aa * aa).sum(-1, keepdim=True)
     angle = torch.sqrt(angle2 + _EPS)
     axis = aa / angle

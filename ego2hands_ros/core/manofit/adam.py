@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model, in two
-schedules.
+"""The ``adam`` reference solver: the paper's 4 stages with Adam on the torch model.
+
+It runs in two schedules.
 
 Stages (paper, section "Unsupervised ManoFit"): 1 orientation on L_3d; 2 orientation + articulation
 on L_3d + L_reg; 3 translation on L_2d; 4 orientation + articulation + translation on L_2d + L_reg.
@@ -214,9 +215,11 @@ def _learning_rates(cfg: ManoFitConfig, stage: int, public: bool) -> dict[str, f
 
 
 def converged_config(base: "ManoFitConfig | None" = None) -> ManoFitConfig:
-    """``base`` (default: the defaults) with ``solver='adam'``, the converged tracking schedule,
-    and no re-initialisation on a large 2D residual (the paper re-fits a hand only on its
-    reappearance)."""
+    """Return ``base`` (default: the defaults) with ``solver='adam'`` and the converged schedule.
+
+    Re-initialisation on a large 2D residual is off too (the paper re-fits a hand only on its
+    reappearance).
+    """
     from dataclasses import replace
 
     return replace(

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""One-shot fits: supervised (from a user-given initial pose) and unsupervised (2D->3D conversion)."""
+"""One-shot fits: supervised (from a user-given pose) and unsupervised (2D->3D conversion)."""
 
 from __future__ import annotations
 
@@ -28,14 +28,13 @@ def fit_supervised(
     config: ManoFitConfig = ManoFitConfig(),
     iterations: int = 50,
 ) -> HandFitResult:
-    """Paper section "Supervised ManoFit": refine a user-given pose on any subset (1..21) of 2D joints.
+    """Refine a user-given pose on any subset (1..21) of 2D joints (paper: "Supervised ManoFit").
 
     Minimises L_2d (real K) + L_reg (mean (min+max)/2) from the initial parameters (pose (45,),
     global_orient (3,), transl (3,) metres, as the model defines them for the observation's side).
     The ``fast`` solver adds a weak prior to the initial parameters so that fits on very few joints
     stay near the user's pose; ``adam`` runs the paper's stage 4 (lr 0.01, stop when the loss has
-    not
-    improved for 10 iterations).
+    not improved for 10 iterations).
     """
     from ..handmodel.limits import POSE_MEAN_NP
 
@@ -129,10 +128,11 @@ def fit_unsupervised(
     model: "HandModel | None" = None,
     config: ManoFitConfig = ManoFitConfig(),
 ) -> list[HandFitResult]:
-    """Paper section "Unsupervised ManoFit": the 4-stage fit of full 2D keypoints + 3D canonical poses
-    (the 2D->3D dataset conversion). All observations are independent instances, solved in one
-    batch.
-    Bad instances come back with ``ok=False``; never raises for bad keypoints."""
+    """Fit full 2D keypoints + 3D canonical poses in 4 stages (paper: "Unsupervised ManoFit").
+
+    This is the 2D->3D dataset conversion. All observations are independent instances, solved in
+    one batch. Bad instances come back with ``ok=False``; never raises for bad keypoints.
+    """
     t0 = time.perf_counter()
     why = check_intrinsics(intrinsics)
     if why is not None:

@@ -17,13 +17,13 @@ SCALE_RANGE = (0.5, 2.0)
 
 @dataclass(frozen=True)
 class ManoFitConfig:
-    """All thresholds, iteration counts and learning rates of both solvers (one place for defaults).
+    """All thresholds, iteration counts and learning rates of both solvers (the defaults).
 
     ``solver='adam'`` follows the paper (stages 1-4: orientation on the 3D loss, orientation +
     articulation on 3D + L_reg, translation on the 2D loss, everything on 2D + L_reg) with its
-    learning
-    rates and iteration counts; early-stop thresholds are the public code's. ``solver='fast'`` is a
-    batched projected Levenberg-Marquardt of this project (see docs/manofit.md).
+    learning rates and iteration counts; early-stop thresholds are the public code's.
+    ``solver='fast'`` is a batched projected Levenberg-Marquardt of this project (see
+    docs/manofit.md).
     """
 
     solver: str = "fast"
@@ -183,11 +183,10 @@ class HandObservation:
     """One hand's input to ManoFit.
 
     keypoints_2d: (21, 2) pixels in the full image; confidence: (21,) in [0, 1] (0 = missing
-    joint);
-    canonical_3d: (21, 3) middle-MCP centred, key bone = 1, camera-aligned axes, real (unmirrored)
-    geometry of the hand's side, or None. depth_samples: (21,) surface depth in metres at each
-    keypoint from an aligned depth image (:func:`~ego2hands_ros.core.manofit.depth.sample_depth`),
-    NaN where there is none, or None.
+    joint); canonical_3d: (21, 3) middle-MCP centred, key bone = 1, camera-aligned axes, real
+    (unmirrored) geometry of the hand's side, or None. depth_samples: (21,) surface depth in metres
+    at each keypoint from an aligned depth image
+    (:func:`~ego2hands_ros.core.manofit.depth.sample_depth`), NaN where there is none, or None.
     """
 
     side: HandSide
@@ -206,8 +205,10 @@ class HandObservation:
         canonical: HandPose3DCanonical | np.ndarray | None = None,
         depth_samples: np.ndarray | None = None,
     ) -> HandObservation:
-        """The observation of a stage-2 hand and (optionally) its stage-3 pose or (21, 3) joints
-        and its depth samples."""
+        """Build the observation of a stage-2 hand.
+
+        Optionally with its stage-3 pose or (21, 3) joints, and its depth samples.
+        """
         can = getattr(canonical, "joints", canonical)
         return cls(
             side=HandSide(pose.side),
@@ -221,11 +222,11 @@ class HandObservation:
 
 @dataclass
 class HandFitResult:
-    """One hand's fit. Arrays are numpy float64; joints (21, 3) metres in the camera frame (real side).
+    """One hand's fit: numpy float64 arrays; joints (21, 3) metres in the camera frame (real side).
 
     ``transl`` is the model parameter: for a left hand it is the mirrored wrist position (x
-    negated),
-    as the model defines left hands as mirror images of right hands with the same parameters.
+    negated), as the model defines left hands as mirror images of right hands with the same
+    parameters.
     """
 
     side: HandSide

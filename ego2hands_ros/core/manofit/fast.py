@@ -73,8 +73,10 @@ def _problem(
 def depth_targets(
     kin: KinematicsNP, x: np.ndarray, prep: Prepared, idx: np.ndarray, cfg: ManoFitConfig
 ) -> np.ndarray:
-    """(n,) root depth measured from each hand's depth samples, with the relative joint depths of
-    the pose ``x`` (n, 51); NaN where a hand has no usable measurement."""
+    """Return the (n,) root depth measured from each hand's depth samples (NaN: none usable).
+
+    The relative joint depths come from the pose ``x`` (n, 51).
+    """
     out = np.full(len(idx), np.nan)
     d = np.isfinite(prep.depth[idx]).sum(1) >= cfg.depth_min_joints
     if not d.any():
@@ -100,9 +102,12 @@ def scale_from_depth(
     intr: CameraIntrinsics,
     z_root: np.ndarray,
 ) -> np.ndarray:
-    """(n,) hand size that makes the pose ``x`` explain the 2D keypoints at the measured root depth
-    ``z_root`` (NaN where none): the size times the measured over the 2D-only root depth (the 2D
-    alone fixes only size / depth)."""
+    """Return the (n,) hand size that explains the 2D keypoints at the measured root depth.
+
+    ``x`` (n, 51) is the pose and ``z_root`` the measured depth (NaN where none). The size is the
+    current size times the measured over the 2D-only root depth (the 2D alone fixes only size /
+    depth).
+    """
     out = np.full(len(idx), np.nan)
     j, _ = kin.forward(x, False, prep.scale[idx])
     for n in np.flatnonzero(np.isfinite(z_root)):
@@ -152,16 +157,21 @@ def _place(
 def initial_orientation(
     kin: KinematicsNP, x: np.ndarray, targets: np.ndarray, kb: float
 ) -> np.ndarray:
-    """Stage 1 in closed form: (n, 3) orientations aligning the model's palm (at pose x) with the
-    canonical targets' palm (Kabsch). x: (n, 51); targets: (n, 21, 3)."""
+    """Run stage 1 in closed form: (n, 3) orientations aligning the model's palm with the targets'.
+
+    The model's palm is taken at pose x (n, 51), the canonical targets' palm from targets (n, 21,
+    3); the alignment is Kabsch.
+    """
     j0, _ = kin.forward(x, False)
     rel = (j0 - j0[:, ROOT : ROOT + 1]) / kb
     return matrix_to_axis_angle_np(kabsch(rel[:, list(PALM)], targets[:, list(PALM)]))
 
 
 def _orientation_candidates(n: int) -> np.ndarray:
-    """(n*12, 3) orientations to try when no canonical pose is given: palm towards / away from the
-    camera, 6 in-plane rotations each."""
+    """Return (n*12, 3) orientations to try when no canonical pose is given.
+
+    Palm towards / away from the camera, 6 in-plane rotations each.
+    """
     cands = []
     for flip in (0.0, np.pi):
         for k in range(6):
@@ -185,7 +195,10 @@ def fast_init(
     reg_mean: np.ndarray,
     pinky: bool = False,
 ) -> FastOutput:
-    """The 4-stage unsupervised fit (orientation, articulation, translation, full) for hands ``idx``."""
+    """Run the 4-stage unsupervised fit for hands ``idx``.
+
+    The stages: orientation, articulation, translation, full.
+    """
     n = len(idx)
     x = np.zeros((n, 51))
     x[:, 3:48] = reg_mean
@@ -299,10 +312,12 @@ def fast_init(
 def _depth_stage(
     kin, kb, prep, idx, good, x, lam, scale_meas, intr, cfg, targets, reg_mean, kb_px, pinky
 ):
-    """Stage 5 (RGB-D) of a new hand, in place on x / lam / scale_meas / prep.scale: measure the
-    root depth and the size; with ``depth_fit_scale`` scale the hand about the camera centre to the
-    measured depth (the same image); then refit everything with the root-depth term. Returns the
-    iterations (len(good),)."""
+    """Run stage 5 (RGB-D) of a new hand, in place on x / lam / scale_meas / prep.scale.
+
+    Measure the root depth and the size; with ``depth_fit_scale`` scale the hand about the camera
+    centre to the measured depth (the same image); then refit everything with the root-depth term.
+    Returns the iterations (len(good),).
+    """
     its = np.zeros(len(good), int)
     zt = depth_targets(kin, x[good], prep, idx[good], cfg)
     d = np.flatnonzero(np.isfinite(zt))
@@ -343,8 +358,10 @@ def _depth_stage(
 
 
 def _search_orientation(kin, kb, prep, idx, intr, cfg, targets, reg_mean, pinky):
-    """No canonical pose: try 12 orientations per hand (translation by least squares, a short 2D fit)
-    and keep the best."""
+    """Search the orientation when there is no canonical pose: 12 tries per hand, keep the best.
+
+    Each try solves the translation by least squares and runs a short 2D fit.
+    """
     n = len(idx)
     cand = _orientation_candidates(n)
     m = len(cand) // n
@@ -379,7 +396,10 @@ def fast_track(
     lam_prev: np.ndarray,
     pinky: bool = False,
 ) -> FastOutput:
-    """Warm-started full fit (2D + L_reg + 3D term) from the previous frame's parameters and damping."""
+    """Fit everything warm-started (2D + L_reg + 3D term) from the previous frame's state.
+
+    The previous frame gives the parameters and the damping.
+    """
     kb_px = _kb_px_from_x(kin, x_prev, kb, intr.fx, prep.scale[idx])
     zt = np.full(len(idx), np.nan)
     if cfg.fast_w_depth > 0:

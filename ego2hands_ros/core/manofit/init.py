@@ -21,14 +21,21 @@ ROOT = MIDDLE_MCP
 
 
 def resize_bones(target: np.ndarray, model_rel: np.ndarray) -> np.ndarray:
-    """Rebuild ``target`` with the model's bone lengths, keeping the target's bone directions
-    (the public fitter's preprocessing of the 3D target), then centre it at the middle MCP.
+    """Rebuild ``target`` with the model's bone lengths and centre it at the middle MCP.
 
-    Args:
-        target: (B, 21, 3) canonical joints (any centring, key-bone units).
-        model_rel: (B, 21, 3) or (21, 3) model joints in the same units.
-    Returns:
+    The target's bone directions are kept (the public fitter's preprocessing of the 3D target).
+
+    Parameters
+    ----------
+    target
+        (B, 21, 3) canonical joints (any centring, key-bone units).
+    model_rel
+        (B, 21, 3) or (21, 3) model joints in the same units.
+
+    Returns
+    -------
         (B, 21, 3) resized target centred at joint 9.
+
     """
     t = np.asarray(target, np.float64)
     m = np.broadcast_to(np.asarray(model_rel, np.float64), t.shape)
@@ -45,7 +52,10 @@ def resize_bones(target: np.ndarray, model_rel: np.ndarray) -> np.ndarray:
 
 
 def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Rotations R (B, 3, 3) minimising sum ||R src_k - dst_k||^2 for centred (B, N, 3) point sets."""
+    """Return rotations R (B, 3, 3) minimising sum ||R src_k - dst_k||^2 (centred sets).
+
+    The point sets are (B, N, 3).
+    """
     s = src - src.mean(1, keepdims=True)
     d = dst - dst.mean(1, keepdims=True)
     h = np.swapaxes(s, 1, 2) @ d  # (B, 3, 3)
@@ -84,28 +94,33 @@ def init_translation(
     """Camera-frame position (3,) of the root joint (middle MCP, joint 9) of one hand.
 
     ``method='projection'`` is the paper's projection algorithm (Lin et al. 2019): the root's
-    viewing
-    ray fixes the direction; the partner joint (wrist or pinky MCP, whichever lies farther from the
-    root in the image) is rotated with the pose into a virtual camera looking along that ray, and
-    similar triangles ``r = h / l2d`` (h: the partner's lateral offset from the ray in metres, l2d
-    its
-    normalised image distance) give the partner's depth; the root's depth is ``r - w`` (w: the
-    partner's depth offset). ``method='linear'`` solves the translation by linear least squares
-    over
-    all valid joints (the DLT form of the projection equations). The projection method falls back
-    to
-    the linear one when the root or both partners are missing or degenerate.
+    viewing ray fixes the direction; the partner joint (wrist or pinky MCP, whichever lies farther
+    from the root in the image) is rotated with the pose into a virtual camera looking along that
+    ray, and similar triangles ``r = h / l2d`` (h: the partner's lateral offset from the ray in
+    metres, l2d its normalised image distance) give the partner's depth; the root's depth is
+    ``r - w`` (w: the partner's depth offset). ``method='linear'`` solves the translation by linear
+    least squares over all valid joints (the DLT form of the projection equations). The projection
+    method falls back to the linear one when the root or both partners are missing or degenerate.
 
-    Args:
-        keypoints_2d: (21, 2) pixels.
-        joints_rel: (21, 3) the hand's 3D joints in metres in camera-aligned axes, any origin (e.g.
-        the
-            canonical pose times the model's key bone, or the model's current joints).
-        intrinsics: the camera.
-        valid: (21,) bool mask of usable 2D joints (default: all finite).
-        method: 'projection' or 'linear'.
-    Raises:
-        FitError: too few joints, or the solution puts the hand behind the camera.
+    Parameters
+    ----------
+    keypoints_2d
+        (21, 2) pixels.
+    joints_rel
+        (21, 3) the hand's 3D joints in metres in camera-aligned axes, any origin (e.g. the
+        canonical pose times the model's key bone, or the model's current joints).
+    intrinsics
+        the camera.
+    valid
+        (21,) bool mask of usable 2D joints (default: all finite).
+    method
+        'projection' or 'linear'.
+
+    Raises
+    ------
+    FitError
+        too few joints, or the solution puts the hand behind the camera.
+
     """
     q = np.asarray(keypoints_2d, np.float64)
     p = np.asarray(joints_rel, np.float64)

@@ -76,8 +76,10 @@ class Problem:
 
 
 def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarray | None" = None):
-    """Stacked residuals r (B, M) and Jacobian (B, M, C) over the parameter columns ``cols`` (default
-    all 51; None if not asked); also the joints (B, 21, 3)."""
+    """Return stacked residuals r (B, M), Jacobian (B, M, C) and the joints (B, 21, 3).
+
+    The Jacobian covers the parameter columns ``cols`` (default all 51; None if not asked).
+    """
     joints, jac = pb.kin.forward(x, jacobian, pb.scale)
     cols = np.arange(51) if cols is None else cols
     if jacobian:
@@ -140,8 +142,11 @@ def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarr
 
 
 def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
-    """Factor on a residual of norm ``err`` that turns its square into Huber's loss
-    (err^2 below ``delta``, 2 delta err - delta^2 above), the weight held fixed in the Jacobian."""
+    """Return the factor on a residual of norm ``err`` that turns its square into Huber's loss.
+
+    Huber's loss is err^2 below ``delta`` and 2 delta err - delta^2 above; the weight is held fixed
+    in the Jacobian.
+    """
     e = np.maximum(err, 1e-12)
     return np.where(err > delta, np.sqrt(np.maximum(2.0 * delta * e - delta**2, 0.0)) / e, 1.0)
 
@@ -178,12 +183,27 @@ def solve(
 ):
     """Run up to ``iters`` LM iterations.
 
-    Args:
-        x0: (B, 51) start; free: (51,) bool mask of the parameters to move; lam: (B,) damping
-        (warm).
-        active: (B,) bool, hands that take part (others are left as they are).
-    Returns:
+    Parameters
+    ----------
+    pb
+        the problem (targets, weights, model).
+    x0
+        (B, 51) start.
+    free
+        (51,) bool mask of the parameters to move.
+    iters
+        the most iterations.
+    lam
+        (B,) damping (warm start); default 1e-3.
+    stop_rel
+        a hand stops when an accepted step lowers its cost by less than this fraction.
+    active
+        (B,) bool, hands that take part (others are left as they are).
+
+    Returns
+    -------
         x (B, 51), cost (B,), lam (B,), iterations (B,) int, joints (B, 21, 3).
+
     """
     free = free.copy()
     if pb.pinky_coupling:

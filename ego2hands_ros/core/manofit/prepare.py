@@ -126,8 +126,7 @@ def prepare(
         if note:
             msgs[i] = "; ".join(m for m in (msgs[i], note) if m)
         # key-bone length in pixels: foreshortening only shrinks image distances, so take the
-        # largest
-        # ratio over the palm's image distances to the root
+        # largest ratio over the palm's image distances to the root
         ref = can[i] if has3d[i] else None
         kb_px[i] = _kb_px_estimate(q, c, ref)
     scale = np.full(n, float(cfg.hand_scale))

@@ -79,7 +79,7 @@ class OneEuroFilter:
 
 
 class ParamSmoother:
-    """One Euro filter of one hand's (51,) parameters (orientation 0:3, articulation, transl 48:51).
+    """One Euro filter of one hand's (51,) parameters (orient 0:3, articulation, transl 48:51).
 
     Angles (quaternion components and articulation, radians) use ``beta_angle`` (per rad/s),
     translation uses ``beta_transl`` (per m/s).

@@ -146,8 +146,9 @@ STAGE3_ERROR: dict[str, tuple[float, float]] = {"network": (0.105, 9.2), "mediap
 
 @dataclass(frozen=True)
 class RealisticNoise:
-    """The input errors of :func:`realistic_sequence` (defaults: see docs/manofit.md for their
-    sources).
+    """The input errors of :func:`realistic_sequence`.
+
+    For the defaults' sources see docs/manofit.md.
 
     Shape: N(0, ``shape_std``) per component, clipped to +-``shape_clip`` (as the MANO3DHands
     sampler draws it; 5 % per unit in the open model, so the key bone varies by about 7 % (1 SD),
@@ -188,8 +189,9 @@ def realistic_sequence(
     fps: float = 30.0,
     amplitude: float = 1.0,
 ) -> list[SyntheticFrame]:
-    """``n_frames`` frames of one person's two hands (shape from ``noise``) with realistic input
-    errors.
+    """Make ``n_frames`` frames of one person's two hands with realistic input errors.
+
+    The hand shape comes from ``noise``.
 
     The motion is that of :func:`two_hand_sequence` with the same seed; the errors come from a
     second random stream, so sequences of one seed at several noise levels show the same hands and
@@ -246,7 +248,7 @@ def realistic_sequence(
 
 
 def model_with_shape(model: HandModel, shape: np.ndarray) -> HandModel:
-    """A copy of ``model`` whose shape 0 is ``shape`` (to fit with a known hand shape)."""
+    """Return a copy of ``model`` whose shape 0 is ``shape`` (to fit with a known hand shape)."""
     from ..handmodel import HandModel as _HandModel
 
     if model.has_mesh:

@@ -1,8 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Two-hand tracking via ManoFit (paper section "Hand tracking via ManoFit"): identity, side,
-smoothing.
+"""Two-hand tracking via ManoFit (paper: "Hand tracking via ManoFit"): identity, side, smoothing.
 
 Fitting: on each hand's appearance the full unsupervised fit runs, with the translation set by the
 projection algorithm; while a hand is tracked, the previous frame's parameters and the solver's
@@ -92,9 +91,10 @@ class Solver:
         schedule: str,
         states: "list[dict] | None" = None,
     ):
-        """Fit hands ``idx`` from scratch with the configured solver (the projection initialiser,
-        then the stages); ``schedule`` picks the adam iteration counts ('track' or 'convert').
-        Returns a FastOutput.
+        """Fit hands ``idx`` from scratch with the configured solver; returns a FastOutput.
+
+        The projection initialiser runs first, then the stages; ``schedule`` picks the adam
+        iteration counts ('track' or 'convert').
 
         ``states``: one empty dict per hand, filled with the Adam optimiser state (kept by the
         tracker for the warm start of the next frame); ignored by the fast solver.
@@ -103,7 +103,7 @@ class Solver:
             return fast.fast_init(
                 self.kin, self.kb, prep, idx, intr, self.config, targets, self.reg_mean, self.pinky
             )
-        states = [dict() for _ in idx] if states is None else states
+        states = [{} for _ in idx] if states is None else states
         return self.adam.run(
             prep,
             idx,
@@ -128,7 +128,7 @@ class Solver:
         targets: np.ndarray,
         intr: CameraIntrinsics,
     ) -> HandFitResult:
-        """Build the user-facing result (unmirrored joints, residuals)."""
+        """Build the user-facing result: unmirrored joints and residuals."""
         side = prep.sides[i]
         z = np.maximum(joints_right[:, 2], 1e-9)
         uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
@@ -212,7 +212,7 @@ class HandTracker:
 
     @property
     def tracks(self) -> dict[HandSide, int]:
-        """Current track ids per side (tracks whose first fit succeeded)."""
+        """Return the current track id per side (tracks whose first fit succeeded)."""
         return {t.side: t.track_id for t in self._tracks if t.track_id >= 0}
 
     def _new_id(self) -> int:
@@ -404,9 +404,10 @@ class HandTracker:
         tr.evidence = cfg.side_decay * tr.evidence + e
 
     def _decide_sides(self) -> list[_Track]:
-        """Decide every track's side from its evidence, with hysteresis; returns the established
-        tracks that changed side (a track created this frame takes its side without counting as a
-        change).
+        """Decide every track's side from its evidence, with hysteresis.
+
+        Returns the established tracks that changed side (a track created this frame takes its side
+        without counting as a change).
         """
         h = self.config.side_hysteresis
         before = [(t, t.side) for t in self._tracks if t.track_id >= 0]
@@ -554,7 +555,7 @@ class HandTracker:
             drift = (rms > cfg.reinit_rms_px) & (rms > cfg.reinit_relative * ref)
             new = np.concatenate([new, track[drift]]).astype(int)
         if len(new):
-            states = [dict() for _ in new]
+            states = [{} for _ in new]
             o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
             self._measure_sizes(owner, new, o)
             for n, i in enumerate(new):
@@ -578,7 +579,7 @@ class HandTracker:
                 if cfg.solver == "adam":
                     tr.adam_state = states[n]
         elapsed = (time.perf_counter() - t0) * 1e3
-        for i in [k for k in out_x]:
+        for i in list(out_x):
             tr = owner[i]
             r = sv.result(
                 prep,
@@ -654,7 +655,7 @@ def _image_keypoints(o: HandObservation) -> np.ndarray:
 
 
 def _hand_px(uv: np.ndarray) -> float:
-    """A hand's size in pixels: the diagonal of its keypoints' box (at least 10 px)."""
+    """Return a hand's size in pixels: the diagonal of its keypoints' box (at least 10 px)."""
     if len(uv) < 2:
         return 10.0
     return max(float(np.linalg.norm(uv.max(0) - uv.min(0))), 10.0)

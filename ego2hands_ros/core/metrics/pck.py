@@ -4,10 +4,8 @@
 """PCK (percentage of correct keypoints) curves and their normalised area under the curve.
 
 The same functions serve 2D (pixels), 3D (key-bone units or mm) and root errors: they take
-per-keypoint
-errors and a threshold range. AUC is the trapezoidal area under the PCK curve divided by the range,
-so
-it lies in [0, 1].
+per-keypoint errors and a threshold range. AUC is the trapezoidal area under the PCK curve divided
+by the range, so it lies in [0, 1].
 """
 
 from __future__ import annotations
@@ -18,11 +16,17 @@ import numpy as np
 def epe(pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None) -> np.ndarray:
     """Per-keypoint Euclidean errors.
 
-    Args:
-        pred, gt: (..., K, D) arrays.
-        valid: optional (..., K) boolean mask; invalid entries come back as NaN.
-    Returns:
+    Parameters
+    ----------
+    pred, gt
+        (..., K, D) arrays.
+    valid
+        optional (..., K) boolean mask; invalid entries come back as NaN.
+
+    Returns
+    -------
         (..., K) float64 errors.
+
     """
     d = np.linalg.norm(np.asarray(pred, float) - np.asarray(gt, float), axis=-1)
     if valid is not None:
@@ -31,7 +35,10 @@ def epe(pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None) -> 
 
 
 def pck_curve(errors: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
-    """Fraction of (non-NaN) errors <= each threshold. Returns (T,) float64; all-NaN input gives zeros."""
+    """Return the fraction of (non-NaN) errors <= each threshold, (T,) float64.
+
+    All-NaN input gives zeros.
+    """
     e = np.asarray(errors, float).reshape(-1)
     e = e[~np.isnan(e)]
     t = np.asarray(thresholds, float)
@@ -42,7 +49,10 @@ def pck_curve(errors: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
 
 
 def auc(errors: np.ndarray, t_min: float, t_max: float, steps: int = 101) -> float:
-    """Normalised area under the PCK curve over [t_min, t_max] (trapezoidal, ``steps`` thresholds)."""
+    """Return the normalised area under the PCK curve over [t_min, t_max].
+
+    Trapezoidal, with ``steps`` thresholds.
+    """
     if not t_max > t_min:
         raise ValueError(f"need t_max > t_min, got {t_min}..{t_max}")
     t = np.linspace(t_min, t_max, steps)

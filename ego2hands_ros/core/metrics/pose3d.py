@@ -57,8 +57,10 @@ def key_bone_length(joints: np.ndarray) -> np.ndarray:
 
 
 def canonical(joints: np.ndarray) -> np.ndarray:
-    """(N, 21, 3) -> root-centred, key bone = 1 (the paper's canonical frame; NaN for a zero key
-    bone)."""
+    """Make (N, 21, 3) joints canonical: root-centred, key bone = 1 (the paper's canonical frame).
+
+    NaN for a zero key bone.
+    """
     kb = key_bone_length(joints)
     with np.errstate(invalid="ignore", divide="ignore"):
         return root_centred(joints) / np.where(kb > 0, kb, np.nan)[:, None, None]
@@ -106,8 +108,10 @@ def cs_mpjpe_mm(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
 
 
 def root_error_mm(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Camera-space root (middle MCP) error per hand: distance (mm), ray angle (deg), radius
-    difference (mm)."""
+    """Return the camera-space root (middle MCP) error per hand.
+
+    Distance (mm), ray angle (deg) and radius difference (mm).
+    """
     p, g = _as3(pred, "pred")[:, MIDDLE_MCP], _as3(gt, "gt")[:, MIDDLE_MCP]
     dist = np.linalg.norm(p - g, axis=-1) * 1e3
     ang, rad_cm = root_errors(p, g)

@@ -1,15 +1,16 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Two-hand pose metrics of the paper's benchmark: 2D, 3D canonical and root spherical PCK/AUC, global EPE.
+"""Two-hand pose metrics of the paper's benchmark: 2D, 3D canonical, root PCK/AUC, global EPE.
+
+The root metric is the spherical one.
 
 Every ``*_errors`` function returns per-item errors with one convention that the PCK functions of
 :mod:`.pck` understand:
 
 * ``NaN``: the item does not count (no ground truth, e.g. an invisible 2D keypoint);
 * ``inf``: the item counts and is wrong at every threshold (the hand was missed, or the prediction
-  is
-  NaN/inf);
+  is NaN/inf);
 * otherwise the finite error.
 
 So a missed hand lowers PCK and AUC, and is left out of the EPE means (which are over matched
@@ -20,8 +21,7 @@ Thresholds (the paper gives none; ours, see docs/evaluation.md):
 * 2D: pixels, 0..20 px;
 * 3D canonical: key-bone units (middle-MCP centred, key bone = 1), 0..1.0 (as the paper's Table 2);
 * root (middle MCP, joint 9) in spherical coordinates around the camera centre, following Lin et
-  al.
-  2019: direction error = angle between the GT and predicted root rays, 0..10 degrees; distance
+  al. 2019: direction error = angle between the GT and predicted root rays, 0..10 degrees; distance
   error =
   |r_gt - r_pred|, 0..10 cm.
 """
@@ -54,7 +54,7 @@ METRIC_UNITS = {
 
 @dataclass(frozen=True)
 class EvalThresholds:
-    """Threshold ranges ``(min, max)`` of the PCK curves, one per metric, and the curves' sample count."""
+    """Threshold ranges ``(min, max)`` of the PCK curves (per metric) and their sample count."""
 
     pck2d_px: tuple[float, float] = (0.0, 20.0)
     pck3d_keybone: tuple[float, float] = (0.0, 1.0)
@@ -76,7 +76,7 @@ class EvalThresholds:
 
 
 def _finalise(err: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """NaN where the item does not count, inf where it counts but the error is not finite."""
+    """Mark NaN where the item does not count, inf where it counts but the error is not finite."""
     err = np.asarray(err, float)
     counts = np.broadcast_to(np.asarray(counts, bool), err.shape)
     out = np.where(np.isfinite(err), err, np.inf)
@@ -88,12 +88,19 @@ def keypoint_errors(
 ) -> np.ndarray:
     """Per-keypoint Euclidean errors of matched-or-missed hands.
 
-    Args:
-        pred: (N, K, D) predictions; a missed hand is a row of NaN.
-        gt: (N, K, D) ground truth.
-        valid: (N, K) bool, which GT keypoints count (default: those with finite GT).
-    Returns:
+    Parameters
+    ----------
+    pred
+        (N, K, D) predictions; a missed hand is a row of NaN.
+    gt
+        (N, K, D) ground truth.
+    valid
+        (N, K) bool, which GT keypoints count (default: those with finite GT).
+
+    Returns
+    -------
         (N, K) float64 errors with the module's NaN/inf convention.
+
     """
     p = np.asarray(pred, float)
     g = np.asarray(gt, float)
@@ -113,7 +120,7 @@ def errors_2d(pred: np.ndarray, gt: np.ndarray, visible: "np.ndarray | None" = N
 
 
 def errors_3d_canonical(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
-    """(N, 21, 3) canonical joints (root-centred, key bone = 1) -> (N, 20) errors in key-bone units.
+    """Map (N, 21, 3) canonical joints (root-centred, key bone = 1) to (N, 20) key-bone errors.
 
     The root (joint 9) is 0 in both by construction and is left out, so it cannot inflate PCK.
     """
@@ -133,11 +140,16 @@ def spherical(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def root_errors(pred_root: np.ndarray, gt_root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Root spherical errors (Lin et al. 2019).
 
-    Args:
-        pred_root, gt_root: (N, 3) metres, camera frame; a missed hand is a NaN row.
-    Returns:
+    Parameters
+    ----------
+    pred_root, gt_root
+        (N, 3) metres, camera frame; a missed hand is a NaN row.
+
+    Returns
+    -------
         angle (N,) degrees between the two rays from the camera centre, radius (N,) |r_gt - r_pred|
         in cm.
+
     """
     rp, up = spherical(pred_root)
     rg, ug = spherical(gt_root)
@@ -313,7 +325,7 @@ def _mean(vals: list["float | None"]) -> "float | None":
 def average_row(
     rows: list[SequenceMetrics], th: EvalThresholds = EvalThresholds(), name: str = "Average"
 ) -> SequenceMetrics:
-    """The paper table's "Average" row: the unweighted mean of the per-sequence values.
+    """Return the paper table's "Average" row: the unweighted mean of the per-sequence values.
 
     Its curves are the mean of the per-sequence curves (sequences where the metric was evaluated).
     """
@@ -349,7 +361,7 @@ TABLE_COLUMNS = (
 
 
 def paper_table(rows: list[SequenceMetrics], average: "SequenceMetrics | None" = None) -> str:
-    """Markdown table shaped like the paper's per-sequence table, plus EPE and detection columns."""
+    """Make a Markdown table like the paper's per-sequence one, plus EPE and detection columns."""
 
     def f(v: "float | None", fmt: str = "{:.3f}") -> str:
         return "-" if v is None else fmt.format(v)

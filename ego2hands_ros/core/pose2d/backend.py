@@ -4,20 +4,17 @@
 """Stage 2 backends: (image, detections) -> one :class:`HandPose2D` per usable detection.
 
 ``mediapipe`` (default): the landmarks stage 1 already found (``HandDetection.keypoints``; no
-second
-inference), or, for a detection without them, MediaPipe run on a crop around its box. Heatmaps are
-rendered from the keypoints (Gaussian, sigma 2) in the 56x56 hand crop.
+second inference), or, for a detection without them, MediaPipe run on a crop around its box.
+Heatmaps are rendered from the keypoints (Gaussian, sigma 2) in the 56x56 hand crop.
 
 ``hrnet``: HRNet (timm) on 224x224 crops, left hands mirrored, optional 4th channel with the other
 hand's mask, sub-pixel decoding of the 56x56 maps. Runs only with user weights (none are public
 here).
 
 In both, the heatmap crop is the square ``crop_scale`` x the box's longer side around its centre,
-in
-the right-hand view (left hands mirrored); ``crop_to_image`` maps heatmap (u, v, 1) to image
-pixels.
-Detections with a NaN/empty box, or a box that lies outside the image, are skipped (no pose for
-them).
+in the right-hand view (left hands mirrored); ``crop_to_image`` maps heatmap (u, v, 1) to image
+pixels. Detections with a NaN/empty box, or a box that lies outside the image, are skipped (no pose
+for them).
 """
 
 from __future__ import annotations
@@ -28,7 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..errors import InputError, ModelLoadError
-from ..geometry.crop import CropTransform, heatmap_crop, square_crop_transform
+from ..geometry.crop import heatmap_crop, square_crop_transform
 from ..geometry.heatmaps import HEATMAP_SIZE, decode_heatmaps, render_heatmaps
 from ..image import as_rgb_uint8, box_is_usable, too_small
 from ..types import HandDetection, HandPose2D, HandSide
@@ -60,7 +57,7 @@ class Pose2DConfig:
 
 
 class PoseEstimator:
-    """Base: ``pose(image_rgb, dets) -> list[HandPose2D]`` (same order as the usable detections)."""
+    """Base: ``pose(image_rgb, dets) -> list[HandPose2D]`` (order of the usable detections)."""
 
     name = "base"
 
@@ -169,7 +166,10 @@ class MediaPipePose(PoseEstimator):
 
 
 def normalise_crop(crop: np.ndarray) -> np.ndarray:
-    """(224, 224, 3) uint8 RGB -> (3, 224, 224) float32, (x - 128) / 256 (the authors' input contract)."""
+    """Map (224, 224, 3) uint8 RGB to (3, 224, 224) float32, (x - 128) / 256.
+
+    This is the authors' input contract.
+    """
     return (crop.astype(np.float32).transpose(2, 0, 1) - 128.0) / 256.0
 
 

@@ -1,20 +1,19 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Readers for COCO-style 2D hand keypoint files (the test sets under ../shared/realdata and the full
-public releases in the same mmpose layout): FreiHAND, RHD, OneHand10K, CMU Panoptic,
-COCO-WholeBody.
+"""Readers for COCO-style 2D hand keypoint files (mmpose layout).
+
+They read the test sets under ../shared/realdata and the full public releases in the same layout:
+FreiHAND, RHD, OneHand10K, CMU Panoptic, COCO-WholeBody.
 
 Each file is read into :class:`HandSample` rows, one per annotated hand, keypoints in the project's
 21 order. Formats (checked per file): ``keypoints`` as a flat list of 63 numbers or a 21 x 3 nested
-list
-(RHD); COCO-WholeBody stores ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags and
+list (RHD); COCO-WholeBody stores ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags and
 ``*_box`` per person. RHD's file (mmpose test data) keeps RHD's own order: wrist, then each finger
 tip -> MCP (thumb..pinky); it is reordered with :data:`RHD_TO_OPENPOSE` (checked: MediaPipe's
-median
-error on it drops from 16-22 px to 3-6 px with the reordering). Side: FreiHAND is right hands only;
-RHD has ``hand_type``; Panoptic file names end
-in ``_l`` / ``_r``; COCO-WholeBody from the key; OneHand10K has none (None).
+median error on it drops from 16-22 px to 3-6 px with the reordering). Side: FreiHAND is right
+hands only; RHD has ``hand_type``; Panoptic file names end in ``_l`` / ``_r``; COCO-WholeBody from
+the key; OneHand10K has none (None).
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ class HandSample:
 
     @property
     def size(self) -> float:
-        """Normaliser of the box-relative PCK: the longer side of the visible keypoints' box (pixels)."""
+        """Return the PCK normaliser: the longer side of the visible keypoints' box (px)."""
         return float(max(self.box[2] - self.box[0], self.box[3] - self.box[1], 1.0))
 
 

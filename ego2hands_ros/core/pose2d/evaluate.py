@@ -5,16 +5,12 @@
 
 Two protocols per set:
 - ``pipeline``: stage 1 (segmentation backend, IMAGE mode) + stage 2 on the full image; each GT
-  hand is
-  matched to at most one predicted hand (greedy, smallest mean keypoint error, accepted when that
-  error is
-  below half the GT hand size). Detection rate = matched / GT hands; PCK/AUC over matched hands;
-  handedness accuracy over matched hands whose GT side is known.
+  hand is matched to at most one predicted hand (greedy, smallest mean keypoint error, accepted
+  when that error is below half the GT hand size). Detection rate = matched / GT hands; PCK/AUC
+  over matched hands; handedness accuracy over matched hands whose GT side is known.
 - ``gt_box``: stage 2 alone on the GT hand box (the paper's protocol, GT crops), no landmarks
-  given: the
-  mediapipe backend then runs the landmarker on the crop; ``found_rate`` = hands it returned a pose
-  for;
-  PCK/AUC over those.
+  given: the mediapipe backend then runs the landmarker on the crop; ``found_rate`` = hands it
+  returned a pose for; PCK/AUC over those.
 
 PCK thresholds: 0..20 px (``auc_px``), and 0..0.2 x the GT size (the longer side of the visible
 keypoints' box; ``auc_norm``). Only visible GT keypoints count.

@@ -56,7 +56,10 @@ class HRNetHeatmap(nn.Module):
 
 
 def to_project_keys(state: dict) -> dict:
-    """Official pose-HRNet key names (``conv1.weight``, ``final_layer.weight``) -> this module's."""
+    """Map official pose-HRNet key names (``conv1.weight``, ...) to this module's.
+
+    E.g. ``conv1.weight``, ``final_layer.weight``.
+    """
     if any(k.startswith("backbone.") for k in state):
         return state
     return {(k if k.startswith("final_layer") else f"backbone.{k}"): v for k, v in state.items()}

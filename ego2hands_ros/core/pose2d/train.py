@@ -5,11 +5,10 @@
 
 Each sample: a square crop of ``crop_scale`` x the GT hand box (random scale x[0.8, 1.25] and shift
 +-0.1 of the side as augmentation), 224x224, left hands mirrored (hands of unknown side are taken
-as
-they come); the 4th channel, when used, is the other annotated hand of the same image drawn as a
-landmark mask (:func:`..geometry.masks.landmark_mask`), else zeros. Targets: Gaussian maps
-(sigma 2) at 56x56, background map first for the 22-map layout (1 - max of the others); loss: MSE
-weighted by keypoint visibility. Adam, lr 1e-4 halved every 10k steps (the paper's schedule).
+as they come); the 4th channel, when used, is the other annotated hand of the same image drawn as a
+landmark mask (:func:`..geometry.masks.landmark_mask`), else zeros. Targets: Gaussian maps (sigma
+2) at 56x56, background map first for the 22-map layout (1 - max of the others); loss: MSE weighted
+by keypoint visibility. Adam, lr 1e-4 halved every 10k steps (the paper's schedule).
 """
 
 from __future__ import annotations
@@ -75,7 +74,7 @@ class HandCrops:
         return self._cache[p]
 
     def item(self) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
-        """One sample: input (C, S, S) float32, target (M, S/4, S/4) float32, weight (M,) float32."""
+        """Return one sample: input (C, S, S), target (M, S/4, S/4), weight (M,), all float32."""
         c, r = self.cfg, self.rng
         s = self.samples[r.randrange(len(self.samples))]
         img = self._image(s.image)

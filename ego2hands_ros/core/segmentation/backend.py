@@ -5,13 +5,11 @@
 
 ``mediapipe`` (default): MediaPipe's pretrained palm detector + landmark model, run once per frame;
 its landmarks ride along in ``HandDetection.keypoints`` so stage 2 needs no second inference. Masks
-and
-energies are approximations drawn from the landmarks (see :mod:`.postprocess`).
+and energies are approximations drawn from the landmarks (see :mod:`.postprocess`).
 
 ``ego2hands`` / ``icnet``: the paper's segmentation network family (:mod:`.model`) with user-given
 weights: per-pixel classes give the masks, the energy maps give the boxes (energy > tau,
-morphological
-close with kernel 3, largest blob).
+morphological close with kernel 3, largest blob).
 """
 
 from __future__ import annotations
@@ -95,8 +93,7 @@ def one_per_side(dets: list[HandDetection], policy: str = "reassign") -> list[Ha
     """At most one left and one right hand, best score first.
 
     With ``policy='reassign'`` a second hand of an already taken side moves to the free side (two
-    hands
-    in view are, in egocentric use, one left and one right); with 'drop' it is discarded.
+    hands in view are, in egocentric use, one left and one right); with 'drop' it is discarded.
     """
     out: dict[HandSide, HandDetection] = {}
     for d in sorted(dets, key=lambda d: -d.score):
@@ -157,7 +154,10 @@ class MediaPipeSegmenter(Segmenter):
 
 
 def _preprocess_gray(image: np.ndarray, height: int, width: int, edge: bool) -> np.ndarray:
-    """(H, W, 3) uint8 RGB -> (C, height, width) float32: gray (+ Canny 25/100 edge), (x - 128) / 256."""
+    """Map (H, W, 3) uint8 RGB to (C, height, width) float32 network input.
+
+    Gray (+ Canny 25/100 edge), (x - 128) / 256.
+    """
     import cv2
 
     small = cv2.resize(image, (width, height), interpolation=cv2.INTER_AREA)
@@ -217,7 +217,10 @@ class NetworkSegmenter(Segmenter):
         self.net.to(self.device).eval()
 
     def infer(self, image: np.ndarray) -> "tuple[np.ndarray, np.ndarray]":
-        """Run the network. Returns class probabilities and energies, each (3, h, w) float32 at network res."""
+        """Run the network: class probabilities and energies, (3, h, w) float32 each.
+
+        Both are at the network's resolution.
+        """
         import torch
 
         c = self.config

@@ -1,15 +1,15 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The paper's segmentation network family: per-pixel 3-class logits (background, left, right) plus a
-3-channel hand energy (sigmoid) head.
+"""The paper's segmentation network family: 3-class logits plus a 3-channel hand energy head.
+
+Per-pixel logits for background, left and right; the energy head is a sigmoid.
 
 - :class:`CSMNet` ("ego2hands"): the public Ego2Hands Convolutional Segmentation Machine layout
   (written here from its published description: grayscale + optional Canny edge input at 288x512,
   input (x - 128) / 256, a bottleneck encoder to 1/32, a deconvolution decoder, stage 1 at 1/4 and
-  a
-  refining stage 2 at 1/2 of the input that also sees stage 1's outputs). Module names follow that
-  layout so its checkpoints load by name.
+  a refining stage 2 at 1/2 of the input that also sees stage 1's outputs). Module names follow
+  that layout so its checkpoints load by name.
 - :class:`ICNetSeg` ("icnet"): an ICNet-style cascade (the paper's choice): three input resolutions
   (1, 1/2, 1/4), a pyramid-pooled deep branch on the coarsest, cascade feature fusion to 1/8, and
   heads at 1/4 plus an auxiliary one at 1/16.
@@ -62,7 +62,10 @@ class _Bottleneck(nn.Module):
 
 
 class _UpBottleneck(nn.Module):
-    """Bottleneck whose middle conv is a stride-2 transposed conv when upsampling; output width*expansion."""
+    """Bottleneck whose middle conv is a stride-2 transposed conv when upsampling.
+
+    Output width is width*expansion.
+    """
 
     def __init__(
         self,
@@ -188,7 +191,10 @@ def _cbr(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequenti
 
 
 class _CascadeFusion(nn.Module):
-    """ICNet's cascade feature fusion: upsample the coarse branch x2, dilated conv, add the projected fine one."""
+    """ICNet's cascade feature fusion of a coarse and a fine branch.
+
+    Upsample the coarse branch x2, dilated conv, add the projected fine one.
+    """
 
     def __init__(self, c_low: int, c_high: int, cout: int) -> None:
         super().__init__()

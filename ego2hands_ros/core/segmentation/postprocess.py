@@ -5,9 +5,8 @@
 
 - :func:`energy_to_box`: the paper's detection step: threshold the hand energy at ``tau`` (0.5), a
   morphological close (dilate then erode; the public Ego2Hands code used an open instead:
-  ``op='open'``)
-  with a ``kernel`` x ``kernel`` square (3), then the bounding box of the largest connected
-  component.
+  ``op='open'``) with a ``kernel`` x ``kernel`` square (3), then the bounding box of the largest
+  connected component.
 - :func:`~ego2hands_ros.core.geometry.masks.landmark_mask` (shared layer, re-exported here): an
   approximate hand mask drawn from 21 landmarks.
 """
@@ -40,12 +39,22 @@ def energy_to_box(
 ) -> "tuple[np.ndarray, np.ndarray] | None":
     """Box of the largest blob of ``energy > tau`` after the morphological step.
 
-    Args:
-        energy: (H, W) float hand energy in [0, 1].
-    Returns:
+    Parameters
+    ----------
+    energy
+        (H, W) float hand energy in [0, 1].
+    tau
+        energy threshold.
+    kernel, op
+        the morphological step: kernel side in pixels, 'close' or 'open' (``kernel <= 1``: none).
+    min_area
+        the smallest blob, in pixels.
+
+    Returns
+    -------
         (box (4,) float x0, y0, x1, y1 with x1/y1 exclusive, blob (H, W) bool), or None when no
-        blob
-        has ``min_area`` pixels.
+        blob has ``min_area`` pixels.
+
     """
     import cv2
 
@@ -66,7 +75,7 @@ def energy_to_box(
 def keypoint_box(
     keypoints: np.ndarray, width: int, height: int, margin: float = 0.15
 ) -> np.ndarray:
-    """Box around the keypoints, grown by ``margin`` x its longer side, clipped to the image. (4,) float."""
+    """Return the keypoints' box, grown by ``margin`` x its longer side, clipped; (4,)."""
     k = np.asarray(keypoints, float)
     lo, hi = k.min(0), k.max(0)
     pad = margin * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)

@@ -10,16 +10,13 @@ Expected layout (the public Ego2Hands training release):
     <bg_dir>/**/*.jpg|*.png|*.jpeg     background images (no hands)
 
 Files whose name contains "energy" or "vis" are not hand images. Each sample composes: a primary
-right
-hand + a second right hand flipped horizontally (it becomes the left hand) + a random background;
-both
-hands get a random translation, brightness change and random box blur; the background a brightness
-change, a random flip and blur; the hand with more energy goes on top most of the time; 10% of
-samples
-keep one hand only; a hand left with fewer than ``min_hand_pixels`` visible pixels is dropped from
-the
-labels. Labels: classes 0 background / 1 left / 2 right, energies (background, left, right).
-Input: gray (+ Canny 25/100 edge), (x - 128) / 256, at ``height`` x ``width`` (288 x 512).
+right hand + a second right hand flipped horizontally (it becomes the left hand) + a random
+background; both hands get a random translation, brightness change and random box blur; the
+background a brightness change, a random flip and blur; the hand with more energy goes on top most
+of the time; 10% of samples keep one hand only; a hand left with fewer than ``min_hand_pixels``
+visible pixels is dropped from the labels. Labels: classes 0 background / 1 left / 2 right,
+energies (background, left, right). Input: gray (+ Canny 25/100 edge), (x - 128) / 256, at
+``height`` x ``width`` (288 x 512).
 """
 
 from __future__ import annotations
@@ -192,7 +189,10 @@ class Ego2HandsComposer:
 
 
 def to_input(image: np.ndarray, edge: bool) -> np.ndarray:
-    """(H, W, 3) float 0..255 RGB -> (C, H, W) float32 network input (gray + edge, (x - 128) / 256)."""
+    """Map (H, W, 3) float 0..255 RGB to (C, H, W) float32 network input.
+
+    Gray + edge, (x - 128) / 256.
+    """
     import cv2
 
     gray = cv2.cvtColor(np.clip(image, 0, 255).astype(np.uint8), cv2.COLOR_RGB2GRAY)
@@ -201,7 +201,9 @@ def to_input(image: np.ndarray, edge: bool) -> np.ndarray:
 
 
 def seg_loss(outputs, classes, energy):
-    """Cross-entropy on classes + MSE on energies, every stage at its own resolution (targets resized).
+    """Cross-entropy on classes + MSE on energies, every stage at its own resolution.
+
+    The targets are resized to each stage.
 
     Args: outputs: list of SegOutput; classes (B, H, W) int64; energy (B, 3, H, W) float.
     """

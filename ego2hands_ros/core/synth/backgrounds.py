@@ -14,12 +14,10 @@ Procedural kinds (all seeded by a ``numpy.random.Generator``):
   times better than the others in zstd-compressed bags, so the committed sample bag uses it.
 
 ``photo`` uses frames of image/video files given at run time (e.g. ``../shared/footage``, whose
-media
-must not be committed except as its README allows), randomly cropped, scaled and flipped.
+media must not be committed except as its README allows), randomly cropped, scaled and flipped.
 
 Colours avoid the skin hue band at skin-like saturation more often than not (``skin_avoid``), so
-that
-the hands stay visible, as they usually are in real footage.
+that the hands stay visible, as they usually are in real footage.
 """
 
 from __future__ import annotations
@@ -38,7 +36,10 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 
 
 def random_colour(rng: np.random.Generator, skin_avoid: float = 0.7) -> np.ndarray:
-    """(3,) float RGB 0-255; with probability ``skin_avoid`` hues in the skin band (orange) are avoided."""
+    """Draw a (3,) float RGB 0-255 colour; ``skin_avoid`` is the chance of avoiding skin hues.
+
+    The skin band is the orange hues.
+    """
     for _ in range(10):
         h = rng.uniform(0, 180)
         s = rng.uniform(0, 255) ** 1.0
@@ -141,7 +142,7 @@ def procedural_background(
 
 @dataclass
 class PhotoSource:
-    """Image and video files to draw background photos from (read lazily, a few frames per video)."""
+    """Image and video files to draw background photos from (read lazily, few frames per video)."""
 
     paths: list[Path]
     frames_per_video: int = 8
@@ -159,7 +160,7 @@ class PhotoSource:
         return cls(files)
 
     def sample(self, rng: np.random.Generator, height: int, width: int) -> np.ndarray:
-        """(H, W, 3) uint8 RGB: a random crop of a random photo/frame, resized to fill the image."""
+        """Return (H, W, 3) uint8 RGB: a random crop of a random photo/frame, resized to fit."""
         for _ in range(5):
             p = self.paths[int(rng.integers(len(self.paths)))]
             img = self._read(p, rng)
@@ -204,7 +205,7 @@ def random_background(
     photos: "PhotoSource | None" = None,
     photo_prob: float = 0.4,
 ) -> np.ndarray:
-    """A background of one of ``kinds`` (default all procedural), or a photo with ``photo_prob``."""
+    """Draw a background of one of ``kinds`` (default: procedural) or a photo (``photo_prob``)."""
     if photos is not None and rng.random() < photo_prob:
         return photos.sample(rng, height, width)
     kinds = kinds or PROCEDURAL_KINDS

@@ -1,21 +1,19 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Evaluation of the 3D canonical stage: 3D PCK / AUC of root-relative joints, speed, cross-view, RHD.
+"""Evaluation of the 3D canonical stage: 3D PCK / AUC, speed, cross-view, RHD.
+
+PCK / AUC are of root-relative joints.
 
 Metric (documented in docs/canonical3d.md): per-joint Euclidean error between predicted and true
 canonical joints (middle-MCP centred, key bone = 1) over the 20 non-root joints (the root's error
-is 0
-by construction), PCK over thresholds 0..1.0 key-bone units (101 steps) -> normalised AUC, as in
-the
-paper's cross-dataset table; the same errors times 100 mm (a 10 cm key bone, the public fitter's
-scale)
-over 0..50 mm give ``auc_mm``.
+is 0 by construction), PCK over thresholds 0..1.0 key-bone units (101 steps) -> normalised AUC, as
+in the paper's cross-dataset table; the same errors times 100 mm (a 10 cm key bone, the public
+fitter's scale) over 0..50 mm give ``auc_mm``.
 
 Test sets: seeded MANO3DHands samples of each view, drawn from a seed stream disjoint from training
 (``TEST_SEED``), inputs made with the training augmentation (crop jitter, keypoint noise, dropped
-joints)
-and, separately, clean (keypoints exact, crop at 1.5x the keypoint box).
+joints) and, separately, clean (keypoints exact, crop at 1.5x the keypoint box).
 """
 
 from __future__ import annotations
@@ -83,16 +81,18 @@ def score(pred: np.ndarray, gt: np.ndarray) -> EvalResult:
 def make_test_set(
     view: str, n: int, source: JointSource = synth_joint_source, chunk: int = 2000
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The seeded held-out poses of ``view``: joints (n, 21, 3), is_left (n,). The first m of n are the
-    same for every n (drawn in fixed chunks)."""
+    """Return the seeded held-out poses of ``view``: joints (n, 21, 3), is_left (n,).
+
+    The first m of n are the same for every n (drawn in fixed chunks).
+    """
     if view not in VIEWS:
         raise InputError(f"unknown view {view!r}: expected one of {VIEWS}")
     js, ls = [], []
     for i in range(0, n, chunk):
         rng = np.random.default_rng([TEST_SEED, VIEWS.index(view), i // chunk])
-        j, l = source(chunk, view, rng)
+        j, left = source(chunk, view, rng)
         js.append(np.asarray(j))
-        ls.append(np.asarray(l, bool))
+        ls.append(np.asarray(left, bool))
     return np.concatenate(js)[:n], np.concatenate(ls)[:n]
 
 
@@ -105,9 +105,10 @@ def predict_test_set(
     batch: int = 1000,
     seed: int = TEST_SEED,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Run the network on a test set. Returns (pred, gt) camera-aligned canonical joints in the right-hand
-    view (the prediction rotated from the crop's viewing frame with the crop-centre ray, as at run
-    time).
+    """Run the network on a test set: (pred, gt) canonical joints in the right-hand view.
+
+    Both are camera-aligned; the prediction is rotated from the crop's viewing frame with the
+    crop-centre ray, as at run time.
     """
     gen = torch.Generator().manual_seed(seed)
     preds, gts = [], []
@@ -142,8 +143,11 @@ def benchmark_ms_per_hand(est: Canonical3DEstimator, repeats: int = 200, batch: 
 # ----------------------------------------------------------------------------------------------
 # RHD
 def tips_first(joints: np.ndarray) -> np.ndarray:
-    """(N, 21, 3) -> (N,) bool: True where each finger is listed tip-to-base (RHD's raw order: wrist,
-    then every finger tip..MCP), decided from 3D distances to the wrist."""
+    """Map (N, 21, 3) joints to (N,) bool: True where each finger is listed tip-to-base.
+
+    That is RHD's raw order (wrist, then every finger tip..MCP), decided from 3D distances to the
+    wrist.
+    """
     j = np.asarray(joints, float)
     d = np.linalg.norm(j - j[:, :1], axis=-1)
     return d[:, [1, 5, 9, 13, 17]].sum(-1) > d[:, [4, 8, 12, 16, 20]].sum(-1)
@@ -158,8 +162,10 @@ def reverse_fingers(arr: np.ndarray, which: np.ndarray) -> np.ndarray:
 
 
 def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """RHD sample (mmpose test json): joints_cam (N, 21, 3) mm, keypoints (N, 21, 2) px, is_left (N,),
-    K (N, 3, 3)."""
+    """Load the RHD sample (mmpose test json).
+
+    Returns joints_cam (N, 21, 3) mm, keypoints (N, 21, 2) px, is_left (N,), K (N, 3, 3).
+    """
     folder = Path(folder)
     files = sorted(folder.glob("*.json"))
     if not files:
@@ -194,7 +200,10 @@ def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 
 def evaluate_rhd(est: Canonical3DEstimator, folder: "str | Path") -> dict:
-    """AUC on the RHD frames: inputs re-rendered from the given 2D keypoints (crop 1.5x their box)."""
+    """Return the AUC on the RHD frames, inputs re-rendered from the given 2D keypoints.
+
+    The crops are 1.5x the keypoints' box.
+    """
     j3, k2, left, K = load_rhd(folder)
     uv56, centre = crop_image_keypoints(k2, scale=1.5, mirror=left)
     ray = np.stack(

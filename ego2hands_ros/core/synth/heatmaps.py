@@ -1,40 +1,34 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Network inputs for the 3D canonical stage from 3D joints: projection, crop, jitter, noise, dropped joints.
+"""Network inputs for the 3D canonical stage from 3D joints.
+
+Projection, crop, jitter, noise, dropped joints.
 
 The 3D canonical network never sees pixels, only 21 Gaussian maps (sigma 4 in a 56x56 crop, as the
-public
-code re-renders them from decoded 2D keypoints). Training data is therefore made directly from 3D
-joints:
+public code re-renders them from decoded 2D keypoints). Training data is therefore made directly
+from 3D joints:
 
 1. left hands are mirrored to right hands in 3D (x -> -x in the camera frame, which is a horizontal
-   flip
-   of the image about the principal point), so the network only ever sees right hands;
+   flip of the image about the principal point), so the network only ever sees right hands;
 2. joints are projected with a pinhole camera (the focal length cancels out in the crop, so
-   normalised
-   coordinates x/z, y/z are used);
+   normalised coordinates x/z, y/z are used);
 3. a square crop is placed around the keypoints' bounding box, side = ``scale`` x its longer side
    (``scale`` uniform in ``crop_scale``), its centre shifted by up to ``crop_shift`` of the side
-   (the
-   detector's box jitter); keypoints are mapped to 56x56 heatmap pixels as in
+   (the detector's box jitter); keypoints are mapped to 56x56 heatmap pixels as in
    :func:`~ego2hands_ros.core.geometry.crop.square_crop_transform` (crop centre at pixel 28);
 4. Gaussian keypoint noise (``noise_px`` std in heatmap pixels, standing in for stage-2 errors),
    optional per-joint outliers (``outlier_prob``, ``outlier_px``: the heavy tail of real 2D errors)
-   and
-   dropped (occluded / undetected) joints, whose maps are all zero;
+   and dropped (occluded / undetected) joints, whose maps are all zero;
 5. Gaussians rendered with :func:`~ego2hands_ros.core.geometry.heatmaps.render_heatmaps_torch`.
 
 The target is the canonical pose of the (mirrored) 3D joints: middle-MCP centred, key bone = 1, in
 camera-aligned axes (``canonical``). A crop does not show where it lies in the image, yet a hand
-seen off
-the optical axis looks rotated by the ray angle (up to ~20 deg in the ego view), so the network
-regresses
-the pose in the crop's *viewing frame* (``canonical_ray``: camera axes rotated by
-:func:`ray_rotation` so
-that z is the ray through the crop centre); the estimator rotates its output back to camera axes
-with the
-crop centre's ray (known at run time from the box and K), or leaves it as is when no ray is given.
+seen off the optical axis looks rotated by the ray angle (up to ~20 deg in the ego view), so the
+network regresses the pose in the crop's *viewing frame* (``canonical_ray``: camera axes rotated by
+:func:`ray_rotation` so that z is the ray through the crop centre); the estimator rotates its
+output back to camera axes with the crop centre's ray (known at run time from the box and K), or
+leaves it as is when no ray is given.
 """
 
 from __future__ import annotations
@@ -105,15 +99,24 @@ def crop_keypoints(
 ):
     """Map keypoints to a square crop around their bounding box.
 
-    Args:
-        uv: (B, K, 2) keypoints in any image units (pixels or normalised x/z, y/z).
-        size: crop side in output pixels.
-        scale: (B,) crop side / longer side of the keypoint box.
-        shift: (B, 2) crop-centre shift as a fraction of the crop side.
-    Returns:
+    Parameters
+    ----------
+    uv
+        (B, K, 2) keypoints in any image units (pixels or normalised x/z, y/z).
+    size
+        crop side in output pixels.
+    scale
+        (B,) crop side / longer side of the keypoint box.
+    shift
+        (B, 2) crop-centre shift as a fraction of the crop side.
+    return_centre
+        also return the crop centres.
+
+    Returns
+    -------
         (B, K, 2) keypoints in crop pixels (crop centre at size / 2), and with ``return_centre``
-        also the
-        (B, 2) crop centre in the input units.
+        also the (B, 2) crop centre in the input units.
+
     """
     lo = uv.min(dim=1).values
     hi = uv.max(dim=1).values
@@ -138,13 +141,21 @@ def make_heatmap_batch(
 ) -> HeatmapBatch:
     """Synthetic network inputs from 3D joints in the camera frame.
 
-    Args:
-        joints_cam: (B, 21, 3) joints in the camera optical frame (z > 0), any unit.
-        is_left: (B,) bool.
-        generator: torch.Generator that drives all randomness (reproducible batches).
-        cfg: augmentation settings.
-    Returns:
+    Parameters
+    ----------
+    joints_cam
+        (B, 21, 3) joints in the camera optical frame (z > 0), any unit.
+    is_left
+        (B,) bool.
+    generator
+        torch.Generator that drives all randomness (reproducible batches).
+    cfg
+        augmentation settings.
+
+    Returns
+    -------
         :class:`HeatmapBatch`.
+
     """
     if joints_cam.ndim != 3 or joints_cam.shape[1:] != (NUM_KEYPOINTS, 3):
         raise InputError(f"joints must have shape (B, 21, 3), got {tuple(joints_cam.shape)}")
@@ -187,13 +198,14 @@ def crop_image_keypoints(
     size: int = HEATMAP_SIZE,
     mirror: "np.ndarray | None" = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Image-pixel keypoints (B, 21, 2) -> heatmap pixels of a square crop at ``scale`` x their box.
+    """Map image-pixel keypoints (B, 21, 2) to the heatmap pixels of a square crop.
+
+    The crop is ``scale`` x the keypoints' box.
 
     ``mirror`` (B,) bool mirrors the crop about its centre (u -> size - u, as
     :func:`~ego2hands_ros.core.geometry.heatmaps.mirror_u` and the stage-2 crops), for left hands.
-    Used
-    for real data that comes with 2D keypoints (e.g. RHD).
-    Returns (uv56 (B, 21, 2), crop centres (B, 2) in image pixels, unmirrored).
+    Used for real data that comes with 2D keypoints (e.g. RHD). Returns (uv56 (B, 21, 2), crop
+    centres (B, 2) in image pixels, unmirrored).
     """
     t = torch.as_tensor(np.asarray(uv_px, np.float64))
     b = t.shape[0]

@@ -5,35 +5,25 @@
 
 The open hand model has joints but no mesh, so the hand surface is built around the skeleton from
 *round cones* (the convex hull of two spheres: a tapered capsule) along the bones, a flattened set
-of
-round cones for the palm (wrist to each MCP, the knuckle bar, the thenar eminence and the thumb
-web)
-and a forearm whose first centimetres are skin and the rest a sleeve. When a MANO file gives mesh
-vertices, :func:`rasterize_mesh` draws the triangle mesh into the same buffers instead.
+of round cones for the palm (wrist to each MCP, the knuckle bar, the thenar eminence and the thumb
+web) and a forearm whose first centimetres are skin and the rest a sleeve. When a MANO file gives
+mesh vertices, :func:`rasterize_mesh` draws the triangle mesh into the same buffers instead.
 
 Every primitive is intersected exactly with the perspective ray of each pixel in its screen
-bounding
-box (a quadratic for the cone's side, one per end sphere), and a z-buffer keeps the nearest
-surface, so
-hands occlude each other and themselves correctly and the label mask comes straight from the
-z-buffer.
+bounding box (a quadratic for the cone's side, one per end sphere), and a z-buffer keeps the
+nearest surface, so hands occlude each other and themselves correctly and the label mask comes
+straight from the z-buffer.
 
 Ray and cone algebra (derived here; ray ``P(Z) = o + Z d`` with ``d = ((u-cx)/fx, (v-cy)/fy, 1)``
-so
-that ``Z`` is the camera-frame depth for ``o = 0``): for a round cone from ``A`` (radius ``ra``) to
-``B``
-(radius ``rb``), axis ``u = (B-A)/L`` and ``k = (ra-rb)/L``, a point with axial coordinate ``x``
-and
-distance ``rho`` from the axis lies on the side surface when ``k x + sqrt(1-k^2) rho = ra`` and
-``k ra <= x <= L + k rb`` (the tangent line of both end circles in the axial half plane); squaring
-gives
-``(1-k^2)(|q|^2 - x^2) = (ra - k x)^2`` with ``q = P - A``, a quadratic in ``Z``. The side's normal
-is
-``k u + sqrt(1-k^2) rho_hat``. Flattened primitives (the palm) are solved in a space stretched
-along
-the palm normal by ``s`` (``P' = O + S (P - O)``, ``S = I + (s-1) n n^T``), where the ray stays a
-ray;
-normals map back with ``S`` (symmetric) and are renormalised.
+so that ``Z`` is the camera-frame depth for ``o = 0``): for a round cone from ``A`` (radius ``ra``)
+to ``B`` (radius ``rb``), axis ``u = (B-A)/L`` and ``k = (ra-rb)/L``, a point with axial coordinate
+``x`` and distance ``rho`` from the axis lies on the side surface when
+``k x + sqrt(1-k^2) rho = ra`` and ``k ra <= x <= L + k rb`` (the tangent line of both end circles
+in the axial half plane); squaring gives ``(1-k^2)(|q|^2 - x^2) = (ra - k x)^2`` with
+``q = P - A``, a quadratic in ``Z``. The side's normal is ``k u + sqrt(1-k^2) rho_hat``. Flattened
+primitives (the palm) are solved in a space stretched along the palm normal by ``s``
+(``P' = O + S (P - O)``, ``S = I + (s-1) n n^T``), where the ray stays a ray; normals map back with
+``S`` (symmetric) and are renormalised.
 
 Shading: Lambertian + ambient + Blinn-Phong specular under one directional light, a palm-side tint,
 finger nails, small-scale skin noise, a slight camera blur and sensor noise.
@@ -93,12 +83,9 @@ class HandSurfaceConfig:
         (0.0085, 0.0075, 0.0067, 0.0060),  # pinky
     )
     # Scale of the palm primitives' space along the palm normal (> 1 thinner, < 1 thicker palm).
-    # 0.9 gives
-    # a palm about 24 mm thick at the knuckles and 78 mm broad (adult hands: 25-30 mm, 75-90 mm);
-    # the
-    # earlier 1.75 (17 mm, small knuckle balls sticking out) halved MediaPipe's detections of
-    # third-person
-    # and dorsal views (docs/synth.md).
+    # 0.9 gives a palm about 24 mm thick at the knuckles and 78 mm broad (adult hands: 25-30 mm,
+    # 75-90 mm); the earlier 1.75 (17 mm, small knuckle balls sticking out) halved MediaPipe's
+    # detections of third-person and dorsal views (docs/synth.md).
     palm_flatten: float = 0.9
     wrist_radius: float = 0.0170
     wrist_half_width: float = (
@@ -112,7 +99,7 @@ class HandSurfaceConfig:
 
 @dataclass
 class Primitive:
-    """One round cone: endpoints (3,), radii, optional flattening (centre, unit normal, stretch)."""
+    """One round cone: endpoints (3,), radii, optional flattening (centre, normal, stretch)."""
 
     a: np.ndarray
     b: np.ndarray
@@ -181,7 +168,7 @@ class HandAppearance:
 
 @dataclass(frozen=True)
 class Light:
-    """Directional light (unit vector from the surface towards the light, camera frame) and terms."""
+    """Directional light (unit vector surface -> light, camera frame) and its terms."""
 
     direction: tuple[float, float, float] = (0.3, -0.6, -0.75)
     ambient: float = 0.42
@@ -208,7 +195,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def palm_frame(joints: np.ndarray, side: HandSide) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit axes of the palm from (21, 3) joints: (along wrist->middle MCP, lateral pinky->index, palm normal).
+    """Return unit axes of the palm from (21, 3) joints.
+
+    Along wrist->middle MCP, lateral pinky->index, and the palm normal.
 
     The palm normal points out of the palm (the palmar side) for both sides.
     """
@@ -229,8 +218,10 @@ def forearm_direction(
     shoulder: "np.ndarray | None" = None,
     max_bend_deg: float = 55.0,
 ) -> np.ndarray:
-    """Unit direction wrist -> elbow: the back-extension of the palm, bent at the wrist towards the
-    ``shoulder`` point (camera frame) by at most ``max_bend_deg`` (wrist flexion/deviation range).
+    """Return the unit direction wrist -> elbow.
+
+    The back-extension of the palm, bent at the wrist towards the ``shoulder`` point (camera frame)
+    by at most ``max_bend_deg`` (wrist flexion/deviation range).
     """
     along, _, normal = palm_frame(joints, side)
     base = _unit(-along + normal * 0.08)
@@ -256,8 +247,7 @@ def hand_primitives(
     """Round cones of one hand's surface from its (21, 3) camera-frame joints (metres).
 
     The forearm points towards ``shoulder`` (camera frame) as far as the wrist allows, else
-    straight
-    back from the palm; it is the last primitive of the list.
+    straight back from the palm; it is the last primitive of the list.
     """
     j = np.asarray(joints, dtype=np.float64)
     if j.shape != (21, 3) or not np.all(np.isfinite(j)):
@@ -291,7 +281,7 @@ def hand_primitives(
     # Palm: flattened cones sharing one stretch along the palm normal.
     w = j[0]
     centre = (j[0] + j[9]) * 0.5
-    flat = dict(flat_centre=centre, flat_normal=normal, flat_stretch=c.palm_flatten)
+    flat = {"flat_centre": centre, "flat_normal": normal, "flat_stretch": c.palm_flatten}
     wr = c.wrist_radius * t * c.palm_flatten**0.5
     hw = c.wrist_half_width * t
     mcp_r = [radii[f][0] * 1.15 * c.palm_flatten**0.5 for f in range(1, 5)]
@@ -332,11 +322,12 @@ def hand_primitives(
 
 
 def pixel_rays(K: CameraIntrinsics, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
-    """(h, w, 3) ray directions ((u-cx)/fx, (v-cy)/fy, 1) through the pixel centres of [u0, u1) x [v0, v1).
+    """Return (h, w, 3) ray directions ((u-cx)/fx, (v-cy)/fy, 1) through pixel centres.
+
+    The pixels are [u0, u1) x [v0, v1).
 
     Pixel coordinates as in ego2hands_msgs: origin at the top-left corner of the top-left pixel, so
-    the
-    centre of pixel column i is u = i + 0.5.
+    the centre of pixel column i is u = i + 0.5.
     """
     u = (np.arange(u0, u1, dtype=np.float64) + 0.5 - K.cx) / K.fx
     v = (np.arange(v0, v1, dtype=np.float64) + 0.5 - K.cy) / K.fy
@@ -348,7 +339,10 @@ def pixel_rays(K: CameraIntrinsics, u0: int, v0: int, u1: int, v1: int) -> np.nd
 
 
 def _screen_box(p: Primitive, K: CameraIntrinsics) -> "tuple[int, int, int, int] | None":
-    """Conservative pixel box of a primitive (both end spheres); None when behind the camera/outside."""
+    """Return a conservative pixel box of a primitive (both end spheres).
+
+    None when behind the camera or outside the image.
+    """
     r = max(p.ra, p.rb) * max(1.0, p.flat_stretch)
     pts = np.stack([p.a, p.b])
     z = pts[:, 2]
@@ -386,8 +380,10 @@ def intersect_round_cone(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Front intersection of rays ``o + Z d`` (d: (N, 3)) with a round cone.
 
-    Returns:
+    Returns
+    -------
         Z (N,) hit parameters (inf where missed) and (N, 3) unit outward normals.
+
     """
     d = d.reshape(-1, 3)
     dd = np.einsum("ij,ij->i", d, d)
@@ -533,9 +529,23 @@ def rasterize_mesh(
 ) -> RenderBuffers:
     """Z-buffered rasterisation of a triangle mesh (a MANO hand) with interpolated vertex normals.
 
-    Args:
-        vertices: (V, 3) camera-frame metres, in front of the camera.
-        faces: (F, 3) vertex indices, counter-clockwise seen from outside (MANO's order).
+    Parameters
+    ----------
+    vertices
+        (V, 3) camera-frame metres, in front of the camera.
+    faces
+        (F, 3) vertex indices, counter-clockwise seen from outside (MANO's order).
+    K
+        the camera.
+    hand
+        the hand's index, written into the buffers' ``hand`` channel.
+    buffers
+        buffers to draw into (z-tested against what they hold); default new empty ones.
+
+    Returns
+    -------
+        the buffers.
+
     """
     buf = buffers or RenderBuffers.empty(K.height, K.width)
     v = np.asarray(vertices, dtype=np.float64)
@@ -646,17 +656,14 @@ def shade(
     """Shade the hit pixels over an (H, W, 3) uint8 background; returns (H, W, 3) uint8 RGB.
 
     ``noise`` is the std of Gaussian sensor noise (grey levels), or an (H, W, 3) float32 array to
-    add
-    (sequences pass crops of one precomputed noise field, which is much cheaper than drawing it);
-    ``skin_texture`` is the relative std of a per-pixel brightness variation of the skin;
+    add (sequences pass crops of one precomputed noise field, which is much cheaper than drawing
+    it); ``skin_texture`` is the relative std of a per-pixel brightness variation of the skin;
     ``sleeve_levels`` > 0 posterises the sleeves' shading to that many levels (compresses better);
     ``occlusion`` (0..1) darkens creases and contact regions by screen-space ambient occlusion of
-    the
-    depth buffer (neighbours up to ``occlusion_radius_m`` away that lie in front of a pixel occlude
-    it);
-    ``wrap`` > 0 wraps the diffuse term round the terminator (light scattered under the skin);
-    ``sky`` > 0 makes the ambient term brighter for normals facing up (light from above, a darker
-    floor).
+    the depth buffer (neighbours up to ``occlusion_radius_m`` away that lie in front of a pixel
+    occlude it); ``wrap`` > 0 wraps the diffuse term round the terminator (light scattered under
+    the skin); ``sky`` > 0 makes the ambient term brighter for normals facing up (light from above,
+    a darker floor).
     """
     img = background.astype(np.float32).copy()
     hit = buf.hand >= 0
@@ -725,16 +732,15 @@ def ambient_occlusion(
     radius_m: float = 0.012,
     steps: tuple[float, ...] = (0.35, 0.7, 1.0),
 ) -> np.ndarray:
-    """(H, W) float32 occlusion in [0, 1] of a depth buffer (inf: background), 0 where nothing was hit.
+    """Return (H, W) float32 occlusion in [0, 1] of a depth buffer (inf: background).
+
+    0 where nothing was hit.
 
     Screen-space ambient occlusion: a pixel at depth ``z`` is sampled along 8 directions at
-    distances
-    ``steps * radius_m`` (converted to pixels at the median depth of the hit pixels); a sample that
-    lies
-    in front of it by ``dz`` in (0, 3 radius) occludes it by ``min(dz / radius, 1)``, fading out
-    beyond.
-    That darkens the gaps between fingers, the palm under curled fingers and a hand behind another
-    one.
+    distances ``steps * radius_m`` (converted to pixels at the median depth of the hit pixels); a
+    sample that lies in front of it by ``dz`` in (0, 3 radius) occludes it by
+    ``min(dz / radius, 1)``, fading out beyond. That darkens the gaps between fingers, the palm
+    under curled fingers and a hand behind another one.
     """
     hit = np.isfinite(depth)
     occ = np.zeros(depth.shape, np.float32)

@@ -97,7 +97,10 @@ def mediapipe_detection_rate(
     min_area_px: int = 400,
     progress: bool = False,
 ) -> DetectionRate:
-    """Run MediaPipe (IMAGE mode, 2 hands) on :class:`~ego2hands_ros.core.synth.sequence.SynthFrame` s."""
+    """Run MediaPipe (IMAGE mode, 2 hands) on synthetic frames.
+
+    The frames are :class:`~ego2hands_ros.core.synth.sequence.SynthFrame` s.
+    """
     from ..mediapipe_hands import MediaPipeHands
 
     own = detector is None
@@ -111,7 +114,7 @@ def mediapipe_detection_rate(
     try:
         for fr in it:
             found = det.detect(fr.image)
-            gts = [h for h in fr.hands]
+            gts = list(fr.hands)
             matches = match_detections(
                 [h.keypoints_2d for h in gts], [f.keypoints for f in found], match_frac
             )

@@ -4,56 +4,41 @@
 """MANO3DHands pose sampler: realistic articulations and global poses for two viewpoints.
 
 The paper draws articulations and ego wrist poses from LeapMotion captures that are not published.
-This
-sampler replaces them with a documented prior (see docs/canonical3d.md):
+This sampler replaces them with a documented prior (see docs/canonical3d.md):
 
 Articulation (45 MANO axis-angle values, offsets from ``hands_mean``, MANO native joint order):
 
 * A **mixture of grasp and gesture archetypes** (:data:`ARCHETYPES`: open, spread, relaxed, fist,
-  point,
-  pinch, OK, cylinder and sphere grasps, V, thumbs-up, horns, three, call, claw, tabletop, key
-  pinch,
-  tripod) plus a "free" component with independent uniform finger curls for coverage. Each
-  archetype
-  gives per-finger **synergy parameters**: curl ``c`` (0 straight, 1 fully flexed), hook ``h``
-  (moves
-  flexion from the MCP to the PIP/DIP joints: claw > 0, tabletop < 0), a hand-wide spread, and four
-  thumb parameters (CMC flexion, palmar abduction, MCP and IP flexion, 0..1).
+  point, pinch, OK, cylinder and sphere grasps, V, thumbs-up, horns, three, call, claw, tabletop,
+  key pinch, tripod) plus a "free" component with independent uniform finger curls for coverage.
+  Each archetype gives per-finger **synergy parameters**: curl ``c`` (0 straight, 1 fully flexed),
+  hook ``h`` (moves flexion from the MCP to the PIP/DIP joints: claw > 0, tabletop < 0), a
+  hand-wide spread, and four thumb parameters (CMC flexion, palmar abduction, MCP and IP flexion,
+  0..1).
 * **Inter-joint coupling**: MCP flexion = 1.45 (c - h/2), PIP flexion = 1.5 (c + h/2); DIP = 2/3
-  PIP
-  (the tendon coupling of the distal joints, e.g. Rijpkema & Girard 1991; Kamper et al. 2003);
-  abduction
-  shrinks as the MCP flexes (collateral ligaments tighten in flexion) and is distributed as index
-  +,
-  ring -, little -- about the middle finger; neighbouring fingers' curls are correlated (a shared
-  hand
-  curl noise plus a per-finger one, the enslaving effect of the flexor tendons).
+  PIP (the tendon coupling of the distal joints, e.g. Rijpkema & Girard 1991; Kamper et al. 2003);
+  abduction shrinks as the MCP flexes (collateral ligaments tighten in flexion) and is distributed
+  as index +, ring -, little -- about the middle finger; neighbouring fingers' curls are correlated
+  (a shared hand curl noise plus a per-finger one, the enslaving effect of the flexor tendons).
 * **Anatomical ranges** (reference-facts.md, degrees): MCP flexion <= 90, hyperextension <= 30
-  (-0.5 rad
-  here), PIP flexion 100-120 (hyperextension <= ~6), DIP 80-90 (hyperextension <= ~10), abduction
-  about
-  20-25 per side; thumb MCP flexion 50-55, IP 80 / hyperextension 15-20. Then the public code's
-  joint
-  limits are enforced with :func:`~ego2hands_ros.core.handmodel.limits.clamp_pose`.
+  (-0.5 rad here), PIP flexion 100-120 (hyperextension <= ~6), DIP 80-90 (hyperextension <= ~10),
+  abduction about 20-25 per side; thumb MCP flexion 50-55, IP 80 / hyperextension 15-20. Then the
+  public code's joint limits are enforced with
+  :func:`~ego2hands_ros.core.handmodel.limits.clamp_pose`.
 * **Self-intersection rejection**: every phalanx is a capsule (radius 7-10 mm by finger, scaled
-  with the
-  hand); a pose is rejected and redrawn when two segments of different fingers come closer than
-  ``penetration`` (0.7) times the sum of their radii (contact is allowed, interpenetration is not).
+  with the hand); a pose is rejected and redrawn when two segments of different fingers come closer
+  than ``penetration`` (0.7) times the sum of their radii (contact is allowed, interpenetration is
+  not).
 
 Global pose (camera optical frame: x right, y down, z forward):
 
 * **ego** (head-mounted camera): finger direction mostly forward and up with the right hand
-  pointing a
-  little to the left (azimuth N(-20, 35) deg, elevation N(+15, 30) deg), palm mostly down / facing
-  away
-  and somewhat medial (roll N(+25, 45) deg about the finger direction, 0 = palm down), with 20 % of
-  hands
-  rolled uniformly (palms shown to the camera, turned hands); the middle MCP at a depth of 20-60 cm
-  in
-  the lower / central field of view (x/z N(+0.12, 0.18), y/z N(+0.20, 0.15)). Left hands are the
-  mirror
-  images (x -> -x) of right-hand draws (the hand model mirrors a left hand's output, translation
-  included).
+  pointing a little to the left (azimuth N(-20, 35) deg, elevation N(+15, 30) deg), palm mostly
+  down / facing away and somewhat medial (roll N(+25, 45) deg about the finger direction, 0 = palm
+  down), with 20 % of hands rolled uniformly (palms shown to the camera, turned hands); the middle
+  MCP at a depth of 20-60 cm in the lower / central field of view (x/z N(+0.12, 0.18), y/z N(+0.20,
+  0.15)). Left hands are the mirror images (x -> -x) of right-hand draws (the hand model mirrors a
+  left hand's output, translation included).
 * **third**: orientation uniform over SO(3), depth 30-100 cm, anywhere in a +-0.35 x/z, y/z field.
 
 Shape: N(0, 1) per component, clipped to +-2. ``is_left``: fair coin. Everything is driven by one
@@ -144,8 +129,8 @@ _RADII_M = np.array([0.0100, 0.0085, 0.0085, 0.0080, 0.0070])
 _KEY_REF_M = 0.09
 
 # Native joint index (0-based over the 15 articulated joints) of the MCP of each finger in
-# anatomical
-# order index, middle, ring, little (MANO's native order is index, middle, pinky, ring, thumb).
+# anatomical order index, middle, ring, little (MANO's native order is index, middle, pinky, ring,
+# thumb).
 _FINGER_NATIVE = {0: 0, 1: 3, 2: 9, 3: 6}
 _THUMB_NATIVE = 12
 _SPREAD_SIDE = np.array(
@@ -190,11 +175,17 @@ def synergy_to_pose(
 ) -> np.ndarray:
     """Synergy parameters -> (n, 45) pose (before noise and clamping).
 
-    Args:
-        curl: (n, 4) index, middle, ring, little curls.
-        hook: (n, 4) per-finger hook.
-        spread: (n,) hand spread.
-        thumb: (n, 4) thumb CMC flexion, palmar abduction, MCP flexion, IP flexion in 0..1.
+    Parameters
+    ----------
+    curl
+        (n, 4) index, middle, ring, little curls.
+    hook
+        (n, 4) per-finger hook.
+    spread
+        (n,) hand spread.
+    thumb
+        (n, 4) thumb CMC flexion, palmar abduction, MCP flexion, IP flexion in 0..1.
+
     """
     n = curl.shape[0]
     pose = np.zeros((n, 15, 3))
@@ -219,7 +210,10 @@ def synergy_to_pose(
 def sample_articulation(
     n: int, rng: np.random.Generator, cfg: SamplerConfig = DEFAULT_SAMPLER
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 45) clipped poses and (n,) archetype ids (no intersection test; see :func:`sample_hand_poses`)."""
+    """Draw (n, 45) clipped poses and (n,) archetype ids.
+
+    No intersection test; see :func:`sample_hand_poses`.
+    """
     from ..handmodel.limits import clamp_pose_np, FREE_AXES_NP
 
     k = len(ARCHETYPES)
@@ -278,7 +272,10 @@ _PAIRS = np.array(
 def segment_distances(
     p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
 ) -> np.ndarray:
-    """Closest distance between segments p0-p1 and q0-q1, all (..., 3) -> (...,) (clamped parametric)."""
+    """Return the closest distance between segments p0-p1 and q0-q1, (..., 3) -> (...,).
+
+    Clamped parametric solution.
+    """
     d1, d2, r = p1 - p0, q1 - q0, p0 - q0
     a = np.einsum("...i,...i", d1, d1)
     e = np.einsum("...i,...i", d2, d2)
@@ -299,7 +296,7 @@ def segment_distances(
 def self_intersecting(
     joints: np.ndarray, penetration: float = DEFAULT_SAMPLER.penetration
 ) -> np.ndarray:
-    """(n, 21, 3) joints -> (n,) bool: some phalanx capsules of two different fingers interpenetrate."""
+    """Map (n, 21, 3) joints to (n,) bool: phalanx capsules of two fingers interpenetrate."""
     j = np.asarray(joints, float)
     key = np.linalg.norm(j[:, 9] - j[:, 0], axis=-1)  # radii scale with the hand
     seg = np.array([(s[0], s[1]) for s in _SEGMENTS])
@@ -325,7 +322,7 @@ def _rot_from_frames(d: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 @lru_cache(maxsize=2)
 def _rest_frame(is_left: bool) -> np.ndarray:
-    """(3, 3) the hand model's own (finger direction, palm normal, d x n) frame at zero orientation."""
+    """Return (3, 3) the model's (finger direction, palm normal, d x n) frame at zero pose."""
     from ..handmodel import default_hand_model
 
     model = default_hand_model()
@@ -368,10 +365,12 @@ def _ego_frames(m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarra
 
 
 def sample_global(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Right-hand global poses: (n, 3, 3) orientations (hand-model frame -> camera) and (n, 3) middle-MCP
-    positions. The hand model makes a left hand the mirror image (x -> -x) of the right hand with
-    the
-    same parameters, so using these for a left hand gives the mirrored (left-side) distribution."""
+    """Draw right-hand global poses: (n, 3, 3) orientations and (n, 3) middle-MCP positions.
+
+    The orientations map the hand-model frame to the camera. The hand model makes a left hand the
+    mirror image (x -> -x) of the right hand with the same parameters, so using these for a left
+    hand gives the mirrored (left-side) distribution.
+    """
     if view == "ego":
         d, nrm = _ego_frames(n, rng)
         depth = rng.uniform(0.2, 0.6, n)
@@ -460,8 +459,10 @@ def _place(
     pos_right: np.ndarray,
     is_left: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """transl putting the middle MCP of the right-hand geometry at ``pos_right`` (a left hand then lands at
-    its mirror image), and the resulting joints (n, 21, 3)."""
+    """Return the transl putting the right-hand middle MCP at ``pos_right``, and the joints.
+
+    A left hand then lands at its mirror image; the joints are (n, 21, 3).
+    """
     zeros = np.zeros_like(orient)
     right = hand_joints(pose, shape, orient, zeros, np.zeros(len(pose), bool))
     transl = pos_right - right[:, 9]
@@ -469,8 +470,11 @@ def _place(
 
 
 def interpolate_samples(a: HandPoseSample, b: HandPoseSample, t: float) -> HandPoseSample:
-    """Blend two samples of equal length and sides: articulation and translation linearly, orientation
-    by slerp, shape and side from ``a``; joints recomputed (for smooth synthetic sequences)."""
+    """Blend two samples of equal length and sides (for smooth synthetic sequences).
+
+    Articulation and translation linearly, orientation by slerp, shape and side from ``a``; joints
+    recomputed.
+    """
     from scipy.spatial.transform import Rotation, Slerp
 
     if len(a) != len(b) or np.any(a.is_left != b.is_left):

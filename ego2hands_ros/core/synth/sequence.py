@@ -5,17 +5,12 @@
 
 A sequence is a smooth motion of one left and one right hand: keyframes drawn from the MANO3DHands
 pose sampler (:func:`~ego2hands_ros.core.synth.sampler.sample_hand_poses`, ego or third-person
-view)
-every 0.7-1.5 s, placed so that each hand is 110-230 px tall and inside the image, and interpolated
-in
-between (articulation linearly, global orientation by slerp, the middle-MCP path by Catmull-Rom,
-all
-with a smooth-step easing). Every frame is rendered by :mod:`.render` over a background of
-:mod:`.backgrounds` that pans slowly (a moving head), and carries the ground truth: label mask from
-the
-z-buffer, boxes from the mask, 2D keypoints with visibility, camera-frame 3D joints, canonical
-joints,
-the model parameters and the camera intrinsics.
+view) every 0.7-1.5 s, placed so that each hand is 110-230 px tall and inside the image, and
+interpolated in between (articulation linearly, global orientation by slerp, the middle-MCP path by
+Catmull-Rom, all with a smooth-step easing). Every frame is rendered by :mod:`.render` over a
+background of :mod:`.backgrounds` that pans slowly (a moving head), and carries the ground truth:
+label mask from the z-buffer, boxes from the mask, 2D keypoints with visibility, camera-frame 3D
+joints, canonical joints, the model parameters and the camera intrinsics.
 
 Usage::
 
@@ -91,7 +86,7 @@ DEFAULT_SEQUENCE = SequenceConfig()
 
 @dataclass
 class HandGT:
-    """Ground truth of one hand in one frame (pixels: origin at the top-left corner of the image)."""
+    """Ground truth of one hand in one frame (pixels: origin at the image's top-left corner)."""
 
     side: HandSide
     label: int  # value in the mask (1 left, 2 right)
@@ -159,7 +154,12 @@ class _Poser:
     def __call__(
         self, shape: np.ndarray, pose: np.ndarray, orient: np.ndarray, mcp: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, "np.ndarray | None"]:
-        """(2, ...) parameters and (2, 3) middle-MCP targets -> transl (2, 3), joints (2, 21, 3), verts."""
+        """Place both hands: (2, ...) parameters, (2, 3) middle-MCP targets -> transl, joints.
+
+        Vertices too.
+
+        transl is (2, 3), joints (2, 21, 3).
+        """
         t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
         with torch.no_grad():
             out = self.model(
@@ -189,7 +189,7 @@ def _place(
     rng: np.random.Generator,
     cfg: SequenceConfig,
 ) -> np.ndarray:
-    """New middle-MCP position: depth scaled for the target size, shifted to fit the image."""
+    """Return a new middle-MCP position: depth scaled for the target size, fit in the image."""
     rel = joints - mcp
     box = _joint_box(K, joints)
     size = max(box[2] - box[0], box[3] - box[1], 1.0)
@@ -234,18 +234,31 @@ def render_sequence(
 ) -> Iterator[SynthFrame]:
     """Render ``n_frames`` of a smooth two-hand motion (a generator; frames are made on demand).
 
-    Args:
-        n_frames: number of frames (>= 1).
-        width, height: image size in pixels (ignored when ``K`` is given: K's size is used).
-        K: camera intrinsics; default ``CameraIntrinsics.estimate(width, height,
+    Parameters
+    ----------
+    n_frames
+        number of frames (>= 1).
+    width, height
+        image size in pixels (ignored when ``K`` is given: K's size is used).
+    K
+        camera intrinsics; default ``CameraIntrinsics.estimate(width, height,
         config.hfov_deg)``.
-        seed: everything (poses, placement, appearance, light, background, noise) follows from it.
-        view: "ego" (head-mounted camera) or "third" (any orientation).
-        model: a :class:`~ego2hands_ros.core.handmodel.HandModel`; default the open model. A MANO
-            model (with vertices) is drawn as its mesh.
-        photos: optional background photos (procedural backgrounds otherwise).
-    Yields:
+    seed
+        everything (poses, placement, appearance, light, background, noise) follows from it.
+    view
+        "ego" (head-mounted camera) or "third" (any orientation).
+    model
+        a :class:`~ego2hands_ros.core.handmodel.HandModel`; default the open model. A MANO
+        model (with vertices) is drawn as its mesh.
+    photos
+        optional background photos (procedural backgrounds otherwise).
+    config
+        the sequence settings (motion, placement, fps, start stamp).
+
+    Yields
+    ------
         :class:`SynthFrame`, stamps ``config.start_ns + round(i * 1e9 / fps)``.
+
     """
     from scipy.spatial.transform import Rotation, Slerp
 
@@ -264,8 +277,7 @@ def render_sequence(
 
         model = default_hand_model()
     # Independent random streams, so that a longer sequence of the same seed starts like a shorter
-    # one:
-    # keyframes come in chunks of KEY_CHUNK, each from its own stream; the look from another.
+    # one: keyframes come in chunks of KEY_CHUNK, each from its own stream; the look from another.
     rng = np.random.default_rng([int(seed), 0])
     poser = _Poser(model)
     duration = n_frames / config.fps

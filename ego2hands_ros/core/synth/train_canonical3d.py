@@ -4,13 +4,11 @@
 """Training of the 3D canonical network on online-generated MANO3DHands poses (CPU friendly).
 
 Every step draws a fresh batch: poses from
-:func:`ego2hands_ros.core.synth.sampler.sample_hand_poses`
-(seeded with ``(seed, step)``, so a resumed run sees exactly the batches it would have seen), their
-joints from the hand model, and heatmap inputs from
-:func:`~ego2hands_ros.core.synth.heatmaps.make_heatmap_batch`.
-Loss: L1 between the regressed and the target canonical joints (key-bone units). Adam, linear
-warm-up then
-cosine decay. A checkpoint (model, optimiser, scheduler, step, loss history) is written every
+:func:`ego2hands_ros.core.synth.sampler.sample_hand_poses` (seeded with ``(seed, step)``, so a
+resumed run sees exactly the batches it would have seen), their joints from the hand model, and
+heatmap inputs from :func:`~ego2hands_ros.core.synth.heatmaps.make_heatmap_batch`. Loss: L1 between
+the regressed and the target canonical joints (key-bone units). Adam, linear warm-up then cosine
+decay. A checkpoint (model, optimiser, scheduler, step, loss history) is written every
 ``ckpt_every`` steps and at the end; ``resume=True`` continues from it.
 """
 
@@ -87,8 +85,10 @@ def _lr_factor(step: int, cfg: TrainConfig) -> float:
 
 
 def make_batch(step: int, cfg: TrainConfig, source: JointSource):
-    """The deterministic batch of ``step``: (heatmaps (B, 21, 56, 56), target (B, 21, 3) in the crop's
-    viewing frame, see :mod:`~ego2hands_ros.core.synth.heatmaps`)."""
+    """Return the deterministic batch of ``step``: heatmaps (B, 21, 56, 56) and target (B, 21, 3).
+
+    The target is in the crop's viewing frame, see :mod:`~ego2hands_ros.core.synth.heatmaps`.
+    """
     view_id = VIEWS.index(cfg.view)
     rng = np.random.default_rng([cfg.seed, view_id, step])
     joints, is_left = source(cfg.batch_size, cfg.view, rng)
