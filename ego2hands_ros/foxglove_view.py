@@ -71,7 +71,7 @@ def tracks_json(results: list[HandFitResult], stamp_ns: int, frame_id: str) -> d
     return {"stamp_ns": int(stamp_ns), "frame_id": frame_id, "hands": hands}
 
 
-def _num(v: float) -> "float | None":
+def _num(v: float) -> float | None:
     return float(v) if np.isfinite(v) else None
 
 
@@ -224,7 +224,7 @@ class FoxgloveBridge:
     """
 
     def __init__(
-        self, view: FoxgloveView, namespace: str = "", args: "list[str] | None" = None
+        self, view: FoxgloveView, namespace: str = "", args: list[str] | None = None
     ) -> None:
         import rclpy
         from ego2hands_msgs.msg import HandTracks

@@ -21,9 +21,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 from .core.errors import InputError
 from .transport import clean_shm_zombies, profile_for, ros_env
+
+if TYPE_CHECKING:
+    import threading
 
 NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
 #: the nodes that subscribe the camera images (and so take the ``image_transport`` parameter)
@@ -128,9 +132,9 @@ def check_ros_name(value: str, what: str, allow_empty: bool = False) -> str:
 
 def options_from_launch_arguments(
     values: dict[str, str],
-    params: "dict[str, dict[str, str]] | None" = None,
+    params: dict[str, dict[str, str]] | None = None,
     cpu_affinity: str = "auto",
-) -> "PipelineOptions":
+) -> PipelineOptions:
     """Build PipelineOptions from launch argument strings (missing ones take their defaults).
 
     A malformed value raises InputError naming the argument and what it accepts.
@@ -226,7 +230,7 @@ class PipelineOptions:
         return out
 
 
-def cpu_plan(mode: str = "auto", cpus: "set[int] | None" = None) -> dict[str, set[int]]:
+def cpu_plan(mode: str = "auto", cpus: set[int] | None = None) -> dict[str, set[int]]:
     """Which CPUs each node process may use.
 
     MediaPipe in the segmentation node is the pipeline's serial bottleneck and runs on about one
@@ -285,7 +289,7 @@ class ProcessPipeline:
     def __init__(
         self,
         opts: PipelineOptions = PipelineOptions(),
-        log_dir: "Path | None" = None,
+        log_dir: Path | None = None,
         nodes: tuple[str, ...] = NODES,
         composed: bool = False,
     ):
@@ -297,7 +301,7 @@ class ProcessPipeline:
         self._logs = []
         self.affinity = cpu_plan(opts.cpu_affinity)
 
-    def start(self) -> "ProcessPipeline":
+    def start(self) -> ProcessPipeline:
         env = child_env(self.opts)
         if self.composed:
             self.start_composed(env)
@@ -306,7 +310,7 @@ class ProcessPipeline:
                 self.start_node(node, env)
         return self
 
-    def start_node(self, node: str, env: "dict | None" = None) -> subprocess.Popen:
+    def start_node(self, node: str, env: dict | None = None) -> subprocess.Popen:
         """Start (or restart) one node; a restart first removes the dead one's Fast DDS files."""
         old = self.procs.get(node)
         if old is not None and old.poll() is not None:
@@ -314,7 +318,7 @@ class ProcessPipeline:
         cmd = [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", *ros_args(node, self.opts)]
         return self._spawn(node, cmd, env, self.affinity.get(node))
 
-    def start_composed(self, env: "dict | None" = None) -> subprocess.Popen:
+    def start_composed(self, env: dict | None = None) -> subprocess.Popen:
         """Start all four nodes in one process, with the same parameters, remaps and transport."""
         o = self.opts
         cmd = [
@@ -343,7 +347,7 @@ class ProcessPipeline:
         return self._spawn("composed", cmd, env, None)
 
     def _spawn(
-        self, name: str, cmd: list[str], env: "dict | None", cpus: "set[int] | None"
+        self, name: str, cmd: list[str], env: dict | None, cpus: set[int] | None
     ) -> subprocess.Popen:
         env = env or child_env(self.opts)
         # Set in the child before exec, so every thread it ever starts inherits it.
@@ -391,7 +395,7 @@ class ProcessPipeline:
         if any(p.returncode is not None and p.returncode < 0 for p in self.procs.values()):
             clean_shm_zombies()  # a node died by a signal: its shared memory is left behind
 
-    def __enter__(self) -> "ProcessPipeline":
+    def __enter__(self) -> ProcessPipeline:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -400,9 +404,9 @@ class ProcessPipeline:
 
 def run_composed(
     opts: PipelineOptions,
-    args: "list[str] | None" = None,
-    ready=None,
-    stop_event=None,
+    args: list[str] | None = None,
+    ready: Callable[[], None] | None = None,
+    stop_event: threading.Event | None = None,
     executor: str = "single",
 ) -> None:
     """All four nodes in this process on one executor (same parameters and remaps).

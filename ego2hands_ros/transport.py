@@ -40,7 +40,7 @@ OPT_OUT_ENV = "EGO2HANDS_FASTDDS_PROFILE"
 _FALSE = ("0", "false", "off", "no")
 
 
-def profile_for(mode: str, env: "Mapping[str, str] | None" = None) -> "str | None":
+def profile_for(mode: str, env: Mapping[str, str] | None = None) -> str | None:
     """Return 'local', 'lan' or None (no project profile) for a ``dds_profile`` mode.
 
     See PROFILE_MODES.
@@ -82,7 +82,7 @@ def fastdds_profile_path(profile: str = "local") -> Path:
     )
 
 
-def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
+def profile_wanted(env: Mapping[str, str] | None = None) -> bool:
     """Return False when the user opted out with ``EGO2HANDS_FASTDDS_PROFILE=0``."""
     env = os.environ if env is None else env
     return env.get(OPT_OUT_ENV, "1").strip().lower() not in _FALSE
@@ -90,8 +90,8 @@ def profile_wanted(env: "Mapping[str, str] | None" = None) -> bool:
 
 def ros_env(
     use_profile: bool = True,
-    domain_id: "int | None" = None,
-    base: "Mapping[str, str] | None" = None,
+    domain_id: int | None = None,
+    base: Mapping[str, str] | None = None,
     force: bool = False,
     profile: str = "local",
 ) -> dict[str, str]:
@@ -134,7 +134,7 @@ def ros_env(
     return env
 
 
-def clean_shm_zombies(timeout: float = 30.0) -> "int | None":
+def clean_shm_zombies(timeout: float = 30.0) -> int | None:
     """Remove the Fast DDS shared-memory files no live process holds; returns how many.
 
     The count is of segments removed.

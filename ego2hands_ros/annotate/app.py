@@ -21,13 +21,17 @@ API (JSON unless stated; errors come back as ``{"error": "..."}`` with status 40
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 from .session import SIDES, Session
+
+if TYPE_CHECKING:
+    from flask import Flask
 
 STATIC = Path(__file__).resolve().parent / "static"
 
 
-def create_app(session: Session):
+def create_app(session: Session) -> Flask:
     """Return the Flask app serving ``session``."""
     from flask import Flask, jsonify, request, send_from_directory
 
@@ -127,7 +131,12 @@ def create_app(session: Session):
     return app
 
 
-def serve(session: Session, host: str = "127.0.0.1", port: int = 8765, ready=None) -> None:
+def serve(
+    session: Session,
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    ready: Callable[[str], None] | None = None,
+) -> None:
     """Serve until interrupted (werkzeug's threaded server; local use).
 
     ``ready(url)`` is called once listening (port 0 picks a free port).

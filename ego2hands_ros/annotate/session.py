@@ -510,7 +510,7 @@ class Session:
             self._save_verdict(it, verdict)
         return {"path": str(path)}
 
-    def _save_verdict(self, it: Item, verdict: "str | None") -> None:
+    def _save_verdict(self, it: Item, verdict: str | None) -> None:
         from ..evaluation.conversion import write_json_atomic
 
         p = self.out_dir / "verdicts.json"
@@ -572,12 +572,12 @@ def _keypoints(raw) -> tuple[np.ndarray, np.ndarray]:
 
 
 def open_session(
-    source: "str | Path",
-    out_dir: "str | Path | None" = None,
+    source: str | Path,
+    out_dir: str | Path | None = None,
     hfov: float = 60.0,
     every: int = 10,
     max_frames: int = 500,
-    mano_path: "str | None" = None,
+    mano_path: str | None = None,
 ) -> Session:
     """Open a folder of images, a bag, or a conversion output folder for annotation.
 

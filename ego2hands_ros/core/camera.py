@@ -13,10 +13,14 @@ Pixel convention: the origin is the top-left corner of the top-left pixel, u to 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import CalibrationError
+
+if TYPE_CHECKING:
+    import torch
 
 
 def _is_tensor(x) -> bool:
@@ -83,7 +87,9 @@ class CameraIntrinsics:
         """(3, 3) float64 intrinsic matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    def project(self, points, min_z: float | None = None):
+    def project(
+        self, points: np.ndarray | torch.Tensor, min_z: float | None = None
+    ) -> np.ndarray | torch.Tensor:
         """Project (..., 3) camera-frame points to (..., 2) pixels.
 
         Works on numpy arrays (float64 result) and torch tensors (same dtype, differentiable).
@@ -117,7 +123,7 @@ class CameraIntrinsics:
         )
 
 
-def ray_rotation(ray):
+def ray_rotation(ray: torch.Tensor) -> torch.Tensor:
     """Map (B, 3) rays to (B, 3, 3) smallest rotations taking the optical axis (0, 0, 1) onto them.
 
     Torch tensors in, torch tensors out. Camera-frame vector v = R @ v_view for a vector v_view in

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Checkpoint loading shared by the vision networks (segmentation and 2D pose).
+"""Checkpoint reading and writing shared by the networks (segmentation, 2D pose, stage 3).
 
 Accepted files (``torch.load(..., weights_only=True)``): a bare state dict, or a dict holding one
 under ``state_dict`` / ``model_state_dict`` / ``model`` / ``net``; ``module.`` prefixes
@@ -15,14 +15,17 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .errors import ModelLoadError
+
+if TYPE_CHECKING:
+    import torch
 
 _WRAPPER_KEYS = ("state_dict", "model_state_dict", "model", "net")
 
 
-def torch_load(path: "str | Path") -> Any:
+def torch_load(path: str | Path) -> Any:
     """Load a checkpoint with ``torch.load(path, weights_only=True)`` on the CPU.
 
     A file that is not a PyTorch checkpoint (junk, truncated, a pickle with code in it) raises a
@@ -48,7 +51,7 @@ def torch_load(path: "str | Path") -> Any:
         ) from err
 
 
-def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]]":
+def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """Load a checkpoint file: its state_dict ('module.' stripped) and the other entries."""
     p = Path(path).expanduser()
     if not p.is_file():
@@ -72,7 +75,10 @@ def read_checkpoint(path: "str | Path") -> "tuple[dict[str, Any], dict[str, Any]
 
 
 def load_state(
-    model, state: "dict[str, Any]", source: str, allow_missing: "str | None" = None
+    model: torch.nn.Module,
+    state: dict[str, Any],
+    source: str,
+    allow_missing: str | None = None,
 ) -> None:
     """Load ``state`` into ``model`` by name, raising ModelLoadError on any mismatch.
 
@@ -106,7 +112,11 @@ def load_state(
 
 
 def save_checkpoint(
-    path: "str | Path", model, fmt: str, arch: str, meta: "dict[str, Any] | None" = None
+    path: str | Path,
+    model: torch.nn.Module,
+    fmt: str,
+    arch: str,
+    meta: dict[str, Any] | None = None,
 ) -> Path:
     """Write the project's checkpoint layout (loadable with weights_only=True)."""
     import torch

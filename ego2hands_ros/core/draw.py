@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Drawing hands on images (annotated image topic, reports)."""
+"""Drawing hands on images: the skeletons of the annotated image topic and of reports."""
 
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ def draw_skeleton(
     img: np.ndarray,
     uv: np.ndarray,
     side: HandSide,
-    valid: "np.ndarray | None" = None,
+    valid: np.ndarray | None = None,
     thickness: int = 2,
-    label: "str | None" = None,
+    label: str | None = None,
 ) -> None:
     """Draw a 21-point skeleton (image pixels) in place on an (H, W, 3) RGB uint8 image."""
     import cv2

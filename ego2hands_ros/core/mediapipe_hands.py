@@ -46,7 +46,7 @@ _RETIRED: list = []
 
 
 def _retire(landmarkers: list) -> None:
-    """Queue a collected wrapper's landmarker for closing (never closes: may run inside a GC)."""
+    """Finalize a collected wrapper: queue its landmarkers for closing (it may run in a GC)."""
     _RETIRED.extend(landmarkers)
     landmarkers.clear()
 
@@ -66,7 +66,7 @@ def _close_retired() -> None:
         _close_landmarker(_RETIRED.pop())
 
 
-def resolve_model_path(path: "str | Path | None" = None) -> Path:
+def resolve_model_path(path: str | Path | None = None) -> Path:
     """Return the HandLandmarker bundle: ``path``, else the hand_tracking package's.
 
     Raises
@@ -184,7 +184,7 @@ class MediaPipeHands:
             self._landmarkers.clear()
             self._image = self._video = None
 
-    def __enter__(self) -> "MediaPipeHands":
+    def __enter__(self) -> MediaPipeHands:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -202,7 +202,7 @@ class MediaPipeHands:
         self._last_ms = ms
         return ms
 
-    def detect(self, image_rgb: np.ndarray, stamp_ns: "int | None" = None) -> list[MPHand]:
+    def detect(self, image_rgb: np.ndarray, stamp_ns: int | None = None) -> list[MPHand]:
         """Run the landmarker once.
 
         Parameters

@@ -14,7 +14,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -25,6 +25,12 @@ from .. import msgconv
 from ..core.errors import CalibrationError, Ego2HandsError, InputError
 from ..msgconv import RclpyFactory
 from .diagnostics import Status, WindowStats
+
+if TYPE_CHECKING:
+    from rclpy.subscription import Subscription
+
+    from ..core.camera import CameraIntrinsics
+    from .params import ConfigBinding
 
 #: Reliable, small queue: stage-to-stage topics (the consumer decides drops, not the transport).
 STAGE_QOS = QoSProfile(
@@ -165,7 +171,7 @@ class StageNode(LifecycleNode):
         self._subs = []
 
     # ------------------------------------------------------------------ parameters
-    def bind_config(self, binding) -> None:
+    def bind_config(self, binding: ConfigBinding) -> None:
         """Apply later changes of a config (called by ``params.declare_config``)."""
         self._bindings.append(binding)
 
@@ -175,8 +181,8 @@ class StageNode(LifecycleNode):
         default: Any,
         description: str,
         read_only: bool = True,
-        apply: "Callable[[Any], None] | None" = None,
-        min_max: "tuple[float, float] | None" = None,
+        apply: Callable[[Any], None] | None = None,
+        min_max: tuple[float, float] | None = None,
     ) -> Any:
         """Declare a parameter that is not a config field (e.g. ``publish_heatmaps``).
 
@@ -275,7 +281,7 @@ class StageNode(LifecycleNode):
                 )
         return self.get_parameter("image_transport").value
 
-    def create_image_subscription(self, callback: Callable[[Any], None]):
+    def create_image_subscription(self, callback: Callable[[Any], None]) -> Subscription:
         """Subscribe the camera images as ``image_transport`` says.
 
         'raw' = sensor_msgs/Image on ``camera/image_raw``; 'compressed' =
@@ -330,7 +336,7 @@ class StageNode(LifecycleNode):
 
         return [dataclasses.replace(p, keypoints=dist.undistort(p.keypoints)) for p in poses]
 
-    def intrinsics_for(self, width: int, height: int):
+    def intrinsics_for(self, width: int, height: int) -> CameraIntrinsics | None:
         """Return the newest CameraInfo's intrinsics (None before any), checked for the image size.
 
         ``width`` x ``height`` is the size the input was computed on (0 x 0: unknown, not checked);
@@ -468,7 +474,7 @@ class StampSync:
         self.callback(stamp, *slot)
 
 
-def run_node(node_cls, args=None) -> None:
+def run_node(node_cls: type[StageNode], args: list[str] | None = None) -> None:
     """Spin one node until shutdown (console-script main; inference runs on its worker thread).
 
     A node that cannot start (a bad parameter value, weights that do not load) logs one ``error:``

@@ -167,7 +167,7 @@ class ManoFitNode(StageNode):
         if self.tracker is not None:
             self.tracker = HandTracker(self.tracker.model, cfg)
 
-    def _update_image_subscription(self, active: "bool | None" = None) -> None:
+    def _update_image_subscription(self, active: bool | None = None) -> None:
         active = self.active if active is None else active
         wanted = active and self.image_pub.get_subscription_count() > 0
         if wanted and self._image_sub is None:
@@ -226,7 +226,7 @@ class ManoFitNode(StageNode):
     def on_canonical(self, msg: HandPoses3DCanonical) -> None:
         self.sync.add(1, stamp_ns(msg.header), msg)
 
-    def _meshes(self, results) -> "dict[int, tuple[np.ndarray, np.ndarray]] | None":
+    def _meshes(self, results) -> dict[int, tuple[np.ndarray, np.ndarray]] | None:
         """Return the MANO mesh vertices of the fitted hands.
 
         Only with a MANO file: the open model has no mesh.

@@ -13,7 +13,7 @@ from typing import Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.draw import SIDE_COLOURS
@@ -27,9 +27,9 @@ def _colour(side: HandSide, a: float = 1.0) -> ColorRGBA:
 
 
 def hand_markers(
-    header,
+    header: Header,
     tracks: Sequence,
-    meshes: "dict[int, tuple[np.ndarray, np.ndarray]] | None" = None,
+    meshes: dict[int, tuple[np.ndarray, np.ndarray]] | None = None,
     lifetime_s: float = 0.5,
 ) -> MarkerArray:
     """Markers for each track (objects with side, track_id, joints (21,3) m, state).

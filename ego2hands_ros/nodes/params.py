@@ -29,11 +29,15 @@ import inspect
 import math
 import re
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 from ..core.errors import Ego2HandsError, InputError
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
 
 
 @dataclass(frozen=True)
@@ -264,7 +268,7 @@ def _ros_default(f: dataclasses.Field) -> Any:
     return v
 
 
-def specs(cls, prefix: str = "", skip: tuple[str, ...] = ()) -> list[Spec]:
+def specs(cls: type, prefix: str = "", skip: tuple[str, ...] = ()) -> list[Spec]:
     """List the parameter specs of a config dataclass (not ``skip`` fields or required ones)."""
     notes = _comments(cls)
     rules = RULES.get(cls.__name__, {})
@@ -296,7 +300,7 @@ def _coerce_override(node, spec: Spec) -> None:
         overrides[spec.name] = Parameter(spec.name, value=float(p.value))
 
 
-def declare_spec(node, spec: Spec) -> Any:
+def declare_spec(node: Node, spec: Spec) -> Any:
     """Declare one parameter; a value of the wrong type or out of range raises InputError."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
@@ -331,7 +335,7 @@ class ConfigBinding:
     current: Any
     apply: "Callable[[Any], None] | None"
 
-    def changed(self, params) -> dict[str, Any]:
+    def changed(self, params: Sequence[Parameter]) -> dict[str, Any]:
         """Return field values of this config's parameters in ``params`` (InputError when bad)."""
         out = {}
         for p in params:
@@ -351,12 +355,12 @@ class ConfigBinding:
 
 
 def declare_config(
-    node,
-    cls,
+    node: Node,
+    cls: type,
     prefix: str = "",
-    overrides: "dict[str, Any] | None" = None,
+    overrides: dict[str, Any] | None = None,
     skip: tuple[str, ...] = (),
-    apply: "Callable[[Any], None] | None" = None,
+    apply: Callable[[Any], None] | None = None,
 ) -> Any:
     """Declare one parameter per field of ``cls`` and return an instance built from their values.
 

@@ -117,7 +117,7 @@ class Canonical3DEstimator:
     """Loads the network once; thread-compatible for sequential calls."""
 
     def __init__(
-        self, config: Canonical3DConfig = Canonical3DConfig(), net: "Canonical3DNet | None" = None
+        self, config: Canonical3DConfig = Canonical3DConfig(), net: Canonical3DNet | None = None
     ) -> None:
         if config.view not in VIEWS:
             raise InputError(f"unknown view {config.view!r}: expected one of {VIEWS}")
@@ -146,9 +146,7 @@ class Canonical3DEstimator:
         self.net = fuse_for_inference(self.model) if config.fuse else self.model
 
     @torch.inference_mode()
-    def _run(
-        self, maps: torch.Tensor, is_left: np.ndarray, ray: "np.ndarray | None"
-    ) -> np.ndarray:
+    def _run(self, maps: torch.Tensor, is_left: np.ndarray, ray: np.ndarray | None) -> np.ndarray:
         x = maps.to(self.device).contiguous(memory_format=torch.channels_last)
         out = normalise_canonical(self.net(x).float()).cpu()
         if ray is not None:
@@ -167,10 +165,10 @@ class Canonical3DEstimator:
     def predict_from_keypoints(
         self,
         uv56: np.ndarray,
-        confidence: "np.ndarray | None" = None,
-        is_left: "np.ndarray | None" = None,
+        confidence: np.ndarray | None = None,
+        is_left: np.ndarray | None = None,
         mirrored: bool = False,
-        ray: "np.ndarray | None" = None,
+        ray: np.ndarray | None = None,
     ) -> np.ndarray:
         """Predict (B, 21, 3) float32 canonical joints (camera-aligned axes) from 2D keypoints.
 
@@ -196,9 +194,9 @@ class Canonical3DEstimator:
     def predict_from_heatmaps(
         self,
         heatmaps: np.ndarray,
-        is_left: "np.ndarray | None" = None,
+        is_left: np.ndarray | None = None,
         mirrored: bool = False,
-        ray: "np.ndarray | None" = None,
+        ray: np.ndarray | None = None,
     ) -> np.ndarray:
         """(B, 21, H, W) heatmaps of the crop -> (B, 21, 3) float32 canonical joints.
 

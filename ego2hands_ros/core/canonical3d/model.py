@@ -45,7 +45,7 @@ class Canonical3DNetConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Canonical3DNetConfig":
+    def from_dict(cls, d: dict) -> Canonical3DNetConfig:
         d = dict(d)
         d["widths"] = tuple(int(w) for w in d.get("widths", cls.widths))
         known = set(cls.__dataclass_fields__)

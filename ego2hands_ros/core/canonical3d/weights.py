@@ -127,7 +127,7 @@ def load_state_dict_checked(
 
 
 def save_weights(
-    path: "str | Path", net: Canonical3DNet, view: str, meta: dict | None = None, half: bool = True
+    path: str | Path, net: Canonical3DNet, view: str, meta: dict | None = None, half: bool = True
 ) -> Path:
     """Save ``net`` in the project format (floating tensors as float16 when ``half``)."""
     sd = {
@@ -150,7 +150,7 @@ def save_weights(
 
 
 def load_weights(
-    path: "str | Path", expect: Canonical3DNetConfig | None = None
+    path: str | Path, expect: Canonical3DNetConfig | None = None
 ) -> tuple[Canonical3DNet, dict]:
     """Load a project or public checkpoint into a fresh network (eval mode).
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import CalibrationError
 
@@ -34,7 +35,7 @@ class Distortion:
     K: tuple[float, ...]  # row-major 3x3
 
     @classmethod
-    def create(cls, model: str, coeffs, K) -> Distortion | None:
+    def create(cls, model: str, coeffs: ArrayLike, K: ArrayLike) -> Distortion | None:
         """Build a Distortion, or None when all coefficients are zero (nothing to undo).
 
         Raises CalibrationError for an unknown model with non-zero coefficients, a wrong number of

@@ -17,10 +17,15 @@ keypoints, not arrays.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import InputError
 from ..joints import NUM_KEYPOINTS
+
+if TYPE_CHECKING:
+    import torch
 
 #: Side of the square heatmaps of stages 2 and 3 (the one definition).
 HEATMAP_SIZE = 56
@@ -30,7 +35,9 @@ HEATMAP_SIZE = 56
 CANONICAL_SIGMA = 4.0
 
 
-def mirror_u(u, size: int = HEATMAP_SIZE):
+def mirror_u(
+    u: float | np.ndarray | torch.Tensor, size: int = HEATMAP_SIZE
+) -> float | np.ndarray | torch.Tensor:
     """Mirror heatmap u coordinates about the crop centre (``size / 2``): ``size - u``.
 
     Turns a left hand's keypoints in an unmirrored crop into the right-hand view of the same crop
@@ -74,7 +81,12 @@ def render_heatmaps(
     return (maps * ok[..., None, None]).astype(np.float32)
 
 
-def render_heatmaps_torch(uv, size: int = HEATMAP_SIZE, sigma: float = 2.0, visible=None):
+def render_heatmaps_torch(
+    uv: torch.Tensor,
+    size: int = HEATMAP_SIZE,
+    sigma: float = 2.0,
+    visible: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Render heatmaps in torch for training: uv (B, K, 2) -> (B, K, size, size).
 
     The torch version of :func:`render_heatmaps`.
@@ -138,12 +150,12 @@ def decode_heatmaps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def heatmaps_from_keypoints(
-    uv,
-    confidence=None,
+    uv: np.ndarray | torch.Tensor,
+    confidence: np.ndarray | torch.Tensor | None = None,
     size: int = HEATMAP_SIZE,
     sigma: float = CANONICAL_SIGMA,
     min_confidence: float = 0.0,
-):
+) -> torch.Tensor:
     """Stage 3's network input maps from 2D keypoints already in heatmap pixels.
 
     Parameters

@@ -140,7 +140,7 @@ class KinematicsNP:
         ]
 
     def forward(
-        self, x: np.ndarray, jacobian: bool = True, scale: "np.ndarray | None" = None
+        self, x: np.ndarray, jacobian: bool = True, scale: np.ndarray | None = None
     ) -> tuple[np.ndarray, "np.ndarray | None"]:
         """Map x (B, 51) to joints (B, 21, 3) in the camera frame and, if asked, their Jacobian.
 

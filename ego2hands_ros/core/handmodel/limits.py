@@ -134,8 +134,8 @@ def clamp_pose_np(pose: np.ndarray) -> np.ndarray:
 
 def pose_regularizer(
     pose: torch.Tensor,
-    mean: "torch.Tensor | None" = None,
-    weights: "torch.Tensor | None" = None,
+    mean: torch.Tensor | None = None,
+    weights: torch.Tensor | None = None,
     clamp: bool = True,
 ) -> torch.Tensor:
     """Eq. L_reg: ``sum(omega * (clamp(pose) - mean)^2)`` per hand.

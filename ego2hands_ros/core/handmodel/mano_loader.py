@@ -19,6 +19,7 @@ import copyreg
 import io
 import pickle
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ except ImportError:  # pragma: no cover - numpy 1.x
 
 from ..errors import ModelLoadError
 from ..joints import MANO_TIP_VERTICES, MANO_TO_OPENPOSE
+
+if TYPE_CHECKING:
+    from .model import HandModel
 
 REQUIRED = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights", "f", "hands_mean")
 
@@ -125,7 +129,7 @@ def _to_array(v: object, key: str) -> np.ndarray:
         raise ModelLoadError(f"MANO pkl: {key!r} is not an array") from err
 
 
-def read_mano_pkl(path: "str | Path") -> dict[str, np.ndarray]:
+def read_mano_pkl(path: str | Path) -> dict[str, np.ndarray]:
     """Read the arrays of a MANO pkl as numpy (restricted unpickling)."""
     p = Path(path)
     try:
@@ -184,7 +188,7 @@ def _mirror_left(d: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return out
 
 
-def load_mano_model(path: "str | Path"):
+def load_mano_model(path: str | Path) -> HandModel:
     """Load a :class:`~ego2hands_ros.core.handmodel.model.HandModel` from a MANO pkl.
 
     The source is MANO_RIGHT.pkl / MANO_LEFT.pkl or a folder holding one (MANO_RIGHT.pkl

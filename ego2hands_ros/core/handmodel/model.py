@@ -52,7 +52,7 @@ class HandModel(nn.Module):
         hands_mean: np.ndarray,
         name: str = "open",
         pinky_coupling: bool = False,
-        mesh: "dict[str, np.ndarray] | None" = None,
+        mesh: dict[str, np.ndarray] | None = None,
     ) -> None:
         """Build the model from its joint arrays (and, for MANO, its mesh data).
 
@@ -101,12 +101,12 @@ class HandModel(nn.Module):
         """(B, 10) -> (B, 21, 3) rest joints for the given shapes (joint-level blend shapes)."""
         return self.joint_template + torch.einsum("jck,bk->bjc", self.joint_shapedirs, shape)
 
-    def key_bone_length(self, shape: "np.ndarray | None" = None) -> float:
+    def key_bone_length(self, shape: np.ndarray | None = None) -> float:
         """Wrist -> middle MCP length in metres for one shape (default 0)."""
         j = self.rest_joints_np(shape)
         return float(np.linalg.norm(j[KEY_BONE[1]] - j[KEY_BONE[0]]))
 
-    def rest_joints_np(self, shape: "np.ndarray | None" = None) -> np.ndarray:
+    def rest_joints_np(self, shape: np.ndarray | None = None) -> np.ndarray:
         """(21, 3) float64 rest joints for one shape (10,) (default 0)."""
         t = self.joint_template.detach().cpu().double().numpy()
         if shape is None:
@@ -114,7 +114,7 @@ class HandModel(nn.Module):
         d = self.joint_shapedirs.detach().cpu().double().numpy()
         return t + np.einsum("jck,k->jc", d, np.asarray(shape, np.float64))
 
-    def kinematics_np(self, shape: "np.ndarray | None" = None) -> KinematicsNP:
+    def kinematics_np(self, shape: np.ndarray | None = None) -> KinematicsNP:
         """Return the numpy skeleton (joints + Jacobian) for one shape, used by the fast solver.
 
         For the MANO model the fingertips are rigidly attached to the distal joints (pose blend
@@ -142,7 +142,7 @@ class HandModel(nn.Module):
         pose: torch.Tensor,
         global_orient: torch.Tensor,
         transl: torch.Tensor,
-        is_left: "bool | torch.Tensor" = False,
+        is_left: bool | torch.Tensor = False,
     ) -> HandModelOutput:
         """Joints (and vertices for MANO) for a batch of hands.
 
@@ -227,7 +227,7 @@ class HandModel(nn.Module):
         joints[:, [4, 8, 12, 16, 20]] = tips
         return joints, verts
 
-    def faces_for(self, is_left: bool) -> "torch.Tensor | None":
+    def faces_for(self, is_left: bool) -> torch.Tensor | None:
         """(F, 3) faces with the winding flipped for mirrored (left) hands; None without a mesh."""
         if self.faces is None:
             return None

@@ -214,7 +214,7 @@ def _learning_rates(cfg: ManoFitConfig, stage: int, public: bool) -> dict[str, f
     return {"orient": lr, "pose": lr, "transl": cfg.adam_lr_public_transl4 if stage == 3 else lr}
 
 
-def converged_config(base: "ManoFitConfig | None" = None) -> ManoFitConfig:
+def converged_config(base: ManoFitConfig | None = None) -> ManoFitConfig:
     """Return ``base`` (default: the defaults) with ``solver='adam'`` and the converged schedule.
 
     Re-initialisation on a large 2D residual is off too (the paper re-fits a hand only on its

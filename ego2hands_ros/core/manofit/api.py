@@ -24,7 +24,7 @@ def fit_supervised(
     pose: np.ndarray,
     global_orient: np.ndarray,
     transl: np.ndarray,
-    model: "HandModel | None" = None,
+    model: HandModel | None = None,
     config: ManoFitConfig = ManoFitConfig(),
     iterations: int = 50,
 ) -> HandFitResult:
@@ -125,7 +125,7 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
 def fit_unsupervised(
     observations: list[HandObservation],
     intrinsics: CameraIntrinsics,
-    model: "HandModel | None" = None,
+    model: HandModel | None = None,
     config: ManoFitConfig = ManoFitConfig(),
 ) -> list[HandFitResult]:
     """Fit full 2D keypoints + 3D canonical poses in 4 stages (paper: "Unsupervised ManoFit").

@@ -268,5 +268,5 @@ class HandFitResult:
         }
 
 
-def _num(v: float) -> "float | None":
+def _num(v: float) -> float | None:
     return None if not np.isfinite(v) else float(v)

@@ -88,7 +88,7 @@ def init_translation(
     keypoints_2d: np.ndarray,
     joints_rel: np.ndarray,
     intrinsics: CameraIntrinsics,
-    valid: "np.ndarray | None" = None,
+    valid: np.ndarray | None = None,
     method: str = "projection",
 ) -> np.ndarray:
     """Camera-frame position (3,) of the root joint (middle MCP, joint 9) of one hand.

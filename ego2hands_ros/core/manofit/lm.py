@@ -75,7 +75,9 @@ class Problem:
     w_depth: float = 0.0  # weight of (z_root - depth_target)^2, per m^2
 
 
-def residuals(pb: Problem, x: np.ndarray, jacobian: bool = True, cols: "np.ndarray | None" = None):
+def residuals(
+    pb: Problem, x: np.ndarray, jacobian: bool = True, cols: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Return stacked residuals r (B, M), Jacobian (B, M, C) and the joints (B, 21, 3).
 
     The Jacobian covers the parameter columns ``cols`` (default all 51; None if not asked).
@@ -177,10 +179,10 @@ def solve(
     x0: np.ndarray,
     free: np.ndarray,
     iters: int,
-    lam: "np.ndarray | None" = None,
+    lam: np.ndarray | None = None,
     stop_rel: float = 1e-4,
-    active: "np.ndarray | None" = None,
-):
+    active: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Run up to ``iters`` LM iterations.
 
     Parameters

@@ -32,7 +32,7 @@ class Prepared:
     depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 21)))  # (B, 21) m, NaN = none
 
 
-def check_intrinsics(intrinsics: object) -> "str | None":
+def check_intrinsics(intrinsics: object) -> str | None:
     """Why ``intrinsics`` cannot be used (None if it can)."""
     if not isinstance(intrinsics, CameraIntrinsics):
         return (
@@ -49,7 +49,7 @@ def prepare(
     observations: list[HandObservation],
     intrinsics: CameraIntrinsics,
     cfg: ManoFitConfig,
-    min_joints: "int | None" = None,
+    min_joints: int | None = None,
 ) -> Prepared:
     """Check every observation (never raises for bad values; marks them not ok with a message)."""
     n = len(observations)
@@ -162,7 +162,7 @@ def _depth_samples(
 _PALM_REL = {0: 1.0, 5: 0.28, 13: 0.24, 17: 0.49}
 
 
-def _kb_px_estimate(q: np.ndarray, c: np.ndarray, canonical: "np.ndarray | None") -> float:
+def _kb_px_estimate(q: np.ndarray, c: np.ndarray, canonical: np.ndarray | None) -> float:
     vals = []
     for k, d in _PALM_REL.items():
         if c[k] > 0 and c[ROOT] > 0:

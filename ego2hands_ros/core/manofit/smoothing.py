@@ -46,8 +46,8 @@ class OneEuroFilter:
 
     def __init__(
         self,
-        min_cutoff_hz: "float | np.ndarray",
-        beta: "float | np.ndarray",
+        min_cutoff_hz: float | np.ndarray,
+        beta: float | np.ndarray,
         d_cutoff_hz: float = 1.0,
     ) -> None:
         self.min_cutoff = np.asarray(min_cutoff_hz, float)

@@ -38,6 +38,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -52,6 +53,9 @@ from .prepare import Prepared, check_intrinsics, prepare, resized_targets
 from .size import HandScaleEstimate
 from .smoothing import ParamSmoother
 
+if TYPE_CHECKING:
+    from .adam import AdamSolver
+
 # caps of the prediction rates: orientation (rad/s) and translation (m/s)
 _MAX_SPEED = np.r_[np.full(3, 10.0), np.full(3, 3.0)]
 
@@ -59,7 +63,7 @@ _MAX_SPEED = np.r_[np.full(3, 10.0), np.full(3, 3.0)]
 class Solver:
     """Shared machinery of the tracker and the one-shot fits: the model, its skeleton, targets."""
 
-    def __init__(self, model: "HandModel | None", config: ManoFitConfig) -> None:
+    def __init__(self, model: HandModel | None, config: ManoFitConfig) -> None:
         self.model = default_hand_model() if model is None else model
         self.config = config
         self.shape = np.zeros(10)
@@ -72,7 +76,7 @@ class Solver:
         self._adam = None
 
     @property
-    def adam(self):
+    def adam(self) -> AdamSolver:
         if self._adam is None:
             from .adam import AdamSolver
 
@@ -89,8 +93,8 @@ class Solver:
         intr: CameraIntrinsics,
         targets: np.ndarray,
         schedule: str,
-        states: "list[dict] | None" = None,
-    ):
+        states: list[dict] | None = None,
+    ) -> fast.FastOutput:
         """Fit hands ``idx`` from scratch with the configured solver; returns a FastOutput.
 
         The projection initialiser runs first, then the stages; ``schedule`` picks the adam
@@ -196,7 +200,7 @@ class HandTracker:
     """
 
     def __init__(
-        self, model: "HandModel | None" = None, config: ManoFitConfig = ManoFitConfig()
+        self, model: HandModel | None = None, config: ManoFitConfig = ManoFitConfig()
     ) -> None:
         self.config = config
         self.solver = Solver(model, config)

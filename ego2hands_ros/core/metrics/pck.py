@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def epe(pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None) -> np.ndarray:
+def epe(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
     """Per-keypoint Euclidean errors.
 
     Parameters

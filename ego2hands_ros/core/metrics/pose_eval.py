@@ -84,7 +84,7 @@ def _finalise(err: np.ndarray, counts: np.ndarray) -> np.ndarray:
 
 
 def keypoint_errors(
-    pred: np.ndarray, gt: np.ndarray, valid: "np.ndarray | None" = None
+    pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None
 ) -> np.ndarray:
     """Per-keypoint Euclidean errors of matched-or-missed hands.
 
@@ -114,7 +114,7 @@ def keypoint_errors(
     return _finalise(d, ok)
 
 
-def errors_2d(pred: np.ndarray, gt: np.ndarray, visible: "np.ndarray | None" = None) -> np.ndarray:
+def errors_2d(pred: np.ndarray, gt: np.ndarray, visible: np.ndarray | None = None) -> np.ndarray:
     """(N, 21, 2) pixel keypoints -> (N, 21) pixel errors over the visible GT keypoints."""
     return keypoint_errors(pred, gt, visible)
 
@@ -167,7 +167,7 @@ def global_errors_cm(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return keypoint_errors(pred, gt) * 100.0
 
 
-def finite_mean(errors: np.ndarray) -> "float | None":
+def finite_mean(errors: np.ndarray) -> float | None:
     """Mean of the finite errors (matched, counted items); None when there are none."""
     e = np.asarray(errors, float).reshape(-1)
     e = e[np.isfinite(e)]
@@ -191,7 +191,7 @@ class MetricResult:
     count: int  # counted items (keypoints or roots)
 
     @classmethod
-    def from_errors(cls, name: str, errors: np.ndarray, th: EvalThresholds) -> "MetricResult":
+    def from_errors(cls, name: str, errors: np.ndarray, th: EvalThresholds) -> MetricResult:
         e = np.asarray(errors, float).reshape(-1)
         n = counted(e)
         lo, hi = th.range_of(name)
@@ -231,7 +231,7 @@ class SequenceMetrics:
     root_error_cm: "float | None"
     notes: list[str] = field(default_factory=list)
 
-    def auc(self, metric: str) -> "float | None":
+    def auc(self, metric: str) -> float | None:
         m = self.metrics.get(metric)
         return None if m is None else m.auc
 
@@ -253,7 +253,7 @@ class SequenceMetrics:
         return d
 
 
-def _root_dist_cm(global_cm: "np.ndarray | None") -> "float | None":
+def _root_dist_cm(global_cm: np.ndarray | None) -> float | None:
     if global_cm is None or global_cm.size == 0:
         return None
     return finite_mean(np.asarray(global_cm).reshape(-1, NUM_KEYPOINTS)[:, ROOT])
@@ -284,7 +284,7 @@ def sequence_metrics(se: SequenceErrors, th: EvalThresholds = EvalThresholds()) 
     )
 
 
-def _cat(arrs: list["np.ndarray | None"]) -> "np.ndarray | None":
+def _cat(arrs: list["np.ndarray | None"]) -> np.ndarray | None:
     got = [np.asarray(a, float).reshape(-1) for a in arrs if a is not None]
     return np.concatenate(got) if got else None
 
@@ -317,7 +317,7 @@ def pooled(
     return out
 
 
-def _mean(vals: list["float | None"]) -> "float | None":
+def _mean(vals: list["float | None"]) -> float | None:
     v = [x for x in vals if x is not None]
     return float(np.mean(v)) if v else None
 
@@ -360,10 +360,10 @@ TABLE_COLUMNS = (
 )
 
 
-def paper_table(rows: list[SequenceMetrics], average: "SequenceMetrics | None" = None) -> str:
+def paper_table(rows: list[SequenceMetrics], average: SequenceMetrics | None = None) -> str:
     """Make a Markdown table like the paper's per-sequence one, plus EPE and detection columns."""
 
-    def f(v: "float | None", fmt: str = "{:.3f}") -> str:
+    def f(v: float | None, fmt: str = "{:.3f}") -> str:
         return "-" if v is None else fmt.format(v)
 
     head = [

@@ -46,7 +46,7 @@ class HandSample:
         return float(max(self.box[2] - self.box[0], self.box[3] - self.box[1], 1.0))
 
 
-def _kp(raw) -> "tuple[np.ndarray, np.ndarray] | None":
+def _kp(raw) -> tuple[np.ndarray, np.ndarray] | None:
     a = np.asarray(raw, dtype=float).reshape(-1)
     if a.size != 63:
         return None
@@ -62,7 +62,7 @@ def _box(kp: np.ndarray, vis: np.ndarray) -> np.ndarray:
     return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()])
 
 
-def _side_from_name(name: str) -> "HandSide | None":
+def _side_from_name(name: str) -> HandSide | None:
     stem = Path(name).stem.lower()
     if stem.endswith("_l"):
         return HandSide.LEFT
@@ -71,7 +71,7 @@ def _side_from_name(name: str) -> "HandSide | None":
     return None
 
 
-def read_hand_json(json_path: "str | Path", set_name: "str | None" = None) -> list[HandSample]:
+def read_hand_json(json_path: str | Path, set_name: str | None = None) -> list[HandSample]:
     """All hands of one COCO-style file (see the module docstring)."""
     p = Path(json_path)
     try:
@@ -114,7 +114,7 @@ def read_hand_json(json_path: "str | Path", set_name: "str | None" = None) -> li
     return out
 
 
-def find_sets(root: "str | Path") -> dict[str, Path]:
+def find_sets(root: str | Path) -> dict[str, Path]:
     """{set name: json} for one set folder (holding a *.json) or a folder of such folders."""
     r = Path(root)
     if not r.is_dir():

@@ -21,12 +21,12 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from ..metrics.pck import auc, epe, pck_curve
-from ..types import HandDetection, HandSide
+from ..types import HandDetection, HandPose2D, HandSide
 from .datasets import HandSample, find_sets, read_hand_json
 
 PX_MAX = 20.0
@@ -45,7 +45,7 @@ class _Acc:
     side_ok: int = 0
 
     @classmethod
-    def new(cls) -> "_Acc":
+    def new(cls) -> _Acc:
         return cls([], [])
 
     def summary(self) -> dict[str, Any]:
@@ -80,7 +80,11 @@ def _load_rgb(path: Path) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
-def evaluate(data: "str | Path", segmenter, pose) -> dict[str, Any]:
+def evaluate(
+    data: str | Path,
+    segmenter: Callable[[np.ndarray], list[HandDetection]],
+    pose: Callable[[np.ndarray, list[HandDetection]], list[HandPose2D]],
+) -> dict[str, Any]:
     """Run both protocols on every set under ``data``. Returns the JSON-ready result dict."""
     sets = find_sets(data)
     total = {"pipeline": _Acc.new(), "gt_box": _Acc.new()}
@@ -144,7 +148,7 @@ def evaluate(data: "str | Path", segmenter, pose) -> dict[str, Any]:
     }
 
 
-def plot_curves(result: dict[str, Any], out_dir: "str | Path", title: str = "") -> list[Path]:
+def plot_curves(result: dict[str, Any], out_dir: str | Path, title: str = "") -> list[Path]:
     """PCK curves (pipeline and GT-box, px and normalised) as PNGs. Returns the files written."""
     import matplotlib
 

@@ -71,7 +71,7 @@ def to_project_keys(state: dict) -> dict:
 UNUSED_FUSE = r"backbone\.stage4\.\d+\.fuse_layers\.[1-9]"
 
 
-def infer_layout(state: dict) -> "tuple[int, int]":
+def infer_layout(state: dict) -> tuple[int, int]:
     """(input channels, output maps) of a checkpoint in this module's key names."""
     conv1 = state.get("backbone.conv1.weight")
     final = state.get("final_layer.weight")

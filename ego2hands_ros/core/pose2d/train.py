@@ -16,6 +16,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from ..geometry.masks import landmark_mask
 from ..types import HandSide
 from .backend import CHECKPOINT_FORMAT, INPUT_SIZE, normalise_crop
 from .datasets import HandSample, find_sets, read_hand_json
+
+if TYPE_CHECKING:
+    import torch
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,7 @@ class Pose2DTrainConfig:
 class HandCrops:
     """Augmented training crops from COCO-style hand sets."""
 
-    def __init__(self, data: "str | Path", cfg: Pose2DTrainConfig) -> None:
+    def __init__(self, data: str | Path, cfg: Pose2DTrainConfig) -> None:
         import cv2
 
         self.cfg = cfg
@@ -73,7 +77,7 @@ class HandCrops:
             self._cache[p] = self._cv2.cvtColor(img, self._cv2.COLOR_BGR2RGB)
         return self._cache[p]
 
-    def item(self) -> "tuple[np.ndarray, np.ndarray, np.ndarray]":
+    def item(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return one sample: input (C, S, S), target (M, S/4, S/4), weight (M,), all float32."""
         c, r = self.cfg, self.rng
         s = self.samples[r.randrange(len(self.samples))]
@@ -104,13 +108,16 @@ class HandCrops:
         return x.astype(np.float32), maps.astype(np.float32), w
 
 
-def heatmap_loss(pred, target, weight):
+def heatmap_loss(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     """Visibility-weighted MSE. pred, target (B, M, h, w); weight (B, M)."""
     return (((pred - target) ** 2).mean((-1, -2)) * weight).sum() / weight.sum().clamp(min=1.0)
 
 
 def train_pose2d(
-    data, out_path, cfg: Pose2DTrainConfig = Pose2DTrainConfig(), log=print
+    data: str | Path,
+    out_path: str | Path,
+    cfg: Pose2DTrainConfig = Pose2DTrainConfig(),
+    log: Callable[[str], None] = print,
 ) -> list[float]:
     """Train the HRNet heatmap network and save a checkpoint. Returns the per-step losses."""
     import torch

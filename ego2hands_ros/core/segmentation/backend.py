@@ -74,15 +74,13 @@ class Segmenter:
     def __init__(self, config: SegmentationConfig) -> None:
         self.config = config
 
-    def __call__(
-        self, image_rgb: np.ndarray, stamp_ns: "int | None" = None
-    ) -> list[HandDetection]:
+    def __call__(self, image_rgb: np.ndarray, stamp_ns: int | None = None) -> list[HandDetection]:
         img = as_rgb_uint8(image_rgb)
         if too_small(img):
             return []
         return one_per_side(self._detect(img, stamp_ns), self.config.duplicate_side)
 
-    def _detect(self, image: np.ndarray, stamp_ns: "int | None") -> list[HandDetection]:
+    def _detect(self, image: np.ndarray, stamp_ns: int | None) -> list[HandDetection]:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -123,7 +121,7 @@ class MediaPipeSegmenter(Segmenter):
             )
         )
 
-    def _detect(self, image: np.ndarray, stamp_ns: "int | None") -> list[HandDetection]:
+    def _detect(self, image: np.ndarray, stamp_ns: int | None) -> list[HandDetection]:
         h, w = image.shape[:2]
         c = self.config
         dets = []
@@ -216,7 +214,7 @@ class NetworkSegmenter(Segmenter):
         self.device = torch.device(config.device)
         self.net.to(self.device).eval()
 
-    def infer(self, image: np.ndarray) -> "tuple[np.ndarray, np.ndarray]":
+    def infer(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Run the network: class probabilities and energies, (3, h, w) float32 each.
 
         Both are at the network's resolution.
@@ -233,7 +231,7 @@ class NetworkSegmenter(Segmenter):
             energy = out.energy[0].cpu().numpy()
         return prob, energy
 
-    def _detect(self, image: np.ndarray, stamp_ns: "int | None") -> list[HandDetection]:
+    def _detect(self, image: np.ndarray, stamp_ns: int | None) -> list[HandDetection]:
         import cv2
 
         from .model import LEFT_CLASS, RIGHT_CLASS

@@ -41,7 +41,7 @@ class _Bottleneck(nn.Module):
     expansion = 4
 
     def __init__(
-        self, cin: int, width: int, stride: int = 1, downsample: "nn.Module | None" = None
+        self, cin: int, width: int, stride: int = 1, downsample: nn.Module | None = None
     ) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(cin, width, 1, bias=False)
@@ -73,7 +73,7 @@ class _UpBottleneck(nn.Module):
         width: int,
         expansion: int = 2,
         stride: int = 1,
-        upsample: "nn.Module | None" = None,
+        upsample: nn.Module | None = None,
     ) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(cin, width, 1, bias=False)

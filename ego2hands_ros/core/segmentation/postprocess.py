@@ -36,7 +36,7 @@ def _morph(binary: np.ndarray, kernel: int, op: str) -> np.ndarray:
 
 def energy_to_box(
     energy: np.ndarray, tau: float = 0.5, kernel: int = 3, op: str = "close", min_area: int = 4
-) -> "tuple[np.ndarray, np.ndarray] | None":
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Box of the largest blob of ``energy > tau`` after the morphological step.
 
     Parameters

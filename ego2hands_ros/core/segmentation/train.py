@@ -24,16 +24,22 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..errors import InputError
 from .model import LEFT_CLASS, RIGHT_CLASS
 
+if TYPE_CHECKING:
+    import torch
+
+    from .model import SegOutput
+
 IMAGE_EXT = (".png", ".jpg", ".jpeg")
 
 
-def list_hand_files(train_dir: "str | Path") -> list[tuple[Path, Path]]:
+def list_hand_files(train_dir: str | Path) -> list[tuple[Path, Path]]:
     """(hand RGBA png, energy png) pairs under ``train_dir``."""
     root = Path(train_dir)
     if not root.is_dir():
@@ -53,7 +59,7 @@ def list_hand_files(train_dir: "str | Path") -> list[tuple[Path, Path]]:
     return pairs
 
 
-def list_backgrounds(bg_dir: "str | Path") -> list[Path]:
+def list_backgrounds(bg_dir: str | Path) -> list[Path]:
     root = Path(bg_dir)
     files = (
         sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_EXT)
@@ -66,7 +72,7 @@ def list_backgrounds(bg_dir: "str | Path") -> list[Path]:
 
 
 def _brightness(
-    img: np.ndarray, sel: "np.ndarray | None", target: float, rng: random.Random
+    img: np.ndarray, sel: np.ndarray | None, target: float, rng: random.Random
 ) -> np.ndarray:
     cur = float(img[sel].mean()) if sel is not None and sel.any() else float(img.mean())
     if cur <= 1e-3:
@@ -108,8 +114,8 @@ class Ego2HandsComposer:
 
     def __init__(
         self,
-        train_dir: "str | Path",
-        bg_dir: "str | Path",
+        train_dir: str | Path,
+        bg_dir: str | Path,
         height: int = 288,
         width: int = 512,
         seed: int = 0,
@@ -200,7 +206,9 @@ def to_input(image: np.ndarray, edge: bool) -> np.ndarray:
     return (np.stack(chans, 0).astype(np.float32) - 128.0) / 256.0
 
 
-def seg_loss(outputs, classes, energy):
+def seg_loss(
+    outputs: list[SegOutput], classes: torch.Tensor, energy: torch.Tensor
+) -> torch.Tensor:
     """Cross-entropy on classes + MSE on energies, every stage at its own resolution.
 
     The targets are resized to each stage.
@@ -233,7 +241,11 @@ class SegTrainConfig:
 
 
 def train_segmentation(
-    train_dir, bg_dir, out_path, cfg: SegTrainConfig = SegTrainConfig(), log=print
+    train_dir: str | Path,
+    bg_dir: str | Path,
+    out_path: str | Path,
+    cfg: SegTrainConfig = SegTrainConfig(),
+    log: Callable[[str], None] = print,
 ) -> list[float]:
     """Train and save a checkpoint. Returns the per-step losses."""
     import torch

@@ -86,7 +86,7 @@ def _coords(h: int, w: int, angle: float) -> np.ndarray:
 
 
 def procedural_background(
-    rng: np.random.Generator, height: int, width: int, kind: "str | None" = None
+    rng: np.random.Generator, height: int, width: int, kind: str | None = None
 ) -> np.ndarray:
     """(H, W, 3) uint8 RGB procedural background of ``kind`` (random kind when None)."""
     if kind is None:
@@ -148,7 +148,7 @@ class PhotoSource:
     frames_per_video: int = 8
 
     @classmethod
-    def from_dir(cls, root: "str | Path") -> "PhotoSource":
+    def from_dir(cls, root: str | Path) -> PhotoSource:
         root = Path(root)
         if not root.is_dir():
             raise InputError(f"background folder {root} does not exist")
@@ -180,7 +180,7 @@ class PhotoSource:
             out = out[:, ::-1]
         return np.ascontiguousarray(out)
 
-    def _read(self, path: Path, rng: np.random.Generator) -> "np.ndarray | None":
+    def _read(self, path: Path, rng: np.random.Generator) -> np.ndarray | None:
         if path.suffix.lower() in IMAGE_SUFFIXES:
             bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
         else:
@@ -201,8 +201,8 @@ def random_background(
     rng: np.random.Generator,
     height: int,
     width: int,
-    kinds: "tuple[str, ...] | None" = None,
-    photos: "PhotoSource | None" = None,
+    kinds: tuple[str, ...] | None = None,
+    photos: PhotoSource | None = None,
     photo_prob: float = 0.4,
 ) -> np.ndarray:
     """Draw a background of one of ``kinds`` (default: procedural) or a photo (``photo_prob``)."""

@@ -161,7 +161,7 @@ def reverse_fingers(arr: np.ndarray, which: np.ndarray) -> np.ndarray:
     return out
 
 
-def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def load_rhd(folder: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Load the RHD sample (mmpose test json).
 
     Returns joints_cam (N, 21, 3) mm, keypoints (N, 21, 2) px, is_left (N,), K (N, 3, 3).
@@ -199,7 +199,7 @@ def load_rhd(folder: "str | Path") -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     )
 
 
-def evaluate_rhd(est: Canonical3DEstimator, folder: "str | Path") -> dict:
+def evaluate_rhd(est: Canonical3DEstimator, folder: str | Path) -> dict:
     """Return the AUC on the RHD frames, inputs re-rendered from the given 2D keypoints.
 
     The crops are 1.5x the keypoints' box.
@@ -224,7 +224,7 @@ def cross_view_table(
     n: int,
     source: JointSource = synth_joint_source,
     aug: HeatmapAugConfig = HeatmapAugConfig(),
-    progress: "Callable[[str], None] | None" = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, dict[str, dict]]:
     """{train_view: {test_view: EvalResult dict}} for every given estimator and both test views."""
     table: dict[str, dict[str, dict]] = {k: {} for k in estimators}

@@ -96,7 +96,7 @@ def crop_keypoints(
     scale: torch.Tensor,
     shift: torch.Tensor,
     return_centre: bool = False,
-):
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Map keypoints to a square crop around their bounding box.
 
     Parameters
@@ -196,7 +196,7 @@ def crop_image_keypoints(
     uv_px: np.ndarray,
     scale: float = 1.5,
     size: int = HEATMAP_SIZE,
-    mirror: "np.ndarray | None" = None,
+    mirror: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Map image-pixel keypoints (B, 21, 2) to the heatmap pixels of a square crop.
 

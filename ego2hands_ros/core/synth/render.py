@@ -127,7 +127,7 @@ class RenderBuffers:
     normal: np.ndarray  # (H, W, 3) float32 unit camera-frame normals (towards the camera: n_z < 0)
 
     @classmethod
-    def empty(cls, height: int, width: int) -> "RenderBuffers":
+    def empty(cls, height: int, width: int) -> RenderBuffers:
         return cls(
             depth=np.full((height, width), np.inf, np.float32),
             hand=np.full((height, width), -1, np.int16),
@@ -147,7 +147,7 @@ class HandAppearance:
     thickness: float = 1.0  # radius multiplier
 
     @classmethod
-    def random(cls, rng: np.random.Generator, tone: "int | None" = None) -> "HandAppearance":
+    def random(cls, rng: np.random.Generator, tone: int | None = None) -> HandAppearance:
         i = int(rng.integers(len(SKIN_TONES))) if tone is None else int(tone) % len(SKIN_TONES)
         skin = SKIN_TONES[i] * rng.uniform(0.93, 1.05, 3)
         # Palms are lighter and pinker than the back of the hand, more so for darker skin.
@@ -177,7 +177,7 @@ class Light:
     shininess: float = 18.0
 
     @classmethod
-    def random(cls, rng: np.random.Generator) -> "Light":
+    def random(cls, rng: np.random.Generator) -> Light:
         d = np.array([rng.uniform(-0.7, 0.7), rng.uniform(-0.9, 0.1), -rng.uniform(0.5, 1.0)])
         d /= np.linalg.norm(d)
         return cls(
@@ -215,7 +215,7 @@ def palm_frame(joints: np.ndarray, side: HandSide) -> tuple[np.ndarray, np.ndarr
 def forearm_direction(
     joints: np.ndarray,
     side: HandSide,
-    shoulder: "np.ndarray | None" = None,
+    shoulder: np.ndarray | None = None,
     max_bend_deg: float = 55.0,
 ) -> np.ndarray:
     """Return the unit direction wrist -> elbow.
@@ -242,7 +242,7 @@ def hand_primitives(
     hand: int,
     config: HandSurfaceConfig = HandSurfaceConfig(),
     thickness: float = 1.0,
-    shoulder: "np.ndarray | None" = None,
+    shoulder: np.ndarray | None = None,
 ) -> list[Primitive]:
     """Round cones of one hand's surface from its (21, 3) camera-frame joints (metres).
 
@@ -338,7 +338,7 @@ def pixel_rays(K: CameraIntrinsics, u0: int, v0: int, u1: int, v1: int) -> np.nd
     return d
 
 
-def _screen_box(p: Primitive, K: CameraIntrinsics) -> "tuple[int, int, int, int] | None":
+def _screen_box(p: Primitive, K: CameraIntrinsics) -> tuple[int, int, int, int] | None:
     """Return a conservative pixel box of a primitive (both end spheres).
 
     None when behind the camera or outside the image.
@@ -466,7 +466,7 @@ def _candidates(p: Primitive, K: CameraIntrinsics, box: tuple[int, int, int, int
 
 
 def raycast(
-    prims: list[Primitive], K: CameraIntrinsics, buffers: "RenderBuffers | None" = None
+    prims: list[Primitive], K: CameraIntrinsics, buffers: RenderBuffers | None = None
 ) -> RenderBuffers:
     """Z-buffered ray casting of primitives into (new or given) buffers."""
     buf = buffers or RenderBuffers.empty(K.height, K.width)
@@ -525,7 +525,7 @@ def rasterize_mesh(
     faces: np.ndarray,
     K: CameraIntrinsics,
     hand: int,
-    buffers: "RenderBuffers | None" = None,
+    buffers: RenderBuffers | None = None,
 ) -> RenderBuffers:
     """Z-buffered rasterisation of a triangle mesh (a MANO hand) with interpolated vertex normals.
 
@@ -645,7 +645,7 @@ def shade(
     rng: np.random.Generator,
     K: CameraIntrinsics,
     blur_sigma: float = 0.6,
-    noise: "float | np.ndarray" = 2.0,
+    noise: float | np.ndarray = 2.0,
     skin_texture: float = 0.025,
     sleeve_levels: int = 0,
     occlusion: float = 0.0,

@@ -18,11 +18,14 @@ keypoints inside the image and at least ``min_area_px`` mask pixels), the fairer
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
 from ..types import HandSide
+
+if TYPE_CHECKING:
+    from ..mediapipe_hands import MediaPipeHands
 
 
 @dataclass
@@ -92,7 +95,7 @@ def match_detections(
 
 def mediapipe_detection_rate(
     frames: Iterable,
-    detector=None,
+    detector: MediaPipeHands | None = None,
     match_frac: float = 0.2,
     min_area_px: int = 400,
     progress: bool = False,

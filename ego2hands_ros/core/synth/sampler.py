@@ -154,7 +154,7 @@ class HandPoseSample:
     def __len__(self) -> int:
         return int(self.pose.shape[0])
 
-    def take(self, idx) -> "HandPoseSample":
+    def take(self, idx: np.ndarray | slice) -> HandPoseSample:
         """Subset by index array / mask / slice."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         return HandPoseSample(
@@ -162,7 +162,7 @@ class HandPoseSample:
         )
 
 
-def _rng(rng: "np.random.Generator | int | None") -> np.random.Generator:
+def _rng(rng: np.random.Generator | int | None) -> np.random.Generator:
     if isinstance(rng, np.random.Generator):
         return rng
     return np.random.default_rng(rng)
@@ -420,7 +420,7 @@ def hand_joints(
 def sample_hand_poses(
     n: int,
     view: str = "ego",
-    rng: "np.random.Generator | int | None" = None,
+    rng: np.random.Generator | int | None = None,
     cfg: SamplerConfig = DEFAULT_SAMPLER,
     max_rounds: int = 20,
 ) -> HandPoseSample:

@@ -22,7 +22,7 @@ Usage::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import torch
@@ -44,6 +44,9 @@ from .render import (
     raycast,
     shade,
 )
+
+if TYPE_CHECKING:
+    from ..handmodel import HandModel
 
 VIEWS = ("ego", "third")
 KEY_CHUNK = 8  # keyframes drawn per random stream
@@ -208,7 +211,7 @@ def _place(
 
 
 def _keyframes(
-    n_key: int, view: str, rng: np.random.Generator, archetypes: "tuple[str, ...] | None" = None
+    n_key: int, view: str, rng: np.random.Generator, archetypes: tuple[str, ...] | None = None
 ):
     from .sampler import SamplerConfig, sample_hand_poses
 
@@ -225,11 +228,11 @@ def render_sequence(
     n_frames: int,
     width: int = 640,
     height: int = 480,
-    K: "CameraIntrinsics | None" = None,
+    K: CameraIntrinsics | None = None,
     seed: int = 0,
     view: str = "ego",
-    model=None,
-    photos: "PhotoSource | None" = None,
+    model: HandModel | None = None,
+    photos: PhotoSource | None = None,
     config: SequenceConfig = DEFAULT_SEQUENCE,
 ) -> Iterator[SynthFrame]:
     """Render ``n_frames`` of a smooth two-hand motion (a generator; frames are made on demand).

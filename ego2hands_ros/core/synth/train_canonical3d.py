@@ -19,7 +19,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -84,7 +84,9 @@ def _lr_factor(step: int, cfg: TrainConfig) -> float:
     return 0.02 + 0.98 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, p)))
 
 
-def make_batch(step: int, cfg: TrainConfig, source: JointSource):
+def make_batch(
+    step: int, cfg: TrainConfig, source: JointSource
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Return the deterministic batch of ``step``: heatmaps (B, 21, 56, 56) and target (B, 21, 3).
 
     The target is in the crop's viewing frame, see :mod:`~ego2hands_ros.core.synth.heatmaps`.
@@ -104,13 +106,13 @@ def make_batch(step: int, cfg: TrainConfig, source: JointSource):
 
 def train(
     cfg: TrainConfig,
-    workdir: "str | Path",
+    workdir: str | Path,
     source: JointSource = synth_joint_source,
     resume: bool = True,
     progress: bool = True,
-    log: "Callable[[str], None] | None" = None,
+    log: Callable[[str], None] | None = None,
     log_every: int = 50,
-    max_steps_this_run: "int | None" = None,
+    max_steps_this_run: int | None = None,
 ) -> TrainResult:
     """Run (or resume) training; checkpoints go to ``workdir/ckpt_last.pt``."""
     if cfg.view not in VIEWS:
@@ -204,7 +206,7 @@ def train(
 
 
 def export_weights(
-    result: TrainResult, cfg: TrainConfig, out: "str | Path", extra: dict | None = None
+    result: TrainResult, cfg: TrainConfig, out: str | Path, extra: dict | None = None
 ) -> Path:
     """Write the shipped weights (float16) and a JSON metadata file beside them."""
     meta = {
@@ -222,6 +224,6 @@ def export_weights(
     return path
 
 
-def with_overrides(cfg: TrainConfig, **kw) -> TrainConfig:
+def with_overrides(cfg: TrainConfig, **kw: Any) -> TrainConfig:
     """``replace`` that ignores None values (CLI options left unset)."""
     return replace(cfg, **{k: v for k, v in kw.items() if v is not None})
