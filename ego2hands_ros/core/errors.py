@@ -1,7 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Typed errors of the project.
+"""The project's typed errors: :class:`Ego2HandsError` and one subclass per kind of failure.
+
+The kinds: bad input (InputError, and CalibrationError for camera intrinsics), weights that do not
+load (ModelLoadError), bags that cannot be read or written (BagError), and fits that cannot be
+performed (FitError).
 
 Every error a user can cause derives from :class:`Ego2HandsError`; the CLI prints its message as
 one ``error: ...`` line and exits non-zero, and nodes log it as a warning and drop the offending

@@ -1,7 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""MANO3DHands synthetic data: the pose sampler and the 3D canonical network's heatmap inputs.
+"""Synthetic data (MANO3DHands) above the stages: poses, rendered images, stage-3 training.
+
+This package owns the pose sampler, the stage-3 network's heatmap inputs made from 3D joints, the
+CPU renderer and its backgrounds, rendered sequences with ground truth (and a depth camera's view
+of them), and the training and evaluation of the 3D canonical network. The stage packages never
+import it.
 
 from ego2hands_ros.core.synth import sample_hand_poses, HandPoseSample
 s = sample_hand_poses(1000, view="ego", rng=0)   # s.pose (n,45), s.joints (n,21,3) metres, ...
