@@ -8,21 +8,17 @@ process.
 
 Channels (open ``config/foxglove_layout.json`` in Foxglove, connect to ``ws://HOST:8765``):
 
-==========================  =========================
-==================================================
-topic                       schema                     content
-==========================  =========================
-==================================================
-``/hands/annotated``        foxglove.RawImage          the image with 2D keypoints and fitted
-skeletons ``/hands/scene``            foxglove.SceneUpdate       per hand: 21 joint spheres and the
-bones, metres,
-                                                       in the image's frame_id
-``/hands/tracks``           JSON                       per hand: side, track id, state, wrist
-position,
-                                                       hand scale, residuals, fit time
-``/tf``                     foxglove.FrameTransforms   the wrist frames (as /tf of manofit_node)
-==========================  =========================
-==================================================
+==========================  ========================  =============================================
+topic                       schema                    content
+==========================  ========================  =============================================
+``/hands/annotated``        foxglove.RawImage         the image with 2D keypoints and fitted
+                                                      skeletons
+``/hands/scene``            foxglove.SceneUpdate      per hand: 21 joint spheres and the bones,
+                                                      metres, in the image's frame_id
+``/hands/tracks``           JSON                      per hand: side, track id, state, wrist
+                                                      position, hand scale, residuals, fit time
+``/tf``                     foxglove.FrameTransforms  the wrist frames (as /tf of manofit_node)
+==========================  ========================  =============================================
 
 :class:`FoxgloveView` (no rclpy) owns the server and channels; :class:`FoxgloveBridge` is the rclpy
 node that subscribes ``hands/annotated`` and ``hands/tracks`` and forwards them.

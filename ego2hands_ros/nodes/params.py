@@ -8,13 +8,15 @@ source; its range, choices and whether it is read-only come from :data:`RULES` (
 know about a field that the core does not). Types:
 
 =====================  =================  ========================================================
-field type             ROS type           unset (None) is written as =====================
-=================  ======================================================== ``str``/``int``/...
-string/integer/..  - ``str | None``         string             ``''`` ``int | None``
-integer            ``-1`` ``float | None``       double             ``.nan`` ``bool | None``
-bool or string     ``auto`` (``true``/``false`` are YAML/``-p`` booleans) ``tuple[float, ...]``
-double array       - =====================  =================
-========================================================
+field type             ROS type           unset (None) is written as
+=====================  =================  ========================================================
+``str``/``int``/...    string/integer/..  -
+``str | None``         string             ``''``
+``int | None``         integer            ``-1``
+``float | None``       double             ``.nan``
+``bool | None``        bool or string     ``auto`` (``true``/``false`` are YAML/``-p`` booleans)
+``tuple[float, ...]``  double array       -
+=====================  =================  ========================================================
 
 Read-only fields are those a running node cannot change without rebuilding what they build at start
 (models, weights, devices, publishers); every other field is applied at run time by the node's

@@ -4,9 +4,9 @@
 """Joint limits and the pose regulariser of the paper (Eq. beta_clipped and L_reg).
 
 The 45 articulation values are 15 joints x 3 axis-angle components in MANO's native joint order
-(index MCP/PIP/DIP, middle, pinky, ring, thumb CMC/MCP/IP) and in each joint's local axes (x =
-twist along the bone, y = side/abduction, z = flexion for the four fingers; the thumb flexes about
-y, see :mod:`.open_model`). Values are offsets from the model's ``hands_mean`` (MANO's
+(index MCP/PIP/DIP, middle, pinky, ring, thumb CMC/MCP/IP) and in each joint's local axes
+(x = twist along the bone, y = side/abduction, z = flexion for the four fingers; the thumb flexes
+about y, see :mod:`.open_model`). Values are offsets from the model's ``hands_mean`` (MANO's
 ``flat_hand_mean=False`` convention, as in the authors' public fitter).
 
 Figures (radians) are those of the authors' public code (AlextheEngineer/3DHandsForAll,

@@ -25,12 +25,12 @@ Rest pose (the flat hand, pose = 0 after the hands_mean offset):
   are the common figures for a relaxed flat hand (e.g. Kapandji, *The Physiology of the Joints*,
   vol. 1).
 
-Local joint axes follow MANO's convention as the public joint limits assume: for the four fingers x
-= twist (along the bone, pointing back towards the wrist), y = side (abduction, positive towards
-the thumb), z = flexion (positive flexes towards the palm). For the thumb, x = twist along the
-bone, y = flexion (negative flexes across the palm, as the limits [-1.5, 1.0] of the IP joint
-imply) and z = palmar abduction (positive moves the thumb away from the palm plane towards the palm
-side).
+Local joint axes follow MANO's convention as the public joint limits assume: for the four
+fingers x = twist (along the bone, pointing back towards the wrist), y = side (abduction, positive
+towards the thumb), z = flexion (positive flexes towards the palm). For the thumb, x = twist along
+the bone, y = flexion (negative flexes across the palm, as the limits [-1.5, 1.0] of the IP joint
+imply) and z = palmar abduction (positive moves the thumb away from the palm plane towards the
+palm side).
 
 ``hands_mean`` cancels the two fixed thumb values of the public limits (CMC twist -0.5, IP z -0.5),
 so a pose clipped to the limits has the thumb in its rest geometry at those axes.

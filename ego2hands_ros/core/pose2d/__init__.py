@@ -3,9 +3,11 @@
 
 """Stage 2: 2D hand pose (21 keypoints + 56x56 heatmaps per hand).
 
-from ego2hands_ros.core.pose2d import Pose2DConfig, create_pose_estimator pose =
-create_pose_estimator(Pose2DConfig(backend="mediapipe")) poses = pose(image_rgb, dets)            #
-list[HandPose2D]
+Usage::
+
+    from ego2hands_ros.core.pose2d import Pose2DConfig, create_pose_estimator
+    pose = create_pose_estimator(Pose2DConfig(backend="mediapipe"))
+    poses = pose(image_rgb, dets)            # list[HandPose2D]
 """
 
 from __future__ import annotations

@@ -3,9 +3,11 @@
 
 """Stage 1: two-hand segmentation and detection (image -> per-hand mask, energy, box, side).
 
-from ego2hands_ros.core.segmentation import SegmentationConfig, create_segmenter seg =
-create_segmenter(SegmentationConfig(backend="mediapipe")) dets = seg(image_rgb, stamp_ns)
-# list[HandDetection], at most one per side
+Usage::
+
+    from ego2hands_ros.core.segmentation import SegmentationConfig, create_segmenter
+    seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
+    dets = seg(image_rgb, stamp_ns)          # list[HandDetection], at most one per side
 """
 
 from __future__ import annotations

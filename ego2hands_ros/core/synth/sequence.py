@@ -244,8 +244,8 @@ def render_sequence(
     width, height
         image size in pixels (ignored when ``K`` is given: K's size is used).
     K
-        camera intrinsics; default ``CameraIntrinsics.estimate(width, height,
-        config.hfov_deg)``.
+        camera intrinsics; default
+        ``CameraIntrinsics.estimate(width, height, config.hfov_deg)``.
     seed
         everything (poses, placement, appearance, light, background, noise) follows from it.
     view
