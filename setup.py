@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Install ego2hands_ros (ament_python layout) and build its ego2hands_msgs interfaces.
 
 On a pip install (``make setup`` runs ``pip install --no-build-isolation -e .``) the ``build_py``

@@ -1,4 +1,7 @@
 #!/usr/bin/env python3
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Make the committed real sample bag bags/holoassist/ from a HoloAssist sample clip.
 
     PYTHONPATH=. python bags/make_holoassist_bag.py   # from ../shared/footage/holoassist

@@ -1,4 +1,7 @@
 #!/usr/bin/env python3
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Make the committed sample bag bags/sample/ (deterministic: fixed seed, start time, settings).
 
     PYTHONPATH=. python bags/make_sample_bag.py            # writes bags/sample (replaces it)

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Launch the four ego2hands nodes on a full ROS 2 install.
 
     ros2 launch ego2hands_ros ego2hands.launch.py image_topic:=/cam/image_raw dds_profile:=lan

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Shared fixtures: paths to ../shared (optional), a private ROS domain per test session."""
 
 from __future__ import annotations

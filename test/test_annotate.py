@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The annotation tool's server (Flask test client): sliders within the joint limits, forward,
 fit, save, resuming, the bad inputs (undecodable image, fit without joints, unwritable folder), bag
 and

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """End to end in a real headless Chromium (Selenium + Debian's chromium/chromium-driver): open the
 page, place joints by clicking, drag one, move a slider, fit, save, and check the saved file; then
 reopen.

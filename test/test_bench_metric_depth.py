@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench metric-depth`` on two real hands of ge2019_dev (skipped without ../shared)."""
 
 from __future__ import annotations

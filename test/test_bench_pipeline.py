@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ego2hands bench pipeline: a bad --bag is one clear error; a tiny real run prints the documented JSON."""
 
 from __future__ import annotations

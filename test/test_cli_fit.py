@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands fit``: one-image JSON and COCO conversion, atomic output, clear errors."""
 
 from __future__ import annotations

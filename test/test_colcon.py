@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The repository as a colcon workspace source: under ``src/``, ``colcon build`` finds and builds both
 ego2hands_msgs (msg_defs/) and ego2hands_ros (ros/ego2hands_ros/), and the install space works on
 its own;

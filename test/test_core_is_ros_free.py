@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The core library must not depend on ROS: no rclpy or generated-message imports under core/."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The core's three layers: a shared layer, four sibling stages on top of it, and synth above them.
 
 - The shared layer (types, camera, errors, joints, geometry, handmodel, metrics, image,

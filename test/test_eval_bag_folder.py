@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval bag FOLDER``: one task per bag through the engine (Ray), the same table as in
 process."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The in-process pipeline runner of ``eval bag`` (offline and isolated modes) with stand-in stages."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval real3d``: set readers, bad input, a few real images (need ../shared)."""
 
 from __future__ import annotations

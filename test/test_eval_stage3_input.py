@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval stage3-input``: the measurement behind stage 3's input choice."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Launch arguments: one table for ``ego2hands run`` and launch/ego2hands.launch.py, checked values (a
 malformed one is a clear error), the DDS profile choice, and the nodes they start."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """package.xml declares every ROS package the code imports, and every third-party import has either a
 rosdep key in package.xml or a pinned line in the requirements files."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ego2hands synth bag: write -> read round trip, argument errors, and the committed sample bag."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The Fast DDS profile file and the environment helper (no ROS processes)."""
 
 from __future__ import annotations

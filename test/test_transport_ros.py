@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Real processes: Fast DDS reads the profile without errors and 800x448 images cross processes losslessly."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Standard messages as rosbags objects (no ROS runtime): thin wrappers over :mod:`ego2hands_ros.msgconv`."""
 
 from __future__ import annotations

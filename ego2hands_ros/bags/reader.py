@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Reading rosbag2 MCAP directories and bare .mcap files as raw CDR messages.
 
 We read with the ``mcap`` library directly (rosbags' reader needs metadata.yaml; bare .mcap files

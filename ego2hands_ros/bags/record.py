@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bag record``: write subscribed topics' raw CDR messages to a rosbag2 MCAP directory.
 
 Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is

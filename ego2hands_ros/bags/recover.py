@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bag recover``: rebuild a readable bag from an interrupted or damaged one.
 
 A recording killed hard (SIGKILL, power loss) leaves ``<out>.partial/<name>.mcap`` with every chunk

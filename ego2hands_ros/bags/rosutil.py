@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Small rclpy helpers shared by play, record and the nodes (imports rclpy: not for the core)."""
 
 from __future__ import annotations

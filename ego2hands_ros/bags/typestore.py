@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """A rosbags typestore with ROS 2 Jazzy's types plus ego2hands_msgs, read from the .msg files."""
 
 from __future__ import annotations

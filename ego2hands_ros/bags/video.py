@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Packing a video file or a directory of images into a bag of sensor_msgs/Image or CompressedImage
 (+ CameraInfo)."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Writing rosbag2 MCAP directories (metadata.yaml + .mcap) atomically, flushed chunk by chunk.
 
 The bag is written into ``<out>.partial/`` and renamed to ``<out>`` only when it is complete, so an

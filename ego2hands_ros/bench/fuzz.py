@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench fuzz``: mutated copies of a bag through every bag consumer.
 
 Each case copies the base bag (``bags/sample`` plus its ground truth copied onto the prediction

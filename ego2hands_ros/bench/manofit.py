@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench manofit``: the ManoFit solvers on realistic synthetic two-hand sequences.
 
 Sequences: :func:`ego2hands_ros.core.manofit.synthetic.realistic_sequence`: smooth egocentric

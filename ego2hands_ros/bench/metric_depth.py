@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench metric-depth``: where ManoFit's camera-space error on real hands comes from.
 
 On a set with 3D joints in the camera frame and K (``annotations.json`` as in

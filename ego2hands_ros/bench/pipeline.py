@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench pipeline``: end-to-end fps, latency and drops of the four-node pipeline.
 
 Input (default): real egocentric two-hand video, the HoloAssist clip of ``bags/holoassist`` when it

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench soak``: the four nodes at 30 Hz for minutes; memory, drops and latency over time.
 
 The four stage nodes run as separate processes (as ``ego2hands run`` starts them, Fast DDS profile

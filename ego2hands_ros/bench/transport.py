@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench transport``: cross-process latency and loss of the pipeline's big messages.
 
 For every case (payload x Fast DDS profile on/off x QoS) one publisher and one subscriber process

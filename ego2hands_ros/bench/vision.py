@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands bench vision``: ms per 640x480 frame for each vision stage and backend on this CPU.
 
 Frame: ../shared/footage/tfjs_hands/hands.jpg (two real hands) letterboxed to 640x480 when present,

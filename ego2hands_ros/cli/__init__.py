@@ -1,1 +1,4 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The ``ego2hands`` command: see :mod:`ego2hands_ros.cli.main`."""

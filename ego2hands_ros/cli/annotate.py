@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands annotate DIR_OR_BAG``: the annotation tool as a local web page.
 
 Opens a folder of images, a bag (``/camera/image_raw``), or an ``ego2hands convert`` output folder

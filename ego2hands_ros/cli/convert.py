@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands convert COCO_JSON -o OUT``: the paper's 2D->3D conversion of a 2D hand keypoint
 file.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ego2hands demo: the main job (``make demo``).
 
 Plays a bag through the four nodes (separate processes, over DDS), records every output topic

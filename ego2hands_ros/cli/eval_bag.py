@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval bag``: score recorded (or offline-run) predictions against bags' ground truth.
 
 Several bags (or a folder of bags) are evaluated as one task per bag through the distributed engine

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval canonical3d``: 3D PCK AUC on seeded MANO3DHands test sets, speed, cross-view, RHD."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval conversion``: the 2D->3D conversion scored against ground-truth 3D.
 
 Reads a folder with ``annotations.json`` (``hands[]`` with ``K`` and ``joints_3d_m``, e.g.

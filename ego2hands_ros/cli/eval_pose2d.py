@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval pose2d``: PCK/AUC, detection rate and handedness on labelled 2D hand sets."""
 
 from __future__ import annotations

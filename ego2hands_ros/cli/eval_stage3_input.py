@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands eval stage3-input``: stage 3 fed keypoints vs the heatmaps stage 2 publishes."""
 
 from __future__ import annotations

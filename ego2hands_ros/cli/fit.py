@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands fit``: fit the hand model to 2D (+ optional 3D canonical) keypoints.
 
 Two modes (the first positional word):

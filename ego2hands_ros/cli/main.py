@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Entry point of the ``ego2hands`` command.
 
 Subcommands live in their own modules and are imported only when used, so that ``ego2hands bag

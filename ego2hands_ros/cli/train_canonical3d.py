@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands train canonical3d``: train the 3D canonical network on online MANO3DHands data (CPU)."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands train pose2d``: train the hrnet 2D pose backend on COCO-style hand keypoint sets."""
 
 from __future__ import annotations

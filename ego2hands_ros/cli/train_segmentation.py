@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """``ego2hands train segmentation``: train the ego2hands (CSM) or icnet network on Ego2Hands-layout data."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Read ground truth and predictions from bags and match them hand by hand.
 
 A bag is one sequence. Ground truth comes from the ``/hands/gt/*`` topics that ``ego2hands synth

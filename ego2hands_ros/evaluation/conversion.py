@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The paper's 2D->3D dataset conversion: 2D keypoints -> 3D canonical estimate -> four-stage
 ManoFit -> automatic acceptance, with a review sheet for the manual pass, resumable output and
 evaluation against ground-truth 3D.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Run the four pipeline stages in-process on a bag's images (no ROS), for evaluation and benchmarks.
 
 ``run_pipeline_on_bag`` calls the core stages directly, as the nodes do: segmentation -> 2D pose ->

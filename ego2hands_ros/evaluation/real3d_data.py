@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Readers of real-image sets with 3D hand joints in the camera frame and per-image intrinsics.
 
 Two layouts (a folder holds one of them):

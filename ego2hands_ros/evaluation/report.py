@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The evaluation report: a JSON summary, a Markdown page with the paper-shaped table, PCK curve PNGs.
 
 ``write_report`` writes everything into a temporary sibling folder and moves it into place (a new

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Which input should stage 3 consume: the 2D keypoints, or the heatmaps that stage 2 publishes?
 
 Stage 2 publishes, per hand, 21 keypoints and 21 56x56 heatmaps (the default MediaPipe backend

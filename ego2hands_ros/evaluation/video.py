@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Tracking stability on footage without ground truth (``ego2hands eval video``).
 
 Runs the four stages in-process (as the nodes do: MediaPipe in VIDEO mode, 2D pose, 3D canonical,

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Killed writers, damaged files and a full disk: what survives, what `bag recover` rebuilds, and
 what it says was lost."""
 

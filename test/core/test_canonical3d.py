@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """3D canonical network: layout, checkpoint errors, training, inference API, metrics (no hand model needed)."""
 
 from __future__ import annotations

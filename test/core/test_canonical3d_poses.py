@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 3 on stage-2 output: heatmap-frame mapping (mirroring), rays from K, left/right symmetry."""
 
 from __future__ import annotations

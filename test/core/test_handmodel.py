@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Open hand model: forward kinematics, Jacobian, mirroring, limits and regulariser."""
 
 from __future__ import annotations

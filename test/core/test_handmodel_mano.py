@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """MANO pkl loader: restricted unpickling, layout checks, LBS on a small fake model the test writes."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ManoFit: initialisers, one-shot fits, tracking and robustness to bad input."""
 
 from __future__ import annotations

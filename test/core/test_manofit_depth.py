@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ManoFit depth input: depth images, keypoint samples, the root-depth term, size from depth."""
 
 from __future__ import annotations

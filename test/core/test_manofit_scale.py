@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ManoFit: explicit hand size (hand_scale) and the robust 2D loss."""
 
 from __future__ import annotations

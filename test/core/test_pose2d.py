@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 2: MediaPipe landmarks -> heatmaps/crops, crop fallback, HRNet backend, checkpoints, training."""
 
 from __future__ import annotations

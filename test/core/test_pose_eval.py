@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Known-answer tests of the two-hand pose metrics."""
 
 from __future__ import annotations

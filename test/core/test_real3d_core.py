@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Issue 9 core pieces: 3D metrics in mm (core.metrics.pose3d), MediaPipe world landmarks as a
 stage-3 source (canonical3d.world), heavy-tailed 2D noise and fine-tuning in stage-3 training."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Renderer and synthetic sequences: geometry of the ray caster, GT consistency, occlusion, seeds."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage 1: input checks, MediaPipe backend on real images, energy -> box, networks, checkpoints, training."""
 
 from __future__ import annotations

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """HandTracker identity, side and smoothing rules on synthetic two-hand sequences.
 
 Each test builds observations from the hand model's ground truth (``two_hand_sequence``) and then

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """In-process harness for stage-node tests: a private rclpy context, an executor thread, a feeder node
 that publishes test messages and collects the node's outputs.
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Deterministic, fully populated instances of every ego2hands_msgs type, built with rclpy classes."""
 
 from __future__ import annotations

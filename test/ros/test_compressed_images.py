@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """sensor_msgs/CompressedImage input (image_transport's ``compressed`` convention): conversion, bag tools,
 the stage nodes, and a CompressedImage bag through the four-process pipeline."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Node diagnostics: a window on the node's clock (old drops age out), STALE when the input stops,
 latency from header stamps only when they are on the node's clock, fully qualified status names,
 and

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Lens distortion (CameraInfo D): raw <-> ideal pixels for the three models, CameraInfo conversion, and
 ManoFit on keypoints seen by a distorted synthetic camera: undistorted with D, the fit matches the
 ground truth; with D ignored it does not."""

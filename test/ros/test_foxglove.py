@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The Foxglove live view: a WebSocket client (as the Foxglove app) connects to the foxglove-sdk server,
 sees the four channels advertised, subscribes, and receives the annotated image, the 3D hands, the
 tracks and the wrist frames that the bridge forwards from the ROS topics."""

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Lifecycle (managed) nodes: ``managed:=true`` waits unconfigured; configure loads the model, activate
 creates the subscriptions, deactivate removes them, cleanup drops the model; weights that do not
 load make

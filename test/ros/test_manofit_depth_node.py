@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """manofit_node with ``depth_topic``: good and bad aligned depth images.
 
 A good depth image sets the root depth and the hand size; a missing, malformed, misregistered, NaN

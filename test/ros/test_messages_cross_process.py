@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Every ego2hands_msgs type published by one process arrives intact in another (real rclpy)."""
 
 from __future__ import annotations

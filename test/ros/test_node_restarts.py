@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Every stage node killed with SIGKILL mid-bag and restarted, in turn, in one running pipeline: the
 other three keep running (same processes), tracking resumes after each restart, and the stages
 upstream of the killed node keep publishing while it is down.

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Stage nodes under bad input: each bad message is dropped with one counted reason, nothing is published
 for it, and the next good message still produces output (the node is alive).
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """More bad input for the stage nodes (issue 14): 4K frames, CameraInfo with K zero or NaN, CameraInfo
 of another size than the image, stamps jumping hours forward; and nodes that cannot load their
 model

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Node parameters: descriptors built from the config dataclasses (types, ranges, choices, read-only),
 YAML and ``-p`` values of every type, run-time changes that take effect, and refusals with a
 reason.

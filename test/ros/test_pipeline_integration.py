@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """The four stage nodes as separate processes on a bag, over DDS (restarts: test_node_restarts.py).
 
 Bag: the committed sample bag bags/sample when it exists (rendered hands, ground truth on

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """`bag record` under faults, as real processes: killed with SIGKILL mid-recording (the bag is
 rebuilt by `bag recover`, losing at most the last flush interval), and a disk that fills while
 recording (a clear error, the bag so far finalised and readable)."""

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Hand frames on /tf: tf2_msgs/TFMessage (built at install time where no wheel exists) with the same type
 hash as ROS 2 Jazzy's, wrist frames under the image frame_id, optional keypoint frames, and a
 message

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Two hosts: the pipeline split across two network namespaces joined by a veth pair, over DDS with
 the LAN profile (config/fastdds_lan.xml), gives the same output as on one host.
 
