@@ -4,24 +4,18 @@
 """Install ego2hands_ros (ament_python layout) and build its ego2hands_msgs interfaces.
 
 On a pip install (``make setup`` runs ``pip install --no-build-isolation -e .``) the ``build_py``
-step
-also builds ``msg_defs/`` -- a normal ament_cmake interface package -- with CMake and installs the
-generated Python package into site-packages and its libraries and share/ files into the
-environment's
-lib/ and share/, where the ROS wheels' bootstrapper finds them at run time (no environment
-variables
-needed). The step is skipped when EGO2HANDS_SKIP_MSGS=1 is set or when another prefix on
-AMENT_PREFIX_PATH
-already provides ego2hands_msgs (a colcon workspace, which builds msg_defs/ as a package of its
-own), and
-it refuses to run outside a virtual environment (it would write into a system Python's /usr).
+step also builds ``msg_defs/`` -- a normal ament_cmake interface package -- with CMake and installs
+the generated Python package into site-packages and its libraries and share/ files into the
+environment's lib/ and share/, where the ROS wheels' bootstrapper finds them at run time (no
+environment variables needed). The step is skipped when EGO2HANDS_SKIP_MSGS=1 is set or when
+another prefix on AMENT_PREFIX_PATH already provides ego2hands_msgs (a colcon workspace, which
+builds msg_defs/ as a package of its own), and it refuses to run outside a virtual environment (it
+would write into a system Python's /usr).
 
 colcon: the repository root is not a colcon package (``colcon.pkg`` gives it a type and no name, so
 colcon's crawl looks further down); ``ros/ego2hands_ros/`` is the ament_python package, a view of
-this
-root through symlinks (this file, setup.cfg, package.xml, resource/, config/, launch/,
-ego2hands_ros/),
-and ``msg_defs/`` is ego2hands_msgs. See docs/ros.md.
+this root through symlinks (this file, setup.cfg, package.xml, resource/, config/, launch/,
+ego2hands_ros/), and ``msg_defs/`` is ego2hands_msgs. See docs/ros.md.
 """
 
 from __future__ import annotations
@@ -56,7 +50,7 @@ def _msgs_up_to_date(prefix: Path, src: Path, name: str = "ego2hands_msgs") -> b
 def build_messages(
     prefix: Path, log=print, src: Path = HERE / "msg_defs", name: str = "ego2hands_msgs"
 ) -> None:
-    """Configure, build and install an interface package (default msg_defs/) into ``prefix`` (the venv)."""
+    """Configure, build and install an interface package (default msg_defs/) into ``prefix``."""
     if _msgs_up_to_date(prefix, src, name):
         log(f"{name}: up to date")
         return
@@ -104,8 +98,10 @@ def build_messages(
 
 
 def _msgs_from_workspace() -> bool:
-    """True when another prefix on AMENT_PREFIX_PATH already provides ego2hands_msgs (a colcon workspace
-    builds msg_defs/ as its own package before this one): then this build must not build it again.
+    """Tell whether another prefix on AMENT_PREFIX_PATH already provides ego2hands_msgs.
+
+    A colcon workspace builds msg_defs/ as its own package before this one: then this build must
+    not build it again.
     """
     here = Path(sys.prefix).resolve()
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
@@ -119,9 +115,10 @@ def _msgs_from_workspace() -> bool:
 
 
 def tf2_msgs_needed(prefix: Path) -> bool:
-    """True when no tf2_msgs is importable (pip installs: no wheel exists) or the one there is ours.
+    """Tell whether to build tf2_msgs: none is importable (no pip wheel) or the one there is ours.
 
-    A tf2_msgs from anywhere else (a ROS install, a workspace) is never shadowed."""
+    A tf2_msgs from anywhere else (a ROS install, a workspace) is never shadowed.
+    """
     import importlib.util
 
     if (prefix / "share" / "tf2_msgs" / STAMP).exists():

@@ -9,10 +9,8 @@
 
 Two rendered hands (open hand model, ego view), 640x480 at 30 fps, with the ground-truth topics of
 `ego2hands synth bag`. The backgrounds are the "flat" procedural kind and the sensor noise is off,
-which
-keeps the zstd-compressed bag small (see docs/synth.md for the size per frame); no third-party
-media is
-included.
+which keeps the zstd-compressed bag small (see docs/synth.md for the size per frame); no
+third-party media is included.
 """
 
 from __future__ import annotations

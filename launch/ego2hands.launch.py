@@ -7,10 +7,8 @@
     ros2 launch ego2hands_ros ego2hands.launch.py --show-args
 
 The arguments are ego2hands_ros.launcher.LAUNCH_ARGUMENTS, the same as ``ego2hands run`` (pip
-installs
-have no launch). Their values are checked before anything starts: a malformed one stops the launch
-with
-one error that names it.
+installs have no launch). Their values are checked before anything starts: a malformed one stops
+the launch with one error that names it.
 """
 
 from __future__ import annotations

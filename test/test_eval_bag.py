@@ -91,9 +91,9 @@ def write_bag(
             "ego2hands_msgs/msg/HandTracks",
         )
         if gt:
-            topics += list(zip(GT_TOPICS.all(), kinds))
+            topics += list(zip(GT_TOPICS.names(), kinds))
         if pred:
-            topics += list(zip(PRED_TOPICS.all(), kinds))
+            topics += list(zip(PRED_TOPICS.names(), kinds))
         for t, k in topics:
             w.add_topic(t, k)
         for i in range(N_FRAMES):

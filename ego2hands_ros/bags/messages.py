@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Standard messages as rosbags objects (no ROS runtime): thin wrappers over :mod:`ego2hands_ros.msgconv`."""
+"""Standard messages (Header, Image, CompressedImage, CameraInfo) as rosbags objects.
+
+No ROS runtime is needed: these are thin wrappers over :mod:`ego2hands_ros.msgconv`.
+"""
 
 from __future__ import annotations
 
@@ -37,7 +40,7 @@ def image(rgb: np.ndarray, stamp_ns: int, frame_id: str, encoding: str = "rgb8",
 def compressed_image(
     rgb: np.ndarray, stamp_ns: int, frame_id: str, fmt: str = "jpeg", quality: int = 90, store=None
 ):
-    """sensor_msgs/CompressedImage (image_transport's ``compressed`` format) from an RGB or grey array."""
+    """sensor_msgs/CompressedImage (image_transport's ``compressed`` format) of an image array."""
     f = _factory(store)
     return msgconv.compressed_image_msg(
         f, np.asarray(rgb), msgconv.header(f, stamp_ns, frame_id), fmt, quality

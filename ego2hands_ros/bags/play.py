@@ -96,7 +96,7 @@ def play(
                         f"{', '.join(waiting)}"
                     )
             time.sleep(opts.delay_s)
-        counts = {t: 0 for t in topics}
+        counts = dict.fromkeys(topics, 0)
         start_ns = (reader.start_ns or 0) + int(opts.start_offset_s * 1e9)
         loops = 0
         t_begin = time.monotonic()

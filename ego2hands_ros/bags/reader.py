@@ -4,8 +4,7 @@
 """Reading rosbag2 MCAP directories and bare .mcap files as raw CDR messages.
 
 We read with the ``mcap`` library directly (rosbags' reader needs metadata.yaml; bare .mcap files
-from
-other tools have none) and never decode unless asked, so ``play`` forwards bytes untouched.
+from other tools have none) and never decode unless asked, so ``play`` forwards bytes untouched.
 """
 
 from __future__ import annotations
@@ -165,7 +164,7 @@ class BagReader:
     def messages(
         self, topics: "list[str] | None" = None, start_ns: "int | None" = None
     ) -> Iterator[RawMessage]:
-        """Raw messages in log-time order (per file), optionally filtered by topic and start time."""
+        """Yield raw messages in log-time order (per file), optionally by topic and start time."""
         from mcap.reader import make_reader
 
         wanted = set(topics) if topics else None

@@ -4,10 +4,8 @@
 """``ego2hands bag record``: write subscribed topics' raw CDR messages to a rosbag2 MCAP directory.
 
 Messages are written in the subscription callback, so everything received before SIGINT/SIGTERM is
-in
-the bag; the signal only ends the spin loop, after which the file is finalised and moved into
-place.
-The pending chunk is flushed to the file every ``flush_s`` (1 s), so a recorder killed with
+in the bag; the signal only ends the spin loop, after which the file is finalised and moved into
+place. The pending chunk is flushed to the file every ``flush_s`` (1 s), so a recorder killed with
 SIGKILL leaves ``OUT.partial/`` holding everything up to the last flush (``ego2hands bag recover``
 rebuilds it). A full disk stops the recording with a clear error and the bag written so far
 finalised (see :class:`~ego2hands_ros.bags.writer.BagWriter`); any other failure also finalises
@@ -85,8 +83,11 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
 
 
 def _finish(writer: BagWriter, failure: "BagError | None", log) -> None:
-    """Finalise what was received, whatever stopped the recording; a writer that failed on a write
-    either finalised itself (disk full) or leaves OUT.partial/ for ``bag recover``."""
+    """Finalise what was received, whatever stopped the recording.
+
+    A writer that failed on a write either finalised itself (disk full) or leaves OUT.partial/ for
+    ``bag recover``.
+    """
     if writer.closed or failure is not None:
         return
     try:
@@ -112,8 +113,10 @@ def _record_loop(
     t_begin: float,
     log,
 ) -> None:
-    """Subscribe to the wanted topics as they appear and spin until stopped; messages are written in
-    the callbacks, so everything received is in the bag."""
+    """Subscribe to the wanted topics as they appear and spin until stopped.
+
+    Messages are written in the callbacks, so everything received is in the bag.
+    """
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     def subscribe_new() -> None:
@@ -156,11 +159,11 @@ def _record_loop(
                     writer.write(topic, time.time_ns(), data)
                 except BagError as err:  # disk full (bag finalised) or a failed write: stop
                     total["failure"] = err
-                    stop.set()
+                    stop.trigger()
                     return
                 total["n"] += 1
                 if opts.max_messages is not None and total["n"] >= opts.max_messages:
-                    stop.set()
+                    stop.trigger()
 
             subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
             log(f"recording {name} [{msgtype}]")

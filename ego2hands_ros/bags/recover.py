@@ -77,7 +77,7 @@ class RecoverReport:
 
 
 def find_mcap(path: Path) -> Path:
-    """The .mcap of a bag directory (``X.partial/`` or ``X/``), or ``path`` itself."""
+    """Return the .mcap of a bag directory (``X.partial/`` or ``X/``), or ``path`` itself."""
     if path.is_file():
         return path
     if not path.exists():
@@ -106,7 +106,8 @@ def recover(
 ) -> RecoverReport:
     """Rebuild ``path`` (a bag directory, its ``.partial`` directory or a .mcap) into ``out``.
 
-    Streams: each message is written as it is read (memory stays flat for large recordings)."""
+    Streams: each message is written as it is read (memory stays flat for large recordings).
+    """
     from mcap.stream_reader import StreamReader
 
     src = Path(path)

@@ -14,7 +14,7 @@ from ..core.errors import BagError
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Name`` (or ``pkg/Name``); BagError when not importable."""
+    """Import the rclpy message class ``pkg/msg/Name`` (or ``pkg/Name``); BagError if missing."""
     parts = msgtype.split("/")
     if len(parts) == 2:
         parts = [parts[0], "msg", parts[1]]
@@ -36,7 +36,8 @@ class StopFlag:
     def __init__(self) -> None:
         self.is_set = False
 
-    def set(self, *_args) -> None:
+    def trigger(self, *_args: object) -> None:
+        """Set the flag (a signal handler: the signal number and frame are ignored)."""
         self.is_set = True
 
 
@@ -45,16 +46,14 @@ def signal_safe_node(name: str) -> Iterator[tuple[object, object, StopFlag]]:
     """(context, node, stop) on a private rclpy context whose SIGINT/SIGTERM only set ``stop``.
 
     rclpy's own handler would shut the context down mid-write; tools that must finish cleanly
-    (record
-    finalises its bag, play lets the tail be delivered) take the signals themselves. Everything is
-    torn
-    down and the previous handlers restored on exit.
+    (record finalises its bag, play lets the tail be delivered) take the signals themselves.
+    Everything is torn down and the previous handlers restored on exit.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     stop = StopFlag()
-    old = {s: signal.signal(s, stop.set) for s in (signal.SIGINT, signal.SIGTERM)}
+    old = {s: signal.signal(s, stop.trigger) for s in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.Context()
     node = None
     try:

@@ -16,7 +16,7 @@ _REPO_MSGS = Path(__file__).resolve().parents[2] / "msg_defs" / "msg"
 
 
 def msg_dirs() -> list[Path]:
-    """Directories that may hold ego2hands_msgs/*.msg: the source tree, then installed share/ dirs."""
+    """Directories that may hold ego2hands_msgs/*.msg: the source tree, then installed share/."""
     dirs = [_REPO_MSGS]
     prefixes = [sys.prefix, *os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)]
     dirs += [Path(p) / "share" / "ego2hands_msgs" / "msg" for p in prefixes if p]
@@ -25,7 +25,7 @@ def msg_dirs() -> list[Path]:
 
 @functools.lru_cache(maxsize=1)
 def get_typestore():
-    """The Jazzy typestore with every ego2hands_msgs type registered (cached)."""
+    """Return the Jazzy typestore with every ego2hands_msgs type registered (cached)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore as _get
 
     store = _get(Stores.ROS2_JAZZY)

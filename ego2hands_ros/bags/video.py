@@ -1,8 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Packing a video file or a directory of images into a bag of sensor_msgs/Image or CompressedImage
-(+ CameraInfo)."""
+"""Packing a video or a directory of images into a bag (Image or CompressedImage, CameraInfo)."""
 
 from __future__ import annotations
 
@@ -41,7 +40,7 @@ class PackOptions:
 
     @property
     def written_image_topic(self) -> str:
-        """The image topic in the bag: ``image_topic``, or ``<image_topic>/compressed`` (image_transport)."""
+        """Return the bag's image topic: ``image_topic``, or ``<image_topic>/compressed``."""
         return (
             f"{self.image_topic.rstrip('/')}/compressed" if self.compressed else self.image_topic
         )

@@ -50,7 +50,9 @@ class DiskFullError(BagError):
 
 
 class BagWriter:
-    """Usage::
+    """Write a rosbag2 MCAP directory atomically (``OUT.partial/`` until finalised).
+
+    Usage::
 
     with BagWriter("out_bag") as w:
         w.add_topic("/camera/image_raw", "sensor_msgs/msg/Image")
@@ -91,8 +93,8 @@ class BagWriter:
         self._writer = Writer(self.tmp, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:
             # zstd chunk compression inside the MCAP file (not whole-file or per-message
-            # compression):
-            # every MCAP reader decompresses it transparently and raw CDR bytes are kept.
+            # compression): every MCAP reader decompresses it transparently and raw CDR bytes are
+            # kept.
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
         self._reserve = None
@@ -119,7 +121,7 @@ class BagWriter:
         self.closed = False
 
     def add_topic(self, topic: str, msgtype: str, msgdef: "str | None" = None) -> None:
-        """Register a topic; ``msgdef`` (ros2msg text) is needed only for types the typestore lacks."""
+        """Register a topic; ``msgdef`` (ros2msg text) only for types the typestore lacks."""
         if topic in self._conns:
             return
         if msgtype in self.store.fielddefs:

@@ -213,8 +213,11 @@ def _read_mcap(f: Path) -> tuple[dict, dict, list]:
 
 
 def _write_mcap(f: Path, schemas: dict, channels: dict, messages: list, channel_fn=None) -> None:
-    """Write a well-formed .mcap; ``channel_fn(cid, channel, writer, sid_map)`` returns
-    ``(schema_id, encoding)`` (None: unchanged) to change a channel's schema."""
+    """Write a well-formed .mcap, with a channel's schema changed where ``channel_fn`` says so.
+
+    ``channel_fn(cid, channel, writer, sid_map)`` returns ``(schema_id, encoding)`` (None:
+    unchanged).
+    """
     from mcap.writer import Writer
 
     out = f.with_suffix(".tmp")
@@ -239,8 +242,10 @@ def _write_mcap(f: Path, schemas: dict, channels: dict, messages: list, channel_
 
 
 def _schema(bag: Path, rng: random.Random) -> str:
-    """One channel's schema wrong: another type, an unknown type, junk text, none, or another
-    message encoding."""
+    """Make one channel's schema wrong.
+
+    Another type, an unknown type, junk text, none, or another message encoding.
+    """
     f = _mcap_of(bag)
     schemas, channels, messages = _read_mcap(f)
     victim = rng.choice(sorted(channels))
@@ -268,7 +273,7 @@ def _schema(bag: Path, rng: random.Random) -> str:
 
 
 def _cdr(bag: Path, rng: random.Random) -> str:
-    """A few messages' CDR payloads damaged (bits flipped, cut, zeroed, grown) in a sound file."""
+    """Damage a few messages' CDR payloads (bits flipped, cut, zeroed, grown) in a sound file."""
     f = _mcap_of(bag)
     schemas, channels, messages = _read_mcap(f)
     k = rng.choice((1, 1, 3, 10))
@@ -311,7 +316,7 @@ MUTATORS = {
 
 
 def mutate(base: Path, out: Path, mutation: str, rng: random.Random) -> str:
-    """A copy of ``base`` at ``out`` with one mutation applied; returns what was done."""
+    """Write a copy of ``base`` at ``out`` with one mutation applied; return what was done."""
     shutil.copytree(base, out)
     return MUTATORS[mutation](out, rng)
 
@@ -515,7 +520,7 @@ def run_fuzz(cfg: FuzzConfig, base_src: Path = SAMPLE, progress=None) -> dict:
 
 
 def summarise(results: list[CaseResult], cfg: FuzzConfig, wall_s: float) -> dict:
-    by_target = {t: {s: 0 for s in ("ok", "error", "crash", "hang")} for t in TARGETS}
+    by_target = {t: dict.fromkeys(("ok", "error", "crash", "hang"), 0) for t in TARGETS}
     by_mutation: dict[str, dict[str, int]] = {}
     for r in results:
         for t, s in r.outcomes.items():

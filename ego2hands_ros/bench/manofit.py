@@ -151,10 +151,12 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
 
 
 def _scale_aligned_epe(pred: np.ndarray, gt: np.ndarray) -> float:
-    """Mean joint error after scaling the fit about the camera centre by the best factor: the error
-    left apart from the direction one camera measures worst (a hand s times larger and s times
-    farther looks the same), whether that scale error came from the unknown hand size or from noisy
-    2D."""
+    """Mean joint error after scaling the fit about the camera centre by the best factor.
+
+    That is the error left apart from the direction one camera measures worst (a hand s times
+    larger and s times farther looks the same), whether that scale error came from the unknown hand
+    size or from noisy 2D.
+    """
     s = float(np.sum(pred * gt) / max(float(np.sum(pred * pred)), 1e-12))
     return float(np.linalg.norm(s * pred - gt, axis=-1).mean())
 
@@ -376,7 +378,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _default_stage3_source() -> str:
-    """The source stage 3 uses by default ('network' where the config has no choice of source)."""
+    """Name stage 3's default source ('network' where the config has no choice of source)."""
     from ..core.canonical3d import Canonical3DConfig
 
     return str(getattr(Canonical3DConfig(), "source", "network"))

@@ -112,7 +112,7 @@ def sample_bag_path() -> Path:
 
 
 def real_bag_path() -> Path:
-    """The committed real two-hand bag (HoloAssist clip), when the checkout has it."""
+    """Return the committed real two-hand bag (HoloAssist clip), when the checkout has it."""
     return Path(__file__).resolve().parents[2] / "bags" / "holoassist"
 
 
@@ -125,9 +125,11 @@ def fallback_image_path() -> Path:
 
 
 def default_input(tmp: Path) -> "tuple[Path | None, str]":
-    """(bag, note) of the default input: the committed real bag, else one packed now from the
-    shared HoloAssist clip (as ``ego2hands bag from-video`` does) in ``tmp``, else the sample bag,
-    else None."""
+    """(bag, note) of the default input.
+
+    The committed real bag, else one packed now from the shared HoloAssist clip (as ``ego2hands
+    bag from-video`` does) in ``tmp``, else the sample bag, else None.
+    """
     if real_bag_path().is_dir():
         return real_bag_path(), "real egocentric two-hand video (HoloAssist, bags/holoassist)"
     clip = shared_dir() / "footage" / "holoassist" / REAL_CLIP
@@ -158,7 +160,7 @@ def default_input(tmp: Path) -> "tuple[Path | None, str]":
 
 
 def _resize(frames: list, K, size: "tuple[int, int] | None"):
-    """Frames and K resized to ``size`` (width, height); unchanged when None or already that size."""
+    """Frames and K resized to ``size`` (width, height); unchanged when None or already so."""
     import cv2
 
     from ..core.types import CameraIntrinsics
@@ -278,7 +280,7 @@ def _pct(a: list[float], q: float) -> "float | None":
 
 
 class _Bench:
-    """Publisher of camera frames + subscriber of tracks and diagnostics, spun in a background thread."""
+    """Publisher of camera frames + subscriber of tracks and diagnostics, spun in a thread."""
 
     def __init__(self, frames, K):
         import rclpy
@@ -407,8 +409,7 @@ def measure(
     cfg: PipelineBenchConfig = DEFAULTS,
     t_started: "float | None" = None,
 ) -> ModeResult:
-    """Publish until the pipeline answers, warm up, then measure ``measure_s`` seconds at
-    ``rate_hz``.
+    """Publish until the pipeline answers, warm up, then measure ``measure_s`` s at ``rate_hz``.
 
     ``alive()`` returns None while the pipeline processes run, else a description of what exited.
     """
@@ -483,7 +484,7 @@ def measure(
 
 
 def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULTS) -> dict:
-    """MediaPipe hand landmarker alone (video mode), as fast as possible on the frames (looped)."""
+    """Time MediaPipe's hand landmarker alone (video mode), flat out on the frames (looped)."""
     from ..core.segmentation import SegmentationConfig, create_segmenter
 
     seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
@@ -531,8 +532,9 @@ INPROCESS_STEPS = (
 def bench_inprocess(
     frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False
 ) -> dict:
-    """The four stages' code on ``n_frames`` frames in this process, one frame after the other,
-    with the conversions each node makes (its input messages decoded, its output encoded) and no
+    """Time the four stages' code on ``n_frames`` frames in this process, one after the other.
+
+    With the conversions each node makes (its input messages decoded, its output encoded) and no
     DDS.
 
     Per step: mean ms per frame. ``*_msg`` steps are the encode of a stage's output plus the

@@ -1,24 +1,22 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands bench soak``: the four nodes at 30 Hz for minutes; memory, drops and latency over time.
+"""``ego2hands bench soak``: the four nodes at 30 Hz for minutes; memory, drops, latency over time.
 
 The four stage nodes run as separate processes (as ``ego2hands run`` starts them, Fast DDS profile
 and CPU pinning included). Frames of a bag (default ``bags/sample``, played forwards then backwards
 so the loop is smooth) are published from this process at ``--rate`` with fresh header stamps
 (``time.time_ns()`` at publish: a looping bag's own stamps would jump back at every loop and make
-the
-nodes reset), and ``hands/tracks`` is subscribed. Every ``--sample-s`` seconds one sample is taken:
-the resident memory (VmRSS from /proc) of each node process, and for the frames sent in that window
-how many tracks came back (drops = sent - received) and their latency (receive time - stamp, same
-host and clock).
+the nodes reset), and ``hands/tracks`` is subscribed. Every ``--sample-s`` seconds one sample is
+taken: the resident memory (VmRSS from /proc) of each node process, and for the frames sent in that
+window how many tracks came back (drops = sent - received) and their latency (receive time - stamp,
+same host and clock).
 
 Trend: a least-squares line through the samples after ``--warmup-s`` (allocator pools, caches and
 MediaPipe's graph settle in the first seconds): per node, the memory change that line predicts over
 the measured span, in % of its start value ("flat" when within 5 %); for drops per window and the
 latency p50, the slope per minute. What it idealises: one source of frames on the same host, the
-same
-few hundred frames over and over (no new image content), no subscribers to the viewer topics.
+same few hundred frames over and over (no new image content), no subscribers to the viewer topics.
 """
 
 from __future__ import annotations
@@ -67,7 +65,7 @@ def rss_mb(pid: int) -> "float | None":
 
 
 def trend(t_s: list[float], values: list[float]) -> "tuple[float, float] | None":
-    """(slope per minute, change over the span in % of the fitted start) of a least-squares line."""
+    """(slope per minute, change over the span in % of the fitted start) of a least-squares fit."""
     t = np.asarray(t_s, float)
     v = np.asarray(values, float)
     ok = np.isfinite(v)
@@ -120,8 +118,7 @@ def soak(cfg: SoakConfig, bag: "Path | None" = None, log=print) -> dict:
             log_dir=Path(tmp) / "logs",
         )
         # this process publishes the images: the nodes' Fast DDS profile (large shared-memory
-        # segment)
-        # for it too, or 640x480 frames fragment over UDP and most are lost (best effort)
+        # segment) for it too, or 640x480 frames fragment over UDP and most are lost (best effort)
         os.environ.update(child_env(PipelineOptions()))
         bench = _Bench(frames, K)
         try:

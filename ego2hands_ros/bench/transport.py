@@ -4,17 +4,12 @@
 """``ego2hands bench transport``: cross-process latency and loss of the pipeline's big messages.
 
 For every case (payload x Fast DDS profile on/off x QoS) one publisher and one subscriber process
-are
-started (real rclpy, ``python -m ego2hands_ros.bench.transport pub|sub ...``). The publisher waits
-for
-the subscriber to match, lets discovery settle, sends a few warm-up frames and then ``--frames``
-frames
-at ``--rate`` Hz. Each frame's header carries ``time.time_ns()`` as stamp and its sequence number
-as
-frame_id; the subscriber's latency is its receive wall time minus the stamp (same host, same clock;
-it
-includes rclpy's conversion to Python objects, i.e. what a Python node sees). Loss counts measured
-frames that never arrived.
+are started (real rclpy, ``python -m ego2hands_ros.bench.transport pub|sub ...``). The publisher
+waits for the subscriber to match, lets discovery settle, sends a few warm-up frames and then
+``--frames`` frames at ``--rate`` Hz. Each frame's header carries ``time.time_ns()`` as stamp and
+its sequence number as frame_id; the subscriber's latency is its receive wall time minus the stamp
+(same host, same clock; it includes rclpy's conversion to Python objects, i.e. what a Python node
+sees). Loss counts measured frames that never arrived.
 
 The machine may be shared: compare cases of the same run, and prefer the medians.
 """
@@ -301,8 +296,11 @@ def run_case(
     domain_id: "int | None" = None,
     timeout_s: "float | None" = None,
 ) -> CaseResult:
-    """Measure one case with a fresh publisher and subscriber process. Never raises for a failed case:
-    the result then has ``error`` set (and loss 1.0 if nothing arrived)."""
+    """Measure one case with a fresh publisher and subscriber process.
+
+    Never raises for a failed case: the result then has ``error`` set (and loss 1.0 if nothing
+    arrived).
+    """
     from ..transport import ros_env
 
     if payload not in PAYLOADS or qos not in QOS_NAMES:
@@ -346,7 +344,7 @@ def run_case(
     )
     procs: list[subprocess.Popen] = []
     try:
-        kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        kw = {"env": env, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
         sub = subprocess.Popen(cmd + ["sub"] + common, **kw)
         procs.append(sub)
         pub = subprocess.Popen(cmd + ["pub"] + common, **kw)
@@ -398,7 +396,10 @@ def cases(
 
 
 def summary(results: Sequence[CaseResult], frames: int, rate_hz: float) -> dict:
-    """The --json object: headline keys for the default setup (profile on, reliable) plus every case."""
+    """Build the --json object: every case, plus headline keys for the default setup.
+
+    The default setup is the profile on, reliable QoS.
+    """
     out: dict = {"frames": frames, "rate_hz": rate_hz}
     for r in results:
         for k in ("p50_ms", "p95_ms", "loss", "recv_rate_hz"):

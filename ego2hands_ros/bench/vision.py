@@ -4,15 +4,12 @@
 """``ego2hands bench vision``: ms per 640x480 frame for each vision stage and backend on this CPU.
 
 Frame: ../shared/footage/tfjs_hands/hands.jpg (two real hands) letterboxed to 640x480 when present,
-else
-a synthetic frame (said in the output). Timed: MediaPipe segmentation in IMAGE and VIDEO (tracking)
-mode, the mediapipe pose2d stage on those detections (heatmap rendering only: no second inference),
-the
-ego2hands (CSM) and icnet networks with random weights at 288x512, and hrnet pose2d with random
-weights
-on the frame's hands. Random weights time the same arithmetic as trained ones (the networks'
-detections are then whatever random weights give; the timing of the box step varies a little with
-them).
+else a synthetic frame (said in the output). Timed: MediaPipe segmentation in IMAGE and VIDEO
+(tracking) mode, the mediapipe pose2d stage on those detections (heatmap rendering only: no second
+inference), the ego2hands (CSM) and icnet networks with random weights at 288x512, and hrnet pose2d
+with random weights on the frame's hands. Random weights time the same arithmetic as trained ones
+(the networks' detections are then whatever random weights give; the timing of the box step varies
+a little with them).
 """
 
 from __future__ import annotations

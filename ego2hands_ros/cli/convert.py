@@ -1,8 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands convert COCO_JSON -o OUT``: the paper's 2D->3D conversion of a 2D hand keypoint
-file.
+"""``ego2hands convert COCO_JSON -o OUT``: the paper's 2D->3D conversion of 2D hand keypoints.
 
 Each instance: 3D canonical pose from the third-person network (or ``--canonical``), the four-stage
 unsupervised ManoFit, then accepted or rejected by the residual thresholds; records stream into

@@ -47,7 +47,7 @@ COMPRESSED_TOPIC = "/camera/image_raw/compressed"
 
 
 def sample_bag_path(name: str = "holoassist") -> Path:
-    """A committed bag: 'holoassist' (real footage, the default) or 'sample' (synthetic + GT)."""
+    """Return a committed bag: 'holoassist' (real footage, default) or 'sample' (synthetic, GT)."""
     here = Path(__file__).resolve().parents[2] / "bags" / name
     if here.is_dir():
         return here
@@ -169,8 +169,7 @@ def run(args: argparse.Namespace) -> int:
                 "--wait-for-subscribers",
                 "30",
                 # images: recorder, segmentation, pose2d, manofit (annotated); CameraInfo:
-                # recorder,
-                # canonical3d (crop rays), manofit
+                # recorder, canonical3d (crop rays), manofit
                 "--min-subscribers",
                 f"{image_topic}:=4",
                 "/camera/camera_info:=3",

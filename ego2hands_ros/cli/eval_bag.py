@@ -182,7 +182,7 @@ class BagTask:
             pr = open_bag(pred_bag)
             if not has_any(pr, PRED_TOPICS):
                 raise BagError(
-                    f"prediction bag {pred_bag} holds none of " f"{', '.join(PRED_TOPICS.all())}"
+                    f"prediction bag {pred_bag} holds none of " f"{', '.join(PRED_TOPICS.names())}"
                 )
             pred, mode = read_sequence(pred_bag, PRED_TOPICS, name=gt.name, reader=pr), "recorded"
         elif has_any(reader, PRED_TOPICS) and not (args.isolated or args.offline or args.depth):
@@ -221,8 +221,10 @@ def bag_task(args: argparse.Namespace, progress: bool = False) -> BagTask:
 def evaluate_bags(
     args: argparse.Namespace, bags: list[str], preds: "list[str] | None"
 ) -> list[dict]:
-    """One task per bag through the engine (in this process for a single bag or ``--workers 0``);
-    results in the order of ``bags``."""
+    """Run one task per bag through the engine; results in the order of ``bags``.
+
+    A single bag or ``--workers 0`` runs in this process.
+    """
     import functools
 
     from tqdm import tqdm

@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands eval canonical3d``: 3D PCK AUC on seeded MANO3DHands test sets, speed, cross-view, RHD."""
+"""``ego2hands eval canonical3d``: 3D PCK AUC on seeded MANO3DHands test sets, speed, RHD.
+
+With ``--cross`` also the cross-view table (committed ego / third weights x ego / third test sets).
+"""
 
 from __future__ import annotations
 

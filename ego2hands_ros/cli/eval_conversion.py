@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import argparse
 import json
-
-import numpy as np
 import sys
 import tempfile
+
+import numpy as np
 
 HELP = "2D->3D conversion vs ground-truth 3D: EPE (paper protocol, camera), acceptance, throughput"
 

@@ -1,8 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands eval real3d``: the pipeline on real images with 3D ground truth (see
-evaluation/real3d.py)."""
+"""``ego2hands eval real3d``: the pipeline on real images with 3D ground truth.
+
+The work is in :mod:`ego2hands_ros.evaluation.real3d`.
+"""
 
 from __future__ import annotations
 

@@ -7,22 +7,19 @@ Two modes (the first positional word):
 
 ``ego2hands fit keypoints IN.json [-o OUT.json]``
     One image. IN.json: ``{"K": [[fx,0,cx],[0,fy,cy],[0,0,1]] (or 9 values), "width": W, "height":
-    H,
-    "hands": [{"side": "right", "keypoints_2d": 21 x [u, v] or [u, v, conf], "confidence": 21
-    values
-    (optional), "canonical_3d": 21 x [x, y, z] (optional), "init": {"pose": 45, "global_orient": 3,
-    "transl": 3} (optional)}]}``. With ``init`` the supervised fit runs (any 1..21 joints, missing
-    joints as confidence 0 or null); without, the unsupervised fit (canonical_3d strongly advised).
+    H, "hands": [{"side": "right", "keypoints_2d": 21 x [u, v] or [u, v, conf], "confidence": 21
+    values (optional), "canonical_3d": 21 x [x, y, z] (optional), "init": {"pose": 45,
+    "global_orient": 3, "transl": 3} (optional)}]}``. With ``init`` the supervised fit runs (any
+    1..21 joints, missing joints as confidence 0 or null); without, the unsupervised fit
+    (canonical_3d strongly advised).
 ``ego2hands fit coco IN.json -o OUT.json``
     2D->3D conversion of a COCO-style keypoint file (``keypoints`` of 21 x 3 per annotation, or
     COCO-WholeBody ``lefthand_kpts`` / ``righthand_kpts`` with ``*_valid`` flags), with a progress
-    bar
-    and per-instance residuals. K per image from ``--focal`` or ``--hfov`` (principal point at the
-    image centre); ``--canonical FILE`` may give 3D canonical poses per annotation id.
+    bar and per-instance residuals. K per image from ``--focal`` or ``--hfov`` (principal point at
+    the image centre); ``--canonical FILE`` may give 3D canonical poses per annotation id.
 
 Output JSON: MANO parameters (shape, pose, global_orient, transl in metres) and global joints (21 x
-3,
-metres, camera frame) per hand, with ``ok``, ``message`` and residuals. Files are written
+3, metres, camera frame) per hand, with ``ok``, ``message`` and residuals. Files are written
 atomically.
 """
 
@@ -80,7 +77,7 @@ def add_arguments(parser) -> None:
 
 
 def write_json_atomic(path: "str | Path", obj: object) -> None:
-    """Write JSON to a temp file next to ``path`` and rename it over ``path`` (never half-written)."""
+    """Write JSON to a temp file next to ``path``, renamed over ``path`` (never half-written)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))

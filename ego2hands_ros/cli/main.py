@@ -4,8 +4,7 @@
 """Entry point of the ``ego2hands`` command.
 
 Subcommands live in their own modules and are imported only when used, so that ``ego2hands bag
-info``
-does not pay for importing torch. Each command module exposes::
+info`` does not pay for importing torch. Each command module exposes::
 
     HELP: str                                # one line for --help
     def add_arguments(parser) -> None        # fill an argparse parser
@@ -95,7 +94,7 @@ def _load(path: str):
 def build_parser(
     commands: dict[str, dict[str | None, str]] | None = None,
 ) -> argparse.ArgumentParser:
-    """The full parser; only the modules of the chosen subcommand get imported later."""
+    """Build the full parser; only the modules of the chosen subcommand get imported later."""
     commands = COMMANDS if commands is None else commands
     from .. import __version__
 

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _start_foxglove(args, opts):
-    """The Foxglove server + the rclpy node that feeds it (in this process, its own context)."""
+    """Start the Foxglove server + the rclpy node feeding it (in this process, its own context)."""
     import os
 
     from ..foxglove_view import FoxgloveBridge, FoxgloveView

@@ -116,7 +116,7 @@ class SynthBagResult:
 
 
 def _gt_messages(f, hdr, frame, track_state: str):
-    """The four GT messages of one frame (rosbags objects via msgconv)."""
+    """Build the four GT messages of one frame (rosbags objects via msgconv)."""
     import numpy as np
 
     from .. import msgconv

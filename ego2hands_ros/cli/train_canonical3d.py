@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands train canonical3d``: train the 3D canonical network on online MANO3DHands data (CPU)."""
+"""``ego2hands train canonical3d``: the 3D canonical network on online MANO3DHands data (CPU)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands train segmentation``: train the ego2hands (CSM) or icnet network on Ego2Hands-layout data."""
+"""``ego2hands train segmentation``: train the ego2hands (CSM) or icnet segmentation network.
+
+The training data is in the Ego2Hands layout (``<name>.png`` RGBA + ``<name>_energy.png``).
+"""
 
 from __future__ import annotations
 

@@ -4,12 +4,9 @@
 """Read ground truth and predictions from bags and match them hand by hand.
 
 A bag is one sequence. Ground truth comes from the ``/hands/gt/*`` topics that ``ego2hands synth
-bag``
-writes, predictions from the pipeline's output topics (recorded into the same bag or another one)
-or
-from :func:`~ego2hands_ros.evaluation.offline.run_pipeline_on_bag`. Hands are matched by header
-stamp
-(exact nanoseconds) and side (one left and one right hand per frame at most).
+bag`` writes, predictions from the pipeline's output topics (recorded into the same bag or another
+one) or from :func:`~ego2hands_ros.evaluation.offline.run_pipeline_on_bag`. Hands are matched by
+header stamp (exact nanoseconds) and side (one left and one right hand per frame at most).
 """
 
 from __future__ import annotations
@@ -42,7 +39,8 @@ class StageTopics:
     canonical3d: str
     tracks: str
 
-    def all(self) -> tuple[str, str, str, str]:
+    def names(self) -> tuple[str, str, str, str]:
+        """Return the four topic names in stage order."""
         return (self.segmentation, self.poses2d, self.canonical3d, self.tracks)
 
 
@@ -72,8 +70,7 @@ class SequenceData:
     """Per-frame, per-side hand data of one source (GT or predictions) of one sequence.
 
     Every map is ``stamp_ns -> {HandSide: value}``; a missing side is a missing hand. Predictions
-    that
-    could not be decoded (NaN/inf values) are kept as NaN arrays, so they count as wrong.
+    that could not be decoded (NaN/inf values) are kept as NaN arrays, so they count as wrong.
     """
 
     name: str
@@ -96,7 +93,7 @@ class SequenceData:
 
 
 def open_bag(path: "str | Path"):
-    """A :class:`BagReader`, with a BagError naming the path if it is missing."""
+    """Open a :class:`BagReader`, with a BagError naming the path if it is missing."""
     from ..bags.reader import BagReader
 
     p = Path(path)
@@ -106,11 +103,14 @@ def open_bag(path: "str | Path"):
 
 
 def has_any(reader, topics: StageTopics) -> bool:
-    return any(t in reader.topics and reader.topics[t].count > 0 for t in topics.all())
+    return any(t in reader.topics and reader.topics[t].count > 0 for t in topics.names())
 
 
 def _decode_each(msg, decode, what: str, notes: list[str]):
-    """Decode hand by hand so one bad hand (NaN) does not lose the others. Yields (side, value | None)."""
+    """Decode hand by hand so one bad hand (NaN) does not lose the others.
+
+    Yields (side, value | None).
+    """
     from ..core.errors import InputError
     from ..msgconv import side_from_msg
 
@@ -153,10 +153,8 @@ def read_sequence(
 
     reader = reader or open_bag(path)
     data = SequenceData(name or Path(path).name.removesuffix(".mcap"))
-    wanted = [t for t in topics.all() if t in reader.topics]
-    stage_of = {
-        t: s for t, s in zip(topics.all(), ("segmentation", "poses2d", "canonical3d", "tracks"))
-    }
+    wanted = [t for t in topics.names() if t in reader.topics]
+    stage_of = dict(zip(topics.names(), ("segmentation", "poses2d", "canonical3d", "tracks")))
     for t in wanted + [CAMERA_INFO_TOPIC]:
         want = STAGE_TYPES.get(stage_of.get(t, "camera_info"))
         if t in reader.topics and reader.topics[t].msgtype != want:
@@ -215,7 +213,7 @@ def _check_overlap(gt: SequenceData, pred: SequenceData) -> None:
     ps, gs = pred.stamps(), gt.stamps()
     if not ps:
         raise BagError(
-            f"{pred.name}: no predictions (none of {', '.join(PRED_TOPICS.all())} has messages)"
+            f"{pred.name}: no predictions (none of {', '.join(PRED_TOPICS.names())} has messages)"
         )
     if not ps & gs:
         raise BagError(
@@ -226,7 +224,7 @@ def _check_overlap(gt: SequenceData, pred: SequenceData) -> None:
 
 
 def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
-    """Match predictions to ground truth by stamp and side; a GT hand without a prediction is missed.
+    """Match predictions to ground truth by stamp and side; a GT hand with no prediction is missed.
 
     Returns the raw errors of every stage present in both sources (see
     :mod:`..core.metrics.pose_eval`).
@@ -246,8 +244,7 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
         return True
 
     # The GT hands that count: those with a visible keypoint when 2D GT exists (a hand wholly out
-    # of view
-    # is not scored in any stage, as the paper does not estimate hands outside the view).
+    # of view is not scored in any stage, as the paper does not estimate hands outside the view).
     scored = {s: _gt_hands(gt, s) for s in stamps}
     if both("poses2d"):
         g, v, p = [], [], []
@@ -292,7 +289,7 @@ def match_sequence(gt: SequenceData, pred: SequenceData) -> SequenceErrors:
 
 
 def _gt_hands(gt: SequenceData, stamp: int) -> set[HandSide]:
-    """The GT hands of a frame: visible in 2D if 2D GT exists, else any stage's GT hand."""
+    """Select the GT hands of a frame: visible in 2D if 2D GT exists, else any stage's GT hand."""
     if "poses2d" in gt.present:
         return {
             s
@@ -307,7 +304,7 @@ def _gt_hands(gt: SequenceData, stamp: int) -> set[HandSide]:
 
 
 def _pred_hands(pred: SequenceData, stamp: int) -> set[HandSide]:
-    """The predicted hands of a frame from the earliest stage that was recorded."""
+    """Select the predicted hands of a frame from the earliest stage that was recorded."""
     if "segmentation" in pred.present:
         return {HandSide(d.side) for d in pred.detections.get(stamp, [])}
     for stage, table in (
@@ -325,14 +322,17 @@ def evaluate_bag(
     pred: "SequenceData | str | Path | None" = None,
     name: "str | None" = None,
 ) -> SequenceErrors:
-    """Errors of one sequence: GT from ``gt_bag``; predictions from a SequenceData, another bag, or ``gt_bag``."""
+    """Errors of one sequence: GT from ``gt_bag``.
+
+    Predictions come from a SequenceData, another bag, or ``gt_bag`` itself.
+    """
     reader = open_bag(gt_bag)
     require_ground_truth(reader, gt_bag)
     gt = read_sequence(gt_bag, GT_TOPICS, name=name, reader=reader)
     if pred is None:
         if not has_any(reader, PRED_TOPICS):
             raise BagError(
-                f"{gt_bag} holds no prediction topics ({', '.join(PRED_TOPICS.all())}); give "
+                f"{gt_bag} holds no prediction topics ({', '.join(PRED_TOPICS.names())}); give "
                 "--pred "
                 "or let the command run the pipeline offline"
             )
@@ -342,14 +342,14 @@ def evaluate_bag(
         if not has_any(pr, PRED_TOPICS):
             raise BagError(
                 f"prediction bag {pred} holds none of the prediction topics "
-                f"{', '.join(PRED_TOPICS.all())}"
+                f"{', '.join(PRED_TOPICS.names())}"
             )
         pred = read_sequence(pred, PRED_TOPICS, name=gt.name, reader=pr)
     return match_sequence(gt, pred)
 
 
 def require_ground_truth(reader, path: "str | Path") -> None:
-    """BagError naming the missing GT topics when a bag has no hand ground truth at all."""
+    """Raise a BagError naming the missing GT topics when a bag has no hand ground truth at all."""
     pose_gt = (GT_TOPICS.poses2d, GT_TOPICS.canonical3d, GT_TOPICS.tracks)
     if not any(t in reader.topics and reader.topics[t].count > 0 for t in pose_gt):
         raise BagError(

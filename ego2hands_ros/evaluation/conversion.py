@@ -1,9 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The paper's 2D->3D dataset conversion: 2D keypoints -> 3D canonical estimate -> four-stage
-ManoFit -> automatic acceptance, with a review sheet for the manual pass, resumable output and
-evaluation against ground-truth 3D.
+"""The paper's 2D->3D dataset conversion, its review sheets, resumable output and evaluation.
+
+2D keypoints -> 3D canonical estimate -> four-stage ManoFit -> automatic acceptance, with a review
+sheet for the manual pass, resumable output and evaluation against ground-truth 3D.
 
 Paper (section "2D Hand Pose Dataset Conversion"): a 3D canonical network trained on MANO3DHands
 (which view's it does not say for the conversion; it names the third-person one for its annotation
@@ -58,9 +59,8 @@ class ConversionConfig:
 
     canonical: 'network' (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's),
         'mediapipe' (MediaPipe's world landmarks of the hand found in the instance's image that
-        best
-        matches its 2D keypoints; the network where none matches), 'given' (the input file's own
-        canonical poses; instances without one are fitted 2D-only), 'none' (2D only).
+        best matches its 2D keypoints; the network where none matches), 'given' (the input file's
+        own canonical poses; instances without one are fitted 2D-only), 'none' (2D only).
     view: 3D canonical weights; the paper converts with the third-person network.
     weights: a checkpoint instead of the committed weights of ``view``.
     solver: ManoFit solver ('fast' LM or the paper's 'adam').
@@ -69,8 +69,7 @@ class ConversionConfig:
     max_residual_2d: accept only if RMS 2D residual / key bone length (both px) is at most this.
     max_residual_2d_px: and, if set, the RMS 2D residual in image pixels at most this.
     max_residual_3d: accept only if the RMS disagreement with the 3D canonical input (key-bone
-    units)
-        is at most this (ignored for instances without a canonical input).
+        units) is at most this (ignored for instances without a canonical input).
     chunk_size: instances per task.
     """
 
@@ -103,9 +102,10 @@ class ConversionConfig:
 
 @dataclass
 class Instance:
-    """One hand to convert. keypoints (21, 2) px with NaN for unlabelled joints; confidence (21,)
-    0/1; K (3, 3); canonical (21, 3) key-bone units or None; joints_gt (21, 3) metres (evaluation
-    only).
+    """One hand to convert.
+
+    keypoints (21, 2) px with NaN for unlabelled joints; confidence (21,) 0/1; K (3, 3); canonical
+    (21, 3) key-bone units or None; joints_gt (21, 3) metres (evaluation only).
     """
 
     key: str
@@ -240,7 +240,7 @@ def load_coco(
         im = images.get(ann.get("image_id"))
         for suffix, side, raw in _hand_entries(ann, default_side):
             key = f"{aid}:{suffix}" if suffix else str(aid)
-            meta = dict(annotation_id=aid, image_id=ann.get("image_id"), side=side)
+            meta = {"annotation_id": aid, "image_id": ann.get("image_id"), "side": side}
             if "image_id" not in ann:
                 out.rejected.append(_rejected(key, "missing field 'image_id'", **meta))
                 continue
@@ -312,10 +312,12 @@ def load_coco(
 
 
 def load_ground_truth_3d(data_dir: "str | Path") -> LoadResult:
-    """A folder with ``annotations.json`` of ``hands[]`` (``file_name``, ``width``, ``height``,
-    ``side``, ``K``, ``joints_3d_m``), e.g. ../shared/realdata3d/ge2019_dev: the 2D keypoints are
-    the projected
-    ground truth ``K @ joints_3d_m``, all 21 labelled. The data is read in place."""
+    """Load a folder with ``annotations.json`` of ``hands[]`` and 3D ground truth.
+
+    The hands have ``file_name``, ``width``, ``height``, ``side``, ``K``, ``joints_3d_m``, e.g.
+    ../shared/realdata3d/ge2019_dev: the 2D keypoints are the projected ground truth ``K @
+    joints_3d_m``, all 21 labelled. The data is read in place.
+    """
     d = Path(data_dir)
     data = _read_json(d / "annotations.json")
     hands = data.get("hands") if isinstance(data, dict) else None
@@ -359,8 +361,7 @@ def load_ground_truth_3d(data_dir: "str | Path") -> LoadResult:
 
 # ----------------------------------------------------------------------------------------- fitting
 def _crop_rays(uv: np.ndarray, conf: np.ndarray, K: np.ndarray, scale: float):
-    """Heatmap-pixel keypoints of the stage-2 crop around the labelled joints, and its centre
-    ray."""
+    """Keypoints (heatmap px) in the stage-2 crop of the labelled joints, and its centre ray."""
     from ..core.synth.heatmaps import crop_image_keypoints
 
     filled = np.where(conf[:, None] > 0, uv, np.nanmean(uv[conf > 0], axis=0))
@@ -398,8 +399,7 @@ def accept(fit, inst: Instance, has_canonical: bool, config: ConversionConfig) -
 
 
 class ConvertWorker:
-    """Fits chunks of instances; holds the 3D canonical network and the hand model (one per
-    worker)."""
+    """Fits chunks of instances; holds the 3D canonical network and the hand model (per worker)."""
 
     def __init__(self, config: ConversionConfig, mano_path: "str | None" = None) -> None:
         from ..core.handmodel import default_hand_model, load_mano_model
@@ -434,8 +434,7 @@ class ConvertWorker:
         )
 
     def mediapipe_pose(self, inst: Instance, notes: list[str]) -> "np.ndarray | None":
-        """Canonical pose from MediaPipe's world landmarks of the best-matching hand in the
-        image."""
+        """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand."""
         img = read_image(inst.image) if inst.image else None
         if img is None:
             notes.append(f"image {inst.image!r} does not decode: 3D canonical from the network")
@@ -456,8 +455,7 @@ class ConvertWorker:
     def canonical_poses(
         self, chunk: list[Instance]
     ) -> tuple[list["np.ndarray | None"], list[list[str]]]:
-        """The 3D canonical input of each instance per ``config.canonical``, and notes per
-        instance."""
+        """Choose each instance's 3D canonical input per ``config.canonical``, with notes."""
         notes: list[list[str]] = [[] for _ in chunk]
         src = self.config.canonical
         if src in ("given", "none"):
@@ -519,7 +517,7 @@ def _list(a: "np.ndarray | None"):
 def record(
     inst: Instance, fit, canonical: "np.ndarray | None", reasons: list[str], intr, fit_ms: float
 ) -> dict:
-    """The JSON record of one converted instance."""
+    """Build the JSON record of one converted instance."""
     joints_2d = intr.project(fit.joints) if fit.ok else None
     r = {
         "key": inst.key,
@@ -568,8 +566,7 @@ def check_writable(folder: Path) -> None:
 
 
 def read_records(out_dir: Path) -> dict[str, dict]:
-    """Records already in ``OUT/instances.jsonl`` (a torn last line from a killed run is
-    ignored)."""
+    """Read the records in ``OUT/instances.jsonl`` (a killed run's torn last line is ignored)."""
     p = Path(out_dir) / RECORDS
     done: dict[str, dict] = {}
     if not p.exists():
@@ -622,7 +619,7 @@ _CATEGORIES = (
 
 
 def reason_category(reason: str) -> str:
-    """A short name for a rejection reason (for counts): '2d_residual', 'too_few_joints', ..."""
+    """Shorten a rejection reason (for counts): '2d_residual', 'too_few_joints', ..."""
     for text, name in _CATEGORIES:
         if reason.startswith(text) or (
             text in ("missing field", "is not in 'images'") and text in reason
@@ -632,7 +629,7 @@ def reason_category(reason: str) -> str:
 
 
 def summarise(records: list[dict]) -> dict:
-    """Counts, acceptance rate and residual medians of a list of records."""
+    """Summarise a list of records: counts, acceptance rate and residual medians."""
     fitted = [r for r in records if r.get("fit")]
     acc = [r for r in records if r.get("accepted")]
     res2 = [r["residual_2d_px"] for r in fitted if r.get("residual_2d_px") is not None]
@@ -654,8 +651,7 @@ def summarise(records: list[dict]) -> dict:
 
 
 def write_verdicts(out_dir: Path, records: list[dict]) -> None:
-    """``verdicts.json``: the automatic verdict per instance, keeping any manual verdict already
-    set."""
+    """Write ``verdicts.json``: the automatic verdict per instance, keeping manual verdicts set."""
     p = Path(out_dir) / VERDICTS
     old = {}
     if p.exists():
@@ -736,9 +732,10 @@ def _tile(rec: dict, size: int, cache: dict) -> np.ndarray:
 def write_review_sheets(
     out_dir: Path, records: list[dict], tile: int = 128, cols: int = 8, rows: int = 6
 ) -> list[Path]:
-    """PNG grids of the accepted and the rejected instances (fit skeleton over the image crop,
-    labelled joints as dots, green / red frame), ``cols x rows`` tiles per sheet. Returns the
-    written files.
+    """Draw PNG grids of the accepted and the rejected instances; return the written files.
+
+    Each tile is the fit skeleton over the image crop, labelled joints as dots, a green / red
+    frame; ``cols x rows`` tiles per sheet.
     """
     import cv2
 
@@ -867,9 +864,11 @@ def convert(
 # -----------------------------------------------------------------------------------------
 # evaluation
 def paper_protocol_epe(pred: np.ndarray, gt: np.ndarray) -> float:
-    """The paper's FreiHAND protocol: prediction scaled so its key bone (wrist -> middle MCP)
-    equals
-    the truth's, root (middle MCP) aligned to the truth; mean joint error (same unit as ``gt``)."""
+    """Score with the paper's FreiHAND protocol: mean joint error (same unit as ``gt``).
+
+    The prediction is scaled so its key bone (wrist -> middle MCP) equals the truth's, and its
+    root (middle MCP) aligned to the truth's.
+    """
     kb_p = np.linalg.norm(pred[0] - pred[9])
     kb_g = np.linalg.norm(gt[0] - gt[9])
     p = (pred - pred[9]) * (kb_g / kb_p) + gt[9]
@@ -877,9 +876,11 @@ def paper_protocol_epe(pred: np.ndarray, gt: np.ndarray) -> float:
 
 
 def ground_truth_errors(records: list[dict], instances: list[Instance]) -> dict:
-    """EPE (cm) of the converted joints against ``Instance.joints_gt``: paper protocol and camera
-    space,
-    over the accepted instances and over all fitted ones."""
+    """EPE (cm) of the converted joints against ``Instance.joints_gt``.
+
+    Under the paper protocol and in camera space, over the accepted instances and over all fitted
+    ones.
+    """
     gt = {i.key: i.joints_gt for i in instances if i.joints_gt is not None}
     rows = {"accepted": ([], []), "fitted": ([], [])}
     for r in records:

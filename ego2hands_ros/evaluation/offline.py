@@ -1,15 +1,13 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Run the four pipeline stages in-process on a bag's images (no ROS), for evaluation and benchmarks.
+"""Run the four pipeline stages in-process on a bag's images (no ROS), for evaluation and benches.
 
 ``run_pipeline_on_bag`` calls the core stages directly, as the nodes do: segmentation -> 2D pose ->
 3D canonical (from the 2D keypoints mapped into the 56x56 heatmap frame) -> ManoFit tracking. In
 ``isolated`` mode each stage gets the ground truth of the stages before it instead (the paper's
-"stage1
-ground truth" study): 2D pose from the GT boxes/masks, 3D canonical from the GT 2D keypoints,
-ManoFit
-from GT 2D + GT canonical joints.
+"stage1 ground truth" study): 2D pose from the GT boxes/masks, 3D canonical from the GT 2D
+keypoints, ManoFit from GT 2D + GT canonical joints.
 
 A stage whose module or weights are unavailable is skipped with a note (its metrics are then not
 evaluated), so one missing piece does not stop the others.
@@ -40,7 +38,7 @@ STAGES = ("segmentation", "poses2d", "canonical3d", "tracks")
 
 @dataclass
 class PipelineRun:
-    """What :func:`run_pipeline_on_bag` returns: the predictions plus per-stage timings and notes."""
+    """What :func:`run_pipeline_on_bag` returns: predictions plus per-stage timings and notes."""
 
     predictions: SequenceData
     frames: int = 0
@@ -75,20 +73,33 @@ def run_pipeline_on_bag(
 ) -> PipelineRun:
     """Run the pipeline on the images of ``bag`` and collect its outputs as predictions.
 
-    Args:
-        bag: rosbag2 directory or .mcap with /camera/image_raw (and /camera/camera_info; without it
-        the
-            intrinsics are estimated with a 60 degree horizontal field of view).
-        seg_config, pose_config, canonical_config, fit_config: SegmentationConfig, Pose2DConfig,
-            Canonical3DConfig, ManoFitConfig (None: each stage's defaults).
-        isolated: feed each stage the ground truth of the earlier stages (needs the GT topics).
-        gt: the bag's ground truth if already read (isolated mode reads it otherwise).
-        max_frames: stop after this many images.
-        progress: show a tqdm bar.
-        depth: give ManoFit the aligned depth of ``/camera/depth/image_raw`` (matched by stamp; a
-            frame without a usable depth image is fitted from the colour image alone, with a note).
-    Returns:
-        :class:`PipelineRun` whose ``predictions`` go to :func:`..bag_eval.match_sequence`.
+    Parameters
+    ----------
+    bag
+        rosbag2 directory or .mcap with /camera/image_raw (and /camera/camera_info; without it the
+        intrinsics are estimated with a 60 degree horizontal field of view).
+    seg_config, pose_config, canonical_config, fit_config
+        SegmentationConfig, Pose2DConfig, Canonical3DConfig, ManoFitConfig (None: each stage's
+        defaults).
+    isolated
+        feed each stage the ground truth of the earlier stages (needs the GT topics).
+    gt
+        the bag's ground truth if already read (isolated mode reads it otherwise).
+    max_frames
+        stop after this many images.
+    progress
+        show a tqdm bar.
+    name
+        the sequence name (default: the bag's file name without ``.mcap``).
+    depth
+        give ManoFit the aligned depth of ``/camera/depth/image_raw`` (matched by stamp; a frame
+        without a usable depth image is fitted from the colour image alone, with a note).
+
+    Returns
+    -------
+    PipelineRun
+        its ``predictions`` go to :func:`..bag_eval.match_sequence`.
+
     """
     from .. import msgconv
 
@@ -212,7 +223,7 @@ def _frames(reader, depth: bool):
 
 
 def _depth_of(depth_msg, image_msg, notes: list[str]) -> "np.ndarray | None":
-    """The aligned depth in metres, or None (noted) when missing or unusable for this image."""
+    """Find the aligned depth in metres, or None (noted) when missing or unusable here."""
     from .. import msgconv
 
     why = None

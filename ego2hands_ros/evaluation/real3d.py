@@ -249,8 +249,10 @@ def _put(out: dict, key: str, values: np.ndarray) -> None:
 
 
 def score_joints(pred: np.ndarray, gt: np.ndarray, camera_space: bool) -> dict:
-    """Summary of (N, 21, 3) predictions (metres) against GT; camera-space terms when
-    ``camera_space``."""
+    """Summarise (N, 21, 3) predictions (metres) against GT.
+
+    With ``camera_space``, the camera-space terms too.
+    """
     out: dict = {"n": int(len(pred))}
     if len(pred) == 0:
         return out
@@ -280,8 +282,7 @@ def score_joints(pred: np.ndarray, gt: np.ndarray, camera_space: bool) -> dict:
 def _method_arrays(
     records: Sequence[HandRecord], default_source: str
 ) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
-    """{method: (pred (N, 21, 3) m, gt (N, 21, 3) m, camera_space)} over the hands each method
-    produced."""
+    """Collect {method: (pred (N, 21, 3) m, gt (N, 21, 3) m, camera_space)} over its hands."""
     out: dict[str, tuple[list, list, bool]] = {}
 
     def add(name: str, pred: np.ndarray, gt: np.ndarray, cs: bool) -> None:
@@ -315,8 +316,7 @@ def summarise(
     dropped: Counter | None = None,
     images: int = 0,
 ) -> dict:
-    """The JSON-ready result of a set (or of pooled sets): headline keys for the default ManoFit
-    output."""
+    """Build the JSON-ready result of a set (or pooled sets); headline keys: default ManoFit."""
     n = len(records)
     matched = [r for r in records if r.matched]
     sided = [r for r in matched if r.gt.side is not None]

@@ -125,8 +125,10 @@ def _load_annotations(folder: Path, path: Path) -> Real3DSet:
 
 
 def _reason(err: Exception) -> str:
-    """The generic part of an error message (so counts group), e.g. 'K is singular or not
-    finite'."""
+    """Keep an error message's generic part (so counts group).
+
+    E.g. 'K is singular or not finite'.
+    """
     return str(err).split(":")[0].strip() or type(err).__name__
 
 
@@ -167,8 +169,11 @@ def _load_coco3d(folder: Path, path: Path) -> Real3DSet:
 def load_real3d_set(folder: str | Path) -> Real3DSet:
     """Read one set folder (either layout; see the module docstring).
 
-    Raises:
-        InputError: not a folder, no annotation file, unreadable/malformed file, or no usable hand.
+    Raises
+    ------
+    InputError
+        not a folder, no annotation file, unreadable/malformed file, or no usable hand.
+
     """
     f = Path(folder)
     if not f.is_dir():

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The evaluation report: a JSON summary, a Markdown page with the paper-shaped table, PCK curve PNGs.
+"""The evaluation report: a JSON summary, a Markdown page (the paper-shaped table), PCK curve PNGs.
 
 ``write_report`` writes everything into a temporary sibling folder and moves it into place (a new
 folder is renamed in one step; into an existing folder each file is moved with an atomic replace),
@@ -182,7 +182,7 @@ def plot_curves(report: EvalReport, out_dir: "str | Path") -> list[Path]:
 
 
 def write_report(report: EvalReport, out: "str | Path") -> list[Path]:
-    """Write report.md, report.json and pck_*.png into ``out`` atomically. Returns the final paths."""
+    """Write report.md, report.json and pck_*.png into ``out`` atomically; return their paths."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")

@@ -1,30 +1,24 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Which input should stage 3 consume: the 2D keypoints, or the heatmaps that stage 2 publishes?
+"""Measure which input stage 3 should consume: the 2D keypoints, or the heatmaps stage 2 publishes.
 
 Stage 2 publishes, per hand, 21 keypoints and 21 56x56 heatmaps (the default MediaPipe backend
-renders
-its maps as sigma-2 Gaussians of its own keypoints; HRNet would publish its raw output). Stage 3's
-network
-was trained, as in the authors' public code, on sigma-4 Gaussians re-rendered from 2D keypoints.
-Three
-ways to feed it are measured on the same hands:
+renders its maps as sigma-2 Gaussians of its own keypoints; HRNet would publish its raw output).
+Stage 3's network was trained, as in the authors' public code, on sigma-4 Gaussians re-rendered
+from 2D keypoints. Three ways to feed it are measured on the same hands:
 
 - ``keypoints``: the keypoints mapped into the hand's heatmap crop, re-rendered at sigma 4 (today's
   path);
 - ``heatmaps``: the received maps decoded (sub-pixel argmax, peak = confidence) and re-rendered at
-  sigma 4
-  (:meth:`Canonical3DEstimator.predict_from_heatmaps`: "the heatmaps it receives, resampled");
+  sigma 4 (:meth:`Canonical3DEstimator.predict_from_heatmaps`: "the heatmaps it receives,
+  resampled");
 - ``heatmaps_raw``: the received maps fed to the network as they are (no re-rendering).
 
 On rendered poses (the held-out synthetic test set, stage-2 maps simulated as the MediaPipe backend
-makes
-them) and on real photos (``ge2019_dev``: MediaPipe stages 1+2 on each image, GT canonical pose
-from the
-3D annotation). Scores: mean error and PCK AUC of the root-relative, key-bone-normalised joints
-(0-1 key
-bone), as ``ego2hands eval canonical3d``.
+makes them) and on real photos (``ge2019_dev``: MediaPipe stages 1+2 on each image, GT canonical
+pose from the 3D annotation). Scores: mean error and PCK AUC of the root-relative,
+key-bone-normalised joints (0-1 key bone), as ``ego2hands eval canonical3d``.
 """
 
 from __future__ import annotations
@@ -96,8 +90,11 @@ def _three_ways(
 
 
 def rendered(est, n: int = 5000, view: str = "ego") -> InputScores:
-    """The held-out synthetic poses of ``view``, inputs with the training augmentation (crop jitter,
-    keypoint noise, dropped joints); stage-2 maps = sigma-2 renders of the noisy keypoints."""
+    """Score the held-out synthetic poses of ``view`` with the training augmentation.
+
+    The augmentation is crop jitter, keypoint noise, dropped joints; the stage-2 maps are sigma-2
+    renders of the noisy keypoints.
+    """
     import torch
 
     from ..core.synth.eval_canonical3d import TEST_SEED, make_test_set
@@ -120,8 +117,10 @@ def rendered(est, n: int = 5000, view: str = "ego") -> InputScores:
 
 
 def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputScores, int, int]:
-    """``ge2019_dev``-layout set: MediaPipe stages 1+2 (IMAGE mode) on each image, GT from the 3D joints.
-    Returns (scores over the hands MediaPipe found with the right side, found, total)."""
+    """Score a ``ge2019_dev``-layout set: MediaPipe stages 1+2 (IMAGE mode), GT from the 3D joints.
+
+    Returns (scores over the hands MediaPipe found with the right side, found, total).
+    """
     import cv2
 
     from ..core.canonical3d import normalise_canonical
@@ -172,6 +171,6 @@ def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputS
 
 
 def message_bytes_per_hand(with_heatmaps: bool) -> int:
-    """Serialised size of one HandKeypoints2D (float32 fields; world landmarks included)."""
+    """Return the serialised size of one HandKeypoints2D (float32, world landmarks included)."""
     fixed = 1 + 4 + 42 * 4 + 21 * 4 + 2 + 6 * 8 + 2 * 4 + 63 * 4
     return fixed + (21 * HEATMAP_SIZE * HEATMAP_SIZE * 4 if with_heatmaps else 0)

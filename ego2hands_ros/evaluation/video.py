@@ -318,7 +318,7 @@ def run_video(
 
 
 def stability_from_recording(bag: "str | Path", fit_config=None) -> VideoReport:
-    """The same figures from a recorded pipeline run (``hands/segmentation`` + ``hands/tracks``).
+    """Compute the same figures from a recorded run (``hands/segmentation`` + ``hands/tracks``).
 
     Frames are the stamps with both a segmentation and a tracks message (what a subscriber of both
     received; frames a busy node dropped as stale are not counted, which a note says). The
@@ -502,7 +502,7 @@ def _jitter_mm(recs: list[FrameRecord]) -> "float | None":
 
 
 def format_report(r: VideoReport) -> str:
-    """A short human-readable summary of one clip."""
+    """Summarise one clip in a short human-readable text."""
 
     def pct(v: "float | None") -> str:
         return "-" if v is None else f"{100 * v:.1f} %"
