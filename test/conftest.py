@@ -46,7 +46,7 @@ def footage(shared_dir: Path) -> Path:
 
 @pytest.fixture()
 def small_bag(tmp_path: Path) -> Path:
-    """A 10-frame bag of 64x48 images + CameraInfo, stamps 0.1 s apart from t = 100 s."""
+    """Write a 10-frame bag of 64x48 images + CameraInfo, stamps 0.1 s apart from t = 100 s."""
     from ego2hands_ros.bags import BagWriter, messages
     from ego2hands_ros.core.types import CameraIntrinsics
 
@@ -66,8 +66,11 @@ def small_bag(tmp_path: Path) -> Path:
 
 @pytest.fixture()
 def small_tmpfs(tmp_path: Path):
-    """``small_tmpfs("4m")`` mounts a tmpfs of that size inside tmp_path and returns its directory
-    (unmounted at teardown): a disk that fills. Root and mount(8) only; skipped elsewhere."""
+    """Mount a tmpfs inside tmp_path: a disk that fills (root and mount(8) only; else skipped).
+
+    ``small_tmpfs("4m")`` mounts a tmpfs of that size and returns its directory (unmounted at
+    teardown).
+    """
     import shutil
     import subprocess
 

@@ -1,10 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The annotation tool's server (Flask test client): sliders within the joint limits, forward,
-fit, save, resuming, the bad inputs (undecodable image, fit without joints, unwritable folder), bag
-and
-conversion sources."""
+"""The annotation tool's server (Flask test client): the actions, bad inputs, bag and conversions.
+
+Sliders within the joint limits, forward, fit, save, resuming, the bad inputs (undecodable image,
+fit without joints, unwritable folder), bag and conversion sources.
+"""
 
 from __future__ import annotations
 
@@ -180,7 +181,7 @@ def test_busy_port_is_one_error_line(images, tmp_path, capsys):
 
 
 def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
-    """MediaPipe + stage 3 + ManoFit on a real photo (ge2019_dev, read in place through a link)."""
+    """Start from MediaPipe + stage 3 + ManoFit on a real photo (ge2019_dev, linked in place)."""
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not data.is_dir():
         pytest.skip(f"{data} is absent")

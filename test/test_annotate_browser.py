@@ -1,9 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""End to end in a real headless Chromium (Selenium + Debian's chromium/chromium-driver): open the
-page, place joints by clicking, drag one, move a slider, fit, save, and check the saved file; then
-reopen.
+"""End to end in a real headless Chromium (Selenium + Debian's chromium/chromium-driver).
+
+Open the page, place joints by clicking, drag one, move a slider, fit, save, and check the saved
+file; then reopen.
 
 Skips cleanly where chromium, chromedriver or selenium are absent (``make setup-browser`` installs
 them).
@@ -34,7 +35,7 @@ pytestmark = [
 
 
 def _hand_image(path: Path, uv: np.ndarray, size=(320, 240)) -> None:
-    """A plain image with a skin-coloured skeleton where the hand is."""
+    """Draw a plain image with a skin-coloured skeleton where the hand is."""
     import cv2
 
     from ego2hands_ros.core.joints import BONES

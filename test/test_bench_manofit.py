@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bench manofit: bad arguments are one clear error; a tiny real run prints the documented JSON."""
+"""ego2hands bench manofit: bad arguments are one clear error; a tiny real run prints the JSON."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bench pipeline: a bad --bag is one clear error; a tiny real run prints the documented JSON."""
+"""ego2hands bench pipeline: a bad --bag is one clear error; a tiny real run prints the JSON."""
 
 from __future__ import annotations
 
@@ -65,8 +65,11 @@ def test_bag_without_images_is_one_error_line(tmp_path: Path) -> None:
 
 
 def test_real_default_input_is_two_hand_video(tmp_path: Path, footage: Path) -> None:
-    """Without --bag the input is the HoloAssist clip at 640x360 (packed into a temporary bag when the
-    committed one is absent), looped forwards and backwards; CompressedImage bags decode."""
+    """Without --bag the input is the HoloAssist clip at 640x360, looped; CompressedImage decodes.
+
+    The clip is packed into a temporary bag when the committed one is absent, and looped forwards
+    and backwards.
+    """
     from ego2hands_ros.bench.pipeline import REAL_SIZE, default_input, load_frames
 
     bag, note = default_input(tmp_path)

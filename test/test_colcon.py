@@ -1,10 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The repository as a colcon workspace source: under ``src/``, ``colcon build`` finds and builds both
-ego2hands_msgs (msg_defs/) and ego2hands_ros (ros/ego2hands_ros/), and the install space works on
-its own;
-setup.py refuses to build the messages into a system Python's prefix."""
+"""The repository as a colcon workspace source: both packages build, the install space works.
+
+Under ``src/``, ``colcon build`` finds and builds both ego2hands_msgs (msg_defs/) and ego2hands_ros
+(ros/ego2hands_ros/), and the install space works on its own; setup.py refuses to build the
+messages into a system Python's prefix.
+"""
 
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ NODES = ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node")
 
 
 def _copy_sources(dst: Path) -> None:
-    """The checkout's files as git sees them (tracked + untracked, not ignored), symlinks kept."""
+    """List the checkout's files as git does (tracked + untracked, not ignored), symlinks kept."""
     try:
         files = (
             subprocess.run(
@@ -209,8 +211,10 @@ def test_colcon_build_and_use_the_install_space(workspace: Path) -> None:
 
 
 def test_setup_py_refuses_a_system_python(tmp_path: Path) -> None:
-    """Outside a virtual environment and without ego2hands_msgs on AMENT_PREFIX_PATH, building the
-    package must not write the messages into the interpreter's prefix (/usr)."""
+    """Outside a venv, and with no ego2hands_msgs on AMENT_PREFIX_PATH, /usr is left alone.
+
+    Building the package must not write the messages into the interpreter's prefix (/usr).
+    """
     system = Path("/usr/bin/python3")
     if not system.is_file():
         pytest.skip("no system python3")

@@ -1,9 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""2D->3D conversion: COCO reading and its bad inputs, acceptance, review sheets, resumability,
-the Ray
-engine, and the evaluation against ground-truth 3D."""
+"""2D->3D conversion: COCO reading, acceptance, review sheets, resuming, Ray, evaluation.
+
+COCO reading and its bad inputs, acceptance, review sheets, resumability, the Ray engine, and the
+evaluation against ground-truth 3D.
+"""
 
 from __future__ import annotations
 

@@ -4,8 +4,7 @@
 """The core's three layers: a shared layer, four sibling stages on top of it, and synth above them.
 
 - The shared layer (types, camera, errors, joints, geometry, handmodel, metrics, image,
-  checkpoints,
-  mediapipe_hands, draw) imports no stage and not synth.
+  checkpoints, mediapipe_hands, draw) imports no stage and not synth.
 - Each stage package (segmentation, pose2d, canonical3d, manofit) imports only the shared layer and
   itself: never another stage, never synth.
 - Nothing in core imports from outside core (nodes, msgconv, bags, cli, ...).
@@ -32,7 +31,7 @@ def _module_of(path: Path, core: Path) -> str:
 
 
 def _imports(path: Path, core: Path) -> list[str]:
-    """Absolute names of every ego2hands_ros module imported by ``path`` (relative ones resolved)."""
+    """Absolute names of every ego2hands_ros module ``path`` imports (relative ones resolved)."""
     mod = _module_of(path, core)
     package = mod if path.name == "__init__.py" else mod.rsplit(".", 1)[0]
     out = []
@@ -52,7 +51,7 @@ def _imports(path: Path, core: Path) -> list[str]:
 
 
 def _part(name: str) -> str:
-    """The top-level part of core an absolute name belongs to ('' for core itself, None outside)."""
+    """Name the top-level part of core holding an absolute name ('' for core, None outside)."""
     if not name.startswith(PKG):
         return "<outside core>"
     rest = name[len(PKG) :].lstrip(".")

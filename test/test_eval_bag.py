@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""End-to-end ``ego2hands eval bag`` on tiny bags written here: GT + predictions with known offsets."""
+"""End-to-end ``ego2hands eval bag`` on tiny bags written here: GT + predictions, known offsets."""
 
 from __future__ import annotations
 

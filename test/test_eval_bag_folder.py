@@ -1,14 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""``ego2hands eval bag FOLDER``: one task per bag through the engine (Ray), the same table as in
-process."""
+"""``ego2hands eval bag FOLDER``: one task per bag through Ray, the same table as in process."""
 
 from __future__ import annotations
 
 import json
-
-import pytest
 
 from ego2hands_ros.cli.main import main
 from test_eval_bag import write_bag

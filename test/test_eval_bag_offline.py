@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The in-process pipeline runner of ``eval bag`` (offline and isolated modes) with stand-in stages."""
+"""The in-process pipeline runner of ``eval bag`` (offline and isolated modes), stand-in stages."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from test_eval_bag import (
 
 
 class ShiftPose:
-    """2D stage stand-in: the detection's landmarks + a known shift, with the real heatmap crop affine."""
+    """2D stage stand-in: the detection's landmarks + a known shift; real heatmap crop affine."""
 
     def __call__(self, image, dets):
         out = []

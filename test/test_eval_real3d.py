@@ -185,8 +185,8 @@ def test_real_images_of_ge2019_and_rhd(shared_dir: Path, capsys, tmp_path: Path)
         assert key in res
     assert ge_res["detection_rate"] >= 0.75 and ge_res["mediapipe_detection_rate"] >= 0.75
     # real hands, measured: root-relative ~20-30 mm, camera-space median ~30-50 mm on these 8; a
-    # broken axis convention,
-    # a mirrored left hand or joints in the wrong order would give several times more
+    # broken axis convention, a mirrored left hand or joints in the wrong order would give several
+    # times more
     assert 5.0 < ge_res["mpjpe_mm"] < 35.0 and ge_res["mediapipe_mpjpe_mm"] < 35.0
     assert ge_res["cs_mpjpe_mm_median"] < 70.0 and ge_res["root_angle_deg"] < 3.0
     assert ge_res["pa_mpjpe_mm"] < ge_res["mpjpe_mm"]

@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Launch arguments: one table for ``ego2hands run`` and launch/ego2hands.launch.py, checked values (a
-malformed one is a clear error), the DDS profile choice, and the nodes they start."""
+"""Launch arguments: one table for ``ego2hands run`` and the launch file, checked, and what starts.
+
+One table for ``ego2hands run`` and launch/ego2hands.launch.py, checked values (a malformed one is
+a clear error), the DDS profile choice, and the nodes they start.
+"""
 
 from __future__ import annotations
 
@@ -199,8 +202,10 @@ class _Recorder:
 
 @pytest.fixture()
 def launch_module(monkeypatch):
-    """launch/ego2hands.launch.py imported against stand-ins of launch/launch_ros (pip installs have no
-    launch): what it declares and builds is recorded, its own logic runs for real."""
+    """Import launch/ego2hands.launch.py against stand-ins of launch and launch_ros (pip has none).
+
+    What it declares and builds is recorded, its own logic runs for real.
+    """
     values: dict[str, str] = {}
 
     class LaunchConfiguration:
@@ -309,7 +314,7 @@ def test_launch_file_malformed_argument(launch_module) -> None:
 # real node
 @pytest.mark.ros
 def test_run_options_reach_a_node(tmp_path: Path) -> None:
-    """namespace, params_file and use_sim_time as a started node sees them (canonical3d_node alone)."""
+    """namespace, params_file and use_sim_time as a started node sees them (canonical3d_node)."""
     pytest.importorskip("rclpy")
     import time
 

@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""package.xml declares every ROS package the code imports, and every third-party import has either a
-rosdep key in package.xml or a pinned line in the requirements files."""
+"""package.xml declares every ROS package the code imports; third-party imports are declared too.
+
+Every third-party import has either a rosdep key in package.xml or a pinned line in the
+requirements files.
+"""
 
 from __future__ import annotations
 

@@ -65,7 +65,7 @@ def test_ros_env_opt_out_and_disable() -> None:
     )
     ours = ros_env(use_profile=False, base=ros_env())
     assert not any(v in ours for v in PROFILE_ENV_VARS) and "SKIP_DEFAULT_XML_FILE" not in ours
-    user = {v: "/x.xml" for v in PROFILE_ENV_VARS}
+    user = dict.fromkeys(PROFILE_ENV_VARS, "/x.xml")
     assert ros_env(use_profile=False, base=user)[PROFILE_ENV_VARS[0]] == "/x.xml"
     off = ros_env(use_profile=False, base=user, force=True)
     assert not any(v in off for v in PROFILE_ENV_VARS) and off["SKIP_DEFAULT_XML_FILE"] == "1"

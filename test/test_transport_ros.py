@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Real processes: Fast DDS reads the profile without errors and 800x448 images cross processes losslessly."""
+"""Real processes: Fast DDS reads the profile without errors, 800x448 images cross losslessly."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ _NODE = (
 
 
 def _node_log(env: dict) -> str:
-    """stdout + stderr of a process that creates one node (Fast DDS logs to stdout)."""
+    """Capture stdout + stderr of a process that creates one node (Fast DDS logs to stdout)."""
     p = subprocess.run(
         [sys.executable, "-c", _NODE], env=env, capture_output=True, text=True, timeout=60
     )

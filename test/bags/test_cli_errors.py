@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Bad input to the bag commands: one clear line on stderr, non-zero exit, no traceback, no half output."""
+"""Bad input to the bag commands: one clear stderr line, exit 1, no traceback, no half output."""
 
 from __future__ import annotations
 

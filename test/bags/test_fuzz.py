@@ -1,8 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Damaged bags: the fuzzer's own classification, the bugs it found, and a small fuzz run (every
-outcome a result or one clean error line)."""
+"""Damaged bags: the fuzzer's own classification, the bugs it found, and a small fuzz run.
+
+Every outcome of the run is a result or one clean error line.
+"""
 
 from __future__ import annotations
 

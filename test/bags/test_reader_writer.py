@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Bags written by the project read back with the project's reader, rosbags and mcap-ros2-support."""
+"""Bags written by the project read back with its own reader, rosbags and mcap-ros2-support."""
 
 from __future__ import annotations
 

@@ -1,8 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Killed writers, damaged files and a full disk: what survives, what `bag recover` rebuilds, and
-what it says was lost."""
+"""Killed writers, damaged files and a full disk: what survives, and what `bag recover` rebuilds.
+
+Also what it says was lost.
+"""
 
 from __future__ import annotations
 

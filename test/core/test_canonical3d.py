@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""3D canonical network: layout, checkpoint errors, training, inference API, metrics (no hand model needed)."""
+"""3D canonical network: layout, checkpoint errors, training, inference API, metrics.
+
+No hand model is needed.
+"""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Stage 3 on stage-2 output: heatmap-frame mapping (mirroring), rays from K, left/right symmetry."""
+"""Stage 3 on stage-2 output: heatmap-frame mapping (mirroring), rays from K, left/right mirror."""
 
 from __future__ import annotations
 
@@ -42,9 +42,10 @@ def test_left_hand_is_the_mirror_of_the_right() -> None:
     kp = rng.uniform(250, 330, (21, 2))
     kp_m = kp.copy()
     kp_m[:, 0] = 2 * K.cx - kp[:, 0]  # the mirror image about the principal point
-    box = lambda k: np.array(
-        [k[:, 0].min(), k[:, 1].min(), k[:, 0].max(), k[:, 1].max()]
-    )  # noqa: E731
+
+    def box(k: np.ndarray) -> np.ndarray:
+        return np.array([k[:, 0].min(), k[:, 1].min(), k[:, 0].max(), k[:, 1].max()])
+
     right = HandPose2D(
         HandSide.RIGHT,
         kp,
@@ -57,6 +58,6 @@ def test_left_hand_is_the_mirror_of_the_right() -> None:
         np.ones(21),
         crop_to_image=heatmap_crop(box(kp_m), HandSide.LEFT, 1.25).crop_to_image,
     )
-    r, l = predict_canonical(est, [right, left], K)
-    np.testing.assert_allclose(l.joints[:, 0], -r.joints[:, 0], atol=1e-4)
-    np.testing.assert_allclose(l.joints[:, 1:], r.joints[:, 1:], atol=1e-4)
+    r, lft = predict_canonical(est, [right, left], K)
+    np.testing.assert_allclose(lft.joints[:, 0], -r.joints[:, 0], atol=1e-4)
+    np.testing.assert_allclose(lft.joints[:, 1:], r.joints[:, 1:], atol=1e-4)

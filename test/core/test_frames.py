@@ -13,7 +13,10 @@ from ego2hands_ros.core.types import HandSide
 
 
 def _hand(side: HandSide) -> np.ndarray:
-    """A flat hand in the x-y plane, fingers along -y (up in the image), palm facing the camera (-z)."""
+    """Build a flat hand in the x-y plane, fingers along -y (up in the image), palm to camera.
+
+    The palm faces the camera (-z).
+    """
     j = np.zeros((21, 3))
     sign = 1.0 if side == HandSide.RIGHT else -1.0
     # a right hand held up with its palm towards the camera has its thumb on the image's right (+x)
@@ -45,8 +48,11 @@ def test_wrist_frame_degenerate_is_identity() -> None:
 
 
 def test_one_mirror_convention_for_crops_training_and_stage3() -> None:
-    """A left hand's mirrored stage-2 crop, the synthetic training crop of the 3D-mirrored hand and
-    mirror_u of the unmirrored crop all agree (u -> 56 - u about the crop centre 28)."""
+    """A left hand's mirrored crop, the 3D-mirrored training crop and mirror_u all agree.
+
+    That is: the stage-2 crop, the synthetic training crop of the 3D-mirrored hand and mirror_u of
+    the unmirrored crop (u -> 56 - u about the crop centre 28).
+    """
     import torch
 
     from ego2hands_ros.core.geometry import HEATMAP_SIZE, mirror_u, square_crop_transform
@@ -60,8 +66,7 @@ def test_one_mirror_convention_for_crops_training_and_stage3() -> None:
     np.testing.assert_allclose(mirrored[:, 0], mirror_u(plain[:, 0]), atol=1e-9)
     np.testing.assert_allclose(mirrored[:, 1], plain[:, 1], atol=1e-9)
     # training: mirroring in 3D (x -> -x) and projecting is mirroring the image about the optical
-    # axis;
-    # the crop of the mirrored points is mirror_u of the crop of the originals
+    # axis; the crop of the mirrored points is mirror_u of the crop of the originals
     uvn = torch.as_tensor(rng.uniform(-0.3, 0.3, (1, 21, 2)))
     scale, shift = torch.full((1,), 1.5, dtype=uvn.dtype), torch.zeros(1, 2, dtype=uvn.dtype)
     a = crop_keypoints(uvn, HEATMAP_SIZE, scale, shift).numpy()[0]

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""MANO pkl loader: restricted unpickling, layout checks, LBS on a small fake model the test writes."""
+"""MANO pkl loader: restricted unpickling, layout checks, LBS on a small fake model made here."""
 
 from __future__ import annotations
 
@@ -35,8 +35,11 @@ def _fake_chumpy_module():
 
 
 def _fake_mano(nv: int = 800, seed: int = 0) -> dict:
-    """A small model with MANO's keys: vertices near the open model's joints so that the regressed
-    joints are the open skeleton; each vertex is skinned to one joint."""
+    """Build a small model with MANO's keys.
+
+    Its vertices are near the open model's joints so that the regressed joints are the open
+    skeleton; each vertex is skinned to one joint.
+    """
     rng = np.random.default_rng(seed)
     j21 = open_model_arrays()["joint_template"]
     native = np.zeros((21, 3))

@@ -166,11 +166,11 @@ def test_adam_solver_reference(model, clean):
 
 
 def test_adam_tracker_keeps_solver_state(model, clean):
-    """The paper's tracking keeps the Adam state across frames: a new track stores it, the next frame uses it.
+    """The paper's tracking keeps the Adam state across frames: a new track stores it for the next.
 
     The project's re-fit rule (``reinit_rms_px``) is off here: the public schedule's early stops
-    leave more
-    than its 6 px, and a re-fit would start a new state (the paper re-fits only on reappearance).
+    leave more than its 6 px, and a re-fit would start a new state (the paper re-fits only on
+    reappearance).
     """
     tr = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
     first = tr.update(clean[0].observations, K, 0)
@@ -241,8 +241,9 @@ def test_config_validation():
 
 
 def test_adam_converged_schedule_tracks_accurately(model, clean):
-    """The converged schedule (the paper's counts every frame, no early stop) is the accuracy reference:
-    on clean input it must track well, keep its state, and run far more iterations than the public
+    """The converged schedule (the paper's counts every frame, no early stop) is the reference.
+
+    On clean input it must track well, keep its state, and run far more iterations than the public
     one.
     """
     from ego2hands_ros.core.manofit.adam import converged_config

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Stage 2: MediaPipe landmarks -> heatmaps/crops, crop fallback, HRNet backend, checkpoints, training."""
+"""Stage 2: MediaPipe landmarks -> heatmaps/crops, crop fallback, HRNet, checkpoints, training."""
 
 from __future__ import annotations
 
@@ -125,7 +125,10 @@ def test_hrnet_random_weights_outputs(tmp_path):
 
 
 def test_authors_checkpoint_layout_loads(tmp_path):
-    """Official pose-HRNet names (no 'backbone.'), 22 maps, 3 channels, last module fusing only branch 0."""
+    """Official pose-HRNet layout: names without 'backbone.', 22 maps, 3 channels.
+
+    Its last module fuses only branch 0.
+    """
     net = HRNetHeatmap(SMALL, in_channels=3, num_maps=22)
     sd = {k.replace("backbone.", "", 1): v for k, v in net.state_dict().items()}
     sd = {

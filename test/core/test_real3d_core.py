@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Issue 9 core pieces: 3D metrics in mm (core.metrics.pose3d), MediaPipe world landmarks as a
-stage-3 source (canonical3d.world), heavy-tailed 2D noise and fine-tuning in stage-3 training."""
+"""Issue 9 core pieces: 3D metrics in mm, world landmarks as a stage-3 source, stage-3 training.
+
+3D metrics in mm (core.metrics.pose3d), MediaPipe world landmarks as a stage-3 source
+(canonical3d.world), heavy-tailed 2D noise and fine-tuning in stage-3 training.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from ego2hands_ros.core.types import CameraIntrinsics, HandPose2D, HandSide
 
 
 def _hand(seed: int = 0) -> np.ndarray:
-    """A hand-sized random (21, 3) pose 0.5 m in front of the camera."""
+    """Draw a hand-sized random (21, 3) pose 0.5 m in front of the camera."""
     rng = np.random.default_rng(seed)
     return rng.normal(0.0, 0.04, (21, 3)) + [0.05, -0.02, 0.5]
 

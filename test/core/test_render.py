@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Renderer and synthetic sequences: geometry of the ray caster, GT consistency, occlusion, seeds."""
+"""Renderer and synthetic sequences: ray caster geometry, GT consistency, occlusion, seeds."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Stage 1: input checks, MediaPipe backend on real images, energy -> box, networks, checkpoints, training."""
+"""Stage 1: input checks, MediaPipe on real images, energy -> box, networks, weights, training."""
 
 from __future__ import annotations
 
@@ -106,9 +106,10 @@ def test_unknown_backend():
 
 
 def test_one_per_side_reassigns_or_drops():
-    mk = lambda s, sc: HandDetection(
-        side=s, box=np.array([0, 0, 10, 10.0]), score=sc
-    )  # noqa: E731
+
+    def mk(s: HandSide, sc: float) -> HandDetection:
+        return HandDetection(side=s, box=np.array([0, 0, 10, 10.0]), score=sc)
+
     dets = [mk(HandSide.LEFT, 0.6), mk(HandSide.LEFT, 0.9)]
     out = one_per_side(dets, "reassign")
     assert [(d.side, d.score) for d in out] == [(HandSide.LEFT, 0.9), (HandSide.RIGHT, 0.6)]
@@ -183,7 +184,7 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path):
 
 
 def test_public_csm_layout_loads_by_name(tmp_path):
-    """A CSM state dict saved under DataParallel ('module.' keys), as the public code does, loads."""
+    """A CSM state dict saved under DataParallel ('module.' keys), as public code does, loads."""
     net = CSMNet(in_channels=1)
     torch.save(
         {"model_state_dict": {"module." + k: v for k, v in net.state_dict().items()}},
@@ -269,7 +270,7 @@ def test_training_data_errors(tmp_path):
 
 
 def test_mediapipe_masks_are_off_by_default(realdata):
-    """No default stage reads MediaPipe's landmark-drawn masks, so they are not drawn unless asked."""
+    """No default stage reads MediaPipe's landmark-drawn masks, so they are drawn only if asked."""
     seg = create_segmenter(SegmentationConfig())
     try:
         img = _rgb(realdata / "freihand" / "00017620.jpg")

@@ -140,8 +140,10 @@ def test_a_wrong_label_from_the_first_frame_is_corrected(model, seq):
 
 
 def _crossing(model, n_frames=40):
-    """The right hand moves from the image's right to its left, the left hand the other way, one
-    above the other (translation lerp between the sequence's start positions)."""
+    """Move the right hand from the image's right to its left, the left hand the other way.
+
+    One hand is above the other (translation lerp between the sequence's start positions).
+    """
     frames = two_hand_sequence(
         model, n_frames, K, seed=9, sigma_px=0.5, sigma_3d=0.05, amplitude=0.0
     )
@@ -245,8 +247,10 @@ def test_param_smoother_handles_the_axis_angle_wrap():
 
 
 def test_lost_threshold_scales_with_the_hand_size(model):
-    """A big hand (long focal length) with 12 px keypoint noise fits with ~17 px RMS: above the 15 px
-    of lost_rms_px, but a small fraction of its ~350 px size, so it stays tracked."""
+    """A big hand (long focal length) with 12 px keypoint noise fits with ~17 px RMS: it is kept.
+
+    That is above the 15 px of lost_rms_px, but a small fraction of its ~350 px size.
+    """
     zoom = CameraIntrinsics(1500.0, 1500.0, 320.0, 240.0, 640, 480)
     frames = two_hand_sequence(model, 8, zoom, seed=1, sigma_px=12.0, sigma_3d=0.05, amplitude=0.2)
     for rel, lost_expected in ((ManoFitConfig().lost_rms_rel, False), (0.0, True)):

@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""In-process harness for stage-node tests: a private rclpy context, an executor thread, a feeder node
-that publishes test messages and collects the node's outputs.
+"""In-process harness for stage-node tests: a private rclpy context, an executor, a feeder node.
+
+The feeder node publishes test messages and collects the node's outputs.
 
     with NodeHarness(ManoFitNode, params={"publish_annotated": False}) as h:
         h.publish("hands/poses2d", HandPoses2D, msg)
@@ -40,7 +41,7 @@ class NodeHarness:
         outputs: "dict[str, type] | None" = None,
         namespace: str = "",
     ):
-        """``namespace`` keeps this harness's (relative) topics apart from other harnesses alive at the same time."""
+        """Start the node; ``namespace`` keeps its (relative) topics apart from other harnesses."""
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         overrides = [Parameter(k, value=v) for k, v in (params or {}).items()]
@@ -70,7 +71,10 @@ class NodeHarness:
         return self._pubs[topic]
 
     def wait_connected(self, topics: dict[str, type], timeout: float = 10.0) -> None:
-        """Until every topic (input: has the node as subscriber; output: we are subscribed and matched)."""
+        """Wait until every topic is connected.
+
+        An input has the node as subscriber; an output is subscribed by us and matched.
+        """
         deadline = time.monotonic() + timeout
         for topic, cls in topics.items():
             pub = self.publisher(topic, cls)
@@ -87,7 +91,7 @@ class NodeHarness:
             return len(self.received[topic])
 
     def wait_for(self, topic: str, n: int, timeout: float = 10.0) -> bool:
-        """True once ``topic`` has at least n messages in total."""
+        """Wait until ``topic`` has at least n messages in total; True if it did."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while len(self.received[topic]) < n:
@@ -98,7 +102,7 @@ class NodeHarness:
         return True
 
     def wait_counts(self, key: str, n: int, timeout: float = 10.0) -> bool:
-        """True once ``node.counts[key]`` reaches n."""
+        """Wait until ``node.counts[key]`` reaches n; True if it did."""
         deadline = time.monotonic() + timeout
         while self.node.counts[key] < n:
             if time.monotonic() > deadline:
@@ -121,7 +125,7 @@ class NodeHarness:
 
 
 class TopicCollector:
-    """Subscribes topics in this (test) process and keeps (arrival monotonic time, msg) per topic."""
+    """Subscribes topics in this (test) process; keeps (arrival monotonic time, msg) per topic."""
 
     def __init__(self, topics: dict[str, type]):
         self.ctx = rclpy.Context()
@@ -147,7 +151,10 @@ class TopicCollector:
             return [m for t, m in self.received[topic] if t >= t0]
 
     def wait_since(self, topic: str, t0: float, n: int, timeout: float, alive=None) -> bool:
-        """True once ``n`` messages arrived on ``topic`` after monotonic time t0; ``alive()`` False aborts."""
+        """Wait for ``n`` messages on ``topic`` after monotonic time t0; True if they came.
+
+        ``alive()`` returning False aborts the wait.
+        """
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if len(self.since(topic, t0)) >= n:

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Child process: publish every sample message (reliable, transient local) until killed or 30 s pass."""
+"""Child process: publish every sample message (reliable, transient local) until killed or 30 s."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Deterministic, fully populated instances of every ego2hands_msgs type, built with rclpy classes."""
+"""Deterministic, fully populated instances of every ego2hands_msgs type (rclpy classes)."""
 
 from __future__ import annotations
 

@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""sensor_msgs/CompressedImage input (image_transport's ``compressed`` convention): conversion, bag tools,
-the stage nodes, and a CompressedImage bag through the four-process pipeline."""
+"""sensor_msgs/CompressedImage input (image_transport's ``compressed`` convention).
+
+Conversion, bag tools, the stage nodes, and a CompressedImage bag through the four-process
+pipeline.
+"""
 
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ def _cli(*args: str) -> list[str]:
 
 
 def _smooth_rgb(h: int = 48, w: int = 64) -> np.ndarray:
-    """A smooth colour image (JPEG keeps it within a few grey levels)."""
+    """Make a smooth colour image (JPEG keeps it within a few grey levels)."""
     y, x = np.mgrid[0:h, 0:w]
     return np.stack([x * 255 // (w - 1), y * 255 // (h - 1), np.full_like(x, 90)], -1).astype(
         np.uint8
@@ -199,8 +202,11 @@ def test_bag_from_video_compressed_and_bad_quality(tmp_path: Path) -> None:
 # nodes
 @pytest.mark.ros
 def test_segmentation_node_compressed_input_and_undecodable_drop() -> None:
-    """image_transport=compressed: the node subscribes <camera/image_raw>/compressed (after remapping),
-    publishes for a good CompressedImage and drops an undecodable one with a counted warning."""
+    """With image_transport=compressed the node subscribes <camera/image_raw>/compressed.
+
+    That is after remapping; it publishes for a good CompressedImage and drops an undecodable one
+    with a counted warning.
+    """
     pytest.importorskip("rclpy")
     from ego2hands_msgs.msg import HandSegmentation
     from sensor_msgs.msg import CompressedImage
@@ -270,7 +276,7 @@ def test_bad_image_transport_value_is_refused() -> None:
 # ----------------------------------------------------------------------------------------------
 # pipeline
 def _compressed_copy(src: Path, out: Path) -> int:
-    """The sample bag's camera topics with the images as JPEG CompressedImage on /camera/image_raw/compressed."""
+    """Write the sample bag's camera topics, images as JPEG on /camera/image_raw/compressed."""
     from ego2hands_ros.bags import BagReader, BagWriter, messages
 
     r = BagReader(src)
@@ -296,9 +302,10 @@ def _compressed_copy(src: Path, out: Path) -> int:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_compressed_bag_through_pipeline(tmp_path: Path) -> None:
-    """The sample bag re-encoded as CompressedImage, played into the four nodes (separate processes,
-    ``image_transport:=compressed``): every stage publishes, with the images' stamps, and hands are
-    found.
+    """The sample bag re-encoded as CompressedImage, played into the four nodes: all publish.
+
+    The nodes are separate processes with ``image_transport:=compressed``: every stage publishes,
+    with the images' stamps, and hands are found.
     """
     if not SAMPLE.is_dir():
         pytest.skip("bags/sample is absent")
@@ -345,8 +352,8 @@ def test_compressed_bag_through_pipeline(tmp_path: Path) -> None:
         assert play.returncode == 0, play.stderr.read()
         alive = lambda: not pipe.failed()  # noqa: E731
         col.wait_since("/hands/tracks", 0.0, n, timeout=5, alive=alive)
-        tracks = [m for m in col.since("/hands/tracks", 0.0)]
-        poses = [m for m in col.since("/hands/poses2d", 0.0)]
+        tracks = list(col.since("/hands/tracks", 0.0))
+        poses = list(col.since("/hands/poses2d", 0.0))
         logs = {p.name: p.read_text()[-1500:] for p in (tmp_path / "logs").glob("*.log")}
         assert len(tracks) >= 5, f"only {len(tracks)}/{n} track messages; logs: {logs}"
         assert {msgconv.stamp_ns(m.header) for m in tracks} <= stamps

@@ -1,10 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Node diagnostics: a window on the node's clock (old drops age out), STALE when the input stops,
-latency from header stamps only when they are on the node's clock, fully qualified status names,
-and
-use_sim_time (the window and the latency follow /clock)."""
+"""Node diagnostics: a window on the node's clock, STALE, stamps, status names, sim time.
+
+A window on the node's clock (old drops age out), STALE when the input stops, latency from header
+stamps only when they are on the node's clock, fully qualified status names, and use_sim_time (the
+window and the latency follow /clock).
+"""
 
 from __future__ import annotations
 
@@ -77,10 +79,12 @@ def test_clock_going_back_empties_the_window() -> None:
 # a node
 @pytest.mark.ros
 def test_node_diagnostics_with_sim_time() -> None:
-    """canonical3d_node with use_sim_time: /diagnostics is stamped with /clock, the name is the node's
-    fully qualified name, latency is /clock minus the input's stamp, a bad message WARNs only while
-    it
-    is in the window, and the status goes STALE when the input stops."""
+    """canonical3d_node with use_sim_time: /diagnostics follows /clock.
+
+    /diagnostics is stamped with /clock, the name is the node's fully qualified name, latency is
+    /clock minus the input's stamp, a bad message WARNs only while it is in the window, and the
+    status goes STALE when the input stops.
+    """
     pytest.importorskip("rclpy")
     from diagnostic_msgs.msg import DiagnosticArray
     from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical
@@ -107,7 +111,7 @@ def test_node_diagnostics_with_sim_time() -> None:
         state = {"t": base}
 
         def tick(n_frames: int, bad: bool = False) -> None:
-            """n frames at 20 Hz of sim time (wall: as fast as the node keeps up)."""
+            """Send n frames at 20 Hz of sim time (wall: as fast as the node keeps up)."""
             for _ in range(n_frames):
                 state["t"] += S // 20
                 clock.publish(Clock(clock=msgconv.header(F, state["t"], "").stamp))

@@ -1,9 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Lens distortion (CameraInfo D): raw <-> ideal pixels for the three models, CameraInfo conversion, and
-ManoFit on keypoints seen by a distorted synthetic camera: undistorted with D, the fit matches the
-ground truth; with D ignored it does not."""
+"""Lens distortion (CameraInfo D): pixel models, CameraInfo conversion, ManoFit through a lens.
+
+Raw <-> ideal pixels for the three models, CameraInfo conversion, and ManoFit on keypoints seen by
+a distorted synthetic camera: undistorted with D, the fit matches the ground truth; with D ignored
+it does not.
+"""
 
 from __future__ import annotations
 
@@ -65,8 +68,10 @@ def test_camera_info_conversion() -> None:
 
 
 def _fit_errors(d_in_info: bool, seed: int = 5) -> tuple[float, float]:
-    """Median global joint error (cm) of manofit_node on 3 frames seen through the PLUMB_BOB lens, and the
-    median keypoint displacement (px) the lens causes."""
+    """Median global joint error (cm) of manofit_node on 3 frames seen through the PLUMB_BOB lens.
+
+    Also the median keypoint displacement (px) the lens causes.
+    """
     import time
 
     from ego2hands_msgs.msg import HandTracks

@@ -1,9 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""The Foxglove live view: a WebSocket client (as the Foxglove app) connects to the foxglove-sdk server,
-sees the four channels advertised, subscribes, and receives the annotated image, the 3D hands, the
-tracks and the wrist frames that the bridge forwards from the ROS topics."""
+"""The Foxglove live view, seen by a WebSocket client (as the Foxglove app).
+
+The client connects to the foxglove-sdk server, sees the four channels advertised, subscribes, and
+receives the annotated image, the 3D hands, the tracks and the wrist frames that the bridge
+forwards from the ROS topics.
+"""
 
 from __future__ import annotations
 
@@ -63,7 +66,7 @@ class Client:
         )
 
     def messages(self, want: set[str], timeout: float = 20.0) -> dict[str, bytes]:
-        """The first binary message data of each topic in ``want``."""
+        """Return the first binary message data of each topic in ``want``."""
         got: dict[str, bytes] = {}
         deadline = time.monotonic() + timeout
         while set(got) < want and time.monotonic() < deadline:
@@ -79,7 +82,7 @@ class Client:
         return got
 
     def decode(self, topic: str, payload: bytes):
-        """A protobuf payload decoded with the schema the server advertised."""
+        """Decode a protobuf payload with the schema the server advertised."""
         from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
         ch = next(c for c in self.channels.values() if c["topic"] == topic)

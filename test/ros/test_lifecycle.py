@@ -1,10 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Lifecycle (managed) nodes: ``managed:=true`` waits unconfigured; configure loads the model, activate
-creates the subscriptions, deactivate removes them, cleanup drops the model; weights that do not
-load make
-configure fail (the node lives on), and an unmanaged node with them stops with one error line."""
+"""Lifecycle (managed) nodes: the transitions, and weights that do not load.
+
+``managed:=true`` waits unconfigured; configure loads the model, activate creates the
+subscriptions, deactivate removes them, cleanup drops the model; weights that do not load make
+configure fail (the node lives on), and an unmanaged node with them stops with one error line.
+"""
 
 from __future__ import annotations
 

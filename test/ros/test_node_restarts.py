@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Every stage node killed with SIGKILL mid-bag and restarted, in turn, in one running pipeline: the
-other three keep running (same processes), tracking resumes after each restart, and the stages
+"""Every stage node killed with SIGKILL mid-bag and restarted, in turn, in one running pipeline.
+
+The other three keep running (same processes), tracking resumes after each restart, and the stages
 upstream of the killed node keep publishing while it is down.
 
 The sample bag's camera topics loop at half rate (a loaded 2-core machine); canonical3d uses the
@@ -43,7 +44,7 @@ def _cli(*args: str) -> list[str]:
 
 
 def _log_tails(log_dir: Path, n: int = 800) -> str:
-    """The end of every node's log (a restarted node appends to its predecessor's)."""
+    """Return the end of every node's log (a restarted node appends to its predecessor's)."""
     return "\n".join(
         f"--- {p.name}: ...{p.read_text(errors='replace')[-n:]}"
         for p in sorted(log_dir.glob("*.log"))

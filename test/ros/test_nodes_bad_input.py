@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Stage nodes under bad input: each bad message is dropped with one counted reason, nothing is published
-for it, and the next good message still produces output (the node is alive).
+"""Stage nodes under bad input: each bad message is dropped with one counted reason.
+
+Nothing is published for it, and the next good message still produces output (the node is alive).
 
 The nodes run in-process (one per module, own rclpy context) with a feeder node publishing test
 messages.
@@ -20,23 +21,23 @@ import pytest
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ego2hands_msgs.msg import (
+from ego2hands_msgs.msg import (  # noqa: E402
     HandKeypoints2D,
     HandKeypoints3D,
     HandPoses2D,
-    HandPoses3DCanonical,  # noqa: E402
+    HandPoses3DCanonical,
     HandSegmentation,
     HandTracks,
 )
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
-from ego2hands_ros.core.types import (
+from ego2hands_ros.core.types import (  # noqa: E402
     CameraIntrinsics,
     HandPose2D,
     HandPose3DCanonical,
     HandSide,
-)  # noqa: E402
+)
 
 from .node_harness import NodeHarness  # noqa: E402
 
@@ -55,7 +56,7 @@ def hdr(stamp: int):
 
 @pytest.fixture(scope="module")
 def frame():
-    """One synthetic two-hand frame: projected 2D keypoints + canonical joints (open hand model)."""
+    """One synthetic two-hand frame: projected 2D keypoints + canonical joints (open hand)."""
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 
@@ -102,7 +103,7 @@ def raw_image(
 
 
 def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: float = 10.0) -> None:
-    """Wait until the node has no input pending and ``out_topic`` has been quiet for ``quiet_s``."""
+    """Wait until the node has no input pending and ``out_topic`` was quiet for ``quiet_s``."""
     t_end = time.monotonic() + timeout_s
     last, since = h.count(out_topic), time.monotonic()
     while time.monotonic() < t_end:
@@ -117,7 +118,7 @@ def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: flo
 def expect_drop_then_alive(
     h: NodeHarness, out_topic: str, reason: str, send_bad, send_good
 ) -> None:
-    """send_bad() must add exactly one count to ``reason`` and publish nothing; send_good() must publish."""
+    """send_bad() must add one count to ``reason``, publish nothing; send_good() must publish."""
     _settle(h, out_topic)  # a late output of an earlier test must not count as this test's
     before = dict(h.node.counts)
     n_out = h.count(out_topic)
@@ -154,10 +155,10 @@ def seg():
 @pytest.mark.parametrize(
     "bad",
     [
-        dict(encoding="yuv422_weird"),
-        dict(w=0, h=0, nbytes=0),
-        dict(step=100),  # rows of 100 bytes but 64x48 rgb8 needs 192
-        dict(nbytes=1000),  # step is right but the data is short
+        {"encoding": "yuv422_weird"},
+        {"w": 0, "h": 0, "nbytes": 0},
+        {"step": 100},  # rows of 100 bytes but 64x48 rgb8 needs 192
+        {"nbytes": 1000},  # step is right but the data is short
     ],
     ids=["unknown_encoding", "zero_size", "step_too_small", "data_short"],
 )
@@ -243,9 +244,10 @@ def can_hm(tmp_path_factory, frame):
         outputs={"hands/canonical3d": HandPoses3DCanonical},
     ) as h:
         h.wait_connected({"hands/poses2d": HandPoses2D})
-        good = lambda: _with_heatmaps(
-            poses2d(next_stamp(), frame), 56, 21 * 56 * 56, all_hands=True
-        )  # noqa: E731
+
+        def good() -> HandPoses2D:
+            return _with_heatmaps(poses2d(next_stamp(), frame), 56, 21 * 56 * 56, all_hands=True)
+
         h.good = lambda: h.publish("hands/poses2d", HandPoses2D, good())
         yield h
 
@@ -278,7 +280,7 @@ def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(can_hm, frame) ->
 
 
 def test_canonical3d_keypoint_input_ignores_heatmaps(can, frame) -> None:
-    """With the default input (keypoints) the heatmaps are not decoded, so even malformed ones pass."""
+    """With the default input (keypoints) heatmaps are not decoded: even malformed ones pass."""
     n = can.count("hands/canonical3d")
     can.publish(
         "hands/poses2d", HandPoses2D, _with_heatmaps(poses2d(next_stamp(), frame), 56, 100)
@@ -396,7 +398,10 @@ def test_manofit_drops_backwards_stamp(mano, frame) -> None:
 # ----------------------------------------------------------------------------------------------
 # the warning
 def test_one_clear_warning_per_reason(seg, capfd) -> None:
-    """A burst of bad images logs one 'dropping message: ...' line naming the problem, counts all of them."""
+    """A burst of bad images logs one 'dropping message: ...' line naming the problem.
+
+    All of them are counted.
+    """
     seg.node._warned.clear()  # forget earlier warnings (they are throttled per reason)
     n0 = seg.node.counts["dropped_invalid"]
     for i in range(
@@ -448,7 +453,7 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
 
 
 def test_manofit_annotated_image_only_while_subscribed(frame) -> None:
-    """hands/annotated: the camera images are subscribed while someone listens, and annotated frames come out."""
+    """hands/annotated: the camera images are subscribed while someone listens; frames come out."""
     import time as _time
 
     from ego2hands_ros.nodes.manofit_node import ManoFitNode

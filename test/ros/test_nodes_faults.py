@@ -1,11 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""More bad input for the stage nodes (issue 14): 4K frames, CameraInfo with K zero or NaN, CameraInfo
-of another size than the image, stamps jumping hours forward; and nodes that cannot load their
-model
-at start-up (a corrupt weights file, a MANO path that is a directory of junk) exit with one error
-line.
+"""More bad input for the stage nodes (issue 14), and nodes that cannot load their model.
+
+4K frames, CameraInfo with K zero or NaN, CameraInfo of another size than the image, stamps jumping
+hours forward; and nodes that cannot load their model at start-up (a corrupt weights file, a MANO
+path that is a directory of junk) exit with one error line.
 
 Run-time cases use in-process harnesses (as test_nodes_bad_input.py); start-up cases run the node
 executables as a user would.
@@ -25,27 +25,22 @@ import pytest
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ego2hands_msgs.msg import (
+from ego2hands_msgs.msg import (  # noqa: E402
     HandPoses2D,
     HandPoses3DCanonical,
     HandSegmentation,
     HandTracks,
-)  # noqa: E402
+)
 from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
 
 from ego2hands_ros import msgconv  # noqa: E402
 from ego2hands_ros.core.types import CameraIntrinsics  # noqa: E402
 
+from . import test_nodes_bad_input  # noqa: E402
 from .node_harness import NodeHarness  # noqa: E402
-from .test_nodes_bad_input import (
-    F,
-    K,
-    frame,
-    hdr,
-    next_stamp,
-    poses2d,
-    raw_image,
-)  # noqa: E402,F401
+from .test_nodes_bad_input import F, K, hdr, next_stamp, poses2d, raw_image  # noqa: E402
+
+frame = test_nodes_bad_input.frame  # the fixture, shared with test_nodes_bad_input
 
 HOURS_NS = 3 * 3600 * 10**9
 REPO = Path(__file__).resolve().parents[2]
@@ -100,7 +95,7 @@ def seg():
 
 
 def test_segmentation_4k_frame(seg) -> None:
-    """A 3840x2160 rgb8 frame (24.9 MB) is processed like any other: output with its stamp and size."""
+    """A 3840x2160 rgb8 frame (24.9 MB) is processed like any other: output, its stamp and size."""
     rng = np.random.default_rng(1)
     img = rng.integers(0, 255, (2160, 3840, 3), dtype=np.uint8)
     t = next_stamp()
@@ -118,10 +113,11 @@ def test_segmentation_4k_frame(seg) -> None:
 
 
 def test_segmentation_stamp_jumping_hours_forward(seg) -> None:
-    """One frame stamped 3 h ahead: accepted; the following normal frames are older than it, so the
-    node drops them as going backwards (one warning) until the third in a row, then takes the
-    stream
-    as restarted and goes on: output resumes within 3 frames, nothing crashes."""
+    """One frame stamped 3 h ahead is accepted; output resumes within 3 frames, nothing crashes.
+
+    The following normal frames are older than it, so the node drops them as going backwards (one
+    warning) until the third in a row, then takes the stream as restarted and goes on.
+    """
     t = next_stamp()
     seg.good(t)
     n = seg.count("hands/segmentation")
@@ -173,8 +169,10 @@ def test_canonical3d_bad_k_is_dropped_and_the_last_good_one_kept(can, frame, bad
 
 
 def test_canonical3d_camera_info_of_another_size(can, frame) -> None:
-    """CameraInfo for 1280x720 with 640x480 keypoints: the viewing rays would be wrong, so the input
-    is dropped with a warning naming both sizes until a matching CameraInfo arrives."""
+    """A 1280x720 CameraInfo with 640x480 keypoints: dropped until a matching CameraInfo arrives.
+
+    The viewing rays would be wrong, so the input is dropped with a warning naming both sizes.
+    """
     _set_info(can, _info(CameraIntrinsics(800.0, 800.0, 640.0, 360.0, 1280, 720)))
     bad0, n = can.node.counts["dropped_invalid"], can.count("hands/canonical3d")
     _send_poses(can, frame)
@@ -244,8 +242,9 @@ def test_manofit_camera_info_of_another_size(mano, frame) -> None:
 
 
 def test_manofit_stamp_jumping_hours_forward(mano, frame) -> None:
-    """A 3 h jump is a gap: the tracks restart (new ids, joints still right), and the frames after it,
-    older than the jump, are dropped until the stream counts as restarted; tracking then resumes.
+    """A 3 h jump is a gap: the tracks restart (new ids, joints still right), tracking resumes.
+
+    The frames after it, older than the jump, are dropped until the stream counts as restarted.
     """
     _set_info(mano, _info())
     t = next_stamp()

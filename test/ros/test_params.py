@@ -1,9 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Node parameters: descriptors built from the config dataclasses (types, ranges, choices, read-only),
-YAML and ``-p`` values of every type, run-time changes that take effect, and refusals with a
-reason.
+"""Node parameters: descriptors, YAML and ``-p`` values, run-time changes, refusals with a reason.
+
+Descriptors built from the config dataclasses (types, ranges, choices, read-only), YAML and ``-p``
+values of every type, run-time changes that take effect, and refusals with a reason.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def _spec(cls, name: str) -> params.Spec:
 
 
 def test_rules_name_real_fields() -> None:
-    """Every rule refers to a field of its config (a renamed field must not silently lose its range)."""
+    """Every rule names a field of its config (a renamed field must not quietly lose its range)."""
     classes = {
         c.__name__: c for c in (SegmentationConfig, Pose2DConfig, Canonical3DConfig, ManoFitConfig)
     }
@@ -78,7 +79,7 @@ def test_descriptors() -> None:
 
 @pytest.fixture()
 def ctx_args(tmp_path: Path):
-    """rclpy contexts initialised with global ``--ros-args`` (as a node process gets them)."""
+    """Yield rclpy contexts initialised with global ``--ros-args`` (as a node process has them)."""
     made = []
 
     def make(*ros_args: str, yaml: "str | None" = None):
@@ -98,8 +99,11 @@ def ctx_args(tmp_path: Path):
 
 
 def test_yaml_and_cli_values_of_every_type(ctx_args) -> None:
-    """``use_other_mask: true`` (a YAML bool for an optional bool), an integer for a double, -1 for an
-    unset integer, a tuple as a list: the node starts and the config holds the typed values."""
+    """Loose YAML values: the node starts and the config holds the typed values.
+
+    ``use_other_mask: true`` (a YAML bool for an optional bool), an integer for a double, -1 for an
+    unset integer, a tuple as a list.
+    """
     from ego2hands_ros.nodes.pose2d_node import Pose2DNode
 
     yaml = (
@@ -205,8 +209,10 @@ def test_bad_start_value_is_a_clear_error() -> None:
 
 
 def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
-    """``ros2 param set manofit_node min_confidence 0.9`` (here: the SetParameters service from another
-    node): joints at confidence 0.5 then count as missing and the next frame's hands fail to fit.
+    """``ros2 param set manofit_node min_confidence 0.9`` takes effect at run time.
+
+    Here it is the SetParameters service from another node: joints at confidence 0.5 then count as
+    missing and the next frame's hands fail to fit.
     """
     from ego2hands_msgs.msg import HandTracks
     from rclpy.parameter_client import AsyncParameterClient

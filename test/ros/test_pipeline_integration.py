@@ -54,12 +54,11 @@ def gt_bag() -> "Path | None":
 
 @pytest.fixture(scope="module")
 def bag(request, tmp_path_factory, gt_bag) -> Path:
-    """The camera topics of the sample bag (GT compared from the original), else a bag of hands.jpg copies.
+    """Write the sample bag's camera topics (GT compared from the original), else hands.jpg copies.
 
     Only the camera topics: ``ego2hands demo`` on a bag with /hands/gt/* waits forever for its
-    recorder
-    (see the report; the recorder's ready file needs every recorded topic in the graph before play
-    starts).
+    recorder (see the report; the recorder's ready file needs every recorded topic in the graph
+    before play starts).
     """
     if gt_bag is not None:
         from ego2hands_ros.bags import BagReader, BagWriter
@@ -128,8 +127,10 @@ def _by_stamp(bag: Path, topic: str) -> dict[int, object]:
 def test_demo_processes_on_bag(
     bag: Path, gt_bag: "Path | None", weights: Path, tmp_path: Path
 ) -> None:
-    """Every stage publishes with the input images' stamps and frame_id; tracks are finite and in front of
-    the camera; with ground truth in the bag, 2D keypoints are within GT_MEDIAN_PX (median) of it.
+    """Every stage publishes with the input images' stamps and frame_id; tracks are plausible.
+
+    Tracks are finite and in front of the camera; with ground truth in the bag, 2D keypoints are
+    within GT_MEDIAN_PX (median) of it.
     """
     from ego2hands_ros import msgconv
 
@@ -190,7 +191,7 @@ def test_demo_processes_on_bag(
 
 
 def _gt_errors(poses: dict, gt: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Per predicted hand: median keypoint error (px) to the nearest GT hand, and whether its side label agrees."""
+    """Per predicted hand: median keypoint error (px) to the nearest GT hand; side agreement."""
     from ego2hands_ros import msgconv
 
     errs, same = [], []

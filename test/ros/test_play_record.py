@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""`bag record` + `bag play` as real processes: 0 lost messages, same header stamps, clean SIGINT."""
+"""`bag record` + `bag play` as real processes: 0 lost messages, same stamps, clean SIGINT."""
 
 from __future__ import annotations
 

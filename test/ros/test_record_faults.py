@@ -1,9 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""`bag record` under faults, as real processes: killed with SIGKILL mid-recording (the bag is
-rebuilt by `bag recover`, losing at most the last flush interval), and a disk that fills while
-recording (a clear error, the bag so far finalised and readable)."""
+"""`bag record` under faults, as real processes: SIGKILL mid-recording, and a disk that fills.
+
+Killed with SIGKILL, the bag is rebuilt by `bag recover`, losing at most the last flush interval; a
+disk that fills while recording gives a clear error, the bag so far finalised and readable.
+"""
 
 from __future__ import annotations
 
@@ -107,8 +109,11 @@ def test_sigkilled_recorder_is_recovered(camera_bag: Path, tmp_path: Path) -> No
 
 
 def test_full_disk_during_record(camera_bag: Path, tmp_path: Path, small_tmpfs) -> None:
-    """A 4 MiB tmpfs fills within a second or two of 640x480 images: exit 1 with one `error:` line
-    naming the full disk; the bag so far is finalised under its name and each message reads."""
+    """A 4 MiB tmpfs fills within a second or two of 640x480 images: exit 1, one `error:` line.
+
+    The line names the full disk; the bag so far is finalised under its name and each message
+    reads.
+    """
     from ego2hands_ros.bags import BagReader
 
     disk = small_tmpfs("4m")

@@ -1,10 +1,12 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Hand frames on /tf: tf2_msgs/TFMessage (built at install time where no wheel exists) with the same type
-hash as ROS 2 Jazzy's, wrist frames under the image frame_id, optional keypoint frames, and a
-message
-from the node decoded with the standard Jazzy type definitions (rosbags' typestore)."""
+"""Hand frames on /tf: TFMessage's type hash, wrist and keypoint frames, decoding as Jazzy does.
+
+tf2_msgs/TFMessage (built at install time where no wheel exists) with the same type hash as ROS 2
+Jazzy's, wrist frames under the image frame_id, optional keypoint frames, and a message from the
+node decoded with the standard Jazzy type definitions (rosbags' typestore).
+"""
 
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
 
 @pytest.fixture(scope="module")
 def results():
-    """ManoFit results of one synthetic two-hand frame (known joints)."""
+    """Fit one synthetic two-hand frame (known joints) with ManoFit."""
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit import HandTracker
     from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
@@ -35,7 +37,7 @@ def results():
 
 
 def _compose(tf: dict, frame: str, parent: str, p: np.ndarray) -> np.ndarray:
-    """A point given in ``frame`` expressed in the root frame, following the transforms up."""
+    """Express a point given in ``frame`` in the root frame, following the transforms up."""
     while frame != parent:
         t, q, up = tf[frame]
         p = msgconv._quat_matrix(q) @ p + t
@@ -114,8 +116,10 @@ def _generated_hash() -> str:
 
 
 def test_type_hash_matches_jazzy() -> None:
-    """The installed TFMessage's RIHS01 hash equals ROS 2 Jazzy's (rosbags' Jazzy typestore computes it
-    from the upstream definitions), so a real ROS graph matches /tf."""
+    """The installed TFMessage's RIHS01 hash equals ROS 2 Jazzy's, so a real ROS graph matches /tf.
+
+    rosbags' Jazzy typestore computes it from the upstream definitions.
+    """
     from rosbags.typesys import Stores, get_typestore
 
     assert _generated_hash() == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(

@@ -1,8 +1,9 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Two hosts: the pipeline split across two network namespaces joined by a veth pair, over DDS with
-the LAN profile (config/fastdds_lan.xml), gives the same output as on one host.
+"""Two hosts: the pipeline split across two network namespaces gives the same output as one host.
+
+The namespaces are joined by a veth pair, over DDS with the LAN profile (config/fastdds_lan.xml).
 
 Host A (namespace 1) plays the camera topics and runs segmentation_node + pose2d_node; host B
 (namespace 2) runs canonical3d_node + manofit_node and records. hands/poses2d and the CameraInfo
@@ -45,7 +46,7 @@ def _ip(*args: str) -> None:
 
 @pytest.fixture()
 def two_hosts():
-    """(ns_a, ns_b, veth_a): two network namespaces with loopback up and a veth pair between them."""
+    """(ns_a, ns_b, veth_a): two network namespaces with loopback up and a veth pair between."""
     if os.geteuid() != 0 or shutil.which("ip") is None:
         pytest.skip("network namespaces need root and ip(8)")
     tag = f"{os.getpid() % 100000}"
@@ -89,7 +90,7 @@ def short_bag(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("bag") / "short"
     r = BagReader(SAMPLE)
-    n = {t: 0 for t in CAMERA}
+    n = dict.fromkeys(CAMERA, 0)
     with BagWriter(out) as w:
         for t in CAMERA:
             w.add_topic(t, r.topics[t].msgtype)
