@@ -28,6 +28,7 @@ import sys
 import sysconfig
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 from setuptools import find_packages, setup
 from setuptools.command.build_py import build_py
@@ -48,7 +49,10 @@ def _msgs_up_to_date(prefix: Path, src: Path, name: str = "ego2hands_msgs") -> b
 
 
 def build_messages(
-    prefix: Path, log=print, src: Path = HERE / "msg_defs", name: str = "ego2hands_msgs"
+    prefix: Path,
+    log: Callable[[str], object] = print,
+    src: Path = HERE / "msg_defs",
+    name: str = "ego2hands_msgs",
 ) -> None:
     """Configure, build and install an interface package (default msg_defs/) into ``prefix``."""
     if _msgs_up_to_date(prefix, src, name):

@@ -30,7 +30,7 @@ HFOV_DEG = 60.0
 QUALITY = 75
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(HERE.parent))
     from ego2hands_ros.bags.video import PackOptions, pack_video
 

@@ -25,7 +25,7 @@ START_TIME_S = 1_700_000_000.0  # 2023-11-14T22:13:20Z
 FRAMES = 84
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(HERE.parent))
     from ego2hands_ros.cli.synth_bag import write_synth_bag
 

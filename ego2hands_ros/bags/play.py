@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from ..core.errors import BagError
 from .reader import BagReader
@@ -19,14 +20,14 @@ class PlayOptions:
     rate: float = 1.0
     loop: bool = False
     start_offset_s: float = 0.0
-    topics: "tuple[str, ...] | None" = None
-    remaps: "dict[str, str]" = field(default_factory=dict)
+    topics: tuple[str, ...] | None = None
+    remaps: dict[str, str] = field(default_factory=dict)
     clock: bool = False
     qos_depth: int = 1000
     wait_for_subscribers_s: float = (
         0.0  # wait (up to this long) until every topic has a subscriber
     )
-    min_subscribers: "dict[str, int]" = field(
+    min_subscribers: dict[str, int] = field(
         default_factory=dict
     )  # topic -> subscribers to wait for
     delay_s: float = 0.3  # pause after creating publishers, so discovery can match them
@@ -43,8 +44,8 @@ class PlayStats:
 def play(
     path: str | Path,
     opts: PlayOptions = PlayOptions(),
-    reader: "BagReader | None" = None,
-    log=print,
+    reader: BagReader | None = None,
+    log: Callable[[str], object] = print,
 ) -> PlayStats:
     if opts.rate <= 0:
         raise BagError(f"--rate must be positive, got {opts.rate}")

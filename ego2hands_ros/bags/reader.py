@@ -92,7 +92,7 @@ class BagReader:
     before anything is played or converted.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.files = _mcap_files(self.path)
         self.topics: dict[str, TopicInfo] = {}
@@ -162,7 +162,7 @@ class BagReader:
         return (self.end_ns - self.start_ns) / 1e9
 
     def messages(
-        self, topics: "list[str] | None" = None, start_ns: "int | None" = None
+        self, topics: list[str] | None = None, start_ns: int | None = None
     ) -> Iterator[RawMessage]:
         """Yield raw messages in log-time order (per file), optionally by topic and start time."""
         from mcap.reader import make_reader
@@ -184,7 +184,7 @@ class BagReader:
             except Exception as err:  # noqa: BLE001
                 raise BagError(f"{f}: read failed (truncated or corrupt?): {err!r}") from err
 
-    def decoded(self, topics: "list[str] | None" = None) -> Iterator[tuple[RawMessage, object]]:
+    def decoded(self, topics: list[str] | None = None) -> Iterator[tuple[RawMessage, object]]:
         """Messages decoded with the project's typestore (rosbags objects)."""
         from .typestore import get_typestore
 

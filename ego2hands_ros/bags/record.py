@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from ..core.errors import BagError
 from .rosutil import message_class, signal_safe_node
@@ -30,15 +31,15 @@ IGNORED_TOPICS = ("/rosout", "/parameter_events")
 class RecordOptions:
     topics: tuple[str, ...] = ()
     all_topics: bool = False
-    duration_s: "float | None" = None
-    max_messages: "int | None" = None  # stop after this many messages in total
+    duration_s: float | None = None
+    max_messages: int | None = None  # stop after this many messages in total
     qos_depth: int = 1000
     overwrite: bool = False
     node_name: str = "ego2hands_bag_recorder"
-    ready_file: "str | None" = (
+    ready_file: str | None = (
         None  # touched once the ready_topics (default: all requested) are subscribed
     )
-    ready_topics: "tuple[str, ...] | None" = None
+    ready_topics: tuple[str, ...] | None = None
     flush_s: float = 1.0  # write the pending chunk to the file at least this often
     reserve_bytes: int = 1 << 20  # kept free for finalising the bag when the disk fills
 
@@ -50,7 +51,9 @@ class RecordStats:
     wall_s: float
 
 
-def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
+def record(
+    out: str | Path, opts: RecordOptions, log: Callable[[str], object] = print
+) -> RecordStats:
     if not opts.topics and not opts.all_topics:
         raise BagError("give the topics to record (or --all)")
     from rclpy.executors import SingleThreadedExecutor
@@ -82,7 +85,7 @@ def record(out: str | Path, opts: RecordOptions, log=print) -> RecordStats:
     return RecordStats(Path(out), dict(writer.counts), time.monotonic() - t_begin)
 
 
-def _finish(writer: BagWriter, failure: "BagError | None", log) -> None:
+def _finish(writer: BagWriter, failure: BagError | None, log) -> None:
     """Finalise what was received, whatever stopped the recording.
 
     A writer that failed on a write either finalised itself (disk full) or leaves OUT.partial/ for

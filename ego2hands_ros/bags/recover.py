@@ -34,8 +34,8 @@ class RecoverReport:
     file_bytes: int = 0
     good_bytes: int = 0  # bytes up to the end of the last whole record
     damaged_chunks: list[tuple[int, int]] = field(default_factory=list)  # (start_ns, end_ns) each
-    first_ns: "int | None" = None
-    last_ns: "int | None" = None
+    first_ns: int | None = None
+    last_ns: int | None = None
     tail_error: str = ""
     skipped_topics: dict[str, str] = field(default_factory=dict)  # topic -> why it was not kept
 
@@ -102,7 +102,7 @@ def default_output(path: Path) -> Path:
 
 
 def recover(
-    path: str | Path, out: "str | Path | None" = None, overwrite: bool = False
+    path: str | Path, out: str | Path | None = None, overwrite: bool = False
 ) -> RecoverReport:
     """Rebuild ``path`` (a bag directory, its ``.partial`` directory or a .mcap) into ``out``.
 
@@ -150,7 +150,7 @@ class _Sink:
     def __init__(self, rep: RecoverReport, open_writer):
         self.rep = rep
         self.open_writer = open_writer
-        self.writer: "BagWriter | None" = None
+        self.writer: BagWriter | None = None
         self.schemas: dict = {}
         self.channels: dict = {}
         self.topic_of: dict[int, str] = {}
@@ -175,7 +175,7 @@ class _Sink:
         elif isinstance(rec, Message):
             self._message(rec)
 
-    def _topic(self, cid: int) -> "str | None":
+    def _topic(self, cid: int) -> str | None:
         if cid in self.topic_of:
             return self.topic_of[cid]
         ch = self.channels.get(cid)

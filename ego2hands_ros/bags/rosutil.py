@@ -13,7 +13,7 @@ from typing import Iterator
 from ..core.errors import BagError
 
 
-def message_class(msgtype: str):
+def message_class(msgtype: str) -> type:
     """Import the rclpy message class ``pkg/msg/Name`` (or ``pkg/Name``); BagError if missing."""
     parts = msgtype.split("/")
     if len(parts) == 2:

@@ -9,8 +9,12 @@ import functools
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..core.errors import BagError
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 _REPO_MSGS = Path(__file__).resolve().parents[2] / "msg_defs" / "msg"
 
@@ -24,7 +28,7 @@ def msg_dirs() -> list[Path]:
 
 
 @functools.lru_cache(maxsize=1)
-def get_typestore():
+def get_typestore() -> Typestore:
     """Return the Jazzy typestore with every ego2hands_msgs type registered (cached)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore as _get
 

@@ -25,17 +25,17 @@ class PackOptions:
     image_topic: str = "/camera/image_raw"
     info_topic: str = "/camera/camera_info"
     frame_id: str = "camera_optical_frame"
-    fps: "float | None" = None  # None: the video's own rate (images: 30)
-    start_time_s: "float | None" = None  # None: now
-    width: "int | None" = None  # resize to width x height when both are given
-    height: "int | None" = None
-    max_frames: "int | None" = None
-    fx: "float | None" = None
-    fy: "float | None" = None
-    cx: "float | None" = None
-    cy: "float | None" = None
+    fps: float | None = None  # None: the video's own rate (images: 30)
+    start_time_s: float | None = None  # None: now
+    width: int | None = None  # resize to width x height when both are given
+    height: int | None = None
+    max_frames: int | None = None
+    fx: float | None = None
+    fy: float | None = None
+    cx: float | None = None
+    cy: float | None = None
     hfov_deg: float = 60.0  # used for the estimate when fx is not given
-    compressed: "str | None" = None  # 'jpeg' | 'png': CompressedImage on <image_topic>/compressed
+    compressed: str | None = None  # 'jpeg' | 'png': CompressedImage on <image_topic>/compressed
     quality: int = 90  # JPEG quality (0-100) with compressed='jpeg'
 
     @property

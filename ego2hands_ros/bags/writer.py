@@ -32,9 +32,14 @@ import errno
 import os
 import shutil
 from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING
 
 from ..core.errors import BagError
 from .typestore import get_typestore
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 RESERVE_NAME = ".ego2hands_reserve"
 FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
@@ -43,7 +48,7 @@ FULL_DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 class DiskFullError(BagError):
     """The disk filled while writing; the bag written so far was finalised (``saved`` messages)."""
 
-    def __init__(self, message: str, saved: int = 0, lost: int = 0):
+    def __init__(self, message: str, saved: int = 0, lost: int = 0) -> None:
         super().__init__(message)
         self.saved = saved
         self.lost = lost
@@ -63,11 +68,11 @@ class BagWriter:
         self,
         path: str | Path,
         overwrite: bool = False,
-        typestore=None,
+        typestore: Typestore | None = None,
         compress: bool = True,
         reserve_bytes: int = 0,
         tmp_suffix: str = ".partial",
-    ):
+    ) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
@@ -120,7 +125,7 @@ class BagWriter:
         self.overwrite = overwrite
         self.closed = False
 
-    def add_topic(self, topic: str, msgtype: str, msgdef: "str | None" = None) -> None:
+    def add_topic(self, topic: str, msgtype: str, msgdef: str | None = None) -> None:
         """Register a topic; ``msgdef`` (ros2msg text) only for types the typestore lacks."""
         if topic in self._conns:
             return
@@ -134,7 +139,7 @@ class BagWriter:
         self.counts[topic] = 0
 
     def write(
-        self, topic: str, stamp_ns: int, msg: "bytes | object", msgtype: "str | None" = None
+        self, topic: str, stamp_ns: int, msg: bytes | object, msgtype: str | None = None
     ) -> None:
         """Write one message: raw CDR bytes, or a typestore message object (serialised here)."""
         if self.closed:
@@ -258,10 +263,15 @@ class BagWriter:
         shutil.rmtree(self.tmp, ignore_errors=True)
         self.closed = True
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         if exc_type is None:
             self.close()
         else:

@@ -39,6 +39,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 HELP = "mutated bags through bag info/play, eval bag and the reader: results or clean errors only"
 
@@ -386,7 +387,7 @@ def worker_main() -> int:
 class Worker:
     """One worker process; ``ask`` returns (status, message), or ('hang', ...) after killing it."""
 
-    def __init__(self, cfg: FuzzConfig, log_path: Path):
+    def __init__(self, cfg: FuzzConfig, log_path: Path) -> None:
         env = dict(
             os.environ,
             ROS_DOMAIN_ID=str(cfg.domain_id),
@@ -452,7 +453,11 @@ def plan(cfg: FuzzConfig) -> list[tuple[int, str, str, int]]:
     return [(i, MUTATIONS[i % m], BASES[(i // m) % 2], rng.randrange(2**31)) for i in range(cfg.n)]
 
 
-def run_fuzz(cfg: FuzzConfig, base_src: Path = SAMPLE, progress=None) -> dict:
+def run_fuzz(
+    cfg: FuzzConfig,
+    base_src: Path = SAMPLE,
+    progress: Callable[[CaseResult, int], None] | None = None,
+) -> dict:
     """Run ``cfg.n`` cases; returns the summary dict (what ``--json`` prints)."""
     from ..core.errors import BagError
 
@@ -466,7 +471,7 @@ def run_fuzz(cfg: FuzzConfig, base_src: Path = SAMPLE, progress=None) -> dict:
         for b in BASES:
             (tmp / b).mkdir()
         bases = {b: make_base(base_src, tmp / b / "sample", compress=(b == "zstd")) for b in BASES}
-        cases: "queue.Queue[tuple[int, str, str, int]]" = queue.Queue()
+        cases: queue.Queue[tuple[int, str, str, int]] = queue.Queue()
         for c in plan(cfg):
             cases.put(c)
         results: list[CaseResult] = []

@@ -36,7 +36,14 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..core.handmodel import HandModel
+    from ..core.manofit.synthetic import SyntheticFrame
+    from ..core.types import CameraIntrinsics
 
 HELP = "benchmark the ManoFit solvers on realistic synthetic two-hand sequences"
 LEVELS = (2.0, 4.0, 6.0)
@@ -44,7 +51,7 @@ HEADLINE_PX = 4.0
 MODES = ("fast", "fast_true_shape", "adam_public", "adam_converged")
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick", action="store_true", help="a short run (4 px only, about a minute)"
     )
@@ -208,7 +215,9 @@ def _conversion_epe(pred: np.ndarray, gt: np.ndarray) -> float:
     return float(np.linalg.norm(p - gt, axis=-1).mean())
 
 
-def conversion(solver: str, frames, model, intr) -> dict:
+def conversion(
+    solver: str, frames: list[SyntheticFrame], model: HandModel, intr: CameraIntrinsics
+) -> dict:
     """Independent single-frame fits, scored with the paper's conversion protocol."""
     from ..core.manofit import ManoFitConfig, fit_unsupervised
 

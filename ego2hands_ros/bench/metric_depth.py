@@ -38,7 +38,7 @@ HELP = "ManoFit on real hands with 3D ground truth: the error's parts (size, ske
 SOURCES = ("mediapipe", "network", "none", "gt")
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--data",
         required=True,

@@ -44,10 +44,14 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..core.errors import BagError, InputError
+
+if TYPE_CHECKING:
+    from ..core.types import CameraIntrinsics
 
 HELP = "end-to-end fps/latency/drops of the four nodes (processes and composed) vs MediaPipe alone"
 
@@ -93,17 +97,17 @@ class ModeResult:
     sent: int = 0
     received: int = 0
     drops: int = 0
-    fps: "float | None" = None
-    send_rate_hz: "float | None" = None
-    latency_p50_ms: "float | None" = None
-    latency_p95_ms: "float | None" = None
-    latency_max_ms: "float | None" = None
-    hands_per_frame: "float | None" = None  # tracked hands (new/tracking) per received HandTracks
-    startup_s: "float | None" = None
+    fps: float | None = None
+    send_rate_hz: float | None = None
+    latency_p50_ms: float | None = None
+    latency_p95_ms: float | None = None
+    latency_max_ms: float | None = None
+    hands_per_frame: float | None = None  # tracked hands (new/tracking) per received HandTracks
+    startup_s: float | None = None
     stages: dict[str, dict[str, float]] = field(
         default_factory=dict
     )  # node -> process_ms_p50, dropped_stale, ...
-    error: "str | None" = None
+    error: str | None = None
 
 
 # ------------------------------------------------------------------------------------------ input
@@ -124,7 +128,7 @@ def fallback_image_path() -> Path:
     return shared_dir() / "footage" / "tfjs_hands" / "hands.jpg"
 
 
-def default_input(tmp: Path) -> "tuple[Path | None, str]":
+def default_input(tmp: Path) -> tuple[Path | None, str]:
     """(bag, note) of the default input.
 
     The committed real bag, else one packed now from the shared HoloAssist clip (as ``ego2hands
@@ -159,7 +163,7 @@ def default_input(tmp: Path) -> "tuple[Path | None, str]":
     return None, ""
 
 
-def _resize(frames: list, K, size: "tuple[int, int] | None"):
+def _resize(frames: list, K, size: tuple[int, int] | None):
     """Frames and K resized to ``size`` (width, height); unchanged when None or already so."""
     import cv2
 
@@ -178,11 +182,11 @@ def _resize(frames: list, K, size: "tuple[int, int] | None"):
 
 
 def load_frames(
-    bag: "str | Path | None",
+    bag: str | Path | None,
     max_frames: int = DEFAULTS.max_frames,
-    size: "tuple[int, int] | None" = None,
+    size: tuple[int, int] | None = None,
     loop: str = "pingpong",
-):
+) -> tuple[list[np.ndarray], CameraIntrinsics, str]:
     """Frames (list of (H, W, 3) uint8 RGB, in playing order), CameraIntrinsics and a description.
 
     ``bag``: its camera images (Image or CompressedImage; error if unreadable), else the
@@ -275,7 +279,7 @@ def canonical3d_weights(tmp: Path) -> tuple[str, bool]:
 
 
 # -------------------------------------------------------------------------------------- measuring
-def _pct(a: list[float], q: float) -> "float | None":
+def _pct(a: list[float], q: float) -> float | None:
     return float(np.percentile(a, q)) if a else None
 
 
@@ -405,9 +409,9 @@ def measure(
     mode: str,
     rate_hz: float,
     measure_s: float,
-    alive,
+    alive: Callable[[], str | None],
     cfg: PipelineBenchConfig = DEFAULTS,
-    t_started: "float | None" = None,
+    t_started: float | None = None,
 ) -> ModeResult:
     """Publish until the pipeline answers, warm up, then measure ``measure_s`` s at ``rate_hz``.
 
@@ -483,7 +487,9 @@ def measure(
     return res
 
 
-def bench_mediapipe(frames, measure_s: float, cfg: PipelineBenchConfig = DEFAULTS) -> dict:
+def bench_mediapipe(
+    frames: list[np.ndarray], measure_s: float, cfg: PipelineBenchConfig = DEFAULTS
+) -> dict:
     """Time MediaPipe's hand landmarker alone (video mode), flat out on the frames (looped)."""
     from ..core.segmentation import SegmentationConfig, create_segmenter
 
@@ -530,7 +536,10 @@ INPROCESS_STEPS = (
 
 
 def bench_inprocess(
-    frames, K, n_frames: int = DEFAULTS.inprocess_frames, heatmaps: bool = False
+    frames: list[np.ndarray],
+    K: CameraIntrinsics,
+    n_frames: int = DEFAULTS.inprocess_frames,
+    heatmaps: bool = False,
 ) -> dict:
     """Time the four stages' code on ``n_frames`` frames in this process, one after the other.
 
@@ -706,7 +715,7 @@ def run_mode(
 
 
 # -------------------------------------------------------------------------------------------- CLI
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--bag",
         help="input bag (Image or CompressedImage; default: the real two-hand "
@@ -836,7 +845,7 @@ def print_table(res: dict) -> None:
     )
 
 
-def _parse_size(text: "str | None") -> "tuple[int, int] | None":
+def _parse_size(text: str | None) -> tuple[int, int] | None:
     if text is None:
         return None
     try:
@@ -863,7 +872,7 @@ def run(args: argparse.Namespace) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="e2h_bench_pipeline_"))
     try:
         note = "given with --bag"
-        bag: "Path | str | None" = args.bag
+        bag: Path | str | None = args.bag
         if bag is None:
             bag, note = default_input(tmp)
             if size is None and note.startswith("real"):

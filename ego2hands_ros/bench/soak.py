@@ -30,6 +30,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -53,7 +54,7 @@ class SoakConfig:
 DEFAULTS = SoakConfig()
 
 
-def rss_mb(pid: int) -> "float | None":
+def rss_mb(pid: int) -> float | None:
     """Resident memory of a process in MB (VmRSS), None when it is gone."""
     try:
         for line in Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -64,7 +65,7 @@ def rss_mb(pid: int) -> "float | None":
     return None
 
 
-def trend(t_s: list[float], values: list[float]) -> "tuple[float, float] | None":
+def trend(t_s: list[float], values: list[float]) -> tuple[float, float] | None:
     """(slope per minute, change over the span in % of the fitted start) of a least-squares fit."""
     t = np.asarray(t_s, float)
     v = np.asarray(values, float)
@@ -91,7 +92,7 @@ def _window(bench, sent: list[int]) -> dict:
     }
 
 
-def soak(cfg: SoakConfig, bag: "Path | None" = None, log=print) -> dict:
+def soak(cfg: SoakConfig, bag: Path | None = None, log: Callable[[str], object] = print) -> dict:
     from ..launcher import NODES, PipelineOptions, ProcessPipeline, child_env
     from .pipeline import _Bench, canonical3d_weights, load_frames, sample_bag_path
 
@@ -184,7 +185,7 @@ def soak(cfg: SoakConfig, bag: "Path | None" = None, log=print) -> dict:
     return res
 
 
-def summarise(samples: list[dict], nodes, cfg: SoakConfig) -> dict:
+def summarise(samples: list[dict], nodes: Sequence[str], cfg: SoakConfig) -> dict:
     used = [s for s in samples if s["t_s"] >= cfg.warmup_s] or samples
     t = [s["t_s"] for s in used]
     out_nodes = {}

@@ -71,16 +71,14 @@ class CaseResult:
     qos: str
     sent: int = 0
     received: int = 0
-    loss: "float | None" = None
-    p50_ms: "float | None" = None
-    p95_ms: "float | None" = None
-    max_ms: "float | None" = None
-    send_rate_hz: "float | None" = None
-    recv_rate_hz: "float | None" = None
-    publish_p50_ms: "float | None" = (
-        None  # time inside publish() (serialisation + synchronous send)
-    )
-    error: "str | None" = None
+    loss: float | None = None
+    p50_ms: float | None = None
+    p95_ms: float | None = None
+    max_ms: float | None = None
+    send_rate_hz: float | None = None
+    recv_rate_hz: float | None = None
+    publish_p50_ms: float | None = None  # time inside publish() (serialisation + synchronous send)
+    error: str | None = None
     dds_errors: list[str] = field(
         default_factory=list
     )  # Fast DDS "Error" log lines of the children
@@ -293,8 +291,8 @@ def run_case(
     frames: int,
     rate_hz: float,
     cfg: TransportBenchConfig = DEFAULTS,
-    domain_id: "int | None" = None,
-    timeout_s: "float | None" = None,
+    domain_id: int | None = None,
+    timeout_s: float | None = None,
 ) -> CaseResult:
     """Measure one case with a fresh publisher and subscriber process.
 
@@ -413,7 +411,7 @@ def summary(results: Sequence[CaseResult], frames: int, rate_hz: float) -> dict:
 
 
 def format_table(results: Sequence[CaseResult]) -> str:
-    def f(v: "float | None", fmt: str) -> str:
+    def f(v: float | None, fmt: str) -> str:
         return "-" if v is None else format(v, fmt)
 
     head = (

@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true")
 
 
-def bench_frame() -> "tuple[np.ndarray, str]":
+def bench_frame() -> tuple[np.ndarray, str]:
     """(480, 640, 3) uint8 RGB and a description of where it came from."""
     import cv2
 

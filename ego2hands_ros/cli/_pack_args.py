@@ -5,8 +5,14 @@
 
 from __future__ import annotations
 
+import argparse
+from typing import TYPE_CHECKING
 
-def add_pack_arguments(p) -> None:
+if TYPE_CHECKING:
+    from ..bags.video import PackOptions, PackResult
+
+
+def add_pack_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output bag directory (must not exist)")
     p.add_argument("--overwrite", action="store_true", help="replace OUT if it exists")
     p.add_argument(
@@ -53,7 +59,7 @@ def add_pack_arguments(p) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def options_from_args(args):
+def options_from_args(args: argparse.Namespace) -> PackOptions:
     from ..bags.video import PackOptions
     from ..core.errors import InputError
 
@@ -84,7 +90,7 @@ def options_from_args(args):
     )
 
 
-def report(res) -> None:
+def report(res: PackResult) -> None:
     k = res.intrinsics
     how = (
         f"estimated from a {k.width}x{k.height} image and the assumed horizontal FoV"

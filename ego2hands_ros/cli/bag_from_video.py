@@ -1,7 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bag from-video VIDEO -o OUT."""
+"""``ego2hands bag from-video VIDEO -o OUT``: pack a video's frames into a bag.
+
+The arguments and the printed report are shared with ``bag from-images`` (:mod:`._pack_args`);
+the packing is :func:`ego2hands_ros.bags.video.pack_video`.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ HELP = (
 )
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("video", help="video file readable by OpenCV (mp4, avi, mkv, ...)")
     add_pack_arguments(p)
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bag info PATH."""
+"""``ego2hands bag info PATH``: topics, types, message counts and duration of a bag."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import json
 HELP = "topics, types, message counts and duration of a bag (rosbag2 MCAP directory or bare .mcap)"
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="rosbag2 directory (with metadata.yaml) or .mcap file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

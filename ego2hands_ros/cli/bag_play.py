@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bag play PATH."""
+"""``ego2hands bag play PATH``: the command line of :func:`ego2hands_ros.bags.play.play`."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def _remap(text: str) -> tuple[str, str]:
     return a, b
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="rosbag2 MCAP directory or .mcap file")
     p.add_argument(
         "-r", "--rate", type=float, default=1.0, help="playback rate factor (default 1.0)"

@@ -1,7 +1,10 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bag record -o OUT TOPIC..."""
+"""``ego2hands bag record -o OUT TOPIC...``: the command line of the bag recorder.
+
+The recording itself is :func:`ego2hands_ros.bags.record.record`.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ import argparse
 HELP = "record topics to a rosbag2 MCAP directory; Ctrl-C (SIGINT) or SIGTERM finalises it"
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output bag directory (must not exist)")
     p.add_argument("topics", nargs="*", help="topics to record")
     p.add_argument(
@@ -34,7 +37,7 @@ def add_arguments(p) -> None:
     p.add_argument("--ready-topics", nargs="+", help=argparse_suppress())
 
 
-def argparse_suppress():
+def argparse_suppress() -> str:
     import argparse
 
     return argparse.SUPPRESS

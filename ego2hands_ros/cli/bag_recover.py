@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands bag recover PATH."""
+"""``ego2hands bag recover PATH``: the command line of :mod:`ego2hands_ros.bags.recover`."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import argparse
 HELP = "rebuild a bag from an killed recording (OUT.partial/) or a damaged one; says what is lost"
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="OUT.partial directory (or OUT), a damaged bag or a .mcap file")
     p.add_argument(
         "-o", "--output", help="recovered bag (default: OUT for OUT.partial, else PATH_recovered)"

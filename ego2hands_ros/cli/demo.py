@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands demo: the main job (``make demo``).
+"""``ego2hands demo``: the main job (``make demo``): a bag through the pipeline, recorded, scored.
 
 Plays a bag through the four nodes (separate processes, over DDS), records every output topic
 (plus the camera and ground-truth topics, so the output opens in Foxglove on its own), prints a
@@ -54,7 +54,7 @@ def sample_bag_path(name: str = "holoassist") -> Path:
     return Path(sys.prefix) / "share" / "ego2hands_ros" / "bags" / name
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--bag",
         help="input bag (default: the real sample bag bags/holoassist; "

@@ -160,7 +160,7 @@ class BagTask:
         self.progress = progress
         self.configs = None
 
-    def __call__(self, item: tuple[str, "str | None"]) -> dict:
+    def __call__(self, item: tuple[str, str | None]) -> dict:
         from ..core.errors import BagError
         from ..evaluation.bag_eval import (
             GT_TOPICS,
@@ -219,7 +219,7 @@ def bag_task(args: argparse.Namespace, progress: bool = False) -> BagTask:
 
 
 def evaluate_bags(
-    args: argparse.Namespace, bags: list[str], preds: "list[str] | None"
+    args: argparse.Namespace, bags: list[str], preds: list[str] | None
 ) -> list[dict]:
     """Run one task per bag through the engine; results in the order of ``bags``.
 

@@ -41,7 +41,7 @@ HELP = (
 )
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "mode",
         choices=("keypoints", "coco"),
@@ -76,7 +76,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--batch", type=int, default=64, help="coco: instances per solver batch")
 
 
-def write_json_atomic(path: "str | Path", obj: object) -> None:
+def write_json_atomic(path: str | Path, obj: object) -> None:
     """Write JSON to a temp file next to ``path``, renamed over ``path`` (never half-written)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -113,7 +113,7 @@ def _model(args):
     return default_hand_model()
 
 
-def _keypoints(raw, where: str) -> tuple[np.ndarray, "np.ndarray | None"]:
+def _keypoints(raw, where: str) -> tuple[np.ndarray, np.ndarray | None]:
     from ..core.errors import InputError
 
     try:

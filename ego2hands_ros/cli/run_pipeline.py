@@ -1,11 +1,19 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ego2hands run [--composed]."""
+"""``ego2hands run [--composed]``: start the four pipeline nodes from a pip install (no launch).
+
+The launch arguments are :data:`ego2hands_ros.launcher.LAUNCH_ARGUMENTS` (the same as
+launch/ego2hands.launch.py); ``--foxglove`` adds the live view server.
+"""
 
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..launcher import PipelineOptions
 
 HELP = "start the four pipeline nodes (separate processes, or --composed in one process)"
 
@@ -21,7 +29,7 @@ def _param(text: str) -> tuple[str, str, str]:
     return node, name, value
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..launcher import LAUNCH_ARGUMENTS
 
     for a in LAUNCH_ARGUMENTS:  # the launch file's arguments, as --kebab-case options
@@ -69,7 +77,7 @@ def add_arguments(p) -> None:
     )
 
 
-def options(args):
+def options(args: argparse.Namespace) -> PipelineOptions:
     from ..core.errors import InputError
     from ..launcher import LAUNCH_ARGUMENTS, NODES, options_from_launch_arguments
 

@@ -28,7 +28,7 @@ GT_TOPICS = {
 FRAME_ID = "camera_optical_frame"
 
 
-def add_arguments(p) -> None:
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, help="output bag directory (must not exist)")
     p.add_argument("--frames", type=int, default=150, help="number of frames (default 150)")
     p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
@@ -179,24 +179,24 @@ def _gt_messages(f, hdr, frame, track_state: str):
 
 
 def write_synth_bag(
-    out: "str | Path",
+    out: str | Path,
     frames: int = 150,
     width: int = 640,
     height: int = 480,
     fps: float = 30.0,
     seed: int = 0,
     view: str = "ego",
-    mano: "str | None" = None,
-    start_time_s: "float | None" = None,
+    mano: str | None = None,
+    start_time_s: float | None = None,
     hfov_deg: float = 60.0,
-    backgrounds: "str | None" = None,
-    background_kinds: "tuple[str, ...] | None" = None,
+    backgrounds: str | None = None,
+    background_kinds: tuple[str, ...] | None = None,
     noise_std: float = 2.0,
     overwrite: bool = False,
     progress: bool = True,
     check_mediapipe: bool = False,
     depth: bool = False,
-    **sequence_overrides,
+    **sequence_overrides: object,
 ) -> SynthBagResult:
     """Render and write the bag; see the module and docs/synth.md for the topics.
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from ..core.metrics.pose_eval import (
     root_errors,
 )
 from ..core.types import CameraIntrinsics, HandDetection, HandSide
+
+if TYPE_CHECKING:
+    from ..bags.reader import BagReader
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,7 @@ class SequenceData:
     present: set[str] = field(
         default_factory=set
     )  # stages with a topic: 'segmentation', 'poses2d', ...
-    intrinsics: "CameraIntrinsics | None" = None
+    intrinsics: CameraIntrinsics | None = None
     notes: list[str] = field(default_factory=list)
 
     def stamps(self) -> set[int]:
@@ -92,7 +96,7 @@ class SequenceData:
         )
 
 
-def open_bag(path: "str | Path"):
+def open_bag(path: str | Path) -> BagReader:
     """Open a :class:`BagReader`, with a BagError naming the path if it is missing."""
     from ..bags.reader import BagReader
 
@@ -102,7 +106,8 @@ def open_bag(path: "str | Path"):
     return BagReader(p)
 
 
-def has_any(reader, topics: StageTopics) -> bool:
+def has_any(reader: BagReader, topics: StageTopics) -> bool:
+    """Tell whether any of ``topics`` has messages in the bag."""
     return any(t in reader.topics and reader.topics[t].count > 0 for t in topics.names())
 
 
@@ -142,11 +147,11 @@ def _put(table: dict, stamp: int, side: HandSide, value, what: str, notes: list[
 
 
 def read_sequence(
-    path: "str | Path",
+    path: str | Path,
     topics: StageTopics,
-    name: "str | None" = None,
+    name: str | None = None,
     with_masks: bool = False,
-    reader=None,
+    reader: BagReader | None = None,
 ) -> SequenceData:
     """Read one source's hand topics of a bag into a :class:`SequenceData`."""
     from .. import msgconv
@@ -318,9 +323,9 @@ def _pred_hands(pred: SequenceData, stamp: int) -> set[HandSide]:
 
 
 def evaluate_bag(
-    gt_bag: "str | Path",
-    pred: "SequenceData | str | Path | None" = None,
-    name: "str | None" = None,
+    gt_bag: str | Path,
+    pred: SequenceData | str | Path | None = None,
+    name: str | None = None,
 ) -> SequenceErrors:
     """Errors of one sequence: GT from ``gt_bag``.
 
@@ -348,7 +353,7 @@ def evaluate_bag(
     return match_sequence(gt, pred)
 
 
-def require_ground_truth(reader, path: "str | Path") -> None:
+def require_ground_truth(reader: BagReader, path: str | Path) -> None:
     """Raise a BagError naming the missing GT topics when a bag has no hand ground truth at all."""
     pose_gt = (GT_TOPICS.poses2d, GT_TOPICS.canonical3d, GT_TOPICS.tracks)
     if not any(t in reader.topics and reader.topics[t].count > 0 for t in pose_gt):

@@ -39,12 +39,17 @@ import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
 from ..core.errors import InputError
 from ..core.joints import NUM_KEYPOINTS
+
+if TYPE_CHECKING:
+    from ..core.manofit import HandFitResult
+    from ..core.types import CameraIntrinsics
+    from ..distributed import EngineConfig
 
 RECORDS = "instances.jsonl"
 SUMMARY = "conversion.json"
@@ -75,12 +80,12 @@ class ConversionConfig:
 
     canonical: str = "network"
     view: str = "third"
-    weights: "str | None" = None
+    weights: str | None = None
     solver: str = "fast"
     crop_scale: float = 1.5
     min_joints: int = 6
     max_residual_2d: float = 0.15
-    max_residual_2d_px: "float | None" = None
+    max_residual_2d_px: float | None = None
     max_residual_3d: float = 0.25
     chunk_size: int = 16
 
@@ -115,11 +120,11 @@ class Instance:
     K: np.ndarray
     width: int
     height: int
-    image: "str | None" = None
+    image: str | None = None
     annotation_id: object = None
     image_id: object = None
-    canonical: "np.ndarray | None" = None
-    joints_gt: "np.ndarray | None" = None
+    canonical: np.ndarray | None = None
+    joints_gt: np.ndarray | None = None
 
     @property
     def labelled(self) -> int:
@@ -170,7 +175,7 @@ def _rejected(key: str, reason: str, **extra) -> dict:
 
 
 def _intrinsics(
-    image: dict, ann: dict, width: int, height: int, focal: "float | None", hfov: float
+    image: dict, ann: dict, width: int, height: int, focal: float | None, hfov: float
 ) -> np.ndarray:
     for src in (ann, image):
         for name in ("K", "cam_K", "camera_K"):
@@ -193,12 +198,12 @@ def _hand_entries(ann: dict, default_side: str) -> list[tuple[str, str, object]]
 
 
 def load_coco(
-    path: "str | Path",
-    images_dir: "str | Path | None" = None,
-    focal: "float | None" = None,
+    path: str | Path,
+    images_dir: str | Path | None = None,
+    focal: float | None = None,
     hfov: float = 60.0,
     default_side: str = "right",
-    canonical_file: "str | Path | None" = None,
+    canonical_file: str | Path | None = None,
     min_joints: int = 6,
 ) -> LoadResult:
     """Read a COCO-style 2D hand file.
@@ -311,7 +316,7 @@ def load_coco(
     return out
 
 
-def load_ground_truth_3d(data_dir: "str | Path") -> LoadResult:
+def load_ground_truth_3d(data_dir: str | Path) -> LoadResult:
     """Load a folder with ``annotations.json`` of ``hands[]`` and 3D ground truth.
 
     The hands have ``file_name``, ``width``, ``height``, ``side``, ``K``, ``joints_3d_m``, e.g.
@@ -370,7 +375,9 @@ def _crop_rays(uv: np.ndarray, conf: np.ndarray, K: np.ndarray, scale: float):
     return uv56[0], ray
 
 
-def accept(fit, inst: Instance, has_canonical: bool, config: ConversionConfig) -> list[str]:
+def accept(
+    fit: HandFitResult, inst: Instance, has_canonical: bool, config: ConversionConfig
+) -> list[str]:
     """Reasons to reject a fit (an empty list = accepted), from the thresholds of ``config``."""
     if not fit.ok:
         return [f"fit failed: {fit.message or 'no result'}"]
@@ -401,7 +408,7 @@ def accept(fit, inst: Instance, has_canonical: bool, config: ConversionConfig) -
 class ConvertWorker:
     """Fits chunks of instances; holds the 3D canonical network and the hand model (per worker)."""
 
-    def __init__(self, config: ConversionConfig, mano_path: "str | None" = None) -> None:
+    def __init__(self, config: ConversionConfig, mano_path: str | None = None) -> None:
         from ..core.handmodel import default_hand_model, load_mano_model
 
         self.config = config
@@ -433,7 +440,7 @@ class ConvertWorker:
             self.estimator.predict_from_keypoints(np.stack(uv), conf, left, ray=np.stack(rays))
         )
 
-    def mediapipe_pose(self, inst: Instance, notes: list[str]) -> "np.ndarray | None":
+    def mediapipe_pose(self, inst: Instance, notes: list[str]) -> np.ndarray | None:
         """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand."""
         img = read_image(inst.image) if inst.image else None
         if img is None:
@@ -454,7 +461,7 @@ class ConvertWorker:
 
     def canonical_poses(
         self, chunk: list[Instance]
-    ) -> tuple[list["np.ndarray | None"], list[list[str]]]:
+    ) -> tuple[list[np.ndarray | None], list[list[str]]]:
         """Choose each instance's 3D canonical input per ``config.canonical``, with notes."""
         notes: list[list[str]] = [[] for _ in chunk]
         src = self.config.canonical
@@ -498,7 +505,7 @@ class ConvertWorker:
         return out
 
 
-def read_image(path: str) -> "np.ndarray | None":
+def read_image(path: str) -> np.ndarray | None:
     """(H, W, 3) uint8 RGB, or None where the file is missing or does not decode."""
     import cv2
 
@@ -506,7 +513,7 @@ def read_image(path: str) -> "np.ndarray | None":
     return None if raw is None else cv2.cvtColor(raw, cv2.COLOR_BGR2RGB)
 
 
-def _list(a: "np.ndarray | None"):
+def _list(a: np.ndarray | None):
     if a is None:
         return None
     return [
@@ -515,7 +522,12 @@ def _list(a: "np.ndarray | None"):
 
 
 def record(
-    inst: Instance, fit, canonical: "np.ndarray | None", reasons: list[str], intr, fit_ms: float
+    inst: Instance,
+    fit: HandFitResult,
+    canonical: np.ndarray | None,
+    reasons: list[str],
+    intr: CameraIntrinsics,
+    fit_ms: float,
 ) -> dict:
     """Build the JSON record of one converted instance."""
     joints_2d = intr.project(fit.joints) if fit.ok else None
@@ -542,7 +554,7 @@ def record(
     return r
 
 
-def make_worker(config: ConversionConfig, mano_path: "str | None" = None) -> ConvertWorker:
+def make_worker(config: ConversionConfig, mano_path: str | None = None) -> ConvertWorker:
     """Picklable factory for :func:`ego2hands_ros.distributed.map_unordered`."""
     return ConvertWorker(config, mano_path)
 
@@ -776,13 +788,13 @@ def chunks(items: list, size: int) -> list[list]:
 
 def convert(
     loaded: LoadResult,
-    out_dir: "str | Path",
+    out_dir: str | Path,
     config: ConversionConfig = ConversionConfig(),
-    engine=None,
-    mano_path: "str | None" = None,
+    engine: EngineConfig | None = None,
+    mano_path: str | None = None,
     progress: bool = True,
     review: bool = True,
-    on_records: "Callable[[list[dict]], None] | None" = None,
+    on_records: Callable[[list[dict]], None] | None = None,
 ) -> dict:
     """Convert ``loaded`` into ``out_dir`` (resumable), through the distributed engine.
 

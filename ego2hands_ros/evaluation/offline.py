@@ -18,11 +18,18 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import BagError, Ego2HandsError
 from ..core.types import CameraIntrinsics, HandPose2D, HandSide
+
+if TYPE_CHECKING:
+    from ..core.canonical3d import Canonical3DConfig
+    from ..core.manofit import ManoFitConfig
+    from ..core.pose2d import Pose2DConfig
+    from ..core.segmentation import SegmentationConfig
 from .bag_eval import (
     CAMERA_INFO_TOPIC,
     DEPTH_TOPIC,
@@ -45,7 +52,7 @@ class PipelineRun:
     timings_ms: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
     notes: list[str] = field(default_factory=list)
 
-    def median_ms(self) -> dict[str, "float | None"]:
+    def median_ms(self) -> dict[str, float | None]:
         return {k: (float(np.median(v)) if v else None) for k, v in self.timings_ms.items()}
 
 
@@ -58,17 +65,17 @@ def _try(stage: str, notes: list[str], fn):
 
 
 def run_pipeline_on_bag(
-    bag: "str | Path",
-    seg_config=None,
-    pose_config=None,
-    canonical_config=None,
-    fit_config=None,
+    bag: str | Path,
+    seg_config: SegmentationConfig | None = None,
+    pose_config: Pose2DConfig | None = None,
+    canonical_config: Canonical3DConfig | None = None,
+    fit_config: ManoFitConfig | None = None,
     *,
     isolated: bool = False,
-    gt: "SequenceData | None" = None,
-    max_frames: "int | None" = None,
+    gt: SequenceData | None = None,
+    max_frames: int | None = None,
     progress: bool = True,
-    name: "str | None" = None,
+    name: str | None = None,
     depth: bool = False,
 ) -> PipelineRun:
     """Run the pipeline on the images of ``bag`` and collect its outputs as predictions.
@@ -222,7 +229,7 @@ def _frames(reader, depth: bool):
         yield images[s], None
 
 
-def _depth_of(depth_msg, image_msg, notes: list[str]) -> "np.ndarray | None":
+def _depth_of(depth_msg, image_msg, notes: list[str]) -> np.ndarray | None:
     """Find the aligned depth in metres, or None (noted) when missing or unusable here."""
     from .. import msgconv
 
@@ -295,8 +302,8 @@ def _run_frame(
     pose,
     canon,
     tracker,
-    gt: "SequenceData | None",
-    depth_m: "np.ndarray | None" = None,
+    gt: SequenceData | None,
+    depth_m: np.ndarray | None = None,
 ) -> None:
     pred = run.predictions
     # Stage 1

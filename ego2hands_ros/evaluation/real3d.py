@@ -33,7 +33,8 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from types import TracebackType
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -43,6 +44,10 @@ from ..core.metrics import pose3d
 from ..core.metrics.pck import auc, pck_curve
 from ..core.types import CameraIntrinsics, HandPose2D, HandSide
 from .real3d_data import Real3DHand, Real3DSet, load_real3d_set
+
+if TYPE_CHECKING:
+    from ..core.canonical3d import Canonical3DConfig
+    from ..core.manofit import ManoFitConfig
 
 #: ManoFit's 3D inputs compared in one run ('none': 2D keypoints only).
 FIT_INPUTS = ("network", "mediapipe", "fused", "none")
@@ -109,7 +114,10 @@ class Real3DPipeline:
     """The default-backend pipeline plus MediaPipe alone, built once and reused image by image."""
 
     def __init__(
-        self, canonical_config=None, fit_config=None, fit_inputs: Sequence[str] = FIT_INPUTS
+        self,
+        canonical_config: Canonical3DConfig | None = None,
+        fit_config: ManoFitConfig | None = None,
+        fit_inputs: Sequence[str] = FIT_INPUTS,
     ) -> None:
         from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
         from ..core.manofit import HandTracker, ManoFitConfig
@@ -138,7 +146,12 @@ class Real3DPipeline:
     def __enter__(self) -> Real3DPipeline:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
     def run_image(

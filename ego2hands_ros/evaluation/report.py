@@ -83,7 +83,7 @@ def _dedupe(notes: list[str], limit: int = 40) -> list[str]:
     return out[:limit] + ([f"... and {len(out) - limit} more notes"] if len(out) > limit else [])
 
 
-def markdown(report: EvalReport, plots: "list[str] | None" = None) -> str:
+def markdown(report: EvalReport, plots: list[str] | None = None) -> str:
     th = report.thresholds
     lines = [
         "# Pose evaluation report",
@@ -140,11 +140,11 @@ def markdown(report: EvalReport, plots: "list[str] | None" = None) -> str:
     return "\n".join(lines)
 
 
-def _f(v: "float | None", fmt: str = "{:.3f}") -> str:
+def _f(v: float | None, fmt: str = "{:.3f}") -> str:
     return "-" if v is None else fmt.format(v)
 
 
-def plot_curves(report: EvalReport, out_dir: "str | Path") -> list[Path]:
+def plot_curves(report: EvalReport, out_dir: str | Path) -> list[Path]:
     """One PNG per evaluated metric: a PCK curve per sequence plus the pooled curve."""
     import matplotlib
 
@@ -181,7 +181,7 @@ def plot_curves(report: EvalReport, out_dir: "str | Path") -> list[Path]:
     return paths
 
 
-def write_report(report: EvalReport, out: "str | Path") -> list[Path]:
+def write_report(report: EvalReport, out: str | Path) -> list[Path]:
     """Write report.md, report.json and pck_*.png into ``out`` atomically; return their paths."""
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -26,10 +26,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import InputError
+
+if TYPE_CHECKING:
+    from ..core.canonical3d import Canonical3DEstimator
 from ..core.geometry import HEATMAP_SIZE, crop_centres, render_heatmaps
 
 INPUTS = ("keypoints", "heatmaps", "heatmaps_raw")
@@ -89,7 +93,7 @@ def _three_ways(
     return out, ms
 
 
-def rendered(est, n: int = 5000, view: str = "ego") -> InputScores:
+def rendered(est: Canonical3DEstimator, n: int = 5000, view: str = "ego") -> InputScores:
     """Score the held-out synthetic poses of ``view`` with the training augmentation.
 
     The augmentation is crop jitter, keypoint noise, dropped joints; the stage-2 maps are sigma-2
@@ -116,7 +120,9 @@ def rendered(est, n: int = 5000, view: str = "ego") -> InputScores:
     return _score(pred, hb.canonical.numpy(), ms)
 
 
-def real_ge2019(est, data: str | Path, limit: int | None = None) -> tuple[InputScores, int, int]:
+def real_ge2019(
+    est: Canonical3DEstimator, data: str | Path, limit: int | None = None
+) -> tuple[InputScores, int, int]:
     """Score a ``ge2019_dev``-layout set: MediaPipe stages 1+2 (IMAGE mode), GT from the 3D joints.
 
     Returns (scores over the hands MediaPipe found with the right side, found, total).

@@ -35,12 +35,15 @@ import time
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
 from ..core.errors import BagError, InputError
 from ..core.types import CameraIntrinsics, HandSide
+
+if TYPE_CHECKING:
+    from ..core.manofit import ManoFitConfig
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".gif", ".m4v", ".mpg", ".mpeg")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
@@ -56,11 +59,11 @@ class Frames:
     kind: str  # 'video' | 'images' | 'bag' | 'recording'
     fps: float
     frames: Iterator[tuple[int, np.ndarray]]
-    intrinsics: "CameraIntrinsics | None" = None  # from the bag's CameraInfo, if any
+    intrinsics: CameraIntrinsics | None = None  # from the bag's CameraInfo, if any
     notes: list[str] = field(default_factory=list)
 
 
-def open_frames(path: "str | Path", max_frames: "int | None" = None) -> Frames:
+def open_frames(path: str | Path, max_frames: int | None = None) -> Frames:
     """Open a video/GIF file, an image file or folder, or a bag (rosbag2 folder or .mcap).
 
     Raises InputError (a file that is not a decodable video or image, an empty folder) or BagError
@@ -83,7 +86,7 @@ def open_frames(path: "str | Path", max_frames: "int | None" = None) -> Frames:
 
 
 def _checked(
-    frames: Iterator[tuple[int, np.ndarray]], name: str, max_frames: "int | None"
+    frames: Iterator[tuple[int, np.ndarray]], name: str, max_frames: int | None
 ) -> Iterator[tuple[int, np.ndarray]]:
     size = None
     for n, (stamp, img) in enumerate(frames):
@@ -211,9 +214,9 @@ class VideoReport:
     frames: int
     fps: float
     image_size: tuple[int, int]
-    first_both_frame: "int | None"
-    two_hand_fraction: "float | None"
-    mediapipe_two_hand_fraction: "float | None"
+    first_both_frame: int | None
+    two_hand_fraction: float | None
+    mediapipe_two_hand_fraction: float | None
     tracked_hands_fraction: dict[str, float]
     mediapipe_hands_fraction: dict[str, float]
     predicted_fraction: float
@@ -221,8 +224,8 @@ class VideoReport:
     mediapipe_side_swaps: int
     id_switches: int
     track_ids: int
-    jitter_mm: "float | None"
-    jitter_mm_unsmoothed: "float | None"
+    jitter_mm: float | None
+    jitter_mm_unsmoothed: float | None
     smoothing_latency_ms: dict[str, float]
     ms_per_frame: dict[str, float]
     cpu_ms_per_frame: dict[str, float]
@@ -234,11 +237,11 @@ class VideoReport:
 
 
 def run_video(
-    path: "str | Path",
-    fit_config=None,
+    path: str | Path,
+    fit_config: ManoFitConfig | None = None,
     *,
     hfov_deg: float = 60.0,
-    max_frames: "int | None" = None,
+    max_frames: int | None = None,
     progress: bool = False,
 ) -> VideoReport:
     """Track the hands of every frame of ``path`` and measure the stability figures."""
@@ -317,7 +320,9 @@ def run_video(
     return _report(src, records[cfg.smoothing], records[not cfg.smoothing], cfg, intr, size)
 
 
-def stability_from_recording(bag: "str | Path", fit_config=None) -> VideoReport:
+def stability_from_recording(
+    bag: str | Path, fit_config: ManoFitConfig | None = None
+) -> VideoReport:
     """Compute the same figures from a recorded run (``hands/segmentation`` + ``hands/tracks``).
 
     Frames are the stamps with both a segmentation and a tracks message (what a subscriber of both
@@ -472,7 +477,7 @@ def _report(
     )
 
 
-def _mean_or_none(v: np.ndarray) -> "float | None":
+def _mean_or_none(v: np.ndarray) -> float | None:
     return float(np.mean(v)) if len(v) else None
 
 
@@ -487,7 +492,7 @@ def _pairs(a: list[np.ndarray], b: list[np.ndarray], gate: float) -> list[tuple[
     return [(int(i), int(j)) for i, j in zip(rows, cols) if d[i, j] < gate]
 
 
-def _jitter_mm(recs: list[FrameRecord]) -> "float | None":
+def _jitter_mm(recs: list[FrameRecord]) -> float | None:
     by_id: dict[int, list[tuple[int, np.ndarray]]] = {}
     for n, r in enumerate(recs):
         for _, tid, state, w, _ in r.tracked:
@@ -504,10 +509,10 @@ def _jitter_mm(recs: list[FrameRecord]) -> "float | None":
 def format_report(r: VideoReport) -> str:
     """Summarise one clip in a short human-readable text."""
 
-    def pct(v: "float | None") -> str:
+    def pct(v: float | None) -> str:
         return "-" if v is None else f"{100 * v:.1f} %"
 
-    def mm(v: "float | None") -> str:
+    def mm(v: float | None) -> str:
         return "-" if v is None else f"{v:.1f} mm"
 
     lines = [
