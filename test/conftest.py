@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import random
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -65,7 +66,7 @@ def small_bag(tmp_path: Path) -> Path:
 
 
 @pytest.fixture()
-def small_tmpfs(tmp_path: Path):
+def small_tmpfs(tmp_path: Path) -> Iterator[Callable[[str], Path]]:
     """Mount a tmpfs inside tmp_path: a disk that fills (root and mount(8) only; else skipped).
 
     ``small_tmpfs("4m")`` mounts a tmpfs of that size and returns its directory (unmounted at

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from ego2hands_ros.core.handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POS
 
 
 @pytest.fixture()
-def images(tmp_path):
+def images(tmp_path: Path) -> Path:
     import cv2
 
     src = tmp_path / "imgs"
@@ -35,7 +36,7 @@ def _client(src, out):
     return create_app(open_session(src, out)).test_client()
 
 
-def test_sliders_cover_every_free_axis_within_the_limits(images, tmp_path):
+def test_sliders_cover_every_free_axis_within_the_limits(images: Path, tmp_path: Path) -> None:
     info = _client(images, tmp_path / "o").get("/api/info").get_json()
     pose = [s for s in info["sliders"] if s["param"] == "pose"]
     assert len(pose) == int(FREE_AXES_NP.sum())
@@ -45,7 +46,7 @@ def test_sliders_cover_every_free_axis_within_the_limits(images, tmp_path):
     assert info["count"] == 2 and len(info["joints"]) == 21
 
 
-def test_forward_fit_save_and_resume(images, tmp_path):
+def test_forward_fit_save_and_resume(images: Path, tmp_path: Path) -> None:
     out = tmp_path / "o"
     c = _client(images, out)
     h = default_hand("right")
@@ -87,7 +88,7 @@ def test_forward_fit_save_and_resume(images, tmp_path):
     assert np.allclose(st["hands"]["right"]["pose"], fit["pose"])
 
 
-def test_bad_requests_give_clear_errors(images, tmp_path):
+def test_bad_requests_give_clear_errors(images: Path, tmp_path: Path) -> None:
     c = _client(images, tmp_path / "o")
     r = c.get("/api/image/1")
     assert r.status_code == 422 and "does not decode" in r.get_json()["error"]
@@ -110,7 +111,9 @@ def _hands():
     return {"right": h, "left": default_hand("left")}
 
 
-def test_save_into_a_folder_that_cannot_be_written_keeps_everything(images, tmp_path):
+def test_save_into_a_folder_that_cannot_be_written_keeps_everything(
+    images: Path, tmp_path: Path
+) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     c = _client(images, blocker / "out")
@@ -124,7 +127,7 @@ def test_save_into_a_folder_that_cannot_be_written_keeps_everything(images, tmp_
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_save_into_a_read_only_folder(images, tmp_path):
+def test_save_into_a_read_only_folder(images: Path, tmp_path: Path) -> None:
     out = tmp_path / "ro"
     c = _client(images, out)
     assert c.post("/api/save/0", json={"hands": _hands()}).status_code == 200
@@ -138,14 +141,14 @@ def test_save_into_a_read_only_folder(images, tmp_path):
         out.chmod(0o755)
 
 
-def test_bag_source_uses_camera_info(small_bag, tmp_path):
+def test_bag_source_uses_camera_info(small_bag: Path, tmp_path: Path) -> None:
     s = open_session(small_bag, tmp_path / "o", every=5)
     assert len(s.items) == 2
     st = s.state(1)
     assert st["width"] == 64 and st["K"][0][0] == 50.0 and st["image_error"] is None
 
 
-def test_conversion_source_loads_fits_and_records_manual_verdicts(tmp_path):
+def test_conversion_source_loads_fits_and_records_manual_verdicts(tmp_path: Path) -> None:
     from ego2hands_ros.distributed import EngineConfig
     from ego2hands_ros.evaluation import conversion as cv
 
@@ -165,7 +168,9 @@ def test_conversion_source_loads_fits_and_records_manual_verdicts(tmp_path):
     assert open_session(conv).state(i)["verdict"] == "rejected"
 
 
-def test_busy_port_is_one_error_line(images, tmp_path, capsys):
+def test_busy_port_is_one_error_line(
+    images: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     import socket
 
     from ego2hands_ros.cli.main import main
@@ -180,7 +185,9 @@ def test_busy_port_is_one_error_line(images, tmp_path, capsys):
     assert "error: cannot listen on 127.0.0.1" in err and "--port" in err
 
 
-def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
+def test_estimate_starts_from_the_pipeline_on_a_real_hand(
+    shared_dir: Path, tmp_path: Path
+) -> None:
     """Start from MediaPipe + stage 3 + ManoFit on a real photo (ge2019_dev, linked in place)."""
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not data.is_dir():
@@ -200,7 +207,9 @@ def test_estimate_starts_from_the_pipeline_on_a_real_hand(shared_dir, tmp_path):
     assert np.median(np.linalg.norm(np.array(left["joints_2d"], float) - uv, axis=1)) < 12.0
 
 
-def test_save_on_a_filesystem_that_refuses_the_write(images, tmp_path, monkeypatch):
+def test_save_on_a_filesystem_that_refuses_the_write(
+    images: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A read-only folder as root meets it (EROFS from the write itself): 409, old file intact."""
     import errno
     import tempfile

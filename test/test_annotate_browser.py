@@ -17,9 +17,13 @@ import shutil
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import pytest
+
+if TYPE_CHECKING:
+    from selenium.webdriver.remote.webdriver import WebDriver
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -49,7 +53,7 @@ def _hand_image(path: Path, uv: np.ndarray, size=(320, 240)) -> None:
 
 
 @pytest.fixture()
-def served(tmp_path):
+def served(tmp_path: Path) -> Iterator[tuple[str, Path, np.ndarray]]:
     from ego2hands_ros.annotate.app import serve
     from ego2hands_ros.annotate.session import DEFAULT_ORIENT, open_session
     from ego2hands_ros.core.handmodel import default_hand_model
@@ -97,7 +101,7 @@ def served(tmp_path):
 
 
 @pytest.fixture()
-def browser():
+def browser() -> Iterator[WebDriver]:
     webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 
@@ -135,7 +139,9 @@ def _click_image(d, canvas, u: float, v: float, scale: float) -> None:
     ).click().perform()
 
 
-def test_place_drag_slider_fit_save_reopen(served, browser):
+def test_place_drag_slider_fit_save_reopen(
+    served: tuple[str, Path, np.ndarray], browser: WebDriver
+) -> None:
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys

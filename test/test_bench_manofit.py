@@ -41,7 +41,7 @@ def _cli(*args: str, timeout: float) -> subprocess.CompletedProcess:
         (("--adam-frames", "-1"), "--adam-frames must be >= 0"),
     ],
 )
-def test_bad_arguments_are_one_error_line(args, what) -> None:
+def test_bad_arguments_are_one_error_line(args: tuple, what: str) -> None:
     r = _cli(*args, timeout=120)
     assert r.returncode == 1, r.stdout
     assert r.stderr.strip().splitlines()[-1].startswith("error: ") and what in r.stderr

@@ -8,11 +8,12 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 
-def test_metric_depth_rows(shared_dir, tmp_path):
+def test_metric_depth_rows(shared_dir: Path, tmp_path: Path) -> None:
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not (data / "annotations.json").is_file():
         pytest.skip(f"{data} is absent")
@@ -46,7 +47,7 @@ def test_metric_depth_rows(shared_dir, tmp_path):
     assert gt < none and rows[("gt", "2D + skeleton")]["rel_mpjpe_mm"] < gt
 
 
-def test_metric_depth_bad_folder(tmp_path):
+def test_metric_depth_bad_folder(tmp_path: Path) -> None:
     out = subprocess.run(
         [
             sys.executable,

@@ -51,7 +51,7 @@ def test_bad_rate_rejected() -> None:
         (("--frames", "0"), "--frames must be >= 1"),
     ],
 )
-def test_bad_arguments_rejected(args, what) -> None:
+def test_bad_arguments_rejected(args: tuple, what: str) -> None:
     r = _cli(*args, timeout=60)
     assert r.returncode == 1 and what in r.stderr and "Traceback" not in r.stderr
 
@@ -96,7 +96,7 @@ def test_real_default_input_is_two_hand_video(tmp_path: Path, footage: Path) -> 
 
 @pytest.mark.slow
 @pytest.mark.ros
-def test_tiny_run_json(request) -> None:
+def test_tiny_run_json(request: pytest.FixtureRequest) -> None:
     from ego2hands_ros.bench.pipeline import sample_bag_path
 
     if not sample_bag_path().is_dir():

@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -15,15 +17,18 @@ from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 
 
 @pytest.fixture(scope="module")
-def frame():
+def frame() -> SyntheticFrame:
     return two_hand_sequence(default_hand_model(), 1, K, seed=5, sigma_px=0.5, sigma_3d=0.02)[0]
 
 
-def test_fit_keypoints_json(tmp_path, frame):
+def test_fit_keypoints_json(tmp_path: Path, frame: SyntheticFrame) -> None:
     hands = []
     for o in frame.observations:
         hands.append(
@@ -63,7 +68,9 @@ def test_fit_keypoints_json(tmp_path, frame):
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
 
 
-def test_fit_coco_file(tmp_path, frame, capsys):
+def test_fit_coco_file(
+    tmp_path: Path, frame: SyntheticFrame, capsys: pytest.CaptureFixture[str]
+) -> None:
     anns = []
     for n, o in enumerate(frame.observations):
         kp = np.concatenate([o.keypoints_2d, np.full((21, 1), 2.0)], 1).reshape(-1).tolist()
@@ -83,7 +90,7 @@ def test_fit_coco_file(tmp_path, frame, capsys):
 
 
 @pytest.mark.shared
-def test_fit_coco_realdata(tmp_path, realdata):
+def test_fit_coco_realdata(tmp_path: Path, realdata: Path) -> None:
     out = tmp_path / "fh.json"
     assert (
         main(["fit", "coco", str(realdata / "freihand" / "test_freihand.json"), "-o", str(out)])
@@ -100,7 +107,7 @@ def test_fit_coco_realdata(tmp_path, realdata):
     assert {i["side"] for i in d["instances"]} == {"left", "right"}
 
 
-def test_fit_errors(tmp_path, capsys):
+def test_fit_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     assert main(["fit", "keypoints", str(bad)]) == 1

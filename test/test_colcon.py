@@ -83,7 +83,7 @@ def _env() -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def workspace(tmp_path_factory) -> Path:
+def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if not COLCON.is_file():
         pytest.skip(f"{COLCON} is absent (colcon-common-extensions, requirements-nodeps.txt)")
     ws = tmp_path_factory.mktemp("ws")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -18,6 +19,9 @@ import torch
 
 from ego2hands_ros.core.errors import InputError
 from ego2hands_ros.evaluation import conversion as cv
+
+if TYPE_CHECKING:
+    from ego2hands_ros.distributed import EngineConfig
 
 
 def _model_hand(seed: int, side: str):
@@ -75,7 +79,7 @@ def _coco(tmp_path: Path, n: int = 4) -> Path:
     return path
 
 
-def test_load_coco_reports_each_bad_annotation(tmp_path):
+def test_load_coco_reports_each_bad_annotation(tmp_path: Path) -> None:
     loaded = cv.load_coco(_coco(tmp_path))
     assert [i.key for i in loaded.instances] == ["10", "11", "12", "13"]
     reasons = {r["key"]: r["reasons"][0] for r in loaded.rejected}
@@ -94,14 +98,16 @@ def test_load_coco_reports_each_bad_annotation(tmp_path):
         ([1, 2], "expected a COCO object"),
     ],
 )
-def test_load_coco_missing_top_level_fields(tmp_path, doc, match):
+def test_load_coco_missing_top_level_fields(tmp_path: Path, doc: dict | list, match: str) -> None:
     p = tmp_path / "bad.json"
     p.write_text(json.dumps(doc))
     with pytest.raises(InputError, match=match):
         cv.load_coco(p)
 
 
-def test_cli_error_line_for_a_bad_coco_file(tmp_path, capsys):
+def test_cli_error_line_for_a_bad_coco_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from ego2hands_ros.cli.main import main
 
     p = tmp_path / "bad.json"
@@ -111,7 +117,7 @@ def test_cli_error_line_for_a_bad_coco_file(tmp_path, capsys):
     assert err.startswith("error: ") and "not valid JSON" in err and "Traceback" not in err
 
 
-def test_convert_accepts_clean_fits_writes_sheets_and_resumes(tmp_path):
+def test_convert_accepts_clean_fits_writes_sheets_and_resumes(tmp_path: Path) -> None:
     coco = _coco(tmp_path)
     out = tmp_path / "out"
     loaded = cv.load_coco(coco)
@@ -145,13 +151,13 @@ def test_convert_accepts_clean_fits_writes_sheets_and_resumes(tmp_path):
     assert len(cv.read_records(out)) == 8
 
 
-def cv_engine(workers):
+def cv_engine(workers: int) -> EngineConfig:
     from ego2hands_ros.distributed import EngineConfig
 
     return EngineConfig(workers=workers)
 
 
-def test_output_folder_that_cannot_be_written(tmp_path):
+def test_output_folder_that_cannot_be_written(tmp_path: Path) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     loaded = cv.load_coco(_coco(tmp_path))
@@ -159,7 +165,7 @@ def test_output_folder_that_cannot_be_written(tmp_path):
         cv.convert(loaded, blocker / "out", progress=False, engine=cv_engine(0))
 
 
-def test_paper_protocol_epe_ignores_scale_and_root():
+def test_paper_protocol_epe_ignores_scale_and_root() -> None:
     g = _model_hand(3, "right")
     assert cv.paper_protocol_epe((g - g[9]) * 1.3 + [0.1, 0.2, 0.3], g) == pytest.approx(
         0.0, abs=1e-9
@@ -167,7 +173,7 @@ def test_paper_protocol_epe_ignores_scale_and_root():
     assert cv.paper_protocol_epe(g + [0.0, 0.0, 0.01] * (np.arange(21) == 4)[:, None], g) > 0
 
 
-def test_config_rejects_bad_values():
+def test_config_rejects_bad_values() -> None:
     with pytest.raises(InputError, match="canonical"):
         cv.ConversionConfig(canonical="magic")
     with pytest.raises(InputError, match="max_residual_2d"):
@@ -175,7 +181,7 @@ def test_config_rejects_bad_values():
 
 
 @pytest.mark.slow
-def test_ray_engine_gives_the_same_records_as_in_process(tmp_path):
+def test_ray_engine_gives_the_same_records_as_in_process(tmp_path: Path) -> None:
     loaded = cv.load_coco(_coco(tmp_path))
     a = cv.convert(
         loaded,
@@ -199,7 +205,9 @@ def test_ray_engine_gives_the_same_records_as_in_process(tmp_path):
         assert np.allclose(ra[k]["fit"]["joints"], rb[k]["fit"]["joints"], atol=1e-6)
 
 
-def test_eval_conversion_on_real_hands(shared_dir, capsys):
+def test_eval_conversion_on_real_hands(
+    shared_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from ego2hands_ros.cli.main import main
 
     data = shared_dir / "realdata3d" / "ge2019_dev"
@@ -228,7 +236,9 @@ def test_eval_conversion_on_real_hands(shared_dir, capsys):
     assert 0.0 <= res["accepted_fraction"] <= 1.0 and res["instances_per_s"] > 0
 
 
-def test_mediapipe_source_falls_back_to_the_network_on_an_undecodable_image(tmp_path):
+def test_mediapipe_source_falls_back_to_the_network_on_an_undecodable_image(
+    tmp_path: Path,
+) -> None:
     loaded = cv.load_coco(_coco(tmp_path))
     broken = [i for i in loaded.instances if i.key == "13"]
     recs = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe"))(broken)

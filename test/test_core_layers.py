@@ -90,7 +90,7 @@ def test_stages_depend_only_on_the_shared_layer() -> None:
         ("from ... import msgconv\n", "outside core"),
     ],
 )
-def test_the_rule_catches_violations(tmp_path, src, expect) -> None:
+def test_the_rule_catches_violations(tmp_path: Path, src: str, expect: str) -> None:
     core = tmp_path / "core"
     (core / "canonical3d").mkdir(parents=True)
     (core / "canonical3d" / "probe.py").write_text(src)

@@ -74,9 +74,9 @@ def write_bag(
     path: Path,
     gt: bool = True,
     pred: bool = True,
-    missing_left_at: "int | None" = 2,
+    missing_left_at: int | None = 2,
     stamp_offset: int = 0,
-    nan_canonical_at: "int | None" = None,
+    nan_canonical_at: int | None = None,
 ) -> Path:
     f = msgconv.RosbagsFactory()
     with BagWriter(path) as w:
@@ -145,7 +145,9 @@ def _check(d: dict) -> None:
         assert d[k] == pytest.approx(v, abs=0.01), k
 
 
-def test_eval_bag_json_and_report_from_one_bag(tmp_path: Path, capsys) -> None:
+def test_eval_bag_json_and_report_from_one_bag(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bag = write_bag(tmp_path / "seq1")
     out = tmp_path / "report"
     assert main(["eval", "bag", str(bag), "--json", "--out", str(out), "--no-progress"]) == 0
@@ -170,7 +172,9 @@ def test_eval_bag_json_and_report_from_one_bag(tmp_path: Path, capsys) -> None:
     assert not list(tmp_path.glob(".report.*"))  # temp folder moved into place
 
 
-def test_eval_separate_prediction_bags_multi_sequence_table(tmp_path: Path, capsys) -> None:
+def test_eval_separate_prediction_bags_multi_sequence_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     gts = [write_bag(tmp_path / f"gt{i}", pred=False) for i in range(2)]
     preds = [
         write_bag(tmp_path / f"pred{i}", gt=False, missing_left_at=(2 if i == 0 else None))
@@ -204,7 +208,9 @@ def test_nan_predictions_count_as_wrong(tmp_path: Path) -> None:
     assert any("counted as wrong" in n for n in se.notes)
 
 
-def test_errors_missing_bag_no_gt_no_overlap(tmp_path: Path, capsys) -> None:
+def test_errors_missing_bag_no_gt_no_overlap(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["eval", "bag", str(tmp_path / "nope"), "--no-progress"]) == 1
     assert "does not exist" in capsys.readouterr().err
     no_gt = write_bag(tmp_path / "nogt", gt=False)

@@ -6,12 +6,17 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+
+import pytest
 
 from ego2hands_ros.cli.main import main
 from test_eval_bag import write_bag
 
 
-def test_folder_of_bags_through_ray_matches_in_process(tmp_path, capsys):
+def test_folder_of_bags_through_ray_matches_in_process(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     folder = tmp_path / "bags"
     folder.mkdir()
     write_bag(folder / "seq_a")
@@ -24,13 +29,17 @@ def test_folder_of_bags_through_ray_matches_in_process(tmp_path, capsys):
     assert ray_run["sequences"] == local["sequences"] and ray_run["mean"] == local["mean"]
 
 
-def test_folder_without_bags_is_an_error(tmp_path, capsys):
+def test_folder_without_bags_is_an_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     (tmp_path / "empty").mkdir()
     assert main(["eval", "bag", str(tmp_path / "empty"), "--no-progress"]) == 1
     assert "neither a bag nor a folder of bags" in capsys.readouterr().err
 
 
-def test_a_bag_without_ground_truth_among_several_names_it(tmp_path, capsys):
+def test_a_bag_without_ground_truth_among_several_names_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     folder = tmp_path / "bags"
     folder.mkdir()
     write_bag(folder / "good")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -22,11 +23,15 @@ from test_eval_bag import (
     write_bag,
 )  # noqa: E402 (test/ is on sys.path: rootdir-relative imports)
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.types import HandDetection
+    from ego2hands_ros.evaluation.bag_eval import SequenceData
+
 
 class ShiftPose:
     """2D stage stand-in: the detection's landmarks + a known shift; real heatmap crop affine."""
 
-    def __call__(self, image, dets):
+    def __call__(self, image: np.ndarray, dets: list[HandDetection]) -> list[HandPose2D]:
         out = []
         for d in dets:
             ct = heatmap_crop(d.box, HandSide(d.side), 1.25)
@@ -47,10 +52,10 @@ class ShiftPose:
 class RightOnlySegmenter:
     """Stage 1 stand-in: the GT detections of the right hand only (every left hand is missed)."""
 
-    def __init__(self, gt):
+    def __init__(self, gt: SequenceData) -> None:
         self.gt = gt
 
-    def __call__(self, image, stamp):
+    def __call__(self, image: np.ndarray, stamp: int) -> list[HandDetection]:
         return [d for d in self.gt.detections.get(stamp, []) if d.side == HandSide.RIGHT]
 
     def close(self) -> None:
@@ -67,7 +72,9 @@ def _random_canonical(cfg):
     return Canonical3DEstimator(Canonical3DConfig(), net=Canonical3DNet())
 
 
-def test_isolated_mode_feeds_ground_truth(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_isolated_mode_feeds_ground_truth(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     bag = write_bag(tmp_path / "iso", pred=False)
     monkeypatch.setattr(offline, "_make_pose", lambda cfg: ShiftPose())
     monkeypatch.setattr(offline, "_make_canonical", _random_canonical)
@@ -87,7 +94,9 @@ def test_isolated_mode_feeds_ground_truth(tmp_path: Path, monkeypatch, capsys) -
     assert s["count_root_angle"] == 6 or any("tracks: not run" in n for n in s["notes"])
 
 
-def test_offline_mode_propagates_missed_detections(tmp_path: Path, monkeypatch) -> None:
+def test_offline_mode_propagates_missed_detections(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     bag = write_bag(tmp_path / "off", pred=False)
     gt = read_sequence(bag, GT_TOPICS)
     monkeypatch.setattr(offline, "_make_segmenter", lambda cfg: RightOnlySegmenter(gt))

@@ -6,13 +6,16 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from ego2hands_ros.cli.main import main
 
 
-def test_eval_json_on_rhd(realdata, capsys, tmp_path):
+def test_eval_json_on_rhd(
+    realdata: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     assert (
         main(
             ["eval", "pose2d", "--data", str(realdata / "rhd"), "--json", "--plots", str(tmp_path)]
@@ -30,13 +33,13 @@ def test_eval_json_on_rhd(realdata, capsys, tmp_path):
     assert (tmp_path / "pck_px.png").stat().st_size > 1000
 
 
-def test_eval_all_sets_table(realdata, capsys):
+def test_eval_all_sets_table(realdata: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["eval", "pose2d", "--data", str(realdata)]) == 0
     out = capsys.readouterr().out
     for name in ("coco", "freihand", "onehand10k", "panoptic", "rhd", "ALL"):
         assert name in out
 
 
-def test_eval_bad_data_dir(tmp_path, capsys):
+def test_eval_bad_data_dir(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["eval", "pose2d", "--data", str(tmp_path / "none")]) == 1
     assert "error:" in capsys.readouterr().err

@@ -91,7 +91,7 @@ def test_reader_drops_and_counts_bad_entries(tmp_path: Path) -> None:
     ],
 )
 def test_reader_rejects_bad_sets_with_a_clear_error(
-    tmp_path: Path, content, match, capsys
+    tmp_path: Path, content: str | None, match: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     d = tmp_path / "bad"
     d.mkdir()
@@ -105,7 +105,9 @@ def test_reader_rejects_bad_sets_with_a_clear_error(
     assert err.startswith("error:") and "Traceback" not in err
 
 
-def test_cli_rejects_a_missing_folder_and_bad_options(tmp_path: Path, capsys) -> None:
+def test_cli_rejects_a_missing_folder_and_bad_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["eval", "real3d", "--data", str(tmp_path / "absent")]) == 1
     assert "is not a directory" in capsys.readouterr().err
     s = _write_set(tmp_path / "ok", [_hand("images/a.png")], {"images/a.png": _png()})
@@ -113,7 +115,9 @@ def test_cli_rejects_a_missing_folder_and_bad_options(tmp_path: Path, capsys) ->
     assert "--every" in capsys.readouterr().err
 
 
-def test_undecodable_and_missing_images_are_dropped_and_counted(tmp_path: Path, capsys) -> None:
+def test_undecodable_and_missing_images_are_dropped_and_counted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     s = _write_set(
         tmp_path / "imgs",
         [
@@ -143,7 +147,9 @@ def test_undecodable_and_missing_images_are_dropped_and_counted(tmp_path: Path, 
 
 @pytest.mark.shared
 @pytest.mark.slow
-def test_real_images_of_ge2019_and_rhd(shared_dir: Path, capsys, tmp_path: Path) -> None:
+def test_real_images_of_ge2019_and_rhd(
+    shared_dir: Path, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     ge = shared_dir / "realdata3d" / "ge2019_dev"
     rhd = shared_dir / "realdata" / "rhd"
     if not ge.is_dir() or not rhd.is_dir():

@@ -6,13 +6,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from ego2hands_ros.cli.main import main
 
 
-def test_rendered_part_scores_every_input(capsys) -> None:
+def test_rendered_part_scores_every_input(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["eval", "stage3-input", "--n", "64", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     r = out["rendered"]
@@ -25,7 +26,9 @@ def test_rendered_part_scores_every_input(capsys) -> None:
     )
 
 
-def test_bad_real_set_is_one_error_line(tmp_path, capsys) -> None:
+def test_bad_real_set_is_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["eval", "stage3-input", "--n", "8", "--data", str(tmp_path)]) == 1
     err = capsys.readouterr().err
     assert "annotations.json" in err and "Traceback" not in err
@@ -36,7 +39,7 @@ def test_bad_real_set_is_one_error_line(tmp_path, capsys) -> None:
 
 
 @pytest.mark.shared
-def test_real_photos(shared_dir, capsys) -> None:
+def test_real_photos(shared_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     data = shared_dir / "realdata3d" / "ge2019_dev"
     if not data.is_dir():
         pytest.skip(f"{data} is absent")

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import types
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -196,12 +197,12 @@ def test_lan_profile_reaches_other_hosts() -> None:
 class _Recorder:
     """Stand-in for a launch action class: keeps its constructor arguments."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args: object, **kwargs: object) -> None:
         self.args, self.kwargs = args, kwargs
 
 
 @pytest.fixture()
-def launch_module(monkeypatch):
+def launch_module(monkeypatch: pytest.MonkeyPatch) -> ModuleType:
     """Import launch/ego2hands.launch.py against stand-ins of launch and launch_ros (pip has none).
 
     What it declares and builds is recorded, its own logic runs for real.
@@ -253,7 +254,7 @@ def launch_module(monkeypatch):
 
 
 def test_launch_file_declares_the_arguments_and_builds_the_nodes(
-    launch_module, tmp_path: Path
+    launch_module: ModuleType, tmp_path: Path
 ) -> None:
     desc = launch_module.generate_launch_description()
     declared = {a.args[0]: a.kwargs for a in desc if type(a).__name__ == "DeclareLaunchArgument"}
@@ -304,7 +305,7 @@ def test_launch_file_declares_the_arguments_and_builds_the_nodes(
     assert run_pipeline.options(parsed).params_file == pf
 
 
-def test_launch_file_malformed_argument(launch_module) -> None:
+def test_launch_file_malformed_argument(launch_module: ModuleType) -> None:
     launch_module.values.update(use_sim_time="yes please")
     with pytest.raises(InputError, match="launch argument use_sim_time"):
         launch_module._actions(None)

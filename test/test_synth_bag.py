@@ -75,7 +75,7 @@ def _check_bag(path: Path, frames: int, width: int, height: int) -> None:
     assert n_hands > 0
 
 
-def test_synth_bag_round_trip(tmp_path):
+def test_synth_bag_round_trip(tmp_path: Path) -> None:
     out = tmp_path / "synth"
     res = write_synth_bag(
         out, frames=4, width=160, height=120, seed=2, start_time_s=100.0, progress=False
@@ -86,7 +86,7 @@ def test_synth_bag_round_trip(tmp_path):
     assert first.log_time_ns == 100_000_000_000
 
 
-def test_synth_bag_cli_and_errors(tmp_path, capsys):
+def test_synth_bag_cli_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "b"
     assert (
         main(
@@ -127,7 +127,7 @@ def test_synth_bag_cli_and_errors(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
 
 
-def test_committed_sample_bag():
+def test_committed_sample_bag() -> None:
     if not (SAMPLE / "metadata.yaml").is_file():
         pytest.skip("bags/sample is not present (make it with bags/make_sample_bag.py)")
     size = sum(f.stat().st_size for f in SAMPLE.rglob("*") if f.is_file())

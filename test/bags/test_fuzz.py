@@ -13,6 +13,7 @@ import random
 import shutil
 import sys
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -26,7 +27,7 @@ SAMPLE = REPO / "bags" / "sample"
 
 
 @pytest.fixture()
-def cli_main(monkeypatch):
+def cli_main(monkeypatch: pytest.MonkeyPatch) -> Callable[[Callable[[list[str]], int]], None]:
     """Replace the CLI's main() with a stand-in whose behaviour the test sets."""
     import ego2hands_ros.cli.main as m
 
@@ -36,7 +37,7 @@ def cli_main(monkeypatch):
     return use
 
 
-def test_classification(cli_main) -> None:
+def test_classification(cli_main: Callable[[Callable[[list[str]], int]], None]) -> None:
     def clean(argv):
         print("error: bad bag", file=sys.stderr)
         return 1

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -149,7 +150,7 @@ def test_writer_keeps_an_interrupted_recording(tmp_path: Path, small_bag: Path) 
 
 
 # -------------------------------------------------------------------------------------- full disk
-def test_full_disk_finalises_what_was_written(small_tmpfs) -> None:
+def test_full_disk_finalises_what_was_written(small_tmpfs: Callable[[str], Path]) -> None:
     from ego2hands_ros.bags.typestore import get_typestore
     from ego2hands_ros.bags.writer import DiskFullError
 

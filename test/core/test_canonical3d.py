@@ -8,6 +8,8 @@ No hand model is needed.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -57,7 +59,7 @@ _TEMPLATE = np.array(
 )
 
 
-def fake_source(n: int, view: str, rng: np.random.Generator):
+def fake_source(n: int, view: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Random rotations of a noisy flat hand, 0.1 m key bone, 0.4 m in front of the camera."""
     from scipy.spatial.transform import Rotation
 
@@ -69,7 +71,7 @@ def fake_source(n: int, view: str, rng: np.random.Generator):
     return j, rng.random(n) < 0.5
 
 
-def test_layout_matches_public_key_names():
+def test_layout_matches_public_key_names() -> None:
     sd = Canonical3DNet(PAPER_NET).state_dict()
     assert sd["conv1.weight"].shape == (64, 21, 7, 7)
     assert sd["layer4.0.downsample.0.weight"].shape == (512, 256, 1, 1)
@@ -77,7 +79,7 @@ def test_layout_matches_public_key_names():
     assert "layer1.0.downsample.0.weight" not in sd  # 64 -> 64 at stride 1 needs no shortcut conv
 
 
-def test_public_checkpoint_layout_loads(tmp_path):
+def test_public_checkpoint_layout_loads(tmp_path: Path) -> None:
     net = Canonical3DNet(PAPER_NET)
     public = {"state_dict": {"module." + k: v for k, v in net.state_dict().items()}, "epoch": 3}
     assert set(map_public_state_dict(public)) == set(net.state_dict())
@@ -89,7 +91,7 @@ def test_public_checkpoint_layout_loads(tmp_path):
     assert torch.allclose(loaded(x), net(x), atol=1e-5)
 
 
-def test_wrong_shapes_give_clear_error(tmp_path):
+def test_wrong_shapes_give_clear_error(tmp_path: Path) -> None:
     save_weights(tmp_path / "tiny.pt", Canonical3DNet(TINY), "ego")
     with pytest.raises(
         ModelLoadError,
@@ -105,7 +107,7 @@ def test_wrong_shapes_give_clear_error(tmp_path):
         load_weights(tmp_path / "missing.pt")
 
 
-def test_save_load_roundtrip_half(tmp_path):
+def test_save_load_roundtrip_half(tmp_path: Path) -> None:
     net = Canonical3DNet(TINY).eval()
     p = save_weights(tmp_path / "w.pt", net, "third", {"note": "x"})
     loaded, info = load_weights(p)
@@ -114,7 +116,7 @@ def test_save_load_roundtrip_half(tmp_path):
     assert torch.allclose(loaded(x), net(x), atol=2e-2)
 
 
-def test_training_lowers_loss_and_resumes(tmp_path):
+def test_training_lowers_loss_and_resumes(tmp_path: Path) -> None:
     torch.set_num_threads(1)
     cfg = TrainConfig(
         view="ego", steps=60, batch_size=16, warmup=5, ckpt_every=30, net=TINY, lr=3e-3
@@ -140,7 +142,7 @@ def _estimator() -> Canonical3DEstimator:
     return Canonical3DEstimator(Canonical3DConfig(view="ego"), net=Canonical3DNet(TINY))
 
 
-def test_left_hands_are_mirrored_and_unmirrored():
+def test_left_hands_are_mirrored_and_unmirrored() -> None:
     est = _estimator()
     uv = np.random.default_rng(1).uniform(8, 48, (2, 21, 2)).astype(np.float32)
     right = est.predict_from_keypoints(uv, None, [False, False])
@@ -157,7 +159,7 @@ def test_left_hands_are_mirrored_and_unmirrored():
     np.testing.assert_allclose(np.linalg.norm(right[:, 0] - right[:, 9], axis=-1), 1, atol=1e-5)
 
 
-def test_heatmap_and_keypoint_paths_agree():
+def test_heatmap_and_keypoint_paths_agree() -> None:
     est = _estimator()
     uv = np.random.default_rng(2).uniform(8, 48, (3, 21, 2)).astype(np.float32)
     conf = np.ones((3, 21), np.float32)
@@ -171,7 +173,7 @@ def test_heatmap_and_keypoint_paths_agree():
         est.predict_from_keypoints(np.zeros((2, 20, 2)), None, [False, False])
 
 
-def test_score_and_rhd_order_helpers():
+def test_score_and_rhd_order_helpers() -> None:
     rng = np.random.default_rng(0)
     gt = rng.normal(size=(5, 21, 3))
     assert score(gt, gt).auc == pytest.approx(1.0)
@@ -183,7 +185,7 @@ def test_score_and_rhd_order_helpers():
 
 
 @pytest.mark.shared
-def test_rhd_sample_order(realdata):
+def test_rhd_sample_order(realdata: Path) -> None:
     from ego2hands_ros.core.synth.eval_canonical3d import load_rhd
 
     rhd = realdata / "rhd"
@@ -197,7 +199,7 @@ def test_rhd_sample_order(realdata):
 
 
 @pytest.mark.parametrize("view", ["ego", "third"])
-def test_committed_weights_load_and_score(view):
+def test_committed_weights_load_and_score(view: str) -> None:
     from ego2hands_ros.core.synth.eval_canonical3d import make_test_set, predict_test_set
     from ego2hands_ros.core.canonical3d.weights import default_weights_path
     from ego2hands_ros.core.synth.heatmaps import HeatmapAugConfig
@@ -215,7 +217,7 @@ def test_committed_weights_load_and_score(view):
     assert score(pred, gt).auc > 0.7
 
 
-def test_ray_rotates_output_to_camera_axes():
+def test_ray_rotates_output_to_camera_axes() -> None:
     from ego2hands_ros.core.camera import CameraIntrinsics, ray_rotation
     from ego2hands_ros.core.geometry import crop_centres
 
@@ -244,7 +246,7 @@ def test_ray_rotates_output_to_camera_axes():
         est.predict_from_keypoints(uv, None, [False, True], ray=[[0, 0, -1.0]] * 2)
 
 
-def test_fused_inference_matches_plain():
+def test_fused_inference_matches_plain() -> None:
     from ego2hands_ros.core.canonical3d.backend import fuse_for_inference
 
     torch.manual_seed(1)

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 import torch
@@ -28,9 +30,12 @@ from ego2hands_ros.core.handmodel.rotations import (
 )
 from ego2hands_ros.core.joints import FINGERS
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.handmodel import HandModel
+
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
@@ -44,7 +49,7 @@ def _params(b: int, seed: int = 0):
     )
 
 
-def test_rest_pose_geometry(model):
+def test_rest_pose_geometry(model: HandModel) -> None:
     z = torch.zeros(1, 3)
     out = model(torch.zeros(1, 10), torch.zeros(1, 45), z, z)
     assert isinstance(out, HandModelOutput) and out.vertices is None and model.faces is None
@@ -60,7 +65,7 @@ def test_rest_pose_geometry(model):
     assert 0.17 < np.linalg.norm(j[12]) < 0.20
 
 
-def test_numpy_and_torch_kinematics_agree(model):
+def test_numpy_and_torch_kinematics_agree(model: HandModel) -> None:
     sh, po, go, tr = _params(3)
     out = model(sh, po, go, tr).joints.double().numpy()
     for i in range(3):
@@ -70,7 +75,7 @@ def test_numpy_and_torch_kinematics_agree(model):
         assert np.abs(j[0] - out[i]).max() < 1e-6
 
 
-def test_analytic_jacobian_matches_finite_differences(model):
+def test_analytic_jacobian_matches_finite_differences(model: HandModel) -> None:
     sh, po, go, tr = _params(1, seed=3)
     kin = model.kinematics_np(sh[0].double().numpy())
     x = torch.cat([go[0], po[0], tr[0]]).double().numpy()[None]
@@ -85,7 +90,7 @@ def test_analytic_jacobian_matches_finite_differences(model):
     assert np.abs(jac - fd).max() < 1e-6
 
 
-def test_flexion_curls_fingers_towards_palm(model):
+def test_flexion_curls_fingers_towards_palm(model: HandModel) -> None:
     z = torch.zeros(1, 3)
     pose = torch.zeros(1, 45)
     for n in (1, 2, 3):  # index MCP, PIP, DIP flexion (z axis)
@@ -103,7 +108,7 @@ def test_flexion_curls_fingers_towards_palm(model):
     assert j2[4, 2] < j0[4, 2] - 0.03 and j2[4, 1] < j0[4, 1] - 0.01
 
 
-def test_left_hand_is_mirror_image(model):
+def test_left_hand_is_mirror_image(model: HandModel) -> None:
     sh, po, go, tr = _params(4, seed=1)
     right = model(sh, po, go, tr).joints
     left = model(sh, po, go, tr, is_left=True).joints
@@ -114,7 +119,7 @@ def test_left_hand_is_mirror_image(model):
     assert torch.allclose(mixed[0], left[0]) and torch.allclose(mixed[1], right[1])
 
 
-def test_shape_scales_bones(model):
+def test_shape_scales_bones(model: HandModel) -> None:
     z = torch.zeros(1, 3)
     shape = torch.zeros(1, 10)
     shape[0, 0] = 2.0
@@ -131,7 +136,7 @@ def test_shape_scales_bones(model):
     )
 
 
-def test_gradients_flow(model):
+def test_gradients_flow(model: HandModel) -> None:
     sh, po, go, tr = _params(2)
     po.requires_grad_(True)
     go.requires_grad_(True)
@@ -143,12 +148,12 @@ def test_gradients_flow(model):
     assert torch.isfinite(p0.grad).all()
 
 
-def test_bad_shapes_raise(model):
+def test_bad_shapes_raise(model: HandModel) -> None:
     with pytest.raises(InputError, match="pose must have shape"):
         model(torch.zeros(1, 10), torch.zeros(1, 44), torch.zeros(1, 3), torch.zeros(1, 3))
 
 
-def test_limits_table():
+def test_limits_table() -> None:
     assert POSE_LOWER.shape == (45,) and (POSE_LOWER <= POSE_UPPER).all()
     # index MCP, pinky PIP, thumb CMC/IP as in the public code
     assert POSE_LOWER[0:3].tolist() == [-0.25, -0.5, -1.0] and POSE_UPPER[0:3].tolist() == [
@@ -163,7 +168,7 @@ def test_limits_table():
     assert torch.allclose(POSE_MEAN, (POSE_LOWER + POSE_UPPER) / 2)
 
 
-def test_clamp_and_regulariser():
+def test_clamp_and_regulariser() -> None:
     p = torch.full((2, 45), 3.0)
     c = clamp_pose(p)
     assert torch.allclose(c[0], POSE_UPPER)
@@ -179,7 +184,7 @@ def test_clamp_and_regulariser():
     )
 
 
-def test_rotation_helpers_roundtrip():
+def test_rotation_helpers_roundtrip() -> None:
     rng = np.random.default_rng(0)
     aa = rng.normal(size=(50, 3)) * 1.5
     aa[0] = [np.pi - 1e-9, 0, 0]

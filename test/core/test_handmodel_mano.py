@@ -9,6 +9,7 @@ import os
 import pickle
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,7 +100,7 @@ def _write(path, data, chumpy: bool = True):
             pickle.dump(data, fh, protocol=2)
 
 
-def test_load_fake_mano_and_skin(tmp_path):
+def test_load_fake_mano_and_skin(tmp_path: Path) -> None:
     d = _fake_mano()
     _write(tmp_path / "MANO_RIGHT.pkl", d)
     model = load_mano_model(str(tmp_path))
@@ -124,7 +125,7 @@ def test_load_fake_mano_and_skin(tmp_path):
     assert torch.equal(model.faces_for(True)[:, 1], model.faces[:, 2])
 
 
-def test_left_file_is_mirrored(tmp_path):
+def test_left_file_is_mirrored(tmp_path: Path) -> None:
     d = _fake_mano()
     d_left = dict(d)
     d_left["v_template"] = d["v_template"] * [-1, 1, 1]
@@ -134,11 +135,11 @@ def test_left_file_is_mirrored(tmp_path):
 
 
 class _Evil:
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         return (os.system, ("echo pwned > /dev/null",))
 
 
-def test_refuses_code_in_pickle(tmp_path):
+def test_refuses_code_in_pickle(tmp_path: Path) -> None:
     d = _fake_mano()
     d["hands_mean"] = _Evil()
     _write(tmp_path / "MANO_RIGHT.pkl", d, chumpy=False)
@@ -146,7 +147,7 @@ def test_refuses_code_in_pickle(tmp_path):
         load_mano_model(tmp_path / "MANO_RIGHT.pkl")
 
 
-def test_clear_errors(tmp_path):
+def test_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ModelLoadError, match="no MANO_RIGHT.pkl"):
         load_mano_model(tmp_path)
     with pytest.raises(ModelLoadError, match="does not exist"):

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import json
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -24,22 +25,26 @@ from ego2hands_ros.core.manofit import (
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.handmodel import HandModel
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
 @pytest.fixture(scope="module")
-def clean(model):
+def clean(model: HandModel) -> list[SyntheticFrame]:
     return two_hand_sequence(model, 4, K, seed=3, sigma_px=0.0, sigma_3d=0.0)
 
 
 @pytest.fixture(scope="module")
-def noisy(model):
+def noisy(model: HandModel) -> list[SyntheticFrame]:
     return two_hand_sequence(model, 30, K, seed=4, sigma_px=2.0, sigma_3d=0.05)
 
 
@@ -48,7 +53,7 @@ def _epe(a, b):
 
 
 @pytest.mark.parametrize("method", ["projection", "linear"])
-def test_init_translation_recovers_root(clean, method):
+def test_init_translation_recovers_root(clean: list[SyntheticFrame], method: str) -> None:
     f = clean[0]
     for o in f.observations:
         j = f.joints_gt[o.side]
@@ -56,7 +61,7 @@ def test_init_translation_recovers_root(clean, method):
         assert np.linalg.norm(root - j[9]) < 1e-3
 
 
-def test_init_translation_behind_camera_raises():
+def test_init_translation_behind_camera_raises() -> None:
     pts = np.random.default_rng(0).normal(0, 0.03, (21, 3))
     uv = K.project(pts + [0, 0, 0.5])
     with pytest.raises(FitError, match="behind the camera"):
@@ -64,7 +69,7 @@ def test_init_translation_behind_camera_raises():
         init_translation(uv, -pts, K, method="linear")
 
 
-def test_unsupervised_fit_noise_free(model, clean):
+def test_unsupervised_fit_noise_free(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[1]
     res = fit_unsupervised(f.observations, K, model)
     for r in res:
@@ -75,7 +80,7 @@ def test_unsupervised_fit_noise_free(model, clean):
     json.dumps([r.to_dict() for r in res])
 
 
-def test_left_hand_result_is_real_geometry(model, clean):
+def test_left_hand_result_is_real_geometry(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[0]
     left = [o for o in f.observations if o.side == HandSide.LEFT][0]
     r = fit_unsupervised([left], K, model)[0]
@@ -96,14 +101,14 @@ def test_left_hand_result_is_real_geometry(model, clean):
     assert np.abs(out - r.joints).max() < 1e-4
 
 
-def test_unsupervised_without_canonical(model, clean):
+def test_unsupervised_without_canonical(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[2]
     obs = [HandObservation(o.side, o.keypoints_2d, o.confidence, None) for o in f.observations]
     for r in fit_unsupervised(obs, K, model):
         assert r.ok and r.residual_2d_px < 3.0, r.message
 
 
-def test_supervised_fit_with_subsets(model, clean):
+def test_supervised_fit_with_subsets(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[3]
     o = [o for o in f.observations if o.side == HandSide.RIGHT][0]
     gt = f.params_gt[HandSide.RIGHT]
@@ -122,7 +127,7 @@ def test_supervised_fit_with_subsets(model, clean):
     assert _epe(r.joints, f.joints_gt[HandSide.RIGHT]) < 0.01
 
 
-def test_tracker_tracks_both_hands(model, noisy):
+def test_tracker_tracks_both_hands(model: HandModel, noisy: list[SyntheticFrame]) -> None:
     tr = HandTracker(model)
     errs, ids = [], set()
     for n, f in enumerate(noisy):
@@ -137,7 +142,7 @@ def test_tracker_tracks_both_hands(model, noisy):
     assert np.median(errs) < 0.012
 
 
-def test_tracker_loses_and_reinitialises(model, noisy):
+def test_tracker_loses_and_reinitialises(model: HandModel, noisy: list[SyntheticFrame]) -> None:
     cfg = ManoFitConfig(max_missed_frames=1)
     tr = HandTracker(model, cfg)
     f = noisy
@@ -157,7 +162,7 @@ def test_tracker_loses_and_reinitialises(model, noisy):
     assert tr.tracks == {}
 
 
-def test_adam_solver_reference(model, clean):
+def test_adam_solver_reference(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[0]
     res = fit_unsupervised(f.observations, K, model, ManoFitConfig(solver="adam"))
     for r in res:
@@ -165,7 +170,7 @@ def test_adam_solver_reference(model, clean):
         assert _epe(r.joints, f.joints_gt[r.side]) < 0.02
 
 
-def test_adam_tracker_keeps_solver_state(model, clean):
+def test_adam_tracker_keeps_solver_state(model: HandModel, clean: list[SyntheticFrame]) -> None:
     """The paper's tracking keeps the Adam state across frames: a new track stores it for the next.
 
     The project's re-fit rule (``reinit_rms_px``) is off here: the public schedule's early stops
@@ -187,7 +192,7 @@ def test_adam_tracker_keeps_solver_state(model, clean):
     assert all(t.adam_state for t in tr._tracks)
 
 
-def test_bad_input_never_raises(model, noisy):
+def test_bad_input_never_raises(model: HandModel, noisy: list[SyntheticFrame]) -> None:
     tr = HandTracker(model)
     good = noisy[0].observations[1]
     nan = HandObservation(HandSide.LEFT, np.full((21, 2), np.nan), np.ones(21), None)
@@ -219,7 +224,7 @@ def test_bad_input_never_raises(model, noisy):
         CameraIntrinsics.from_K(np.zeros((3, 3)), 640, 480)
 
 
-def test_hand_behind_the_camera(model, clean):
+def test_hand_behind_the_camera(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[0]
     o = f.observations[1]
     j = f.joints_gt[o.side]
@@ -235,12 +240,14 @@ def test_hand_behind_the_camera(model, clean):
         assert r.message
 
 
-def test_config_validation():
+def test_config_validation() -> None:
     with pytest.raises(InputError, match="solver"):
         ManoFitConfig(solver="sgd")
 
 
-def test_adam_converged_schedule_tracks_accurately(model, clean):
+def test_adam_converged_schedule_tracks_accurately(
+    model: HandModel, clean: list[SyntheticFrame]
+) -> None:
     """The converged schedule (the paper's counts every frame, no early stop) is the reference.
 
     On clean input it must track well, keep its state, and run far more iterations than the public
@@ -261,12 +268,12 @@ def test_adam_converged_schedule_tracks_accurately(model, clean):
     assert all(t.adam_state for t in conv._tracks)
 
 
-def test_adam_schedule_is_checked():
+def test_adam_schedule_is_checked() -> None:
     with pytest.raises(InputError, match="adam_schedule"):
         ManoFitConfig(adam_schedule="fastest")
 
 
-def test_realistic_sequence(model):
+def test_realistic_sequence(model: HandModel) -> None:
     from ego2hands_ros.core.manofit.synthetic import (
         RealisticNoise,
         model_with_shape,

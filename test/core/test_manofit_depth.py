@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 
@@ -20,17 +22,21 @@ from ego2hands_ros.core.manofit.depth import depth_to_metres, root_depth, sample
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.handmodel import HandModel
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 SIZE = 1.15  # the hands of these tests are 15 % larger than the model's default
 
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
 @pytest.fixture(scope="module")
-def seq(model):
+def seq(model: HandModel) -> list[SyntheticFrame]:
     return two_hand_sequence(model, 12, K, seed=6, sigma_px=1.0, sigma_3d=0.03)
 
 
@@ -56,7 +62,7 @@ def _no_depth(o: HandObservation) -> HandObservation:
 
 
 # ---------------------------------------------------------------- depth images
-def test_depth_to_metres_16uc1_and_32fc1():
+def test_depth_to_metres_16uc1_and_32fc1() -> None:
     mm = np.array([[0, 450], [1000, 65535]], np.uint16)
     m = depth_to_metres(mm, "16UC1")
     assert m.dtype == np.float32 and np.isnan(m[0, 0])
@@ -78,12 +84,12 @@ def test_depth_to_metres_16uc1_and_32fc1():
         (np.zeros((0, 4), np.float32), "32FC1", "non-empty"),
     ],
 )
-def test_depth_to_metres_rejects_bad_images(data, enc, match):
+def test_depth_to_metres_rejects_bad_images(data: np.ndarray, enc: str, match: str) -> None:
     with pytest.raises(InputError, match=match):
         depth_to_metres(data, enc)
 
 
-def test_sample_depth_takes_the_near_surface_and_skips_holes():
+def test_sample_depth_takes_the_near_surface_and_skips_holes() -> None:
     d = np.full((20, 30), 2.0, np.float32)  # background 2 m
     d[5:15, 5:15] = 0.5  # the hand
     d[10, 10] = np.nan
@@ -98,7 +104,7 @@ def test_sample_depth_takes_the_near_surface_and_skips_holes():
     assert np.isnan(sample_depth(d, q, valid=np.zeros(6, bool))).all()
 
 
-def test_root_depth_rejects_occluded_samples():
+def test_root_depth_rejects_occluded_samples() -> None:
     rel = np.linspace(-0.03, 0.03, 21)
     s = 0.6 + rel - 0.01
     s[[3, 4, 8]] = 0.45  # three keypoints hidden behind the other hand
@@ -110,7 +116,9 @@ def test_root_depth_rejects_occluded_samples():
 
 
 # ---------------------------------------------------------------- fits
-def test_one_shot_fit_with_depth_gets_root_and_size(model, seq):
+def test_one_shot_fit_with_depth_gets_root_and_size(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     obs, gt = _observations(seq[0])
     with_d = fit_unsupervised(obs, K, model)
     without = fit_unsupervised([_no_depth(o) for o in obs], K, model)
@@ -125,14 +133,16 @@ def test_one_shot_fit_with_depth_gets_root_and_size(model, seq):
         assert r0.hand_scale == 1.0
 
 
-def test_depth_without_size_estimate_still_pulls_the_root(model, seq):
+def test_depth_without_size_estimate_still_pulls_the_root(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     obs, gt = _observations(seq[1])
     cfg = ManoFitConfig(depth_fit_scale=False)
     for r in fit_unsupervised(obs, K, model, cfg):
         assert np.linalg.norm(r.joints[9] - gt[r.side][9]) < 0.02
 
 
-def test_tracking_with_depth(model, seq):
+def test_tracking_with_depth(model: HandModel, seq: list[SyntheticFrame]) -> None:
     tr = HandTracker(model)
     err = []
     for n, f in enumerate(seq):
@@ -155,7 +165,9 @@ def test_tracking_with_depth(model, seq):
         ("deep", "depth_samples ignored"),
     ],
 )
-def test_unusable_depth_samples_are_dropped_not_fatal(model, seq, samples, note):
+def test_unusable_depth_samples_are_dropped_not_fatal(
+    model: HandModel, seq: list[SyntheticFrame], samples: np.ndarray | str, note: str
+) -> None:
     obs, gt = _observations(seq[2], samples=samples)
     plain = fit_unsupervised([_no_depth(o) for o in obs], K, model)
     for r, r0 in zip(fit_unsupervised(obs, K, model), plain):
@@ -163,14 +175,14 @@ def test_unusable_depth_samples_are_dropped_not_fatal(model, seq, samples, note)
         assert np.allclose(r.joints, r0.joints)  # the same fit as without depth
 
 
-def test_bad_depth_settings_are_rejected():
+def test_bad_depth_settings_are_rejected() -> None:
     with pytest.raises(InputError, match="fast_w_depth"):
         ManoFitConfig(fast_w_depth=-1.0)
     with pytest.raises(InputError, match="depth_min_joints"):
         ManoFitConfig(depth_min_joints=0)
 
 
-def test_depth_messages_decode_both_encodings_and_byte_orders():
+def test_depth_messages_decode_both_encodings_and_byte_orders() -> None:
     from types import SimpleNamespace
 
     from ego2hands_ros import msgconv
@@ -203,7 +215,7 @@ def test_depth_messages_decode_both_encodings_and_byte_orders():
             msgconv.depth_image_to_metres(SimpleNamespace(**{**vars(m32), **bad}))
 
 
-def test_track_size_estimate_is_a_robust_median():
+def test_track_size_estimate_is_a_robust_median() -> None:
     from ego2hands_ros.core.manofit.size import HandScaleEstimate
 
     e = HandScaleEstimate(window=5)

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -17,17 +18,21 @@ from ego2hands_ros.core.manofit import HandObservation, ManoFitConfig, fit_unsup
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.handmodel import HandModel
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
 @pytest.fixture(scope="module")
-def frame(model):
+def frame(model: HandModel) -> SyntheticFrame:
     return two_hand_sequence(model, 1, K, seed=5, sigma_px=0.0, sigma_3d=0.0)[0]
 
 
@@ -43,7 +48,7 @@ def _scaled(frame, s: float) -> tuple[list[HandObservation], dict]:
     return obs, gt
 
 
-def test_kinematics_scale_jacobian_matches_finite_differences(model):
+def test_kinematics_scale_jacobian_matches_finite_differences(model: HandModel) -> None:
     kin = model.kinematics_np()
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.normal(0, 0.4, (2, 48)), [[0.05, -0.02, 0.4], [0.1, 0.0, 0.6]]], 1)
@@ -62,7 +67,7 @@ def test_kinematics_scale_jacobian_matches_finite_differences(model):
 
 
 @pytest.mark.parametrize("solver", ["fast", "adam"])
-def test_hand_scale_sets_the_depth(model, frame, solver):
+def test_hand_scale_sets_the_depth(model: HandModel, frame: SyntheticFrame, solver: str) -> None:
     s = 1.15
     obs, gt = _scaled(frame, s)
     right = ManoFitConfig(solver=solver, hand_scale=s)
@@ -77,7 +82,7 @@ def test_hand_scale_sets_the_depth(model, frame, solver):
         assert r.joints[9, 2] < z * 0.93
 
 
-def test_robust_2d_loss_resists_an_outlier_joint(model, frame):
+def test_robust_2d_loss_resists_an_outlier_joint(model: HandModel, frame: SyntheticFrame) -> None:
     o = frame.observations[1]
     g = frame.joints_gt[o.side]
     bad = o.keypoints_2d.copy()
@@ -102,6 +107,6 @@ def test_robust_2d_loss_resists_an_outlier_joint(model, frame):
         {"fast_robust_px": float("inf")},
     ],
 )
-def test_bad_size_and_robust_settings_are_rejected(kw):
+def test_bad_size_and_robust_settings_are_rejected(kw: dict) -> None:
     with pytest.raises(InputError, match=next(iter(kw))):
         ManoFitConfig(**kw)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Iterator
 
 import cv2
 import numpy as np
@@ -18,6 +20,9 @@ from ego2hands_ros.core.geometry.heatmaps import decode_heatmaps
 from ego2hands_ros.core.pose2d import Pose2DConfig, create_pose_estimator
 from ego2hands_ros.core.pose2d.model import HRNetHeatmap
 from ego2hands_ros.core.types import HandDetection, HandSide
+
+if TYPE_CHECKING:
+    from ego2hands_ros.core.pose2d.backend import PoseEstimator
 
 SMALL = "hrnet_w18_small"
 
@@ -39,14 +44,16 @@ def _fake_kp(cx=60.0, cy=50.0):
 
 
 @pytest.fixture(scope="module")
-def mp_pose():
+def mp_pose() -> Iterator[PoseEstimator]:
     p = create_pose_estimator(Pose2DConfig())
     yield p
     p.close()
 
 
 @pytest.mark.parametrize("side", [HandSide.LEFT, HandSide.RIGHT])
-def test_mediapipe_heatmaps_decode_back_to_keypoints(mp_pose, side):
+def test_mediapipe_heatmaps_decode_back_to_keypoints(
+    mp_pose: PoseEstimator, side: HandSide
+) -> None:
     kp = _fake_kp()
     img = np.zeros((100, 120, 3), np.uint8)
     (p,) = mp_pose(img, [_det(side, [35, 25, 85, 75], kp)])
@@ -58,7 +65,7 @@ def test_mediapipe_heatmaps_decode_back_to_keypoints(mp_pose, side):
     assert (p.crop_to_image[0, 0] < 0) == (side == HandSide.LEFT)
 
 
-def test_bad_detections_and_images(mp_pose):
+def test_bad_detections_and_images(mp_pose: PoseEstimator) -> None:
     img = np.zeros((100, 120, 3), np.uint8)
     kp = _fake_kp()
     assert mp_pose(img, []) == []
@@ -79,7 +86,7 @@ def test_bad_detections_and_images(mp_pose):
         mp_pose(np.zeros((50, 50, 3), np.float64), [_det(HandSide.RIGHT, [0, 0, 10, 10], kp)])
 
 
-def test_fallback_runs_mediapipe_on_the_crop(mp_pose, realdata):
+def test_fallback_runs_mediapipe_on_the_crop(mp_pose: PoseEstimator, realdata: Path) -> None:
     from ego2hands_ros.core.pose2d.datasets import read_hand_json
 
     s = read_hand_json(realdata / "rhd" / "test_rhd.json")[2]
@@ -88,7 +95,7 @@ def test_fallback_runs_mediapipe_on_the_crop(mp_pose, realdata):
     assert np.median(np.linalg.norm(p.keypoints - s.keypoints, axis=1)) < 8.0
 
 
-def test_hrnet_needs_weights_and_valid_config():
+def test_hrnet_needs_weights_and_valid_config() -> None:
     with pytest.raises(ModelLoadError, match="needs weights"):
         create_pose_estimator(Pose2DConfig(backend="hrnet"))
     with pytest.raises(InputError, match="unknown 2D pose backend"):
@@ -99,7 +106,7 @@ def test_hrnet_needs_weights_and_valid_config():
         )
 
 
-def test_hrnet_random_weights_outputs(tmp_path):
+def test_hrnet_random_weights_outputs(tmp_path: Path) -> None:
     torch.manual_seed(0)
     pose = create_pose_estimator(
         Pose2DConfig(backend="hrnet", variant=SMALL, allow_random_weights=True)
@@ -124,7 +131,7 @@ def test_hrnet_random_weights_outputs(tmp_path):
         assert np.allclose(uv @ p.crop_to_image[:, :2].T + p.crop_to_image[:, 2], p.keypoints)
 
 
-def test_authors_checkpoint_layout_loads(tmp_path):
+def test_authors_checkpoint_layout_loads(tmp_path: Path) -> None:
     """Official pose-HRNet layout: names without 'backbone.', 22 maps, 3 channels.
 
     Its last module fuses only branch 0.
@@ -189,7 +196,7 @@ def _tiny_set(root):
     return root
 
 
-def test_training_lowers_the_loss(tmp_path):
+def test_training_lowers_the_loss(tmp_path: Path) -> None:
     from ego2hands_ros.core.pose2d.train import (
         HandCrops,
         Pose2DTrainConfig,
@@ -227,7 +234,7 @@ def test_training_lowers_the_loss(tmp_path):
     )
 
 
-def test_reassigned_detection_keeps_its_landmarks(mp_pose):
+def test_reassigned_detection_keeps_its_landmarks(mp_pose: PoseEstimator) -> None:
     kp = _fake_kp()
     d = replace(_det(HandSide.LEFT, [35, 25, 85, 75], kp), side=HandSide.RIGHT)
     (p,) = mp_pose(np.zeros((100, 120, 3), np.uint8), [d])

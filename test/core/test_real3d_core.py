@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -105,7 +107,7 @@ def test_fuse_is_a_per_joint_blend() -> None:
         fuse(b, a, np.ones(20))
 
 
-def _poses(world: "np.ndarray | None") -> tuple[list[HandPose2D], CameraIntrinsics]:
+def _poses(world: np.ndarray | None) -> tuple[list[HandPose2D], CameraIntrinsics]:
     K = CameraIntrinsics(500.0, 500.0, 320.0, 240.0, 640, 480)
     kp = np.random.default_rng(7).uniform(250, 330, (21, 2))
     box = np.array([kp[:, 0].min(), kp[:, 1].min(), kp[:, 0].max(), kp[:, 1].max()])
@@ -188,7 +190,7 @@ def test_outlier_noise_is_opt_in_and_keeps_the_old_batches() -> None:
     assert float(d.median()) > 2.0 and torch.equal(c.canonical, a.canonical)
 
 
-def test_fine_tuning_starts_from_the_given_weights(tmp_path) -> None:
+def test_fine_tuning_starts_from_the_given_weights(tmp_path: Path) -> None:
     torch = pytest.importorskip("torch")
     from ego2hands_ros.core.canonical3d.model import Canonical3DNetConfig
     from ego2hands_ros.core.synth.train_canonical3d import TrainConfig, train
@@ -227,7 +229,7 @@ def test_fine_tuning_starts_from_the_given_weights(tmp_path) -> None:
         train(other, tmp_path / "run2", source=source, progress=False)
 
 
-def test_train_cli_rejects_bad_noise_options(capsys) -> None:
+def test_train_cli_rejects_bad_noise_options(capsys: pytest.CaptureFixture[str]) -> None:
     from ego2hands_ros.cli.main import main
 
     for argv in (["--outlier-prob", "2"], ["--noise-px", "-1"], ["--init", "/nonexistent.pt"]):

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 import torch
@@ -19,6 +21,9 @@ from ego2hands_ros.core.synth.render import (
 from ego2hands_ros.core.synth.sequence import canonical_joints, render_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.synth.sequence import SynthFrame
+
 
 def _round_cone_sdf(
     p: np.ndarray, a: np.ndarray, b: np.ndarray, ra: float, rb: float
@@ -31,7 +36,7 @@ def _round_cone_sdf(
     return d.min(axis=1)
 
 
-def test_cylinder_hit_depth_and_normal():
+def test_cylinder_hit_depth_and_normal() -> None:
     z, n = intersect_round_cone(
         np.zeros(3),
         np.array([[0.05, 0.0, 1.0]]),
@@ -44,7 +49,7 @@ def test_cylinder_hit_depth_and_normal():
     np.testing.assert_allclose(n[0], [0.0, 0.0, -1.0], atol=1e-9)
 
 
-def test_tapered_cone_hits_lie_on_the_surface():
+def test_tapered_cone_hits_lie_on_the_surface() -> None:
     rng = np.random.default_rng(0)
     a, b, ra, rb = np.array([-0.03, 0.01, 0.5]), np.array([0.04, -0.02, 0.56]), 0.015, 0.006
     d = np.column_stack(
@@ -85,7 +90,7 @@ def _flat_hand(offset=(0.0, 0.0, 0.4), is_left=False) -> np.ndarray:
     return j - j[9] + np.asarray(offset)
 
 
-def test_occlusion_follows_depth():
+def test_occlusion_follows_depth() -> None:
     K = CameraIntrinsics.estimate(200, 160)
     far = _flat_hand((0.0, 0.0, 0.45))
     near = _flat_hand((0.03, 0.01, 0.38))
@@ -111,14 +116,14 @@ def test_occlusion_follows_depth():
     np.testing.assert_array_equal(rev.hand, both.hand)
 
 
-def test_thumb_side_of_a_right_hand():
+def test_thumb_side_of_a_right_hand() -> None:
     """A right hand, palm to the camera, fingers up, has its thumb on the image's right."""
     j = _flat_hand()
     assert j[12, 1] < j[0, 1]  # fingers up (y down)
     assert j[4, 0] > j[20, 0]  # thumb right of the pinky
 
 
-def test_mesh_rasteriser_draws_a_sphere():
+def test_mesh_rasteriser_draws_a_sphere() -> None:
     K = CameraIntrinsics.estimate(160, 120)
     # Icosphere-ish: a UV sphere of radius 5 cm at 50 cm.
     th, ph = np.meshgrid(np.linspace(0, np.pi, 25), np.linspace(0, 2 * np.pi, 49), indexing="ij")
@@ -146,11 +151,11 @@ def test_mesh_rasteriser_draws_a_sphere():
 
 
 @pytest.fixture(scope="module")
-def frames():
+def frames() -> list[SynthFrame]:
     return list(render_sequence(6, width=192, height=144, seed=3, view="ego"))
 
 
-def test_gt_matches_the_rendered_hands(frames):
+def test_gt_matches_the_rendered_hands(frames: list[SynthFrame]) -> None:
     from ego2hands_ros.core.handmodel import default_hand_model
 
     model = default_hand_model()
@@ -195,7 +200,7 @@ def test_gt_matches_the_rendered_hands(frames):
     assert n_vis > 40
 
 
-def test_invisible_keypoints_are_occluded_or_outside(frames):
+def test_invisible_keypoints_are_occluded_or_outside(frames: list[SynthFrame]) -> None:
     seen_occluded = False
     for fr in frames:
         for h in fr.hands:
@@ -215,7 +220,7 @@ def test_invisible_keypoints_are_occluded_or_outside(frames):
     assert seen_occluded
 
 
-def test_seed_reproducible_and_distinct():
+def test_seed_reproducible_and_distinct() -> None:
     a = [f.image for f in render_sequence(2, width=96, height=72, seed=11)]
     b = [f.image for f in render_sequence(2, width=96, height=72, seed=11)]
     c = [f.image for f in render_sequence(2, width=96, height=72, seed=12)]
@@ -224,7 +229,7 @@ def test_seed_reproducible_and_distinct():
     assert any(np.abs(x.astype(int) - y).mean() > 5 for x, y in zip(a, c))
 
 
-def test_motion_is_smooth():
+def test_motion_is_smooth() -> None:
     fr = list(render_sequence(12, width=128, height=96, seed=5, view="third"))
     j = np.stack([f.hands[1].joints_3d for f in fr])
     step = np.linalg.norm(np.diff(j, axis=0), axis=-1).max(
@@ -236,7 +241,7 @@ def test_motion_is_smooth():
     assert np.all(np.diff(stamps) == pytest.approx(1e9 / 30, abs=1))
 
 
-def test_bad_arguments():
+def test_bad_arguments() -> None:
     with pytest.raises(InputError, match="n_frames"):
         next(render_sequence(0))
     with pytest.raises(InputError, match="view"):
@@ -245,14 +250,14 @@ def test_bad_arguments():
         hand_primitives(np.zeros((20, 3)), HandSide.LEFT, 0)
 
 
-def test_canonical_joints_shape():
+def test_canonical_joints_shape() -> None:
     j = np.random.default_rng(0).normal(size=(4, 21, 3))
     c = canonical_joints(j)
     assert c.shape == (4, 21, 3)
     np.testing.assert_allclose(np.linalg.norm(c[:, 0] - c[:, 9], axis=-1), 1.0)
 
 
-def test_ambient_occlusion_darkens_a_crease_not_a_flat_surface():
+def test_ambient_occlusion_darkens_a_crease_not_a_flat_surface() -> None:
     from ego2hands_ros.core.synth.render import ambient_occlusion
 
     K = CameraIntrinsics.estimate(96, 72, 60.0)

@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 import torch
@@ -25,13 +27,16 @@ from ego2hands_ros.core.synth.sampler import (
     self_intersecting,
 )
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.synth.sampler import HandPoseSample
+
 
 @pytest.fixture(scope="module")
-def ego():
+def ego() -> HandPoseSample:
     return sample_hand_poses(300, "ego", 7)
 
 
-def test_seed_reproduces_and_differs(ego):
+def test_seed_reproduces_and_differs(ego: HandPoseSample) -> None:
     again = sample_hand_poses(300, "ego", np.random.default_rng(7))
     for name in ("pose", "shape", "global_orient", "transl", "is_left", "joints", "archetype"):
         np.testing.assert_array_equal(getattr(ego, name), getattr(again, name))
@@ -39,7 +44,7 @@ def test_seed_reproduces_and_differs(ego):
     assert not np.allclose(other.pose, ego.pose)
 
 
-def test_limits_shapes_and_joint_consistency(ego):
+def test_limits_shapes_and_joint_consistency(ego: HandPoseSample) -> None:
     assert (
         ego.pose.shape == (300, 45)
         and ego.shape.shape == (300, 10)
@@ -55,7 +60,7 @@ def test_limits_shapes_and_joint_consistency(ego):
     assert len(set(ego.archetype.tolist())) > 10 and ego.archetype.max() < len(ARCHETYPE_NAMES)
 
 
-def test_ego_geometry(ego):
+def test_ego_geometry(ego: HandPoseSample) -> None:
     mcp = ego.joints[:, 9]
     assert np.all((mcp[:, 2] >= 0.2 - 1e-9) & (mcp[:, 2] <= 0.6 + 1e-9))
     assert np.median(mcp[:, 1] / mcp[:, 2]) > 0.05  # lower field of view
@@ -69,7 +74,7 @@ def test_ego_geometry(ego):
     assert np.mean(n[:, 1] > 0) > 0.6
 
 
-def test_third_view_orientation_is_spread():
+def test_third_view_orientation_is_spread() -> None:
     s = sample_hand_poses(400, "third", 1)
     d = s.joints[:, 9] - s.joints[:, 0]
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
@@ -79,7 +84,7 @@ def test_third_view_orientation_is_spread():
         sample_hand_poses(3, "top")
 
 
-def test_segment_distance_and_intersection():
+def test_segment_distance_and_intersection() -> None:
     p0, p1 = np.array([0.0, 0, 0]), np.array([1.0, 0, 0])
     assert segment_distances(
         p0, p1, np.array([0.5, 1, -1.0]), np.array([0.5, 1, 1.0])
@@ -93,7 +98,7 @@ def test_segment_distance_and_intersection():
     assert self_intersecting(crossed)[0] and not self_intersecting(s.joints)[0]
 
 
-def test_interpolation_endpoints():
+def test_interpolation_endpoints() -> None:
     a = sample_hand_poses(4, "ego", 11)
     b = sample_hand_poses(4, "ego", 12)
     b.is_left[:] = a.is_left
@@ -105,7 +110,7 @@ def test_interpolation_endpoints():
     )
 
 
-def test_heatmap_batch(ego):
+def test_heatmap_batch(ego: HandPoseSample) -> None:
     j = torch.as_tensor(ego.joints[:50], dtype=torch.float32)
     left = torch.as_tensor(ego.is_left[:50])
     cfg = HeatmapAugConfig(drop_prob=1.0, max_drop=2)
@@ -131,7 +136,7 @@ def test_heatmap_batch(ego):
     torch.testing.assert_close(hb.canonical[i, :, 0], -raw[i, :, 0])
 
 
-def test_crop_image_keypoints_mirror():
+def test_crop_image_keypoints_mirror() -> None:
     uv = np.random.default_rng(0).uniform(100, 200, (2, 21, 2))
     a, ca = crop_image_keypoints(uv, mirror=np.array([False, True]))
     b, cb = crop_image_keypoints(uv)

@@ -5,6 +5,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Iterator
+
 import cv2
 import numpy as np
 import pytest
@@ -21,9 +24,12 @@ from ego2hands_ros.core.segmentation import (
 from ego2hands_ros.core.segmentation.model import CSMNet, ICNetSeg
 from ego2hands_ros.core.types import HandDetection, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.segmentation.backend import Segmenter
+
 
 @pytest.fixture(scope="module")
-def mp_seg():
+def mp_seg() -> Iterator[Segmenter]:
     seg = create_segmenter(SegmentationConfig(with_masks=True))
     yield seg
     seg.close()
@@ -44,24 +50,26 @@ def _rgb(path) -> np.ndarray:
         ([[1, 2, 3]], "numpy array"),
     ],
 )
-def test_bad_images_raise_input_error(mp_seg, bad, match):
+def test_bad_images_raise_input_error(mp_seg: Segmenter, bad: object, match: str) -> None:
     with pytest.raises(InputError, match=match):
         mp_seg(bad)
 
 
 @pytest.mark.parametrize("shape", [(1, 1, 3), (1, 1), (5, 300, 3)])
-def test_tiny_images_give_no_hands(mp_seg, shape):
+def test_tiny_images_give_no_hands(mp_seg: Segmenter, shape: tuple) -> None:
     assert mp_seg(np.zeros(shape, np.uint8)) == []
 
 
-def test_gray_and_rgba_are_converted(mp_seg, realdata):
+def test_gray_and_rgba_are_converted(mp_seg: Segmenter, realdata: Path) -> None:
     img = _rgb(realdata / "freihand" / "00017620.jpg")
     rgba = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], 2)
     assert [d.side for d in mp_seg(rgba)] == [HandSide.RIGHT]
     assert isinstance(mp_seg(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)), list)
 
 
-def test_mediapipe_finds_right_hand_with_landmarks_and_mask(mp_seg, realdata):
+def test_mediapipe_finds_right_hand_with_landmarks_and_mask(
+    mp_seg: Segmenter, realdata: Path
+) -> None:
     img = _rgb(realdata / "freihand" / "00017620.jpg")
     dets = mp_seg(img)
     assert len(dets) == 1 and dets[0].side == HandSide.RIGHT  # FreiHAND: right hands, unmirrored
@@ -76,12 +84,12 @@ def test_mediapipe_finds_right_hand_with_landmarks_and_mask(mp_seg, realdata):
     assert d.energy.max() == pytest.approx(1.0) and d.energy[d.mask == 0].max() == 0.0
 
 
-def test_handedness_on_rhd_left_and_right(mp_seg, realdata):
+def test_handedness_on_rhd_left_and_right(mp_seg: Segmenter, realdata: Path) -> None:
     assert [d.side for d in mp_seg(_rgb(realdata / "rhd" / "00111.png"))] == [HandSide.LEFT]
     assert [d.side for d in mp_seg(_rgb(realdata / "rhd" / "11111.png"))] == [HandSide.RIGHT]
 
 
-def test_mirrored_option_swaps_sides(realdata):
+def test_mirrored_option_swaps_sides(realdata: Path) -> None:
     seg = create_segmenter(SegmentationConfig(image_mirrored=True))
     try:
         assert [d.side for d in seg(_rgb(realdata / "rhd" / "11111.png"))] == [HandSide.LEFT]
@@ -89,23 +97,23 @@ def test_mirrored_option_swaps_sides(realdata):
         seg.close()
 
 
-def test_video_mode_tracks_and_survives_backward_stamps(mp_seg, realdata):
+def test_video_mode_tracks_and_survives_backward_stamps(mp_seg: Segmenter, realdata: Path) -> None:
     img = _rgb(realdata / "rhd" / "11111.png")
     counts = [len(mp_seg(img, stamp_ns=t)) for t in (10**9, 10**9, 10**9 + 33_000_000, 5_000_000)]
     assert counts == [1, 1, 1, 1]
 
 
-def test_missing_model_file_is_a_model_load_error(tmp_path):
+def test_missing_model_file_is_a_model_load_error(tmp_path: Path) -> None:
     with pytest.raises(ModelLoadError, match="does not exist"):
         create_segmenter(SegmentationConfig(weights=str(tmp_path / "nope.task")))
 
 
-def test_unknown_backend():
+def test_unknown_backend() -> None:
     with pytest.raises(InputError, match="unknown segmentation backend"):
         create_segmenter(SegmentationConfig(backend="yolo"))
 
 
-def test_one_per_side_reassigns_or_drops():
+def test_one_per_side_reassigns_or_drops() -> None:
 
     def mk(s: HandSide, sc: float) -> HandDetection:
         return HandDetection(side=s, box=np.array([0, 0, 10, 10.0]), score=sc)
@@ -116,7 +124,7 @@ def test_one_per_side_reassigns_or_drops():
     assert [(d.side, d.score) for d in one_per_side(dets, "drop")] == [(HandSide.LEFT, 0.9)]
 
 
-def test_energy_to_box_threshold_and_close():
+def test_energy_to_box_threshold_and_close() -> None:
     e = np.zeros((50, 60), np.float32)
     e[10:20, 5:30] = 0.9
     e[15, 10] = 0.2  # a hole the close fills
@@ -127,7 +135,7 @@ def test_energy_to_box_threshold_and_close():
     assert energy_to_box(np.full((8, 8), np.nan, np.float32)) is None
 
 
-def test_landmark_mask_handles_nan_and_offimage():
+def test_landmark_mask_handles_nan_and_offimage() -> None:
     kp = np.random.default_rng(0).uniform(20, 60, (21, 2))
     m, e = landmark_mask(kp, 80, 80)
     assert m.max() == 255 and e.max() == pytest.approx(1.0)
@@ -139,7 +147,7 @@ def test_landmark_mask_handles_nan_and_offimage():
 @pytest.mark.parametrize(
     "net, sizes", [(CSMNet, [(16, 32), (32, 64)]), (ICNetSeg, [(4, 8), (16, 32)])]
 )
-def test_network_output_shapes(net, sizes):
+def test_network_output_shapes(net: type[torch.nn.Module], sizes: list[tuple[int, int]]) -> None:
     with torch.no_grad():
         outs = net(in_channels=2).eval()(torch.zeros(1, 2, 64, 128))
     assert [tuple(o.logits.shape[-2:]) for o in outs] == sizes
@@ -149,12 +157,12 @@ def test_network_output_shapes(net, sizes):
     )
 
 
-def test_network_backend_needs_weights():
+def test_network_backend_needs_weights() -> None:
     with pytest.raises(ModelLoadError, match="needs weights"):
         create_segmenter(SegmentationConfig(backend="icnet"))
 
 
-def test_checkpoint_round_trip_and_mismatches(tmp_path):
+def test_checkpoint_round_trip_and_mismatches(tmp_path: Path) -> None:
     from ego2hands_ros.core.checkpoints import save_checkpoint
 
     cfg = SegmentationConfig(
@@ -183,7 +191,7 @@ def test_checkpoint_round_trip_and_mismatches(tmp_path):
         create_segmenter(SegmentationConfig(backend="icnet", weights=str(tmp_path / "junk.pth")))
 
 
-def test_public_csm_layout_loads_by_name(tmp_path):
+def test_public_csm_layout_loads_by_name(tmp_path: Path) -> None:
     """A CSM state dict saved under DataParallel ('module.' keys), as public code does, loads."""
     net = CSMNet(in_channels=1)
     torch.save(
@@ -216,7 +224,7 @@ def _make_ego2hands_dir(root):
     return root / "train", bgs
 
 
-def test_composition_and_training_lower_the_loss(tmp_path):
+def test_composition_and_training_lower_the_loss(tmp_path: Path) -> None:
     from ego2hands_ros.core.segmentation.train import (
         Ego2HandsComposer,
         SegTrainConfig,
@@ -259,7 +267,7 @@ def test_composition_and_training_lower_the_loss(tmp_path):
     assert isinstance(seg(np.zeros((64, 128, 3), np.uint8)), list)
 
 
-def test_training_data_errors(tmp_path):
+def test_training_data_errors(tmp_path: Path) -> None:
     from ego2hands_ros.core.segmentation.train import Ego2HandsComposer
 
     with pytest.raises(InputError, match="does not exist"):
@@ -269,7 +277,7 @@ def test_training_data_errors(tmp_path):
         Ego2HandsComposer(tmp_path / "t", tmp_path)
 
 
-def test_mediapipe_masks_are_off_by_default(realdata):
+def test_mediapipe_masks_are_off_by_default(realdata: Path) -> None:
     """No default stage reads MediaPipe's landmark-drawn masks, so they are drawn only if asked."""
     seg = create_segmenter(SegmentationConfig())
     try:

@@ -11,6 +11,7 @@ same, hands crossing, a hand leaving the view and coming back.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -22,18 +23,22 @@ from ego2hands_ros.core.manofit.smoothing import OneEuroFilter, ParamSmoother, o
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.handmodel import HandModel
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 L, R = HandSide.LEFT, HandSide.RIGHT
 
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
 @pytest.fixture(scope="module")
-def seq(model):
+def seq(model: HandModel) -> list[SyntheticFrame]:
     return two_hand_sequence(model, 40, K, seed=5, sigma_px=1.0, sigma_3d=0.05)
 
 
@@ -67,14 +72,16 @@ def _ids(out, side):
     return {per[side].track_id for per in out if side in per}
 
 
-def test_both_hands_keep_one_id_each(model, seq):
+def test_both_hands_keep_one_id_each(model: HandModel, seq: list[SyntheticFrame]) -> None:
     out = _run(HandTracker(model), seq)
     assert all(len(per) == 2 for per in out)
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1 and _ids(out, L) != _ids(out, R)
     assert all(per[s].side == s for per in out for s in (L, R))
 
 
-def test_missed_frames_are_predicted_and_reassociated(model, seq):
+def test_missed_frames_are_predicted_and_reassociated(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     cfg = ManoFitConfig(max_missed_frames=3)
     miss = range(10, 13)  # 3 frames without the left hand
     out = _run(
@@ -91,7 +98,9 @@ def test_missed_frames_are_predicted_and_reassociated(model, seq):
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
 
 
-def test_hand_leaving_longer_than_n_gets_a_new_id(model, seq):
+def test_hand_leaving_longer_than_n_gets_a_new_id(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     cfg = ManoFitConfig(max_missed_frames=2)
     gone = range(10, 20)
     tr = HandTracker(model, cfg)
@@ -104,7 +113,9 @@ def test_hand_leaving_longer_than_n_gets_a_new_id(model, seq):
     assert len(_ids(out, R)) == 1  # the other hand is untouched
 
 
-def test_one_wrong_handedness_frame_changes_nothing(model, seq):
+def test_one_wrong_handedness_frame_changes_nothing(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     def swap(n, obs):
         if n == 15:  # the detector swaps both labels (seen on gopro_20.gif frame 57)
             return [_relabel(o, HandSide(1 - o.side), 0.99) for o in obs]
@@ -119,14 +130,18 @@ def test_one_wrong_handedness_frame_changes_nothing(model, seq):
     assert out[15][L].state == "tracking" and out[15][R].state == "tracking"
 
 
-def test_both_labelled_the_same_side_get_different_sides(model, seq):
+def test_both_labelled_the_same_side_get_different_sides(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     out = _run(HandTracker(model), seq, lambda n, obs: [_relabel(o, R, 0.9) for o in obs])
     assert all(len(per) == 2 and per[L].side != per[R].side for per in out)
     # the egocentric priors (image position, finger direction) decide which is which
     assert all(per[s].side == s for per in out[5:] for s in (L, R))
 
 
-def test_a_wrong_label_from_the_first_frame_is_corrected(model, seq):
+def test_a_wrong_label_from_the_first_frame_is_corrected(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     cfg = ManoFitConfig()
     out = _run(
         HandTracker(model, cfg),
@@ -176,7 +191,7 @@ def _crossing(model, n_frames=40):
     return out
 
 
-def test_crossing_hands_keep_their_ids(model):
+def test_crossing_hands_keep_their_ids(model: HandModel) -> None:
     frames = _crossing(model)
 
     # the detector also confuses the labels while the hands pass each other
@@ -190,14 +205,16 @@ def test_crossing_hands_keep_their_ids(model):
         assert sum(len(per) for per in out) >= 2 * len(frames) - 2
 
 
-def test_refit_keeps_the_id(model, seq):
+def test_refit_keeps_the_id(model: HandModel, seq: list[SyntheticFrame]) -> None:
     # every tracked frame is also fitted from scratch (and the better one kept): ids never change
     out = _run(HandTracker(model, ManoFitConfig(reinit_rms_px=0.0, reinit_relative=0.0)), seq[:10])
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
     assert all(per[s].state == "tracking" for per in out[1:] for s in (L, R))
 
 
-def test_side_confidence_and_predicted_state_are_published(model, seq):
+def test_side_confidence_and_predicted_state_are_published(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
     tr = HandTracker(model)
     res = tr.update(seq[0].observations, K, seq[0].stamp_ns)
     assert all(0.5 < r.side_confidence <= 1.0 for r in res)
@@ -205,7 +222,7 @@ def test_side_confidence_and_predicted_state_are_published(model, seq):
     assert sorted(r.state for r in res) == ["predicted", "predicted"]
 
 
-def test_smoothing_reduces_jitter(model):
+def test_smoothing_reduces_jitter(model: HandModel) -> None:
     still = two_hand_sequence(model, 40, K, seed=2, sigma_px=2.0, sigma_3d=0.05, amplitude=0.0)
     spread = {}
     for on in (False, True):
@@ -220,7 +237,7 @@ def test_smoothing_reduces_jitter(model):
     assert spread[True] < 0.6 * spread[False], spread
 
 
-def test_one_euro_filter_lag_and_rest():
+def test_one_euro_filter_lag_and_rest() -> None:
     f = OneEuroFilter(1.5, 0.0, 1.0)
     assert np.allclose([f(np.array([2.0]), t / 30) for t in range(20)], 2.0)  # a constant passes
     f.reset()
@@ -235,7 +252,7 @@ def test_one_euro_filter_lag_and_rest():
     assert (v * 299 / fps - ys[-1]) / v < 0.5 * lag
 
 
-def test_param_smoother_handles_the_axis_angle_wrap():
+def test_param_smoother_handles_the_axis_angle_wrap() -> None:
     s = ParamSmoother(1.5, 0.5, 20.0)
     x = np.zeros(51)
     outs = []
@@ -246,7 +263,7 @@ def test_param_smoother_handles_the_axis_angle_wrap():
     assert all(abs(np.linalg.norm(o) - np.pi) < 0.1 for o in outs)
 
 
-def test_lost_threshold_scales_with_the_hand_size(model):
+def test_lost_threshold_scales_with_the_hand_size(model: HandModel) -> None:
     """A big hand (long focal length) with 12 px keypoint noise fits with ~17 px RMS: it is kept.
 
     That is above the 15 px of lost_rms_px, but a small fraction of its ~350 px size.

@@ -15,7 +15,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import rclpy
 from rclpy.executors import MultiThreadedExecutor
@@ -23,11 +23,16 @@ from rclpy.parameter import Parameter
 
 from ego2hands_ros.nodes.base import SENSOR_QOS, STAGE_QOS
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.publisher import Publisher
+    from rclpy.qos import QoSProfile
+
 #: topics the stage nodes subscribe with sensor-data QoS (the others are reliable stage topics)
 SENSOR_TOPICS = ("camera/image_raw", "camera/camera_info", "hands/annotated")
 
 
-def qos_for(topic: str):
+def qos_for(topic: str) -> QoSProfile:
     return SENSOR_QOS if topic in SENSOR_TOPICS else STAGE_QOS
 
 
@@ -36,11 +41,11 @@ class NodeHarness:
 
     def __init__(
         self,
-        node_cls,
-        params: "dict[str, Any] | None" = None,
-        outputs: "dict[str, type] | None" = None,
+        node_cls: type[Node],
+        params: dict[str, Any] | None = None,
+        outputs: dict[str, type] | None = None,
         namespace: str = "",
-    ):
+    ) -> None:
         """Start the node; ``namespace`` keeps its (relative) topics apart from other harnesses."""
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
@@ -65,7 +70,7 @@ class NodeHarness:
             self.received[topic].append(msg)
             self._cond.notify_all()
 
-    def publisher(self, topic: str, cls):
+    def publisher(self, topic: str, cls: type) -> Publisher:
         if topic not in self._pubs:
             self._pubs[topic] = self.feeder.create_publisher(cls, topic, qos_for(topic))
         return self._pubs[topic]
@@ -83,7 +88,7 @@ class NodeHarness:
                     raise TimeoutError(f"no subscriber on {topic}")
                 time.sleep(0.02)
 
-    def publish(self, topic: str, cls, msg) -> None:
+    def publish(self, topic: str, cls: type, msg: object) -> None:
         self.publisher(topic, cls).publish(msg)
 
     def count(self, topic: str) -> int:
@@ -117,17 +122,17 @@ class NodeHarness:
         rclpy.try_shutdown(context=self.ctx)
         self._thread.join(timeout=2.0)
 
-    def __enter__(self) -> "NodeHarness":
+    def __enter__(self) -> NodeHarness:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
 class TopicCollector:
     """Subscribes topics in this (test) process; keeps (arrival monotonic time, msg) per topic."""
 
-    def __init__(self, topics: dict[str, type]):
+    def __init__(self, topics: dict[str, type]) -> None:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("test_collector", context=self.ctx)
@@ -150,7 +155,14 @@ class TopicCollector:
         with self._lock:
             return [m for t, m in self.received[topic] if t >= t0]
 
-    def wait_since(self, topic: str, t0: float, n: int, timeout: float, alive=None) -> bool:
+    def wait_since(
+        self,
+        topic: str,
+        t0: float,
+        n: int,
+        timeout: float,
+        alive: Callable[[], bool] | None = None,
+    ) -> bool:
         """Wait for ``n`` messages on ``topic`` after monotonic time t0; True if they came.
 
         ``alive()`` returning False aborts the wait.

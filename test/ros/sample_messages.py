@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def build_all():
+def build_all() -> dict[str, object]:
     from ego2hands_ros import msgconv
     from ego2hands_ros.core.manofit import HandFitResult
     from ego2hands_ros.core.types import HandDetection, HandPose2D, HandPose3DCanonical, HandSide

@@ -37,7 +37,7 @@ def _smooth_rgb(h: int = 48, w: int = 64) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def factory():
+def factory() -> msgconv.RosbagsFactory:
     return msgconv.RosbagsFactory()
 
 
@@ -46,7 +46,7 @@ def _hdr(f, stamp: int = 5):
 
 
 @pytest.mark.parametrize("fmt", ["jpeg", "png"])
-def test_compressed_round_trip(factory, fmt: str) -> None:
+def test_compressed_round_trip(factory: msgconv.RosbagsFactory, fmt: str) -> None:
     rgb = _smooth_rgb()
     msg = msgconv.compressed_image_msg(factory, rgb, _hdr(factory), fmt)
     assert msg.format == f"rgb8; {fmt} compressed bgr8"
@@ -86,14 +86,16 @@ def test_compressed_rclpy_message_and_bare_format() -> None:
         ("", b"\x00" * 10, "unsupported CompressedImage format"),
     ],
 )
-def test_compressed_bad_input(factory, fmt: str, data: bytes, match: str) -> None:
+def test_compressed_bad_input(
+    factory: msgconv.RosbagsFactory, fmt: str, data: bytes, match: str
+) -> None:
     cls = factory.cls("sensor_msgs/msg/CompressedImage")
     msg = cls(header=_hdr(factory), format=fmt, data=np.frombuffer(data, np.uint8))
     with pytest.raises(InputError, match=match):
         msgconv.any_image_to_array(msg)
 
 
-def test_truncated_jpeg_is_rejected(factory) -> None:
+def test_truncated_jpeg_is_rejected(factory: msgconv.RosbagsFactory) -> None:
     msg = msgconv.compressed_image_msg(factory, _smooth_rgb(), _hdr(factory), "jpeg")
     msg.data = msg.data[:20]
     with pytest.raises(InputError, match="does not decode"):

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -26,6 +27,10 @@ websocket = pytest.importorskip("websocket")
 
 from ego2hands_ros import msgconv  # noqa: E402
 from ego2hands_ros.core.types import CameraIntrinsics  # noqa: E402
+
+if TYPE_CHECKING:
+    from ego2hands_ros.core.manofit import HandFitResult
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
 
 REPO = Path(__file__).resolve().parents[2]
 K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
@@ -81,7 +86,7 @@ class Client:
                 got.setdefault(self.channels[self.subs[sub]]["topic"], m[13:])
         return got
 
-    def decode(self, topic: str, payload: bytes):
+    def decode(self, topic: str, payload: bytes) -> object:
         """Decode a protobuf payload with the schema the server advertised."""
         from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
@@ -98,7 +103,7 @@ class Client:
 
 
 @pytest.fixture(scope="module")
-def frame():
+def frame() -> list[HandFitResult]:
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit import HandTracker
     from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
@@ -108,7 +113,7 @@ def frame():
 
 
 @pytest.mark.ros
-def test_bridge_serves_the_channels(frame) -> None:
+def test_bridge_serves_the_channels(frame: SyntheticFrame) -> None:
     pytest.importorskip("rclpy")
     import rclpy
     from ego2hands_msgs.msg import HandTracks

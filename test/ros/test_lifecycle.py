@@ -13,6 +13,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,7 +107,7 @@ def test_managed_node_transitions() -> None:
         assert _state(h, node) == State.PRIMARY_STATE_UNCONFIGURED and h.node.estimator is None
 
 
-def test_configure_fails_on_bad_weights(tmp_path) -> None:
+def test_configure_fails_on_bad_weights(tmp_path: Path) -> None:
     bad = tmp_path / "broken.pt"
     bad.write_bytes(b"not a checkpoint")
     node = "/lc_bad/canonical3d_node"
@@ -118,7 +119,7 @@ def test_configure_fails_on_bad_weights(tmp_path) -> None:
         assert h.node.estimator is None
 
 
-def test_unmanaged_bad_weights_is_one_error_line(tmp_path) -> None:
+def test_unmanaged_bad_weights_is_one_error_line(tmp_path: Path) -> None:
     bad = tmp_path / "broken.pt"
     bad.write_bytes(b"not a checkpoint")
     r = subprocess.run(

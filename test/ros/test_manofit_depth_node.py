@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import pytest
@@ -31,6 +32,11 @@ from ego2hands_ros.core.types import (  # noqa: E402
 
 from .node_harness import NodeHarness  # noqa: E402
 
+if TYPE_CHECKING:
+    from std_msgs.msg import Header
+
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 F = msgconv.RclpyFactory()
 K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
 SIZE = 1.15  # the hands are 15 % larger (and farther) than the model's default: the same image
@@ -38,19 +44,19 @@ DEPTH = "camera/depth/image_raw"
 _stamps = itertools.count(1_700_000_100_000_000_000, 33_000_000)
 
 
-def hdr(stamp: int):
+def hdr(stamp: int) -> Header:
     return msgconv.header(F, stamp, "cam")
 
 
 @pytest.fixture(scope="module")
-def frame():
+def frame() -> SyntheticFrame:
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 
     return two_hand_sequence(default_hand_model(), 1, K, seed=3, sigma_px=0.0, sigma_3d=0.0)[0]
 
 
-def depth_mm(frame) -> np.ndarray:
+def depth_mm(frame: SyntheticFrame) -> np.ndarray:
     """16UC1 depth: a wall at 1.5 m, the skin 1 cm in front of each (SIZE-scaled) joint."""
     d = np.full((K.height, K.width), 1500, np.uint16)
     for o in frame.observations:
@@ -61,7 +67,7 @@ def depth_mm(frame) -> np.ndarray:
     return d
 
 
-def depth_msg(stamp: int, frame, kind: str = "good") -> Image:
+def depth_msg(stamp: int, frame: SyntheticFrame, kind: str = "good") -> Image:
     mm = depth_mm(frame)
     if kind == "good":
         return msgconv.depth_image_msg(F, mm, hdr(stamp))
@@ -80,7 +86,7 @@ def depth_msg(stamp: int, frame, kind: str = "good") -> Image:
     return m
 
 
-def send(h: NodeHarness, frame, depth: "str | None") -> int:
+def send(h: NodeHarness, frame: SyntheticFrame, depth: str | None) -> int:
     stamp = next(_stamps)
     if depth is not None:
         h.publish(DEPTH, Image, depth_msg(stamp, frame, depth))
@@ -113,7 +119,7 @@ def send(h: NodeHarness, frame, depth: "str | None") -> int:
     return stamp
 
 
-def root_errors(h: NodeHarness, frame, n_before: int) -> list[float]:
+def root_errors(h: NodeHarness, frame: SyntheticFrame, n_before: int) -> list[float]:
     assert h.wait_for("hands/tracks", n_before + 1, timeout=30), dict(h.node.counts)
     tracks = msgconv.tracks_from_msg(h.received["hands/tracks"][-1])
     assert len(tracks) == 2
@@ -121,7 +127,7 @@ def root_errors(h: NodeHarness, frame, n_before: int) -> list[float]:
 
 
 @pytest.fixture(scope="module")
-def node(frame):
+def node(frame: SyntheticFrame) -> Iterator[NodeHarness]:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     # max_gap_s 0: every frame a new fit
@@ -142,7 +148,7 @@ def node(frame):
         yield h
 
 
-def test_depth_sets_root_and_size(node, frame) -> None:
+def test_depth_sets_root_and_size(node: NodeHarness, frame: SyntheticFrame) -> None:
     n = node.count("hands/tracks")
     send(node, frame, "good")
     errs = root_errors(node, frame, n)
@@ -160,7 +166,9 @@ def test_depth_sets_root_and_size(node, frame) -> None:
         (None, "dropped_no_depth"),
     ],
 )
-def test_bad_depth_is_dropped_and_the_frame_fitted_without(node, frame, kind, reason) -> None:
+def test_bad_depth_is_dropped_and_the_frame_fitted_without(
+    node: NodeHarness, frame: SyntheticFrame, kind: str | None, reason: str
+) -> None:
     before = node.node.counts[reason]
     n = node.count("hands/tracks")
     send(node, frame, kind)
@@ -170,7 +178,9 @@ def test_bad_depth_is_dropped_and_the_frame_fitted_without(node, frame, kind, re
 
 
 @pytest.mark.parametrize("kind", ["nan", "zeros"])
-def test_depth_without_measurements_gives_the_colour_fit(node, frame, kind) -> None:
+def test_depth_without_measurements_gives_the_colour_fit(
+    node: NodeHarness, frame: SyntheticFrame, kind: str
+) -> None:
     n = node.count("hands/tracks")
     send(node, frame, kind)
     errs = root_errors(node, frame, n)

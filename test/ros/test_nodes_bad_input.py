@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 import pytest
@@ -41,6 +42,11 @@ from ego2hands_ros.core.types import (  # noqa: E402
 
 from .node_harness import NodeHarness  # noqa: E402
 
+if TYPE_CHECKING:
+    from std_msgs.msg import Header
+
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 F = msgconv.RclpyFactory()
 K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
 _stamps = itertools.count(1_700_000_000_000_000_000, 33_000_000)
@@ -50,12 +56,12 @@ def next_stamp() -> int:
     return next(_stamps)
 
 
-def hdr(stamp: int):
+def hdr(stamp: int) -> Header:
     return msgconv.header(F, stamp, "cam")
 
 
 @pytest.fixture(scope="module")
-def frame():
+def frame() -> SyntheticFrame:
     """One synthetic two-hand frame: projected 2D keypoints + canonical joints (open hand)."""
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
@@ -63,7 +69,7 @@ def frame():
     return two_hand_sequence(default_hand_model(), 1, K, seed=3, sigma_px=0.0, sigma_3d=0.0)[0]
 
 
-def poses2d(stamp: int, frame, nan: bool = False):
+def poses2d(stamp: int, frame: SyntheticFrame, nan: bool = False) -> HandPoses2D:
     poses = []
     for o in frame.observations:
         kp = o.keypoints_2d.copy()
@@ -73,7 +79,7 @@ def poses2d(stamp: int, frame, nan: bool = False):
     return msgconv.poses2d_msg(F, hdr(stamp), poses, K.width, K.height)
 
 
-def canonical(stamp: int, frame):
+def canonical(stamp: int, frame: SyntheticFrame) -> HandPoses3DCanonical:
     return msgconv.canonical_msg(
         F,
         hdr(stamp),
@@ -86,8 +92,8 @@ def raw_image(
     encoding: str = "rgb8",
     w: int = 64,
     h: int = 48,
-    step: "int | None" = None,
-    nbytes: "int | None" = None,
+    step: int | None = None,
+    nbytes: int | None = None,
 ) -> Image:
     step = w * 3 if step is None else step
     n = step * h if nbytes is None else nbytes
@@ -116,7 +122,11 @@ def _settle(h: NodeHarness, out_topic: str, quiet_s: float = 0.5, timeout_s: flo
 
 
 def expect_drop_then_alive(
-    h: NodeHarness, out_topic: str, reason: str, send_bad, send_good
+    h: NodeHarness,
+    out_topic: str,
+    reason: str,
+    send_bad: Callable[[], None],
+    send_good: Callable[[], None],
 ) -> None:
     """send_bad() must add one count to ``reason``, publish nothing; send_good() must publish."""
     _settle(h, out_topic)  # a late output of an earlier test must not count as this test's
@@ -140,7 +150,7 @@ def expect_drop_then_alive(
 # ----------------------------------------------------------------------------------------------
 # segmentation
 @pytest.fixture(scope="module")
-def seg():
+def seg() -> Iterator[NodeHarness]:
     from ego2hands_ros.nodes.segmentation_node import SegmentationNode
 
     with NodeHarness(SegmentationNode, outputs={"hands/segmentation": HandSegmentation}) as h:
@@ -162,7 +172,7 @@ def seg():
     ],
     ids=["unknown_encoding", "zero_size", "step_too_small", "data_short"],
 )
-def test_segmentation_drops_bad_image(seg, bad) -> None:
+def test_segmentation_drops_bad_image(seg: NodeHarness, bad: dict) -> None:
     expect_drop_then_alive(
         seg,
         "hands/segmentation",
@@ -172,7 +182,7 @@ def test_segmentation_drops_bad_image(seg, bad) -> None:
     )
 
 
-def test_segmentation_drops_backwards_stamp(seg) -> None:
+def test_segmentation_drops_backwards_stamp(seg: NodeHarness) -> None:
     t = next_stamp()
     seg.publish("camera/image_raw", Image, raw_image(t))
     assert seg.wait_counts("published", seg.node.counts["published"] + 1)
@@ -188,7 +198,7 @@ def test_segmentation_drops_backwards_stamp(seg) -> None:
 # ----------------------------------------------------------------------------------------------
 # canonical3d
 @pytest.fixture(scope="module")
-def can(tmp_path_factory, frame):
+def can(tmp_path_factory: pytest.TempPathFactory, frame: SyntheticFrame) -> Iterator[NodeHarness]:
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
     from ego2hands_ros.core.canonical3d.weights import save_weights
     from ego2hands_ros.nodes.canonical3d_node import Canonical3DNode
@@ -220,7 +230,7 @@ def _with_heatmaps(msg, size: int, n_values: int, all_hands: bool = False):
     return msg
 
 
-def test_canonical3d_good_output(can) -> None:
+def test_canonical3d_good_output(can: NodeHarness) -> None:
     n = can.count("hands/canonical3d")
     can.good()
     assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
@@ -230,7 +240,9 @@ def test_canonical3d_good_output(can) -> None:
 
 
 @pytest.fixture(scope="module")
-def can_hm(tmp_path_factory, frame):
+def can_hm(
+    tmp_path_factory: pytest.TempPathFactory, frame: SyntheticFrame
+) -> Iterator[NodeHarness]:
     """canonical3d_node fed the published heatmaps (input:=heatmaps)."""
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
     from ego2hands_ros.core.canonical3d.weights import save_weights
@@ -255,7 +267,9 @@ def can_hm(tmp_path_factory, frame):
 @pytest.mark.parametrize(
     "size,n_values", [(56, 100), (40, 21 * 40 * 40)], ids=["56_with_100_values", "21x40x40"]
 )
-def test_canonical3d_drops_bad_heatmaps(can_hm, frame, size, n_values) -> None:
+def test_canonical3d_drops_bad_heatmaps(
+    can_hm: NodeHarness, frame: SyntheticFrame, size: int, n_values: int
+) -> None:
     expect_drop_then_alive(
         can_hm,
         "hands/canonical3d",
@@ -269,7 +283,9 @@ def test_canonical3d_drops_bad_heatmaps(can_hm, frame, size, n_values) -> None:
     )
 
 
-def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(can_hm, frame) -> None:
+def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(
+    can_hm: NodeHarness, frame: SyntheticFrame
+) -> None:
     expect_drop_then_alive(
         can_hm,
         "hands/canonical3d",
@@ -279,7 +295,9 @@ def test_canonical3d_heatmap_input_without_heatmaps_is_dropped(can_hm, frame) ->
     )
 
 
-def test_canonical3d_keypoint_input_ignores_heatmaps(can, frame) -> None:
+def test_canonical3d_keypoint_input_ignores_heatmaps(
+    can: NodeHarness, frame: SyntheticFrame
+) -> None:
     """With the default input (keypoints) heatmaps are not decoded: even malformed ones pass."""
     n = can.count("hands/canonical3d")
     can.publish(
@@ -288,7 +306,7 @@ def test_canonical3d_keypoint_input_ignores_heatmaps(can, frame) -> None:
     assert can.wait_for("hands/canonical3d", n + 1, timeout=20)
 
 
-def test_canonical3d_drops_nan_keypoints(can, frame) -> None:
+def test_canonical3d_drops_nan_keypoints(can: NodeHarness, frame: SyntheticFrame) -> None:
     expect_drop_then_alive(
         can,
         "hands/canonical3d",
@@ -298,7 +316,7 @@ def test_canonical3d_drops_nan_keypoints(can, frame) -> None:
     )
 
 
-def test_canonical3d_drops_backwards_stamp(can, frame) -> None:
+def test_canonical3d_drops_backwards_stamp(can: NodeHarness, frame: SyntheticFrame) -> None:
     t = next_stamp()
     n = can.count("hands/canonical3d")
     can.publish("hands/poses2d", HandPoses2D, poses2d(t, frame))
@@ -332,7 +350,7 @@ def _send_info(h: NodeHarness) -> None:
 
 
 @pytest.fixture(scope="module")
-def mano(frame):
+def mano(frame: SyntheticFrame) -> Iterator[NodeHarness]:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     with NodeHarness(ManoFitNode, params={"publish_annotated": False}, outputs=MANOFIT_OUT) as h:
@@ -341,7 +359,7 @@ def mano(frame):
         yield h
 
 
-def test_manofit_drops_without_camera_info(mano, frame) -> None:
+def test_manofit_drops_without_camera_info(mano: NodeHarness, frame: SyntheticFrame) -> None:
     # runs first in this module: the node has not seen a CameraInfo yet
     assert mano.node.intrinsics is None
 
@@ -354,7 +372,7 @@ def test_manofit_drops_without_camera_info(mano, frame) -> None:
     expect_drop_then_alive(mano, "hands/tracks", "dropped_no_camera_info", mano.good, good)
 
 
-def test_manofit_tracks_good_frames(mano, frame) -> None:
+def test_manofit_tracks_good_frames(mano: NodeHarness, frame: SyntheticFrame) -> None:
     _send_info(mano)
     n = mano.count("hands/tracks")
     for _ in range(3):
@@ -369,7 +387,7 @@ def test_manofit_tracks_good_frames(mano, frame) -> None:
         assert err < 0.03, f"{t.side.name} mean joint error {err:.3f} m on noise-free input"
 
 
-def test_manofit_drops_nan_keypoints(mano, frame) -> None:
+def test_manofit_drops_nan_keypoints(mano: NodeHarness, frame: SyntheticFrame) -> None:
     _send_info(mano)
     expect_drop_then_alive(
         mano,
@@ -380,7 +398,7 @@ def test_manofit_drops_nan_keypoints(mano, frame) -> None:
     )
 
 
-def test_manofit_drops_backwards_stamp(mano, frame) -> None:
+def test_manofit_drops_backwards_stamp(mano: NodeHarness, frame: SyntheticFrame) -> None:
     _send_info(mano)
     t = next_stamp()
     n = mano.count("hands/tracks")
@@ -397,7 +415,7 @@ def test_manofit_drops_backwards_stamp(mano, frame) -> None:
 
 # ----------------------------------------------------------------------------------------------
 # the warning
-def test_one_clear_warning_per_reason(seg, capfd) -> None:
+def test_one_clear_warning_per_reason(seg: NodeHarness, capfd: pytest.CaptureFixture[str]) -> None:
     """A burst of bad images logs one 'dropping message: ...' line naming the problem.
 
     All of them are counted.
@@ -415,7 +433,7 @@ def test_one_clear_warning_per_reason(seg, capfd) -> None:
     assert "unsupported image encoding 'yuv422_weird'" in lines[0] and "WARN" in lines[0], lines[0]
 
 
-def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
+def test_manofit_markers_carry_the_mano_mesh(tmp_path: Path, frame: SyntheticFrame) -> None:
     """With a MANO file (here a small fake with MANO's keys), markers include the fitted mesh."""
     import sys as _sys
     from pathlib import Path as _Path
@@ -452,7 +470,7 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path, frame) -> None:
     assert all(len(m.points) == 50 * 3 and m.header.frame_id == "cam" for m in meshes)
 
 
-def test_manofit_annotated_image_only_while_subscribed(frame) -> None:
+def test_manofit_annotated_image_only_while_subscribed(frame: SyntheticFrame) -> None:
     """hands/annotated: the camera images are subscribed while someone listens; frames come out."""
     import time as _time
 

@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import pytest
@@ -40,13 +41,16 @@ from . import test_nodes_bad_input  # noqa: E402
 from .node_harness import NodeHarness  # noqa: E402
 from .test_nodes_bad_input import F, K, hdr, next_stamp, poses2d, raw_image  # noqa: E402
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
+
 frame = test_nodes_bad_input.frame  # the fixture, shared with test_nodes_bad_input
 
 HOURS_NS = 3 * 3600 * 10**9
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _info(K_: CameraIntrinsics = K, k: "list[float] | None" = None) -> CameraInfo:
+def _info(K_: CameraIntrinsics = K, k: list[float] | None = None) -> CameraInfo:
     msg = msgconv.camera_info_msg(F, K_, hdr(next_stamp()))
     if k is not None:
         msg.k = [float(v) for v in k]
@@ -79,7 +83,7 @@ BAD_K = {
 # ----------------------------------------------------------------------------------------
 # segmentation
 @pytest.fixture(scope="module")
-def seg():
+def seg() -> Iterator[NodeHarness]:
     from ego2hands_ros.nodes.segmentation_node import SegmentationNode
 
     with NodeHarness(
@@ -94,7 +98,7 @@ def seg():
         yield h
 
 
-def test_segmentation_4k_frame(seg) -> None:
+def test_segmentation_4k_frame(seg: NodeHarness) -> None:
     """A 3840x2160 rgb8 frame (24.9 MB) is processed like any other: output, its stamp and size."""
     rng = np.random.default_rng(1)
     img = rng.integers(0, 255, (2160, 3840, 3), dtype=np.uint8)
@@ -112,7 +116,7 @@ def test_segmentation_4k_frame(seg) -> None:
     assert seg.wait_for("hands/segmentation", n + 2, timeout=30)
 
 
-def test_segmentation_stamp_jumping_hours_forward(seg) -> None:
+def test_segmentation_stamp_jumping_hours_forward(seg: NodeHarness) -> None:
     """One frame stamped 3 h ahead is accepted; output resumes within 3 frames, nothing crashes.
 
     The following normal frames are older than it, so the node drops them as going backwards (one
@@ -136,7 +140,7 @@ def test_segmentation_stamp_jumping_hours_forward(seg) -> None:
 # ----------------------------------------------------------------------------------------
 # canonical3d
 @pytest.fixture(scope="module")
-def can(tmp_path_factory):
+def can(tmp_path_factory: pytest.TempPathFactory) -> Iterator[NodeHarness]:
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
     from ego2hands_ros.core.canonical3d.weights import save_weights
     from ego2hands_ros.nodes.canonical3d_node import Canonical3DNode
@@ -153,12 +157,14 @@ def can(tmp_path_factory):
         yield h
 
 
-def _send_poses(h: NodeHarness, frame, stamp: "int | None" = None) -> None:
+def _send_poses(h: NodeHarness, frame, stamp: int | None = None) -> None:
     h.publish("hands/poses2d", HandPoses2D, poses2d(stamp or next_stamp(), frame))
 
 
 @pytest.mark.parametrize("bad", sorted(BAD_K))
-def test_canonical3d_bad_k_is_dropped_and_the_last_good_one_kept(can, frame, bad: str) -> None:
+def test_canonical3d_bad_k_is_dropped_and_the_last_good_one_kept(
+    can: NodeHarness, frame: SyntheticFrame, bad: str
+) -> None:
     _set_info(can, _info())
     good = can.node.intrinsics
     _set_info(can, _info(k=BAD_K[bad]), bad=True)
@@ -168,7 +174,7 @@ def test_canonical3d_bad_k_is_dropped_and_the_last_good_one_kept(can, frame, bad
     assert can.wait_for("hands/canonical3d", n + 1, timeout=30), dict(can.node.counts)
 
 
-def test_canonical3d_camera_info_of_another_size(can, frame) -> None:
+def test_canonical3d_camera_info_of_another_size(can: NodeHarness, frame: SyntheticFrame) -> None:
     """A 1280x720 CameraInfo with 640x480 keypoints: dropped until a matching CameraInfo arrives.
 
     The viewing rays would be wrong, so the input is dropped with a warning naming both sizes.
@@ -185,7 +191,7 @@ def test_canonical3d_camera_info_of_another_size(can, frame) -> None:
 
 # ---------------------------------------------------------------------------------------- manofit
 @pytest.fixture(scope="module")
-def mano():
+def mano() -> Iterator[NodeHarness]:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     with NodeHarness(
@@ -224,14 +230,16 @@ def _tracked(h: NodeHarness, frame, stamp: int) -> list:
 
 
 @pytest.mark.parametrize("bad", sorted(BAD_K))
-def test_manofit_bad_k_is_dropped_and_the_last_good_one_kept(mano, frame, bad: str) -> None:
+def test_manofit_bad_k_is_dropped_and_the_last_good_one_kept(
+    mano: NodeHarness, frame: SyntheticFrame, bad: str
+) -> None:
     _set_info(mano, _info())
     _set_info(mano, _info(k=BAD_K[bad]), bad=True)
     tracks = _tracked(mano, frame, next_stamp())
     assert tracks and all(np.all(np.isfinite(t.joints)) for t in tracks)
 
 
-def test_manofit_camera_info_of_another_size(mano, frame) -> None:
+def test_manofit_camera_info_of_another_size(mano: NodeHarness, frame: SyntheticFrame) -> None:
     _set_info(mano, _info(CameraIntrinsics(800.0, 800.0, 640.0, 360.0, 1280, 720)))
     bad0, n = mano.node.counts["dropped_invalid"], mano.count("hands/tracks")
     _send_pair(mano, frame, next_stamp())
@@ -241,7 +249,7 @@ def test_manofit_camera_info_of_another_size(mano, frame) -> None:
     assert _tracked(mano, frame, next_stamp())
 
 
-def test_manofit_stamp_jumping_hours_forward(mano, frame) -> None:
+def test_manofit_stamp_jumping_hours_forward(mano: NodeHarness, frame: SyntheticFrame) -> None:
     """A 3 h jump is a gap: the tracks restart (new ids, joints still right), tracking resumes.
 
     The frames after it, older than the jump, are dropped until the stream counts as restarted.

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -78,11 +79,11 @@ def test_descriptors() -> None:
 
 
 @pytest.fixture()
-def ctx_args(tmp_path: Path):
+def ctx_args(tmp_path: Path) -> Iterator[Callable[..., rclpy.Context]]:
     """Yield rclpy contexts initialised with global ``--ros-args`` (as a node process has them)."""
     made = []
 
-    def make(*ros_args: str, yaml: "str | None" = None):
+    def make(*ros_args: str, yaml: str | None = None):
         args = ["test", "--ros-args", *ros_args]
         if yaml is not None:
             p = tmp_path / f"params{len(made)}.yaml"
@@ -98,7 +99,7 @@ def ctx_args(tmp_path: Path):
         rclpy.try_shutdown(context=c)
 
 
-def test_yaml_and_cli_values_of_every_type(ctx_args) -> None:
+def test_yaml_and_cli_values_of_every_type(ctx_args: Callable[..., rclpy.Context]) -> None:
     """Loose YAML values: the node starts and the config holds the typed values.
 
     ``use_other_mask: true`` (a YAML bool for an optional bool), an integer for a double, -1 for an
@@ -135,7 +136,7 @@ def _set(node, **values):
     return node.set_parameters([Parameter(k, value=v) for k, v in values.items()])
 
 
-def test_refusals_name_the_reason(ctx_args) -> None:
+def test_refusals_name_the_reason(ctx_args: Callable[..., rclpy.Context]) -> None:
     from ego2hands_ros.nodes.segmentation_node import SegmentationNode
 
     node = SegmentationNode(context=ctx_args())

@@ -48,12 +48,14 @@ CAMERA_TOPICS = ("/camera/image_raw", "/camera/camera_info")
 
 
 @pytest.fixture(scope="module")
-def gt_bag() -> "Path | None":
+def gt_bag() -> Path | None:
     return SAMPLE if SAMPLE.is_dir() else None
 
 
 @pytest.fixture(scope="module")
-def bag(request, tmp_path_factory, gt_bag) -> Path:
+def bag(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory, gt_bag: Path | None
+) -> Path:
     """Write the sample bag's camera topics (GT compared from the original), else hands.jpg copies.
 
     Only the camera topics: ``ego2hands demo`` on a bag with /hands/gt/* waits forever for its
@@ -103,7 +105,7 @@ def bag(request, tmp_path_factory, gt_bag) -> Path:
 
 
 @pytest.fixture(scope="module")
-def weights(tmp_path_factory) -> Path:
+def weights(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if DEFAULT_WEIGHTS.is_file():
         return DEFAULT_WEIGHTS
     from ego2hands_ros.core.canonical3d.model import Canonical3DNet
@@ -125,7 +127,7 @@ def _by_stamp(bag: Path, topic: str) -> dict[int, object]:
 
 
 def test_demo_processes_on_bag(
-    bag: Path, gt_bag: "Path | None", weights: Path, tmp_path: Path
+    bag: Path, gt_bag: Path | None, weights: Path, tmp_path: Path
 ) -> None:
     """Every stage publishes with the input images' stamps and frame_id; tracks are plausible.
 

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -51,7 +52,7 @@ def _player(bag: Path) -> subprocess.Popen:
     )
 
 
-def _stop(p: "subprocess.Popen | None") -> None:
+def _stop(p: subprocess.Popen | None) -> None:
     if p is not None and p.poll() is None:
         p.send_signal(signal.SIGINT)
         try:
@@ -108,7 +109,9 @@ def test_sigkilled_recorder_is_recovered(camera_bag: Path, tmp_path: Path) -> No
     assert sum(1 for _ in r.decoded()) == r.message_count
 
 
-def test_full_disk_during_record(camera_bag: Path, tmp_path: Path, small_tmpfs) -> None:
+def test_full_disk_during_record(
+    camera_bag: Path, tmp_path: Path, small_tmpfs: Callable[[str], Path]
+) -> None:
     """A 4 MiB tmpfs fills within a second or two of 640x480 images: exit 1, one `error:` line.
 
     The line names the full disk; the bag so far is finalised under its name and each message

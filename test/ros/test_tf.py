@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -20,11 +21,14 @@ import pytest
 from ego2hands_ros import msgconv
 from ego2hands_ros.core.types import CameraIntrinsics, HandSide
 
+if TYPE_CHECKING:
+    from ego2hands_ros.core.manofit import HandFitResult
+
 K = CameraIntrinsics(400.0, 400.0, 320.0, 240.0, 640, 480)
 
 
 @pytest.fixture(scope="module")
-def results():
+def results() -> list[HandFitResult]:
     """Fit one synthetic two-hand frame (known joints) with ManoFit."""
     from ego2hands_ros.core.handmodel.model import default_hand_model
     from ego2hands_ros.core.manofit import HandTracker
@@ -69,7 +73,7 @@ def _as_dict(msg) -> dict:
     }
 
 
-def test_tf_message_frames_and_joints(results) -> None:
+def test_tf_message_frames_and_joints(results: list[HandFitResult]) -> None:
     f = msgconv.RosbagsFactory()
     tracks = msgconv.tracks_msg(
         f, msgconv.header(f, 1_000_000_000, "camera_optical_frame"), results
@@ -91,7 +95,7 @@ def test_tf_message_frames_and_joints(results) -> None:
             assert np.allclose(got, r.joints[k], atol=1e-5), (name, got, r.joints[k])
 
 
-def test_tf_leaves_out_lost_failed_and_nan(results) -> None:
+def test_tf_leaves_out_lost_failed_and_nan(results: list[HandFitResult]) -> None:
     import dataclasses
 
     f = msgconv.RosbagsFactory()

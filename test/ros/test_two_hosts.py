@@ -24,6 +24,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pytest
@@ -45,7 +46,7 @@ def _ip(*args: str) -> None:
 
 
 @pytest.fixture()
-def two_hosts():
+def two_hosts() -> Iterator[tuple[str, str, str]]:
     """(ns_a, ns_b, veth_a): two network namespaces with loopback up and a veth pair between."""
     if os.geteuid() != 0 or shutil.which("ip") is None:
         pytest.skip("network namespaces need root and ip(8)")
@@ -83,7 +84,7 @@ def _veth_bytes(ns: str, dev: str) -> int:
 
 
 @pytest.fixture(scope="module")
-def short_bag(tmp_path_factory) -> Path:
+def short_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if not SAMPLE.is_dir() or not WEIGHTS.is_file():
         pytest.skip("bags/sample or the committed canonical3d weights are absent")
     from ego2hands_ros.bags import BagReader, BagWriter
@@ -104,7 +105,7 @@ def short_bag(tmp_path_factory) -> Path:
 class _Run:
     """Processes of one run, each inside a network namespace, with the LAN profile."""
 
-    def __init__(self, tmp: Path, domain: int):
+    def __init__(self, tmp: Path, domain: int) -> None:
         from ego2hands_ros.launcher import PipelineOptions, child_env
 
         self.opts = PipelineOptions(
@@ -122,7 +123,7 @@ class _Run:
         self.procs: list[subprocess.Popen] = []
 
     def spawn(
-        self, ns: str, name: str, cmd: list[str], peer: "str | None" = None
+        self, ns: str, name: str, cmd: list[str], peer: str | None = None
     ) -> subprocess.Popen:
         env = dict(self.env)
         if peer:
@@ -134,7 +135,7 @@ class _Run:
         self.procs.append(p)
         return p
 
-    def node(self, ns: str, node: str, peer: "str | None" = None) -> subprocess.Popen:
+    def node(self, ns: str, node: str, peer: str | None = None) -> subprocess.Popen:
         from ego2hands_ros.launcher import ros_args
 
         return self.spawn(
@@ -225,7 +226,7 @@ def _by_stamp(bag: Path, topic: str) -> dict:
 
 
 def test_split_over_two_hosts_gives_the_same_output(
-    two_hosts, short_bag: Path, tmp_path: Path
+    two_hosts: tuple[str, str, str], short_bag: Path, tmp_path: Path
 ) -> None:
     from ego2hands_ros import msgconv
 
