@@ -22,7 +22,10 @@ PALM = (0, 1, 2, 5, 9, 13, 17)
 
 
 def hand_scale(keypoints: np.ndarray) -> float:
-    """Return a hand size in pixels: max(wrist -> middle MCP, index -> pinky MCP * 1.3)."""
+    """Return a size of the hand in pixels: the larger of two spans of the palm.
+
+    max(wrist -> middle MCP, index MCP -> pinky MCP * 1.3).
+    """
     k = np.asarray(keypoints, float)
     return float(max(np.linalg.norm(k[9] - k[0]), 1.3 * np.linalg.norm(k[17] - k[5]), 1.0))
 

@@ -38,7 +38,10 @@ class HandModelOutput:
 
 
 class HandModel(nn.Module):
-    """MANO-compatible hand model: shape (B, 10), pose (B, 45), orient (B, 3), transl (B, 3)."""
+    """MANO-compatible hand model of shape, pose, global_orient and transl parameters.
+
+    shape (B, 10), pose (B, 45), global_orient (B, 3), transl (B, 3).
+    """
 
     NUM_SHAPE = 10
     NUM_POSE = 45

@@ -56,7 +56,7 @@ class HRNetHeatmap(nn.Module):
 
 
 def to_project_keys(state: dict) -> dict:
-    """Map official pose-HRNet key names (``conv1.weight``, ...) to this module's.
+    """Map official pose-HRNet key names to this module's.
 
     E.g. ``conv1.weight``, ``final_layer.weight``.
     """
