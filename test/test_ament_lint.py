@@ -8,10 +8,9 @@ flake8: ament_flake8's own configuration plus the project conventions in test/li
 that a docstring's summary starts on its first line (D212 checked, D213 not), as everywhere in
 this project.
 
-Every Python file under :data:`PATHS` must pass both, except the files listed in
-test/lint/pending.txt: files still being cleaned up, a list that only shrinks (a listed file that
-passes both linters fails the test until its line is deleted). ament_copyright has no pip wheel
-(none on the registry): the copyright header is checked by test/test_copyright.py instead.
+Every Python file under :data:`PATHS` must pass both, new files included: there is no list of
+exceptions. ament_copyright has no pip wheel (none on the registry): the copyright header is
+checked by test/test_copyright.py instead.
 """
 
 from __future__ import annotations
@@ -46,11 +45,6 @@ PEP257_ERROR = r"^(\S+\.py):\d+ "
 pytestmark = pytest.mark.slow
 
 
-def _pending() -> set[str]:
-    lines = (LINT / "pending.txt").read_text().splitlines()
-    return {ln.strip() for ln in lines if ln.strip() and not ln.startswith("#")}
-
-
 def _by_file(output: str, pattern: str) -> dict[str, list[str]]:
     out: dict[str, list[str]] = {}
     for line in output.splitlines():
@@ -60,59 +54,42 @@ def _by_file(output: str, pattern: str) -> dict[str, list[str]]:
     return out
 
 
-def _flake8() -> dict[str, list[str]]:
-    cmd = [sys.executable, "-m", "ament_flake8.main", "--config", str(LINT / "flake8.ini"), *PATHS]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+def _flake8(paths: list[str], cwd: Path = REPO) -> dict[str, list[str]]:
+    cmd = [sys.executable, "-m", "ament_flake8.main", "--config", str(LINT / "flake8.ini"), *paths]
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=600)
     assert "files checked" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
     return _by_file(r.stdout, FLAKE8_ERROR)
 
 
-def _pep257() -> dict[str, list[str]]:
-    cmd = [sys.executable, "-m", "ament_pep257.main", "--ignore", *PEP257_IGNORE, "--", *PATHS]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
+def _pep257(paths: list[str], cwd: Path = REPO) -> dict[str, list[str]]:
+    cmd = [sys.executable, "-m", "ament_pep257.main", "--ignore", *PEP257_IGNORE, "--", *paths]
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=600)
     assert "checking" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
     return _by_file(r.stdout + r.stderr, PEP257_ERROR)
 
 
 def _check(linter: str, found: dict[str, list[str]]) -> None:
-    pending = _pending()
-    broken = {f: errs[:3] for f, errs in sorted(found.items()) if f not in pending}
-    print(
-        f"{linter}: {len(found)} files with {sum(len(e) for e in found.values())} errors, "
-        f"{len(found) - len(broken)} of them in test/lint/pending.txt ({len(pending)} listed)"
-    )
-    assert (
-        not broken
-    ), f"{linter} errors in {len(broken)} files not in test/lint/pending.txt: {broken}"
+    broken = {f: errs[:3] for f, errs in sorted(found.items())}
+    total = sum(len(e) for e in found.values())
+    assert not broken, f"{linter}: {total} errors in {len(broken)} files: {broken}"
 
 
-def test_pending_list_names_existing_files() -> None:
-    gone = sorted(f for f in _pending() if not (REPO / f).is_file())
-    assert not gone, f"test/lint/pending.txt names files that do not exist: {gone}"
-
-
-@pytest.fixture(scope="module")
-def flake8_errors() -> dict[str, list[str]]:
+def test_the_output_parsers_see_real_errors(tmp_path: Path) -> None:
     pytest.importorskip("ament_flake8")
-    return _flake8()
-
-
-@pytest.fixture(scope="module")
-def pep257_errors() -> dict[str, list[str]]:
     pytest.importorskip("ament_pep257")
-    return _pep257()
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        'def f() -> None:\n    """Not imperative, and no period"""\n    x = ' + "1" * 99 + "\n"
+    )
+    assert any(" E501 " in e for e in _flake8(["bad.py"], tmp_path).get("bad.py", []))
+    assert any("D400" in e for e in _pep257(["bad.py"], tmp_path).get("bad.py", []))
 
 
-def test_ament_flake8(flake8_errors: dict[str, list[str]]) -> None:
-    _check("flake8", flake8_errors)
+def test_ament_flake8() -> None:
+    pytest.importorskip("ament_flake8")
+    _check("flake8", _flake8(PATHS))
 
 
-def test_ament_pep257(pep257_errors: dict[str, list[str]]) -> None:
-    _check("pep257", pep257_errors)
-
-
-def test_pending_list_only_names_files_that_still_fail(
-    flake8_errors: dict[str, list[str]], pep257_errors: dict[str, list[str]]
-) -> None:
-    clean = sorted(f for f in _pending() if f not in flake8_errors and f not in pep257_errors)
-    assert not clean, f"these files pass both linters now: delete them from pending.txt: {clean}"
+def test_ament_pep257() -> None:
+    pytest.importorskip("ament_pep257")
+    _check("pep257", _pep257(PATHS))

@@ -11,7 +11,6 @@ being the Apache License 2.0 text itself.
 
 Files under third_party/ keep their own upstream notices and must not be stamped with ours; the
 project vendors no Python code (third_party/ holds tf2_msgs' interface definition only).
-Files listed in test/lint/copyright_pending.txt are skipped while they are being converted.
 """
 
 from __future__ import annotations
@@ -24,7 +23,6 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PENDING = REPO / "test" / "lint" / "copyright_pending.txt"
 HEADER = ["# Copyright 2026 The ego2hands_ros authors", "# SPDX-License-Identifier: Apache-2.0"]
 #: sha256 of the Apache License 2.0 text (www.apache.org/licenses/LICENSE-2.0.txt) with every run
 #: of whitespace collapsed to one space; the same digest as the LICENSE files of the colcon wheels
@@ -67,13 +65,6 @@ def _python_files() -> list[str]:
     return sorted(set(files) | set(launch))
 
 
-def _pending() -> set[str]:
-    if not PENDING.is_file():
-        return set()
-    lines = (ln.strip() for ln in PENDING.read_text().splitlines())
-    return {ln for ln in lines if ln and not ln.startswith("#")}
-
-
 def _header_lines(path: Path) -> list[str]:
     lines = path.read_text(encoding="utf-8").splitlines()
     if lines and lines[0].startswith("#!"):
@@ -93,20 +84,11 @@ def test_header_helper_sees_what_it_should(tmp_path: Path) -> None:
 def test_every_python_file_has_the_header() -> None:
     files = [f for f in _python_files() if not f.startswith("third_party/")]
     assert len(files) > 100, f"found only {len(files)} .py files: is the checkout complete?"
-    pending = _pending()
-    missing = [f for f in files if f not in pending and _header_lines(REPO / f) != HEADER]
+    missing = [f for f in files if _header_lines(REPO / f) != HEADER]
     assert not missing, (
         f"{len(missing)} files lack the two-line header {HEADER} at the top (after a shebang): "
         f"{missing[:20]}"
     )
-
-
-def test_pending_list_only_names_files_still_without_the_header() -> None:
-    pending = _pending()
-    gone = sorted(f for f in pending if not (REPO / f).is_file())
-    done = sorted(f for f in pending if (REPO / f).is_file() and _header_lines(REPO / f) == HEADER)
-    assert not gone, f"test/lint/copyright_pending.txt names files that do not exist: {gone}"
-    assert not done, f"these files have the header now: delete them from the pending list: {done}"
 
 
 def test_spdx_id_is_the_package_licence() -> None:

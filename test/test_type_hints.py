@@ -6,8 +6,7 @@
 Public: the function's name and the names of its enclosing classes do not start with ``_``, and it
 is not nested in another function. ``self`` / ``cls`` (the first parameter of a method that is not
 a staticmethod) need no annotation; ``*args`` and ``**kwargs`` do. Checked from the source (AST),
-so nothing is imported. Files listed in test/lint/hints_pending.txt (still being annotated) are
-skipped; the list only shrinks (a listed file that passes fails the test until its line goes).
+so nothing is imported. No module is exempt.
 """
 
 from __future__ import annotations
@@ -15,11 +14,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "ego2hands_ros"
-PENDING = REPO / "test" / "lint" / "hints_pending.txt"
 
 Function = ast.FunctionDef | ast.AsyncFunctionDef
 
@@ -69,13 +65,6 @@ def unhinted(source: str) -> list[str]:
     return found
 
 
-def _pending() -> set[str]:
-    if not PENDING.is_file():
-        return set()
-    lines = (ln.strip() for ln in PENDING.read_text().splitlines())
-    return {ln for ln in lines if ln and not ln.startswith("#")}
-
-
 def _files() -> list[Path]:
     return sorted(p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
 
@@ -98,29 +87,12 @@ def test_checker_sees_missing_hints() -> None:
 
 
 def test_public_functions_have_type_hints() -> None:
-    pending = _pending()
     files = _files()
     assert len(files) > 50, f"found only {len(files)} modules under {PACKAGE}"
     bad: dict[str, list[str]] = {}
     for path in files:
-        rel = str(path.relative_to(REPO))
-        if rel not in pending:
-            found = unhinted(path.read_text(encoding="utf-8"))
-            if found:
-                bad[rel] = found
+        found = unhinted(path.read_text(encoding="utf-8"))
+        if found:
+            bad[str(path.relative_to(REPO))] = found
     total = sum(len(v) for v in bad.values())
     assert not bad, f"{total} public functions lack type hints (parameters or return): {bad}"
-
-
-def test_pending_list_only_names_files_still_lacking_hints() -> None:
-    pending = _pending()
-    if not pending:
-        pytest.skip("test/lint/hints_pending.txt lists no file")
-    gone = sorted(f for f in pending if not (REPO / f).is_file())
-    done = sorted(
-        f for f in pending if (REPO / f).is_file() and not unhinted((REPO / f).read_text())
-    )
-    assert not gone, f"test/lint/hints_pending.txt names files that do not exist: {gone}"
-    assert (
-        not done
-    ), f"these files are fully hinted now: delete them from hints_pending.txt: {done}"
