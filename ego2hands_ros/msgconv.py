@@ -612,7 +612,7 @@ def tracks_msg(f: Factory, hdr: Any, tracks: Iterable[HandFitResult], model: str
                 pose=np.asarray(t.pose, np.float32).reshape(45),
                 global_orient=np.asarray(t.global_orient, np.float32).reshape(3),
                 translation=np.asarray(t.transl, np.float32).reshape(3),
-                joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in j],
+                joints=[Point(x=x, y=y, z=z) for x, y, z in j.tolist()],
                 wrist_pose=pose,
                 hand_scale=float(t.hand_scale),
                 residual_2d_px=float(t.residual_2d_px),

@@ -52,18 +52,15 @@ def hand_markers(
         lines.scale.x = 0.004
         lines.color = _colour(side)
         lines.pose.orientation.w = 1.0
-        lines.points = [
-            Point(x=float(j[i, 0]), y=float(j[i, 1]), z=float(j[i, 2]))
-            for a, b in BONES
-            for i in (a, b)
-        ]
+        pts = [Point(x=x, y=y, z=z) for x, y, z in j.tolist()]
+        lines.points = [pts[i] for a, b in BONES for i in (a, b)]
         spheres = Marker(
             header=header, ns=ns, id=1, type=Marker.SPHERE_LIST, action=Marker.ADD, lifetime=life
         )
         spheres.scale.x = spheres.scale.y = spheres.scale.z = 0.008
         spheres.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
         spheres.pose.orientation.w = 1.0
-        spheres.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in j]
+        spheres.points = pts
         arr.markers += [lines, spheres]
         if meshes and k in meshes:
             v, f = meshes[k]
@@ -79,6 +76,6 @@ def hand_markers(
             mesh.color = _colour(side, 0.6)
             mesh.pose.orientation.w = 1.0
             tri = np.asarray(v, float)[np.asarray(f, int).reshape(-1)]
-            mesh.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in tri]
+            mesh.points = [Point(x=x, y=y, z=z) for x, y, z in tri.tolist()]
             arr.markers.append(mesh)
     return arr

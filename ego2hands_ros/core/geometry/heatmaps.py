@@ -76,9 +76,9 @@ def render_heatmaps(
     uvs = np.where(ok[..., None], uv, 0.0)
     grid = np.arange(size, dtype=np.float32)
     gx = np.exp(-((grid - uvs[..., 0:1]) ** 2) / (2 * sigma**2))  # (..., K, size)
-    gy = np.exp(-((grid - uvs[..., 1:2]) ** 2) / (2 * sigma**2))
-    maps = gy[..., :, None] * gx[..., None, :]
-    return (maps * ok[..., None, None]).astype(np.float32)
+    gy = np.exp(-((grid - uvs[..., 1:2]) ** 2) / (2 * sigma**2)) * ok[..., None]
+    # one pass over the maps: the hidden keypoints' rows are already zero
+    return (gy[..., :, None] * gx[..., None, :]).astype(np.float32, copy=False)
 
 
 def render_heatmaps_torch(

@@ -115,6 +115,10 @@ class KinematicsNP:
     """numpy forward kinematics + analytic Jacobian for a fixed shape (the fast solver's model).
 
     Parameters per hand: x = [global_orient (3), pose (45), transl (3)] (51 values).
+
+    The tree is evaluated level by level for all five fingers at once and the Jacobian's 30
+    (joint, articulated ancestor) blocks are computed in one batch and scattered with precomputed
+    indices: a few dozen numpy calls per evaluation whatever the batch size.
     """
 
     N_PARAMS = 51
@@ -130,14 +134,31 @@ class KinematicsNP:
         self.joints_rest = np.asarray(joints_rest, np.float64)
         self.rest_frames = np.asarray(rest_frames, np.float64)
         self.hands_mean = np.asarray(hands_mean, np.float64)
-        self._levels = [np.array(lv) for lv in LEVELS]
-        self._frames_lv = [self.rest_frames[list(LEVELS[s])] for s in range(3)]  # (5, 3, 3)
-        self._frames_lv_t = [np.swapaxes(f, -1, -2) for f in self._frames_lv]
-        self._native_lv = [np.array(LEVEL_NATIVE[s]) - 1 for s in range(3)]
         parents = [[0] * 5, list(LEVELS[0]), list(LEVELS[1]), list(LEVELS[2])]
-        self._rel = [
-            self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)
-        ]
+        # (20, 3, 1) rest offsets of each level's joints from their parents, level order
+        self._rel = np.concatenate(
+            [self.joints_rest[list(LEVELS[s])] - self.joints_rest[parents[s]] for s in range(4)]
+        )[..., None]
+        # articulated joints in level order (level 0 thumb..pinky, level 1, level 2):
+        # their 21-order index, their index in the rotation stack (1 + native - 1)
+        art = [k for s in range(3) for k in LEVELS[s]]
+        self._art_rot = np.array([n for s in range(3) for n in LEVEL_NATIVE[s]])
+        frames = self.rest_frames[art]  # (15, 3, 3)
+        self._frames = frames
+        self._frames_t = np.swapaxes(frames, -1, -2).copy()
+        self._out_order = np.array([k for s in range(4) for k in LEVELS[s]])  # (20,)
+        # Jacobian blocks: joint j moved by articulated joint a (level order) about a's position
+        pj, pa, pcol = [], [], []
+        for s in range(3):
+            for t in range(s + 1, 4):
+                for f in range(5):
+                    pj.append(LEVELS[t][f])
+                    pa.append(5 * s + f)
+                    pcol.append(LEVEL_NATIVE[s][f] - 1)
+        self._pj = np.array(pj)
+        self._pa = np.array(pa)
+        self._piv = np.array(art)[self._pa]  # 21-order index of each block's pivot joint
+        self._pcol = np.array(pcol)  # native joint (0..14) = 3-column group of the pose block
 
     def forward(
         self, x: np.ndarray, jacobian: bool = True, scale: np.ndarray | None = None
@@ -151,48 +172,42 @@ class KinematicsNP:
         """
         x = np.asarray(x, np.float64)
         b = x.shape[0]
-        if scale is not None:
-            s = np.asarray(scale, np.float64).reshape(b, 1, 1)
-            joints, jac = self.forward(x, jacobian)
-            t = x[:, None, 48:51]
-            joints = t + s * (joints - t)
-            if jac is not None:
-                jac[..., :48] *= s[..., None]
-            return joints, jac
-        aa = np.concatenate([x[:, None, :3], (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)], 1)
+        aa = np.empty((b, 16, 3))
+        aa[:, 0] = x[:, 0:3]
+        aa[:, 1:] = (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)
         if jacobian:
             rot, jr = rotation_and_right_jacobian_np(aa)  # (B, 16, 3, 3) each
         else:
             rot, jr = axis_angle_to_matrix_np(aa), None
         rg = rot[:, 0]
-        pos = [np.zeros((b, 5, 3))]
-        world = [np.broadcast_to(rg[:, None], (b, 5, 3, 3))]
-        axes = []
-        for s in range(4):
-            pos.append(pos[-1] + (world[-1] @ self._rel[s][..., None])[..., 0])
-            if s < 3:
-                f = self._frames_lv[s]
-                nat = self._native_lv[s] + 1
-                w = world[-1] @ (f @ rot[:, nat] @ self._frames_lv_t[s])
-                world.append(w)
-                if jacobian:
-                    axes.append(w @ f @ jr[:, nat])  # (B, 5, 3, 3) world axes
+        # local rotations of the articulated joints, level order: F R F^T
+        loc = self._frames @ rot[:, self._art_rot] @ self._frames_t  # (B, 15, 3, 3)
+        # world rotation of each level's parent frames: the wrist's, then each articulated level's
+        world = np.empty((b, 20, 3, 3))
+        world[:, 0:5] = rg[:, None]
+        for s in range(3):
+            lv = slice(5 * s, 5 * s + 5)
+            world[:, 5 * s + 5 : 5 * s + 10] = world[:, lv] @ loc[:, lv]
+        # positions: the sum along each finger of the bones rotated by their parents' frames
+        pos = np.cumsum((world @ self._rel)[..., 0].reshape(b, 4, 5, 3), 1).reshape(b, 20, 3)
+        world = world[:, 5:]
         joints = np.zeros((b, 21, 3))
-        for s in range(4):
-            joints[:, self._levels[s]] = pos[s + 1]
+        joints[:, self._out_order] = pos
+        s = None
+        if scale is not None:
+            s = np.asarray(scale, np.float64).reshape(b, 1, 1)
+            joints *= s
         if not jacobian:
             return joints + x[:, None, 48:51], None
         jac = np.zeros((b, 21, 3, 51))
         # global orientation: rotation about the wrist (origin of the relative positions)
         jac[..., 0:3] = -skew_np(joints) @ (rg @ jr[:, 0])[:, None]
-        jpose = np.zeros((b, 21, 3, 15, 3))
-        for s in range(3):
-            later = np.stack(pos[s + 2 :], 2)  # (B, 5, L, 3)
-            blk = -skew_np(later - pos[s + 1][:, :, None]) @ axes[s][:, :, None]  # (B, 5, L, 3, 3)
-            for t in range(s + 1, 4):
-                jpose[:, self._levels[t], :, self._native_lv[s], :] = np.moveaxis(
-                    blk[:, :, t - s - 1], 1, 0
-                )
-        jac[..., 3:48] = jpose.reshape(b, 21, 3, 45)
+        # articulation: world axes of each joint's local frame, crossed with the lever arms
+        axes = world @ self._frames @ jr[:, self._art_rot]  # (B, 15, 3, 3)
+        lever = joints[:, self._pj] - joints[:, self._piv]  # (B, 30, 3), scaled already
+        blk = -skew_np(lever) @ axes[:, self._pa]  # (B, 30, 3, 3)
+        jac[..., 3:48].reshape(b, 21, 3, 15, 3)[:, self._pj, :, self._pcol, :] = np.moveaxis(
+            blk, 1, 0
+        )
         jac[..., 48:51] = np.eye(3)
         return joints + x[:, None, 48:51], jac

@@ -32,12 +32,20 @@ def skew_np(v: np.ndarray) -> np.ndarray:
 
 def _coeffs_np(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """sin(a)/a, (1-cos a)/a^2, (a-sin a)/a^3 with Taylor series near 0. angle: (...,)."""
-    a2 = angle * angle
     small = angle < 1e-4
-    safe = np.where(small, 1.0, angle)
-    a = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - a2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    c = np.where(small, 1.0 / 6.0 - a2 / 120.0, (safe - np.sin(safe)) / (safe**3))
+    any_small = bool(small.any())
+    safe = np.where(small, 1.0, angle) if any_small else angle
+    sin, cos = np.sin(safe), np.cos(safe)
+    inv = 1.0 / safe
+    inv2 = inv * inv
+    a = sin * inv
+    b = (1.0 - cos) * inv2
+    c = (safe - sin) * (inv2 * inv)
+    if any_small:
+        a2 = angle * angle
+        a = np.where(small, 1.0 - a2 / 6.0, a)
+        b = np.where(small, 0.5 - a2 / 24.0, b)
+        c = np.where(small, 1.0 / 6.0 - a2 / 120.0, c)
     return a, b, c
 
 

@@ -21,6 +21,7 @@ onto the joint limits (and the depth range), and is accepted per hand when the c
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,49 +77,54 @@ class Problem:
 
 
 def residuals(
-    pb: Problem, x: np.ndarray, jacobian: bool = True, cols: np.ndarray | None = None
+    pb: Problem,
+    x: np.ndarray,
+    jacobian: bool = True,
+    cols: np.ndarray | None = None,
+    reg_jac: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Return stacked residuals r (B, M), Jacobian (B, M, C) and the joints (B, 21, 3).
 
     The Jacobian covers the parameter columns ``cols`` (default all 51; None if not asked).
+    ``reg_jac``: the (constant) Jacobian block of L_reg over ``cols`` (:func:`reg_jacobian`), when
+    the caller evaluates the same columns many times.
     """
     joints, jac = pb.kin.forward(x, jacobian, pb.scale)
-    cols = np.arange(51) if cols is None else cols
+    cols = _ALL_COLS if cols is None else cols
     if jacobian:
         if pb.pinky_coupling:
-            jac = jac.copy()
-            jac[..., 3 + 23] -= jac[..., 3 + 21]
+            jac[..., 3 + 23] -= jac[..., 3 + 21]  # a fresh array from forward()
         jac = jac[..., cols]
     nc = len(cols)
     rs, js = [], []
     b = x.shape[0]
     if pb.use_2d:
         z = np.maximum(joints[..., 2], 1e-4)
-        u = pb.fx * joints[..., 0] / z + pb.cx
-        v = pb.fy * joints[..., 1] / z + pb.cy
+        iz = 1.0 / z
+        xz, yz = joints[..., 0] * iz, joints[..., 1] * iz
         sw = np.sqrt(pb.w2d)
-        du, dv = u - pb.obs[..., 0], v - pb.obs[..., 1]
-        du = np.where(sw > 0, du, 0.0)
-        dv = np.where(sw > 0, dv, 0.0)
+        seen = sw > 0
+        du = np.where(seen, pb.fx * xz + pb.cx - pb.obs[..., 0], 0.0)
+        dv = np.where(seen, pb.fy * yz + pb.cy - pb.obs[..., 1], 0.0)
         if pb.robust_px > 0:
             sw = sw * huber_factor(np.hypot(du, dv), pb.robust_px)
-        rs.append((sw[..., None] * np.stack([du, dv], -1)).reshape(b, 42))
+        r2 = np.empty((b, 21, 2))
+        r2[..., 0] = sw * du
+        r2[..., 1] = sw * dv
+        rs.append(r2.reshape(b, 42))
         if jacobian:
-            ju = (pb.fx / z)[..., None] * jac[..., 0, :] - (pb.fx * joints[..., 0] / z**2)[
-                ..., None
-            ] * jac[..., 2, :]
-            jv = (pb.fy / z)[..., None] * jac[..., 1, :] - (pb.fy * joints[..., 1] / z**2)[
-                ..., None
-            ] * jac[..., 2, :]
-            js.append((sw[..., None, None] * np.stack([ju, jv], 2)).reshape(b, 42, nc))
+            j2 = np.empty((b, 21, 2, nc))
+            jz = jac[:, :, 2]
+            j2[:, :, 0] = (sw * pb.fx * iz)[..., None] * (jac[:, :, 0] - xz[..., None] * jz)
+            j2[:, :, 1] = (sw * pb.fy * iz)[..., None] * (jac[:, :, 1] - yz[..., None] * jz)
+            js.append(j2.reshape(b, 42, nc))
     if pb.target is not None:
         s = np.sqrt(pb.w3d)[:, None, None]
-        size = np.ones(b) if pb.scale is None else np.asarray(pb.scale, np.float64)
-        kb = pb.kb * size.reshape(b, 1, 1)
-        rel = (joints - joints[:, 9:10]) / kb
-        rs.append((s * (rel - pb.target)).reshape(b, 63))
+        kb = pb.kb if pb.scale is None else pb.kb * np.asarray(pb.scale, np.float64)[:, None, None]
+        f = s / kb
+        rs.append((f * (joints - joints[:, 9:10]) - s * pb.target).reshape(b, 63))
         if jacobian:
-            js.append((s[..., None] * (jac - jac[:, 9:10]) / kb[..., None]).reshape(b, 63, nc))
+            js.append((f[..., None] * (jac - jac[:, 9:10])).reshape(b, 63, nc))
     if pb.depth_target is not None and pb.w_depth > 0:
         has = np.isfinite(pb.depth_target)
         sd = np.where(has, np.sqrt(pb.w_depth), 0.0)
@@ -126,20 +132,17 @@ def residuals(
         if jacobian:
             js.append(sd[:, None, None] * jac[:, 9:10, 2, :])
     if pb.use_reg:
-        idx = _REG_IDX
-        sw = np.sqrt(POSE_REG_WEIGHTS_NP[idx])
-        rs.append(sw * (x[:, 3 + idx] - pb.reg_mean[idx]))
+        rs.append(_REG_SW * (x[:, 3 + _REG_IDX] - pb.reg_mean[_REG_IDX]))
         if jacobian:
-            jr = np.zeros((len(idx), 51))
-            jr[np.arange(len(idx)), 3 + idx] = sw
-            js.append(np.broadcast_to(jr[:, cols], (b, len(idx), nc)))
+            jr = reg_jacobian(cols) if reg_jac is None else reg_jac
+            js.append(np.broadcast_to(jr, (b,) + jr.shape))
     if pb.prior_x is not None and pb.prior > 0:
         sp = np.sqrt(pb.prior) / _PRIOR_SCALE
         rs.append(sp * (x - pb.prior_x))
         if jacobian:
             js.append(np.broadcast_to(np.diag(sp)[:, cols], (b, 51, nc)))
-    r = np.concatenate(rs, 1)
-    jm = np.concatenate(js, 1) if jacobian else None
+    r = np.concatenate(rs, 1) if len(rs) > 1 else rs[0]
+    jm = (np.concatenate(js, 1) if len(js) > 1 else np.array(js[0])) if jacobian else None
     return r, jm, joints
 
 
@@ -153,15 +156,30 @@ def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
     return np.where(err > delta, np.sqrt(np.maximum(2.0 * delta * e - delta**2, 0.0)) / e, 1.0)
 
 
+_ALL_COLS = np.arange(51)
 _REG_IDX = np.flatnonzero((POSE_REG_WEIGHTS_NP > 0) & FREE_AXES_NP)
+_REG_SW = np.sqrt(POSE_REG_WEIGHTS_NP[_REG_IDX])
+_REG_JAC = np.zeros((len(_REG_IDX), 51))
+_REG_JAC[np.arange(len(_REG_IDX)), 3 + _REG_IDX] = _REG_SW
 
 
-def _bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
+def reg_jacobian(cols: np.ndarray) -> np.ndarray:
+    """(n_reg, len(cols)) Jacobian of the L_reg residuals over the parameter columns ``cols``."""
+    return _REG_JAC[:, cols]
+
+
+@functools.lru_cache(maxsize=16)
+def _bounds_for(min_depth: float, max_depth: float) -> tuple[np.ndarray, np.ndarray]:
     lo = np.full(51, -np.inf)
     hi = np.full(51, np.inf)
     lo[POSE], hi[POSE] = POSE_LOWER_NP, POSE_UPPER_NP
-    lo[50], hi[50] = pb.min_depth, pb.max_depth
+    lo[50], hi[50] = min_depth, max_depth
+    lo.flags.writeable = hi.flags.writeable = False
     return lo, hi
+
+
+def _bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
+    return _bounds_for(float(pb.min_depth), float(pb.max_depth))
 
 
 def project(pb: Problem, x: np.ndarray) -> np.ndarray:
@@ -216,35 +234,40 @@ def solve(
     lam = np.full(b, 1e-3) if lam is None else np.array(lam, np.float64)
     done = np.zeros(b, bool) if active is None else ~np.asarray(active, bool)
     its = np.zeros(b, int)
-    r, jm, joints = residuals(pb, x, cols=cols)
-    cost = (r * r).sum(1)
-    eye = np.eye(len(cols))
+    reg_jac = reg_jacobian(cols)
+    r, jm, joints = residuals(pb, x, cols=cols, reg_jac=reg_jac)
+    cost = np.einsum("bm,bm->b", r, r)
+    diag_idx = np.arange(len(cols))
     for _ in range(iters):
         if done.all():
             break
-        jf = jm
-        a = np.swapaxes(jf, 1, 2) @ jf
-        g = np.einsum("bmf,bm->bf", jf, r)
-        diag = np.diagonal(a, axis1=1, axis2=2)
-        damp = lam[:, None, None] * (diag[:, None, :] * eye + 1e-6 * eye)
+        jt = np.swapaxes(jm, 1, 2)
+        a = jt @ jm
+        g = (jt @ r[..., None])[..., 0]
+        diag = a[:, diag_idx, diag_idx]
+        damped = a.copy()
+        damped[:, diag_idx, diag_idx] += lam[:, None] * (diag + 1e-6)
         try:
-            step = np.linalg.solve(a + damp, -g[..., None])[..., 0]
+            step = np.linalg.solve(damped, -g[..., None])[..., 0]
         except np.linalg.LinAlgError:
             step = -g / (np.maximum(diag, 1e-9) * (1 + lam[:, None]))
         xn = x.copy()
         xn[:, cols] += np.where(done[:, None], 0.0, step)
         xn = project(pb, xn)
-        rn, jn, jointsn = residuals(pb, xn, cols=cols)
-        cn = (rn * rn).sum(1)
+        rn, jn, jointsn = residuals(pb, xn, cols=cols, reg_jac=reg_jac)
+        cn = np.einsum("bm,bm->b", rn, rn)
         better = (cn < cost) & ~done & np.isfinite(cn)
         its += ~done
         rel = (cost - cn) / np.maximum(cost, 1e-12)
         converged = better & (rel < stop_rel)
-        x = np.where(better[:, None], xn, x)
-        r = np.where(better[:, None], rn, r)
-        jm = np.where(better[:, None, None], jn, jm)
-        joints = np.where(better[:, None, None], jointsn, joints)
-        cost = np.where(better, cn, cost)
+        if better.all():
+            x, r, jm, joints, cost = xn, rn, jn, jointsn, cn
+        elif better.any():
+            x = np.where(better[:, None], xn, x)
+            r = np.where(better[:, None], rn, r)
+            jm = np.where(better[:, None, None], jn, jm)
+            joints = np.where(better[:, None, None], jointsn, joints)
+            cost = np.where(better, cn, cost)
         lam = np.where(better, np.maximum(lam / 3.0, 1e-7), np.minimum(lam * 10.0, 1e7))
         done |= converged | (~better & (lam >= 1e7))
     return x, cost, lam, its, joints

@@ -24,12 +24,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def _alpha(cutoff_hz: np.ndarray, dt: float) -> np.ndarray:
     tau = 1.0 / (2.0 * np.pi * np.asarray(cutoff_hz, float))
     return 1.0 / (1.0 + tau / dt)
+
+
+def rotvec_to_quat(v: np.ndarray) -> np.ndarray:
+    """(3,) rotation vector -> (4,) unit quaternion (x, y, z, w), w = cos(angle / 2)."""
+    angle = math.sqrt(float(v @ v))
+    half = 0.5 * angle
+    # sin(angle / 2) / angle, with its series near 0
+    k = math.sin(half) / angle if angle > 1e-6 else 0.5 - angle * angle / 48.0
+    return np.array([k * v[0], k * v[1], k * v[2], math.cos(half)])
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """(4,) unit quaternion (x, y, z, w) -> (3,) rotation vector with angle in [0, pi]."""
+    if q[3] < 0.0:
+        q = -q
+    s = math.sqrt(float(q[0:3] @ q[0:3]))
+    angle = 2.0 * math.atan2(s, float(q[3]))
+    # angle / sin(angle / 2), with its series near 0
+    k = angle / math.sin(0.5 * angle) if angle > 1e-6 else 2.0 + angle * angle / 12.0
+    return k * q[0:3]
 
 
 def one_euro_lag_s(speed: float, min_cutoff_hz: float, beta: float) -> float:
@@ -99,13 +118,16 @@ class ParamSmoother:
     def __call__(self, x: np.ndarray, t_s: float) -> np.ndarray:
         """Smoothed copy of the (51,) parameter vector ``x`` sampled at ``t_s`` seconds."""
         x = np.asarray(x, float)
-        q = Rotation.from_rotvec(x[0:3]).as_quat()
+        q = rotvec_to_quat(x[0:3])
         if self._q_prev is not None and float(q @ self._q_prev) < 0.0:
             q = -q  # q and -q are one rotation: stay in the previous hemisphere
         self._q_prev = q
         y = self.filter(np.r_[q, x[3:51]], t_s)
         qn = y[0:4] / max(float(np.linalg.norm(y[0:4])), 1e-12)
-        return np.r_[Rotation.from_quat(qn).as_rotvec(), y[4:49], y[49:52]]
+        out = np.empty(51)
+        out[0:3] = quat_to_rotvec(qn)
+        out[3:51] = y[4:52]
+        return out
 
 
-__all__ = ["OneEuroFilter", "ParamSmoother", "one_euro_lag_s"]
+__all__ = ["OneEuroFilter", "ParamSmoother", "one_euro_lag_s", "quat_to_rotvec", "rotvec_to_quat"]

@@ -264,19 +264,23 @@ class HandTracker:
             tr.refit, tr.velocity, tr.rate = True, None, np.zeros(6)
             if tr.smoother is not None:
                 tr.smoother.reset()
-        fit_obs = list(observations)
-        for i, tr in owner.items():
-            o = observations[i]
-            same = check.sides[i] == tr.side
-            fit_obs[i] = HandObservation(
-                tr.side,
-                o.keypoints_2d,
-                o.confidence,
-                o.canonical_3d if same else None,
-                getattr(o, "side_score", None),
-                depth_samples=getattr(o, "depth_samples", None),
-            )
-        prep = prepare(fit_obs, intrinsics, cfg)
+        if all(check.sides[i] == tr.side for i, tr in owner.items()):
+            # every hand is fitted as the side it was observed as: the checked batch is the input
+            prep = replace(check, scale=check.scale.copy())
+        else:
+            fit_obs = list(observations)
+            for i, tr in owner.items():
+                o = observations[i]
+                same = check.sides[i] == tr.side
+                fit_obs[i] = HandObservation(
+                    tr.side,
+                    o.keypoints_2d,
+                    o.confidence,
+                    o.canonical_3d if same else None,
+                    getattr(o, "side_score", None),
+                    depth_samples=getattr(o, "depth_samples", None),
+                )
+            prep = prepare(fit_obs, intrinsics, cfg)
         for i in list(owner):
             if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
                 results[i] = failed_result(prep.sides[i], prep.messages[i] or "not fitted")
