@@ -578,7 +578,7 @@ def bench_inprocess(
     can_maps = heatmaps and can_cfg.input == "heatmaps"
     tracker = HandTracker(None, ManoFitConfig())
     steps = {k: [] for k in INPROCESS_STEPS}
-    total, cpu, hands, mp_ms, mp_hands = [], [], [], [], []
+    total, cpu, hands, mp_ms, mp_hands, viz = [], [], [], [], [], []
     stamp = time.time_ns()
     h, w = frames[0].shape[:2]
     payloads = [f.u8_seq(fr.reshape(-1)) for fr in frames]
@@ -633,16 +633,15 @@ def bench_inprocess(
         )
         obs = [HandObservation.from_pose2d(p, c_fit.get(p.side)) for p in p_fit]
         res = timed("manofit", lambda: tracker.update(obs, K, stamp))
-        tracks = timed("manofit_msgs", lambda: msgconv.tracks_msg(f, hdr, res))
-        timed(
-            "manofit_msgs",
-            lambda: (
-                msgconv.tf_message(f, tracks, ""),
-                hand_markers(hdr, [r for r in res if r.ok], None),
-            ),
-        )
+        timed("manofit_msgs", lambda: msgconv.tracks_msg(f, hdr, res))
         total.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
+        # /tf and markers: manofit_node builds them only while they have a subscriber (none in
+        # this bench, nor in its DDS modes); what a subscriber to both would add, outside the total
+        t = time.perf_counter()
+        msgconv.tf_message(f, msgconv.tracks_msg(f, hdr, res), "")
+        hand_markers(hdr, [r for r in res if r.ok], None)
+        viz.append((time.perf_counter() - t) * 1e3)
         hands.append(sum(r.ok and r.state in ("new", "tracking") for r in res))
         for k, v in acc.items():
             steps[k].append(v)
@@ -666,6 +665,7 @@ def bench_inprocess(
         "cpu_ms_per_frame": float(np.mean(cpu)),
         "hands_per_frame": float(np.mean(hands)),
         "steps_ms": {k: float(np.mean(v)) for k, v in steps.items()},
+        "tf_markers_ms": float(np.mean(viz)),
         "mediapipe": mp,
     }
 

@@ -14,7 +14,8 @@ one is dropped with a warning and the frame is fitted from colour alone). Publis
 (MarkerArray) and ``hands/annotated`` (Image). Parameters: fields of ManoFitConfig, plus
 ``mano_path``, ``publish_annotated``, ``publish_markers``, ``depth_topic``; ``publish_tf``,
 ``tf_joints`` and ``tf_prefix`` for the hand frames on ``/tf`` (wrist frames under the image's
-frame_id, optionally the 21 keypoints under them).
+frame_id, optionally the 21 keypoints under them). ``/tf`` and ``hands/markers`` are built only
+while they have a subscriber.
 """
 
 from __future__ import annotations
@@ -294,14 +295,16 @@ class ManoFitNode(StageNode):
         tracks = msgconv.tracks_msg(self.f, hdr, results, model=self.model_name)
         self.pub.publish(tracks)
         self.published(stamp)
-        if self.tf_pub is not None:
+        # /tf and the markers are built only while someone subscribes (nothing is lost: a late
+        # subscriber gets the next frame's; a frame's work is ~0.4 ms of Python otherwise)
+        if self.tf_pub is not None and self.tf_pub.get_subscription_count() > 0:
             tf = msgconv.tf_message(self.f, tracks, self.tf_prefix, joints=self.tf_joints)
             if tf.transforms:
                 self.tf_pub.publish(tf)
         for r in results:
             if not r.ok and r.state == "failed":
                 self.warn("fit_failed", f"{HandSide(r.side).name.lower()} hand: {r.message}")
-        if self.marker_pub is not None:
+        if self.marker_pub is not None and self.marker_pub.get_subscription_count() > 0:
             shown = [r for r in results if r.ok]
             self.marker_pub.publish(hand_markers(hdr, shown, self._meshes(shown)))
         if self.image_pub is not None:

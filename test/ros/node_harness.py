@@ -88,6 +88,17 @@ class NodeHarness:
                     raise TimeoutError(f"no subscriber on {topic}")
                 time.sleep(0.02)
 
+    def wait_matched(self, publisher: object, timeout: float = 30.0) -> None:
+        """Wait until the node's ``publisher`` sees a subscriber.
+
+        The node builds some outputs (/tf, markers) only while one listens.
+        """
+        deadline = time.monotonic() + timeout
+        while publisher.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no subscriber matched on {publisher.topic_name}")
+            time.sleep(0.02)
+
     def publish(self, topic: str, cls: type, msg: object) -> None:
         self.publisher(topic, cls).publish(msg)
 

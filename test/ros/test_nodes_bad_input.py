@@ -454,6 +454,7 @@ def test_manofit_markers_carry_the_mano_mesh(tmp_path: Path, frame: SyntheticFra
         namespace="/mesh_test",
     ) as h:  # apart from the module's `mano` harness, still alive
         h.wait_connected(MANOFIT_IN)
+        h.wait_matched(h.node.marker_pub)
         _send_info(h)
         while h.node.intrinsics is None:
             pass

@@ -158,6 +158,7 @@ def test_node_publishes_wrist_frames_decodable_with_the_standard_type() -> None:
         namespace="/tf_test",
     ) as h:
         h.wait_connected(MANOFIT_IN)
+        h.wait_matched(h.node.tf_pub)
         _send_info(h)
         while h.node.intrinsics is None:
             time.sleep(0.01)

@@ -238,9 +238,10 @@ def solve(
     r, jm, joints = residuals(pb, x, cols=cols, reg_jac=reg_jac)
     cost = np.einsum("bm,bm->b", r, r)
     diag_idx = np.arange(len(cols))
-    for _ in range(iters):
+    for it in range(iters):
         if done.all():
             break
+        last = it == iters - 1  # the last candidate's Jacobian would never be used
         jt = np.swapaxes(jm, 1, 2)
         a = jt @ jm
         g = (jt @ r[..., None])[..., 0]
@@ -254,7 +255,7 @@ def solve(
         xn = x.copy()
         xn[:, cols] += np.where(done[:, None], 0.0, step)
         xn = project(pb, xn)
-        rn, jn, jointsn = residuals(pb, xn, cols=cols, reg_jac=reg_jac)
+        rn, jn, jointsn = residuals(pb, xn, jacobian=not last, cols=cols, reg_jac=reg_jac)
         cn = np.einsum("bm,bm->b", rn, rn)
         better = (cn < cost) & ~done & np.isfinite(cn)
         its += ~done
@@ -265,7 +266,8 @@ def solve(
         elif better.any():
             x = np.where(better[:, None], xn, x)
             r = np.where(better[:, None], rn, r)
-            jm = np.where(better[:, None, None], jn, jm)
+            if not last:
+                jm = np.where(better[:, None, None], jn, jm)
             joints = np.where(better[:, None, None], jointsn, joints)
             cost = np.where(better, cn, cost)
         lam = np.where(better, np.maximum(lam / 3.0, 1e-7), np.minimum(lam * 10.0, 1e7))

@@ -345,10 +345,13 @@ class HandTracker:
         return x
 
     def _real_joints(self, x: np.ndarray, side: HandSide, scale: float = 1.0) -> np.ndarray:
-        j, _ = self.solver.kin.forward(x[None], False, np.array([scale]))
-        j = j[0].copy()
-        if side == HandSide.LEFT:
-            j[:, 0] *= -1.0
+        return self._real_joints_many(x[None], [side], [scale])[0]
+
+    def _real_joints_many(self, x: np.ndarray, sides: list, scales: list) -> np.ndarray:
+        """(n, 21, 3) joints of the (n, 51) parameters ``x`` on their sides, in one batch."""
+        j, _ = self.solver.kin.forward(x, False, np.asarray(scales, np.float64))
+        left = np.array([s == HandSide.LEFT for s in sides])
+        j[left, :, 0] *= -1.0
         return j
 
     def _associate(
@@ -359,8 +362,14 @@ class HandTracker:
         obs_idx = [int(i) for i in np.flatnonzero(check.ok)]
         tracks = list(self._tracks)
         cost = np.full((len(tracks), len(obs_idx)), np.inf)
+        if tracks:
+            pred = self._real_joints_many(
+                np.stack([self._predict_x(tr, stamp) for tr in tracks]),
+                [tr.side for tr in tracks],
+                [tr.hand_scale for tr in tracks],
+            )
         for a, tr in enumerate(tracks):
-            j = self._real_joints(self._predict_x(tr, stamp), tr.side, tr.hand_scale)
+            j = pred[a]
             if np.any(j[:, 2] <= 1e-3):
                 continue
             uv = intr.project(j)
@@ -471,21 +480,37 @@ class HandTracker:
         return self._smooth(tr, r, stamp)
 
     def _smooth(self, tr: _Track, r: HandFitResult, stamp: int) -> HandFitResult:
+        return self._smooth_many([(tr, r)], stamp)[0]
+
+    def _smooth_many(self, items: list, stamp: int) -> list[HandFitResult]:
+        """The published results of (track, result) pairs: parameters through each track's One
+        Euro filter, joints of the smoothed parameters (one forward-kinematics batch)."""
         cfg = self.config
-        if not cfg.smoothing:
-            return r
-        if tr.smoother is None:
-            tr.smoother = ParamSmoother(
-                cfg.smooth_min_cutoff_hz,
-                cfg.smooth_beta_angle,
-                cfg.smooth_beta_transl,
-                cfg.smooth_d_cutoff_hz,
+        if not cfg.smoothing or not items:
+            return [r for _, r in items]
+        xs = []
+        for tr, r in items:
+            if tr.smoother is None:
+                tr.smoother = ParamSmoother(
+                    cfg.smooth_min_cutoff_hz,
+                    cfg.smooth_beta_angle,
+                    cfg.smooth_beta_transl,
+                    cfg.smooth_d_cutoff_hz,
+                )
+            xs.append(tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9))
+        x = np.stack(xs)
+        joints = self._real_joints_many(
+            x, [tr.side for tr, _ in items], [tr.hand_scale for tr, _ in items]
+        )
+        out = []
+        for (tr, r), xn, j in zip(items, x, joints):
+            if np.any(j[:, 2] <= 0):
+                out.append(r)
+                continue
+            out.append(
+                replace(r, global_orient=xn[0:3], pose=xn[3:48], transl=xn[48:51], joints=j)
             )
-        x = tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9)
-        joints = self._real_joints(x, tr.side, tr.hand_scale)
-        if np.any(joints[:, 2] <= 0):
-            return r
-        return replace(r, global_orient=x[0:3], pose=x[3:48], transl=x[48:51], joints=joints)
+        return out
 
     def _fit(
         self,
@@ -587,6 +612,7 @@ class HandTracker:
                 if cfg.solver == "adam":
                     tr.adam_state = states[n]
         elapsed = (time.perf_counter() - t0) * 1e3
+        publish = []  # (observation index, track, result) to smooth, in one batch
         for i in list(out_x):
             tr = owner[i]
             r = sv.result(
@@ -632,7 +658,10 @@ class HandTracker:
                 ) + "re-fitted from scratch (track kept)"
             tr.hand_scale = float(prep.scale[i])  # the size this fit used
             r.hand_scale, r.side_confidence = tr.hand_scale, tr.side_confidence
-            results[i] = self._smooth(tr, r, stamp)
+            publish.append((i, tr, r))
+        smoothed = self._smooth_many([(t, r) for _, t, r in publish], stamp)
+        for (i, _, _), r in zip(publish, smoothed):
+            results[i] = r
 
     # --- per-track hand size (hand_scale): a robust estimate from per-frame depth measurements
     def _apply_sizes(self, prep: Prepared, owner: dict[int, _Track]) -> None:
