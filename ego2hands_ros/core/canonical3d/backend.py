@@ -67,6 +67,10 @@ class Canonical3DConfig:
         # fold BatchNorm into the convolutions and use channels-last (about 1.7x faster on CPU)
         True
     )
+    # run the (fused) network as a frozen TorchScript trace: the same outputs (checked when it is
+    # built), about 2x faster at batch 1 on one thread (no per-module Python calls, weights packed
+    # once); falls back to the eager network if tracing fails
+    freeze: bool = True
     # What the network is fed: 'keypoints' (stage 2's keypoints re-rendered, the default: measured
     # as accurate as decoding the published heatmaps, see docs/canonical3d.md) or 'heatmaps'
     # (decode the heatmaps of hands/poses2d, which pose2d_node then must publish: publish_heatmaps
@@ -100,6 +104,36 @@ def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
                     fuse_conv_bn_eval(b.downsample[0], b.downsample[1])
                 )
     return f.to(memory_format=torch.channels_last)
+
+
+def freeze_for_inference(
+    net: torch.nn.Module, device: torch.device, channels_last: bool, in_channels: int
+) -> "tuple[torch.nn.Module, bool]":
+    """(module, frozen): ``net`` traced on a (1, C, 56, 56) input and frozen with
+    ``torch.jit.freeze``, when the trace gives the eager outputs (to 1e-5) on batches 1 and 3;
+    else ``net`` itself and False. TorchScript is deprecated in favour of ``torch.compile``, which
+    needs a C++ toolchain and a long first call: the trace is kept while it works."""
+    import warnings
+
+    fmt = torch.channels_last if channels_last else torch.contiguous_format
+    gen = torch.Generator().manual_seed(0)
+    probe = [
+        torch.rand(b, in_channels, HEATMAP_SIZE, HEATMAP_SIZE, generator=gen)
+        .to(device)
+        .contiguous(memory_format=fmt)
+        for b in (1, 3)
+    ]
+    try:
+        with warnings.catch_warnings(), torch.inference_mode():
+            warnings.simplefilter("ignore")  # the deprecation notice of torch.jit
+            traced = torch.jit.trace(net.eval(), probe[0], check_trace=False)  # checked below
+            frozen = torch.jit.freeze(traced.eval())
+            same = all(
+                torch.allclose(frozen(x), net(x), rtol=1e-4, atol=1e-5) for x in probe
+            )
+    except Exception:  # any tracing trouble: the eager network is always right
+        return net, False
+    return (frozen, True) if same else (net, False)
 
 
 def _as_bool(is_left, b: int) -> np.ndarray:
@@ -144,6 +178,12 @@ class Canonical3DEstimator:
         # config.fuse)
         self.model = net.to(self.device).eval()
         self.net = fuse_for_inference(self.model) if config.fuse else self.model
+        #: whether ``net`` is the frozen TorchScript trace (config.freeze and the trace worked)
+        self.frozen = False
+        if config.freeze:
+            self.net, self.frozen = freeze_for_inference(
+                self.net, self.device, config.fuse, self.model.config.in_channels
+            )
 
     @torch.inference_mode()
     def _run(self, maps: torch.Tensor, is_left: np.ndarray, ray: np.ndarray | None) -> np.ndarray:
