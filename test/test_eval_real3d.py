@@ -67,12 +67,16 @@ def test_reader_drops_and_counts_bad_entries(tmp_path: Path) -> None:
                 _hand("images/g.png", joints_3d_m=[[0.0, 0.0, -0.5]] * 21),
                 _hand("images/h.png", K="not a matrix"),
                 _hand("images/i.png", K=[[300, 0, 64], [0, 300, 64], [0, 0, 2]]),
+                _hand("images/j.png", K=[[300, 0], [0, 300]]),
+                _hand("images/k.png", K=[[300, 0, 64, 0], [0, 300, 64, 0], [0, 0, 1, 0]]),
+                _hand("images/l.png", joints_3d_m=None),
                 "not an object",
             ],
         )
     )
     assert len(s.hands) == 1 and s.hands[0].side is not None
-    assert sum(s.dropped.values()) == 9
+    assert sum(s.dropped.values()) == 12
+    assert sum(n for k, n in s.dropped.items() if "K must have 9 values" in k) == 2
     assert any("K is singular" in k for k in s.dropped) and any("missing" in k for k in s.dropped)
     assert s.hands[0].keypoints.shape == (21, 2) and s.hands[0].size_px > 1
 
@@ -113,6 +117,8 @@ def test_cli_rejects_a_missing_folder_and_bad_options(
     s = _write_set(tmp_path / "ok", [_hand("images/a.png")], {"images/a.png": _png()})
     assert main(["eval", "real3d", "--data", str(s), "--every", "0"]) == 1
     assert "--every" in capsys.readouterr().err
+    assert main(["eval", "real3d", "--data", str(s), "--refine-passes", "-1"]) == 1
+    assert "--refine-passes" in capsys.readouterr().err
 
 
 def test_undecodable_and_missing_images_are_dropped_and_counted(

@@ -88,7 +88,10 @@ def run(args: argparse.Namespace) -> int:
     cases["mediapipe HandLandmarker alone VIDEO"] = _time(
         lambda i: raw.detect(frame, 10**8 + i * period), n
     )
-    cases["seg mediapipe IMAGE"] = _time(lambda i: seg(frame), n)
+    cases["seg mediapipe IMAGE"] = _time(lambda i: seg(frame), n)  # default refine_passes
+    plain = create_segmenter(SegmentationConfig(refine_passes=0))
+    cases["seg mediapipe IMAGE refine_passes=0"] = _time(lambda i: plain(frame), n)
+    plain.close()
     cases["seg mediapipe VIDEO"] = _time(lambda i: seg(frame, stamp_ns=10**9 + i * period), n)
     dets = seg(frame, stamp_ns=10**9 + (n + 10) * period)
     res["hands_in_frame"] = len(dets)

@@ -48,6 +48,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--view", default=None, choices=("ego", "third"), help="stage-3 committed weights"
     )
     parser.add_argument("--weights", type=Path, default=None, help="stage-3 network weights (.pt)")
+    parser.add_argument(
+        "--refine-passes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="stage-1 MediaPipe landmark refinement passes per image (default: "
+        "SegmentationConfig's; 0 = MediaPipe's IMAGE mode as it is)",
+    )
     parser.add_argument("--every", type=int, default=1, help="use every N-th image (quick runs)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many images per set")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -77,6 +85,8 @@ def _print_set(name: str, res: dict) -> None:
         f"{_fmt(res['mediapipe_detection_rate'], '{:.3f}')}), side accuracy "
         f"{_fmt(res['side_accuracy'], '{:.3f}')} of {res['side_known']}, 2D error "
         f"{_fmt(res['error_2d_px'])} px (median {_fmt(res['error_2d_px_median'])}), "
+        f"2D size error {_fmt(res['size_2d_pct_std'])} % std (mean "
+        f"{_fmt(res['size_2d_pct'], '{:+.1f}')} %), "
         f"ManoFit failures {res['fit_failed']}"
     )
     cols = (
@@ -144,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..core.canonical3d import Canonical3DConfig
     from ..core.errors import InputError
+    from ..core.segmentation import SegmentationConfig
     from ..evaluation.real3d import Real3DPipeline, plot_pck, run_set, summarise
     from ..evaluation.real3d_data import load_real3d_set
 
@@ -154,7 +165,12 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise InputError("--every and --limit must be at least 1")
+    if args.refine_passes is not None and args.refine_passes < 0:
+        raise InputError("--refine-passes must be at least 0")
     loaded = [load_real3d_set(s) for s in sets]  # every set checked before the slow part
+    seg_cfg = SegmentationConfig()
+    if args.refine_passes is not None:
+        seg_cfg = replace(seg_cfg, refine_passes=args.refine_passes)
     cfg = Canonical3DConfig()
     if args.source:
         cfg = replace(cfg, source=args.source)
@@ -163,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
     if args.weights:
         cfg = replace(cfg, weights=str(args.weights))
     runs = []
-    with Real3DPipeline(cfg) as pipe:
+    with Real3DPipeline(cfg, seg_config=seg_cfg) as pipe:
         for s in loaded:
 
             def progress(i: int, n: int, name: str = s.name) -> None:
@@ -186,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
         "source": cfg.source,
         "view": cfg.view,
         "weights": cfg.weights,
+        "refine_passes": seg_cfg.refine_passes,
         "every": args.every,
         "limit": args.limit,
     }

@@ -13,6 +13,16 @@ Running modes:
   timestamp that goes backwards by more than ``reset_after_ms`` (a bag looping) restarts the
   tracker.
 
+Refinement (IMAGE mode, ``refine_passes``): MediaPipe's landmark model is most accurate on the
+region that a previous landmark pass gives (its tracking step: a rotated box around the palm
+landmarks), less on the palm detector's coarser box. A video gets that from the second frame on; a
+single image gets it by running the landmarker again on the same image in a separate VIDEO-mode
+graph (cleared first with a blank frame, so an image's result never depends on the one before).
+The hands of the first pass are kept (a refined hand replaces the one it matches; a hand the refine
+pass loses keeps its first-pass landmarks), so refinement changes where the landmarks are, never
+which hands are found. On ge2019_dev it halves the per-hand error of the landmarks' apparent size
+(docs/real3d.md); each pass costs about one more landmarker run.
+
 Handedness: checked on real labelled data (FreiHAND right hands, RHD hand_type, COCO-WholeBody,
 Panoptic: see docs/vision.md) MediaPipe Tasks' label equals the anatomical hand of an *unmirrored*
 camera image; set ``image_mirrored=True`` for selfie-mirrored input, which swaps the sides.
@@ -122,6 +132,9 @@ class MediaPipeHandsConfig:
     min_tracking_confidence: float = 0.5
     image_mirrored: bool = False  # True for selfie-mirrored images: swaps MediaPipe's sides
     reset_after_ms: int = 1000  # a timestamp this far back restarts VIDEO mode
+    # IMAGE mode: landmark passes run again on each found hand's landmark-derived region (0: the
+    # palm detector's region only, MediaPipe's IMAGE mode as it is). VIDEO mode does this itself
+    refine_passes: int = 2
 
 
 class MediaPipeHands:
@@ -138,15 +151,20 @@ class MediaPipeHands:
                 "mediapipe is not importable: install mediapipe==1.2.2 (--no-deps, see "
                 "requirements-nodeps.txt)"
             ) from err
+        if int(config.refine_passes) < 0:
+            raise InputError(f"refine_passes must be >= 0, got {config.refine_passes}")
         self._lock = threading.Lock()
         self._image = None
         self._video = None
+        self._refiner = None  # VIDEO-mode graph of the IMAGE-mode refinement
+        self._refine_ms = 0  # its own increasing timestamps
+        self._blank = None
         self._last_ms: "int | None" = None
         self._landmarkers: list = []
         weakref.finalize(self, _retire, self._landmarkers)
         self._make(image=True)  # fail early on a bad model file
 
-    def _make(self, image: bool):
+    def _make(self, image: bool, refiner: bool = False):
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
 
@@ -170,7 +188,9 @@ class MediaPipeHands:
         del mp
         _OPEN[id(lm)] = lm
         self._landmarkers.append(lm)
-        if image:
+        if refiner:
+            self._refiner = lm
+        elif image:
             self._image = lm
         else:
             self._video = lm
@@ -182,7 +202,7 @@ class MediaPipeHands:
             for lm in self._landmarkers:
                 _close_landmarker(lm)
             self._landmarkers.clear()
-            self._image = self._video = None
+            self._image = self._video = self._refiner = None
 
     def __enter__(self) -> MediaPipeHands:
         return self
@@ -203,14 +223,16 @@ class MediaPipeHands:
         return ms
 
     def detect(self, image_rgb: np.ndarray, stamp_ns: int | None = None) -> list[MPHand]:
-        """Run the landmarker once.
+        """Find the hands of one frame.
 
         Parameters
         ----------
         image_rgb
             (H, W, 3) uint8 RGB, C-contiguous or not.
         stamp_ns
-            frame time; given -> VIDEO (tracking) mode, None -> IMAGE mode.
+            frame time; given -> VIDEO (tracking) mode, one landmarker run; None -> IMAGE mode:
+            the image searched from scratch, then ``refine_passes`` more landmark passes on the
+            landmark-derived regions (see the module docstring).
 
         Returns
         -------
@@ -227,13 +249,40 @@ class MediaPipeHands:
         h, w = img.shape[:2]
         frame = mp.Image(image_format=mp.ImageFormat.SRGB, data=img)
         with self._lock:
-            if stamp_ns is None:
-                lm = self._image or self._make(image=True)
-                res = lm.detect(frame)
-            else:
+            if stamp_ns is not None:
                 ts = self._video_timestamp(stamp_ns)
                 lm = self._video or self._make(image=False)
-                res = lm.detect_for_video(frame, ts)
+                return self._hands(lm.detect_for_video(frame, ts), w, h)
+            if self.config.refine_passes <= 0:
+                lm = self._image or self._make(image=True)
+                return self._hands(lm.detect(frame), w, h)
+            return self._refined(frame, w, h)
+
+    def _refined(self, frame, w: int, h: int) -> list[MPHand]:
+        """IMAGE mode, refined: a fresh detection, then ``refine_passes`` tracking passes."""
+        import mediapipe as mp
+
+        lm = self._refiner or self._make(image=False, refiner=True)
+        if self._blank is None:
+            self._blank = mp.Image(
+                image_format=mp.ImageFormat.SRGB, data=np.zeros((16, 16, 3), np.uint8)
+            )
+        for _ in range(3):  # a blank frame ends the previous image's tracks
+            self._refine_ms += 1
+            if not lm.detect_for_video(self._blank, self._refine_ms).hand_landmarks:
+                break
+        self._refine_ms += 1
+        hands = self._hands(lm.detect_for_video(frame, self._refine_ms), w, h)
+        for _ in range(int(self.config.refine_passes)):
+            if not hands:
+                break
+            self._refine_ms += 1
+            again = self._hands(lm.detect_for_video(frame, self._refine_ms), w, h)
+            hands = refine_hands(hands, again)
+        return hands
+
+    def _hands(self, res, w: int, h: int) -> list[MPHand]:
+        """Convert MediaPipe's result to :class:`MPHand` (pixels of a w x h frame)."""
         hands = []
         for marks, handed, world in zip(
             res.hand_landmarks, res.handedness, res.hand_world_landmarks
@@ -254,6 +303,30 @@ class MediaPipeHands:
                 )
             )
         return hands
+
+
+def refine_hands(found: list[MPHand], refined: list[MPHand]) -> list[MPHand]:
+    """``found`` with each hand replaced by the ``refined`` hand it matches.
+
+    A refined hand matches the found hand whose keypoints are nearest on average, when that mean
+    distance is under half the found hand's size (longer side of its keypoint box; a refinement
+    that moves a badly placed hand far is the one that matters most). Found hands without a match
+    stay as they are, unmatched refined hands are ignored: which hands are found is the detection
+    pass's business.
+    """
+    out = list(found)
+    used: set[int] = set()
+    for i, f in enumerate(found):
+        size = float(max(np.ptp(f.keypoints[:, 0]), np.ptp(f.keypoints[:, 1]), 1.0))
+        best, best_d = None, 0.5 * size
+        for j, r in enumerate(refined):
+            d = float(np.mean(np.linalg.norm(r.keypoints - f.keypoints, axis=-1)))
+            if j not in used and d < best_d:
+                best, best_d = j, d
+        if best is not None:
+            used.add(best)
+            out[i] = refined[best]
+    return out
 
 
 @atexit.register

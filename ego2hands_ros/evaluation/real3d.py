@@ -48,6 +48,7 @@ from .real3d_data import Real3DHand, Real3DSet, load_real3d_set
 if TYPE_CHECKING:
     from ..core.canonical3d import Canonical3DConfig
     from ..core.manofit import ManoFitConfig
+    from ..core.segmentation import SegmentationConfig
 
 #: ManoFit's 3D inputs compared in one run ('none': 2D keypoints only).
 FIT_INPUTS = ("network", "mediapipe", "fused", "none")
@@ -118,22 +119,24 @@ class Real3DPipeline:
         canonical_config: Canonical3DConfig | None = None,
         fit_config: ManoFitConfig | None = None,
         fit_inputs: Sequence[str] = FIT_INPUTS,
+        seg_config: SegmentationConfig | None = None,
     ) -> None:
         from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
         from ..core.manofit import HandTracker, ManoFitConfig
-        from ..core.mediapipe_hands import MediaPipeHands
+        from ..core.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
         from ..core.pose2d import Pose2DConfig, create_pose_estimator
         from ..core.segmentation import SegmentationConfig, create_segmenter
 
         self.canonical_config = canonical_config or Canonical3DConfig()
         self.fit_inputs = tuple(fit_inputs)
-        self.seg = create_segmenter(SegmentationConfig())
+        self.seg = create_segmenter(seg_config or SegmentationConfig())
         self.pose = create_pose_estimator(Pose2DConfig())
         self.canon = Canonical3DEstimator(self.canonical_config)
         self.trackers = {
             k: HandTracker(config=fit_config or ManoFitConfig()) for k in self.fit_inputs
         }
-        self.mediapipe = MediaPipeHands()
+        # the baseline: MediaPipe as it comes (IMAGE mode, palm-detector regions, no refinement)
+        self.mediapipe = MediaPipeHands(MediaPipeHandsConfig(refine_passes=0))
 
     @property
     def default_source(self) -> str:
@@ -292,6 +295,20 @@ def score_joints(pred: np.ndarray, gt: np.ndarray, camera_space: bool) -> dict:
     return out
 
 
+def size_error_2d(kp: np.ndarray, gt_kp: np.ndarray) -> float:
+    """log of the 2D keypoints' spread over the GT keypoints' (RMS distance to their centroid).
+
+    ``exp`` of it is the factor by which the keypoints look too large; a fit that trusts them puts
+    the hand that factor too near (the depth of a one-camera fit comes from the apparent size).
+    """
+
+    def spread(k: np.ndarray) -> float:
+        k = np.asarray(k, float)
+        return float(np.sqrt(np.mean(np.sum((k - k.mean(0)) ** 2, axis=1))))
+
+    return float(np.log(spread(kp) / max(spread(gt_kp), 1e-9)))
+
+
 def _method_arrays(
     records: Sequence[HandRecord], default_source: str
 ) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
@@ -365,6 +382,10 @@ def summarise(
         "fit_failed": fit_failed,
     }
     _put(out, "error_2d_px", err2d)
+    # apparent size of the 2D keypoints vs the projected GT's (the depth cue of a one-camera fit)
+    size = np.array([size_error_2d(r.keypoints, r.gt.keypoints) for r in matched])
+    out["size_2d_pct"] = float(size.mean() * 100) if size.size else None
+    out["size_2d_pct_std"] = float(size.std() * 100) if size.size else None
     for key in (
         "mpjpe_mm",
         "pa_mpjpe_mm",
@@ -464,6 +485,7 @@ __all__ = [
     "Real3DRun",
     "run_set",
     "score_joints",
+    "size_error_2d",
     "summarise",
     "curves",
     "plot_pck",

@@ -60,6 +60,7 @@ THREADS = Rule(range=(-1, 256), read_only=True)  # -1 = leave torch's setting
 RULES: dict[str, dict[str, Rule]] = {
     "SegmentationConfig": {
         "backend": Rule(choices=("mediapipe", "ego2hands", "icnet"), read_only=True),
+        "refine_passes": Rule(range=(0, 8)),
         "weights": RO,
         "device": RO,
         "input_edge": RO,

@@ -45,6 +45,10 @@ class SegmentationConfig:
     min_detection_confidence: float = 0.5
     min_tracking_confidence: float = 0.5
     image_mirrored: bool = False  # selfie-mirrored input: swap MediaPipe's sides
+    # Images without a stamp (IMAGE mode) get landmark passes re-run on the landmark-derived region
+    # (MediaPipe's tracking step on the same image, ~1 landmarker run each; see docs/real3d.md);
+    # stamped frames (the nodes) track between frames instead and are never refined
+    refine_passes: int = 2  # unstamped images: extra landmark passes (0 = MediaPipe as it is)
     box_margin: float = 0.15  # landmark box grown by this fraction of its longer side
     mask_finger_width: float = 0.22  # landmark-mask capsule width / hand size
     mask_dilate: float = 0.06  # landmark-mask dilation / hand size
@@ -118,6 +122,7 @@ class MediaPipeSegmenter(Segmenter):
                 min_detection_confidence=config.min_detection_confidence,
                 min_tracking_confidence=config.min_tracking_confidence,
                 image_mirrored=config.image_mirrored,
+                refine_passes=config.refine_passes,
             )
         )
 
