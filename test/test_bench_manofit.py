@@ -73,6 +73,7 @@ def test_tiny_run_json() -> None:
         "adam_converged_epe_cm",
         "fast_hand_fits_per_s",
         "fast_true_shape_epe_cm",
+        "fast_true_proportions_epe_cm",
         "speedup_vs_converged",
         "adam_public_epe_cm",
     ):

@@ -244,3 +244,16 @@ def test_mediapipe_source_falls_back_to_the_network_on_an_undecodable_image(
     recs = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe"))(broken)
     assert "does not decode" in recs[0]["notes"][0] and recs[0]["canonical_3d"] is not None
     assert recs[0]["fit"] is not None
+
+
+def test_shape_stage_is_recorded_and_can_be_turned_off(tmp_path):
+    loaded = cv.load_coco(_coco(tmp_path))
+    inst = [i for i in loaded.instances if i.key in ("10", "11")]
+    with_shape = cv.ConvertWorker(cv.ConversionConfig(canonical="none"))(inst)
+    without = cv.ConvertWorker(cv.ConversionConfig(canonical="none", shape=False))(inst)
+    for a, b in zip(with_shape, without):
+        assert np.all(np.asarray(b["fit"]["shape"]) == 0.0)
+        shape = np.asarray(a["fit"]["shape"])
+        assert shape.shape == (10,) and np.all(np.isfinite(shape))
+        # exact 2D of a default-shape hand: the shape stage must not make the fit worse
+        assert a["residual_2d_px"] <= b["residual_2d_px"] + 0.05 and a["accepted"]

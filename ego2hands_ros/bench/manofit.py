@@ -12,6 +12,11 @@ measured for the real stage 3 (see docs/manofit.md). Each noise level runs:
 * ``fast``: the default tracker (``ManoFitConfig()``), on every frame of every sequence;
 * ``fast_true_shape``: the same fit given each sequence's true hand shape (what one camera cannot
   tell: a hand's size and its distance trade against each other);
+* ``fast_true_proportions``: the same fit given the true shape's proportions but the prior's
+  overall scale (the true shape with its component along the model's uniform-scale direction set
+  to 0, :meth:`~ego2hands_ros.core.manofit.shape.ShapeBasis.proportion_space`): the best any
+  shape estimation from one camera can do, as a hand's uniform scale is not observable from the 2D
+  keypoints and a key-bone-normalised 3D pose;
 * ``adam_public``: the adam solver with the public code's tracking schedule
   (``adam_schedule='public'``);
 * ``adam_converged``: the paper's iteration counts 100/100/100/300 and learning rates every frame,
@@ -48,7 +53,7 @@ if TYPE_CHECKING:
 HELP = "benchmark the ManoFit solvers on realistic synthetic two-hand sequences"
 LEVELS = (2.0, 4.0, 6.0)
 HEADLINE_PX = 4.0
-MODES = ("fast", "fast_true_shape", "adam_public", "adam_converged")
+MODES = ("fast", "fast_true_shape", "fast_true_proportions", "adam_public", "adam_converged")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -242,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.handmodel import default_hand_model
     from ..core.manofit import ManoFitConfig
     from ..core.manofit.adam import converged_config
+    from ..core.manofit.shape import ShapeBasis
     from ..core.manofit.synthetic import (
         STAGE3_ERROR,
         RealisticNoise,
@@ -282,6 +288,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--sigma-3d and --rot-3d-deg must be finite and >= 0")
     torch.set_num_threads(args.threads)
     model = default_hand_model()
+    basis = ShapeBasis(model)
+    _, fixed = basis.proportion_space()
     intr = CameraIntrinsics.estimate(640, 480, hfov_deg=70.0)
     t_start = time.perf_counter()
     out: dict = {
@@ -304,6 +312,7 @@ def run(args: argparse.Namespace) -> int:
     configs = {
         "fast": base_cfg,
         "fast_true_shape": base_cfg,
+        "fast_true_proportions": base_cfg,
         "adam_public": replace(base_cfg, solver="adam", reinit_rms_px=float("inf")),
         "adam_converged": converged_config(base_cfg),
     }
@@ -321,10 +330,18 @@ def run(args: argparse.Namespace) -> int:
                 shaped[s] = model_with_shape(model, seqs[s][0].shape_gt)
             return shaped[s]
 
+        def proportions_model(s: int):
+            return model_with_shape(
+                model, basis.with_scale_of(seqs[s][0].shape_gt, np.zeros(10), fixed)
+            )
+
         sub = [s[:a_frames] for s in seqs[:a_seq]]
         recs = {
             "fast": _track(configs["fast"], lambda s: model, seqs, intr),
             "fast_true_shape": _track(configs["fast_true_shape"], true_model, seqs, intr),
+            "fast_true_proportions": _track(
+                configs["fast_true_proportions"], proportions_model, seqs, intr
+            ),
         }
         if sub:
             recs["adam_public"] = _track(configs["adam_public"], lambda s: model, sub, intr)
@@ -339,6 +356,9 @@ def run(args: argparse.Namespace) -> int:
             lv["speedup_vs_public"] = lv["adam_public"]["ms_per_frame"] / fs["ms_per_frame"]
             lv["fast_no_worse_than_converged"] = bool(fs["epe_cm"] <= ac["epe_cm"])
         lv["true_shape_ratio"] = lv["fast"]["epe_cm"] / lv["fast_true_shape"]["epe_cm"]
+        lv["true_proportions_ratio"] = (
+            lv["fast_true_proportions"]["epe_cm"] / lv["fast_true_shape"]["epe_cm"]
+        )
         out["levels"][f"{level:g}"] = lv
     head = out["levels"].get(f"{HEADLINE_PX:g}") or out["levels"][f"{levels[0]:g}"]
     out["headline_px"] = HEADLINE_PX if f"{HEADLINE_PX:g}" in out["levels"] else levels[0]
@@ -351,6 +371,8 @@ def run(args: argparse.Namespace) -> int:
             "fast_hand_fits_per_s": head["fast"]["hand_fits_per_s"],
             "fast_true_shape_epe_cm": head["fast_true_shape"]["epe_cm"],
             "fast_true_shape_ratio": head["true_shape_ratio"],
+            "fast_true_proportions_epe_cm": head["fast_true_proportions"]["epe_cm"],
+            "fast_true_proportions_ratio": head["true_proportions_ratio"],
         }
     )
     if "adam_converged" in head:
@@ -456,7 +478,11 @@ def _print(out: dict) -> None:
                 f"wall, {lv['speedup_vs_converged_cpu']:.0f}x CPU; "
                 f"vs public schedule {lv['speedup_vs_public']:.0f}x"
             )
-        print(f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x")
+        print(
+            f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x; given only its "
+            f"proportions (the prior's overall scale) / the true shape: "
+            f"{lv['true_proportions_ratio']:.2f}x"
+        )
     if "fast_conversion_epe_cm" in out:
         print(
             f"\nconversion protocol (single frames, key bone scaled, root aligned): fast "

@@ -45,6 +45,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--weights", help="stage-3 checkpoint instead of the committed weights")
     parser.add_argument("--solver", choices=("fast", "adam"), default=d.solver)
+    parser.add_argument(
+        "--no-shape",
+        action="store_true",
+        help="keep the hand model's default shape (the paper's fit) instead of fitting each "
+        "hand's bone proportions",
+    )
     parser.add_argument("--mano", help="MANO_RIGHT.pkl (or folder); default: the open hand model")
     parser.add_argument(
         "--side",
@@ -101,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         view=args.view,
         weights=args.weights,
         solver=args.solver,
+        shape=not args.no_shape,
         min_joints=args.min_joints,
         max_residual_2d=args.max_residual_2d,
         max_residual_2d_px=args.max_residual_2d_px,

@@ -53,6 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--solver", choices=("fast", "adam"), default=d.solver)
     parser.add_argument(
+        "--no-shape",
+        action="store_true",
+        help="keep the hand model's default shape (the paper's fit) instead of fitting each "
+        "hand's bone proportions",
+    )
+    parser.add_argument(
         "--max-residual-2d",
         type=float,
         default=d.max_residual_2d,
@@ -92,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         canonical="given" if args.canonical == "truth" else args.canonical,
         view=args.view,
         solver=args.solver,
+        shape=not args.no_shape,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
         chunk_size=args.chunk,

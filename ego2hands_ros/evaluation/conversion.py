@@ -76,6 +76,8 @@ class ConversionConfig:
     max_residual_3d: accept only if the RMS disagreement with the 3D canonical input (key-bone
         units) is at most this (ignored for instances without a canonical input).
     chunk_size: instances per task.
+    shape: fit each hand's shape (bone proportions) with its pose (ManoFit's shape stage, this
+        project's deviation from the paper, which keeps the default shape); False = shape 0.
     """
 
     canonical: str = "network"
@@ -88,6 +90,7 @@ class ConversionConfig:
     max_residual_2d_px: float | None = None
     max_residual_3d: float = 0.25
     chunk_size: int = 16
+    shape: bool = True
 
     def __post_init__(self) -> None:
         if self.canonical not in CANONICAL_SOURCES:
@@ -479,7 +482,11 @@ class ConvertWorker:
         from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
         from ..core.types import CameraIntrinsics, HandSide
 
-        cfg = ManoFitConfig(solver=self.config.solver, min_joints=self.config.min_joints)
+        cfg = ManoFitConfig(
+            solver=self.config.solver,
+            min_joints=self.config.min_joints,
+            shape_fit=self.config.shape,
+        )
         t0, c0 = time.perf_counter(), time.process_time()
         canon, notes = self.canonical_poses(chunk)
         out = []

@@ -15,6 +15,7 @@ from ..types import CameraIntrinsics
 from . import fast
 from .config import HandFitResult, HandObservation, ManoFitConfig
 from .prepare import check_intrinsics, prepare
+from .shape import fit_shape
 from .tracker import Solver, failed_result
 
 
@@ -131,7 +132,9 @@ def fit_unsupervised(
     """Fit full 2D keypoints + 3D canonical poses in 4 stages (paper: "Unsupervised ManoFit").
 
     This is the 2D->3D dataset conversion. All observations are independent instances, solved in
-    one batch. Bad instances come back with ``ok=False``; never raises for bad keypoints.
+    one batch. With ``config.shape_fit`` a fifth stage (this project's, :mod:`.shape`) fits each
+    hand's shape with its pose; the results carry the shape. Bad instances come back with
+    ``ok=False``; never raises for bad keypoints.
     """
     t0 = time.perf_counter()
     why = check_intrinsics(intrinsics)
@@ -147,6 +150,24 @@ def fit_unsupervised(
     if len(idx) == 0:
         return results
     o = sv.initialise(prep, idx, intrinsics, targets, schedule="convert")
+    shapes = None
+    if config.shape_fit:
+        good = np.flatnonzero(o.ok)
+        shapes = np.zeros((len(idx), 10))
+        if len(good):
+            f = fit_shape(
+                sv.model,
+                prep,
+                idx[good],
+                intrinsics,
+                config,
+                o.x[good],
+                sv.reg_mean,
+                pinky=sv.pinky,
+                basis=sv.shape_basis,
+            )
+            o.x[good], o.joints[good], shapes[good] = f.x, f.joints, f.shape
+            o.iterations[good] += f.iterations
     per = (time.perf_counter() - t0) * 1e3 / len(idx)
     for n, i in enumerate(idx):
         if not o.ok[n]:
@@ -163,5 +184,6 @@ def fit_unsupervised(
             per,
             targets,
             intrinsics,
+            shape=None if shapes is None else shapes[n],
         )
     return results

@@ -97,6 +97,11 @@ class ManoFitConfig:
     size_window: int = 30  # a track's size: median of its last this many measurements
     depth_fit_scale: bool = True  # with a depth measurement, a new hand's size comes from it
     fast_predict: float = 0.0  # constant-velocity warm start (0 = start from the last frame)
+    # --- shape (bone proportions) estimation (shape.py; the paper keeps shape 0)
+    shape_fit: bool = False  # one-shot fits (fit_unsupervised): fit the shape with the pose
+    shape_sigma_rel: float = 0.02  # prior: one shape unit costs a 2D error of this x key bone
+    shape_iters: int = 20  # LM iterations of the joint shape + pose fit
+    shape_max_abs: float = 6.0  # shape values are kept within +- this
     supervised_prior: float = (
         1.0  # supervised fit: weight of (x - x_init)^2 (keeps 1-joint fits posed)
     )

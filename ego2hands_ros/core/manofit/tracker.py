@@ -48,8 +48,9 @@ from ..handmodel.limits import POSE_MEAN_REALWORLD_NP
 from ..types import CameraIntrinsics, HandSide
 from . import fast
 from .config import HandFitResult, HandObservation, ManoFitConfig
-from .init import ROOT
+from .init import ROOT, resize_bones
 from .prepare import Prepared, check_intrinsics, prepare, resized_targets
+from .shape import ShapeBasis
 from .size import HandScaleEstimate
 from .smoothing import ParamSmoother
 
@@ -74,6 +75,14 @@ class Solver:
         self.reg_mean = POSE_MEAN_REALWORLD_NP
         self.pinky = self.model.pinky_coupling
         self._adam = None
+        self._basis: "ShapeBasis | None" = None
+
+    @property
+    def shape_basis(self) -> ShapeBasis:
+        """The model's shape space (built on first use)."""
+        if self._basis is None:
+            self._basis = ShapeBasis(self.model)
+        return self._basis
 
     @property
     def adam(self) -> AdamSolver:
@@ -131,16 +140,26 @@ class Solver:
         time_ms: float,
         targets: np.ndarray,
         intr: CameraIntrinsics,
+        shape: "np.ndarray | None" = None,
     ) -> HandFitResult:
-        """Build the user-facing result: unmirrored joints and residuals."""
+        """Build the user-facing result: unmirrored joints and residuals.
+
+        ``shape`` (10,) is the hand's fitted shape (None: the solver's skeleton); the 3D residual
+        is then measured against the canonical target resized to that shape's bones.
+        """
         side = prep.sides[i]
         z = np.maximum(joints_right[:, 2], 1e-9)
         uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
         res2d = _rms_uv(uv, prep, i, float("nan"))
         res3d = float("nan")
-        if prep.has3d[i]:
-            rel = (joints_right - joints_right[ROOT]) / (self.kb * prep.scale[i])
-            res3d = float(np.sqrt(np.mean(np.sum((rel - targets[i]) ** 2, -1))))
+        kb, target = self.kb, targets[i] if prep.has3d[i] else None
+        if shape is not None:
+            kb = self.shape_basis.key_bone(shape)
+            if target is not None:
+                target = resize_bones(prep.canonical[i : i + 1], self.shape_basis.rel_kb(shape))[0]
+        if target is not None:
+            rel = (joints_right - joints_right[ROOT]) / (kb * prep.scale[i])
+            res3d = float(np.sqrt(np.mean(np.sum((rel - target) ** 2, -1))))
         joints = joints_right.copy()
         if side == HandSide.LEFT:
             joints[:, 0] *= -1.0
@@ -155,7 +174,7 @@ class Solver:
             state=state if ok else "failed",
             ok=ok,
             message=msg,
-            shape=self.shape.copy(),
+            shape=(self.shape if shape is None else np.asarray(shape, float)).copy(),
             pose=x[3:48].copy(),
             global_orient=x[0:3].copy(),
             transl=x[48:51].copy(),
