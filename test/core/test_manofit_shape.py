@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """ManoFit's shape stage (core/manofit/shape.py): its Jacobian, recovery of a known non-default
 shape's bone proportions, the size it may not change, and the one-shot fit with and without it."""
 

@@ -1,3 +1,6 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
 """Hand shape (bone proportions) estimation: a joint fit of the shape parameters with the pose.
 
 The paper keeps the default shape ("we use the default shape parameter alpha = 0 ...
