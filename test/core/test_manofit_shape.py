@@ -1,8 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""ManoFit's shape stage (core/manofit/shape.py): its Jacobian, recovery of a known non-default
-shape's bone proportions, the size it may not change, and the one-shot fit with and without it."""
+"""ManoFit's shape stage (core/manofit/shape.py).
+
+Its Jacobian, recovery of a known non-default shape's bone proportions, the uniform scale it may
+not change, and the one-shot fit with and without it.
+"""
 
 from __future__ import annotations
 
@@ -48,8 +51,7 @@ def _paper_epe(pred, gt):
 
 @pytest.fixture(scope="module")
 def hands(model):
-    """12 hands (both sides, varied poses) of TRUE_SHAPE with 1 px noise and a near-exact
-    canonical pose."""
+    """Return 12 hands of TRUE_SHAPE (both sides, varied poses), 1 px noise, near-exact 3D."""
     rng = np.random.default_rng(1)
     params = _motion(rng, np.arange(6) * 0.3, 1.0)
     joints = _joints(model, params, TRUE_SHAPE)
@@ -78,14 +80,11 @@ def test_shape_jacobian_matches_finite_differences(model, basis, hands):
         dp = basis.joint_jacobian(xv, 1.0) @ space.T
         dt, dkb = sh._target_derivatives(basis, s, prep.canonical[0], space, pb.target)
         cols_s = sh.shape_columns(pb, jx, cols, joints, dp, dt, dkb, 10.0, space)
-        fd = np.stack(
-            [
-                (sh._residual(basis, s + 1e-6 * d, xv, args, 10.0, np.zeros(10), cols, False)[0] - r)
-                / 1e-6
-                for d in space
-            ],
-            1,
-        )
+
+        def moved(d):
+            return sh._residual(basis, s + 1e-6 * d, xv, args, 10.0, np.zeros(10), cols, False)[0]
+
+        fd = np.stack([(moved(d) - r) / 1e-6 for d in space], 1)
         assert np.abs(cols_s - fd).max() < 1e-3 * np.abs(fd).max()
 
 
@@ -97,7 +96,8 @@ def test_proportion_space_leaves_out_the_scale(basis):
     np.testing.assert_allclose(space @ fixed, 0.0, atol=1e-12)
     d = basis.scale_direction()
     grow = basis.dirs @ d  # a uniform scaling of the rest skeleton
-    np.testing.assert_allclose(grow, basis.template * (grow[9, 0] / basis.template[9, 0]), atol=1e-9)
+    ratio = grow[9, 0] / basis.template[9, 0]
+    np.testing.assert_allclose(grow, basis.template * ratio, atol=1e-9)
     s = basis.with_scale_of(TRUE_SHAPE, np.zeros(10), fixed)
     np.testing.assert_allclose(fixed.T @ s, 0.0, atol=1e-12)
     np.testing.assert_allclose(space @ s, space @ TRUE_SHAPE, atol=1e-12)
@@ -136,7 +136,8 @@ def test_shape_fit_leaves_a_default_hand_near_shape_zero(model, basis):
             obs = HandObservation(side, K.project(j), np.ones(21), _canonical(j))
             r = fit_unsupervised([obs], K, model, cfg)[0]
             assert r.ok
-            assert np.abs(_bone_ratios(basis, r.shape) - _bone_ratios(basis, 0 * r.shape)).max() < 0.03
+            drift = _bone_ratios(basis, r.shape) - _bone_ratios(basis, 0 * r.shape)
+            assert np.abs(drift).max() < 0.03
             assert _paper_epe(r.joints, j) < 0.003
 
 

@@ -66,8 +66,10 @@ class ShapeBasis:
         return self.template + self.dirs @ np.asarray(shape, np.float64)
 
     def joint_jacobian(self, x: np.ndarray, scale: float = 1.0) -> np.ndarray:
-        """(21, 3, 10) derivative of the posed joints (parameters ``x`` (51,), size ``scale``)
-        with respect to the shape: the forward kinematics of the shape directions."""
+        """Return d joints / d shape (21, 3, 10) at the parameters ``x`` (51,) and size ``scale``.
+
+        It is the forward kinematics of the shape directions (the joints are linear in the shape).
+        """
         x0 = np.array(x, np.float64)[None]
         x0[:, 48:51] = 0.0
         return scale * np.stack([k.forward(x0, False)[0][0] for k in self._dir_kins], -1)
@@ -80,21 +82,25 @@ class ShapeBasis:
         return float(np.linalg.norm(r[ROOT] - r[0]))
 
     def size(self, shape: np.ndarray) -> float:
-        """The hand's size: the sum of its 20 bone lengths (metres)."""
+        """Return the hand's size: the sum of its 20 bone lengths (metres)."""
         r = self.rest(shape)
         return float(np.linalg.norm(r[1:] - r[_PARENTS], axis=-1).sum())
 
     def scale_direction(self) -> np.ndarray:
-        """(10,) unit shape direction that scales the whole rest skeleton (the minimum-norm
-        solution of dirs @ d = template): along it a hand grows uniformly, which one camera
-        cannot tell from a change of distance."""
+        """Return the unit shape direction (10,) that scales the whole rest skeleton.
+
+        It is the minimum-norm solution of dirs @ d = template: along it a hand grows uniformly,
+        which one camera cannot tell from a change of distance.
+        """
         d = np.linalg.lstsq(self.dirs.reshape(63, -1), self.template.reshape(63), rcond=None)[0]
         return d / np.linalg.norm(d)
 
     def proportion_space(self) -> tuple[np.ndarray, np.ndarray]:
-        """(m, 10) orthonormal shape directions that change the proportions (orthogonal to
-        :meth:`scale_direction` and to the directions that move no joint: the open model's 10
-        directions span 9), and (10, 10 - m) an orthonormal basis of the rest."""
+        """Return the proportion directions (m, 10) and an orthonormal basis of the rest (10, k).
+
+        The proportion directions are orthonormal and orthogonal to :meth:`scale_direction` and
+        to the directions that move no joint (the open model's 10 directions span 9).
+        """
         u, sv, vt = np.linalg.svd(self.dirs.reshape(63, -1), full_matrices=True)
         null = vt[int(np.sum(sv > 1e-9 * sv[0])) :]
         fixed = np.linalg.qr(np.concatenate([self.scale_direction()[None], null]).T)[0]
@@ -103,8 +109,10 @@ class ShapeBasis:
 
     @staticmethod
     def with_scale_of(shape: np.ndarray, reference: np.ndarray, fixed: np.ndarray) -> np.ndarray:
-        """``shape`` with its components along ``fixed`` (10, k; orthonormal columns, from
-        :meth:`proportion_space`) set to ``reference``'s."""
+        """Return ``shape`` with its components along ``fixed`` set to ``reference``'s.
+
+        ``fixed`` (10, k) has orthonormal columns (from :meth:`proportion_space`).
+        """
         s = np.asarray(shape, np.float64)
         return s + fixed @ (fixed.T @ (np.asarray(reference, np.float64) - s))
 
@@ -116,8 +124,10 @@ class ShapeBasis:
 
 @dataclass
 class ShapeFit:
-    """Result of :func:`fit_shape` for a batch: x (n, 51), shape (n, 10), joints (n, 21, 3)
-    right-hand geometry, iterations (n,), cost (n,)."""
+    """Result of :func:`fit_shape` for a batch of n hands.
+
+    x (n, 51), shape (n, 10), joints (n, 21, 3) right-hand geometry, iterations (n,), cost (n,).
+    """
 
     x: np.ndarray
     shape: np.ndarray
@@ -179,12 +189,14 @@ def shape_columns(
     prior_w: float,
     space: np.ndarray,
 ) -> np.ndarray:
-    """Jacobian columns of the stacked residual (lm.residuals' rows, then the shape prior's)
-    along the shape directions ``space`` (nz, 10), from the derivatives of the joints ``dp``
-    (21, 3, nz), of the rebuilt 3D target ``dtarget`` (21, 3, nz) and of the key bone ``dkb``
-    (nz,). The joints are linear in the shape; each 2D (and depth) row depends on one joint,
-    whose derivative is the row's translation columns; a 3D row is
-    (p_k - p_9) / kb - target_k."""
+    """Return the Jacobian columns of the stacked residual along the shape directions.
+
+    Rows: lm.residuals' rows, then the shape prior's; columns: ``space`` (nz, 10). Inputs: the
+    derivatives of the joints ``dp`` (21, 3, nz), of the rebuilt 3D target ``dtarget``
+    (21, 3, nz) and of the key bone ``dkb`` (nz,). The joints are linear in the shape; each 2D
+    (and depth) row depends on one joint, whose derivative is the row's translation columns; a 3D
+    row is (p_k - p_9) / kb - target_k.
+    """
     t = np.searchsorted(cols, [48, 49, 50])
     rows = []
     if pb.use_2d:
@@ -212,8 +224,10 @@ def _target_derivatives(
     space: np.ndarray,
     target: "np.ndarray | None",
 ) -> tuple["np.ndarray | None", np.ndarray]:
-    """Forward differences along ``space`` of the rebuilt 3D target (21, 3, nz) (None without
-    one) and of the key bone (nz,)."""
+    """Return forward differences along ``space`` of the rebuilt 3D target and the key bone.
+
+    Shapes (21, 3, nz) (None without a target) and (nz,).
+    """
     kb0 = basis.key_bone(shape)
     dkb = np.array([basis.key_bone(shape + _EPS * d) - kb0 for d in space]) / _EPS
     if target is None:
@@ -260,7 +274,6 @@ def fit_shape(
     costs = np.zeros(n)
     lim = cfg.shape_max_abs
     space, grad = basis.proportion_space()
-    nz = len(space)
     for n_, i in enumerate(idx):
         mu = mus[n_]
 

@@ -79,7 +79,7 @@ class Solver:
 
     @property
     def shape_basis(self) -> ShapeBasis:
-        """The model's shape space (built on first use)."""
+        """Return the model's shape space (built on first use)."""
         if self._basis is None:
             self._basis = ShapeBasis(self.model)
         return self._basis
