@@ -400,6 +400,7 @@ class Session:
                 p["global_orient"],
                 p["transl"],
                 self.model,
+                shape=p["shape"],
             )
         if not r.ok:
             raise InputError(f"fit failed: {r.message}")

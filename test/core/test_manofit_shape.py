@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 
+from ego2hands_ros.core.errors import InputError
 from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.joints import PARENTS
 from ego2hands_ros.core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
@@ -150,3 +151,23 @@ def test_shape_fit_without_canonical_and_bad_input(model, hands):
     res = fit_unsupervised([bad, obs], K, model, cfg)
     assert not res[0].ok and "valid 2D joints" in res[0].message
     assert res[1].ok and np.abs(res[1].shape).max() > 0.1
+
+
+@pytest.mark.parametrize("solver", ["fast", "adam"])
+def test_supervised_fit_keeps_a_given_shape(model, hands, solver):
+    from ego2hands_ros.core.manofit import fit_supervised
+
+    obs, j = hands[8]
+    cfg = ManoFitConfig(shape_fit=True)
+    start = fit_unsupervised([obs], K, model, cfg)[0]
+    moved = start.transl + np.array([0.004, -0.003, 0.0])
+    args = (obs, K, start.pose, start.global_orient, moved, model, ManoFitConfig(solver=solver))
+    kept = fit_supervised(*args, shape=start.shape)
+    np.testing.assert_array_equal(kept.shape, start.shape)
+    default = fit_supervised(*args)
+    np.testing.assert_array_equal(default.shape, 0.0)
+    # the hand's own proportions explain its keypoints better than the default's
+    assert kept.residual_2d_px < default.residual_2d_px
+    assert kept.residual_2d_px < start.residual_2d_px + 1.0
+    with pytest.raises(InputError, match="shape"):
+        fit_supervised(*args, shape=[0.0] * 3)

@@ -28,6 +28,7 @@ def fit_supervised(
     model: HandModel | None = None,
     config: ManoFitConfig = ManoFitConfig(),
     iterations: int = 50,
+    shape: "np.ndarray | None" = None,
 ) -> HandFitResult:
     """Refine a user-given pose on any subset (1..21) of 2D joints (paper: "Supervised ManoFit").
 
@@ -35,7 +36,8 @@ def fit_supervised(
     global_orient (3,), transl (3,) metres, as the model defines them for the observation's side).
     The ``fast`` solver adds a weak prior to the initial parameters so that fits on very few joints
     stay near the user's pose; ``adam`` runs the paper's stage 4 (lr 0.01, stop when the loss has
-    not improved for 10 iterations).
+    not improved for 10 iterations). ``shape`` (10,): the hand's shape, kept fixed (e.g. from a
+    conversion's shape stage; None = the default shape 0, the paper's).
     """
     from ..handmodel.limits import POSE_MEAN_NP
 
@@ -61,13 +63,22 @@ def fit_supervised(
         ) from err
     if not np.all(np.isfinite(x0)):
         raise InputError("initial parameters must be finite")
+    try:
+        sh = np.zeros(10) if shape is None else np.asarray(shape, float).reshape(10)
+    except ValueError as err:
+        raise InputError(f"shape must have 10 values: {err}") from err
+    if not np.all(np.isfinite(sh)):
+        raise InputError("shape must be finite")
+    kin, kb = sv.kin, sv.kb
+    if np.any(sh != 0):
+        kin, kb = sv.shape_basis.kinematics(sh), sv.shape_basis.key_bone(sh)
     idx = np.array([0])
     if config.solver == "fast":
         o = fast.fast_supervised(
-            sv.kin, sv.kb, prep, idx, intrinsics, config, x0, POSE_MEAN_NP, iterations, sv.pinky
+            kin, kb, prep, idx, intrinsics, config, x0, POSE_MEAN_NP, iterations, sv.pinky
         )
     else:
-        o = _adam_supervised(sv, prep, intrinsics, x0, iterations)
+        o = _adam_supervised(sv, prep, intrinsics, x0, iterations, sh)
     targets = np.zeros((1, 21, 3))
     return sv.result(
         prep,
@@ -80,10 +91,11 @@ def fit_supervised(
         (time.perf_counter() - t0) * 1e3,
         targets,
         intrinsics,
+        shape=sh if np.any(sh != 0) else None,
     )
 
 
-def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
+def _adam_supervised(sv: Solver, prep, intr, x0, iterations, shape):
     import torch
 
     from ..handmodel.limits import POSE_MEAN, POSE_REG_WEIGHTS, clamp_pose
@@ -96,6 +108,7 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
         requires_grad=True,
     )
     opt = torch.optim.Adam([params], lr=cfg.adam_lr[3], betas=cfg.adam_betas)
+    beta = torch.tensor(np.asarray(shape, float)[None], dtype=torch.float32)
     obs = torch.tensor(prep.obs, dtype=torch.float32)
     valid = torch.tensor(prep.w2d > 0)
     scale = cfg.canvas_px / max(intr.width, intr.height)
@@ -103,7 +116,7 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
     for its in range(1, max(iterations, 1) * 6 + 1):
         opt.zero_grad()
         pc = clamp_pose(params[:, 3:48])
-        j = sv.model(torch.zeros(1, 10), pc, params[:, :3], params[:, 48:] / 100.0).joints
+        j = sv.model(beta, pc, params[:, :3], params[:, 48:] / 100.0).joints
         uv = intr.project(j, min_z=1e-4)
         loss = ((((uv - obs) * scale) ** 2).sum(-1) * valid).sum() + (
             ((pc - POSE_MEAN) ** 2) * POSE_REG_WEIGHTS
@@ -118,7 +131,7 @@ def _adam_supervised(sv: Solver, prep, intr, x0, iterations):
         opt.step()
     with torch.no_grad():
         pc = clamp_pose(params[:, 3:48])
-        j = sv.model(torch.zeros(1, 10), pc, params[:, :3], params[:, 48:] / 100.0).joints
+        j = sv.model(beta, pc, params[:, :3], params[:, 48:] / 100.0).joints
         x = torch.cat([params[:, :3], pc, params[:, 48:] / 100.0], 1).double().numpy()
     return FastOutput(x, np.zeros(1), np.array([its]), j.double().numpy(), np.ones(1, bool), [""])
 
