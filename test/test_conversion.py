@@ -246,7 +246,7 @@ def test_mediapipe_source_falls_back_to_the_network_on_an_undecodable_image(
     assert recs[0]["fit"] is not None
 
 
-def test_shape_stage_is_recorded_and_can_be_turned_off(tmp_path):
+def test_shape_stage_is_recorded_and_can_be_turned_off(tmp_path: Path) -> None:
     loaded = cv.load_coco(_coco(tmp_path))
     inst = [i for i in loaded.instances if i.key in ("10", "11")]
     with_shape = cv.ConvertWorker(cv.ConversionConfig(canonical="none"))(inst)

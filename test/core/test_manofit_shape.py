@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import default_hand_model
+from ego2hands_ros.core.handmodel import HandModel, default_hand_model
 from ego2hands_ros.core.joints import PARENTS
 from ego2hands_ros.core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
 from ego2hands_ros.core.manofit import shape as sh
@@ -30,28 +30,28 @@ TRUE_SHAPE = np.array([0.0, 1.0, 2.0, 0.5, 1.5, 0.0, -1.0, 0.0, -1.5, 0.5])
 
 
 @pytest.fixture(scope="module")
-def model():
+def model() -> HandModel:
     return default_hand_model()
 
 
 @pytest.fixture(scope="module")
-def basis(model):
+def basis(model: HandModel) -> sh.ShapeBasis:
     return sh.ShapeBasis(model)
 
 
-def _bone_ratios(basis, shape):
+def _bone_ratios(basis: sh.ShapeBasis, shape: np.ndarray) -> np.ndarray:
     r = basis.rest(shape)
     bones = np.linalg.norm(r[1:] - r[[PARENTS[k] for k in range(1, 21)]], axis=-1)
     return bones / basis.key_bone(shape)
 
 
-def _paper_epe(pred, gt):
+def _paper_epe(pred: np.ndarray, gt: np.ndarray) -> float:
     p = (pred - pred[9]) * (np.linalg.norm(gt[0] - gt[9]) / np.linalg.norm(pred[0] - pred[9]))
     return float(np.linalg.norm(p + gt[9] - gt, axis=-1).mean())
 
 
 @pytest.fixture(scope="module")
-def hands(model):
+def hands(model: HandModel) -> list[tuple[HandObservation, np.ndarray]]:
     """Return 12 hands of TRUE_SHAPE (both sides, varied poses), 1 px noise, near-exact 3D."""
     rng = np.random.default_rng(1)
     params = _motion(rng, np.arange(6) * 0.3, 1.0)
@@ -65,7 +65,9 @@ def hands(model):
     return out
 
 
-def test_shape_jacobian_matches_finite_differences(model, basis, hands):
+def test_shape_jacobian_matches_finite_differences(
+    model: HandModel, basis: sh.ShapeBasis, hands: list
+) -> None:
     cfg = ManoFitConfig()
     obs, j = hands[3]  # a left hand: parameters and prepared keypoints in mirrored geometry
     prep = prepare([obs], K, cfg)
@@ -82,14 +84,14 @@ def test_shape_jacobian_matches_finite_differences(model, basis, hands):
         dt, dkb = sh._target_derivatives(basis, s, prep.canonical[0], space, pb.target)
         cols_s = sh.shape_columns(pb, jx, cols, joints, dp, dt, dkb, 10.0, space)
 
-        def moved(d):
+        def moved(d: np.ndarray) -> np.ndarray:
             return sh._residual(basis, s + 1e-6 * d, xv, args, 10.0, np.zeros(10), cols, False)[0]
 
         fd = np.stack([(moved(d) - r) / 1e-6 for d in space], 1)
         assert np.abs(cols_s - fd).max() < 1e-3 * np.abs(fd).max()
 
 
-def test_proportion_space_leaves_out_the_scale(basis):
+def test_proportion_space_leaves_out_the_scale(basis: sh.ShapeBasis) -> None:
     space, fixed = basis.proportion_space()
     # the open model's 10 directions span 9 (all fingers = the four fingers together); one of
     # those 9 scales the whole hand
@@ -104,7 +106,9 @@ def test_proportion_space_leaves_out_the_scale(basis):
     np.testing.assert_allclose(space @ s, space @ TRUE_SHAPE, atol=1e-12)
 
 
-def test_shape_fit_recovers_a_non_default_shape(model, basis, hands):
+def test_shape_fit_recovers_a_non_default_shape(
+    model: HandModel, basis: sh.ShapeBasis, hands: list
+) -> None:
     err_default = np.abs(_bone_ratios(basis, np.zeros(10)) - _bone_ratios(basis, TRUE_SHAPE))
     rows = {False: [], True: []}
     for fit_shape in (False, True):
@@ -127,7 +131,9 @@ def test_shape_fit_recovers_a_non_default_shape(model, basis, hands):
     assert shaped[0] < 0.75 * base[0], (base, shaped)
 
 
-def test_shape_fit_leaves_a_default_hand_near_shape_zero(model, basis):
+def test_shape_fit_leaves_a_default_hand_near_shape_zero(
+    model: HandModel, basis: sh.ShapeBasis
+) -> None:
     rng = np.random.default_rng(5)
     params = _motion(rng, np.arange(3) * 0.4, 1.0)
     joints = _joints(model, params, np.zeros(10))
@@ -142,7 +148,7 @@ def test_shape_fit_leaves_a_default_hand_near_shape_zero(model, basis):
             assert _paper_epe(r.joints, j) < 0.003
 
 
-def test_shape_fit_without_canonical_and_bad_input(model, hands):
+def test_shape_fit_without_canonical_and_bad_input(model: HandModel, hands: list) -> None:
     cfg = ManoFitConfig(shape_fit=True)
     obs, j = hands[0]
     r = fit_unsupervised([HandObservation(obs.side, obs.keypoints_2d)], K, model, cfg)[0]
@@ -154,7 +160,7 @@ def test_shape_fit_without_canonical_and_bad_input(model, hands):
 
 
 @pytest.mark.parametrize("solver", ["fast", "adam"])
-def test_supervised_fit_keeps_a_given_shape(model, hands, solver):
+def test_supervised_fit_keeps_a_given_shape(model: HandModel, hands: list, solver: str) -> None:
     from ego2hands_ros.core.manofit import fit_supervised
 
     obs, j = hands[8]
