@@ -296,7 +296,7 @@ def score_joints(pred: np.ndarray, gt: np.ndarray, camera_space: bool) -> dict:
 
 
 def size_error_2d(kp: np.ndarray, gt_kp: np.ndarray) -> float:
-    """log of the 2D keypoints' spread over the GT keypoints' (RMS distance to their centroid).
+    """Log of the 2D keypoints' spread over the GT's (RMS distance to their centroid).
 
     ``exp`` of it is the factor by which the keypoints look too large; a fit that trusts them puts
     the hand that factor too near (the depth of a one-camera fit comes from the apparent size).
