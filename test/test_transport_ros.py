@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -72,30 +74,34 @@ time.sleep(60)
 """
 
 
-@pytest.mark.skipif(not Path("/dev/shm").is_dir(), reason="no /dev/shm")
+def _own_segments(pid: int) -> set[Path]:
+X
+    maps = Path(f"/proc/{pid}/maps").read_text().splitlines()
+    paths = {Path(ln.split(maxsplit=5)[5]) for ln in maps if len(ln.split(maxsplit=5)) == 6}
+    return {f for f in paths if re.fullmatch(r"/dev/shm/fastrtps_[0-9a-f]{16}", str(f))}
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").is_file(), reason="needs Linux /proc and /dev/shm")
 def test_clean_shm_zombies_removes_what_a_killed_node_left() -> None:
     from ego2hands_ros.transport import clean_shm_zombies
 
-    clean_shm_zombies()
-    before = set(Path("/dev/shm").iterdir())
     p = subprocess.Popen(
         [sys.executable, "-c", _PUBLISHER],
-        env=ros_env(force=True),
+        env=ros_env(force=True, domain_id=20 + os.getpid() % 20),
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
     )
     try:
         assert p.stdout.readline().strip() == "published"
-        live = {f for f in set(Path("/dev/shm").iterdir()) - before if "fastrtps_" in f.name}
+        own = _own_segments(p.pid)
+        assert own, "the publisher mapped no Fast DDS segment"
         # a live participant's files are in use: left alone
         clean_shm_zombies()
-        assert all(f.exists() for f in live), "a live participant's shared memory was removed"
+        assert all(f.exists() for f in own), "a live participant's shared memory was removed"
     finally:
         p.kill()
         p.wait(10)
-    left = {f for f in live if f.exists()}
-    segments = {f for f in left if not f.name.startswith(("fastrtps_port", "sem."))}
-    assert segments, f"the killed node left no segment to clean (new files: {sorted(live)})"
+    assert all(f.exists() for f in own), "SIGKILL cannot have removed them: nothing to test"
     assert clean_shm_zombies() >= 1
-    assert not any(f.exists() for f in segments), "zombie segments survived the clean"
+    assert not any(f.exists() for f in own), "the killed node's segments survived the clean"
