@@ -75,7 +75,7 @@ time.sleep(60)
 
 
 def _own_segments(pid: int) -> set[Path]:
-X
+    """Return the Fast DDS segments a process has mapped (its own, not other processes' files)."""
     maps = Path(f"/proc/{pid}/maps").read_text().splitlines()
     paths = {Path(ln.split(maxsplit=5)[5]) for ln in maps if len(ln.split(maxsplit=5)) == 6}
     return {f for f in paths if re.fullmatch(r"/dev/shm/fastrtps_[0-9a-f]{16}", str(f))}
