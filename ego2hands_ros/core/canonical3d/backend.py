@@ -108,11 +108,14 @@ def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:
 
 def freeze_for_inference(
     net: torch.nn.Module, device: torch.device, channels_last: bool, in_channels: int
-) -> "tuple[torch.nn.Module, bool]":
-    """(module, frozen): ``net`` traced on a (1, C, 56, 56) input and frozen with
-    ``torch.jit.freeze``, when the trace gives the eager outputs (to 1e-5) on batches 1 and 3;
-    else ``net`` itself and False. TorchScript is deprecated in favour of ``torch.compile``, which
-    needs a C++ toolchain and a long first call: the trace is kept while it works."""
+) -> tuple[torch.nn.Module, bool]:
+    """Return (module, frozen): ``net`` traced and frozen when the trace matches, else ``net``.
+
+    The trace is made on a (1, C, 56, 56) input and frozen with ``torch.jit.freeze``; it is used
+    when it gives the eager outputs (to 1e-5) on batches 1 and 3, else ``net`` itself and False
+    come back. TorchScript is deprecated in favour of ``torch.compile``, which needs a C++
+    toolchain and a long first call: the trace is kept while it works.
+    """
     import warnings
 
     fmt = torch.channels_last if channels_last else torch.contiguous_format
@@ -128,9 +131,7 @@ def freeze_for_inference(
             warnings.simplefilter("ignore")  # the deprecation notice of torch.jit
             traced = torch.jit.trace(net.eval(), probe[0], check_trace=False)  # checked below
             frozen = torch.jit.freeze(traced.eval())
-            same = all(
-                torch.allclose(frozen(x), net(x), rtol=1e-4, atol=1e-5) for x in probe
-            )
+            same = all(torch.allclose(frozen(x), net(x), rtol=1e-4, atol=1e-5) for x in probe)
     except Exception:  # any tracing trouble: the eager network is always right
         return net, False
     return (frozen, True) if same else (net, False)

@@ -66,9 +66,11 @@ def _cross(a: list, b: list) -> list:
 
 
 def _matrix_to_quat(m: tuple) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (nested rows), by the largest of the
-    trace and the diagonal (Shepperd's method, the choice scipy's ``Rotation.from_matrix`` makes,
-    so the sign of the result is the same)."""
+    """Return the unit quaternion (x, y, z, w) of a rotation matrix (nested rows).
+
+    Computed from the largest of the trace and the diagonal (Shepperd's method, the choice scipy's
+    ``Rotation.from_matrix`` makes, so the sign of the result is the same).
+    """
     tr = m[0][0] + m[1][1] + m[2][2]
     choice = max(range(4), key=lambda c: (m[c][c] if c < 3 else tr, -c))
     q = [0.0, 0.0, 0.0, 0.0]

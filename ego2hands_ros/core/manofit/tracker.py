@@ -502,8 +502,11 @@ class HandTracker:
         return self._smooth_many([(tr, r)], stamp)[0]
 
     def _smooth_many(self, items: list, stamp: int) -> list[HandFitResult]:
-        """The published results of (track, result) pairs: parameters through each track's One
-        Euro filter, joints of the smoothed parameters (one forward-kinematics batch)."""
+        """Return the published results of (track, result) pairs.
+
+        The parameters go through each track's One Euro filter; the joints are those of the
+        smoothed parameters (one forward-kinematics batch).
+        """
         cfg = self.config
         if not cfg.smoothing or not items:
             return [r for _, r in items]
