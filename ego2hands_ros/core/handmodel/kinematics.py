@@ -160,6 +160,20 @@ class KinematicsNP:
         self._piv = np.array(art)[self._pa]  # 21-order index of each block's pivot joint
         self._pcol = np.array(pcol)  # native joint (0..14) = 3-column group of the pose block
 
+    def base_joint(self, x: np.ndarray, k: int, scale: "np.ndarray | None" = None) -> np.ndarray:
+        """Return the (B, 3) position of base joint ``k`` (a finger's first joint).
+
+        Only the global orientation moves a base joint (e.g. the middle MCP), so this is
+        ``forward(x, False, scale)[0][:, k]`` for much less work.
+        """
+        x = np.asarray(x, np.float64)
+        if k not in LEVELS[0]:
+            raise ValueError(f"joint {k} is not a base joint {LEVELS[0]}")
+        p = axis_angle_to_matrix_np(x[:, 0:3]) @ (self.joints_rest[k] - self.joints_rest[0])
+        if scale is not None:
+            p = p * np.asarray(scale, np.float64).reshape(-1, 1)
+        return p + x[:, 48:51]
+
     def forward(
         self, x: np.ndarray, jacobian: bool = True, scale: np.ndarray | None = None
     ) -> tuple[np.ndarray, "np.ndarray | None"]:

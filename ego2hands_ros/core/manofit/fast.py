@@ -125,8 +125,8 @@ def scale_from_depth(
 def _kb_px_from_x(
     kin: KinematicsNP, x: np.ndarray, kb: float, fx: float, scale: np.ndarray
 ) -> np.ndarray:
-    j, _ = kin.forward(x, False, scale)
-    return fx * kb * scale / np.maximum(j[:, ROOT, 2], 1e-3)
+    z = kin.base_joint(x, ROOT, scale)[:, 2]
+    return fx * kb * scale / np.maximum(z, 1e-3)
 
 
 def _place(

@@ -18,6 +18,9 @@ from ..types import CameraIntrinsics
 # Joints of the (nearly rigid) palm, used for the closed-form orientation.
 PALM = (0, 1, 5, 9, 13, 17)
 ROOT = MIDDLE_MCP
+# the 20 bones in level order (LEVELS: bases, 2nd, 3rd joints, tips) and their parent joints
+_CHILD = [c for level in LEVELS for c in level]
+_PARENT = [PARENTS[c] for c in _CHILD]
 
 
 def resize_bones(target: np.ndarray, model_rel: np.ndarray) -> np.ndarray:
@@ -39,15 +42,14 @@ def resize_bones(target: np.ndarray, model_rel: np.ndarray) -> np.ndarray:
     """
     t = np.asarray(target, np.float64)
     m = np.broadcast_to(np.asarray(model_rel, np.float64), t.shape)
+    # all 20 bones at once, in level order (bases, 2nd, 3rd joints, tips; thumb..pinky each)
+    d = t[:, _CHILD] - t[:, _PARENT]
+    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    length = np.linalg.norm(m[:, _CHILD] - m[:, _PARENT], axis=-1, keepdims=True)
+    bone = np.where(n > 1e-9, d / np.maximum(n, 1e-12), 0.0) * length
     out = np.zeros_like(t)
-    for level in LEVELS:  # bases, 2nd, 3rd joints, tips: 4 vectorised steps down the tree
-        child = list(level)
-        par = [PARENTS[c] for c in child]
-        d = t[:, child] - t[:, par]
-        n = np.linalg.norm(d, axis=-1, keepdims=True)
-        length = np.linalg.norm(m[:, child] - m[:, par], axis=-1, keepdims=True)
-        unit = np.where(n > 1e-9, d / np.maximum(n, 1e-12), 0.0)
-        out[:, child] = out[:, par] + unit * length
+    # each joint = its parent + its bone: the running sum down every finger (wrist at 0)
+    out[:, _CHILD] = np.cumsum(bone.reshape(len(t), 4, 5, 3), 1).reshape(len(t), 20, 3)
     return out - out[:, ROOT : ROOT + 1]
 
 

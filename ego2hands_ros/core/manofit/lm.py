@@ -89,13 +89,18 @@ def residuals(
     ``reg_jac``: the (constant) Jacobian block of L_reg over ``cols`` (:func:`reg_jacobian`), when
     the caller evaluates the same columns many times.
     """
-    joints, jac = pb.kin.forward(x, jacobian, pb.scale)
     cols = _ALL_COLS if cols is None else cols
-    if jacobian:
+    nc = len(cols)
+    # translation only (the projection stage): those Jacobian columns are the identity
+    transl_only = jacobian and bool(np.all(cols >= 48))
+    joints, jac = pb.kin.forward(x, jacobian and not transl_only, pb.scale)
+    if transl_only:
+        jac = np.zeros((x.shape[0], 21, 3, nc))
+        jac[:, :, cols - 48, np.arange(nc)] = 1.0
+    elif jacobian:
         if pb.pinky_coupling:
             jac[..., 3 + 23] -= jac[..., 3 + 21]  # a fresh array from forward()
         jac = jac[..., cols]
-    nc = len(cols)
     rs, js = [], []
     b = x.shape[0]
     if pb.use_2d:

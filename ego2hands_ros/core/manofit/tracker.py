@@ -283,23 +283,7 @@ class HandTracker:
             tr.refit, tr.velocity, tr.rate = True, None, np.zeros(6)
             if tr.smoother is not None:
                 tr.smoother.reset()
-        if all(check.sides[i] == tr.side for i, tr in owner.items()):
-            # every hand is fitted as the side it was observed as: the checked batch is the input
-            prep = replace(check, scale=check.scale.copy())
-        else:
-            fit_obs = list(observations)
-            for i, tr in owner.items():
-                o = observations[i]
-                same = check.sides[i] == tr.side
-                fit_obs[i] = HandObservation(
-                    tr.side,
-                    o.keypoints_2d,
-                    o.confidence,
-                    o.canonical_3d if same else None,
-                    getattr(o, "side_score", None),
-                    depth_samples=getattr(o, "depth_samples", None),
-                )
-            prep = prepare(fit_obs, intrinsics, cfg)
+        prep = self._fit_inputs(observations, check, owner, intrinsics)
         for i in list(owner):
             if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
                 results[i] = failed_result(prep.sides[i], prep.messages[i] or "not fitted")
@@ -338,6 +322,37 @@ class HandTracker:
         ]
         return out + extra
 
+    def _fit_inputs(
+        self,
+        observations: list,
+        check: Prepared,
+        owner: dict[int, _Track],
+        intrinsics: CameraIntrinsics,
+        reuse: bool = True,
+    ) -> Prepared:
+        """Return the batch the solvers fit (each owned observation as its track's side).
+
+        Where the side differs the observation's canonical pose is left out (stage 3 computed it
+        for the other chirality). With ``reuse`` and no side changed this is the checked batch
+        itself: a second check would give the same arrays.
+        """
+        if reuse and all(check.sides[i] == tr.side for i, tr in owner.items()):
+            # every hand is fitted as the side it was observed as: the checked batch is the input
+            return replace(check, scale=check.scale.copy())
+        fit_obs = list(observations)
+        for i, tr in owner.items():
+            o = observations[i]
+            same = check.sides[i] == tr.side
+            fit_obs[i] = HandObservation(
+                tr.side,
+                o.keypoints_2d,
+                o.confidence,
+                o.canonical_3d if same else None,
+                getattr(o, "side_score", None),
+                depth_samples=getattr(o, "depth_samples", None),
+            )
+        return prepare(fit_obs, intrinsics, self.config)
+
     def _drop_duplicates(self, observations: list, check: Prepared) -> None:
         """Two observations on top of each other are one hand seen twice: keep the stronger."""
         idx = [int(i) for i in np.flatnonzero(check.ok)]
@@ -367,7 +382,7 @@ class HandTracker:
         return self._real_joints_many(x[None], [side], [scale])[0]
 
     def _real_joints_many(self, x: np.ndarray, sides: list, scales: list) -> np.ndarray:
-        """(n, 21, 3) joints of the (n, 51) parameters ``x`` on their sides, in one batch."""
+        """Return the (n, 21, 3) joints of (n, 51) parameters on their sides, in one batch."""
         j, _ = self.solver.kin.forward(x, False, np.asarray(scales, np.float64))
         left = np.array([s == HandSide.LEFT for s in sides])
         j[left, :, 0] *= -1.0
