@@ -88,7 +88,7 @@ class OneEuroFilter:
             return x.copy()
         dt = float(t_s) - self._t
         dx = (x - self._x) / dt
-        a_d = _alpha(self.d_cutoff, dt)
+        a_d = 1.0 / (1.0 + (1.0 / (2.0 * math.pi * self.d_cutoff)) / dt)  # _alpha of a scalar
         self._dx = self._dx + a_d * (dx - self._dx)
         cutoff = self.min_cutoff + self.beta * np.abs(self._dx)
         a = _alpha(cutoff, dt)
@@ -122,7 +122,7 @@ class ParamSmoother:
         if self._q_prev is not None and float(q @ self._q_prev) < 0.0:
             q = -q  # q and -q are one rotation: stay in the previous hemisphere
         self._q_prev = q
-        y = self.filter(np.r_[q, x[3:51]], t_s)
+        y = self.filter(np.concatenate([q, x[3:51]]), t_s)
         qn = y[0:4] / max(float(np.linalg.norm(y[0:4])), 1e-12)
         out = np.empty(51)
         out[0:3] = quat_to_rotvec(qn)

@@ -534,7 +534,8 @@ class HandTracker:
                     cfg.smooth_beta_transl,
                     cfg.smooth_d_cutoff_hz,
                 )
-            xs.append(tr.smoother(np.r_[r.global_orient, r.pose, r.transl], stamp * 1e-9))
+            x_r = np.concatenate([r.global_orient, r.pose, r.transl])
+            xs.append(tr.smoother(x_r, stamp * 1e-9))
         x = np.stack(xs)
         joints = self._real_joints_many(
             x, [tr.side for tr, _ in items], [tr.hand_scale for tr, _ in items]
@@ -681,7 +682,8 @@ class HandTracker:
                 r.track_id = tr.track_id
             dt = (stamp - tr.last_stamp) * 1e-9
             if not refit and dt > 0:
-                step = np.r_[out_x[i][0:3] - tr.x[0:3], out_x[i][48:51] - tr.x[48:51]] / dt
+                d_x = out_x[i] - tr.x
+                step = np.concatenate([d_x[0:3], d_x[48:51]]) / dt
                 tr.rate = np.clip(0.5 * tr.rate + 0.5 * step, -_MAX_SPEED, _MAX_SPEED)
             elif refit:
                 tr.rate = np.zeros(6)
