@@ -573,6 +573,7 @@ def bench_inprocess(
     seg = create_segmenter(SegmentationConfig(backend="mediapipe"))
     alone = create_segmenter(SegmentationConfig(backend="mediapipe"))
     pose = create_pose_estimator(Pose2DConfig(backend="mediapipe"))
+    pose.render_heatmaps = heatmaps  # as pose2d_node: the maps only when it publishes them
     can_cfg = Canonical3DConfig(num_threads=1)
     canon = Canonical3DEstimator(can_cfg)
     can_maps = heatmaps and can_cfg.input == "heatmaps"

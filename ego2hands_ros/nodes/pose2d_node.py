@@ -72,6 +72,7 @@ class Pose2DNode(StageNode):
     def process(self, img_msg: Image, seg: HandSegmentation) -> None:
         img = msgconv.any_image_to_array(img_msg)
         dets = msgconv.segmentation_from_msg(seg, with_masks=self.cfg.backend != "mediapipe")
+        self.estimator.render_heatmaps = self.publish_heatmaps  # nobody else reads them
         poses = self.estimator(img, dets) if dets else []
         hdr = msgconv.copy_header(self.f, seg.header)
         out = msgconv.poses2d_msg(

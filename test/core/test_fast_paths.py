@@ -196,3 +196,30 @@ def test_tracker_reusing_its_checked_inputs_changes_nothing(flip_side: bool) -> 
         for ra, rb in zip(a, b):
             if ra.joints is not None:
                 assert np.array_equal(ra.joints, rb.joints)
+
+
+def test_pose2d_without_heatmaps_gives_the_same_keypoints() -> None:
+    """pose2d_node skips rendering the maps when it does not publish them; nothing else changes."""
+    from ego2hands_ros.core.pose2d import Pose2DConfig, create_pose_estimator
+    from ego2hands_ros.core.types import HandDetection, HandSide
+
+    rng = np.random.default_rng(12)
+    kp = rng.uniform(200.0, 320.0, (21, 2))
+    det = HandDetection(
+        HandSide.LEFT,
+        np.array([190.0, 190.0, 330.0, 330.0]),
+        0.9,
+        keypoints=kp,
+        keypoint_confidence=np.full(21, 0.8),
+        world_landmarks=rng.normal(0.0, 0.03, (21, 3)),
+    )
+    img = np.zeros((480, 640, 3), np.uint8)
+    est = create_pose_estimator(Pose2DConfig(backend="mediapipe"))
+    (with_maps,) = est(img, [det])
+    est.render_heatmaps = False
+    (without,) = est(img, [det])
+    assert with_maps.heatmaps is not None and with_maps.heatmaps.shape == (21, 56, 56)
+    assert without.heatmaps is None
+    for name in ("keypoints", "confidence", "crop_to_image", "world_landmarks"):
+        assert np.array_equal(getattr(with_maps, name), getattr(without, name))
+    assert with_maps.side == without.side and with_maps.score == without.score

@@ -60,6 +60,9 @@ class PoseEstimator:
     """Base: ``pose(image_rgb, dets) -> list[HandPose2D]`` (order of the usable detections)."""
 
     name = "base"
+    #: mediapipe backend: False leaves ``HandPose2D.heatmaps`` None instead of rendering the maps
+    #: from the keypoints (pose2d_node: when it does not publish them, no stage reads them)
+    render_heatmaps: bool = True
 
     def __init__(self, config: Pose2DConfig) -> None:
         self.config = config
@@ -146,7 +149,11 @@ class MediaPipePose(PoseEstimator):
                 kp, score, world = found
                 conf = np.full(21, score)
             ct = heatmap_crop(d.box, d.side, c.crop_scale)
-            maps = render_heatmaps(ct.to_crop(kp), HEATMAP_SIZE, c.heatmap_sigma)
+            maps = (
+                render_heatmaps(ct.to_crop(kp), HEATMAP_SIZE, c.heatmap_sigma)
+                if self.render_heatmaps
+                else None
+            )
             out.append(
                 HandPose2D(
                     side=d.side,
