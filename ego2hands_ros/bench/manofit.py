@@ -35,12 +35,10 @@ not scored.
 from __future__ import annotations
 
 import argparse
-
 import json
 import os
 import time
 from dataclasses import dataclass, field, replace
-
 from typing import TYPE_CHECKING
 
 import numpy as np

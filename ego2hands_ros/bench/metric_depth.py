@@ -27,7 +27,6 @@ knuckles than MANO's), so even the ``gt`` input cannot reach 0.
 from __future__ import annotations
 
 import argparse
-
 import json
 from dataclasses import dataclass
 

@@ -33,7 +33,6 @@ The machine may be shared: the load average is printed with the figures.
 from __future__ import annotations
 
 import argparse
-
 import json
 import os
 import shutil

@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import argparse
-
 import json
 
 HELP = "topics, types, message counts and duration of a bag (rosbag2 MCAP directory or bare .mcap)"

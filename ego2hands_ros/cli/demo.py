@@ -15,7 +15,6 @@ CompressedImage, so the image nodes run with ``image_transport:=compressed``);
 from __future__ import annotations
 
 import argparse
-
 import json
 import signal
 import subprocess

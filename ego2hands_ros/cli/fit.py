@@ -26,7 +26,6 @@ atomically.
 from __future__ import annotations
 
 import argparse
-
 import json
 import os
 import sys

@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import argparse
-
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
