@@ -5,6 +5,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import cv2
 import numpy as np
 import pytest
@@ -17,6 +20,9 @@ from ego2hands_ros.core.mediapipe_hands import (
     refine_hands,
 )
 from ego2hands_ros.core.types import HandSide
+
+if TYPE_CHECKING:
+    from ego2hands_ros.evaluation.real3d_data import Real3DSet
 
 
 def _rgb(path) -> np.ndarray:
@@ -45,7 +51,7 @@ def test_a_negative_pass_count_is_an_input_error() -> None:
 
 
 @pytest.fixture(scope="module")
-def ge2019(shared_dir):
+def ge2019(shared_dir: Path) -> Real3DSet:
     from ego2hands_ros.evaluation.real3d_data import load_real3d_set
 
     d = shared_dir / "realdata3d" / "ge2019_dev"
@@ -55,7 +61,7 @@ def ge2019(shared_dir):
 
 
 @pytest.mark.shared
-def test_refinement_lowers_the_apparent_size_error_of_real_hands(ge2019) -> None:
+def test_refinement_lowers_the_apparent_size_error_of_real_hands(ge2019: Real3DSet) -> None:
     """Refinement lowers the apparent-size error of 48 real hands.
 
     Against the projected GT: the refined keypoints' apparent size (the depth cue of the fit) errs
@@ -87,7 +93,7 @@ def test_refinement_lowers_the_apparent_size_error_of_real_hands(ge2019) -> None
 
 
 @pytest.mark.shared
-def test_a_refined_image_does_not_depend_on_the_image_before(ge2019) -> None:
+def test_a_refined_image_does_not_depend_on_the_image_before(ge2019: Real3DSet) -> None:
     (a, _), (b, _) = list(ge2019.by_image().items())[:2]
     with MediaPipeHands() as mp:
         first = mp.detect(_rgb(a))
