@@ -144,7 +144,9 @@ def test_frozen_stage3_network_gives_the_eager_outputs() -> None:
         assert a.shape == (b, 21, 3) and np.allclose(a, e, atol=1e-5)
 
 
-def test_frozen_stage3_falls_back_to_eager_when_tracing_fails(monkeypatch) -> None:
+def test_frozen_stage3_falls_back_to_eager_when_tracing_fails(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     import torch
 
     from ego2hands_ros.core.canonical3d import Canonical3DConfig, Canonical3DEstimator
