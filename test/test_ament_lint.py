@@ -42,8 +42,6 @@ PEP257_IGNORE = [
 FLAKE8_ERROR = r"^(\S+\.py):\d+:\d+: [A-Z]+\d+ "
 PEP257_ERROR = r"^(\S+\.py):\d+ "
 
-pytestmark = pytest.mark.slow
-
 
 def _by_file(output: str, pattern: str) -> dict[str, list[str]]:
     out: dict[str, list[str]] = {}
