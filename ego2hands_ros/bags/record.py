@@ -37,7 +37,7 @@ class RecordOptions:
     overwrite: bool = False
     node_name: str = "ego2hands_bag_recorder"
     ready_file: str | None = (
-        None  # touched once the ready_topics (default: all requested) are subscribed
+        None  # touched once the ready_topics (default: all requested) are subscribed and matched
     )
     ready_topics: tuple[str, ...] | None = None
     flush_s: float = 1.0  # write the pending chunk to the file at least this often
@@ -171,7 +171,18 @@ def _record_loop(
             subs[name] = node.create_subscription(cls, name, callback, qos, raw=True)
             log(f"recording {name} [{msgtype}]")
         wanted = set(opts.ready_topics if opts.ready_topics is not None else opts.topics)
-        if opts.ready_file and wanted and wanted <= set(subs):
+        # ready = every wanted topic subscribed, and matched to its publishers where the graph
+        # shows any (a subscription only created, discovery still going on, slower across hosts,
+        # loses the first messages); a topic nobody publishes yet (the player's) needs no match
+        if (
+            opts.ready_file
+            and wanted
+            and wanted <= set(subs)
+            and all(
+                subs[t].get_publisher_count() > 0 or node.count_publishers(t) == 0 for t in wanted
+            )
+            and not Path(opts.ready_file).exists()
+        ):
             Path(opts.ready_file).touch()
 
     next_scan = 0.0
