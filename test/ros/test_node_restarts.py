@@ -60,7 +60,6 @@ def test_each_node_killed_and_restarted(tmp_path: Path, monkeypatch: pytest.Monk
     from ego2hands_msgs.msg import HandPoses2D, HandPoses3DCanonical, HandSegmentation, HandTracks
 
     from ego2hands_ros.launcher import NODES, PipelineOptions, ProcessPipeline
-    from ego2hands_ros.transport import clean_shm_zombies
 
     from .node_harness import TopicCollector
 
@@ -141,7 +140,6 @@ def test_each_node_killed_and_restarted(tmp_path: Path, monkeypatch: pytest.Monk
                 # pipeline. Tracking must then resume; the same-pids check is void for this node.
                 print(f"{node}: Fast DDS SHM port wedged by the kill; restarting the pipeline")
                 pipe.stop()
-                clean_shm_zombies()
                 pipe.start()
                 t_restart = time.monotonic()
                 resumed = col.wait_since(
