@@ -50,6 +50,36 @@ def test_clip_that_does_not_decode(tmp_path: Path) -> None:
     _clean_error(_cli(str(tmp_path / "missing.gif")), "does not exist")
 
 
+def _gif(path: Path, frames: int = 6) -> Path:
+    from PIL import Image
+
+    rng = np.random.default_rng(0)
+    imgs = [
+        Image.fromarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)) for _ in range(frames)
+    ]
+    imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=50)
+    return path
+
+
+def test_cut_off_gif_says_so(tmp_path: Path) -> None:
+    """A GIF cut mid-file decodes its first frames; the report says the file ended early."""
+    whole = _gif(tmp_path / "whole.gif")
+    src = open_frames(whole)
+    assert len(list(src.frames)) == 6 and src.notes == []
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.gif"
+    cut.write_bytes(data[: len(data) // 2])
+    src = open_frames(cut)
+    n = len(list(src.frames))
+    assert 1 <= n < 6
+    assert any("ends early" in note and f"{n} frame" in note for note in src.notes), src.notes
+    # the bag packer carries the same warning to its CLI
+    from ego2hands_ros.bags.video import PackOptions, pack_video
+
+    res = pack_video(cut, tmp_path / "bag", PackOptions(fx=80.0), progress=False)
+    assert res.frames == n and any("ends early" in note for note in res.notes)
+
+
 def test_bag_without_images(tmp_path: Path) -> None:
     from ego2hands_ros.bags import BagWriter, messages
 

@@ -6,7 +6,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
@@ -53,34 +53,69 @@ class PackResult:
     fps: float
     intrinsics: CameraIntrinsics
     estimated_intrinsics: bool
+    notes: list[str] = field(default_factory=list)  # what went wrong reading the input
 
 
-def _video_frames(path: Path) -> tuple[Iterator[np.ndarray], float]:
+@dataclass
+class VideoStream:
+    """A decoded video or GIF: RGB frames, the container's rate, and what went wrong on the way.
+
+    ``notes`` gains a line once the frames are exhausted if the file ended early (a GIF without its
+    trailer byte, or fewer frames decoded than the container states): OpenCV then simply stops, so
+    without the note a cut-off file would look like a shorter, complete clip.
+    """
+
+    frames: Iterator[np.ndarray]
+    fps: float
+    notes: list[str]
+
+
+def _gif_is_cut(path: Path) -> bool:
+    if path.suffix.lower() != ".gif":
+        return False
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        if f.tell() == 0:
+            return False
+        f.seek(-1, 2)
+        return f.read(1) != b";"  # every complete GIF ends with the trailer byte 0x3B
+
+
+def read_video(path: Path) -> VideoStream:
+    """Open a video or GIF with OpenCV; raise InputError if no frame decodes."""
     import cv2
 
+    path = Path(path)
     if not path.is_file():
         raise InputError(f"{path} does not exist")
     cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        raise InputError(f"{path}: cannot open video (unknown format or not a video)")
-    ok, first = cap.read()
+    ok, first = cap.read() if cap.isOpened() else (False, None)
     if not ok or first is None:
         cap.release()
-        raise InputError(f"{path}: could not decode any frame")
+        raise InputError(f"{path}: cannot decode a frame (not a video or GIF OpenCV can read)")
     fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+    stated = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+    notes: list[str] = []
 
     def gen() -> Iterator[np.ndarray]:
+        n = 0
         try:
-            yield first[..., ::-1]
-            while True:
+            frame = first
+            while frame is not None:
+                n += 1
+                yield np.ascontiguousarray(frame[..., ::-1])
                 ok, frame = cap.read()
-                if not ok or frame is None:
-                    break
-                yield frame[..., ::-1]
+                frame = frame if ok else None
         finally:
             cap.release()
+        if _gif_is_cut(path) or 0 < n < stated:
+            notes.append(
+                f"{path.name} ends early (damaged or cut off): {n} frame"
+                f"{'s' if n != 1 else ''} decoded"
+                + (f" of {stated} stated" if n < stated else "")
+            )
 
-    return gen(), fps if fps > 0 else 30.0
+    return VideoStream(gen(), fps if 0 < fps < 1000 else 30.0, notes)
 
 
 def _image_frames(directory: Path) -> Iterator[np.ndarray]:
@@ -177,8 +212,10 @@ def pack_frames(
 def pack_video(
     video: Path, out: Path, opts: PackOptions, overwrite: bool = False, progress: bool = True
 ) -> PackResult:
-    frames, fps = _video_frames(Path(video))
-    return pack_frames(frames, opts.fps or fps, out, opts, overwrite, progress)
+    video = read_video(Path(video))
+    res = pack_frames(video.frames, opts.fps or video.fps, out, opts, overwrite, progress)
+    res.notes.extend(video.notes)
+    return res
 
 
 def pack_images(

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -99,3 +100,5 @@ def report(res: PackResult) -> None:
     )
     print(f"wrote {res.path}: {res.frames} frames at {res.fps:.3f} fps")
     print(f"CameraInfo K: fx={k.fx:.2f} fy={k.fy:.2f} cx={k.cx:.2f} cy={k.cy:.2f} ({how})")
+    for note in res.notes:
+        print(f"warning: {note}", file=sys.stderr)

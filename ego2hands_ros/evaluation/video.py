@@ -104,29 +104,16 @@ def _checked(
 
 
 def _video(p: Path) -> Frames:
-    import cv2
+    from ..bags.video import read_video
 
-    cap = cv2.VideoCapture(str(p))
-    ok, first = cap.read() if cap.isOpened() else (False, None)
-    if not ok or first is None:
-        cap.release()
-        raise InputError(f"{p}: cannot decode a frame (not a video or GIF OpenCV can read)")
-    fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
-    fps = fps if 0 < fps < 1000 else 30.0
+    video = read_video(p)
+    period_ns = 1e9 / video.fps
 
     def gen() -> Iterator[tuple[int, np.ndarray]]:
-        try:
-            frame, n = first, 0
-            while True:
-                yield int(round(n * 1e9 / fps)), np.ascontiguousarray(frame[..., ::-1])
-                ok, frame = cap.read()
-                if not ok or frame is None:
-                    return
-                n += 1
-        finally:
-            cap.release()
+        for n, frame in enumerate(video.frames):
+            yield int(round(n * period_ns)), frame
 
-    return Frames(p.name, "video", fps, gen())
+    return Frames(p.name, "video", video.fps, gen(), notes=video.notes)
 
 
 def _image_folder(p: Path) -> Frames:
