@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import sys
 from typing import Sequence
@@ -138,6 +139,20 @@ def build_parser(
     return parser
 
 
+def _non_finite_option(args: argparse.Namespace) -> str | None:
+    """Name the first option given as NaN or infinity, if any.
+
+    argparse's ``type=float`` accepts ``nan`` and ``inf``, and a NaN passes every ``x <= 0`` check
+    the commands make (``--rate nan`` played a bag at no rate at all). No option of this CLI has a
+    meaning for a non-finite number, so they are refused here, once for every command.
+    """
+    for name, value in vars(args).items():
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+            return "--" + name.replace("_", "-")
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from ..core.errors import Ego2HandsError
 
@@ -148,6 +163,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "_module", None):
         parser.print_help()
         return 2
+    bad = _non_finite_option(args)
+    if bad:
+        print(f"error: {bad} must be a finite number", file=sys.stderr)
+        return 1
     try:
         return int(_load(args._module).run(args) or 0)
     except KeyboardInterrupt:

@@ -118,3 +118,19 @@ def test_from_images_and_video_ok(tmp_path: Path) -> None:
     r = BagReader(tmp_path / "vb")
     assert r.topics["/camera/image_raw"].count == 6 and abs(r.duration_s - 0.25) < 1e-6
     assert "fx=80.00" in res.stdout
+
+
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["bag", "play", "{bag}", "--rate", "nan"], "--rate"),
+        (["bag", "play", "{bag}", "--rate", "inf"], "--rate"),
+        (["bench", "soak", "--minutes", "nan"], "--minutes"),
+        (["eval", "video", "{bag}", "--hfov=-inf"], "--hfov"),
+    ],
+)
+def test_non_finite_numbers_are_refused(small_bag: Path, args: list[str], option: str) -> None:
+    """Refuse NaN (it passes every ``x <= 0`` check) and infinity for every option."""
+    res = run_cli(*[a.format(bag=small_bag) for a in args])
+    _assert_clean_error(res, f"{option} must be a finite number")
+    assert res.returncode == 1
