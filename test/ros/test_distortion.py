@@ -83,7 +83,7 @@ def _fit_errors(d_in_info: bool, seed: int = 5) -> tuple[float, float]:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     from .node_harness import NodeHarness
-    from .test_nodes_bad_input import F, MANOFIT_IN, hdr, next_stamp
+    from .test_nodes_bad_input import F, MANOFIT_IN, hdr, next_stamp, publish_fit_inputs
 
     lens = Distortion.create("plumb_bob", PLUMB_BOB, K.K)
     frames = two_hand_sequence(default_hand_model(), 3, K, seed=seed, sigma_px=0.0, sigma_3d=0.0)
@@ -113,16 +113,7 @@ def _fit_errors(d_in_info: bool, seed: int = 5) -> tuple[float, float]:
                 p2d.append(HandPose2D(o.side, raw, np.ones(21), None, None, 0.9))
                 can.append(HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)))
             n = h.count("hands/tracks")
-            h.publish(
-                "hands/canonical3d",
-                MANOFIT_IN["hands/canonical3d"],
-                msgconv.canonical_msg(F, hdr(stamp), can),
-            )
-            h.publish(
-                "hands/poses2d",
-                MANOFIT_IN["hands/poses2d"],
-                msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height),
-            )
+            publish_fit_inputs(h, stamp, can, p2d)
             assert h.wait_for("hands/tracks", n + 1, timeout=30)
             for t in msgconv.tracks_from_msg(h.received["hands/tracks"][-1]):
                 if t.ok:

@@ -340,6 +340,22 @@ MANOFIT_IN = {
 }
 
 
+def publish_fit_inputs(
+    h: NodeHarness,
+    stamp: int,
+    canonical_poses: list[HandPose3DCanonical],
+    poses_2d: list[HandPose2D],
+) -> None:
+    """Publish one frame's stage-3 and stage-2 messages to a manofit_node harness."""
+    h.publish(
+        "hands/canonical3d",
+        HandPoses3DCanonical,
+        msgconv.canonical_msg(F, hdr(stamp), canonical_poses),
+    )
+    msg = msgconv.poses2d_msg(F, hdr(stamp), poses_2d, K.width, K.height)
+    h.publish("hands/poses2d", HandPoses2D, msg)
+
+
 def _send_pair(h: NodeHarness, stamp: int, frame, nan: bool = False) -> None:
     h.publish("hands/canonical3d", HandPoses3DCanonical, canonical(stamp, frame))
     h.publish("hands/poses2d", HandPoses2D, poses2d(stamp, frame, nan=nan))

@@ -224,7 +224,13 @@ def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     from .node_harness import NodeHarness
-    from .test_nodes_bad_input import F, K, MANOFIT_IN, _send_info, hdr, next_stamp
+    from .test_nodes_bad_input import (
+        K,
+        MANOFIT_IN,
+        _send_info,
+        next_stamp,
+        publish_fit_inputs,
+    )
 
     frames = two_hand_sequence(default_hand_model(), 2, K, seed=3, sigma_px=0.0, sigma_3d=0.0)
 
@@ -235,16 +241,7 @@ def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
             for o in fr.observations
         ]
         can = [HandPose3DCanonical(o.side, o.canonical_3d, np.ones(21)) for o in fr.observations]
-        h.publish(
-            "hands/canonical3d",
-            MANOFIT_IN["hands/canonical3d"],
-            msgconv.canonical_msg(F, hdr(stamp), can),
-        )
-        h.publish(
-            "hands/poses2d",
-            MANOFIT_IN["hands/poses2d"],
-            msgconv.poses2d_msg(F, hdr(stamp), p2d, K.width, K.height),
-        )
+        publish_fit_inputs(h, stamp, can, p2d)
 
     with NodeHarness(
         ManoFitNode,
