@@ -36,7 +36,8 @@ def _cli(*args: str, timeout: float) -> subprocess.CompletedProcess:
         (("--sequences", "-2"), "--sequences must be >= 1"),
         (("--sigma-px", "-1"), "--sigma-px must be finite"),
         (("--sigma-px", "nan"), "--sigma-px must be finite"),
-        (("--sigma-3d", "inf"), "--sigma-3d and --rot-3d-deg"),
+        (("--sigma-3d", "inf"), "--sigma-3d must be finite"),  # the CLI's own check, for all
+        (("--sigma-3d", "-1"), "--sigma-3d and --rot-3d-deg"),
         (("--threads", "0"), "--threads must be >= 1"),
         (("--adam-frames", "-1"), "--adam-frames must be >= 0"),
     ],

@@ -44,7 +44,7 @@ def test_bad_rate_rejected() -> None:
 @pytest.mark.parametrize(
     "args, what",
     [
-        (("--rate", "nan"), "--rate must be > 0"),
+        (("--rate", "nan"), "--rate must be finite"),
         (("--size", "640"), "--size must be WxH"),
         (("--size", "0x360"), "--size must be between"),
         (("--inprocess-frames", "-1"), "--inprocess-frames must be >= 0"),

@@ -165,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     bad = _non_finite_option(args)
     if bad:
-        print(f"error: {bad} must be a finite number", file=sys.stderr)
+        print(f"error: {bad} must be finite (not NaN or infinity)", file=sys.stderr)
         return 1
     try:
         return int(_load(args._module).run(args) or 0)

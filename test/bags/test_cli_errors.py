@@ -132,5 +132,5 @@ def test_from_images_and_video_ok(tmp_path: Path) -> None:
 def test_non_finite_numbers_are_refused(small_bag: Path, args: list[str], option: str) -> None:
     """Refuse NaN (it passes every ``x <= 0`` check) and infinity for every option."""
     res = run_cli(*[a.format(bag=small_bag) for a in args])
-    _assert_clean_error(res, f"{option} must be a finite number")
+    _assert_clean_error(res, f"{option} must be finite (not NaN or infinity)")
     assert res.returncode == 1
