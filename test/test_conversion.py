@@ -257,3 +257,41 @@ def test_shape_stage_is_recorded_and_can_be_turned_off(tmp_path: Path) -> None:
         assert shape.shape == (10,) and np.all(np.isfinite(shape))
         # exact 2D of a default-shape hand: the shape stage must not make the fit worse
         assert a["residual_2d_px"] <= b["residual_2d_px"] + 0.05 and a["accepted"]
+
+
+def test_convert_and_eval_conversion_share_their_options() -> None:
+    """Check that both commands parse the shared options to ConversionConfig's defaults."""
+    import argparse
+
+    from ego2hands_ros.cli import convert, eval_conversion
+
+    d = cv.ConversionConfig()
+    common = [
+        "--view", "ego", "--solver", "adam", "--no-shape", "--max-residual-2d", "0.3",
+        "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto",
+    ]  # fmt: skip
+    for mod, argv in ((convert, ["x.json", "-o", "out"]), (eval_conversion, ["--data", "d"])):
+        parser = argparse.ArgumentParser()
+        mod.add_arguments(parser)
+        a = parser.parse_args(argv)
+        assert (a.view, a.solver, a.no_shape, a.chunk, a.address) == (
+            d.view, d.solver, False, d.chunk_size, None
+        )  # fmt: skip
+        assert (a.max_residual_2d, a.max_residual_3d) == (d.max_residual_2d, d.max_residual_3d)
+        b = parser.parse_args(argv + common)
+        got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
+        assert got == ("ego", "adam", True, 5, "auto")
+        assert (b.max_residual_2d, b.max_residual_3d) == (0.3, 0.4)
+
+
+@pytest.mark.parametrize("bad", [["--chunk", "0"], ["--max-residual-2d", "-1"]])
+def test_bad_shared_option_values_give_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str]
+) -> None:
+    from ego2hands_ros.cli.main import main
+
+    coco = _coco(tmp_path)
+    out = tmp_path / "out"
+    assert main(["convert", str(coco), "-o", str(out), "--workers", "0", *bad]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err and not out.exists()

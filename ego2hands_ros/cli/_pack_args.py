@@ -1,7 +1,11 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""Arguments shared by ``bag from-video`` and ``bag from-images``."""
+"""Arguments shared between CLI commands.
+
+``bag from-video`` / ``bag from-images`` (:func:`add_pack_arguments`) and ``convert`` /
+``eval conversion`` (:func:`add_conversion_args`).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from ..bags.video import PackOptions, PackResult
+    from ..evaluation.conversion import ConversionConfig
 
 
 def add_pack_arguments(p: argparse.ArgumentParser) -> None:
@@ -102,3 +107,41 @@ def report(res: PackResult) -> None:
     print(f"CameraInfo K: fx={k.fx:.2f} fy={k.fy:.2f} cx={k.cx:.2f} cy={k.cy:.2f} ({how})")
     for note in res.notes:
         print(f"warning: {note}", file=sys.stderr)
+
+
+def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) -> None:
+    """Add the options ``convert`` and ``eval conversion`` share, defaults from ``defaults``.
+
+    The 3D canonical weights and solver, the shape stage, the acceptance thresholds, the chunk
+    size and the Ray cluster address.
+    """
+    p.add_argument(
+        "--view",
+        choices=("ego", "third"),
+        default=defaults.view,
+        help="3D canonical (stage-3) weights (paper: third)",
+    )
+    p.add_argument("--solver", choices=("fast", "adam"), default=defaults.solver)
+    p.add_argument(
+        "--no-shape",
+        action="store_true",
+        help="keep the hand model's default shape (the paper's fit) instead of fitting each "
+        "hand's bone proportions",
+    )
+    p.add_argument(
+        "--max-residual-2d",
+        type=float,
+        default=defaults.max_residual_2d,
+        help="accept: RMS 2D residual / key bone length (px/px) at most this",
+    )
+    p.add_argument(
+        "--max-residual-3d",
+        type=float,
+        default=defaults.max_residual_3d,
+        help="accept: RMS disagreement with the canonical input (key bones) at most this",
+    )
+    p.add_argument("--chunk", type=int, default=defaults.chunk_size, help="instances per task")
+    p.add_argument(
+        "--address",
+        help="Ray cluster to use ('auto' or ray://HOST:PORT); default: a local Ray instance",
+    )

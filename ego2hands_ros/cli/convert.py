@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ._pack_args import add_conversion_args
+
 HELP = "2D->3D conversion of a COCO keypoint file (stage 3, ManoFit, acceptance, review sheet)"
 
 
@@ -40,17 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--canonical-file", help="--canonical given: JSON {annotation key: 21 x 3}"
     )
-    parser.add_argument(
-        "--view", choices=("ego", "third"), default=d.view, help="stage-3 weights (paper: third)"
-    )
     parser.add_argument("--weights", help="stage-3 checkpoint instead of the committed weights")
-    parser.add_argument("--solver", choices=("fast", "adam"), default=d.solver)
-    parser.add_argument(
-        "--no-shape",
-        action="store_true",
-        help="keep the hand model's default shape (the paper's fit) instead of fitting each "
-        "hand's bone proportions",
-    )
+    add_conversion_args(parser, d)
     parser.add_argument("--mano", help="MANO_RIGHT.pkl (or folder); default: the open hand model")
     parser.add_argument(
         "--side",
@@ -66,33 +59,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--min-joints", type=int, default=d.min_joints, help="fewer labelled joints: rejected"
     )
     parser.add_argument(
-        "--max-residual-2d",
-        type=float,
-        default=d.max_residual_2d,
-        help="accept: RMS 2D residual / key bone length (px/px) at most this",
-    )
-    parser.add_argument(
         "--max-residual-2d-px",
         type=float,
         default=d.max_residual_2d_px,
         help="accept: RMS 2D residual at most this many image px (default: no limit)",
     )
-    parser.add_argument(
-        "--max-residual-3d",
-        type=float,
-        default=d.max_residual_3d,
-        help="accept: RMS disagreement with the canonical input (key bones) at most this",
-    )
     parser.add_argument("--limit", type=int, help="only the first N instances")
-    parser.add_argument("--chunk", type=int, default=d.chunk_size, help="instances per task")
     parser.add_argument(
         "--workers",
         type=int,
         default=None,
         help="parallel workers (default: every local core, or the cluster's CPUs); 0 = in process",
-    )
-    parser.add_argument(
-        "--address", help="Ray cluster to use ('auto' or ray://HOST:PORT); default: local Ray"
     )
     parser.add_argument("--no-review", action="store_true", help="skip the review sheet PNGs")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

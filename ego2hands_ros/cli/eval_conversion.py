@@ -20,6 +20,8 @@ import tempfile
 
 import numpy as np
 
+from ._pack_args import add_conversion_args
+
 HELP = "2D->3D conversion vs ground-truth 3D: EPE (paper protocol, camera), acceptance, throughput"
 
 
@@ -45,35 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="3D canonical input (default: the stage-3 network; 'truth' = the ground "
         "truth's own canonical pose, an upper bound that isolates the hand model's fit)",
     )
-    parser.add_argument(
-        "--view",
-        choices=("ego", "third"),
-        default=d.view,
-        help="3D canonical weights (paper: third)",
-    )
-    parser.add_argument("--solver", choices=("fast", "adam"), default=d.solver)
-    parser.add_argument(
-        "--no-shape",
-        action="store_true",
-        help="keep the hand model's default shape (the paper's fit) instead of fitting each "
-        "hand's bone proportions",
-    )
-    parser.add_argument(
-        "--max-residual-2d",
-        type=float,
-        default=d.max_residual_2d,
-        help="accept: RMS 2D residual / key bone (px/px) at most this",
-    )
-    parser.add_argument(
-        "--max-residual-3d",
-        type=float,
-        default=d.max_residual_3d,
-        help="accept: RMS 3D disagreement with the canonical input (key bones) at most this",
-    )
-    parser.add_argument("--chunk", type=int, default=d.chunk_size, help="instances per task")
-    parser.add_argument(
-        "--address", help="Ray cluster address ('auto', ray://host:port); default: local"
-    )
+    add_conversion_args(parser, d)
     parser.add_argument("--out", help="keep the conversion output (records, review sheets) here")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--no-progress", action="store_true")
