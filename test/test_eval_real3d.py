@@ -196,6 +196,9 @@ def test_real_images_of_ge2019_and_rhd(
     ):
         assert key in res
     assert ge_res["detection_rate"] >= 0.75 and ge_res["mediapipe_detection_rate"] >= 0.75
+    # the default configuration finds exactly MediaPipe's hands and keeps their sides
+    assert ge_res["detection_rate"] == ge_res["mediapipe_detection_rate"]
+    assert ge_res["side_accuracy"] >= 0.99
     # real hands, measured: root-relative ~20-30 mm, camera-space median ~30-50 mm on these 8; a
     # broken axis convention, a mirrored left hand or joints in the wrong order would give several
     # times more

@@ -136,6 +136,9 @@ def _save_records(path: Path, runs) -> None:
             out[f"{key}/K"] = r.gt.intrinsics.K
             if r.keypoints is not None:
                 out[f"{key}/kp2d"] = r.keypoints
+            for name in ("confidence", "world", "crop_ray"):
+                if getattr(r, name) is not None:
+                    out[f"{key}/{name}"] = getattr(r, name)
             if r.mp_world is not None:
                 out[f"{key}/mp_world"] = r.mp_world
             for s, c in r.stage3.items():

@@ -72,6 +72,9 @@ class HandRecord:
     matched: bool = False
     side: HandSide | None = None
     keypoints: np.ndarray | None = None  # (21, 2) stage-2 keypoints
+    confidence: np.ndarray | None = None  # (21,) stage-2 keypoint confidences
+    world: np.ndarray | None = None  # (21, 3) m, stage 2's MediaPipe world landmarks (refined)
+    crop_ray: np.ndarray | None = None  # (3,) viewing ray through the hand crop's centre
     stage3: dict[str, np.ndarray] = field(default_factory=dict)  # source -> (21, 3) canonical
     stage3_used: dict[str, str] = field(default_factory=dict)  # source asked -> source given
     fits: dict[str, np.ndarray | None] = field(
@@ -187,6 +190,10 @@ class Real3DPipeline:
                 HandSide(poses[pi].side),
                 np.asarray(poses[pi].keypoints),
             )
+            r.confidence = np.asarray(poses[pi].confidence, float)
+            if poses[pi].world_landmarks is not None:
+                r.world = np.asarray(poses[pi].world_landmarks, float)
+            r.crop_ray = _crop_ray(poses[pi], intr)
             for s in sources:
                 r.stage3[s] = np.asarray(canon[s][pi].joints, float)
                 r.stage3_used[s] = canon[s][pi].source
@@ -202,6 +209,16 @@ class Real3DPipeline:
                 alone[pi].side,
                 np.asarray(alone[pi].world, float),
             )
+
+
+def _crop_ray(pose: HandPose2D, intr: CameraIntrinsics) -> np.ndarray | None:
+    from ..core.canonical3d.poses import heatmap_frame
+    from ..core.geometry.crop import crop_centres
+
+    try:
+        return intr.rays(crop_centres(heatmap_frame(pose)[1][None]))[0]
+    except Ego2HandsError:
+        return None
 
 
 def _read_rgb(path: Path) -> np.ndarray | None:

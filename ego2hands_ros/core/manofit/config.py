@@ -81,6 +81,9 @@ class ManoFitConfig:
     fast_w3d_track: float = (
         0.25  # the same while tracking (0 = pure 2D + L_reg as the paper's stage 4)
     )
+    fast_iters_size: int = 15  # size stage of a new hand: LM iterations of a fit whose 3D term
+    # is rotation-free (orientation from the 2D); its depth sets the hand's size (0: off)
+    fast_w3d_size: float = 0.1  # the 3D term's weight in that fit (as fast_w3d)
     fast_iters_articulation: int = 12
     fast_iters_translation: int = 6
     fast_iters_full: int = 15
@@ -177,6 +180,10 @@ class ManoFitConfig:
             raise InputError(f"depth_window_px must be in 1..51, got {self.depth_window_px}")
         if not 1 <= self.depth_min_joints <= 21:
             raise InputError(f"depth_min_joints must be in 1..21, got {self.depth_min_joints}")
+        if not 0 <= self.fast_iters_size <= 1000:
+            raise InputError(f"fast_iters_size must be in 0..1000, got {self.fast_iters_size}")
+        if not (np.isfinite(self.fast_w3d_size) and self.fast_w3d_size >= 0):
+            raise InputError(f"fast_w3d_size must be >= 0, got {self.fast_w3d_size}")
         if not (np.isfinite(self.fast_robust_px) and self.fast_robust_px >= 0):
             raise InputError(
                 f"fast_robust_px must be >= 0 (0 = least squares), " f"got {self.fast_robust_px}"

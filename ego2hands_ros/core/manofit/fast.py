@@ -45,6 +45,7 @@ def _problem(
     use_2d: bool = True,
     pinky: bool = False,
     depth: np.ndarray | None = None,
+    align: bool = False,
 ) -> lm.Problem:
     has = prep.has3d[idx]
     return lm.Problem(
@@ -67,6 +68,7 @@ def _problem(
         robust_px=cfg.fast_robust_px,
         depth_target=depth,
         w_depth=cfg.fast_w_depth * 1e4,
+        align_target=align,
     )
 
 
@@ -194,10 +196,13 @@ def fast_init(
     targets: np.ndarray,
     reg_mean: np.ndarray,
     pinky: bool = False,
+    measure_size: np.ndarray | None = None,
 ) -> FastOutput:
     """Run the 4-stage unsupervised fit for hands ``idx``.
 
-    The stages: orientation, articulation, translation, full.
+    The stages: orientation, articulation, translation, full. ``measure_size`` (len(idx),) bool:
+    the hands that also get the size stage (:func:`_size_stage`, ``fast_iters_size`` > 0);
+    None: none.
     """
     n = len(idx)
     x = np.zeros((n, 51))
@@ -288,6 +293,11 @@ def fast_init(
     if len(good):
         lam_all[good] = lam
     scale_meas = np.full(n, np.nan)
+    sized = good if measure_size is None else good[np.asarray(measure_size, bool)[good]]
+    if measure_size is not None and len(sized) and cfg.fast_iters_size > 0:
+        its[sized] += _size_stage(
+            kin, kb, prep, idx, sized, x, lam_all, scale_meas, intr, cfg, targets, reg_mean, pinky
+        )
     if len(good):
         its[good] += _depth_stage(
             kin,
@@ -307,6 +317,63 @@ def fast_init(
         )
     joints, _ = kin.forward(x, False, prep.scale[idx])
     return FastOutput(x, lam_all, its, joints, ok, msgs, scale_meas)
+
+
+def _size_stage(
+    kin: KinematicsNP,
+    kb: float,
+    prep: Prepared,
+    idx: np.ndarray,
+    good: np.ndarray,
+    x: np.ndarray,
+    lam: np.ndarray,
+    scale_meas: np.ndarray,
+    intr: CameraIntrinsics,
+    cfg: ManoFitConfig,
+    targets: np.ndarray,
+    reg_mean: np.ndarray,
+    pinky: bool,
+) -> np.ndarray:
+    """Measure a new hand's size from a rotation-free fit; scale the fit to it, in place.
+
+    From the fit ``x`` (stages 1-4), a copy is refitted with the 3D term rotated onto the fit
+    (:func:`.lm.aligned_target`: the 3D input then shapes the articulation only and the 2D alone
+    sets the orientation). Its root depth over the fit's root depth, times the current size, is
+    the size measurement (``scale_meas``; the tracker keeps a track's median): the fit is scaled
+    about the camera centre to it (its projection is unchanged), and keeps its own pose.
+    Returns the iterations (len(good),). Hands without a 3D input are left as they are.
+    """
+    its = np.zeros(len(good), int)
+    h = good[prep.has3d[idx[good]]]
+    if not len(h):
+        return its
+    kb_px = _kb_px_from_x(kin, x[h], kb, intr.fx, prep.scale[idx[h]])
+    pb = _problem(
+        kin,
+        kb,
+        prep,
+        idx[h],
+        intr,
+        cfg,
+        targets,
+        reg_mean,
+        cfg.fast_w3d_size,
+        kb_px,
+        pinky=pinky,
+        align=True,
+    )
+    free = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+    _, _, _, it, j_free = lm.solve(
+        pb, x[h], free, cfg.fast_iters_size, lam=lam[h], stop_rel=cfg.fast_stop_rel
+    )
+    z_fit = kin.base_joint(x[h], ROOT, prep.scale[idx[h]])[:, 2]
+    s_old = prep.scale[idx[h]]
+    s_new = np.clip(s_old * j_free[:, ROOT, 2] / np.maximum(z_fit, 1e-9), *SCALE_RANGE)
+    x[h, 48:51] *= (s_new / s_old)[:, None]
+    prep.scale[idx[h]] = s_new
+    scale_meas[h] = s_new
+    its[np.searchsorted(good, h)] = it
+    return its
 
 
 def _depth_stage(

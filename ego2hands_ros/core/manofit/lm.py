@@ -74,6 +74,7 @@ class Problem:
     robust_px: float = 0.0  # Huber threshold of each joint's 2D residual (0: squares)
     depth_target: np.ndarray | None = None  # (B,) measured root depth in metres, NaN = none
     w_depth: float = 0.0  # weight of (z_root - depth_target)^2, per m^2
+    align_target: bool = False  # rotate the 3D target onto the fit first (articulation only)
 
 
 def residuals(
@@ -127,7 +128,10 @@ def residuals(
         s = np.sqrt(pb.w3d)[:, None, None]
         kb = pb.kb if pb.scale is None else pb.kb * np.asarray(pb.scale, np.float64)[:, None, None]
         f = s / kb
-        rs.append((f * (joints - joints[:, 9:10]) - s * pb.target).reshape(b, 63))
+        target = pb.target
+        if pb.align_target:
+            target = aligned_target(target, (joints - joints[:, 9:10]) / kb)
+        rs.append((f * (joints - joints[:, 9:10]) - s * target).reshape(b, 63))
         if jacobian:
             js.append((f[..., None] * (jac - jac[:, 9:10])).reshape(b, 63, nc))
     if pb.depth_target is not None and pb.w_depth > 0:
@@ -149,6 +153,21 @@ def residuals(
     r = np.concatenate(rs, 1) if len(rs) > 1 else rs[0]
     jm = (np.concatenate(js, 1) if len(js) > 1 else np.array(js[0])) if jacobian else None
     return r, jm, joints
+
+
+def aligned_target(target: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """Return the (B, 21, 3) 3D target rotated onto ``rel`` (B, 21, 3), both about joint 9.
+
+    The rotation is the least-squares one (Kabsch, uncentred): the 3D term then measures
+    articulation only and leaves the global orientation to the 2D term. At the optimal rotation
+    the cost's gradient does not involve the rotation's own derivative, so the Jacobian keeps it
+    fixed.
+    """
+    u, _, vt = np.linalg.svd(np.swapaxes(target, 1, 2) @ rel)
+    v, ut = np.swapaxes(vt, 1, 2), np.swapaxes(u, 1, 2)
+    fix = np.ones((len(target), 3))
+    fix[:, 2] = np.where(np.linalg.det(v @ ut) < 0, -1.0, 1.0)
+    return np.einsum("bij,bkj->bki", v @ (fix[:, :, None] * ut), target)
 
 
 def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:

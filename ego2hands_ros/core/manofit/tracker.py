@@ -103,6 +103,7 @@ class Solver:
         targets: np.ndarray,
         schedule: str,
         states: list[dict] | None = None,
+        measure_size: np.ndarray | None = None,
     ) -> fast.FastOutput:
         """Fit hands ``idx`` from scratch with the configured solver; returns a FastOutput.
 
@@ -111,10 +112,21 @@ class Solver:
 
         ``states``: one empty dict per hand, filled with the Adam optimiser state (kept by the
         tracker for the warm start of the next frame); ignored by the fast solver.
+        ``measure_size`` (len(idx),) bool: the hands whose size the fast solver measures
+        (``fast_iters_size``; None: none).
         """
         if self.config.solver == "fast":
             return fast.fast_init(
-                self.kin, self.kb, prep, idx, intr, self.config, targets, self.reg_mean, self.pinky
+                self.kin,
+                self.kb,
+                prep,
+                idx,
+                intr,
+                self.config,
+                targets,
+                self.reg_mean,
+                self.pinky,
+                measure_size,
             )
         states = [{} for _ in idx] if states is None else states
         return self.adam.run(
@@ -627,7 +639,11 @@ class HandTracker:
             new = np.concatenate([new, track[drift]]).astype(int)
         if len(new):
             states = [{} for _ in new]
-            o = sv.initialise(prep, new, intr, targets, schedule="track", states=states)
+            # a hand's size is measured when it appears (fast_iters_size), not on re-fits
+            measure = np.array([owner[i].size is None or owner[i].size.count == 0 for i in new])
+            o = sv.initialise(
+                prep, new, intr, targets, schedule="track", states=states, measure_size=measure
+            )
             self._measure_sizes(owner, new, o)
             for n, i in enumerate(new):
                 tr = owner[i]
