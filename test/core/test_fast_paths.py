@@ -225,3 +225,246 @@ def test_pose2d_without_heatmaps_gives_the_same_keypoints() -> None:
     for name in ("keypoints", "confidence", "crop_to_image", "world_landmarks"):
         assert np.array_equal(getattr(with_maps, name), getattr(without, name))
     assert with_maps.side == without.side and with_maps.score == without.score
+
+
+def _problem_cases(kin) -> list:
+    """Fit problems of two hands near a known pose: (name, Problem, x0, free mask, iters)."""
+    from dataclasses import replace
+
+    from ego2hands_ros.core.manofit import lm
+
+    rng = np.random.default_rng(13)
+    x_true = np.zeros((2, 51))
+    x_true[:, 0:3] = [[1.4, 0.1, 0.2], [1.2, -0.3, 0.1]]
+    x_true[:, 3:48] = rng.normal(0.0, 0.15, (2, 45)) * lm.MASK_POSE[3:48]
+    x_true[:, 48:51] = [[0.08, 0.02, 0.45], [-0.1, 0.05, 0.5]]
+    x_true = lm.project(lm.Problem(kin, 1, 1, 0, 0, 1, None, None, None, None, None), x_true)
+    scale = np.array([1.0, 1.1])
+    j, _ = kin.forward(x_true, False, scale)
+    fx = fy = 460.0
+    obs = np.stack([fx * j[..., 0] / j[..., 2] + 320, fy * j[..., 1] / j[..., 2] + 240], -1)
+    obs = obs + rng.normal(0.0, 3.0, obs.shape)
+    w2d = rng.uniform(0.3, 1.0, (2, 21))
+    w2d[0, [4, 8]] = 0.0  # two missing joints
+    kb = float(np.linalg.norm(kin.joints_rest[9] - kin.joints_rest[0]))
+    rel = (j - j[:, 9:10]) / (kb * scale[:, None, None])
+    target = rel + rng.normal(0.0, 0.05, rel.shape)
+    base = lm.Problem(
+        kin,
+        fx,
+        fy,
+        320.0,
+        240.0,
+        kb,
+        obs,
+        w2d,
+        target,
+        np.array([900.0, 700.0]),
+        np.zeros(45),
+        scale=scale,
+    )
+    x0 = x_true.copy()
+    x0[:, 0:3] += [[0.3, -0.2, 0.1], [-0.2, 0.25, 0.0]]
+    x0[:, 3:48] += rng.normal(0.0, 0.2, (2, 45)) * lm.MASK_POSE[3:48]
+    x0[:, 48:51] += [[0.02, -0.01, 0.06], [-0.02, 0.01, -0.05]]
+    full = lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL
+    return [
+        ("2d+3d", base, x0, full, 15),
+        ("3d only", replace(base, use_2d=False), x0, lm.MASK_ORIENT | lm.MASK_POSE, 12),
+        ("translation", replace(base, target=None), x0, lm.MASK_TRANSL, 6),
+        ("depth", replace(base, depth_target=np.array([0.47, np.nan]), w_depth=1e6), x0, full, 8),
+        ("huber", replace(base, robust_px=2.0), x0, full, 8),
+        ("prior", replace(base, target=None, prior_x=x_true, prior=0.5), x0, full, 8),
+        ("pinky", replace(base, pinky_coupling=True), x0, full, 8),
+        ("no scale", replace(base, scale=None), x0, full, 8),
+    ]
+
+
+def _plain_residuals(pb, x: np.ndarray, cols: np.ndarray) -> tuple:
+    """Compute the ManoFit residuals and Jacobian term by term from the full Jacobian."""
+    from ego2hands_ros.core.manofit import lm
+
+    joints, jac = pb.kin.forward(x, True, pb.scale)
+    if pb.pinky_coupling:
+        jac[..., 3 + 23] -= jac[..., 3 + 21]
+    jac = jac[..., cols]
+    b = len(x)
+    rs, js = [], []
+    if pb.use_2d:
+        z = np.maximum(joints[..., 2], 1e-4)
+        u = pb.fx * joints[..., 0] / z + pb.cx
+        v = pb.fy * joints[..., 1] / z + pb.cy
+        sw = np.sqrt(pb.w2d)
+        du = np.where(sw > 0, u - pb.obs[..., 0], 0.0)
+        dv = np.where(sw > 0, v - pb.obs[..., 1], 0.0)
+        if pb.robust_px > 0:
+            sw = sw * lm.huber_factor(np.hypot(du, dv), pb.robust_px)
+        rs.append(np.stack([sw * du, sw * dv], -1).reshape(b, 42))
+        ju = pb.fx * (
+            jac[:, :, 0] / z[..., None] - joints[..., 0, None] * jac[:, :, 2] / z[..., None] ** 2
+        )
+        jv = pb.fy * (
+            jac[:, :, 1] / z[..., None] - joints[..., 1, None] * jac[:, :, 2] / z[..., None] ** 2
+        )
+        js.append((sw[..., None, None] * np.stack([ju, jv], 2)).reshape(b, 42, -1))
+    if pb.target is not None:
+        size = pb.kb * (np.ones(b) if pb.scale is None else pb.scale)
+        s = np.sqrt(pb.w3d)[:, None, None]
+        rs.append(
+            (s * ((joints - joints[:, 9:10]) / size[:, None, None] - pb.target)).reshape(b, 63)
+        )
+        js.append(
+            (s[..., None] * (jac - jac[:, 9:10]) / size[:, None, None, None]).reshape(b, 63, -1)
+        )
+    if pb.depth_target is not None:
+        has = np.isfinite(pb.depth_target)
+        w = np.where(has, np.sqrt(pb.w_depth), 0.0)
+        rs.append((w * (joints[:, 9, 2] - np.nan_to_num(pb.depth_target)))[:, None])
+        js.append(w[:, None, None] * jac[:, 9:10, 2])
+    reg = lm._REG_IDX
+    rs.append(lm._REG_SW * (x[:, 3 + reg] - pb.reg_mean[reg]))
+    jr = np.zeros((len(reg), 51))
+    jr[np.arange(len(reg)), 3 + reg] = lm._REG_SW
+    js.append(np.broadcast_to(jr[:, cols], (b, len(reg), len(cols))))
+    if pb.prior_x is not None:
+        sp = np.sqrt(pb.prior) / lm._PRIOR_SCALE
+        rs.append(sp * (x - pb.prior_x))
+        js.append(np.broadcast_to(np.diag(sp)[:, cols], (b, 51, len(cols))))
+    return np.concatenate(rs, 1), np.concatenate(js, 1), joints
+
+
+def _plain_solve(pb, x0: np.ndarray, free: np.ndarray, iters: int, stop_rel: float) -> tuple:
+    """Levenberg-Marquardt as documented, the Jacobian and normal equations at every candidate."""
+    from ego2hands_ros.core.manofit import lm
+
+    free = free.copy()
+    if pb.pinky_coupling:
+        free[3 + 21] = False
+    cols = np.flatnonzero(free)
+    x = lm.project(pb, np.array(x0, np.float64))
+    b = len(x)
+    lam, done, its = np.full(b, 1e-3), np.zeros(b, bool), np.zeros(b, int)
+    r, jm, joints = lm.residuals(pb, x, cols=cols)
+    cost = (r * r).sum(1)
+    rejected = 0
+    for _ in range(iters):
+        if done.all():
+            break
+        a = np.swapaxes(jm, 1, 2) @ jm
+        g = (np.swapaxes(jm, 1, 2) @ r[..., None])[..., 0]
+        d = np.arange(len(cols))
+        damped = a.copy()
+        damped[:, d, d] += lam[:, None] * (a[:, d, d] + 1e-6)
+        step = np.linalg.solve(damped, -g[..., None])[..., 0]
+        xn = x.copy()
+        xn[:, cols] += np.where(done[:, None], 0.0, step)
+        xn = lm.project(pb, xn)
+        rn, jn, jointsn = lm.residuals(pb, xn, cols=cols)
+        cn = (rn * rn).sum(1)
+        better = (cn < cost) & ~done & np.isfinite(cn)
+        rejected += int((~better & ~done).sum())
+        its += ~done
+        converged = better & ((cost - cn) / np.maximum(cost, 1e-12) < stop_rel)
+        x = np.where(better[:, None], xn, x)
+        r = np.where(better[:, None], rn, r)
+        jm = np.where(better[:, None, None], jn, jm)
+        joints = np.where(better[:, None, None], jointsn, joints)
+        cost = np.where(better, cn, cost)
+        lam = np.where(better, np.maximum(lam / 3.0, 1e-7), np.minimum(lam * 10.0, 1e7))
+        done |= converged | (~better & (lam >= 1e7))
+    return x, cost, lam, its, joints, rejected
+
+
+def test_jacobian_over_columns_is_the_full_jacobians_columns() -> None:
+    """KinematicsNP.pose + jacobian(cols) give forward()'s joints and its Jacobian's columns."""
+    from ego2hands_ros.core.manofit import lm
+
+    kin = default_hand_model().kinematics_np(np.zeros(10))
+    rng = np.random.default_rng(14)
+    x = rng.normal(0.0, 0.4, (3, 51))
+    x[:, 48:51] = [0.05, 0.0, 0.4]
+    s = np.array([0.9, 1.0, 1.2])
+    j_ref, jac_ref = kin.forward(x, True, s)
+    joints, posed = kin.pose(x, s)
+    assert np.array_equal(joints, j_ref)
+    assert np.array_equal(kin.jacobian(posed), jac_ref)
+    masks = [
+        lm.MASK_ORIENT | lm.MASK_POSE | lm.MASK_TRANSL,
+        lm.MASK_ORIENT | lm.MASK_POSE,
+        lm.MASK_TRANSL,
+        lm.MASK_ORIENT,
+        np.ones(51, bool),
+    ]
+    for mask in masks + [rng.uniform(size=51) > 0.5 for _ in range(5)]:
+        cols = np.flatnonzero(mask)
+        assert np.array_equal(kin.jacobian(posed, cols), jac_ref[..., cols])
+        assert np.array_equal(kin.jacobian(posed, cols), jac_ref[..., cols])  # cached plan
+
+
+def test_residuals_match_the_term_by_term_computation() -> None:
+    """lm.residuals (evaluate + residual_jacobian) against the terms written out plainly."""
+    from ego2hands_ros.core.manofit import lm
+
+    kin = default_hand_model().kinematics_np(np.zeros(10))
+    for name, pb, x0, free, _ in _problem_cases(kin):
+        cols = np.flatnonzero(free)
+        r, jm, joints = lm.residuals(pb, x0, cols=cols)
+        r_ref, jm_ref, j_ref = _plain_residuals(pb, x0, cols)
+        assert np.array_equal(joints, j_ref), name
+        assert np.allclose(r, r_ref, rtol=1e-10, atol=1e-9), name
+        assert np.allclose(jm, jm_ref, rtol=1e-10, atol=1e-9), name
+        r2, none, _ = lm.residuals(pb, x0, jacobian=False, cols=cols)
+        assert none is None and np.array_equal(r2, r), name
+
+
+def test_solve_taking_jacobians_only_on_accepted_steps_changes_nothing() -> None:
+    """lm.solve's lazy Jacobian and kept normal equations give the plain LM's iterates exactly."""
+    from ego2hands_ros.core.manofit import lm
+
+    kin = default_hand_model().kinematics_np(np.zeros(10))
+    rejected = 0
+    for name, pb, x0, free, iters in _problem_cases(kin):
+        for stop_rel in (1e-4, 0.0):
+            got = lm.solve(pb, x0, free, iters, stop_rel=stop_rel)
+            *ref, rej = _plain_solve(pb, x0, free, iters, stop_rel)
+            rejected += rej
+            assert np.array_equal(got[3], ref[3]), name  # the same iterations per hand
+            for a, b in zip(got, ref):
+                assert np.allclose(a, b, rtol=1e-12, atol=1e-12), name
+    assert rejected > 10  # the cases do exercise rejected steps (the path that skips work)
+
+
+def test_negated_skew_is_exactly_minus_skew() -> None:
+    from ego2hands_ros.core.handmodel.rotations import neg_skew_np, skew_np
+
+    v, w = np.random.default_rng(15).normal(0.0, 2.0, (2, 4, 30, 3))
+    assert np.array_equal(neg_skew_np(v), -skew_np(v))
+    assert np.allclose((neg_skew_np(v) @ w[..., None])[..., 0], -np.cross(v, w), atol=1e-12)
+
+
+def test_tracker_reusing_its_residuals_publishes_the_same_results() -> None:
+    """Solver.result given the tracker's own 2D RMS builds what it computes itself."""
+    from ego2hands_ros.core.manofit import HandTracker, ManoFitConfig
+    from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
+    from ego2hands_ros.core.manofit.tracker import _rms
+    from ego2hands_ros.core.types import CameraIntrinsics
+
+    model = default_hand_model()
+    intr = CameraIntrinsics.estimate(640, 480, hfov_deg=70.0)
+    frames = two_hand_sequence(model, 8, intr, seed=16, sigma_px=3.0, sigma_3d=0.05)
+    tr = HandTracker(model, ManoFitConfig())
+    calls = []
+    real = tr.solver.result
+
+    def checked(prep, i, x, joints, *args, residual_2d=None, **kw):
+        a = real(prep, i, x, joints, *args, residual_2d=residual_2d, **kw)
+        b = real(prep, i, x, joints, *args, **kw)
+        calls.append(residual_2d is not None)
+        assert a.residual_2d_px == b.residual_2d_px == _rms(joints, prep, i, intr)
+        assert a.residual_3d == b.residual_3d and np.array_equal(a.joints, b.joints)
+        return a
+
+    tr.solver.result = checked
+    for f in frames:
+        tr.update(f.observations, intr, f.stamp_ns)
+    assert any(calls)  # the tracked hands' RMS was passed in

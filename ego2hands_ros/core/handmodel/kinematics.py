@@ -16,6 +16,8 @@ Positions are relative to the wrist, which sits at ``transl``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 
@@ -23,8 +25,8 @@ from ..joints import FINGERS, MANO_TO_OPENPOSE
 from .rotations import (
     axis_angle_to_matrix,
     axis_angle_to_matrix_np,
-    rotation_and_right_jacobian_np,
-    skew_np,
+    neg_skew_np,
+    rotation_series_np,
 )
 
 #: 21-order indices per tree level: bases, 2nd joints, 3rd joints, tips (each thumb..pinky).
@@ -159,6 +161,7 @@ class KinematicsNP:
         self._pa = np.array(pa)
         self._piv = np.array(art)[self._pa]  # 21-order index of each block's pivot joint
         self._pcol = np.array(pcol)  # native joint (0..14) = 3-column group of the pose block
+        self._plans: dict[tuple[int, ...], _ColumnPlan] = {}
 
     def base_joint(self, x: np.ndarray, k: int, scale: "np.ndarray | None" = None) -> np.ndarray:
         """Return the (B, 3) position of base joint ``k`` (a finger's first joint).
@@ -184,15 +187,24 @@ class KinematicsNP:
         ``scale`` (B,): hand size per hand relative to this skeleton (the joints' offsets from the
         wrist are multiplied by it; None = 1).
         """
+        joints, posed = self.pose(x, scale)
+        return joints, (self.jacobian(posed) if jacobian else None)
+
+    def pose(
+        self, x: np.ndarray, scale: np.ndarray | None = None
+    ) -> tuple[np.ndarray, PosedState]:
+        """Return the joints of :meth:`forward` and what :meth:`jacobian` needs to add their Jacobian.
+
+        Splitting the two lets a solver skip the Jacobian of a step it rejects: ``forward(x, True,
+        s)`` is ``pose(x, s)`` followed by ``jacobian()`` of its state (the same arithmetic).
+        """
         x = np.asarray(x, np.float64)
         b = x.shape[0]
         aa = np.empty((b, 16, 3))
         aa[:, 0] = x[:, 0:3]
         aa[:, 1:] = (x[:, 3:48] + self.hands_mean).reshape(b, 15, 3)
-        if jacobian:
-            rot, jr = rotation_and_right_jacobian_np(aa)  # (B, 16, 3, 3) each
-        else:
-            rot, jr = axis_angle_to_matrix_np(aa), None
+        a, bc, c, k, k2 = rotation_series_np(aa)
+        rot = np.eye(3) + a[..., None, None] * k + bc[..., None, None] * k2
         rg = rot[:, 0]
         # local rotations of the articulated joints, level order: F R F^T
         loc = self._frames @ rot[:, self._art_rot] @ self._frames_t  # (B, 15, 3, 3)
@@ -204,24 +216,101 @@ class KinematicsNP:
             world[:, 5 * s + 5 : 5 * s + 10] = world[:, lv] @ loc[:, lv]
         # positions: the sum along each finger of the bones rotated by their parents' frames
         pos = np.cumsum((world @ self._rel)[..., 0].reshape(b, 4, 5, 3), 1).reshape(b, 20, 3)
-        world = world[:, 5:]
         joints = np.zeros((b, 21, 3))
         joints[:, self._out_order] = pos
-        s = None
         if scale is not None:
-            s = np.asarray(scale, np.float64).reshape(b, 1, 1)
-            joints *= s
-        if not jacobian:
-            return joints + x[:, None, 48:51], None
-        jac = np.zeros((b, 21, 3, 51))
+            joints *= np.asarray(scale, np.float64).reshape(b, 1, 1)
+        return joints + x[:, None, 48:51], PosedState(rg, world[:, 5:], joints, bc, c, k, k2)
+
+    def jacobian(self, posed: PosedState, cols: np.ndarray | None = None) -> np.ndarray:
+        """Return the Jacobian d joints / d x at the pose :meth:`pose` returned.
+
+        It is (B, 21, 3, 51), or (B, 21, 3, len(cols)) over the parameter columns ``cols`` (sorted
+        indices into x; the same values as the full Jacobian's ``[..., cols]``, built directly).
+        """
+        p = posed
+        joints = p.joints
+        b = joints.shape[0]
+        jr = np.eye(3) - p.b[..., None, None] * p.k + p.c[..., None, None] * p.k2
         # global orientation: rotation about the wrist (origin of the relative positions)
-        jac[..., 0:3] = -skew_np(joints) @ (rg @ jr[:, 0])[:, None]
+        orient = neg_skew_np(joints) @ (p.rg @ jr[:, 0])[:, None]  # (B, 21, 3, 3)
         # articulation: world axes of each joint's local frame, crossed with the lever arms
-        axes = world @ self._frames @ jr[:, self._art_rot]  # (B, 15, 3, 3)
+        axes = p.world @ self._frames @ jr[:, self._art_rot]  # (B, 15, 3, 3)
         lever = joints[:, self._pj] - joints[:, self._piv]  # (B, 30, 3), scaled already
-        blk = -skew_np(lever) @ axes[:, self._pa]  # (B, 30, 3, 3)
-        jac[..., 3:48].reshape(b, 21, 3, 15, 3)[:, self._pj, :, self._pcol, :] = np.moveaxis(
-            blk, 1, 0
+        blk = neg_skew_np(lever) @ axes[:, self._pa]  # (B, 30, 3, 3)
+        if cols is None:
+            jac = np.zeros((b, 21, 3, 51))
+            jac[..., 0:3] = orient
+            jac[..., 3:48].reshape(b, 21, 3, 15, 3)[:, self._pj, :, self._pcol, :] = np.moveaxis(
+                blk, 1, 0
+            )
+            jac[..., 48:51] = np.eye(3)
+            return jac
+        plan = self._column_plan(tuple(int(c) for c in cols))
+        jac = np.zeros((b, 21, 3, len(plan.cols)))
+        if len(plan.orient_at):
+            jac[..., plan.orient_at] = orient[..., plan.orient_of]
+        jac.reshape(b, -1)[:, plan.pose_to] = blk.reshape(b, -1)[:, plan.pose_from]
+        jac[:, :, plan.transl_row, plan.transl_at] = 1.0
+        return jac
+
+    def _column_plan(self, cols: tuple[int, ...]) -> _ColumnPlan:
+        """Return (cached) where each Jacobian block lands among the columns ``cols``."""
+        plan = self._plans.get(cols)
+        if plan is not None:
+            return plan
+        at = {c: n for n, c in enumerate(cols)}
+        nc = len(cols)
+        orient_at = [at[c] for c in range(3) if c in at]
+        orient_of = [c for c in range(3) if c in at]
+        pose_to, pose_from = [], []
+        for q in range(len(self._pj)):  # block q: joint _pj[q], native joint _pcol[q]
+            for r in range(3):
+                for a in range(3):
+                    c = 3 + 3 * int(self._pcol[q]) + a
+                    if c in at:
+                        pose_to.append((int(self._pj[q]) * 3 + r) * nc + at[c])
+                        pose_from.append(q * 9 + r * 3 + a)
+        transl = [(c - 48, at[c]) for c in range(48, 51) if c in at]
+        plan = _ColumnPlan(
+            np.array(cols),
+            np.array(orient_at, int),
+            np.array(orient_of, int),
+            np.array(pose_to, int),
+            np.array(pose_from, int),
+            np.array([t[0] for t in transl], int),
+            np.array([t[1] for t in transl], int),
         )
-        jac[..., 48:51] = np.eye(3)
-        return joints + x[:, None, 48:51], jac
+        self._plans[cols] = plan
+        return plan
+
+
+@dataclass(frozen=True)
+class _ColumnPlan:
+    """Destinations of the Jacobian's blocks among a set of parameter columns (flat indices)."""
+
+    cols: np.ndarray
+    orient_at: np.ndarray  # output columns of the orientation parameters present
+    orient_of: np.ndarray  # ... and which of the 3 each is
+    pose_to: np.ndarray  # flat (21 * 3 * n_cols) index of each kept articulation entry
+    pose_from: np.ndarray  # its flat (30 * 3 * 3) index in the stacked blocks
+    transl_row: np.ndarray  # xyz row of each translation column present
+    transl_at: np.ndarray  # ... and its output column
+
+
+@dataclass
+class PosedState:
+    """What :meth:`KinematicsNP.jacobian` needs from :meth:`KinematicsNP.pose` (B hands).
+
+    rg (B, 3, 3) global rotation; world (B, 15, 3, 3) world frames of the articulated joints
+    (level order); joints (B, 21, 3) scaled offsets from the wrist; b, c (B, 16) and k, k2 (B, 16,
+    3, 3) the Rodrigues series of the 16 rotations (for their right Jacobians).
+    """
+
+    rg: np.ndarray
+    world: np.ndarray
+    joints: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    k: np.ndarray
+    k2: np.ndarray

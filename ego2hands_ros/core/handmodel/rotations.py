@@ -24,10 +24,19 @@ _SKEW_BASIS[2, 3], _SKEW_BASIS[0, 5] = 1.0, -1.0
 _SKEW_BASIS[1, 6], _SKEW_BASIS[0, 7] = -1.0, 1.0
 
 
+_NEG_SKEW_BASIS = -_SKEW_BASIS
+
+
 def skew_np(v: np.ndarray) -> np.ndarray:
     """(..., 3) vectors -> (..., 3, 3) cross-product matrices ``[v]x``."""
     v = np.asarray(v, dtype=np.float64)
     return (v @ _SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
+
+
+def neg_skew_np(v: np.ndarray) -> np.ndarray:
+    """(..., 3) vectors -> ``-[v]x`` (exactly ``-skew_np(v)``, in one step)."""
+    v = np.asarray(v, dtype=np.float64)
+    return (v @ _NEG_SKEW_BASIS).reshape(v.shape[:-1] + (3, 3))
 
 
 def _coeffs_np(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -49,17 +58,23 @@ def _coeffs_np(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, b, c
 
 
-def _series_np(aa: np.ndarray):
-    """Coefficients, [aa]x and [aa]x^2 shared by Rodrigues' formula and the right Jacobian."""
+def rotation_series_np(
+    aa: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the coefficients a, b, c (...,), [aa]x and [aa]x^2 (..., 3, 3) of ``aa`` (..., 3).
+
+    They are shared by Rodrigues' formula ``R = I + a [aa]x + b [aa]x^2`` and the right Jacobian
+    ``J_r = I - b [aa]x + c [aa]x^2``.
+    """
     aa = np.asarray(aa, dtype=np.float64)
-    a, b, c = _coeffs_np(np.linalg.norm(aa, axis=-1))
+    a, b, c = _coeffs_np(np.sqrt(np.add.reduce(aa * aa, -1)))  # np.linalg.norm's arithmetic
     k = skew_np(aa)
     return a, b, c, k, k @ k
 
 
 def axis_angle_to_matrix_np(aa: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 3, 3) rotation matrices (float64)."""
-    a, b, _, k, k2 = _series_np(aa)
+    a, b, _, k, k2 = rotation_series_np(aa)
     return np.eye(3) + a[..., None, None] * k + b[..., None, None] * k2
 
 
@@ -68,7 +83,7 @@ def rotation_and_right_jacobian_np(aa: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
     Both come from one pass.
     """
-    a, b, c, k, k2 = _series_np(aa)
+    a, b, c, k, k2 = rotation_series_np(aa)
     eye = np.eye(3)
     return (
         eye + a[..., None, None] * k + b[..., None, None] * k2,
@@ -78,7 +93,7 @@ def rotation_and_right_jacobian_np(aa: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def right_jacobian_np(aa: np.ndarray) -> np.ndarray:
     """(..., 3) axis-angle -> (..., 3, 3) SO(3) right Jacobian ``I - b[t]x + c[t]x^2``."""
-    _, b, c, k, k2 = _series_np(aa)
+    _, b, c, k, k2 = rotation_series_np(aa)
     return np.eye(3) - b[..., None, None] * k + c[..., None, None] * k2
 
 

@@ -22,11 +22,11 @@ onto the joint limits (and the depth range), and is accepted per hand when the c
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..handmodel.kinematics import KinematicsNP
+from ..handmodel.kinematics import KinematicsNP, PosedState
 from ..handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POSE_UPPER_NP, POSE_REG_WEIGHTS_NP
 from ..handmodel.rotations import wrap_axis_angle_np
 
@@ -75,6 +75,30 @@ class Problem:
     depth_target: np.ndarray | None = None  # (B,) measured root depth in metres, NaN = none
     w_depth: float = 0.0  # weight of (z_root - depth_target)^2, per m^2
     align_target: bool = False  # rotate the 3D target onto the fit first (articulation only)
+    # per-problem constants of the residuals (filled on first use: the fields above must not be
+    # changed after it)
+    _consts: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def consts(self) -> dict:
+        """Return the residuals' terms that do not depend on x (computed once per problem)."""
+        c = self._consts
+        if c:
+            return c
+        if self.use_2d:
+            c["sw"] = np.sqrt(self.w2d)
+            c["seen"] = c["sw"] > 0
+            c["u"], c["v"] = self.obs[..., 0], self.obs[..., 1]
+        if self.target is not None:
+            s = np.sqrt(self.w3d)[:, None, None]
+            kb = (
+                self.kb
+                if self.scale is None
+                else self.kb * np.asarray(self.scale, np.float64)[:, None, None]
+            )
+            c["s3d"], c["kb3d"] = s, kb
+            c["f3d"], c["t3d"] = s / kb, s * self.target
+        c["reg_mean"] = self.reg_mean[_REG_IDX]
+        return c
 
 
 def residuals(
@@ -88,71 +112,121 @@ def residuals(
 
     The Jacobian covers the parameter columns ``cols`` (default all 51; None if not asked).
     ``reg_jac``: the (constant) Jacobian block of L_reg over ``cols`` (:func:`reg_jacobian`), when
-    the caller evaluates the same columns many times.
+    the caller evaluates the same columns many times. Rows: 2D (42), 3D (63, with a target),
+    root depth (1, with a depth target), L_reg, prior (51, supervised).
     """
     cols = _ALL_COLS if cols is None else cols
-    nc = len(cols)
-    # translation only (the projection stage): those Jacobian columns are the identity
-    transl_only = jacobian and bool(np.all(cols >= 48))
-    joints, jac = pb.kin.forward(x, jacobian and not transl_only, pb.scale)
-    if transl_only:
-        jac = np.zeros((x.shape[0], 21, 3, nc))
-        jac[:, :, cols - 48, np.arange(nc)] = 1.0
-    elif jacobian:
-        if pb.pinky_coupling:
-            jac[..., 3 + 23] -= jac[..., 3 + 21]  # a fresh array from forward()
-        jac = jac[..., cols]
-    rs, js = [], []
+    r, joints, ev = evaluate(pb, x)
+    jm = residual_jacobian(pb, x, ev, cols, reg_jac) if jacobian else None
+    return r, jm, joints
+
+
+@dataclass
+class Evaluation:
+    """The intermediate values of :func:`evaluate` that :func:`residual_jacobian` reuses."""
+
+    posed: PosedState
+    iz: np.ndarray | None = None  # (B, 21) inverse depths (2D term)
+    xz: np.ndarray | None = None  # (B, 21) x / z
+    yz: np.ndarray | None = None  # (B, 21) y / z
+    sw: np.ndarray | None = None  # (B, 21) per-joint 2D weights (Huber factor included)
+    f3d: np.ndarray | None = None  # (B, 1, 1) sqrt(w3d) / key bone (3D term)
+    sd: np.ndarray | None = None  # (B,) depth term weight
+    rows: int = 0  # residual rows
+
+
+def evaluate(pb: Problem, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, Evaluation]:
+    """Return the residuals r (B, M) and joints (B, 21, 3) at ``x``, without the Jacobian.
+
+    The third value lets :func:`residual_jacobian` add the Jacobian at the same ``x`` later (a
+    solver needs it only for the steps it accepts); ``residuals`` is the two together.
+    """
+    joints, posed = pb.kin.pose(x, pb.scale)
+    ev = Evaluation(posed)
+    rs = []
     b = x.shape[0]
+    c = pb.consts()
     if pb.use_2d:
         z = np.maximum(joints[..., 2], 1e-4)
         iz = 1.0 / z
         xz, yz = joints[..., 0] * iz, joints[..., 1] * iz
-        sw = np.sqrt(pb.w2d)
-        seen = sw > 0
-        du = np.where(seen, pb.fx * xz + pb.cx - pb.obs[..., 0], 0.0)
-        dv = np.where(seen, pb.fy * yz + pb.cy - pb.obs[..., 1], 0.0)
+        sw, seen = c["sw"], c["seen"]
+        du = np.where(seen, pb.fx * xz + pb.cx - c["u"], 0.0)
+        dv = np.where(seen, pb.fy * yz + pb.cy - c["v"], 0.0)
         if pb.robust_px > 0:
             sw = sw * huber_factor(np.hypot(du, dv), pb.robust_px)
         r2 = np.empty((b, 21, 2))
         r2[..., 0] = sw * du
         r2[..., 1] = sw * dv
         rs.append(r2.reshape(b, 42))
-        if jacobian:
-            j2 = np.empty((b, 21, 2, nc))
-            jz = jac[:, :, 2]
-            j2[:, :, 0] = (sw * pb.fx * iz)[..., None] * (jac[:, :, 0] - xz[..., None] * jz)
-            j2[:, :, 1] = (sw * pb.fy * iz)[..., None] * (jac[:, :, 1] - yz[..., None] * jz)
-            js.append(j2.reshape(b, 42, nc))
+        ev.iz, ev.xz, ev.yz, ev.sw = iz, xz, yz, sw
     if pb.target is not None:
-        s = np.sqrt(pb.w3d)[:, None, None]
-        kb = pb.kb if pb.scale is None else pb.kb * np.asarray(pb.scale, np.float64)[:, None, None]
-        f = s / kb
-        target = pb.target
+        f = c["f3d"]
+        rel = joints - joints[:, 9:10]
         if pb.align_target:
-            target = aligned_target(target, (joints - joints[:, 9:10]) / kb)
-        rs.append((f * (joints - joints[:, 9:10]) - s * target).reshape(b, 63))
-        if jacobian:
-            js.append((f[..., None] * (jac - jac[:, 9:10])).reshape(b, 63, nc))
+            target = c["s3d"] * aligned_target(pb.target, rel / c["kb3d"])
+        else:
+            target = c["t3d"]
+        rs.append((f * rel - target).reshape(b, 63))
+        ev.f3d = f
     if pb.depth_target is not None and pb.w_depth > 0:
         has = np.isfinite(pb.depth_target)
         sd = np.where(has, np.sqrt(pb.w_depth), 0.0)
         rs.append((sd * (joints[:, 9, 2] - np.where(has, pb.depth_target, 0.0)))[:, None])
-        if jacobian:
-            js.append(sd[:, None, None] * jac[:, 9:10, 2, :])
+        ev.sd = sd
     if pb.use_reg:
-        rs.append(_REG_SW * (x[:, 3 + _REG_IDX] - pb.reg_mean[_REG_IDX]))
-        if jacobian:
-            jr = reg_jacobian(cols) if reg_jac is None else reg_jac
-            js.append(np.broadcast_to(jr, (b,) + jr.shape))
+        rs.append(_REG_SW * (x[:, _REG_COLS] - c["reg_mean"]))
     if pb.prior_x is not None and pb.prior > 0:
         sp = np.sqrt(pb.prior) / _PRIOR_SCALE
         rs.append(sp * (x - pb.prior_x))
-        if jacobian:
-            js.append(np.broadcast_to(np.diag(sp)[:, cols], (b, 51, nc)))
     r = np.concatenate(rs, 1) if len(rs) > 1 else rs[0]
-    jm = (np.concatenate(js, 1) if len(js) > 1 else np.array(js[0])) if jacobian else None
-    return r, jm, joints
+    ev.rows = r.shape[1]
+    return r, joints, ev
+
+
+def residual_jacobian(
+    pb: Problem,
+    x: np.ndarray,
+    ev: Evaluation,
+    cols: np.ndarray,
+    reg_jac: np.ndarray | None = None,
+) -> np.ndarray:
+    """Return the (B, M, len(cols)) Jacobian of the residuals :func:`evaluate` gave at ``x``."""
+    nc = len(cols)
+    b = x.shape[0]
+    if bool(np.all(cols >= 48)):
+        # translation only (the projection stage): those Jacobian columns are the identity
+        jac = np.zeros((b, 21, 3, nc))
+        jac[:, :, cols - 48, np.arange(nc)] = 1.0
+    elif pb.pinky_coupling:
+        jac = pb.kin.jacobian(ev.posed)
+        jac[..., 3 + 23] -= jac[..., 3 + 21]  # a fresh array from jacobian()
+        jac = jac[..., cols]
+    else:
+        jac = pb.kin.jacobian(ev.posed, cols)
+    if pb.use_2d:
+        jm = np.empty((b, ev.rows, nc))
+    else:  # the 3D block's layout (rows contiguous per column), as it comes from jac[..., cols]
+        jm = np.empty((b, nc, ev.rows)).transpose(0, 2, 1)
+    row = 0
+    if pb.use_2d:
+        jz = jac[:, :, 2]
+        jm[:, 0:42:2] = (ev.sw * pb.fx * ev.iz)[..., None] * (jac[:, :, 0] - ev.xz[..., None] * jz)
+        jm[:, 1:42:2] = (ev.sw * pb.fy * ev.iz)[..., None] * (jac[:, :, 1] - ev.yz[..., None] * jz)
+        row = 42
+    if pb.target is not None:
+        jm[:, row : row + 63] = (ev.f3d[..., None] * (jac - jac[:, 9:10])).reshape(b, 63, nc)
+        row += 63
+    if ev.sd is not None:
+        jm[:, row] = ev.sd[:, None] * jac[:, 9, 2, :]
+        row += 1
+    if pb.use_reg:
+        jr = reg_jacobian(cols) if reg_jac is None else reg_jac
+        jm[:, row : row + len(jr)] = jr
+        row += len(jr)
+    if pb.prior_x is not None and pb.prior > 0:
+        jm[:, row : row + 51] = np.diag(np.sqrt(pb.prior) / _PRIOR_SCALE)[:, cols]
+    return jm
 
 
 def aligned_target(target: np.ndarray, rel: np.ndarray) -> np.ndarray:
@@ -183,6 +257,7 @@ def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
 _ALL_COLS = np.arange(51)
 _REG_IDX = np.flatnonzero((POSE_REG_WEIGHTS_NP > 0) & FREE_AXES_NP)
 _REG_SW = np.sqrt(POSE_REG_WEIGHTS_NP[_REG_IDX])
+_REG_COLS = 3 + _REG_IDX
 _REG_JAC = np.zeros((len(_REG_IDX), 51))
 _REG_JAC[np.arange(len(_REG_IDX)), 3 + _REG_IDX] = _REG_SW
 
@@ -262,14 +337,16 @@ def solve(
     r, jm, joints = residuals(pb, x, cols=cols, reg_jac=reg_jac)
     cost = np.einsum("bm,bm->b", r, r)
     diag_idx = np.arange(len(cols))
+    moved = True  # x changed since the normal equations were last formed
     for it in range(iters):
         if done.all():
             break
         last = it == iters - 1  # the last candidate's Jacobian would never be used
-        jt = np.swapaxes(jm, 1, 2)
-        a = jt @ jm
-        g = (jt @ r[..., None])[..., 0]
-        diag = a[:, diag_idx, diag_idx]
+        if moved:  # after a step no hand took, J^T J and J^T r are those of the last iteration
+            jt = np.swapaxes(jm, 1, 2)
+            a = jt @ jm
+            g = (jt @ r[..., None])[..., 0]
+            diag = a[:, diag_idx, diag_idx]
         damped = a.copy()
         damped[:, diag_idx, diag_idx] += lam[:, None] * (diag + 1e-6)
         try:
@@ -277,17 +354,20 @@ def solve(
         except np.linalg.LinAlgError:
             step = -g / (np.maximum(diag, 1e-9) * (1 + lam[:, None]))
         xn = x.copy()
-        xn[:, cols] += np.where(done[:, None], 0.0, step)
+        xn[:, cols] += np.where(done[:, None], 0.0, step) if done.any() else step
         xn = project(pb, xn)
-        rn, jn, jointsn = residuals(pb, xn, jacobian=not last, cols=cols, reg_jac=reg_jac)
+        rn, jointsn, ev = evaluate(pb, xn)
         cn = np.einsum("bm,bm->b", rn, rn)
         better = (cn < cost) & ~done & np.isfinite(cn)
         its += ~done
         rel = (cost - cn) / np.maximum(cost, 1e-12)
         converged = better & (rel < stop_rel)
+        moved = bool(better.any())
+        # the candidate's Jacobian only where a hand takes the step (and another step follows)
+        jn = residual_jacobian(pb, xn, ev, cols, reg_jac) if moved and not last else None
         if better.all():
             x, r, jm, joints, cost = xn, rn, jn, jointsn, cn
-        elif better.any():
+        elif moved:
             x = np.where(better[:, None], xn, x)
             r = np.where(better[:, None], rn, r)
             if not last:

@@ -153,16 +153,21 @@ class Solver:
         targets: np.ndarray,
         intr: CameraIntrinsics,
         shape: "np.ndarray | None" = None,
+        residual_2d: "float | None" = None,
     ) -> HandFitResult:
         """Build the user-facing result: unmirrored joints and residuals.
 
         ``shape`` (10,) is the hand's fitted shape (None: the solver's skeleton); the 3D residual
         is then measured against the canonical target resized to that shape's bones.
+        ``residual_2d``: the 2D RMS of these joints when the caller has it already (``_rms``).
         """
         side = prep.sides[i]
-        z = np.maximum(joints_right[:, 2], 1e-9)
-        uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
-        res2d = _rms_uv(uv, prep, i, float("nan"))
+        if residual_2d is not None and np.isfinite(residual_2d):
+            res2d = float(residual_2d)
+        else:
+            z = np.maximum(joints_right[:, 2], 1e-9)
+            uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
+            res2d = _rms_uv(uv, prep, i, float("nan"))
         res3d = float("nan")
         kb, target = self.kb, targets[i] if prep.has3d[i] else None
         if shape is not None:
@@ -414,15 +419,16 @@ class HandTracker:
                 [tr.side for tr in tracks],
                 [tr.hand_scale for tr in tracks],
             )
+            seen = [check.w2d[i] > 0 for i in obs_idx]
+            kps = [_image_keypoints(observations[i])[w] for i, w in zip(obs_idx, seen)]
         for a, tr in enumerate(tracks):
             j = pred[a]
             if np.any(j[:, 2] <= 1e-3):
                 continue
             uv = intr.project(j)
             size = _hand_px(uv)
-            for b, i in enumerate(obs_idx):
-                w = check.w2d[i] > 0
-                d = np.linalg.norm(_image_keypoints(observations[i])[w] - uv[w], axis=-1).mean()
+            for b, (w, kp) in enumerate(zip(seen, kps)):
+                d = np.linalg.norm(kp - uv[w], axis=-1).mean()
                 cost[a, b] = float(d) / size
         owner: dict[int, _Track] = {}
         free_t, free_o = set(range(len(tracks))), set(range(len(obs_idx)))
@@ -580,6 +586,7 @@ class HandTracker:
         track = np.array(sorted(i for i, t in owner.items() if not t.refit), int)
         new = np.array(sorted(i for i, t in owner.items() if t.refit), int)
         out_x, out_j, out_state, out_its = {}, {}, {}, {}
+        out_rms: dict[int, float] = {}  # 2D RMS of out_j[i], where computed
         refitted: set[int] = set()
         if len(track):
             # a hand back after misses starts from its prediction
@@ -634,6 +641,7 @@ class HandTracker:
             self._measure_sizes(owner, track, o)
             # drifted tracks are re-fitted from scratch; the better fit is kept (and the id)
             rms = np.array([_rms(out_j[i], prep, i, intr) for i in track])
+            out_rms.update(zip(track.tolist(), rms.tolist()))
             ref = np.array([owner[i].rms_ref for i in track])
             drift = (rms > cfg.reinit_rms_px) & (rms > cfg.reinit_relative * ref)
             new = np.concatenate([new, track[drift]]).astype(int)
@@ -653,11 +661,12 @@ class HandTracker:
                             tr.side, o.messages[n] or "initialisation failed", tr.track_id
                         )
                     continue
-                if i in out_x and (
-                    _rms(out_j[i], prep, i, intr) <= _rms(o.joints[n], prep, i, intr)
-                ):
-                    out_its[i] += o.iterations[n]
-                    continue
+                if i in out_x:
+                    rms_new = _rms(o.joints[n], prep, i, intr)
+                    if out_rms[i] <= rms_new:
+                        out_its[i] += o.iterations[n]
+                        continue
+                    out_rms[i] = rms_new
                 its_before = out_its.get(i, 0)
                 out_x[i], out_j[i], out_its[i] = o.x[n], o.joints[n], o.iterations[n] + its_before
                 out_state[i] = "new" if tr.track_id < 0 else "tracking"
@@ -680,6 +689,7 @@ class HandTracker:
                 elapsed / max(len(out_x), 1),
                 targets,
                 intr,
+                residual_2d=out_rms.get(i),
             )
             size = _hand_px(prep.obs[i][prep.w2d[i] > 0])
             lost_px = max(cfg.lost_rms_px, cfg.lost_rms_rel * size)
