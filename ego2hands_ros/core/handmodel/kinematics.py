@@ -193,7 +193,7 @@ class KinematicsNP:
     def pose(
         self, x: np.ndarray, scale: np.ndarray | None = None
     ) -> tuple[np.ndarray, PosedState]:
-        """Return the joints of :meth:`forward` and what :meth:`jacobian` needs to add their Jacobian.
+        """Return the joints of :meth:`forward` and the state :meth:`jacobian` needs for theirs.
 
         Splitting the two lets a solver skip the Jacobian of a step it rejects: ``forward(x, True,
         s)`` is ``pose(x, s)`` followed by ``jacobian()`` of its state (the same arithmetic).
