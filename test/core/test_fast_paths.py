@@ -277,6 +277,7 @@ def _problem_cases(kin) -> list:
         ("prior", replace(base, target=None, prior_x=x_true, prior=0.5), x0, full, 8),
         ("pinky", replace(base, pinky_coupling=True), x0, full, 8),
         ("no scale", replace(base, scale=None), x0, full, 8),
+        ("aligned 3d", replace(base, align_target=True), x0, full, 8),
     ]
 
 
@@ -310,9 +311,9 @@ def _plain_residuals(pb, x: np.ndarray, cols: np.ndarray) -> tuple:
     if pb.target is not None:
         size = pb.kb * (np.ones(b) if pb.scale is None else pb.scale)
         s = np.sqrt(pb.w3d)[:, None, None]
-        rs.append(
-            (s * ((joints - joints[:, 9:10]) / size[:, None, None] - pb.target)).reshape(b, 63)
-        )
+        rel = (joints - joints[:, 9:10]) / size[:, None, None]
+        target = lm.aligned_target(pb.target, rel) if pb.align_target else pb.target
+        rs.append((s * (rel - target)).reshape(b, 63))
         js.append(
             (s[..., None] * (jac - jac[:, 9:10]) / size[:, None, None, None]).reshape(b, 63, -1)
         )
