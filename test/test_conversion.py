@@ -295,3 +295,53 @@ def test_bad_shared_option_values_give_one_error_line(
     assert main(["convert", str(coco), "-o", str(out), "--workers", "0", *bad]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "Traceback" not in err and not out.exists()
+
+
+def test_bad_given_canonical_poses_are_rejected_with_a_reason(tmp_path: Path) -> None:
+    canon = tmp_path / "canon.json"
+    bad = {"10": [1, 2, 3], "11": [[float("nan")] * 3] * 21, "12": "abc", "13": [[1, 1, 1]] * 21}
+    canon.write_text(json.dumps(bad))
+    loaded = cv.load_coco(_coco(tmp_path), canonical_file=canon)
+    assert not loaded.instances
+    why = {r["key"]: r["reasons"][0] for r in loaded.rejected}
+    for key in bad:
+        assert "canonical pose (--canonical-file)" in why[key]
+        assert cv.reason_category(why[key]) == "bad_canonical"
+
+
+def _rotated_in_image(c: np.ndarray, uv: np.ndarray, seed: int) -> np.ndarray:
+    """``c`` with every bone turned about its parent keypoint's viewing ray (elevation kept)."""
+    from scipy.spatial.transform import Rotation
+
+    from ego2hands_ros.core.joints import PARENTS
+
+    rng = np.random.default_rng(seed)
+    rays = np.c_[uv, np.ones(21)] @ np.linalg.inv(K).T
+    out = np.zeros((21, 3))
+    for k in range(1, 21):
+        axis = rays[PARENTS[k]] / np.linalg.norm(rays[PARENTS[k]])
+        turn = Rotation.from_rotvec(axis * rng.uniform(-0.6, 0.6))
+        out[k] = out[PARENTS[k]] + turn.apply(c[k] - c[PARENTS[k]])
+    return out - out[9]
+
+
+def test_align_2d_keeps_only_the_depth_of_the_canonical_input(tmp_path: Path) -> None:
+    """A canonical pose wrong only within the image plane is fitted as well as the true one."""
+    loaded = cv.load_coco(_coco(tmp_path))
+    insts = [i for i in loaded.instances if i.key in ("10", "11", "12")]
+    for n, inst in enumerate(insts):
+        j = _model_hand(n, inst.side)
+        true = (j - j[9]) / np.linalg.norm(j[0] - j[9])
+        inst.canonical = _rotated_in_image(true, inst.keypoints, n)
+        inst.joints_gt = j
+    errs = {}
+    for align in (True, False):
+        cfg = cv.ConversionConfig(canonical="given", align_2d=align, shape=False)
+        recs = cv.ConvertWorker(cfg)(insts)
+        if align:  # the aligned input is the true canonical pose
+            for r, inst in zip(recs, insts):
+                j = inst.joints_gt
+                true = (j - j[9]) / np.linalg.norm(j[0] - j[9])
+                assert np.allclose(np.asarray(r["canonical_3d"], float), true, atol=1e-5)
+        errs[align] = cv.ground_truth_errors(recs, insts)["fitted"]["epe_cm"]
+    assert errs[True] < 0.5 * errs[False], errs

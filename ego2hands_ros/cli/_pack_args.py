@@ -112,8 +112,8 @@ def report(res: PackResult) -> None:
 def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) -> None:
     """Add the options ``convert`` and ``eval conversion`` share, defaults from ``defaults``.
 
-    The 3D canonical weights and solver, the shape stage, the acceptance thresholds, the chunk
-    size and the Ray cluster address.
+    The 3D canonical weights and solver, the shape stage, the 2D alignment of the canonical pose,
+    the acceptance thresholds, the chunk size and the Ray cluster address.
     """
     p.add_argument(
         "--view",
@@ -127,6 +127,12 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         action="store_true",
         help="keep the hand model's default shape (the paper's fit) instead of fitting each "
         "hand's bone proportions",
+    )
+    p.add_argument(
+        "--no-align-2d",
+        action="store_true",
+        help="fit the 3D canonical pose as it is, instead of turning its bones to the 2D "
+        "keypoints' in-image directions (keeping their elevation)",
     )
     p.add_argument(
         "--max-residual-2d",

@@ -3,7 +3,8 @@
 
 """``ego2hands convert COCO_JSON -o OUT``: the paper's 2D->3D conversion of 2D hand keypoints.
 
-Each instance: 3D canonical pose from the third-person network (or ``--canonical``), the four-stage
+Each instance: 3D canonical pose (MediaPipe's world landmarks by default, or the paper's
+third-person network, ``--canonical``) turned to the 2D keypoints' bone directions, the four-stage
 unsupervised ManoFit, then accepted or rejected by the residual thresholds; records stream into
 ``OUT/instances.jsonl`` (a rerun skips finished instances), then ``OUT/verdicts.json``, the review
 sheets ``OUT/review/*.png`` and the summary ``OUT/conversion.json``. Runs on every local core
@@ -37,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--canonical",
         choices=CANONICAL_SOURCES,
         default=d.canonical,
-        help="3D canonical input (default network: stage 3, as the paper does)",
+        help="3D canonical input (default mediapipe: MediaPipe's world landmarks of the image, "
+        "as stage 3's default; network: the paper's stage-3 network on the 2D keypoints)",
     )
     parser.add_argument(
         "--canonical-file", help="--canonical given: JSON {annotation key: 21 x 3}"
@@ -85,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         solver=args.solver,
         shape=not args.no_shape,
+        align_2d=not args.no_align_2d,
         min_joints=args.min_joints,
         max_residual_2d=args.max_residual_2d,
         max_residual_2d_px=args.max_residual_2d_px,

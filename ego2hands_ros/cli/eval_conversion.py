@@ -44,8 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--canonical",
         choices=("network", "mediapipe", "none", "truth"),
         default=d.canonical,
-        help="3D canonical input (default: the stage-3 network; 'truth' = the ground "
-        "truth's own canonical pose, an upper bound that isolates the hand model's fit)",
+        help="3D canonical input (default mediapipe, as `convert`; network: the paper's stage-3 "
+        "network; 'truth' = the ground truth's own canonical pose, an upper bound that isolates "
+        "the hand model's fit)",
     )
     add_conversion_args(parser, d)
     parser.add_argument("--out", help="keep the conversion output (records, review sheets) here")
@@ -73,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         view=args.view,
         solver=args.solver,
         shape=not args.no_shape,
+        align_2d=not args.no_align_2d,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
         chunk_size=args.chunk,

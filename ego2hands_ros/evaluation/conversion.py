@@ -8,13 +8,16 @@ sheet for the manual pass, resumable output and evaluation against ground-truth 
 
 Paper (section "2D Hand Pose Dataset Conversion"): a 3D canonical network trained on MANO3DHands
 (which view's it does not say for the conversion; it names the third-person one for its annotation
-tool, and that is the default here) estimates each instance's canonical pose from its full 2D
-keypoints, and the unsupervised ManoFit (orientation, articulation, translation, joints) fits MANO
-to both; all generated instances were then validated by hand (84.6-88.1 % accepted, 79.1 % for
-OneHand10k) and, on FreiHAND, the fit scored an EPE of 1.17 cm with the key bone scaled and the
-root aligned to the truth.
+tool, and that is ``canonical='network'`` here) estimates each instance's canonical pose from its
+full 2D keypoints, and the unsupervised ManoFit (orientation, articulation, translation, joints)
+fits MANO to both; all generated instances were then validated by hand (84.6-88.1 % accepted,
+79.1 % for OneHand10k) and, on FreiHAND, the fit scored an EPE of 1.17 cm with the key bone scaled
+and the root aligned to the truth.
 
-Here the manual validation is prepared by an automatic one with stated thresholds
+Here the default 3D canonical input is MediaPipe's world landmarks of the instance's image (stage
+3's default source; measured more accurate than the network, which sees only the 2D keypoints),
+its bones turned to the 2D keypoints' in-image directions (``align_2d``). The manual validation is
+prepared by an automatic one with stated thresholds
 (:class:`ConversionConfig`): an instance is accepted when its fit explains the 2D keypoints (RMS
 reprojection residual over the labelled joints, relative to the key bone's pixel length) and agrees
 with the 3D canonical estimate (RMS, key-bone units). A review sheet (PNG grids of accepted and
@@ -62,10 +65,16 @@ CANONICAL_SOURCES = ("network", "mediapipe", "given", "none")
 class ConversionConfig:
     """Defaults of the conversion (one place).
 
-    canonical: 'network' (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's),
-        'mediapipe' (MediaPipe's world landmarks of the hand found in the instance's image that
-        best matches its 2D keypoints; the network where none matches), 'given' (the input file's
-        own canonical poses; instances without one are fitted 2D-only), 'none' (2D only).
+    canonical: 'mediapipe' (default, as stage 3's default source: MediaPipe's world landmarks of
+        the hand found in the instance's image that best matches its 2D keypoints, rotated to
+        camera axes with the crop's viewing ray; the network where none matches), 'network'
+        (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's input), 'given'
+        (the input file's own canonical poses; instances without one are fitted 2D-only),
+        'none' (2D only).
+    align_2d: before fitting, give each bone of the canonical pose the in-image direction of
+        the 2D keypoints, keeping its length and elevation
+        (:func:`~ego2hands_ros.core.geometry.lifting.align_bones_to_keypoints`): the 2D is the
+        trusted input of a conversion, so the 3D estimate contributes only the depth.
     view: 3D canonical weights; the paper converts with the third-person network.
     weights: a checkpoint instead of the committed weights of ``view``.
     solver: ManoFit solver ('fast' LM or the paper's 'adam').
@@ -80,7 +89,8 @@ class ConversionConfig:
         project's deviation from the paper, which keeps the default shape); False = shape 0.
     """
 
-    canonical: str = "network"
+    canonical: str = "mediapipe"
+    align_2d: bool = True
     view: str = "third"
     weights: str | None = None
     solver: str = "fast"
@@ -200,6 +210,18 @@ def _hand_entries(ann: dict, default_side: str) -> list[tuple[str, str, object]]
     return [("", str(side).lower(), ann.get("keypoints"))]
 
 
+def _canonical_pose(raw: object) -> np.ndarray | None:
+    """Return a given canonical pose as (21, 3) floats; None unless 21 x 3 finite, key bone > 0."""
+    try:
+        c = np.asarray(raw, float)
+    except (TypeError, ValueError):
+        return None
+    if c.size != NUM_KEYPOINTS * 3 or not np.all(np.isfinite(c)):
+        return None
+    c = c.reshape(NUM_KEYPOINTS, 3)
+    return c if np.linalg.norm(c[9] - c[0]) > 1e-9 else None
+
+
 def load_coco(
     path: str | Path,
     images_dir: str | Path | None = None,
@@ -297,6 +319,18 @@ def load_coco(
                 out.rejected.append(_rejected(key, str(err), **meta))
                 continue
             c3 = canon.get(key, canon.get(str(aid)))
+            if c3 is not None:
+                c3 = _canonical_pose(c3)
+                if c3 is None:
+                    out.rejected.append(
+                        _rejected(
+                            key,
+                            "canonical pose (--canonical-file) is not 21 x 3 finite numbers "
+                            "with a key bone",
+                            **meta,
+                        )
+                    )
+                    continue
             uv = np.where(conf[:, None] > 0, k[:, :2], np.nan)
             fname = im.get("file_name")
             out.instances.append(
@@ -311,9 +345,7 @@ def load_coco(
                     image=str(root / fname) if fname else None,
                     annotation_id=aid,
                     image_id=ann["image_id"],
-                    canonical=(
-                        None if c3 is None else np.asarray(c3, float).reshape(NUM_KEYPOINTS, 3)
-                    ),
+                    canonical=c3,
                 )
             )
     return out
@@ -408,6 +440,24 @@ def accept(
     return reasons
 
 
+def _aligned(canonical: np.ndarray | None, inst: Instance, notes: list[str]) -> np.ndarray | None:
+    """``canonical`` with the 2D keypoints' in-image bone directions (ConversionConfig.align_2d).
+
+    A pose that cannot be aligned (non-finite, zero key bone) is kept as it is, with a note.
+    """
+    from ..core.geometry.lifting import align_bones_to_keypoints
+
+    if canonical is None:
+        return None
+    try:
+        return align_bones_to_keypoints(
+            np.asarray(canonical, float), inst.keypoints, inst.K, inst.confidence > 0
+        )
+    except InputError as err:
+        notes.append(f"3D canonical not aligned to the 2D: {err}")
+        return canonical
+
+
 class ConvertWorker:
     """Fits chunks of instances; holds the 3D canonical network and the hand model (per worker)."""
 
@@ -444,7 +494,12 @@ class ConvertWorker:
         )
 
     def mediapipe_pose(self, inst: Instance, notes: list[str]) -> np.ndarray | None:
-        """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand."""
+        """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand.
+
+        Rotated from the crop's viewing frame to camera axes (as stage 3 does: ``world_ray``).
+        """
+        from ..core.canonical3d.world import canonical_from_world, world_is_usable
+
         img = read_image(inst.image) if inst.image else None
         if img is None:
             notes.append(f"image {inst.image!r} does not decode: 3D canonical from the network")
@@ -459,8 +514,11 @@ class ConvertWorker:
         if best is None or err > 0.5 * kb:
             notes.append("MediaPipe found no matching hand: 3D canonical from the network")
             return None
-        w = best.world - best.world[9]
-        return w / max(float(np.linalg.norm(w[0])), 1e-9)
+        if not world_is_usable(best.world):
+            notes.append("MediaPipe's world landmarks are unusable: 3D canonical from the network")
+            return None
+        ray = _crop_rays(inst.keypoints, inst.confidence, inst.K, self.config.crop_scale)[1]
+        return canonical_from_world(best.world, ray[None])[0].astype(np.float64)
 
     def canonical_poses(
         self, chunk: list[Instance]
@@ -469,12 +527,15 @@ class ConvertWorker:
         notes: list[list[str]] = [[] for _ in chunk]
         src = self.config.canonical
         if src in ("given", "none"):
-            return [i.canonical if src == "given" else None for i in chunk], notes
-        net = self.network_poses(chunk)
-        if src == "network":
-            return net, notes
-        out = [self.mediapipe_pose(i, n) for i, n in zip(chunk, notes)]
-        return [m if m is not None else p for m, p in zip(out, net)], notes
+            poses = [i.canonical if src == "given" else None for i in chunk]
+        else:
+            poses = self.network_poses(chunk)
+            if src == "mediapipe":
+                mp = [self.mediapipe_pose(i, n) for i, n in zip(chunk, notes)]
+                poses = [m if m is not None else p for m, p in zip(mp, poses)]
+        if self.config.align_2d:
+            poses = [_aligned(c, i, n) for c, i, n in zip(poses, chunk, notes)]
+        return poses, notes
 
     def __call__(self, chunk: list[Instance]) -> list[dict]:
         import time
@@ -633,6 +694,7 @@ _CATEGORIES = (
     ("missing field", "missing_field"),
     ("only ", "too_few_joints"),
     ("keypoints", "bad_keypoints"),
+    ("canonical pose", "bad_canonical"),
     ("is not in 'images'", "unknown_image"),
 )
 

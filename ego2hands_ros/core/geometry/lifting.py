@@ -1,0 +1,98 @@
+# Copyright 2026 The ego2hands_ros authors
+# SPDX-License-Identifier: Apache-2.0
+
+"""Bone directions of a 3D canonical pose made consistent with the hand's 2D keypoints.
+
+A 3D canonical estimate (stage 3: the network, MediaPipe's world landmarks, a fused pose) errs in
+two ways per bone: in its direction *within* the image plane and in its *elevation* (the angle
+out of the image plane, i.e. its depth). Where the 2D keypoints are trusted (a conversion of
+annotated 2D, whose keypoints are the input to fit), the first is known exactly from the 2D:
+the image of a bone from its parent joint to its child lies on the line from the parent's
+keypoint to the child's. Only the elevation is information the 3D estimate adds.
+
+:func:`align_bones_to_keypoints` keeps each bone's length and elevation from the canonical pose
+and takes its in-image direction from the keypoints, under full perspective: the depth axis of
+a bone is the viewing ray through its parent's keypoint, and its in-image direction is the
+direction, perpendicular to that ray, from the parent's ray to the child's. A pose whose bones
+already project onto the keypoints' directions comes back unchanged (up to rounding).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS, PARENTS
+
+#: bones (child, parent) with the parent before the child, so the chain is rebuilt in order
+_BONES = [(k, PARENTS[k]) for k in range(1, NUM_KEYPOINTS)]
+
+
+def align_bones_to_keypoints(
+    canonical: np.ndarray,
+    keypoints: np.ndarray,
+    K: np.ndarray,
+    valid: "np.ndarray | None" = None,
+) -> np.ndarray:
+    """Return ``canonical`` with each bone's in-image direction taken from the 2D keypoints.
+
+    Parameters
+    ----------
+    canonical
+        (21, 3) 3D canonical pose in camera-aligned axes (any unit and centring).
+    keypoints
+        (21, 2) pixel keypoints of the same hand in the image of ``K``.
+    K
+        (3, 3) camera matrix of that image.
+    valid
+        (21,) bool, the keypoints to trust (default: the finite ones). A bone whose parent or
+        child keypoint is not valid, or that points along its viewing ray, keeps the canonical
+        pose's direction.
+
+    Returns
+    -------
+        (21, 3) float64: the bones' lengths and elevations of ``canonical``, their in-image
+        directions of ``keypoints``; middle MCP at 0, key bone (wrist -> middle MCP) 1.
+
+    Raises
+    ------
+    InputError
+        wrong shapes, a non-finite canonical pose or K, a singular K, or a zero key bone.
+
+    """
+    c = np.asarray(canonical, np.float64)
+    uv = np.asarray(keypoints, np.float64)
+    k_mat = np.asarray(K, np.float64)
+    if c.shape != (NUM_KEYPOINTS, 3) or uv.shape != (NUM_KEYPOINTS, 2) or k_mat.shape != (3, 3):
+        raise InputError(
+            "canonical (21, 3), keypoints (21, 2) and K (3, 3) expected, got "
+            f"{c.shape}, {uv.shape}, {k_mat.shape}"
+        )
+    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(k_mat))):
+        raise InputError("canonical pose and K must be finite")
+    if abs(np.linalg.det(k_mat)) < 1e-12:
+        raise InputError("K is singular")
+    ok = np.all(np.isfinite(uv), axis=1)
+    if valid is not None:
+        ok &= np.asarray(valid, bool).reshape(NUM_KEYPOINTS)
+    rays = np.c_[np.where(ok[:, None], uv, 0.0), np.ones(NUM_KEYPOINTS)] @ np.linalg.inv(k_mat).T
+    out = np.zeros((NUM_KEYPOINTS, 3))
+    for child, parent in _BONES:
+        bone = c[child] - c[parent]
+        length = float(np.linalg.norm(bone))
+        direction = bone / length if length > 0 else bone
+        if ok[child] and ok[parent] and length > 0:
+            axis = rays[parent] / np.linalg.norm(rays[parent])
+            across = rays[child] / (rays[child] @ axis) - axis  # on the plane 1 along the axis
+            n = float(np.linalg.norm(across))
+            if rays[child] @ axis > 0 and n > 1e-9:
+                sin_el = float(np.clip(direction @ axis, -1.0, 1.0))
+                direction = np.sqrt(1.0 - sin_el**2) * across / n + sin_el * axis
+        out[child] = out[parent] + length * direction
+    key = float(np.linalg.norm(out[KEY_BONE[1]] - out[KEY_BONE[0]]))
+    if not key > 1e-12:
+        raise InputError("the canonical pose has a zero wrist -> middle-MCP bone")
+    return (out - out[MIDDLE_MCP]) / key
+
+
+__all__ = ["align_bones_to_keypoints"]
