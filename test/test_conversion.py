@@ -345,3 +345,19 @@ def test_align_2d_keeps_only_the_depth_of_the_canonical_input(tmp_path: Path) ->
                 assert np.allclose(np.asarray(r["canonical_3d"], float), true, atol=1e-5)
         errs[align] = cv.ground_truth_errors(recs, insts)["fitted"]["epe_cm"]
     assert errs[True] < 0.5 * errs[False], errs
+
+
+def test_mediapipe_detects_each_image_once_for_all_its_hands(tmp_path: Path) -> None:
+    """Two hands annotated on one image (COCO-WholeBody style) cost one MediaPipe detection."""
+    loaded = cv.load_coco(_coco(tmp_path))
+    a = [i for i in loaded.instances if i.key == "10"][0]
+    b = cv.Instance(**{**a.__dict__, "key": "10:copy"})  # a second hand on the same image
+    c = [i for i in loaded.instances if i.key == "11"][0]
+    worker = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe"))
+    calls: list[int] = []
+    detect = worker.mediapipe.detect
+    worker.mediapipe.detect = lambda img: calls.append(1) or detect(img)
+    recs = worker([a, b, c])
+    assert len(calls) == 2 and all(r["fit"] is not None for r in recs)
+    worker([a])  # still cached
+    assert len(calls) == 2

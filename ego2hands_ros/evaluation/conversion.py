@@ -40,6 +40,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterable
@@ -59,6 +60,8 @@ SUMMARY = "conversion.json"
 VERDICTS = "verdicts.json"
 REVIEW = "review"
 CANONICAL_SOURCES = ("network", "mediapipe", "given", "none")
+#: images whose MediaPipe detections a conversion worker keeps (ConvertWorker.detections)
+DETECTION_CACHE = 8
 
 
 @dataclass(frozen=True)
@@ -466,6 +469,7 @@ class ConvertWorker:
 
         self.config = config
         self.estimator = self.mediapipe = None
+        self._detected: OrderedDict[str | None, list | None] = OrderedDict()
         if config.canonical in ("network", "mediapipe"):
             from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
 
@@ -493,6 +497,22 @@ class ConvertWorker:
             self.estimator.predict_from_keypoints(np.stack(uv), conf, left, ray=np.stack(rays))
         )
 
+    def detections(self, image: str | None) -> list | None:
+        """Return MediaPipe's hands in ``image`` (None where it does not decode), cached per image.
+
+        The last ``DETECTION_CACHE`` images are kept, so the hands of one image (a COCO-WholeBody
+        annotation's left and right hand, several people) cost one detection.
+        """
+        if image in self._detected:
+            self._detected.move_to_end(image)
+            return self._detected[image]
+        img = read_image(image) if image else None
+        hands = None if img is None else self.mediapipe.detect(img)
+        self._detected[image] = hands
+        while len(self._detected) > DETECTION_CACHE:
+            self._detected.popitem(last=False)
+        return hands
+
     def mediapipe_pose(self, inst: Instance, notes: list[str]) -> np.ndarray | None:
         """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand.
 
@@ -500,14 +520,14 @@ class ConvertWorker:
         """
         from ..core.canonical3d.world import canonical_from_world, world_is_usable
 
-        img = read_image(inst.image) if inst.image else None
-        if img is None:
+        hands = self.detections(inst.image)
+        if hands is None:
             notes.append(f"image {inst.image!r} does not decode: 3D canonical from the network")
             return None
         lab = inst.confidence > 0
         kb = float(np.linalg.norm(np.ptp(inst.keypoints[lab], axis=0))) / 2.0
         best, err = None, np.inf
-        for h in self.mediapipe.detect(img):
+        for h in hands:
             e = float(np.mean(np.linalg.norm(h.keypoints[lab] - inst.keypoints[lab], axis=1)))
             if e < err:
                 best, err = h, e
