@@ -18,6 +18,8 @@ from ego2hands_ros.core.canonical3d import Canonical3DConfig, Canonical3DEstimat
 from ego2hands_ros.core.canonical3d.model import Canonical3DNet
 from ego2hands_ros.core.canonical3d.poses import predict_canonical, predict_canonical_sources
 from ego2hands_ros.core.canonical3d.world import canonical_from_world, fuse, world_is_usable
+from ego2hands_ros.core.geometry.align import rotate_onto
+from ego2hands_ros.core.handmodel.rotations import axis_angle_to_matrix_np
 from ego2hands_ros.core.errors import InputError
 from ego2hands_ros.core.metrics import pose3d
 from ego2hands_ros.core.pose2d import heatmap_crop
@@ -96,11 +98,19 @@ def test_canonical_from_world_centres_scales_and_rotates_by_the_ray() -> None:
         canonical_from_world(w, np.array([[0.0, 0.0, -1.0]]))
 
 
-def test_fuse_is_a_per_joint_blend() -> None:
+def test_fuse_is_a_per_joint_blend_in_mediapipes_orientation() -> None:
     a = canonical_from_world(_hand(5))
     b = canonical_from_world(_hand(6))
     assert np.allclose(fuse(b, a, np.ones(21)), a, atol=1e-6)
-    assert np.allclose(fuse(b, a, np.zeros(21)), b, atol=1e-6)
+    # weight 0: the network's pose, turned onto MediaPipe's (its shape kept, a proper rotation)
+    only_b = fuse(b, a, np.zeros(21))
+    assert np.allclose(only_b, rotate_onto(b, a), atol=1e-6)
+    dist = lambda p: np.linalg.norm(p[0][:, None] - p[0][None], axis=-1)  # noqa: E731
+    assert np.allclose(dist(only_b), dist(b), atol=1e-5)
+    assert np.sum((only_b - a) ** 2) < np.sum((b - a) ** 2)
+    # a network pose that differs from MediaPipe's only by its global orientation changes nothing
+    turned = np.einsum("ij,bkj->bki", axis_angle_to_matrix_np(np.array([0.4, -0.3, 0.2])), a)
+    assert np.allclose(fuse(turned, a, np.full(21, 0.3)), a, atol=1e-5)
     m = fuse(b, a, np.full(21, 0.5))[0]
     assert np.allclose(m[9], 0) and np.linalg.norm(m[0]) == pytest.approx(1.0, abs=1e-6)
     with pytest.raises(InputError, match="21"):

@@ -11,7 +11,10 @@ side, so a left hand is not mirrored. :func:`canonical_from_world` centres them 
 and divides by their key bone, which is the canonical frame of stage 3.
 
 ``fused`` combines the two sources joint by joint: ``normalise(w_j * mediapipe_j + (1 - w_j) *
-network_j)``, with the weights measured on real data (:data:`FUSED_WEIGHTS`).
+R network_j)``, with the weights measured on real data (:data:`FUSED_WEIGHTS`) and R the rotation
+that best turns the network's pose onto MediaPipe's (the network's global orientation is the worse
+one on real images: 20 degrees median error on ge2019_dev against MediaPipe's 8; see
+docs/canonical3d.md).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.align import rotate_onto
 from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS
 
 SOURCES = ("network", "mediapipe", "fused")
@@ -100,12 +104,16 @@ def fuse(
 ) -> np.ndarray:
     """Blend two (B, 21, 3) canonical poses per joint and renormalise them.
 
+    The network's pose is first turned onto MediaPipe's (least-squares rotation about the middle
+    MCP), so the blend takes MediaPipe's global orientation and averages the articulation.
     Renormalised: middle MCP at 0, key bone 1.
     """
     w = np.asarray(weights, float).reshape(1, -1, 1)
     if w.shape[1] != NUM_KEYPOINTS:
         raise InputError(f"fused weights must have 21 values, got {w.shape[1]}")
-    out = w * np.asarray(mediapipe, float) + (1.0 - w) * np.asarray(network, float)
+    mp = _normalise(np.asarray(mediapipe, float).reshape(-1, NUM_KEYPOINTS, 3))
+    net = _normalise(np.asarray(network, float).reshape(-1, NUM_KEYPOINTS, 3))
+    out = w * mp + (1.0 - w) * rotate_onto(net, mp)
     return _normalise(out).astype(np.float32)
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry.align import rotate_onto
 from ..handmodel.kinematics import KinematicsNP, PosedState
 from ..handmodel.limits import FREE_AXES_NP, POSE_LOWER_NP, POSE_UPPER_NP, POSE_REG_WEIGHTS_NP
 from ..handmodel.rotations import wrap_axis_angle_np
@@ -237,11 +238,7 @@ def aligned_target(target: np.ndarray, rel: np.ndarray) -> np.ndarray:
     the cost's gradient does not involve the rotation's own derivative, so the Jacobian keeps it
     fixed.
     """
-    u, _, vt = np.linalg.svd(np.swapaxes(target, 1, 2) @ rel)
-    v, ut = np.swapaxes(vt, 1, 2), np.swapaxes(u, 1, 2)
-    fix = np.ones((len(target), 3))
-    fix[:, 2] = np.where(np.linalg.det(v @ ut) < 0, -1.0, 1.0)
-    return np.einsum("bij,bkj->bki", v @ (fix[:, :, None] * ut), target)
+    return rotate_onto(target, rel)
 
 
 def huber_factor(err: np.ndarray, delta: float) -> np.ndarray:
