@@ -268,7 +268,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
     d = cv.ConversionConfig()
     common = [
         "--view", "ego", "--solver", "adam", "--no-shape", "--max-residual-2d", "0.3",
-        "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto",
+        "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto", "--limit", "7",
     ]  # fmt: skip
     for mod, argv in ((convert, ["x.json", "-o", "out"]), (eval_conversion, ["--data", "d"])):
         parser = argparse.ArgumentParser()
@@ -281,10 +281,13 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
         b = parser.parse_args(argv + common)
         got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
         assert got == ("ego", "adam", True, 5, "auto")
-        assert (b.max_residual_2d, b.max_residual_3d) == (0.3, 0.4)
+        assert (b.max_residual_2d, b.max_residual_3d, b.limit) == (0.3, 0.4, 7)
 
 
-@pytest.mark.parametrize("bad", [["--chunk", "0"], ["--max-residual-2d", "-1"]])
+@pytest.mark.parametrize(
+    "bad",
+    [["--chunk", "0"], ["--max-residual-2d", "-1"], ["--limit", "0"], ["--limit", "-3"]],
+)
 def test_bad_shared_option_values_give_one_error_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str]
 ) -> None:
@@ -361,3 +364,14 @@ def test_mediapipe_detects_each_image_once_for_all_its_hands(tmp_path: Path) -> 
     assert len(calls) == 2 and all(r["fit"] is not None for r in recs)
     worker([a])  # still cached
     assert len(calls) == 2
+
+
+def test_eval_conversion_refuses_a_limit_below_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ego2hands_ros.cli.main import main
+
+    (tmp_path / "annotations.json").write_text(json.dumps({"hands": []}))
+    assert main(["eval", "conversion", "--data", str(tmp_path), "--limit", "0"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: --limit must be >= 1") and "Traceback" not in err

@@ -113,7 +113,8 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
     """Add the options ``convert`` and ``eval conversion`` share, defaults from ``defaults``.
 
     The 3D canonical weights and solver, the shape stage, the 2D alignment of the canonical pose,
-    the acceptance thresholds, the chunk size and the Ray cluster address.
+    the acceptance thresholds, ``--limit`` (apply it with :func:`first_n`), the chunk size and the
+    Ray cluster address.
     """
     p.add_argument(
         "--view",
@@ -146,8 +147,20 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         default=defaults.max_residual_3d,
         help="accept: RMS disagreement with the canonical input (key bones) at most this",
     )
+    p.add_argument("--limit", type=int, help="only the first N instances (N >= 1)")
     p.add_argument("--chunk", type=int, default=defaults.chunk_size, help="instances per task")
     p.add_argument(
         "--address",
         help="Ray cluster to use ('auto' or ray://HOST:PORT); default: a local Ray instance",
     )
+
+
+def first_n(items: list, limit: int | None) -> list:
+    """Return the first ``limit`` items (all for None); a ``--limit`` below 1 is an InputError."""
+    from ..core.errors import InputError
+
+    if limit is None:
+        return items
+    if limit < 1:
+        raise InputError(f"--limit must be >= 1, got {limit}")
+    return items[:limit]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._pack_args import add_conversion_args
+from ._pack_args import add_conversion_args, first_n
 
 HELP = "2D->3D conversion of a COCO keypoint file (stage 3, ManoFit, acceptance, review sheet)"
 
@@ -66,7 +66,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.max_residual_2d_px,
         help="accept: RMS 2D residual at most this many image px (default: no limit)",
     )
-    parser.add_argument("--limit", type=int, help="only the first N instances")
     parser.add_argument(
         "--workers",
         type=int,
@@ -103,8 +102,7 @@ def run(args: argparse.Namespace) -> int:
         args.canonical_file,
         cfg.min_joints,
     )
-    if args.limit:
-        loaded.instances = loaded.instances[: args.limit]
+    loaded.instances = first_n(loaded.instances, args.limit)
     s = convert(
         loaded,
         args.out,

@@ -20,7 +20,7 @@ import tempfile
 
 import numpy as np
 
-from ._pack_args import add_conversion_args
+from ._pack_args import add_conversion_args, first_n
 
 HELP = "2D->3D conversion vs ground-truth 3D: EPE (paper protocol, camera), acceptance, throughput"
 
@@ -39,7 +39,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=[1, 2],
         help="worker counts to time (default 1 2); the first run's fits are scored",
     )
-    parser.add_argument("--limit", type=int, help="only the first N hands")
     parser.add_argument(
         "--canonical",
         choices=("network", "mediapipe", "none", "truth"),
@@ -80,8 +79,7 @@ def run(args: argparse.Namespace) -> int:
         chunk_size=args.chunk,
     )
     loaded = load_ground_truth_3d(args.data)
-    if args.limit:
-        loaded.instances = loaded.instances[: args.limit]
+    loaded.instances = first_n(loaded.instances, args.limit)
     if not loaded.instances:
         raise InputError(f"{args.data}: no usable hands")
     if args.canonical == "truth":
@@ -147,8 +145,9 @@ def run(args: argparse.Namespace) -> int:
 
     print(
         f"{result['hands']} hands from {args.data} (2D = projected ground truth, 3D canonical: "
-        f"{cfg.canonical}{' ' + cfg.view if cfg.canonical == 'network' else ''}, "
-        f"solver {cfg.solver})"
+        f"{args.canonical}{' ' + cfg.view if cfg.canonical == 'network' else ''}"
+        f"{', aligned to the 2D' if cfg.align_2d and args.canonical != 'none' else ''}, "
+        f"solver {cfg.solver}, shape {'fitted' if cfg.shape else 'default'})"
     )
     print(
         f"accepted {summary['accepted']}/{summary['instances']} "
