@@ -375,3 +375,22 @@ def test_eval_conversion_refuses_a_limit_below_one(
     assert main(["eval", "conversion", "--data", str(tmp_path), "--limit", "0"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: --limit must be >= 1") and "Traceback" not in err
+
+
+def test_fused_source_blends_mediapipe_and_the_network_else_falls_back(tmp_path: Path) -> None:
+    from ego2hands_ros.core.canonical3d.world import fuse
+    from ego2hands_ros.core.geometry.lifting import align_bones_to_keypoints
+
+    loaded = cv.load_coco(_coco(tmp_path))
+    insts = [i for i in loaded.instances if i.key in ("10", "11")]
+    worker = cv.ConvertWorker(cv.ConversionConfig(canonical="fused"))
+    net = worker.network_poses(insts)
+    mp = (_model_hand(5, "right") - _model_hand(5, "right")[9]) / 0.09  # stands in for MediaPipe
+    worker.mediapipe_pose = lambda inst, notes: mp if inst.key == "10" else None
+    poses, notes = worker.canonical_poses(insts)
+    want = align_bones_to_keypoints(fuse(net[0][None], mp[None])[0], insts[0].keypoints, K)
+    assert np.allclose(poses[0], want, atol=1e-6)
+    # no MediaPipe hand: the network's pose, aligned
+    assert np.allclose(
+        poses[1], align_bones_to_keypoints(net[1], insts[1].keypoints, K), atol=1e-6
+    )

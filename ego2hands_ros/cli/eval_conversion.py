@@ -41,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--canonical",
-        choices=("network", "mediapipe", "none", "truth"),
+        choices=("network", "mediapipe", "fused", "none", "truth"),
         default=d.canonical,
         help="3D canonical input (default mediapipe, as `convert`; network: the paper's stage-3 "
         "network; 'truth' = the ground truth's own canonical pose, an upper bound that isolates "

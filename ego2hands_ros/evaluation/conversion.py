@@ -59,7 +59,7 @@ RECORDS = "instances.jsonl"
 SUMMARY = "conversion.json"
 VERDICTS = "verdicts.json"
 REVIEW = "review"
-CANONICAL_SOURCES = ("network", "mediapipe", "given", "none")
+CANONICAL_SOURCES = ("network", "mediapipe", "fused", "given", "none")
 #: images whose MediaPipe detections a conversion worker keeps (ConvertWorker.detections)
 DETECTION_CACHE = 8
 
@@ -71,7 +71,9 @@ class ConversionConfig:
     canonical: 'mediapipe' (default, as stage 3's default source: MediaPipe's world landmarks of
         the hand found in the instance's image that best matches its 2D keypoints, rotated to
         camera axes with the crop's viewing ray; the network where none matches), 'network'
-        (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's input), 'given'
+        (stage 3 on the instance's 2D keypoints, ``view`` weights; the paper's input), 'fused'
+        (stage 3's blend of the two, :func:`~ego2hands_ros.core.canonical3d.world.fuse`; the
+        network where MediaPipe finds no hand), 'given'
         (the input file's own canonical poses; instances without one are fitted 2D-only),
         'none' (2D only).
     align_2d: before fitting, give each bone of the canonical pose the in-image direction of
@@ -470,13 +472,13 @@ class ConvertWorker:
         self.config = config
         self.estimator = self.mediapipe = None
         self._detected: OrderedDict[str | None, list | None] = OrderedDict()
-        if config.canonical in ("network", "mediapipe"):
+        if config.canonical in ("network", "mediapipe", "fused"):
             from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
 
             self.estimator = Canonical3DEstimator(
                 Canonical3DConfig(view=config.view, weights=config.weights)
             )
-        if config.canonical == "mediapipe":
+        if config.canonical in ("mediapipe", "fused"):
             from ..core.mediapipe_hands import MediaPipeHands, MediaPipeHandsConfig
 
             self.mediapipe = MediaPipeHands(
@@ -550,9 +552,13 @@ class ConvertWorker:
             poses = [i.canonical if src == "given" else None for i in chunk]
         else:
             poses = self.network_poses(chunk)
-            if src == "mediapipe":
+            if src in ("mediapipe", "fused"):
+                from ..core.canonical3d.world import fuse
+
                 mp = [self.mediapipe_pose(i, n) for i, n in zip(chunk, notes)]
-                poses = [m if m is not None else p for m, p in zip(mp, poses)]
+                if src == "fused":
+                    mp = [m if m is None else fuse(p[None], m[None])[0] for m, p in zip(mp, poses)]
+                poses = [np.asarray(p if m is None else m, float) for m, p in zip(mp, poses)]
         if self.config.align_2d:
             poses = [_aligned(c, i, n) for c, i, n in zip(poses, chunk, notes)]
         return poses, notes
