@@ -469,3 +469,53 @@ def test_tracker_reusing_its_residuals_publishes_the_same_results() -> None:
     for f in frames:
         tr.update(f.observations, intr, f.stamp_ns)
     assert any(calls)  # the tracked hands' RMS was passed in
+
+
+def test_tracker_residual_and_size_helpers_are_the_plain_formulas() -> None:
+    """_rms, _hand_px and prepare's _norm give numpy's projection / norm arithmetic exactly."""
+    from ego2hands_ros.core.manofit.prepare import Prepared, _norm
+    from ego2hands_ros.core.manofit.tracker import _hand_px, _rms
+    from ego2hands_ros.core.types import CameraIntrinsics
+
+    intr = CameraIntrinsics.estimate(640, 480, hfov_deg=70.0)
+    rng = np.random.default_rng(17)
+    n = 40
+    obs = rng.uniform(0.0, 640.0, (n, 21, 2))
+    w2d = np.where(rng.uniform(size=(n, 21)) > 0.3, rng.uniform(0.2, 1.0, (n, 21)), 0.0)
+    w2d[0] = 0.0  # no valid joint: the empty value
+    prep = Prepared(
+        np.ones(n, bool), [""] * n, [None] * n, obs, w2d, np.zeros((n, 21, 3)), np.zeros(n, bool)
+    )
+    for i in range(n):
+        j = rng.normal(0.0, 0.1, (21, 3)) + [0.0, 0.0, 0.5]
+        j[3, 2] = -0.01  # behind the camera: z is clamped to 1e-9 first
+        z = np.maximum(j[:, 2], 1e-9)
+        uv = intr.project(np.stack([j[:, 0], j[:, 1], z], -1))
+        w = w2d[i] > 0
+        ref = float(np.sqrt(np.mean(np.sum((uv[w] - obs[i][w]) ** 2, -1)))) if w.any() else None
+        for empty in (float("inf"), float("nan")):
+            got = _rms(j, prep, i, intr, empty)
+            assert got == ref if ref is not None else got is empty
+        pts = obs[i][w]
+        ref_px = (
+            max(float(np.linalg.norm(pts.max(0) - pts.min(0))), 10.0) if len(pts) > 1 else 10.0
+        )
+        assert _hand_px(pts) == ref_px
+        for v in (obs[i, 5] - obs[i, 9], j[0] - j[9], rng.normal(0.0, 1.0, 4)):
+            assert _norm(v) == float(np.linalg.norm(v))
+
+
+def test_wrap_axis_angle_keeps_small_angles_and_wraps_large_ones() -> None:
+    from ego2hands_ros.core.handmodel.rotations import (
+        axis_angle_to_matrix_np,
+        wrap_axis_angle_np,
+    )
+
+    rng = np.random.default_rng(18)
+    aa = rng.normal(0.0, 2.5, (500, 3))
+    out = wrap_axis_angle_np(aa)
+    small = np.linalg.norm(aa, axis=-1) <= np.pi
+    assert small.any() and (~small).any()
+    assert np.array_equal(out[small], aa[small])
+    assert np.all(np.linalg.norm(out, axis=-1) <= np.pi + 1e-12)
+    assert np.allclose(axis_angle_to_matrix_np(out), axis_angle_to_matrix_np(aa), atol=1e-9)

@@ -134,9 +134,8 @@ def wrap_axis_angle_np(aa: np.ndarray) -> np.ndarray:
     This keeps the optimiser well conditioned.
     """
     aa = np.asarray(aa, dtype=np.float64)
-    angle = np.linalg.norm(aa, axis=-1, keepdims=True)
-    big = angle[..., 0] > np.pi
-    if not np.any(big):
+    big = np.sqrt(np.add.reduce(aa * aa, -1)) > np.pi  # np.linalg.norm(aa, axis=-1) > pi
+    if not big.any():
         return aa
     out = aa.copy()
     out[big] = matrix_to_axis_angle_np(axis_angle_to_matrix_np(aa[big]))

@@ -355,8 +355,10 @@ def solve(
         xn = project(pb, xn)
         rn, jointsn, ev = evaluate(pb, xn)
         cn = np.einsum("bm,bm->b", rn, rn)
-        better = (cn < cost) & ~done & np.isfinite(cn)
-        its += ~done
+        # cn < cost is False for a NaN or infinite cn (a cost is >= 0): no finiteness test needed
+        not_done = ~done
+        better = (cn < cost) & not_done
+        its += not_done
         rel = (cost - cn) / np.maximum(cost, 1e-12)
         converged = better & (rel < stop_rel)
         moved = bool(better.any())

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,12 +110,9 @@ def prepare(
                 p = np.asarray(o.canonical_3d, dtype=np.float64)
             except (TypeError, ValueError):
                 p = np.zeros(0)
-            if (
-                p.shape == (21, 3)
-                and np.all(np.isfinite(p))
-                and np.linalg.norm(p[0] - p[ROOT]) > 1e-6
-            ):
-                p = (p - p[ROOT]) / np.linalg.norm(p[0] - p[ROOT])
+            key = _norm(p[0] - p[ROOT]) if p.shape == (21, 3) and np.isfinite(p).all() else 0.0
+            if key > 1e-6:
+                p = (p - p[ROOT]) / key
                 if side == HandSide.LEFT:
                     p = p * np.array([-1.0, 1.0, 1.0])
                 can[i], has3d[i] = p, True
@@ -162,13 +160,18 @@ def _depth_samples(
 _PALM_REL = {0: 1.0, 5: 0.28, 13: 0.24, 17: 0.49}
 
 
+def _norm(v: np.ndarray) -> float:
+    """Return the length of the 1-D vector ``v`` (``np.linalg.norm``'s arithmetic: sqrt(v . v))."""
+    return math.sqrt(float(v @ v))
+
+
 def _kb_px_estimate(q: np.ndarray, c: np.ndarray, canonical: np.ndarray | None) -> float:
     vals = []
     for k, d in _PALM_REL.items():
         if c[k] > 0 and c[ROOT] > 0:
-            ref = d if canonical is None else float(np.linalg.norm(canonical[k]))
+            ref = d if canonical is None else _norm(canonical[k])
             if ref > 0.2:
-                vals.append(float(np.linalg.norm(q[k] - q[ROOT])) / ref)
+                vals.append(_norm(q[k] - q[ROOT]) / ref)
     if not vals:
         pts = q[c > 0]
         return float(np.linalg.norm(pts.max(0) - pts.min(0))) / 2.0 if len(pts) > 1 else 50.0

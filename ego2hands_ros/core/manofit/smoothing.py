@@ -123,7 +123,8 @@ class ParamSmoother:
             q = -q  # q and -q are one rotation: stay in the previous hemisphere
         self._q_prev = q
         y = self.filter(np.concatenate([q, x[3:51]]), t_s)
-        qn = y[0:4] / max(float(np.linalg.norm(y[0:4])), 1e-12)
+        q = y[0:4]
+        qn = q / max(math.sqrt(float(q @ q)), 1e-12)  # np.linalg.norm(q)'s arithmetic
         out = np.empty(51)
         out[0:3] = quat_to_rotvec(qn)
         out[3:51] = y[4:52]

@@ -165,9 +165,7 @@ class Solver:
         if residual_2d is not None and np.isfinite(residual_2d):
             res2d = float(residual_2d)
         else:
-            z = np.maximum(joints_right[:, 2], 1e-9)
-            uv = intr.project(np.stack([joints_right[:, 0], joints_right[:, 1], z], -1))
-            res2d = _rms_uv(uv, prep, i, float("nan"))
+            res2d = _rms(joints_right, prep, i, intr, float("nan"))
         res3d = float("nan")
         kb, target = self.kb, targets[i] if prep.has3d[i] else None
         if shape is not None:
@@ -462,12 +460,11 @@ class HandTracker:
         e = label if check.sides[i] == HandSide.RIGHT else -label
         kp, w = _image_keypoints(o), check.w2d[i] > 0
         if w[0]:
-            e += cfg.side_position_weight * float(
-                np.clip((kp[0, 0] - intr.cx) / (0.5 * intr.width), -1, 1)
-            )
+            v = float((kp[0, 0] - intr.cx) / (0.5 * intr.width))
+            e += cfg.side_position_weight * (-1.0 if v < -1.0 else (1.0 if v > 1.0 else v))
             if w[9]:
                 d = kp[9] - kp[0]
-                n = float(np.linalg.norm(d))
+                n = math.sqrt(float(d @ d))  # np.linalg.norm(d)'s arithmetic
                 if n > 1e-6:
                     e -= cfg.side_arm_weight * float(d[0]) / n
         tr.evidence = cfg.side_decay * tr.evidence + e
@@ -563,9 +560,9 @@ class HandTracker:
             if np.any(j[:, 2] <= 0):
                 out.append(r)
                 continue
-            out.append(
-                replace(r, global_orient=xn[0:3], pose=xn[3:48], transl=xn[48:51], joints=j)
-            )
+            # r is this frame's fresh result (nobody else holds it): set the smoothed values
+            r.global_orient, r.pose, r.transl, r.joints = xn[0:3], xn[3:48], xn[48:51], j
+            out.append(r)
         return out
 
     def _fit(
@@ -760,19 +757,30 @@ def _hand_px(uv: np.ndarray) -> float:
     """Return a hand's size in pixels: the diagonal of its keypoints' box (at least 10 px)."""
     if len(uv) < 2:
         return 10.0
-    return max(float(np.linalg.norm(uv.max(0) - uv.min(0))), 10.0)
+    d = uv.max(0) - uv.min(0)
+    return max(math.sqrt(float(d @ d)), 10.0)  # np.linalg.norm(d)'s arithmetic
 
 
-def _rms_uv(uv: np.ndarray, prep: Prepared, i: int, empty: float) -> float:
-    """RMS pixel distance of projected joints ``uv`` (21, 2) to observation ``i``, or ``empty``."""
+def _rms(
+    joints: np.ndarray,
+    prep: Prepared,
+    i: int,
+    intr: CameraIntrinsics,
+    empty: float = float("inf"),
+) -> float:
+    """Return the RMS pixel distance of projected ``joints`` to observation ``i`` (or ``empty``).
+
+    The arithmetic of projecting with ``intr.project`` and averaging the squared distances, in
+    fewer steps.
+    """
     w = prep.w2d[i] > 0
-    return float(np.sqrt(np.mean(np.sum((uv[w] - prep.obs[i][w]) ** 2, -1)))) if w.any() else empty
-
-
-def _rms(joints: np.ndarray, prep: Prepared, i: int, intr: CameraIntrinsics) -> float:
+    if not w.any():
+        return empty
     z = np.maximum(joints[:, 2], 1e-9)
-    uv = intr.project(np.stack([joints[:, 0], joints[:, 1], z], -1))
-    return _rms_uv(uv, prep, i, float("inf"))
+    q = prep.obs[i]
+    du = intr.fx * joints[:, 0] / z + intr.cx - q[:, 0]
+    dv = intr.fy * joints[:, 1] / z + intr.cy - q[:, 1]
+    return float(np.sqrt(np.mean((du * du + dv * dv)[w])))
 
 
 def _side_of(o: object) -> HandSide:
