@@ -519,3 +519,19 @@ def test_wrap_axis_angle_keeps_small_angles_and_wraps_large_ones() -> None:
     assert np.array_equal(out[small], aa[small])
     assert np.all(np.linalg.norm(out, axis=-1) <= np.pi + 1e-12)
     assert np.allclose(axis_angle_to_matrix_np(out), axis_angle_to_matrix_np(aa), atol=1e-9)
+
+
+def test_hand_scale_estimate_keeps_the_median_of_its_window() -> None:
+    """The cached median is always the median of the last ``window`` valid measurements."""
+    from ego2hands_ros.core.manofit.config import SCALE_RANGE
+    from ego2hands_ros.core.manofit.size import HandScaleEstimate
+
+    rng = np.random.default_rng(19)
+    est, kept = HandScaleEstimate(5), []
+    assert est.value is None
+    for m in list(rng.uniform(0.8, 1.2, 12)) + [float("nan"), None, 50.0, 1.05]:
+        est.update(m)
+        if m is not None and np.isfinite(m) and SCALE_RANGE[0] <= m <= SCALE_RANGE[1]:
+            kept = (kept + [float(m)])[-5:]
+        assert est.value == float(np.median(kept))
+        assert est.value == est.value  # asked twice between updates: the same figure

@@ -31,6 +31,7 @@ class HandScaleEstimate:
 
     def __init__(self, window: int = 30) -> None:
         self._values: deque[float] = deque(maxlen=max(int(window), 1))
+        self._median: float | None = None  # of _values, kept until they change
 
     def update(self, measurement: float | None) -> None:
         """Add one frame's measurement (ignored when None, NaN or outside :data:`SCALE_RANGE`)."""
@@ -39,6 +40,7 @@ class HandScaleEstimate:
         m = float(measurement)
         if np.isfinite(m) and SCALE_RANGE[0] <= m <= SCALE_RANGE[1]:
             self._values.append(m)
+            self._median = None
 
     @property
     def count(self) -> int:
@@ -47,7 +49,9 @@ class HandScaleEstimate:
     @property
     def value(self) -> float | None:
         """Return the median of the kept measurements, or None before the first."""
-        return float(np.median(self._values)) if self._values else None
+        if self._median is None and self._values:
+            self._median = float(np.median(self._values))  # the tracker asks every frame
+        return self._median
 
 
 __all__ = ["HandScaleEstimate"]
