@@ -124,6 +124,7 @@ RULES: dict[str, dict[str, Rule]] = {
         "fast_iters_track": Rule(range=(0, 1000)),
         "fast_iters_size": Rule(range=(0, 1000)),
         "fast_w3d_size": Rule(range=(0.0, 1000.0)),
+        "size_max_rms_rel": Rule(range=(0.0, 10.0)),
         "fast_stop_rel": Rule(range=(0.0, 1.0)),
         "fast_stop_rel_track": Rule(range=(0.0, 1.0)),
         "fast_lambda0": Rule(range=(0.0, 1e6)),

@@ -110,6 +110,23 @@ def test_the_size_is_measured_once_per_track(
     assert all(tr.size.count == 1 for tr in on._tracks)
 
 
+def test_2d_the_fit_cannot_explain_gives_no_size(
+    model: HandModel, frames: list[SyntheticFrame]
+) -> None:
+    """Keypoints 6 % of the hand's size off at random: the copy's 2D RMS is above the limit."""
+    rng = np.random.default_rng(0)
+    rot = axis_angle_to_matrix_np(np.radians(15.0) * np.array([1.0, 0.0, 0.0]))
+    obs = []
+    for o in frames[0].observations:
+        kp = o.keypoints_2d
+        noise = rng.normal(0.0, 0.06 * np.linalg.norm(kp.max(0) - kp.min(0)), kp.shape)
+        obs.append(HandObservation(o.side, kp + noise, np.ones(21), o.canonical_3d @ rot.T, 0.99))
+    kept = HandTracker(model, ManoFitConfig()).update(obs, K, 0)
+    loose = HandTracker(model, ManoFitConfig(size_max_rms_rel=10.0)).update(obs, K, 0)
+    assert all(r.ok and r.hand_scale == 1.0 for r in kept)
+    assert all(r.ok and r.hand_scale != 1.0 for r in loose)  # measured without the limit
+
+
 def test_a_hand_without_3d_input_is_left_as_it_is(
     model: HandModel, frames: list[SyntheticFrame]
 ) -> None:
@@ -129,6 +146,8 @@ def test_a_hand_without_3d_input_is_left_as_it_is(
         {"fast_iters_size": 5000},
         {"fast_w3d_size": -0.1},
         {"fast_w3d_size": float("nan")},
+        {"size_max_rms_rel": 0.0},
+        {"size_max_rms_rel": float("inf")},
     ],
 )
 def test_bad_size_stage_settings_are_rejected(kw: dict) -> None:

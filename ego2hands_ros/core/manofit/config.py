@@ -84,6 +84,8 @@ class ManoFitConfig:
     fast_iters_size: int = 15  # size stage of a new hand: LM iterations of a fit whose 3D term
     # is rotation-free (orientation from the 2D); its depth sets the hand's size (0: off)
     fast_w3d_size: float = 0.1  # the 3D term's weight in that fit (as fast_w3d)
+    size_max_rms_rel: float = 0.04  # ... used only when that fit's 2D RMS is below this fraction
+    # of the hand's size (diagonal of its keypoints' box): else the hand keeps its size
     fast_iters_articulation: int = 12
     fast_iters_translation: int = 6
     fast_iters_full: int = 15
@@ -184,6 +186,8 @@ class ManoFitConfig:
             raise InputError(f"fast_iters_size must be in 0..1000, got {self.fast_iters_size}")
         if not (np.isfinite(self.fast_w3d_size) and self.fast_w3d_size >= 0):
             raise InputError(f"fast_w3d_size must be >= 0, got {self.fast_w3d_size}")
+        if not (np.isfinite(self.size_max_rms_rel) and self.size_max_rms_rel > 0):
+            raise InputError(f"size_max_rms_rel must be > 0, got {self.size_max_rms_rel}")
         if not (np.isfinite(self.fast_robust_px) and self.fast_robust_px >= 0):
             raise InputError(
                 f"fast_robust_px must be >= 0 (0 = least squares), " f"got {self.fast_robust_px}"

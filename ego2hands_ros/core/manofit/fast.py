@@ -366,6 +366,12 @@ def _size_stage(
     _, _, _, it, j_free = lm.solve(
         pb, x[h], free, cfg.fast_iters_size, lam=lam[h], stop_rel=cfg.fast_stop_rel
     )
+    # a copy that does not explain the 2D (RMS above size_max_rms_rel of the hand's size) is no
+    # evidence of the orientation, nor of the size
+    keep = _rms_rel(j_free, prep, idx[h], intr) <= cfg.size_max_rms_rel
+    h, it, j_free = h[keep], it[keep], j_free[keep]
+    if not len(h):
+        return its
     z_fit = kin.base_joint(x[h], ROOT, prep.scale[idx[h]])[:, 2]
     s_old = prep.scale[idx[h]]
     s_new = np.clip(s_old * j_free[:, ROOT, 2] / np.maximum(z_fit, 1e-9), *SCALE_RANGE)
@@ -374,6 +380,23 @@ def _size_stage(
     scale_meas[h] = s_new
     its[np.searchsorted(good, h)] = it
     return its
+
+
+def _rms_rel(
+    joints: np.ndarray, prep: Prepared, idx: np.ndarray, intr: CameraIntrinsics
+) -> np.ndarray:
+    """Return the (n,) 2D RMS of ``joints`` (n, 21, 3) over the hands' box diagonals (in px)."""
+    z = np.maximum(joints[..., 2], 1e-9)
+    uv = np.stack(
+        [intr.fx * joints[..., 0] / z + intr.cx, intr.fy * joints[..., 1] / z + intr.cy], -1
+    )
+    seen = prep.w2d[idx] > 0
+    obs = prep.obs[idx]
+    sq = np.where(seen, np.sum((uv - obs) ** 2, -1), 0.0)
+    rms = np.sqrt(sq.sum(1) / np.maximum(seen.sum(1), 1))
+    lo = np.where(seen[..., None], obs, np.inf).min(1)
+    hi = np.where(seen[..., None], obs, -np.inf).max(1)
+    return rms / np.maximum(np.linalg.norm(hi - lo, axis=-1), 10.0)
 
 
 def _depth_stage(

@@ -644,8 +644,9 @@ class HandTracker:
             new = np.concatenate([new, track[drift]]).astype(int)
         if len(new):
             states = [{} for _ in new]
-            # a hand's size is measured when it appears (fast_iters_size), not on re-fits
-            measure = np.array([owner[i].size is None or owner[i].size.count == 0 for i in new])
+            # a hand's size is measured when it appears (fast_iters_size), never on re-fits (they
+            # start where the tracked fit drifted: the hard frames)
+            measure = np.array([owner[i].track_id < 0 for i in new])
             o = sv.initialise(
                 prep, new, intr, targets, schedule="track", states=states, measure_size=measure
             )
