@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from .. import msgconv
@@ -432,7 +433,8 @@ class StageNode(LifecycleNode):
         self._diag_pub.publish(arr)
 
     def destroy_node(self) -> None:
-        self.get_logger().info(f"counts at shutdown: {dict(sorted(self.counts.items()))}")
+        if self.built or any(self.counts.values()):  # not for a node that failed to start
+            self.get_logger().info(f"counts at shutdown: {dict(sorted(self.counts.items()))}")
         with self._lock:
             self._stop = True
             self._lock.notify()
@@ -474,6 +476,30 @@ class StampSync:
         self.callback(stamp, *slot)
 
 
+def _construct(node_cls: type[StageNode]) -> StageNode:
+    """Build a node; if its ``__init__`` fails, release what the half-built node already holds.
+
+    By the time a subclass checks its parameters, StageNode has created the rclpy node, a timer, a
+    publisher and the worker thread. Left to the interpreter's exit, they are torn down after
+    ``rclpy.shutdown()`` in no defined order (a node refusing a bad parameter once died of a
+    segmentation fault instead of exiting with status 1, in a test run under load; this is the
+    likely cause); destroying them here, while the context is alive, keeps the exit orderly.
+    """
+    node = node_cls.__new__(node_cls)
+    try:
+        node.__init__()
+    except BaseException:
+        try:
+            if hasattr(node, "_worker"):
+                node.destroy_node()
+            elif hasattr(node, "_Node__node"):  # rclpy's Node.__init__ finished, ours did not
+                Node.destroy_node(node)
+        except Exception:  # noqa: S110 - best effort on a path that already raises its error
+            pass
+        raise
+    return node
+
+
 def run_node(node_cls: type[StageNode], args: list[str] | None = None) -> None:
     """Spin one node until shutdown (console-script main; inference runs on its worker thread).
 
@@ -486,7 +512,7 @@ def run_node(node_cls: type[StageNode], args: list[str] | None = None) -> None:
     node = None
     try:
         try:
-            node = node_cls()
+            node = _construct(node_cls)
         except Ego2HandsError as err:
             from rclpy.logging import get_logger
 

@@ -350,3 +350,33 @@ def test_node_that_cannot_load_its_model_exits_with_one_error_line(
     assert needle in errors[0], errors[0]
     # the one line is the whole message: nothing of it spills onto further lines
     assert out.strip().splitlines()[-1] == errors[0], out[-3000:]
+
+
+def test_a_node_failing_in_its_init_is_destroyed() -> None:
+    """run_node releases a half-built node: its worker thread ends, its rclpy handle goes."""
+    import rclpy
+
+    from ego2hands_ros.core.errors import Ego2HandsError
+    from ego2hands_ros.nodes.base import StageNode, _construct
+
+    made: list[StageNode] = []
+
+    class Broken(StageNode):
+        def __init__(self) -> None:
+            super().__init__("broken_node")
+            made.append(self)
+            raise Ego2HandsError("bad parameter")
+
+    own = not rclpy.ok()
+    if own:
+        rclpy.init()
+    try:
+        with pytest.raises(Ego2HandsError, match="bad parameter"):
+            _construct(Broken)
+        (node,) = made
+        assert not node._worker.is_alive()
+        with pytest.raises(Exception):  # rclpy refuses every call on a destroyed node
+            node.get_name()
+    finally:
+        if own:
+            rclpy.try_shutdown()
