@@ -535,3 +535,32 @@ def test_hand_scale_estimate_keeps_the_median_of_its_window() -> None:
             kept = (kept + [float(m)])[-5:]
         assert est.value == float(np.median(kept))
         assert est.value == est.value  # asked twice between updates: the same figure
+
+
+def test_param_smoother_is_a_one_euro_filter_of_the_quaternion_and_the_rest() -> None:
+    """Compare ParamSmoother with the plain computation (scipy quaternions, np.linalg.norm)."""
+    from ego2hands_ros.core.manofit.smoothing import OneEuroFilter, ParamSmoother
+
+    rng = np.random.default_rng(20)
+    sm = ParamSmoother(1.0, 0.5, 2.0, 1.0)
+    ref = OneEuroFilter(1.0, np.r_[np.full(49, 0.5), np.full(3, 2.0)], 1.0)
+    q_prev = None
+    x = rng.normal(0.0, 0.5, 51)
+    for n in range(40):
+        x = x + rng.normal(0.0, 0.05, 51)
+        x[0:3] = rng.normal(0.0, 1.5, 3) if n % 10 == 0 else x[0:3]  # jumps: hemisphere flips
+        q = Rotation.from_rotvec(x[0:3]).as_quat()
+        if q_prev is not None and q @ q_prev < 0:
+            q = -q
+        q_prev = q
+        y = ref(np.concatenate([q, x[3:51]]), n / 30.0)
+        want = np.concatenate(
+            [Rotation.from_quat(y[0:4] / np.linalg.norm(y[0:4])).as_rotvec(), y[4:]]
+        )
+        got = sm(x, n / 30.0)
+        assert np.allclose(got[3:], want[3:], atol=1e-12)
+        assert np.allclose(
+            Rotation.from_rotvec(got[0:3]).as_matrix(),
+            Rotation.from_rotvec(want[0:3]).as_matrix(),
+            atol=1e-9,
+        )
