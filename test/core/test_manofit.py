@@ -282,6 +282,11 @@ def test_realistic_sequence(model: HandModel) -> None:
 
     a = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=2.0))
     b = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=6.0))
+    # an integer noise level is the same as its float (occluded fingers scale it in place)
+    c = realistic_sequence(model, 40, K, seed=7, noise=RealisticNoise(sigma_px=6))
+    for fb, fc in zip(b, c):
+        for ob, oc in zip(fb.observations, fc.observations):
+            np.testing.assert_array_equal(ob.keypoints_2d, oc.keypoints_2d)
     # one person per sequence, the same for every noise level of a seed, and not the solvers' shape
     # 0
     assert np.abs(a[0].shape_gt).max() > 0.1

@@ -218,7 +218,7 @@ def realistic_sequence(
             # draw everything every frame (a missed hand too), so the streams do not depend on the
             # rates
             seen = err.random() >= noise.hand_miss_prob
-            sigma = np.full(21, noise.sigma_px)
+            sigma = np.full(21, noise.sigma_px, dtype=np.float64)  # an int sigma_px too
             conf = np.ones(21)
             if err.random() < noise.occlude_prob:
                 finger = list(FINGERS[err.integers(len(FINGERS))])
