@@ -178,6 +178,8 @@ def test_config_rejects_bad_values() -> None:
         cv.ConversionConfig(canonical="magic")
     with pytest.raises(InputError, match="max_residual_2d"):
         cv.ConversionConfig(max_residual_2d=0)
+    with pytest.raises(InputError, match="dataset_prior_sigma_rel"):
+        cv.ConversionConfig(dataset_prior_sigma_rel=float("nan"))
 
 
 @pytest.mark.slow
@@ -269,6 +271,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
     common = [
         "--view", "ego", "--solver", "adam", "--no-shape", "--max-residual-2d", "0.3",
         "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto", "--limit", "7",
+        "--no-dataset-prior",
     ]  # fmt: skip
     for mod, argv in ((convert, ["x.json", "-o", "out"]), (eval_conversion, ["--data", "d"])):
         parser = argparse.ArgumentParser()
@@ -278,10 +281,13 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
             d.view, d.solver, False, d.chunk_size, None
         )  # fmt: skip
         assert (a.max_residual_2d, a.max_residual_3d) == (d.max_residual_2d, d.max_residual_3d)
+        assert a.dataset_prior is d.dataset_prior is True
+        assert parser.parse_args(argv + ["--dataset-prior"]).dataset_prior is True
         b = parser.parse_args(argv + common)
         got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
         assert got == ("ego", "adam", True, 5, "auto")
         assert (b.max_residual_2d, b.max_residual_3d, b.limit) == (0.3, 0.4, 7)
+        assert b.dataset_prior is False
 
 
 @pytest.mark.parametrize(
@@ -394,3 +400,98 @@ def test_fused_source_blends_mediapipe_and_the_network_else_falls_back(tmp_path:
     assert np.allclose(
         poses[1], align_bones_to_keypoints(net[1], insts[1].keypoints, K), atol=1e-6
     )
+
+
+def test_dataset_prior_mean_counts_only_accepted_fitted_shapes() -> None:
+    recs = [
+        {"accepted": True, "fit": {"shape": [1.0] * 10}},
+        {"accepted": True, "fit": {"shape": [3.0] * 10}},
+        {"accepted": False, "fit": {"shape": [50.0] * 10}},  # rejected: left out
+        {"accepted": False, "fit": None},
+    ]
+    mean, n = cv.dataset_prior_mean(recs)
+    assert n == 2 and np.allclose(mean, 2.0)
+    assert cv.dataset_prior_mean(recs[2:]) == (None, 0)
+
+
+def test_pass_two_prior_is_the_mean_of_pass_one_accepted_shapes(tmp_path: Path) -> None:
+    loaded = cv.load_coco(_coco(tmp_path))
+    out = tmp_path / "out"
+    cfg = cv.ConversionConfig(canonical="network", chunk_size=2, dataset_prior=True)
+    s = cv.convert(loaded, out, cfg, cv_engine(0), progress=False, review=False)
+    pass1 = cv.read_records(out / cv.PASS1)
+    shapes = [r["fit"]["shape"] for r in pass1.values() if r.get("accepted")]
+    prior = json.loads((out / cv.PRIOR).read_text())
+    assert prior["n"] == len(shapes) == 4 and s["dataset_prior"]["id"] == prior["id"]
+    assert np.allclose(prior["mean"], np.mean(shapes, 0), atol=1e-8)
+    # the worker's prior keeps the uniform scale: pass 1's shapes already have the default's
+    w = cv.RefitWorker(cfg, np.asarray(prior["mean"]))
+    assert np.allclose(w.prior, prior["mean"], atol=1e-6)
+    recs = cv.read_records(out)
+    assert all(recs[k]["dataset_prior"] == prior["id"] for k in ("10", "11", "12", "13"))
+    assert s["instances"] == 8 and s["accepted"] == 4
+    # resumable: a rerun converts nothing; a record of another prior (or none) is redone
+    assert cv.convert(loaded, out, cfg, cv_engine(0), False, False)["converted_now"] == 0
+    stale = dict(recs["11"], dataset_prior=None)
+    (out / cv.RECORDS).write_text(
+        (out / cv.RECORDS).read_text() + json.dumps(stale) + '\n{"key": "12", "fi'
+    )
+    assert cv.convert(loaded, out, cfg, cv_engine(0), False, False)["converted_now"] == 1
+    assert cv.read_records(out)["11"]["dataset_prior"] == prior["id"]
+
+
+def _same_proportions(n: int, shape: np.ndarray, noise: float) -> "cv.LoadResult":
+    """Make n hands of one non-default shape: exact 2D, canonical poses with Gaussian noise.
+
+    ``noise``: per coordinate, key-bone units (as a 3D canonical estimate errs).
+    """
+    from ego2hands_ros.core.handmodel import default_hand_model
+    from ego2hands_ros.core.handmodel.limits import POSE_LOWER_NP, POSE_UPPER_NP
+
+    model = default_hand_model()
+    loaded = cv.LoadResult()
+    for i in range(n):
+        rng = np.random.default_rng(100 + i)
+        pose = rng.uniform(0.1, 0.4, 45) * (POSE_UPPER_NP - POSE_LOWER_NP) + POSE_LOWER_NP
+        orient = np.array([1.2, 1.2, 1.2]) + rng.normal(0, 0.3, 3)
+        with torch.no_grad():
+            j = model(
+                torch.tensor(shape[None], dtype=torch.float32),
+                torch.tensor(pose[None], dtype=torch.float32),
+                torch.tensor(orient[None], dtype=torch.float32),
+                torch.tensor([[0.0, 0.0, 0.5]], dtype=torch.float32),
+            ).joints[0]
+        p = j.double().numpy() @ K.T
+        inst = cv.Instance(f"h{i}", "right", p[:, :2] / p[:, 2:], np.ones(21), K, 320, 240)
+        c = j.double().numpy() - j[9].double().numpy()
+        inst.canonical = c / np.linalg.norm(c[0]) + rng.normal(0, noise, (21, 3))
+        loaded.instances.append(inst)
+    return loaded
+
+
+def test_dataset_prior_recovers_a_shared_non_default_shape_better(tmp_path: Path) -> None:
+    from ego2hands_ros.core.handmodel import default_hand_model
+    from ego2hands_ros.core.manofit.shape import ShapeBasis
+
+    basis = ShapeBasis(default_hand_model())
+    space, _ = basis.proportion_space()
+    true = 2.5 * space[0] - 2.0 * space[1] + 1.5 * space[2]  # proportions only
+    loaded = _same_proportions(8, true, 0.05)
+    cfg = cv.ConversionConfig(canonical="given", chunk_size=4, dataset_prior=True)
+    cv.convert(loaded, tmp_path, cfg, cv_engine(0), progress=False, review=False)
+
+    def error(folder: Path) -> float:
+        """Mean joint distance (key bones) of the fitted rest skeletons to the true one."""
+        recs = cv.read_records(folder).values()
+        ref = basis.rel_kb(true)
+        return float(
+            np.mean(
+                [
+                    np.linalg.norm(basis.rel_kb(r["fit"]["shape"]) - ref, axis=-1).mean()
+                    for r in recs
+                ]
+            )
+        )
+
+    e1, e2 = error(tmp_path / cv.PASS1), error(tmp_path)
+    assert e2 < 0.93 * e1, (e1, e2)  # measured 0.080 -> 0.069 key bones

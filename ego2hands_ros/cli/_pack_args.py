@@ -130,6 +130,13 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         "hand's bone proportions",
     )
     p.add_argument(
+        "--dataset-prior",
+        action=argparse.BooleanOptionalAction,
+        default=defaults.dataset_prior,
+        help="convert twice: the mean shape fitted to pass 1's accepted instances becomes the "
+        "shape prior of pass 2, which refits every instance (default: %(default)s)",
+    )
+    p.add_argument(
         "--no-align-2d",
         action="store_true",
         help="fit the 3D canonical pose as it is, instead of turning its bones to the 2D "

@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         solver=args.solver,
         shape=not args.no_shape,
+        dataset_prior=args.dataset_prior,
         align_2d=not args.no_align_2d,
         min_joints=args.min_joints,
         max_residual_2d=args.max_residual_2d,

@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         view=args.view,
         solver=args.solver,
         shape=not args.no_shape,
+        dataset_prior=args.dataset_prior,
         align_2d=not args.no_align_2d,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
@@ -87,12 +88,13 @@ def run(args: argparse.Namespace) -> int:
             c = inst.joints_gt - inst.joints_gt[9]
             inst.canonical = c / np.linalg.norm(c[0])
     runs = []
-    scored = None
+    scored = pass1 = None
     with tempfile.TemporaryDirectory(prefix="e2h-conv-") as tmp:
         for n, w in enumerate(args.workers):
             out = Path(args.out) / f"workers{w}" if args.out else Path(tmp) / f"w{w}"
-            if args.out and (out / "instances.jsonl").exists():
-                (out / "instances.jsonl").unlink()  # a timing run converts everything again
+            for old in (out / "instances.jsonl", out / "pass1" / "instances.jsonl"):
+                if args.out and old.exists():
+                    old.unlink()  # a timing run converts everything again
             s = convert(
                 loaded,
                 out,
@@ -114,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
             if scored is None:
                 recs = list(read_records(out).values())
                 scored = (s, ground_truth_errors(recs, loaded.instances))
+                if "dataset_prior" in s:
+                    recs1 = list(read_records(out / "pass1").values())
+                    pass1 = ground_truth_errors(recs1, loaded.instances)["accepted"]
     summary, errs = scored
     acc = errs["accepted"]
     result = {
@@ -133,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
         "rejection_reasons": summary["rejection_reasons"],
         "config": summary["config"],
     }
+    if pass1 is not None:
+        result["dataset_prior"] = summary["dataset_prior"]
+        result["pass1"] = pass1  # the same conversion without the dataset prior
     if len(runs) > 1 and runs[0]["steady_instances_per_s"] and runs[-1]["steady_instances_per_s"]:
         result["scaling"] = runs[-1]["steady_instances_per_s"] / runs[0]["steady_instances_per_s"]
     if args.json:
@@ -147,8 +155,14 @@ def run(args: argparse.Namespace) -> int:
         f"{result['hands']} hands from {args.data} (2D = projected ground truth, 3D canonical: "
         f"{args.canonical}{' ' + cfg.view if cfg.canonical == 'network' else ''}"
         f"{', aligned to the 2D' if cfg.align_2d and args.canonical != 'none' else ''}, "
-        f"solver {cfg.solver}, shape {'fitted' if cfg.shape else 'default'})"
+        f"solver {cfg.solver}, shape {'fitted' if cfg.shape else 'default'}"
+        f"{' with the dataset prior' if pass1 is not None else ''})"
     )
+    if pass1 is not None:
+        print(
+            f"pass 1 (without the dataset prior): EPE paper protocol {f(pass1['epe_cm'])} cm, "
+            f"camera space {f(pass1['camera_epe_cm'])} cm"
+        )
     print(
         f"accepted {summary['accepted']}/{summary['instances']} "
         f"({f(summary['accepted_fraction'], '{:.1%}')}); "

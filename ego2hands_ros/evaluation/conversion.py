@@ -31,6 +31,8 @@ run keeps every finished instance and a rerun converts only the rest)::
     OUT/conversion.json   summary + the configuration
     OUT/verdicts.json     {key: {"auto": "accepted"|"rejected", "reasons": [...], "manual": null}}
     OUT/review/accepted_NNN.png, rejected_NNN.png
+    OUT/dataset_prior.json, OUT/pass1/   with ConversionConfig.dataset_prior: the mean shape of
+                          pass 1's accepted fits (pass 2's shape prior) and pass 1's own folder
 
 This module is above the stages (it composes stage 3 and stage 4), so it lives in ``evaluation``.
 """
@@ -41,7 +43,7 @@ import functools
 import json
 import os
 from collections import OrderedDict
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterable
 
@@ -51,12 +53,15 @@ from ..core.errors import InputError
 from ..core.joints import NUM_KEYPOINTS
 
 if TYPE_CHECKING:
+    from ..core.handmodel import HandModel
     from ..core.manofit import HandFitResult
     from ..core.types import CameraIntrinsics
     from ..distributed import EngineConfig
 
 RECORDS = "instances.jsonl"
 SUMMARY = "conversion.json"
+PASS1 = "pass1"  # OUT/pass1/: a dataset-prior conversion's first pass (a conversion folder itself)
+PRIOR = "dataset_prior.json"
 VERDICTS = "verdicts.json"
 REVIEW = "review"
 CANONICAL_SOURCES = ("network", "mediapipe", "fused", "given", "none")
@@ -92,6 +97,13 @@ class ConversionConfig:
     chunk_size: instances per task.
     shape: fit each hand's shape (bone proportions) with its pose (ManoFit's shape stage, this
         project's deviation from the paper, which keeps the default shape); False = shape 0.
+    dataset_prior: with ``shape``, convert twice: pass 1 as above, then the mean of the shapes
+        fitted to pass 1's accepted instances (their proportions; the uniform scale stays the
+        default's) becomes the shape prior's mean and each instance is refitted (pass 2, the fit
+        only: pass 1's canonical poses are reused). It adapts the shape prior to the dataset's
+        annotation convention (where its annotators put the wrist and the joints).
+    dataset_prior_sigma_rel: the prior's strength in pass 2 (ManoFitConfig.shape_sigma_rel; 0.02
+        in pass 1): the mean of a dataset is better known than the default shape.
     """
 
     canonical: str = "mediapipe"
@@ -106,6 +118,8 @@ class ConversionConfig:
     max_residual_3d: float = 0.25
     chunk_size: int = 16
     shape: bool = True
+    dataset_prior: bool = True
+    dataset_prior_sigma_rel: float = 0.04
 
     def __post_init__(self) -> None:
         if self.canonical not in CANONICAL_SOURCES:
@@ -116,7 +130,12 @@ class ConversionConfig:
             raise InputError(f"solver must be 'fast' or 'adam', got {self.solver!r}")
         if not 1 <= self.min_joints <= NUM_KEYPOINTS:
             raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
-        for name in ("max_residual_2d", "max_residual_3d", "crop_scale"):
+        for name in (
+            "max_residual_2d",
+            "max_residual_3d",
+            "crop_scale",
+            "dataset_prior_sigma_rel",
+        ):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.chunk_size < 1:
@@ -566,37 +585,92 @@ class ConvertWorker:
     def __call__(self, chunk: list[Instance]) -> list[dict]:
         import time
 
-        from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
-        from ..core.types import CameraIntrinsics, HandSide
-
-        cfg = ManoFitConfig(
-            solver=self.config.solver,
-            min_joints=self.config.min_joints,
-            shape_fit=self.config.shape,
-        )
         t0, c0 = time.perf_counter(), time.process_time()
         canon, notes = self.canonical_poses(chunk)
-        out = []
-        for inst, c3, note in zip(chunk, canon, notes):
-            t1 = time.perf_counter()
-            intr = CameraIntrinsics.from_K(inst.K, inst.width, inst.height)
-            obs = HandObservation(
-                HandSide.parse(inst.side),
-                np.nan_to_num(inst.keypoints),
-                inst.confidence,
-                None if c3 is None else np.asarray(c3, float),
-            )
-            fit = fit_unsupervised([obs], intr, self.model, cfg)[0]
-            reasons = accept(fit, inst, c3 is not None, self.config)
-            out.append(record(inst, fit, c3, reasons, intr, (time.perf_counter() - t1) * 1e3))
-            if note:
-                out[-1]["notes"] = note
-        if out:
-            share = (time.perf_counter() - t0) * 1e3 / len(out)
-            cpu = (time.process_time() - c0) * 1e3 / len(out)
-            for r in out:
-                r["time_ms"], r["cpu_ms"] = round(share, 3), round(cpu, 3)
+        out = fit_records(self.model, self.config, list(zip(chunk, canon, notes)))
+        return _timed(out, t0, c0)
+
+
+class RefitWorker:
+    """The second pass of a dataset-prior conversion: refits instances, the hand model only.
+
+    A payload item is ``(instance, canonical pose as fitted in pass 1 or None, pass 1's notes,
+    pass 1's CPU-ms)``; the canonical pose is reused (already aligned), so pass 2 costs only the
+    fit. ``prior`` (10,) is the dataset's mean shape, :func:`dataset_prior_mean`.
+    """
+
+    def __init__(
+        self, config: ConversionConfig, prior: np.ndarray, mano_path: str | None = None
+    ) -> None:
+        from ..core.handmodel import default_hand_model, load_mano_model
+        from ..core.manofit.shape import ShapeBasis
+
+        self.config = config
+        self.model = load_mano_model(mano_path) if mano_path else default_hand_model()
+        basis = ShapeBasis(self.model)
+        fixed = basis.proportion_space()[1]
+        # only the proportions: the uniform scale stays the default shape's, as in pass 1
+        self.prior = basis.with_scale_of(np.asarray(prior, float), np.zeros(len(prior)), fixed)
+
+    def __call__(self, chunk: list[tuple]) -> list[dict]:
+        import time
+
+        t0, c0 = time.perf_counter(), time.process_time()
+        items = [(i, None if c is None else np.asarray(c, float), n) for i, c, n, _ in chunk]
+        out = _timed(fit_records(self.model, self.config, items, self.prior), t0, c0)
+        for r, (_, _, _, cpu1) in zip(out, chunk):
+            r["refit_cpu_ms"] = r["cpu_ms"]
+            r["cpu_ms"] = round(r["cpu_ms"] + float(cpu1 or 0.0), 3)
         return out
+
+
+def fit_records(
+    model: HandModel,
+    config: ConversionConfig,
+    items: list[tuple[Instance, "np.ndarray | None", list[str]]],
+    shape_prior: "np.ndarray | None" = None,
+) -> list[dict]:
+    """Fit each ``(instance, canonical pose, notes)`` and build its record (with its verdict).
+
+    ``shape_prior`` (10,): the shape stage's prior mean (a dataset-prior conversion's pass 2, at
+    the strength ``config.dataset_prior_sigma_rel``); None = the default shape's prior.
+    """
+    import time
+
+    from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
+    from ..core.types import CameraIntrinsics, HandSide
+
+    cfg = ManoFitConfig(solver=config.solver, min_joints=config.min_joints, shape_fit=config.shape)
+    if shape_prior is not None:
+        cfg = replace(cfg, shape_sigma_rel=config.dataset_prior_sigma_rel)
+    out = []
+    for inst, c3, note in items:
+        t1 = time.perf_counter()
+        intr = CameraIntrinsics.from_K(inst.K, inst.width, inst.height)
+        obs = HandObservation(
+            HandSide.parse(inst.side),
+            np.nan_to_num(inst.keypoints),
+            inst.confidence,
+            None if c3 is None else np.asarray(c3, float),
+        )
+        fit = fit_unsupervised([obs], intr, model, cfg, shape_prior=shape_prior)[0]
+        reasons = accept(fit, inst, c3 is not None, config)
+        out.append(record(inst, fit, c3, reasons, intr, (time.perf_counter() - t1) * 1e3))
+        if note:
+            out[-1]["notes"] = list(note)
+    return out
+
+
+def _timed(out: list[dict], t0: float, c0: float) -> list[dict]:
+    """Give each record its share of the chunk's wall and CPU time since ``t0`` / ``c0``."""
+    import time
+
+    if out:
+        share = (time.perf_counter() - t0) * 1e3 / len(out)
+        cpu = (time.process_time() - c0) * 1e3 / len(out)
+        for r in out:
+            r["time_ms"], r["cpu_ms"] = round(share, 3), round(cpu, 3)
+    return out
 
 
 def read_image(path: str) -> np.ndarray | None:
@@ -651,6 +725,13 @@ def record(
 def make_worker(config: ConversionConfig, mano_path: str | None = None) -> ConvertWorker:
     """Picklable factory for :func:`ego2hands_ros.distributed.map_unordered`."""
     return ConvertWorker(config, mano_path)
+
+
+def make_refit_worker(
+    config: ConversionConfig, prior: np.ndarray, mano_path: str | None = None
+) -> RefitWorker:
+    """Picklable factory of the second pass's worker (:class:`RefitWorker`)."""
+    return RefitWorker(config, prior, mano_path)
 
 
 # ----------------------------------------------------------------------------------------- output
@@ -881,6 +962,51 @@ def chunks(items: list, size: int) -> list[list]:
     return [items[s : s + size] for s in range(0, len(items), size)]
 
 
+def dataset_prior_mean(records: Iterable[dict]) -> tuple[np.ndarray | None, int]:
+    """Return the mean fitted shape (10,) of the accepted records and their count.
+
+    None when no accepted record carries a shape (e.g. ``shape=False``).
+    """
+    shapes = [
+        r["fit"]["shape"]
+        for r in records
+        if r.get("accepted") and r.get("fit") and r["fit"].get("shape") is not None
+    ]
+    if not shapes:
+        return None, 0
+    return np.mean(np.asarray(shapes, float), axis=0), len(shapes)
+
+
+def _pass_one(
+    loaded: LoadResult,
+    out: Path,
+    config: ConversionConfig,
+    engine: EngineConfig | None,
+    mano_path: str | None,
+    progress: bool,
+) -> tuple[dict, dict, dict[str, dict]]:
+    """Run (or resume) pass 1 in ``OUT/pass1`` and write the dataset prior ``OUT/PRIOR``.
+
+    Returns the prior (``mean``, ``n``, ``id``: a fingerprint that pass-2 records carry), pass 1's
+    summary and its records.
+    """
+    import hashlib
+
+    first = out / PASS1
+    s1 = convert(
+        loaded, first, replace(config, dataset_prior=False), engine, mano_path, progress, False
+    )
+    recs = read_records(first)
+    keys = [i.key for i in loaded.instances]
+    mean, n = dataset_prior_mean(recs[k] for k in keys if k in recs)
+    mean = np.zeros(10) if mean is None else mean  # nothing accepted: the default shape
+    vals = [round(float(v), 9) for v in mean]
+    fid = hashlib.sha1(json.dumps([vals, config.dataset_prior_sigma_rel]).encode()).hexdigest()
+    prior = {"mean": vals, "n": n, "sigma_rel": config.dataset_prior_sigma_rel, "id": fid[:16]}
+    write_json_atomic(out / PRIOR, prior)
+    return prior, s1, recs
+
+
 def convert(
     loaded: LoadResult,
     out_dir: str | Path,
@@ -897,6 +1023,9 @@ def convert(
     summary (also written to ``conversion.json``), with ``elapsed_s`` and ``instances_per_s`` over
     the instances converted in this call (engine start and model loading included) and
     ``steady_instances_per_s`` (from the first finished chunk on: the rate once workers are up).
+    With ``config.dataset_prior`` (and ``shape``) pass 1 runs first in ``OUT/pass1`` (resumable in
+    the same way), its dataset prior goes to ``OUT/dataset_prior.json`` and pass 2's records to
+    ``OUT/instances.jsonl``; records there made with another prior (or none) are converted again.
     """
     import time
 
@@ -906,7 +1035,17 @@ def convert(
 
     out = Path(out_dir)
     check_writable(out)
-    done = read_records(out)
+    t_start = time.perf_counter()
+    prior = s1 = None
+    if config.dataset_prior and config.shape:
+        prior, s1, recs1 = _pass_one(loaded, out, config, engine, mano_path, progress)
+    fid = None if prior is None else prior["id"]
+    load_rejected = {r["key"] for r in loaded.rejected}
+    done = {
+        k: r
+        for k, r in read_records(out).items()
+        if k in load_rejected or r.get("dataset_prior") == fid
+    }
     log = RecordLog(out)
     try:
         new_rejected = [r for r in loaded.rejected if r["key"] not in done]
@@ -918,21 +1057,34 @@ def convert(
             total=len(loaded.instances) + len(loaded.rejected),
             initial=len(done),
             unit="hand",
-            desc="convert",
+            desc="convert" if prior is None else "refit (dataset prior)",
             disable=not progress,
             file=None,
         )
-        factory = functools.partial(make_worker, config, mano_path)
+        if prior is None:
+            factory = functools.partial(make_worker, config, mano_path)
+            payloads = chunks(todo, config.chunk_size)
+        else:
+            factory = functools.partial(
+                make_refit_worker, config, np.asarray(prior["mean"]), mano_path
+            )
+            items = []
+            for inst in todo:
+                r1 = recs1.get(inst.key, {})
+                notes = r1.get("notes") or []
+                items.append((inst, r1.get("canonical_3d"), notes, r1.get("cpu_ms")))
+            payloads = chunks(items, config.chunk_size)
         t0 = time.perf_counter()
         cpu_ms = 0.0
         first, after_first = None, 0
-        for _, recs in map_unordered(
-            factory, chunks(todo, config.chunk_size), engine or EngineConfig()
-        ):
+        for _, recs in map_unordered(factory, payloads, engine or EngineConfig()):
             if first is None:
                 first = time.perf_counter()
             else:
                 after_first += len(recs)
+            if fid is not None:
+                for r in recs:
+                    r["dataset_prior"] = fid
             log.write(recs)
             cpu_ms += sum(r.get("cpu_ms", 0.0) for r in recs)
             done.update({r["key"]: r for r in recs})
@@ -940,7 +1092,7 @@ def convert(
                 on_records(recs)
             bar.update(len(recs))
         end = time.perf_counter()
-        elapsed = end - t0
+        elapsed = end - (t0 if prior is None else t_start)
         bar.close()
     finally:
         log.close()
@@ -949,6 +1101,15 @@ def convert(
     steady = (
         after_first / (end - first) if first is not None and after_first and end > first else None
     )
+    if prior is not None and s1 is not None:
+        # both passes: one hand costs a pass-1 and a pass-2 time
+        rates = (s1.get("steady_instances_per_s"), steady)
+        steady = 1.0 / sum(1.0 / v for v in rates) if all(rates) else None
+        summary["dataset_prior"] = prior
+        summary["pass1"] = {
+            k: s1.get(k)
+            for k in ("accepted_fraction", "converted_now", "elapsed_s", "steady_instances_per_s")
+        }
     summary.update(
         source=loaded.source,
         config=asdict(config),

@@ -141,13 +141,16 @@ def fit_unsupervised(
     intrinsics: CameraIntrinsics,
     model: HandModel | None = None,
     config: ManoFitConfig = ManoFitConfig(),
+    shape_prior: "np.ndarray | None" = None,
 ) -> list[HandFitResult]:
     """Fit full 2D keypoints + 3D canonical poses in 4 stages (paper: "Unsupervised ManoFit").
 
     This is the 2D->3D dataset conversion. All observations are independent instances, solved in
     one batch. With ``config.shape_fit`` a fifth stage (this project's, :mod:`.shape`) fits each
     hand's shape with its pose; the results carry the shape. Bad instances come back with
-    ``ok=False``; never raises for bad keypoints.
+    ``ok=False``; never raises for bad keypoints. ``shape_prior`` (10,): the shape stage's prior
+    mean and start (default 0, the model's default shape; e.g. a dataset's mean shape,
+    :mod:`~ego2hands_ros.evaluation.conversion`'s second pass).
     """
     t0 = time.perf_counter()
     why = check_intrinsics(intrinsics)
@@ -176,6 +179,8 @@ def fit_unsupervised(
                 config,
                 o.x[good],
                 sv.reg_mean,
+                shape0=None if shape_prior is None else np.tile(shape_prior, (len(good), 1)),
+                prior_mean=shape_prior,
                 pinky=sv.pinky,
                 basis=sv.shape_basis,
             )
