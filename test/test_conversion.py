@@ -265,7 +265,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
     """Check that both commands parse the shared options to ConversionConfig's defaults."""
     import argparse
 
-    from ego2hands_ros.cli import convert, eval_conversion
+    from ego2hands_ros.cli import _pack_args, convert, eval_conversion
 
     d = cv.ConversionConfig()
     common = [
@@ -281,13 +281,22 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
             d.view, d.solver, False, d.chunk_size, None
         )  # fmt: skip
         assert (a.max_residual_2d, a.max_residual_3d) == (d.max_residual_2d, d.max_residual_3d)
-        assert a.dataset_prior is d.dataset_prior is True
+        assert d.dataset_prior is True
+        assert _pack_args.dataset_prior_from_args(a, d) is True
+        assert (
+            _pack_args.dataset_prior_from_args(parser.parse_args(argv + ["--no-shape"]), d)
+            is False
+        )
         assert parser.parse_args(argv + ["--dataset-prior"]).dataset_prior is True
+        with pytest.raises(InputError, match="--dataset-prior needs the shape stage"):
+            _pack_args.dataset_prior_from_args(
+                parser.parse_args(argv + ["--dataset-prior", "--no-shape"]), d
+            )
         b = parser.parse_args(argv + common)
         got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
         assert got == ("ego", "adam", True, 5, "auto")
         assert (b.max_residual_2d, b.max_residual_3d, b.limit) == (0.3, 0.4, 7)
-        assert b.dataset_prior is False
+        assert b.dataset_prior is False and _pack_args.dataset_prior_from_args(b, d) is False
 
 
 @pytest.mark.parametrize(

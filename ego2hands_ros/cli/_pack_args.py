@@ -132,9 +132,10 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
     p.add_argument(
         "--dataset-prior",
         action=argparse.BooleanOptionalAction,
-        default=defaults.dataset_prior,
+        default=None,
         help="convert twice: the mean shape fitted to pass 1's accepted instances becomes the "
-        "shape prior of pass 2, which refits every instance (default: %(default)s)",
+        f"shape prior of pass 2, which refits every instance (default: {defaults.dataset_prior}, "
+        "off with --no-shape)",
     )
     p.add_argument(
         "--no-align-2d",
@@ -160,6 +161,21 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         "--address",
         help="Ray cluster to use ('auto' or ray://HOST:PORT); default: a local Ray instance",
     )
+
+
+def dataset_prior_from_args(args: argparse.Namespace, defaults: ConversionConfig) -> bool:
+    """Return whether the dataset prior runs: the default follows the shape stage it belongs to.
+
+    The prior is a prior of the shape stage, so ``--no-shape`` turns it off too (it was silently
+    ignored before); asking for both is an InputError rather than a run without the prior.
+    """
+    from ..core.errors import InputError
+
+    if args.dataset_prior is None:
+        return defaults.dataset_prior and not args.no_shape
+    if args.dataset_prior and args.no_shape:
+        raise InputError("--dataset-prior needs the shape stage: drop --no-shape or the prior")
+    return bool(args.dataset_prior)
 
 
 def first_n(items: list, limit: int | None) -> list:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._pack_args import add_conversion_args, first_n
+from ._pack_args import add_conversion_args, dataset_prior_from_args, first_n
 
 HELP = "2D->3D conversion of a COCO keypoint file (stage 3, ManoFit, acceptance, review sheet)"
 
@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         weights=args.weights,
         solver=args.solver,
         shape=not args.no_shape,
-        dataset_prior=args.dataset_prior,
+        dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
         align_2d=not args.no_align_2d,
         min_joints=args.min_joints,
         max_residual_2d=args.max_residual_2d,

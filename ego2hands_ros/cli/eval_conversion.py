@@ -20,7 +20,7 @@ import tempfile
 
 import numpy as np
 
-from ._pack_args import add_conversion_args, first_n
+from ._pack_args import add_conversion_args, dataset_prior_from_args, first_n
 
 HELP = "2D->3D conversion vs ground-truth 3D: EPE (paper protocol, camera), acceptance, throughput"
 
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         view=args.view,
         solver=args.solver,
         shape=not args.no_shape,
-        dataset_prior=args.dataset_prior,
+        dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
         align_2d=not args.no_align_2d,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
