@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import FitError
+from ..geometry.align import rotation_onto
 from ..handmodel.kinematics import LEVELS
 from ..joints import MIDDLE_MCP, PARENTS
 from ..types import CameraIntrinsics
@@ -58,14 +59,7 @@ def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
     The point sets are (B, N, 3).
     """
-    s = src - src.mean(1, keepdims=True)
-    d = dst - dst.mean(1, keepdims=True)
-    h = np.swapaxes(s, 1, 2) @ d  # (B, 3, 3)
-    u, _, vt = np.linalg.svd(h)
-    det = np.linalg.det(np.swapaxes(vt, 1, 2) @ np.swapaxes(u, 1, 2))
-    fix = np.ones((len(h), 3))
-    fix[:, 2] = np.sign(det) + (det == 0)
-    return np.swapaxes(vt, 1, 2) @ (fix[:, :, None] * np.swapaxes(u, 1, 2))
+    return rotation_onto(src - src.mean(1, keepdims=True), dst - dst.mean(1, keepdims=True))
 
 
 def _rays(intr: CameraIntrinsics, px: np.ndarray) -> np.ndarray:

@@ -40,6 +40,7 @@ from ..joints import PARENTS
 from ..types import CameraIntrinsics
 from . import lm
 from .config import ManoFitConfig
+from .fast import _problem as fast_problem
 from .init import ROOT, resize_bones
 from .prepare import Prepared
 
@@ -148,26 +149,24 @@ def _problem(
     w3d: float,
     pinky: bool,
 ) -> lm.Problem:
-    kin = basis.kinematics(shape)
-    has = bool(prep.has3d[i]) and w3d > 0
-    target = resize_bones(prep.canonical[i : i + 1], basis.rel_kb(shape)) if has else None
-    return lm.Problem(
-        kin=kin,
-        fx=intr.fx,
-        fy=intr.fy,
-        cx=intr.cx,
-        cy=intr.cy,
-        kb=basis.key_bone(shape),
-        obs=prep.obs[i : i + 1],
-        w2d=prep.w2d[i : i + 1],
-        target=target,
-        w3d=np.array([w3d * kb_px**2 if has else 0.0]),
-        reg_mean=reg_mean,
-        min_depth=cfg.min_depth_m,
-        max_depth=cfg.max_depth_m,
-        pinky_coupling=pinky,
-        scale=prep.scale[i : i + 1],
-        robust_px=cfg.fast_robust_px,
+    # the tracker's own problem builder, so every ManoFitConfig term reaches the shape stage too;
+    # only the 3D target differs: the canonical pose resized to this shape's bones
+    targets = prep.canonical
+    if prep.has3d[i] and w3d > 0:
+        targets = prep.canonical.copy()
+        targets[i] = resize_bones(prep.canonical[i : i + 1], basis.rel_kb(shape))[0]
+    return fast_problem(
+        basis.kinematics(shape),
+        basis.key_bone(shape),
+        prep,
+        np.array([i]),
+        intr,
+        cfg,
+        targets,
+        reg_mean,
+        w3d,
+        np.array([kb_px]),
+        pinky=pinky,
     )
 
 
