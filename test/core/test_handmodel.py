@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import HandModelOutput, default_hand_model
+from ego2hands_ros.core.handmodel import HandModelOutput
 from ego2hands_ros.core.handmodel.limits import (
     FREE_AXES_NP,
     POSE_LOWER,
@@ -32,11 +32,6 @@ from ego2hands_ros.core.joints import FINGERS
 
 if TYPE_CHECKING:
     from ego2hands_ros.core.handmodel import HandModel
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 def _params(b: int, seed: int = 0):

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.manofit import (
     HandObservation,
     HandTracker,
@@ -28,11 +27,6 @@ if TYPE_CHECKING:
 
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 SIZE = 1.15  # the hands of these tests are 15 % larger than the model's default
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 @pytest.fixture(scope="module")

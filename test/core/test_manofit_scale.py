@@ -13,7 +13,6 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
 from ego2hands_ros.core.types import CameraIntrinsics
@@ -24,11 +23,6 @@ if TYPE_CHECKING:
 
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import HandModel, default_hand_model
+from ego2hands_ros.core.handmodel import HandModel
 from ego2hands_ros.core.joints import PARENTS
 from ego2hands_ros.core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
 from ego2hands_ros.core.manofit import shape as sh
@@ -27,11 +27,6 @@ torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 # fingers longer, palm shorter and wider, thumb base moved: far from the default shape 0
 TRUE_SHAPE = np.array([0.0, 1.0, 2.0, 0.5, 1.5, 0.0, -1.0, 0.0, -1.5, 0.5])
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ import pytest
 import torch
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.handmodel.rotations import axis_angle_to_matrix_np
 from ego2hands_ros.core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ego2hands_ros.core.manofit import lm
@@ -27,11 +26,6 @@ if TYPE_CHECKING:
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 OFF = ManoFitConfig(fast_iters_size=0)
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 import torch
 
-from ego2hands_ros.core.handmodel import default_hand_model
 from ego2hands_ros.core.manofit import HandObservation, HandTracker, ManoFitConfig
 from ego2hands_ros.core.manofit.smoothing import OneEuroFilter, ParamSmoother, one_euro_lag_s
 from ego2hands_ros.core.manofit.synthetic import two_hand_sequence
@@ -30,11 +29,6 @@ if TYPE_CHECKING:
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 L, R = HandSide.LEFT, HandSide.RIGHT
-
-
-@pytest.fixture(scope="module")
-def model() -> HandModel:
-    return default_hand_model()
 
 
 @pytest.fixture(scope="module")
