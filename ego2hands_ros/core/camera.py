@@ -144,3 +144,20 @@ def ray_rotation(ray: torch.Tensor) -> torch.Tensor:
     kx = kx - kx.transpose(1, 2)
     eye = torch.eye(3, dtype=r.dtype).expand_as(kx)
     return eye + s[:, None, None] * kx + (1 - c)[:, None, None] * (kx @ kx)
+
+
+def ray_rotation_np(ray: np.ndarray) -> np.ndarray:
+    """Map (B, 3) rays to (B, 3, 3) rotations taking the optical axis onto each ray.
+
+    numpy float64, the same formula as :func:`ray_rotation` (the smallest rotation, Rodrigues
+    about (0, 0, 1) x ray), without torch's per-call overhead (stage 3's MediaPipe source).
+    """
+    r = np.asarray(ray, float).reshape(-1, 3)
+    r = r / np.linalg.norm(r, axis=-1, keepdims=True)
+    axis = np.stack([-r[:, 1], r[:, 0], np.zeros(len(r))], -1)  # (0, 0, 1) x r, |.| = sin
+    s = np.linalg.norm(axis, axis=-1)
+    k = axis / np.maximum(s, 1e-12)[:, None]
+    kx = np.zeros((len(r), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx = kx - np.swapaxes(kx, 1, 2)
+    return np.eye(3) + s[:, None, None] * kx + (1.0 - r[:, 2])[:, None, None] * (kx @ kx)

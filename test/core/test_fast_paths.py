@@ -111,7 +111,7 @@ def test_ray_rotation_numpy_is_the_torch_one() -> None:
     import torch
 
     from ego2hands_ros.core.camera import ray_rotation
-    from ego2hands_ros.core.canonical3d.world import ray_rotation_np
+    from ego2hands_ros.core.camera import ray_rotation_np
 
     rng = np.random.default_rng(8)
     rays = np.c_[rng.normal(0.0, 0.5, (200, 2)), np.ones(200)]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera import ray_rotation_np
 from ..errors import InputError
 from ..geometry.align import rotate_onto
 from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS
@@ -78,23 +79,6 @@ def canonical_from_world(world: np.ndarray, ray: np.ndarray | None = None) -> np
             )
         out = np.einsum("bij,bkj->bki", ray_rotation_np(r), out)
     return out.astype(np.float32)
-
-
-def ray_rotation_np(ray: np.ndarray) -> np.ndarray:
-    """Map (B, 3) rays to (B, 3, 3) rotations taking the optical axis onto each ray.
-
-    numpy float64, the same formula as :func:`~ego2hands_ros.core.camera.ray_rotation` (the
-    smallest rotation, Rodrigues about (0, 0, 1) x ray), without torch's per-call overhead.
-    """
-    r = np.asarray(ray, float).reshape(-1, 3)
-    r = r / np.linalg.norm(r, axis=-1, keepdims=True)
-    axis = np.stack([-r[:, 1], r[:, 0], np.zeros(len(r))], -1)  # (0, 0, 1) x r, |.| = sin
-    s = np.linalg.norm(axis, axis=-1)
-    k = axis / np.maximum(s, 1e-12)[:, None]
-    kx = np.zeros((len(r), 3, 3))
-    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    kx = kx - np.swapaxes(kx, 1, 2)
-    return np.eye(3) + s[:, None, None] * kx + (1.0 - r[:, 2])[:, None, None] * (kx @ kx)
 
 
 def fuse(
