@@ -77,6 +77,10 @@ def test_tiny_run_json() -> None:
         "fast_true_proportions_epe_cm",
         "speedup_vs_converged",
         "adam_public_epe_cm",
+        "size_floor_epe_cm",
+        "size_floor_expected_epe_cm",
+        "fast_true_shape_size_blind_epe_cm",
+        "fast_true_shape_size_blind_ratio",
     ):
         assert isinstance(out[key], float) and math.isfinite(out[key]), key
     lv = out["levels"]["4"]
@@ -84,4 +88,7 @@ def test_tiny_run_json() -> None:
     assert lv["adam_converged"]["frames"] == 2 and lv["fast_on_adam_frames"]["frames"] == 2
     # the converged reference costs far more than the tracker it is compared with
     assert out["speedup_vs_converged"] > 10
+    # the floor is 1-3 cm at 35-60 cm (a 2-6 % size error over the prior)
+    assert 1.0 < out["size_floor_expected_epe_cm"] < 3.0
+    assert 2.0 < lv["size_floor"]["expected_size_error_abs_pct"] < 6.0
     assert set(out["targets"]) >= {">= 200x faster than converged adam", ">= 500 hand-fits/s"}

@@ -17,6 +17,11 @@ measured for the real stage 3 (see docs/manofit.md). Each noise level runs:
   to 0, :meth:`~ego2hands_ros.core.manofit.shape.ShapeBasis.proportion_space`): the best any
   shape estimation from one camera can do, as a hand's uniform scale is not observable from the 2D
   keypoints and a key-bone-normalised 3D pose;
+* ``size_floor`` (no solver): the ground truth itself, resized per sequence as the best size-blind
+  estimate given the exact proportions would size it
+  (:func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factor`): a floor on the EPE of any
+  fit that is not told the hand's size; and the true-shape fit resized the same way
+  (``epe_size_blind_cm``): what the same fit would score told the proportions but not the size;
 * ``adam_public``: the adam solver with the public code's tracking schedule
   (``adam_schedule='public'``);
 * ``adam_converged``: the paper's iteration counts 100/100/100/300 and learning rates every frame,
@@ -51,6 +56,9 @@ if TYPE_CHECKING:
 HELP = "benchmark the ManoFit solvers on realistic synthetic two-hand sequences"
 LEVELS = (2.0, 4.0, 6.0)
 HEADLINE_PX = 4.0
+#: sequences (= persons: one hand shape each) per level. The EPE is mostly the depth that an
+#: unknown hand size leaves, so with 3 persons it was decided by 3 size draws.
+DEFAULT_SEQUENCES = 12
 MODES = ("fast", "fast_true_shape", "fast_true_proportions", "adam_public", "adam_converged")
 
 
@@ -63,7 +71,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--frames", type=int, default=None, help="frames per sequence (default 90, quick 30)"
     )
     parser.add_argument(
-        "--sequences", type=int, default=None, help="sequences per level (default 3, quick 1)"
+        "--sequences",
+        type=int,
+        default=None,
+        help=f"sequences per level (default {DEFAULT_SEQUENCES}, quick 1)",
     )
     parser.add_argument(
         "--adam-frames",
@@ -129,12 +140,18 @@ class Record:
     epe: list[float] = field(default_factory=list)  # metres, per fitted hand
     root: list[float] = field(default_factory=list)
     epe_sa: list[float] = field(default_factory=list)  # after the best scale about the camera
+    epe_resized: list[float] = field(default_factory=list)  # scaled by ``resize(seq)``, if given
     predicted_epe: list[float] = field(default_factory=list)  # hands not seen, from the prediction
     states: list[str] = field(default_factory=list)
 
 
-def _track(config, model_for, seqs, intr) -> list[Record]:
-    """Run one tracker per sequence; ``model_for(seq_index)`` gives the model it fits."""
+def _track(config, model_for, seqs, intr, resize=None) -> list[Record]:
+    """Run one tracker per sequence; ``model_for(seq_index)`` gives the model it fits.
+
+    With ``resize(seq_index)`` each fit is also scored scaled about the camera centre by that
+    factor (``epe_resized``): the same fit had it been given a hand that many times larger, which
+    projects identically (the 2D, key-bone-normalised 3D and pose costs do not see the size).
+    """
     from ..core.manofit import HandTracker
 
     out: list[Record] = []
@@ -156,6 +173,9 @@ def _track(config, model_for, seqs, intr) -> list[Record]:
                     rec.epe.append(float(np.linalg.norm(r.joints - g, axis=-1).mean()))
                     rec.root.append(float(np.linalg.norm(r.joints[9] - g[9])))
                     rec.epe_sa.append(_scale_aligned_epe(r.joints, g))
+                    if resize is not None:
+                        err = np.linalg.norm(resize(s) * r.joints - g, axis=-1).mean()
+                        rec.epe_resized.append(float(err))
             out.append(rec)
     return out
 
@@ -199,6 +219,11 @@ def summarise(recs: list[Record]) -> dict:
         "root_cm": cm(root, np.mean),
         "root_cm_median": cm(root, np.median),
         "epe_scale_aligned_cm": cm(epe_sa, np.mean),
+        **(
+            {"epe_size_blind_cm": cm(np.array([e for r in recs for e in r.epe_resized]), np.mean)}
+            if any(r.epe_resized for r in recs)
+            else {}
+        ),
         "hands_observed": seen,
         "hands_fitted": fitted,
         "hands_failed_or_lost": seen - fitted,
@@ -207,6 +232,36 @@ def summarise(recs: list[Record]) -> dict:
         "reinitialised": int(sum(s == "new" for s in states)),
         "hand_fits_per_s": fitted / float(wall.sum()) if wall.sum() > 0 else float("nan"),
         "hand_fits_per_cpu_s": fitted / float(cpu.sum()) if cpu.sum() > 0 else float("nan"),
+    }
+
+
+def size_floor(
+    seqs: list[list[SyntheticFrame]], factors: list[float], expected_abs_error: float
+) -> dict:
+    """Score the ground truth itself resized by each sequence's size-blind factor.
+
+    It is what a fit exact in everything but the hand's size (which one camera cannot see, and
+    which it estimates as well as the shape prior allows given the exact proportions:
+    :func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factor`) scores on the same hands: a
+    floor for any method fitting a shape-0 or proportions-only model. ``expected_abs_error`` is
+    the mean size error ``E|factor - 1|`` over the shape prior (not just these persons):
+    ``expected_epe_cm`` applies it to the same hands, the floor to expect over many persons.
+    """
+    epe, root, dist = [], [], []
+    for frames, f in zip(seqs, factors):
+        for fr in frames:
+            for o in fr.observations:
+                g = fr.joints_gt[o.side]
+                dist.append(float(np.linalg.norm(g, axis=-1).mean()))
+                epe.append(abs(f - 1.0) * dist[-1])
+                root.append(abs(f - 1.0) * float(np.linalg.norm(g[9])))
+    return {
+        "epe_cm": 100.0 * float(np.mean(epe)),
+        "root_cm": 100.0 * float(np.mean(root)),
+        "size_error_pct": [100.0 * (f - 1.0) for f in factors],
+        "size_error_abs_mean_pct": 100.0 * float(np.mean(np.abs(np.asarray(factors) - 1.0))),
+        "expected_size_error_abs_pct": 100.0 * expected_abs_error,
+        "expected_epe_cm": 100.0 * expected_abs_error * float(np.mean(dist)),
     }
 
 
@@ -251,6 +306,8 @@ def run(args: argparse.Namespace) -> int:
         RealisticNoise,
         model_with_shape,
         realistic_sequence,
+        expected_size_blind_error,
+        size_blind_factor,
     )
     from ..core.types import CameraIntrinsics
 
@@ -260,7 +317,7 @@ def run(args: argparse.Namespace) -> int:
         return (quick if args.quick else full) if value is None else value
 
     n_frames = pick(args.frames, 30, 90)
-    n_seq = pick(args.sequences, 1, 3)
+    n_seq = pick(args.sequences, 1, DEFAULT_SEQUENCES)
     a_frames = pick(args.adam_frames, 8, 30)
     n_conv = pick(args.conversion_frames, 3, 10)
     for name, v in (("--frames", n_frames), ("--sequences", n_seq), ("--threads", args.threads)):
@@ -315,6 +372,7 @@ def run(args: argparse.Namespace) -> int:
         "adam_converged": converged_config(base_cfg),
     }
     out["smoothing"] = bool(base_cfg.smoothing)
+    expected_abs_error = expected_size_blind_error(basis.template, basis.dirs, base)
     for level in levels:
         noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
         seqs = [
@@ -333,10 +391,16 @@ def run(args: argparse.Namespace) -> int:
                 model, basis.with_scale_of(seqs[s][0].shape_gt, np.zeros(10), fixed)
             )
 
+        factors = [
+            size_blind_factor(basis.template, basis.dirs, q[0].shape_gt, noise.shape_std)
+            for q in seqs
+        ]
         sub = [s[:a_frames] for s in seqs[:a_seq]]
         recs = {
             "fast": _track(configs["fast"], lambda s: model, seqs, intr),
-            "fast_true_shape": _track(configs["fast_true_shape"], true_model, seqs, intr),
+            "fast_true_shape": _track(
+                configs["fast_true_shape"], true_model, seqs, intr, factors.__getitem__
+            ),
             "fast_true_proportions": _track(
                 configs["fast_true_proportions"], proportions_model, seqs, intr
             ),
@@ -354,6 +418,10 @@ def run(args: argparse.Namespace) -> int:
             lv["speedup_vs_public"] = lv["adam_public"]["ms_per_frame"] / fs["ms_per_frame"]
             lv["fast_no_worse_than_converged"] = bool(fs["epe_cm"] <= ac["epe_cm"])
         lv["true_shape_ratio"] = lv["fast"]["epe_cm"] / lv["fast_true_shape"]["epe_cm"]
+        lv["size_floor"] = size_floor(seqs, factors, expected_abs_error)
+        lv["size_blind_ratio"] = (
+            lv["fast_true_shape"]["epe_size_blind_cm"] / lv["fast_true_shape"]["epe_cm"]
+        )
         lv["true_proportions_ratio"] = (
             lv["fast_true_proportions"]["epe_cm"] / lv["fast_true_shape"]["epe_cm"]
         )
@@ -371,6 +439,10 @@ def run(args: argparse.Namespace) -> int:
             "fast_true_shape_ratio": head["true_shape_ratio"],
             "fast_true_proportions_epe_cm": head["fast_true_proportions"]["epe_cm"],
             "fast_true_proportions_ratio": head["true_proportions_ratio"],
+            "size_floor_epe_cm": head["size_floor"]["epe_cm"],
+            "size_floor_expected_epe_cm": head["size_floor"]["expected_epe_cm"],
+            "fast_true_shape_size_blind_epe_cm": head["fast_true_shape"]["epe_size_blind_cm"],
+            "fast_true_shape_size_blind_ratio": head["size_blind_ratio"],
         }
     )
     if "adam_converged" in head:
@@ -476,6 +548,15 @@ def _print(out: dict) -> None:
                 f"wall, {lv['speedup_vs_converged_cpu']:.0f}x CPU; "
                 f"vs public schedule {lv['speedup_vs_public']:.0f}x"
             )
+        fl = lv["size_floor"]
+        print(
+            f"  size-blind floor (the truth resized as the best estimate from the exact "
+            f"proportions would size it, {fl['size_error_abs_mean_pct']:.1f} % mean size error): "
+            f"EPE {fl['epe_cm']:.2f} cm (over the prior: {fl['expected_size_error_abs_pct']:.1f} "
+            f"%, {fl['expected_epe_cm']:.2f} cm); the true-shape fit so resized: "
+            f"{lv['fast_true_shape']['epe_size_blind_cm']:.2f} cm = "
+            f"{lv['size_blind_ratio']:.2f}x the true-shape fit"
+        )
         print(
             f"  fast / fast given the true shape: {lv['true_shape_ratio']:.2f}x; given only its "
             f"proportions (the prior's overall scale) / the true shape: "

@@ -180,6 +180,48 @@ def draw_shape(rng: np.random.Generator, noise: RealisticNoise) -> np.ndarray:
     return np.clip(rng.normal(0.0, noise.shape_std, 10), -noise.shape_clip, noise.shape_clip)
 
 
+def size_blind_factor(
+    template: np.ndarray, dirs: np.ndarray, shape: np.ndarray, std: float
+) -> float:
+    """Return the size, relative to the true hand's, that the best size-blind estimate gives.
+
+    A hand whose rest joints are ``f`` times another's projects exactly like it from ``f`` times
+    farther (scaling about the camera centre keeps every pixel), and stage 3's canonical pose is
+    key-bone normalised: from one camera only the hand's *proportions* are observable. Shapes with
+    the proportions of ``shape`` (10,) are ``f * (shape + d) - d`` (``d`` the minimum-norm shape of
+    the template, ``dirs @ d = template``; joints linear in the shape). Under the shape prior
+    N(0, ``std``) per component (clipping ignored) the posterior over ``f`` is that prior on the
+    line times ``f ** (r - 1)`` (polar volume of the ``r``-dimensional space the directions span);
+    this returns its mean, so ``abs(factor - 1)`` is the relative size error that an estimate
+    told the exact proportions still makes. ``template`` (21, 3) and ``dirs`` (21, 3, 10) are the
+    model's rest joints and joint shape directions (``ShapeBasis.template`` / ``.dirs``).
+    """
+    a = np.asarray(dirs, np.float64).reshape(-1, 10)
+    _, sv, vt = np.linalg.svd(a, full_matrices=False)
+    rows = vt[: int(np.sum(sv > 1e-9 * sv[0]))]
+    d = np.linalg.lstsq(a, np.asarray(template, np.float64).reshape(-1), rcond=None)[0]
+    g = rows @ (np.asarray(shape, np.float64) + d)
+    c = rows @ d
+    f = np.linspace(0.5, 1.5, 4001)
+    logp = -0.5 * np.sum((f[:, None] * g - c) ** 2, axis=1) / std**2 + (len(rows) - 1) * np.log(f)
+    w = np.exp(logp - logp.max())
+    return float(np.sum(w * f) / np.sum(w))
+
+
+def expected_size_blind_error(
+    template: np.ndarray, dirs: np.ndarray, noise: RealisticNoise, n: int = 1000, seed: int = 12345
+) -> float:
+    """Return E|size_blind_factor - 1| over ``n`` shapes drawn as ``noise`` draws them."""
+    if noise.shape_std <= 0:
+        return 0.0
+    rng = np.random.default_rng(seed)
+    errors = [
+        abs(size_blind_factor(template, dirs, draw_shape(rng, noise), noise.shape_std) - 1.0)
+        for _ in range(n)
+    ]
+    return float(np.mean(errors))
+
+
 def realistic_sequence(
     model: HandModel,
     n_frames: int,
