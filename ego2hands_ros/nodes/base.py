@@ -492,7 +492,7 @@ def _construct(node_cls: type[StageNode]) -> StageNode:
         try:
             if hasattr(node, "_worker"):
                 node.destroy_node()
-            elif hasattr(node, "_Node__node"):  # rclpy's Node.__init__ finished, ours did not
+            elif hasattr(node, "handle"):  # rclpy's Node.__init__ finished, ours did not
                 Node.destroy_node(node)
         except Exception:  # noqa: S110 - best effort on a path that already raises its error
             pass

@@ -380,3 +380,33 @@ def test_a_node_failing_in_its_init_is_destroyed() -> None:
     finally:
         if own:
             rclpy.try_shutdown()
+
+
+def test_a_node_failing_before_its_worker_exists_is_destroyed() -> None:
+    """A failure after rclpy's Node.__init__ but before StageNode's worker: the handle goes too."""
+    import rclpy
+    from rclpy.node import Node
+
+    from ego2hands_ros.core.errors import Ego2HandsError
+    from ego2hands_ros.nodes.base import _construct
+
+    made: list[Node] = []
+
+    class EarlyBroken(Node):
+        def __init__(self) -> None:
+            super().__init__("early_broken_node")
+            made.append(self)
+            raise Ego2HandsError("bad parameter")
+
+    own = not rclpy.ok()
+    if own:
+        rclpy.init()
+    try:
+        with pytest.raises(Ego2HandsError, match="bad parameter"):
+            _construct(EarlyBroken)
+        (node,) = made
+        with pytest.raises(Exception):  # rclpy refuses every call on a destroyed node
+            node.get_name()
+    finally:
+        if own:
+            rclpy.try_shutdown()
