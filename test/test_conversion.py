@@ -327,6 +327,24 @@ def test_bad_given_canonical_poses_are_rejected_with_a_reason(tmp_path: Path) ->
         assert cv.reason_category(why[key]) == "bad_canonical"
 
 
+def test_given_canonical_pose_check_is_stage_three_s_own() -> None:
+    from ego2hands_ros.core.canonical3d.world import world_is_usable
+
+    good = np.arange(63, dtype=float).reshape(21, 3) / 63.0
+    assert np.array_equal(cv._canonical_pose(good.reshape(-1).tolist()), good)  # flat is fine
+    assert np.array_equal(cv._canonical_pose(good.tolist()), good)
+    zero_kb = good.copy()
+    zero_kb[9] = zero_kb[0]
+    for raw in (good, zero_kb, np.full((21, 3), np.inf), good[:20], "abc", None):
+        usable = cv._canonical_pose(raw) is not None
+        try:
+            shaped = np.asarray(raw, float).reshape(21, 3)
+        except (TypeError, ValueError):
+            assert not usable
+            continue
+        assert usable == world_is_usable(shaped)
+
+
 def _rotated_in_image(c: np.ndarray, uv: np.ndarray, seed: int) -> np.ndarray:
     """``c`` with every bone turned about its parent keypoint's viewing ray (elevation kept)."""
     from scipy.spatial.transform import Rotation

@@ -235,15 +235,21 @@ def _hand_entries(ann: dict, default_side: str) -> list[tuple[str, str, object]]
 
 
 def _canonical_pose(raw: object) -> np.ndarray | None:
-    """Return a given canonical pose as (21, 3) floats; None unless 21 x 3 finite, key bone > 0."""
+    """Return a given canonical pose as (21, 3) floats; None unless 21 x 3 finite with a key bone.
+
+    The 63 numbers may come nested or flat; the check is stage 3's own
+    (:func:`~ego2hands_ros.core.canonical3d.world.world_is_usable`).
+    """
+    from ..core.canonical3d.world import world_is_usable
+
     try:
         c = np.asarray(raw, float)
     except (TypeError, ValueError):
         return None
-    if c.size != NUM_KEYPOINTS * 3 or not np.all(np.isfinite(c)):
+    if c.size != NUM_KEYPOINTS * 3:
         return None
     c = c.reshape(NUM_KEYPOINTS, 3)
-    return c if np.linalg.norm(c[9] - c[0]) > 1e-9 else None
+    return c if world_is_usable(c) else None
 
 
 def load_coco(
