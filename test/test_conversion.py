@@ -9,6 +9,7 @@ evaluation against ground-truth 3D.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -180,6 +181,13 @@ def test_config_rejects_bad_values() -> None:
         cv.ConversionConfig(max_residual_2d=0)
     with pytest.raises(InputError, match="dataset_prior_sigma_rel"):
         cv.ConversionConfig(dataset_prior_sigma_rel=float("nan"))
+    with pytest.raises(InputError, match="dataset_prior_pass1_sigma_rel"):
+        cv.ConversionConfig(dataset_prior_pass1_sigma_rel=0)
+    with pytest.raises(InputError, match="shape_sigma_rel"):
+        cv.ConversionConfig(shape_sigma_rel=-0.01)
+    for w in (-0.1, 1.01, float("nan")):
+        with pytest.raises(InputError, match="mediapipe_depth"):
+            cv.ConversionConfig(mediapipe_depth=w)
 
 
 @pytest.mark.slow
@@ -271,7 +279,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
     common = [
         "--view", "ego", "--solver", "adam", "--no-shape", "--max-residual-2d", "0.3",
         "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto", "--limit", "7",
-        "--no-dataset-prior",
+        "--no-dataset-prior", "--mediapipe-depth", "0.25",
     ]  # fmt: skip
     for mod, argv in ((convert, ["x.json", "-o", "out"]), (eval_conversion, ["--data", "d"])):
         parser = argparse.ArgumentParser()
@@ -281,6 +289,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
             d.view, d.solver, False, d.chunk_size, None
         )  # fmt: skip
         assert (a.max_residual_2d, a.max_residual_3d) == (d.max_residual_2d, d.max_residual_3d)
+        assert a.mediapipe_depth == d.mediapipe_depth == 0.5
         assert d.dataset_prior is True
         assert _pack_args.dataset_prior_from_args(a, d) is True
         assert (
@@ -296,12 +305,21 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
         got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
         assert got == ("ego", "adam", True, 5, "auto")
         assert (b.max_residual_2d, b.max_residual_3d, b.limit) == (0.3, 0.4, 7)
+        assert b.mediapipe_depth == 0.25
         assert b.dataset_prior is False and _pack_args.dataset_prior_from_args(b, d) is False
 
 
 @pytest.mark.parametrize(
     "bad",
-    [["--chunk", "0"], ["--max-residual-2d", "-1"], ["--limit", "0"], ["--limit", "-3"]],
+    [
+        ["--chunk", "0"],
+        ["--max-residual-2d", "-1"],
+        ["--limit", "0"],
+        ["--limit", "-3"],
+        ["--mediapipe-depth", "-0.1"],
+        ["--mediapipe-depth", "1.5"],
+        ["--mediapipe-depth", "nan"],
+    ],
 )
 def test_bad_shared_option_values_give_one_error_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str]
@@ -397,6 +415,75 @@ def test_mediapipe_detects_each_image_once_for_all_its_hands(tmp_path: Path) -> 
     assert len(calls) == 2 and all(r["fit"] is not None for r in recs)
     worker([a])  # still cached
     assert len(calls) == 2
+
+
+def _fake_mediapipe(worker: cv.ConvertWorker, inst: cv.Instance, depth_error: float) -> tuple:
+    """Let ``worker``'s MediaPipe 'find' ``inst``'s hand: world landmarks with wrong depths.
+
+    The image landmarks are exact (the keypoints, and depths from the true pose). Returns the
+    true canonical pose and the world landmarks' canonical pose (both camera axes).
+    """
+    from ego2hands_ros.core.camera import ray_rotation_np
+    from ego2hands_ros.core.mediapipe_hands import MPHand
+    from ego2hands_ros.core.types import HandSide
+
+    j = inst.joints_gt
+    true = (j - j[9]) / np.linalg.norm(j[0] - j[9])
+    rng = np.random.default_rng(5)
+    wrong = true.copy()
+    wrong[:, 2] = depth_error * true[:, 2] + rng.normal(0, 0.1, 21)  # flattened, noisy depths
+    wrong = (wrong - wrong[9]) / np.linalg.norm(wrong[0] - wrong[9])
+    ray = cv._crop_rays(inst.keypoints, inst.confidence, inst.K, 1.5)[1]
+    world = 0.08 * wrong @ ray_rotation_np(ray[None])[0]  # canonical_from_world turns it back
+    hand = MPHand(
+        HandSide.parse(inst.side),
+        0.9,
+        inst.keypoints.copy(),
+        (j[:, 2] - j[9, 2]) * inst.K[0, 0] / j[9, 2] + 3.0,
+        world,
+        inst.side.title(),
+    )
+    worker.mediapipe.detect = lambda img: [hand]
+    worker._detected.clear()
+    return true, wrong, hand
+
+
+def test_mediapipe_image_depth_is_blended_into_the_world_landmarks(tmp_path: Path) -> None:
+    """mediapipe_depth: each joint's depth is the weighted mean of the two landmark sets'."""
+    from ego2hands_ros.core.geometry.lifting import align_bones_to_keypoints
+
+    loaded = cv.load_coco(_coco(tmp_path))
+    inst = [i for i in loaded.instances if i.key == "10"][0]
+    inst.joints_gt = _model_hand(0, inst.side)
+    poses, errs = {}, {}
+    for w in (0.0, 0.5, 1.0):
+        worker = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe", mediapipe_depth=w))
+        true, wrong, _ = _fake_mediapipe(worker, inst, 0.4)
+        notes: list[str] = []
+        poses[w] = worker.mediapipe_pose(inst, notes)
+        assert not notes
+        final = worker.canonical_poses([inst])[0][0]  # aligned to the 2D, as it is fitted
+        errs[w] = float(np.abs(final - true).mean())
+    assert np.allclose(poses[0.0], wrong, atol=1e-5)  # 0: the world landmarks as before
+    align = lambda c: align_bones_to_keypoints(c, inst.keypoints, inst.K)  # noqa: E731
+    assert np.allclose(poses[1.0][:, :2], align(wrong)[:, :2], atol=1e-5)
+    assert np.allclose(poses[1.0][:, 2], true[:, 2], atol=1e-5)  # exact image depth
+    assert np.allclose(poses[0.5][:, 2], 0.5 * (poses[1.0][:, 2] + align(wrong)[:, 2]))
+    assert errs[1.0] < errs[0.5] < errs[0.0], errs
+
+
+def test_a_bad_image_landmark_depth_keeps_the_world_landmarks(tmp_path: Path) -> None:
+    loaded = cv.load_coco(_coco(tmp_path))
+    inst = [i for i in loaded.instances if i.key == "10"][0]
+    inst.joints_gt = _model_hand(0, inst.side)
+    worker = cv.ConvertWorker(cv.ConversionConfig(canonical="mediapipe"))
+    _, wrong, hand = _fake_mediapipe(worker, inst, 0.4)
+    hand.depth[4] = np.nan
+    notes: list[str] = []
+    pose = worker.mediapipe_pose(inst, notes)
+    assert np.allclose(pose, wrong, atol=1e-5)
+    assert notes and "image-landmark depth not used" in notes[0]
+    assert worker([inst])[0]["notes"] == notes  # the record says so too
 
 
 def test_eval_conversion_refuses_a_limit_below_one(
@@ -522,3 +609,34 @@ def test_dataset_prior_recovers_a_shared_non_default_shape_better(tmp_path: Path
 
     e1, e2 = error(tmp_path / cv.PASS1), error(tmp_path)
     assert e2 < 0.93 * e1, (e1, e2)  # measured 0.080 -> 0.069 key bones
+
+
+def test_weak_pass_one_prior_shrinks_the_dataset_mean_less(tmp_path: Path) -> None:
+    """Pass 1 (dataset_prior_pass1_sigma_rel) fits with a weaker prior than a plain conversion.
+
+    Each shape is pulled less towards the default shape, so the mean shape's component along
+    the hands' true shared proportions is nearer the true one (the mean is less shrunk).
+    """
+    from ego2hands_ros.core.handmodel import default_hand_model
+    from ego2hands_ros.core.manofit.shape import ShapeBasis
+
+    basis = ShapeBasis(default_hand_model())
+    space, _ = basis.proportion_space()
+    true = 2.5 * space[0] - 2.0 * space[1] + 1.5 * space[2]
+    loaded = _same_proportions(6, true, 0.02)
+    cfg = cv.ConversionConfig(canonical="given", chunk_size=3)
+    assert cfg.dataset_prior_pass1_sigma_rel < 0.02  # ManoFitConfig.shape_sigma_rel
+    cv.convert(loaded, tmp_path / "two", cfg, cv_engine(0), progress=False, review=False)
+    plain = dataclasses.replace(cfg, dataset_prior=False)
+    cv.convert(loaded, tmp_path / "one", plain, cv_engine(0), progress=False, review=False)
+    summary1 = json.loads((tmp_path / "two" / cv.PASS1 / cv.SUMMARY).read_text())
+    assert summary1["config"]["shape_sigma_rel"] == cfg.dataset_prior_pass1_sigma_rel
+
+    def along_true(folder: Path) -> float:
+        """Return the mean shape's component along the true one, as a fraction (1 = unbiased)."""
+        mean, n = cv.dataset_prior_mean(cv.read_records(folder).values())
+        assert n == 6
+        return float(mean @ true / (true @ true))
+
+    weak, default = along_true(tmp_path / "two" / cv.PASS1), along_true(tmp_path / "one")
+    assert default < 0.85 and abs(1 - weak) < 0.5 * abs(1 - default), (weak, default)

@@ -113,8 +113,8 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
     """Add the options ``convert`` and ``eval conversion`` share, defaults from ``defaults``.
 
     The 3D canonical weights and solver, the shape stage, the 2D alignment of the canonical pose,
-    the acceptance thresholds, ``--limit`` (apply it with :func:`first_n`), the chunk size and the
-    Ray cluster address.
+    MediaPipe's depth blend, the acceptance thresholds, ``--limit`` (apply it with
+    :func:`first_n`), the chunk size and the Ray cluster address.
     """
     p.add_argument(
         "--view",
@@ -142,6 +142,15 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         action="store_true",
         help="fit the 3D canonical pose as it is, instead of turning its bones to the 2D "
         "keypoints' in-image directions (keeping their elevation)",
+    )
+    p.add_argument(
+        "--mediapipe-depth",
+        type=float,
+        default=defaults.mediapipe_depth,
+        metavar="W",
+        help="with --canonical mediapipe/fused: weight of MediaPipe's image-landmark depth in "
+        f"the canonical pose's joint depths, the world landmarks' 1 - W (default "
+        f"{defaults.mediapipe_depth}; 0 = the world landmarks alone)",
     )
     p.add_argument(
         "--max-residual-2d",

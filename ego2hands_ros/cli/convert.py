@@ -88,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         shape=not args.no_shape,
         dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
         align_2d=not args.no_align_2d,
+        mediapipe_depth=args.mediapipe_depth,
         min_joints=args.min_joints,
         max_residual_2d=args.max_residual_2d,
         max_residual_2d_px=args.max_residual_2d_px,

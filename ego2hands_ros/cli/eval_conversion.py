@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         shape=not args.no_shape,
         dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
         align_2d=not args.no_align_2d,
+        mediapipe_depth=args.mediapipe_depth,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
         chunk_size=args.chunk,
@@ -140,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     }
     if pass1 is not None:
         result["dataset_prior"] = summary["dataset_prior"]
-        result["pass1"] = pass1  # the same conversion without the dataset prior
+        result["pass1"] = pass1  # pass 1: no dataset prior, a weak shape prior
     if len(runs) > 1 and runs[0]["steady_instances_per_s"] and runs[-1]["steady_instances_per_s"]:
         result["scaling"] = runs[-1]["steady_instances_per_s"] / runs[0]["steady_instances_per_s"]
     if args.json:
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if pass1 is not None:
         print(
-            f"pass 1 (without the dataset prior): EPE paper protocol {f(pass1['epe_cm'])} cm, "
+            f"pass 1 (no dataset prior, weak shape prior): EPE paper protocol {f(pass1['epe_cm'])} cm, "
             f"camera space {f(pass1['camera_epe_cm'])} cm"
         )
     print(

@@ -55,6 +55,7 @@ from ..core.joints import NUM_KEYPOINTS
 if TYPE_CHECKING:
     from ..core.handmodel import HandModel
     from ..core.manofit import HandFitResult
+    from ..core.mediapipe_hands import MPHand
     from ..core.types import CameraIntrinsics
     from ..distributed import EngineConfig
 
@@ -85,6 +86,11 @@ class ConversionConfig:
         the 2D keypoints, keeping its length and elevation
         (:func:`~ego2hands_ros.core.geometry.lifting.align_bones_to_keypoints`): the 2D is the
         trusted input of a conversion, so the 3D estimate contributes only the depth.
+    mediapipe_depth: with 'mediapipe' (and 'fused', before the blend with the network), the
+        weight of MediaPipe's *image* landmarks' relative depth in the canonical pose's joint
+        depths; the world landmarks get 1 - this. The two are separate outputs of MediaPipe's
+        landmark model whose depth errors are only weakly correlated, so their mean is the
+        better estimate (:meth:`ConvertWorker.mediapipe_pose`); 0 = the world landmarks alone.
     view: 3D canonical weights; the paper converts with the third-person network.
     weights: a checkpoint instead of the committed weights of ``view``.
     solver: ManoFit solver ('fast' LM or the paper's 'adam').
@@ -102,12 +108,18 @@ class ConversionConfig:
         default's) becomes the shape prior's mean and each instance is refitted (pass 2, the fit
         only: pass 1's canonical poses are reused). It adapts the shape prior to the dataset's
         annotation convention (where its annotators put the wrist and the joints).
-    dataset_prior_sigma_rel: the prior's strength in pass 2 (ManoFitConfig.shape_sigma_rel; 0.02
-        in pass 1): the mean of a dataset is better known than the default shape.
+    dataset_prior_sigma_rel: the prior's strength in pass 2 (ManoFitConfig.shape_sigma_rel, 0.02
+        by default): the mean of a dataset is better known than the default shape.
+    dataset_prior_pass1_sigma_rel: the shape prior's strength in pass 1, whose shapes serve only
+        to estimate the dataset's mean: a weaker prior shrinks each of them less towards the
+        default shape, so their mean is less biased towards it (pass 2 then fits each hand).
+    shape_sigma_rel: the shape prior's strength of a conversion without the dataset prior
+        (None: ManoFitConfig's, 0.02).
     """
 
     canonical: str = "mediapipe"
     align_2d: bool = True
+    mediapipe_depth: float = 0.5
     view: str = "third"
     weights: str | None = None
     solver: str = "fast"
@@ -120,6 +132,8 @@ class ConversionConfig:
     shape: bool = True
     dataset_prior: bool = True
     dataset_prior_sigma_rel: float = 0.04
+    dataset_prior_pass1_sigma_rel: float = 0.005
+    shape_sigma_rel: float | None = None
 
     def __post_init__(self) -> None:
         if self.canonical not in CANONICAL_SOURCES:
@@ -135,9 +149,14 @@ class ConversionConfig:
             "max_residual_3d",
             "crop_scale",
             "dataset_prior_sigma_rel",
+            "dataset_prior_pass1_sigma_rel",
         ):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.shape_sigma_rel is not None and not self.shape_sigma_rel > 0:
+            raise InputError(f"shape_sigma_rel must be > 0, got {self.shape_sigma_rel}")
+        if not 0.0 <= self.mediapipe_depth <= 1.0:
+            raise InputError(f"mediapipe_depth must be in [0, 1], got {self.mediapipe_depth}")
         if self.chunk_size < 1:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
 
@@ -541,9 +560,13 @@ class ConvertWorker:
         return hands
 
     def mediapipe_pose(self, inst: Instance, notes: list[str]) -> np.ndarray | None:
-        """Canonical pose from MediaPipe's world landmarks of the image's best-matching hand.
+        """Canonical pose from MediaPipe's landmarks of the image's best-matching hand.
 
-        Rotated from the crop's viewing frame to camera axes (as stage 3 does: ``world_ray``).
+        The world landmarks, rotated from the crop's viewing frame to camera axes (as stage 3
+        does: ``world_ray``); with ``config.mediapipe_depth`` > 0 each joint's depth (middle
+        MCP at 0, key bone 1; both poses first aligned to the 2D keypoints with ``align_2d``) is
+        the weighted mean of theirs and of the image landmarks' (their keypoints at their
+        relative depths, :func:`~ego2hands_ros.core.geometry.lifting.lift_relative_depth`).
         """
         from ..core.canonical3d.world import canonical_from_world, world_is_usable
 
@@ -565,7 +588,26 @@ class ConvertWorker:
             notes.append("MediaPipe's world landmarks are unusable: 3D canonical from the network")
             return None
         ray = _crop_rays(inst.keypoints, inst.confidence, inst.K, self.config.crop_scale)[1]
-        return canonical_from_world(best.world, ray[None])[0].astype(np.float64)
+        world = canonical_from_world(best.world, ray[None])[0].astype(np.float64)
+        w = self.config.mediapipe_depth
+        return world if w == 0 else self._with_image_depth(world, best, inst, w, notes)
+
+    def _with_image_depth(
+        self, world: np.ndarray, hand: MPHand, inst: Instance, weight: float, notes: list[str]
+    ) -> np.ndarray:
+        """``world`` with its joint depths blended with the image landmarks' (``weight``)."""
+        from ..core.geometry.lifting import lift_relative_depth
+
+        try:
+            image = lift_relative_depth(hand.keypoints, hand.depth, inst.K)
+        except InputError as err:
+            notes.append(f"MediaPipe's image-landmark depth not used: {err}")
+            return world
+        if self.config.align_2d:
+            world, image = (_aligned(c, inst, notes) for c in (world, image))
+        out = world.copy()  # both: middle MCP at 0, key bone 1
+        out[:, 2] = (1.0 - weight) * world[:, 2] + weight * image[:, 2]
+        return out
 
     def canonical_poses(
         self, chunk: list[Instance]
@@ -639,7 +681,8 @@ def fit_records(
     """Fit each ``(instance, canonical pose, notes)`` and build its record (with its verdict).
 
     ``shape_prior`` (10,): the shape stage's prior mean (a dataset-prior conversion's pass 2, at
-    the strength ``config.dataset_prior_sigma_rel``); None = the default shape's prior.
+    the strength ``config.dataset_prior_sigma_rel``); None = the default shape's prior (at
+    ``config.shape_sigma_rel``, if set).
     """
     import time
 
@@ -649,6 +692,8 @@ def fit_records(
     cfg = ManoFitConfig(solver=config.solver, min_joints=config.min_joints, shape_fit=config.shape)
     if shape_prior is not None:
         cfg = replace(cfg, shape_sigma_rel=config.dataset_prior_sigma_rel)
+    elif config.shape_sigma_rel is not None:
+        cfg = replace(cfg, shape_sigma_rel=config.shape_sigma_rel)
     out = []
     for inst, c3, note in items:
         t1 = time.perf_counter()
@@ -999,9 +1044,10 @@ def _pass_one(
     import hashlib
 
     first = out / PASS1
-    s1 = convert(
-        loaded, first, replace(config, dataset_prior=False), engine, mano_path, progress, False
+    c1 = replace(
+        config, dataset_prior=False, shape_sigma_rel=config.dataset_prior_pass1_sigma_rel
     )
+    s1 = convert(loaded, first, c1, engine, mano_path, progress, False)
     recs = read_records(first)
     keys = [i.key for i in loaded.instances]
     mean, n = dataset_prior_mean(recs[k] for k in keys if k in recs)

@@ -1,7 +1,7 @@
 # Copyright 2026 The ego2hands_ros authors
 # SPDX-License-Identifier: Apache-2.0
 
-"""align_bones_to_keypoints: in-image bone directions from the 2D, elevation from the 3D pose."""
+"""Lifting helpers: bone directions from the 2D with the 3D pose's elevations; relative depths."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ego2hands_ros.core.errors import InputError
-from ego2hands_ros.core.geometry.lifting import align_bones_to_keypoints
+from ego2hands_ros.core.geometry.lifting import align_bones_to_keypoints, lift_relative_depth
 from ego2hands_ros.core.joints import PARENTS
 
 K = np.array([[400.0, 0.0, 320.0], [0.0, 410.0, 240.0], [0.0, 0.0, 1.0]])
@@ -112,3 +112,35 @@ def test_bad_input_is_a_clear_error(
 ) -> None:
     with pytest.raises(InputError, match=match):
         align_bones_to_keypoints(canonical, keypoints, k)
+
+
+def test_relative_depths_in_pixels_lift_to_the_true_pose() -> None:
+    """Depth offsets in pixels at the hand's distance (MediaPipe's image z) give the 3D pose."""
+    for seed in range(4):
+        j = _hand(seed)
+        d = (j[:, 2] - j[9, 2]) * K[0, 0] / j[9, 2]
+        out = lift_relative_depth(_project(j), d, K)
+        assert np.allclose(out, _canonical(j), atol=1e-9)
+        assert np.allclose(lift_relative_depth(_project(j), d - d[0], K), out, atol=1e-12)
+        # a wrong depth changes only the depth axis's share, not where the joints project
+        bent = lift_relative_depth(_project(j), 1.5 * d, K)
+        assert not np.allclose(bent, out, atol=1e-3)
+        assert np.allclose(align_bones_to_keypoints(bent, _project(j), K), bent, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "keypoints, depth, k, match",
+    [
+        (np.zeros((20, 2)), np.zeros(21), K, "expected"),
+        (np.zeros((21, 2)), np.zeros((21, 1)), K, "expected"),
+        (np.zeros((21, 2)), np.full(21, np.inf), K, "finite"),
+        (np.zeros((21, 2)), np.zeros(21), np.zeros((3, 3)), "singular"),
+        (np.zeros((21, 2)), np.r_[-1000.0, np.zeros(20)], K, "behind the camera"),
+        (np.zeros((21, 2)), np.zeros(21), K, "zero wrist"),
+    ],
+)
+def test_lift_relative_depth_bad_input_is_a_clear_error(
+    keypoints: np.ndarray, depth: np.ndarray, k: np.ndarray, match: str
+) -> None:
+    with pytest.raises(InputError, match=match):
+        lift_relative_depth(keypoints, depth, k)

@@ -15,6 +15,10 @@ and takes its in-image direction from the keypoints, under full perspective: the
 a bone is the viewing ray through its parent's keypoint, and its in-image direction is the
 direction, perpendicular to that ray, from the parent's ray to the child's. A pose whose bones
 already project onto the keypoints' directions comes back unchanged (up to rounding).
+
+:func:`lift_relative_depth` builds a 3D pose from keypoints and per-joint *relative* depths in
+pixels (MediaPipe's image landmarks carry such a depth, in the scale of their x coordinate,
+besides its separate world landmarks), under the same perspective camera.
 """
 
 from __future__ import annotations
@@ -95,4 +99,53 @@ def align_bones_to_keypoints(
     return (out - out[MIDDLE_MCP]) / key
 
 
-__all__ = ["align_bones_to_keypoints"]
+def lift_relative_depth(keypoints: np.ndarray, depth_px: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Back-project keypoints with relative depths in pixels to a 3D pose (camera axes).
+
+    A depth offset of ``d`` pixels is as far as an in-image offset of ``d`` pixels at the hand's
+    distance ``Z0``, i.e. ``d * Z0 / fx`` metres, so joint k lies at ``Z_k = Z0 (1 + d_k / fx)``
+    on its keypoint's viewing ray; ``Z0`` (unknown) cancels in the normalisation.
+
+    Parameters
+    ----------
+    keypoints
+        (21, 2) pixels.
+    depth_px
+        (21,) relative depths in pixels (any origin; larger = farther from the camera).
+    K
+        (3, 3) camera matrix.
+
+    Returns
+    -------
+        (21, 3) float64 pose, middle MCP at 0, key bone (wrist -> middle MCP) 1.
+
+    Raises
+    ------
+    InputError
+        wrong shapes, non-finite values, a singular K, a joint at or behind the camera's
+        centre (1 + d / fx <= 0), or a zero key bone.
+
+    """
+    uv = np.asarray(keypoints, np.float64)
+    d = np.asarray(depth_px, np.float64)
+    k_mat = np.asarray(K, np.float64)
+    if uv.shape != (NUM_KEYPOINTS, 2) or d.shape != (NUM_KEYPOINTS,) or k_mat.shape != (3, 3):
+        raise InputError(
+            "keypoints (21, 2), depth_px (21,) and K (3, 3) expected, got "
+            f"{uv.shape}, {d.shape}, {k_mat.shape}"
+        )
+    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(d)) and np.all(np.isfinite(k_mat))):
+        raise InputError("keypoints, depths and K must be finite")
+    if abs(np.linalg.det(k_mat)) < 1e-12:
+        raise InputError("K is singular")
+    z = 1.0 + (d - d[MIDDLE_MCP]) / k_mat[0, 0]
+    if not np.all(z > 0):
+        raise InputError("a relative depth puts a joint at or behind the camera centre")
+    pose = (np.c_[uv, np.ones(NUM_KEYPOINTS)] @ np.linalg.inv(k_mat).T) * z[:, None]
+    key = float(np.linalg.norm(pose[KEY_BONE[1]] - pose[KEY_BONE[0]]))
+    if not key > 1e-12:
+        raise InputError("the lifted pose has a zero wrist -> middle-MCP bone")
+    return (pose - pose[MIDDLE_MCP]) / key
+
+
+__all__ = ["align_bones_to_keypoints", "lift_relative_depth"]
