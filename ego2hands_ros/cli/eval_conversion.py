@@ -161,8 +161,8 @@ def run(args: argparse.Namespace) -> int:
     )
     if pass1 is not None:
         print(
-            f"pass 1 (no dataset prior, weak shape prior): EPE paper protocol {f(pass1['epe_cm'])} cm, "
-            f"camera space {f(pass1['camera_epe_cm'])} cm"
+            f"pass 1 (no dataset prior, weak shape prior): EPE paper protocol "
+            f"{f(pass1['epe_cm'])} cm, camera space {f(pass1['camera_epe_cm'])} cm"
         )
     print(
         f"accepted {summary['accepted']}/{summary['instances']} "
