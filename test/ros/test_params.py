@@ -278,3 +278,69 @@ def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
         assert all(t.state == "failed" for t in second)
         # counted after the publish: "only 0 valid 2D joints (need 6)"
         assert h.wait_counts("dropped_fit_failed", len(second))
+
+
+#: The size stage's parameters (issue 9), a good value and bad ones with the reason given.
+SIZE_STAGE = {
+    "fast_iters_size": (7, [(-1, "0 .. 1000"), (1001, "0 .. 1000"), (1.5, "type")]),
+    "fast_w3d_size": (0.3, [(-0.1, "0.0 .. 1000.0"), (float("nan"), "0.0 .. 1000.0")]),
+    "size_max_rms_rel": (0.06, [(-0.01, "0.0 .. 10.0"), (11.0, "0.0 .. 10.0"), ("x", "type")]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SIZE_STAGE))
+def test_size_stage_parameters_reach_the_tracker(
+    ctx_args: Callable[..., rclpy.Context], name: str
+) -> None:
+    """The size stage's parameters: a bad start value is refused, a good one reaches the tracker.
+
+    At start-up (``-p``) a value out of range or of the wrong type stops the node's construction
+    with an InputError naming the parameter and its range; a good one is in the tracker's config;
+    a bad run-time change is refused with the config left as it was, a good one takes effect.
+    """
+    from ego2hands_ros.core.errors import InputError
+    from ego2hands_ros.nodes.manofit_node import ManoFitNode
+
+    good, bad = SIZE_STAGE[name]
+    for value, reason in bad:
+        text = repr(value) if isinstance(value, str) else str(value)
+        with pytest.raises(InputError) as err:
+            ManoFitNode(context=ctx_args("-p", f"{name}:={text}", "-p", "publish_annotated:=false"))
+        assert f"parameter {name}" in str(err.value), str(err.value)
+        assert reason.lower() in str(err.value).lower(), str(err.value)
+    default = getattr(ManoFitConfig(), name)
+    assert good != default
+    node = ManoFitNode(context=ctx_args("-p", f"{name}:={good}", "-p", "publish_annotated:=false"))
+    try:
+        assert getattr(node.cfg, name) == good
+        assert getattr(node.tracker.config, name) == good
+        for value, _ in bad:
+            (res,) = _set(node, **{name: value})
+            assert not res.successful, (name, value)
+            assert getattr(node.tracker.config, name) == good, f"{name} changed anyway"
+        (res,) = _set(node, **{name: default})
+        assert res.successful, res.reason
+        assert getattr(node.tracker.config, name) == default
+    finally:
+        node.destroy_node()
+
+
+def test_bad_size_stage_start_value_is_one_error_line() -> None:
+    """``manofit_node -p size_max_rms_rel:=-0.5`` exits 1 with one ``error:`` line, no traceback."""
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ego2hands_ros.nodes.manofit_node",
+            "--ros-args",
+            "-p",
+            "size_max_rms_rel:=-0.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out
+    assert "error: cannot start: parameter size_max_rms_rel" in out and "0.0 .. 10.0" in out, out
+    assert "Traceback" not in out, out
