@@ -119,6 +119,10 @@ def test_cli_rejects_a_missing_folder_and_bad_options(
     assert "--every" in capsys.readouterr().err
     assert main(["eval", "real3d", "--data", str(s), "--refine-passes", "-1"]) == 1
     assert "--refine-passes" in capsys.readouterr().err
+    for bad in ("-1", "60", "nan"):
+        assert main(["eval", "real3d", "--data", str(s), "--tta-angle", bad]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("error:") and "--tta-angle" in err and "Traceback" not in err
 
 
 def test_undecodable_and_missing_images_are_dropped_and_counted(
@@ -179,6 +183,7 @@ def test_real_images_of_ge2019_and_rhd(
     )
     res = json.loads(capsys.readouterr().out)
     assert set(res["sets"]) == {"ge2019_dev", "rhd"}
+    assert res["config"]["tta_flip"] is True and res["config"]["tta_angle"] == 12.0  # defaults
     ge_res = res["sets"]["ge2019_dev"]
     assert ge_res["gt_hands"] == 8 and res["sets"]["rhd"]["gt_hands"] == 1
     for key in (

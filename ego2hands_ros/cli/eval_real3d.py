@@ -56,6 +56,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="stage-1 MediaPipe landmark refinement passes per image (default: "
         "SegmentationConfig's; 0 = MediaPipe's IMAGE mode as it is)",
     )
+    parser.add_argument(
+        "--tta-flip",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="stage 1 also on the mirrored image, landmarks averaged (default: "
+        "SegmentationConfig's)",
+    )
+    parser.add_argument(
+        "--tta-angle",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="stage 1 also on the image turned by -DEG and +DEG, landmarks averaged (0 = no "
+        "turns; default: SegmentationConfig's)",
+    )
     parser.add_argument("--every", type=int, default=1, help="use every N-th image (quick runs)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many images per set")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -157,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..core.canonical3d import Canonical3DConfig
     from ..core.errors import InputError
+    from ..core.mediapipe_hands import MAX_TTA_ANGLE
     from ..core.segmentation import SegmentationConfig
     from ..evaluation.real3d import Real3DPipeline, plot_pck, run_set, summarise
     from ..evaluation.real3d_data import load_real3d_set
@@ -170,10 +186,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--every and --limit must be at least 1")
     if args.refine_passes is not None and args.refine_passes < 0:
         raise InputError("--refine-passes must be at least 0")
+    if args.tta_angle is not None and not 0.0 <= args.tta_angle <= MAX_TTA_ANGLE:
+        raise InputError(f"--tta-angle must be in 0 .. {MAX_TTA_ANGLE:g} degrees")
     loaded = [load_real3d_set(s) for s in sets]  # every set checked before the slow part
     seg_cfg = SegmentationConfig()
     if args.refine_passes is not None:
         seg_cfg = replace(seg_cfg, refine_passes=args.refine_passes)
+    if args.tta_flip is not None:
+        seg_cfg = replace(seg_cfg, tta_flip=args.tta_flip)
+    if args.tta_angle is not None:
+        seg_cfg = replace(seg_cfg, tta_angle=args.tta_angle)
     cfg = Canonical3DConfig()
     if args.source:
         cfg = replace(cfg, source=args.source)
@@ -206,6 +228,8 @@ def run(args: argparse.Namespace) -> int:
         "view": cfg.view,
         "weights": cfg.weights,
         "refine_passes": seg_cfg.refine_passes,
+        "tta_flip": seg_cfg.tta_flip,
+        "tta_angle": seg_cfg.tta_angle,
         "every": args.every,
         "limit": args.limit,
     }

@@ -135,6 +135,19 @@ class MediaPipeHandsConfig:
     # IMAGE mode: landmark passes run again on each found hand's landmark-derived region (0: the
     # palm detector's region only, MediaPipe's IMAGE mode as it is). VIDEO mode does this itself
     refine_passes: int = 2
+    # IMAGE mode test-time augmentation: each found hand's landmarks (2D, relative depth, world)
+    # averaged with those of the same hand found in the mirrored image (``tta_flip``) and in the
+    # image rotated by -``tta_angle`` and +``tta_angle`` degrees (about the hands' centre; with the
+    # flip also the mirrored image rotated; 0: no rotation), every transform undone first. Each
+    # variant costs one more (refined) IMAGE-mode run. Handedness and the set of hands stay those
+    # of the plain image. Stamped (VIDEO-mode) frames are never augmented
+    tta_flip: bool = False
+    tta_angle: float = 0.0
+
+
+#: the largest rotation of a test-time variant (degrees): MediaPipe handles any roll, but a larger
+#: turn moves the corners of the image (filled by replication) over more of the frame
+MAX_TTA_ANGLE = 45.0
 
 
 class MediaPipeHands:
@@ -153,6 +166,7 @@ class MediaPipeHands:
             ) from err
         if int(config.refine_passes) < 0:
             raise InputError(f"refine_passes must be >= 0, got {config.refine_passes}")
+        self._tta = tta_variants(config.tta_flip, config.tta_angle)
         self._lock = threading.Lock()
         self._image = None
         self._video = None
@@ -253,10 +267,37 @@ class MediaPipeHands:
                 ts = self._video_timestamp(stamp_ns)
                 lm = self._video or self._make(image=False)
                 return self._hands(lm.detect_for_video(frame, ts), w, h)
-            if self.config.refine_passes <= 0:
-                lm = self._image or self._make(image=True)
-                return self._hands(lm.detect(frame), w, h)
-            return self._refined(frame, w, h)
+            hands = self._still(frame, w, h)
+            if hands and self._tta:
+                hands = self._augmented(img, hands)
+            return hands
+
+    def _still(self, frame, w: int, h: int) -> list[MPHand]:
+        """IMAGE mode on one frame: MediaPipe as it is, or refined (``refine_passes``)."""
+        if self.config.refine_passes <= 0:
+            lm = self._image or self._make(image=True)
+            return self._hands(lm.detect(frame), w, h)
+        return self._refined(frame, w, h)
+
+    def _augmented(self, img: np.ndarray, hands: list[MPHand]) -> list[MPHand]:
+        """``hands`` of ``img`` with their landmarks averaged over the test-time variants."""
+        import cv2
+        import mediapipe as mp
+
+        h, w = img.shape[:2]
+        found: list[list[MPHand]] = [[x] for x in hands]
+        # turned about the hands' centre (their boxes' centres, averaged): they stay in view
+        centre = np.mean([(x.keypoints.min(0) + x.keypoints.max(0)) / 2 for x in hands], axis=0)
+        for flip, angle in self._tta:
+            m = variant_transform(w, h, flip, angle, tuple(centre))
+            im = cv2.warpAffine(
+                img, m[:2], (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            )
+            frame = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(im))
+            back = [undo_variant(x, m, flip) for x in self._still(frame, w, h)]
+            for i, j in match_hands(hands, back).items():
+                found[i].append(back[j])
+        return [average_hands(f) for f in found]
 
     def _refined(self, frame, w: int, h: int) -> list[MPHand]:
         """IMAGE mode, refined: a fresh detection, then ``refine_passes`` tracking passes."""
@@ -305,6 +346,98 @@ class MediaPipeHands:
         return hands
 
 
+def tta_variants(flip: bool, angle: float) -> list[tuple[bool, float]]:
+    """Return the test-time variants (mirrored?, degrees) other than the plain image.
+
+    Raises
+    ------
+    InputError
+        an angle that is not a number in 0 .. ``MAX_TTA_ANGLE`` degrees.
+
+    """
+    try:
+        a = float(angle)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"tta_angle must be a number (degrees), got {angle!r}") from err
+    if not (0.0 <= a <= MAX_TTA_ANGLE):
+        raise InputError(f"tta_angle must be in 0 .. {MAX_TTA_ANGLE:g} degrees, got {angle!r}")
+    turns = [-a, a] if a > 0 else []
+    out = [(False, t) for t in turns]
+    if flip:
+        out += [(True, 0.0)] + [(True, t) for t in turns]
+    return out
+
+
+def variant_transform(
+    w: int, h: int, flip: bool, angle: float, centre: "tuple[float, float] | None" = None
+) -> np.ndarray:
+    """Return the 3x3 map from plain-image pixels to a variant's (mirror, then rotation).
+
+    The rotation turns about ``centre`` (plain-image pixels; None: the image centre).
+    """
+    m = np.eye(3)
+    if flip:
+        m = np.array([[-1.0, 0.0, float(w)], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    if angle:
+        import cv2
+
+        cx, cy = (w / 2.0, h / 2.0) if centre is None else (float(centre[0]), float(centre[1]))
+        if flip:
+            cx = w - cx
+        rot = cv2.getRotationMatrix2D((cx, cy), float(angle), 1.0)
+        m = np.vstack([rot, [0.0, 0.0, 1.0]]) @ m
+    return m
+
+
+def undo_variant(hand: MPHand, m: np.ndarray, flip: bool) -> MPHand:
+    """Return ``hand``, found in a variant (``m``: :func:`variant_transform`), in the plain image.
+
+    Keypoints go through the inverse map; the world landmarks (x right, y down, as the image) turn
+    back by the inverse of ``m``'s linear part; the relative depth is unchanged by both.
+    """
+    inv = np.linalg.inv(m)
+    kp = np.c_[hand.keypoints, np.ones(len(hand.keypoints))] @ inv[:2].T
+    lin = inv[:2, :2]
+    world = hand.world.copy()
+    world[:, :2] = hand.world[:, :2] @ lin.T
+    side = HandSide(1 - hand.side) if flip else hand.side
+    return MPHand(side, hand.score, kp, hand.depth.copy(), world, hand.label)
+
+
+def match_hands(found: list[MPHand], other: list[MPHand]) -> dict[int, int]:
+    """Map each hand of ``found`` to the hand of ``other`` that is the same one (index to index).
+
+    The nearest by mean keypoint distance, when that is under half the found hand's size (the
+    longer side of its keypoint box); each hand of ``other`` is used once.
+    """
+    out: dict[int, int] = {}
+    for i, f in enumerate(found):
+        size = float(max(np.ptp(f.keypoints[:, 0]), np.ptp(f.keypoints[:, 1]), 1.0))
+        best, best_d = None, 0.5 * size
+        for j, r in enumerate(other):
+            d = float(np.mean(np.linalg.norm(r.keypoints - f.keypoints, axis=-1)))
+            if j not in out.values() and d < best_d:
+                best, best_d = j, d
+        if best is not None:
+            out[i] = best
+    return out
+
+
+def average_hands(hands: list[MPHand]) -> MPHand:
+    """Return the first hand with keypoints, depth and world landmarks averaged over ``hands``."""
+    first = hands[0]
+    if len(hands) == 1:
+        return first
+    return MPHand(
+        side=first.side,
+        score=first.score,
+        keypoints=np.mean([x.keypoints for x in hands], axis=0),
+        depth=np.mean([x.depth for x in hands], axis=0),
+        world=np.mean([x.world for x in hands], axis=0),
+        label=first.label,
+    )
+
+
 def refine_hands(found: list[MPHand], refined: list[MPHand]) -> list[MPHand]:
     """``found`` with each hand replaced by the ``refined`` hand it matches.
 
@@ -315,17 +448,8 @@ def refine_hands(found: list[MPHand], refined: list[MPHand]) -> list[MPHand]:
     pass's business.
     """
     out = list(found)
-    used: set[int] = set()
-    for i, f in enumerate(found):
-        size = float(max(np.ptp(f.keypoints[:, 0]), np.ptp(f.keypoints[:, 1]), 1.0))
-        best, best_d = None, 0.5 * size
-        for j, r in enumerate(refined):
-            d = float(np.mean(np.linalg.norm(r.keypoints - f.keypoints, axis=-1)))
-            if j not in used and d < best_d:
-                best, best_d = j, d
-        if best is not None:
-            used.add(best)
-            out[i] = refined[best]
+    for i, j in match_hands(found, refined).items():
+        out[i] = refined[j]
     return out
 
 

@@ -61,6 +61,7 @@ RULES: dict[str, dict[str, Rule]] = {
     "SegmentationConfig": {
         "backend": Rule(choices=("mediapipe", "ego2hands", "icnet"), read_only=True),
         "refine_passes": Rule(range=(0, 8)),
+        "tta_angle": Rule(range=(0.0, 45.0)),
         "weights": RO,
         "device": RO,
         "input_edge": RO,

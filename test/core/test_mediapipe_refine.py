@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
@@ -48,16 +47,6 @@ def test_refine_hands_replaces_matches_keeps_lost_hands_and_ignores_new_ones() -
 def test_a_negative_pass_count_is_an_input_error() -> None:
     with pytest.raises(InputError, match="refine_passes"):
         MediaPipeHands(MediaPipeHandsConfig(refine_passes=-1))
-
-
-@pytest.fixture(scope="module")
-def ge2019(shared_dir: Path) -> Real3DSet:
-    from ego2hands_ros.evaluation.real3d_data import load_real3d_set
-
-    d = shared_dir / "realdata3d" / "ge2019_dev"
-    if not d.is_dir():
-        pytest.skip(f"{d} is absent")
-    return load_real3d_set(d)
 
 
 @pytest.mark.shared

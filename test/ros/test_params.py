@@ -172,41 +172,29 @@ def test_refusals_name_the_reason(ctx_args: Callable[..., rclpy.Context]) -> Non
         node.destroy_node()
 
 
-def test_bad_start_value_is_a_clear_error() -> None:
+def _start(node: str, param: str) -> tuple[int, str]:
+    """Start ``ego2hands_ros.nodes.<node>`` with ``-p param``; return its exit code and output."""
     r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ego2hands_ros.nodes.segmentation_node",
-            "--ros-args",
-            "-p",
-            "energy_threshold:=5.0",
-        ],
+        [sys.executable, "-m", f"ego2hands_ros.nodes.{node}", "--ros-args", "-p", param],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=180,
     )
-    out = r.stdout + r.stderr
-    assert r.returncode == 1, out
+    return r.returncode, r.stdout + r.stderr
+
+
+def test_bad_start_value_is_a_clear_error() -> None:
+    rc, out = _start("segmentation_node", "energy_threshold:=5.0")
+    assert rc == 1, out
     assert "error: cannot start: parameter energy_threshold" in out and "0.0 .. 1.0" in out, out
     assert "Traceback" not in out, out
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ego2hands_ros.nodes.manofit_node",
-            "--ros-args",
-            "-p",
-            "solver:=newton",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    out = r.stdout + r.stderr
-    assert (
-        r.returncode == 1 and "solver must be one of: fast, adam" in out and "Traceback" not in out
-    ), out
+    rc, out = _start("manofit_node", "solver:=newton")
+    assert rc == 1 and "solver must be one of: fast, adam" in out and "Traceback" not in out, out
+    # the size stage's 2D limit (issue 9)
+    rc, out = _start("manofit_node", "size_max_rms_rel:=-0.5")
+    assert rc == 1, out
+    assert "error: cannot start: parameter size_max_rms_rel" in out and "0.0 .. 10.0" in out, out
+    assert "Traceback" not in out, out
 
 
 def test_runtime_change_takes_effect_through_the_parameter_service() -> None:
@@ -302,15 +290,16 @@ def test_size_stage_parameters_reach_the_tracker(
     from ego2hands_ros.nodes.manofit_node import ManoFitNode
 
     good, bad = SIZE_STAGE[name]
+    quiet = ("-p", "publish_annotated:=false")
     for value, reason in bad:
         text = repr(value) if isinstance(value, str) else str(value)
         with pytest.raises(InputError) as err:
-            ManoFitNode(context=ctx_args("-p", f"{name}:={text}", "-p", "publish_annotated:=false"))
+            ManoFitNode(context=ctx_args("-p", f"{name}:={text}", *quiet))
         assert f"parameter {name}" in str(err.value), str(err.value)
         assert reason.lower() in str(err.value).lower(), str(err.value)
     default = getattr(ManoFitConfig(), name)
     assert good != default
-    node = ManoFitNode(context=ctx_args("-p", f"{name}:={good}", "-p", "publish_annotated:=false"))
+    node = ManoFitNode(context=ctx_args("-p", f"{name}:={good}", *quiet))
     try:
         assert getattr(node.cfg, name) == good
         assert getattr(node.tracker.config, name) == good
@@ -325,22 +314,26 @@ def test_size_stage_parameters_reach_the_tracker(
         node.destroy_node()
 
 
-def test_bad_size_stage_start_value_is_one_error_line() -> None:
-    """``manofit_node -p size_max_rms_rel:=-0.5`` exits 1 with one ``error:`` line, no traceback."""
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ego2hands_ros.nodes.manofit_node",
-            "--ros-args",
-            "-p",
-            "size_max_rms_rel:=-0.5",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    out = r.stdout + r.stderr
-    assert r.returncode == 1, out
-    assert "error: cannot start: parameter size_max_rms_rel" in out and "0.0 .. 10.0" in out, out
-    assert "Traceback" not in out, out
+def test_stage1_tta_parameters(ctx_args: Callable[..., rclpy.Context]) -> None:
+    """``tta_angle`` out of range is refused at start-up; good TTA values reach MediaPipe's config.
+
+    The node's frames are stamped (never augmented), but the parameters are the stage's config,
+    so a run-time change rebuilds the segmenter with them.
+    """
+    from ego2hands_ros.core.errors import InputError
+    from ego2hands_ros.nodes.segmentation_node import SegmentationNode
+
+    for bad, reason in (("60.0", "0.0 .. 45.0"), ("-1.0", "0.0 .. 45.0"), ("'x'", "type")):
+        with pytest.raises(InputError) as err:
+            SegmentationNode(context=ctx_args("-p", f"tta_angle:={bad}"))
+        assert "parameter tta_angle" in str(err.value) and reason in str(err.value), err.value
+    node = SegmentationNode(context=ctx_args("-p", "tta_angle:=6.0", "-p", "tta_flip:=false"))
+    try:
+        hands = node.segmenter.hands.config
+        assert (hands.tta_angle, hands.tta_flip) == (6.0, False)
+        (res,) = _set(node, tta_angle=50.0)
+        assert not res.successful and node.segmenter.hands.config.tta_angle == 6.0
+        (res,) = _set(node, tta_angle=0.0)
+        assert res.successful and node.segmenter.hands.config.tta_angle == 0.0
+    finally:
+        node.destroy_node()

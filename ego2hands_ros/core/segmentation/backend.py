@@ -49,6 +49,11 @@ class SegmentationConfig:
     # (MediaPipe's tracking step on the same image, ~1 landmarker run each; see docs/real3d.md);
     # stamped frames (the nodes) track between frames instead and are never refined
     refine_passes: int = 2  # unstamped images: extra landmark passes (0 = MediaPipe as it is)
+    # Unstamped images: landmarks averaged with the mirrored image's (tta_flip) and the images
+    # turned by +-tta_angle degrees (and, with the flip, the mirrored ones turned); each variant
+    # costs one more IMAGE-mode run; see docs/real3d.md. Stamped frames are never augmented
+    tta_flip: bool = True  # unstamped images: also run MediaPipe on the mirrored image
+    tta_angle: float = 12.0  # unstamped images: also on the image turned by +-this (deg; 0 = no)
     box_margin: float = 0.15  # landmark box grown by this fraction of its longer side
     mask_finger_width: float = 0.22  # landmark-mask capsule width / hand size
     mask_dilate: float = 0.06  # landmark-mask dilation / hand size
@@ -123,6 +128,8 @@ class MediaPipeSegmenter(Segmenter):
                 min_tracking_confidence=config.min_tracking_confidence,
                 image_mirrored=config.image_mirrored,
                 refine_passes=config.refine_passes,
+                tta_flip=config.tta_flip,
+                tta_angle=config.tta_angle,
             )
         )
 
