@@ -158,6 +158,31 @@ def cv_engine(workers: int) -> EngineConfig:
     return EngineConfig(workers=workers)
 
 
+def test_a_resumed_conversion_redoes_what_another_configuration_made(tmp_path: Path) -> None:
+    loaded = cv.load_coco(_coco(tmp_path))
+    out = tmp_path / "out"
+    cfg = cv.ConversionConfig(canonical="none", shape=False, chunk_size=2)
+    assert cv.convert(loaded, out, cfg, cv_engine(0), False, False)["converted_now"] == 4
+    recs = cv.read_records(out)
+    assert {recs[k]["config_id"] for k in ("10", "11", "12", "13")} == {cv.config_id(cfg)}
+    # the chunk size changes no fit: nothing to redo
+    same = dataclasses.replace(cfg, chunk_size=3)
+    assert cv.config_id(same) == cv.config_id(cfg)
+    assert cv.convert(loaded, out, same, cv_engine(0), False, False)["converted_now"] == 0
+    # any other option does: every instance again (the newer lines win; load rejections stay)
+    other = dataclasses.replace(cfg, max_residual_2d=0.3)
+    s = cv.convert(loaded, out, other, cv_engine(0), False, False)
+    assert s["converted_now"] == 4 and s["instances"] == 8
+    assert cv.config_id(cfg, "some/MANO_RIGHT.pkl") != cv.config_id(cfg)
+    # a record of an older version (no config_id) is redone too
+    lines = (out / cv.RECORDS).read_text().splitlines()
+    old = [json.loads(x) for x in lines]
+    for r in old:
+        r.pop("config_id", None)
+    (out / cv.RECORDS).write_text("".join(json.dumps(r) + "\n" for r in old))
+    assert cv.convert(loaded, out, other, cv_engine(0), False, False)["converted_now"] == 4
+
+
 def test_output_folder_that_cannot_be_written(tmp_path: Path) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("x")

@@ -1028,6 +1028,25 @@ def dataset_prior_mean(records: Iterable[dict]) -> tuple[np.ndarray | None, int]
     return np.mean(np.asarray(shapes, float), axis=0), len(shapes)
 
 
+def fingerprint(obj: object) -> str:
+    """Return a short stable id (16 hex digits) of a JSON-able value."""
+    import hashlib
+
+    return hashlib.sha1(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def config_id(config: ConversionConfig, mano_path: str | None = None) -> str:
+    """Return the id of what ``config`` makes of an instance: every field but ``chunk_size``.
+
+    With the hand model file (``mano_path``; None = the open model). Records carry it
+    (``config_id``), so a resumed conversion converts again what another configuration (another
+    version's defaults, too) made.
+    """
+    fields = asdict(config)
+    fields.pop("chunk_size")
+    return fingerprint([fields, str(mano_path) if mano_path else None])
+
+
 def _pass_one(
     loaded: LoadResult,
     out: Path,
@@ -1041,8 +1060,6 @@ def _pass_one(
     Returns the prior (``mean``, ``n``, ``id``: a fingerprint that pass-2 records carry), pass 1's
     summary and its records.
     """
-    import hashlib
-
     first = out / PASS1
     c1 = replace(
         config, dataset_prior=False, shape_sigma_rel=config.dataset_prior_pass1_sigma_rel
@@ -1053,8 +1070,8 @@ def _pass_one(
     mean, n = dataset_prior_mean(recs[k] for k in keys if k in recs)
     mean = np.zeros(10) if mean is None else mean  # nothing accepted: the default shape
     vals = [round(float(v), 9) for v in mean]
-    fid = hashlib.sha1(json.dumps([vals, config.dataset_prior_sigma_rel]).encode()).hexdigest()
-    prior = {"mean": vals, "n": n, "sigma_rel": config.dataset_prior_sigma_rel, "id": fid[:16]}
+    fid = fingerprint([vals, config.dataset_prior_sigma_rel])
+    prior = {"mean": vals, "n": n, "sigma_rel": config.dataset_prior_sigma_rel, "id": fid}
     write_json_atomic(out / PRIOR, prior)
     return prior, s1, recs
 
@@ -1077,7 +1094,8 @@ def convert(
     ``steady_instances_per_s`` (from the first finished chunk on: the rate once workers are up).
     With ``config.dataset_prior`` (and ``shape``) pass 1 runs first in ``OUT/pass1`` (resumable in
     the same way), its dataset prior goes to ``OUT/dataset_prior.json`` and pass 2's records to
-    ``OUT/instances.jsonl``; records there made with another prior (or none) are converted again.
+    ``OUT/instances.jsonl``; records there made with another prior (or none) are converted again,
+    and so are records made with another configuration (:func:`config_id`).
     """
     import time
 
@@ -1092,11 +1110,12 @@ def convert(
     if config.dataset_prior and config.shape:
         prior, s1, recs1 = _pass_one(loaded, out, config, engine, mano_path, progress)
     fid = None if prior is None else prior["id"]
+    cid = config_id(config, mano_path)
     load_rejected = {r["key"] for r in loaded.rejected}
     done = {
         k: r
         for k, r in read_records(out).items()
-        if k in load_rejected or r.get("dataset_prior") == fid
+        if k in load_rejected or (r.get("dataset_prior") == fid and r.get("config_id") == cid)
     }
     log = RecordLog(out)
     try:
@@ -1134,8 +1153,9 @@ def convert(
                 first = time.perf_counter()
             else:
                 after_first += len(recs)
-            if fid is not None:
-                for r in recs:
+            for r in recs:
+                r["config_id"] = cid
+                if fid is not None:
                     r["dataset_prior"] = fid
             log.write(recs)
             cpu_ms += sum(r.get("cpu_ms", 0.0) for r in recs)
