@@ -88,8 +88,12 @@ def run(args: argparse.Namespace) -> int:
     cases["mediapipe HandLandmarker alone VIDEO"] = _time(
         lambda i: raw.detect(frame, 10**8 + i * period), n
     )
-    cases["seg mediapipe IMAGE"] = _time(lambda i: seg(frame), n)  # default refine_passes
-    plain = create_segmenter(SegmentationConfig(refine_passes=0))
+    # the default: refine_passes and the test-time variants (tta_flip, tta_angle)
+    cases["seg mediapipe IMAGE"] = _time(lambda i: seg(frame), n)
+    one = create_segmenter(SegmentationConfig(tta_flip=False, tta_angle=0.0))
+    cases["seg mediapipe IMAGE without TTA"] = _time(lambda i: one(frame), n)
+    one.close()
+    plain = create_segmenter(SegmentationConfig(refine_passes=0, tta_flip=False, tta_angle=0.0))
     cases["seg mediapipe IMAGE refine_passes=0"] = _time(lambda i: plain(frame), n)
     plain.close()
     cases["seg mediapipe VIDEO"] = _time(lambda i: seg(frame, stamp_ns=10**9 + i * period), n)
