@@ -511,6 +511,17 @@ def test_a_bad_image_landmark_depth_keeps_the_world_landmarks(tmp_path: Path) ->
     assert worker([inst])[0]["notes"] == notes  # the record says so too
 
 
+def test_eval_conversion_refuses_a_bad_mediapipe_depth_weight(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ego2hands_ros.cli.main import main
+
+    (tmp_path / "annotations.json").write_text(json.dumps({"hands": []}))
+    assert main(["eval", "conversion", "--data", str(tmp_path), "--mediapipe-depth", "2"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: mediapipe_depth must be in [0, 1]") and "Traceback" not in err
+
+
 def test_eval_conversion_refuses_a_limit_below_one(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
