@@ -4,7 +4,7 @@
 """Arguments shared between CLI commands.
 
 ``bag from-video`` / ``bag from-images`` (:func:`add_pack_arguments`) and ``convert`` /
-``eval conversion`` (:func:`add_conversion_args`).
+``eval conversion`` (:func:`add_conversion_args`, :func:`conversion_config_from_args`).
 """
 
 from __future__ import annotations
@@ -185,6 +185,28 @@ def dataset_prior_from_args(args: argparse.Namespace, defaults: ConversionConfig
     if args.dataset_prior and args.no_shape:
         raise InputError("--dataset-prior needs the shape stage: drop --no-shape or the prior")
     return bool(args.dataset_prior)
+
+
+def conversion_config_from_args(args: argparse.Namespace, **own: object) -> ConversionConfig:
+    """Build the ConversionConfig of the options :func:`add_conversion_args` added.
+
+    ``own`` holds the fields only one command sets (``canonical``, ``weights``, ...), so a new
+    shared option is read in one place for both commands.
+    """
+    from ..evaluation.conversion import ConversionConfig
+
+    return ConversionConfig(
+        view=args.view,
+        solver=args.solver,
+        shape=not args.no_shape,
+        dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
+        align_2d=not args.no_align_2d,
+        mediapipe_depth=args.mediapipe_depth,
+        max_residual_2d=args.max_residual_2d,
+        max_residual_3d=args.max_residual_3d,
+        chunk_size=args.chunk,
+        **own,
+    )
 
 
 def first_n(items: list, limit: int | None) -> list:

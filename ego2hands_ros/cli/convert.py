@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ._pack_args import add_conversion_args, dataset_prior_from_args, first_n
+from ._pack_args import add_conversion_args, conversion_config_from_args, first_n
 
 HELP = "2D->3D conversion of a COCO keypoint file (stage 3, ManoFit, acceptance, review sheet)"
 
@@ -78,22 +78,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..distributed import EngineConfig
-    from ..evaluation.conversion import ConversionConfig, convert, load_coco
+    from ..evaluation.conversion import convert, load_coco
 
-    cfg = ConversionConfig(
+    cfg = conversion_config_from_args(
+        args,
         canonical=args.canonical,
-        view=args.view,
         weights=args.weights,
-        solver=args.solver,
-        shape=not args.no_shape,
-        dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
-        align_2d=not args.no_align_2d,
-        mediapipe_depth=args.mediapipe_depth,
         min_joints=args.min_joints,
-        max_residual_2d=args.max_residual_2d,
         max_residual_2d_px=args.max_residual_2d_px,
-        max_residual_3d=args.max_residual_3d,
-        chunk_size=args.chunk,
     )
     loaded = load_coco(
         args.input,

@@ -20,7 +20,7 @@ import tempfile
 
 import numpy as np
 
-from ._pack_args import add_conversion_args, dataset_prior_from_args, first_n
+from ._pack_args import add_conversion_args, conversion_config_from_args, first_n
 
 HELP = "2D->3D conversion vs ground-truth 3D: EPE (paper protocol, camera), acceptance, throughput"
 
@@ -59,7 +59,6 @@ def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
     from ..distributed import EngineConfig
     from ..evaluation.conversion import (
-        ConversionConfig,
         convert,
         ground_truth_errors,
         load_ground_truth_3d,
@@ -68,17 +67,8 @@ def run(args: argparse.Namespace) -> int:
 
     if any(w < 0 for w in args.workers):
         raise InputError("--workers must be >= 0")
-    cfg = ConversionConfig(
-        canonical="given" if args.canonical == "truth" else args.canonical,
-        view=args.view,
-        solver=args.solver,
-        shape=not args.no_shape,
-        dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
-        align_2d=not args.no_align_2d,
-        mediapipe_depth=args.mediapipe_depth,
-        max_residual_2d=args.max_residual_2d,
-        max_residual_3d=args.max_residual_3d,
-        chunk_size=args.chunk,
+    cfg = conversion_config_from_args(
+        args, canonical="given" if args.canonical == "truth" else args.canonical
     )
     loaded = load_ground_truth_3d(args.data)
     loaded.instances = first_n(loaded.instances, args.limit)
