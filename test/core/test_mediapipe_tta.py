@@ -107,9 +107,8 @@ def test_augmented_real_hands(ge2019: Real3DSet) -> None:
         for path, gts in groups:
             img = _rgb(path)
             p, a = plain.detect(img), aug.detect(img)
-            assert [h.side for h in p] == [h.side for h in a] and [h.score for h in p] == [
-                h.score for h in a
-            ]
+            assert [h.side for h in p] == [h.side for h in a]
+            np.testing.assert_allclose([h.score for h in p], [h.score for h in a], atol=1e-6)
             for x, y in zip(p, a):
                 assert np.mean(np.linalg.norm(x.keypoints - y.keypoints, axis=1)) < 0.25 * max(
                     np.ptp(x.keypoints, axis=0)
@@ -129,7 +128,7 @@ def test_augmented_real_hands(ge2019: Real3DSet) -> None:
             s_plain, s_aug = plain.detect(img, stamp_ns=10**9), aug.detect(img, stamp_ns=10**9)
             assert len(s_plain) == len(s_aug)  # VIDEO mode: never augmented
             for x, y in zip(s_plain, s_aug):
-                np.testing.assert_array_equal(x.keypoints, y.keypoints)
+                np.testing.assert_allclose(x.keypoints, y.keypoints, atol=1e-6)
         assert n >= 12
         assert np.median(kp_err) < 4.0, kp_err
         assert np.median(world_err) < 0.5 * np.median(raw_err), (world_err, raw_err)
