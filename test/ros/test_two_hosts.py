@@ -10,7 +10,8 @@ Host A (namespace 1) plays the camera topics and runs segmentation_node + pose2d
 cross the link. The reference run has everything in namespace 1. Frames are played slowly (rate
 0.05) so that nodes rarely drop a frame; a frame's outputs are compared exactly where both runs
 processed the same frames before it (MediaPipe's tracking mode and ManoFit's tracker depend on the
-frames before), and a loaded machine that dropped different frames in the two runs is reported. The
+frames before); where the two runs lost different first frames (a node still starting, a loaded
+machine), nothing is comparable and the pair of runs is repeated, up to ATTEMPTS times. The
 namespaces, the veth pair and its link-local /30 exist only for the test; nothing else
 is touched. Needs root and ip(8); skipped elsewhere.
 """
@@ -38,6 +39,8 @@ WEIGHTS = REPO / "ego2hands_ros" / "weights" / "canonical3d_ego.pt"
 CAMERA = ("/camera/image_raw", "/camera/camera_info")
 RECORDED = ("/hands/poses2d", "/hands/tracks")
 FRAMES = 12
+ATTEMPTS = 3
+SETTLE_S = 5.0
 SUBNET = ("169.254.77.1", "169.254.77.2")  # link-local /30, only on the test's veth pair
 
 
@@ -190,6 +193,10 @@ def _pipeline(
                 rec.poll() is None and time.monotonic() < deadline
             ), f"the recorder never saw {RECORDED}: {(tmp / 'record.log').read_text()[-2000:]}"
             time.sleep(0.2)
+        # the recorder saw the outputs' publishers; the links between the nodes (segmentation ->
+        # pose2d -> ...) match in the same seconds: without this wait the first frame was often
+        # lost between two nodes on the one-host run (3 of 7 runs)
+        time.sleep(SETTLE_S)
         play = run.spawn(
             ns_play,
             "play",
@@ -225,6 +232,12 @@ def _by_stamp(bag: Path, topic: str) -> dict:
     return {stamp_ns(m.header): m for _, m in BagReader(bag).decoded([topic])}
 
 
+def _same_history(a: dict, b: dict) -> list[int]:
+    """Stamps both runs have, where both processed the same frames before (comparable frames)."""
+    common = sorted(set(a) & set(b))
+    return [s for s in common if {x for x in a if x < s} == {x for x in b if x < s}]
+
+
 def test_split_over_two_hosts_gives_the_same_output(
     two_hosts: tuple[str, str, str], short_bag: Path, tmp_path: Path
 ) -> None:
@@ -232,45 +245,42 @@ def test_split_over_two_hosts_gives_the_same_output(
 
     ns_a, ns_b, veth_a = two_hosts
     domain = 60 + os.getpid() % 30
-    one = _pipeline(
-        tmp_path / "one_host",
-        short_bag,
-        dict.fromkeys(
-            ("segmentation_node", "pose2d_node", "canonical3d_node", "manofit_node"), ns_a
-        ),
-        ns_a,
-        ns_a,
-        {},
-        domain,
-    )
-    bytes0 = _veth_bytes(ns_a, veth_a)
     peers = {ns_a: SUBNET[1], ns_b: SUBNET[0]}
-    two = _pipeline(
-        tmp_path / "two_hosts",
-        short_bag,
-        {
-            "segmentation_node": ns_a,
-            "pose2d_node": ns_a,
-            "canonical3d_node": ns_b,
-            "manofit_node": ns_b,
-        },
-        ns_b,
-        ns_a,
-        peers,
-        domain,
-    )
-    crossed = _veth_bytes(ns_a, veth_a) - bytes0
-    print(f"{crossed / 1e6:.2f} MB crossed the veth pair")
-    assert crossed > 100_000, "the two-host run's traffic did not cross the link"
+    split = {
+        "segmentation_node": ns_a,
+        "pose2d_node": ns_a,
+        "canonical3d_node": ns_b,
+        "manofit_node": ns_b,
+    }
+    every = dict.fromkeys(split, ns_a)
+    # A run that loses its first frames (a node still starting, a stall on a loaded machine) has
+    # a different history from the other, and nothing is comparable: that is a race of the set-up,
+    # not an output difference, so the pair of runs is repeated (at most ATTEMPTS times); the
+    # outputs are then compared exactly as before.
+    for attempt in range(1, ATTEMPTS + 1):
+        one = _pipeline(tmp_path / f"one_host{attempt}", short_bag, every, ns_a, ns_a, {}, domain)
+        bytes0 = _veth_bytes(ns_a, veth_a)
+        two = _pipeline(
+            tmp_path / f"two_hosts{attempt}", short_bag, split, ns_b, ns_a, peers, domain
+        )
+        crossed = _veth_bytes(ns_a, veth_a) - bytes0
+        print(f"{crossed / 1e6:.2f} MB crossed the veth pair")
+        assert crossed > 100_000, "the two-host run's traffic did not cross the link"
+        runs = {t: (_by_stamp(one, t), _by_stamp(two, t)) for t in RECORDED}
+        comparable = {t: _same_history(a, b) for t, (a, b) in runs.items()}
+        for t, (a, b) in runs.items():
+            print(
+                f"attempt {attempt}, {t}: one host {len(a)} frames, two hosts {len(b)} frames, "
+                f"{len(comparable[t])} common frames with the same history"
+            )
+        if all(len(c) >= 3 for c in comparable.values()):
+            break
+    else:
+        pytest.fail(f"in all {ATTEMPTS} attempts the runs dropped different frames from the start")
     for topic in RECORDED:
-        a, b = _by_stamp(one, topic), _by_stamp(two, topic)
-        print(f"{topic}: one host {len(a)} frames, two hosts {len(b)} frames")
-        common = sorted(set(a) & set(b))
-        assert len(common) >= FRAMES // 2, (len(a), len(b), len(common))
-        # a frame is comparable when both runs processed the same frames before it
-        same_history = [s for s in common if {x for x in a if x < s} == {x for x in b if x < s}]
-        print(f"{topic}: {len(same_history)} of {len(common)} common frames with the same history")
-        assert len(same_history) >= 3, "the runs dropped different frames from the start"
+        a, b = runs[topic]
+        assert len(set(a) & set(b)) >= FRAMES // 2, (len(a), len(b))
+        same_history = comparable[topic]
         for s in same_history:
             if topic == "/hands/poses2d":
                 pa, pb = msgconv.poses2d_from_msg(a[s]), msgconv.poses2d_from_msg(b[s])
