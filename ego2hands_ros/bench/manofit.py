@@ -19,7 +19,7 @@ measured for the real stage 3 (see docs/manofit.md). Each noise level runs:
   keypoints and a key-bone-normalised 3D pose;
 * ``size_floor`` (no solver): the ground truth itself, resized per sequence as the best size-blind
   estimate given the exact proportions would size it
-  (:func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factor`): a floor on the EPE of any
+  (:func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factors`): a floor on the EPE of any
   fit that is not told the hand's size; and the true-shape fit resized the same way
   (``epe_size_blind_cm``): what the same fit would score told the proportions but not the size;
 * ``adam_public``: the adam solver with the public code's tracking schedule
@@ -242,7 +242,7 @@ def size_floor(
 
     It is what a fit exact in everything but the hand's size (which one camera cannot see, and
     which it estimates as well as the shape prior allows given the exact proportions:
-    :func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factor`) scores on the same hands: a
+    :func:`~ego2hands_ros.core.manofit.synthetic.size_blind_factors`) scores on the same hands: a
     floor for any method fitting a shape-0 or proportions-only model. ``expected_abs_error`` is
     the mean size error ``E|factor - 1|`` over the shape prior (not just these persons):
     ``expected_epe_cm`` applies it to the same hands, the floor to expect over many persons.
@@ -307,7 +307,7 @@ def run(args: argparse.Namespace) -> int:
         model_with_shape,
         realistic_sequence,
         expected_size_blind_error,
-        size_blind_factor,
+        size_blind_factors,
     )
     from ..core.types import CameraIntrinsics
 
@@ -372,7 +372,7 @@ def run(args: argparse.Namespace) -> int:
         "adam_converged": converged_config(base_cfg),
     }
     out["smoothing"] = bool(base_cfg.smoothing)
-    expected_abs_error = expected_size_blind_error(basis.template, basis.dirs, base)
+    expected_abs_error = expected_size_blind_error(basis, base)
     for level in levels:
         noise = RealisticNoise(sigma_px=level, sigma_3d=sigma_3d, rot_deg=rot_deg)
         seqs = [
@@ -391,10 +391,7 @@ def run(args: argparse.Namespace) -> int:
                 model, basis.with_scale_of(seqs[s][0].shape_gt, np.zeros(10), fixed)
             )
 
-        factors = [
-            size_blind_factor(basis.template, basis.dirs, q[0].shape_gt, noise.shape_std)
-            for q in seqs
-        ]
+        factors = list(size_blind_factors(basis, [q[0].shape_gt for q in seqs], noise.shape_std))
         sub = [s[:a_frames] for s in seqs[:a_seq]]
         recs = {
             "fast": _track(configs["fast"], lambda s: model, seqs, intr),

@@ -87,13 +87,21 @@ class ShapeBasis:
         r = self.rest(shape)
         return float(np.linalg.norm(r[1:] - r[_PARENTS], axis=-1).sum())
 
+    def template_shape(self) -> np.ndarray:
+        """Return the minimum-norm shape d (10,) with dirs @ d = template.
+
+        Shape ``beta`` has the rest joints ``dirs @ (beta + d)``, so ``f (beta + d) - d`` is the
+        same hand ``f`` times larger.
+        """
+        return np.linalg.lstsq(self.dirs.reshape(63, -1), self.template.reshape(63), rcond=None)[0]
+
     def scale_direction(self) -> np.ndarray:
         """Return the unit shape direction (10,) that scales the whole rest skeleton.
 
-        It is the minimum-norm solution of dirs @ d = template: along it a hand grows uniformly,
-        which one camera cannot tell from a change of distance.
+        It is the minimum-norm solution of dirs @ d = template (:meth:`template_shape`): along it
+        a hand grows uniformly, which one camera cannot tell from a change of distance.
         """
-        d = np.linalg.lstsq(self.dirs.reshape(63, -1), self.template.reshape(63), rcond=None)[0]
+        d = self.template_shape()
         return d / np.linalg.norm(d)
 
     def proportion_space(self) -> tuple[np.ndarray, np.ndarray]:

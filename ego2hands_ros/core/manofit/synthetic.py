@@ -19,6 +19,7 @@ every frame).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -35,6 +36,9 @@ from ..handmodel.rotations import axis_angle_to_matrix_np, matrix_to_axis_angle_
 from ..joints import FINGERS, MIDDLE_MCP, WRIST
 from ..types import CameraIntrinsics, HandSide
 from .config import HandObservation
+
+if TYPE_CHECKING:
+    from .shape import ShapeBasis
 
 
 @dataclass
@@ -180,46 +184,44 @@ def draw_shape(rng: np.random.Generator, noise: RealisticNoise) -> np.ndarray:
     return np.clip(rng.normal(0.0, noise.shape_std, 10), -noise.shape_clip, noise.shape_clip)
 
 
-def size_blind_factor(
-    template: np.ndarray, dirs: np.ndarray, shape: np.ndarray, std: float
-) -> float:
-    """Return the size, relative to the true hand's, that the best size-blind estimate gives.
+def size_blind_factors(basis: ShapeBasis, shapes: np.ndarray, std: float) -> np.ndarray:
+    """Return per shape the size (x the true hand's) that the best size-blind estimate gives.
 
     A hand whose rest joints are ``f`` times another's projects exactly like it from ``f`` times
     farther (scaling about the camera centre keeps every pixel), and stage 3's canonical pose is
     key-bone normalised: from one camera only the hand's *proportions* are observable. Shapes with
-    the proportions of ``shape`` (10,) are ``f * (shape + d) - d`` (``d`` the minimum-norm shape of
-    the template, ``dirs @ d = template``; joints linear in the shape). Under the shape prior
+    the proportions of ``beta`` are ``f * (beta + d) - d`` (``d``:
+    :meth:`~.shape.ShapeBasis.template_shape`; joints linear in the shape). Under the shape prior
     N(0, ``std``) per component (clipping ignored) the posterior over ``f`` is that prior on the
     line times ``f ** (r - 1)`` (polar volume of the ``r``-dimensional space the directions span);
     this returns its mean, so ``abs(factor - 1)`` is the relative size error that an estimate
-    told the exact proportions still makes. ``template`` (21, 3) and ``dirs`` (21, 3, 10) are the
-    model's rest joints and joint shape directions (``ShapeBasis.template`` / ``.dirs``).
+    told the exact proportions still makes. ``shapes``: (n, 10); returns (n,).
     """
-    a = np.asarray(dirs, np.float64).reshape(-1, 10)
+    a = basis.dirs.reshape(-1, 10)
     _, sv, vt = np.linalg.svd(a, full_matrices=False)
     rows = vt[: int(np.sum(sv > 1e-9 * sv[0]))]
-    d = np.linalg.lstsq(a, np.asarray(template, np.float64).reshape(-1), rcond=None)[0]
-    g = rows @ (np.asarray(shape, np.float64) + d)
+    d = basis.template_shape()
     c = rows @ d
     f = np.linspace(0.5, 1.5, 4001)
-    logp = -0.5 * np.sum((f[:, None] * g - c) ** 2, axis=1) / std**2 + (len(rows) - 1) * np.log(f)
-    w = np.exp(logp - logp.max())
-    return float(np.sum(w * f) / np.sum(w))
+    volume = (len(rows) - 1) * np.log(f)
+    out = []
+    for shape in np.asarray(shapes, np.float64).reshape(-1, 10):
+        g = rows @ (shape + d)
+        logp = -0.5 * np.sum((f[:, None] * g - c) ** 2, axis=1) / std**2 + volume
+        w = np.exp(logp - logp.max())
+        out.append(np.sum(w * f) / np.sum(w))
+    return np.asarray(out, np.float64)
 
 
 def expected_size_blind_error(
-    template: np.ndarray, dirs: np.ndarray, noise: RealisticNoise, n: int = 1000, seed: int = 12345
+    basis: ShapeBasis, noise: RealisticNoise, n: int = 1000, seed: int = 12345
 ) -> float:
-    """Return E|size_blind_factor - 1| over ``n`` shapes drawn as ``noise`` draws them."""
+    """Return E|size_blind_factors - 1| over ``n`` shapes drawn as ``noise`` draws them."""
     if noise.shape_std <= 0:
         return 0.0
     rng = np.random.default_rng(seed)
-    errors = [
-        abs(size_blind_factor(template, dirs, draw_shape(rng, noise), noise.shape_std) - 1.0)
-        for _ in range(n)
-    ]
-    return float(np.mean(errors))
+    shapes = np.array([draw_shape(rng, noise) for _ in range(n)])
+    return float(np.mean(np.abs(size_blind_factors(basis, shapes, noise.shape_std) - 1.0)))
 
 
 def realistic_sequence(
