@@ -511,26 +511,22 @@ def test_a_bad_image_landmark_depth_keeps_the_world_landmarks(tmp_path: Path) ->
     assert worker([inst])[0]["notes"] == notes  # the record says so too
 
 
-def test_eval_conversion_refuses_a_bad_mediapipe_depth_weight(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize(
+    "option, expected",
+    [
+        (("--mediapipe-depth", "2"), "error: mediapipe_depth must be in [0, 1]"),
+        (("--limit", "0"), "error: --limit must be >= 1"),
+    ],
+)
+def test_eval_conversion_refuses_a_bad_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: tuple[str, str], expected: str
 ) -> None:
     from ego2hands_ros.cli.main import main
 
     (tmp_path / "annotations.json").write_text(json.dumps({"hands": []}))
-    assert main(["eval", "conversion", "--data", str(tmp_path), "--mediapipe-depth", "2"]) == 1
+    assert main(["eval", "conversion", "--data", str(tmp_path), *option]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("error: mediapipe_depth must be in [0, 1]") and "Traceback" not in err
-
-
-def test_eval_conversion_refuses_a_limit_below_one(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    from ego2hands_ros.cli.main import main
-
-    (tmp_path / "annotations.json").write_text(json.dumps({"hands": []}))
-    assert main(["eval", "conversion", "--data", str(tmp_path), "--limit", "0"]) == 1
-    err = capsys.readouterr().err
-    assert err.startswith("error: --limit must be >= 1") and "Traceback" not in err
+    assert err.startswith(expected) and "Traceback" not in err
 
 
 def test_fused_source_blends_mediapipe_and_the_network_else_falls_back(tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ executables as a user would.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import subprocess
 import sys
@@ -352,61 +353,63 @@ def test_node_that_cannot_load_its_model_exits_with_one_error_line(
     assert out.strip().splitlines()[-1] == errors[0], out[-3000:]
 
 
-def test_a_node_failing_in_its_init_is_destroyed() -> None:
-    """run_node releases a half-built node: its worker thread ends, its rclpy handle goes."""
+@contextlib.contextmanager
+def _failed_construction(node_cls: type) -> Iterator[object]:
+    """``_construct(node_cls)`` re-raises its ``__init__``'s error; yield the destroyed node.
+
+    ``node_cls`` appends itself to ``node_cls.made`` and raises Ego2HandsError("bad parameter").
+    rclpy stays initialised while the caller inspects the node.
+    """
     import rclpy
-
-    from ego2hands_ros.core.errors import Ego2HandsError
-    from ego2hands_ros.nodes.base import StageNode, _construct
-
-    made: list[StageNode] = []
-
-    class Broken(StageNode):
-        def __init__(self) -> None:
-            super().__init__("broken_node")
-            made.append(self)
-            raise Ego2HandsError("bad parameter")
-
-    own = not rclpy.ok()
-    if own:
-        rclpy.init()
-    try:
-        with pytest.raises(Ego2HandsError, match="bad parameter"):
-            _construct(Broken)
-        (node,) = made
-        assert not node._worker.is_alive()
-        with pytest.raises(Exception):  # rclpy refuses every call on a destroyed node
-            node.get_name()
-    finally:
-        if own:
-            rclpy.try_shutdown()
-
-
-def test_a_node_failing_before_its_worker_exists_is_destroyed() -> None:
-    """A failure after rclpy's Node.__init__ but before StageNode's worker: the handle goes too."""
-    import rclpy
-    from rclpy.node import Node
 
     from ego2hands_ros.core.errors import Ego2HandsError
     from ego2hands_ros.nodes.base import _construct
 
-    made: list[Node] = []
-
-    class EarlyBroken(Node):
-        def __init__(self) -> None:
-            super().__init__("early_broken_node")
-            made.append(self)
-            raise Ego2HandsError("bad parameter")
-
     own = not rclpy.ok()
     if own:
         rclpy.init()
     try:
         with pytest.raises(Ego2HandsError, match="bad parameter"):
-            _construct(EarlyBroken)
-        (node,) = made
+            _construct(node_cls)
+        (node,) = node_cls.made
         with pytest.raises(Exception):  # rclpy refuses every call on a destroyed node
             node.get_name()
+        yield node
     finally:
         if own:
             rclpy.try_shutdown()
+
+
+def test_a_node_failing_in_its_init_is_destroyed() -> None:
+    """run_node releases a half-built node: its worker thread ends, its rclpy handle goes."""
+    from ego2hands_ros.core.errors import Ego2HandsError
+    from ego2hands_ros.nodes.base import StageNode
+
+    class Broken(StageNode):
+        made: list[StageNode] = []
+
+        def __init__(self) -> None:
+            super().__init__("broken_node")
+            self.made.append(self)
+            raise Ego2HandsError("bad parameter")
+
+    with _failed_construction(Broken) as node:
+        assert not node._worker.is_alive()
+
+
+def test_a_node_failing_before_its_worker_exists_is_destroyed() -> None:
+    """A failure after rclpy's Node.__init__ but before StageNode's worker: the handle goes too."""
+    from rclpy.node import Node
+
+    from ego2hands_ros.core.errors import Ego2HandsError
+
+    class EarlyBroken(Node):
+        made: list[Node] = []
+
+        def __init__(self) -> None:
+            super().__init__("early_broken_node")
+            self.made.append(self)
+            raise Ego2HandsError("bad parameter")
+
+    with _failed_construction(EarlyBroken):
+        pass
