@@ -138,6 +138,16 @@ def add_conversion_args(p: argparse.ArgumentParser, defaults: ConversionConfig) 
         "off with --no-shape)",
     )
     p.add_argument(
+        "--offset-rounds",
+        type=int,
+        default=defaults.dataset_offset_rounds,
+        metavar="N",
+        help="with the dataset prior: rounds of the dataset's joint-offset calibration (where "
+        "its annotators put the wrist and each finger's base joint, from all hands' 2D "
+        f"residuals; each round one more refit of every hand; default "
+        f"{defaults.dataset_offset_rounds}, 0 = off; skipped with --mano)",
+    )
+    p.add_argument(
         "--no-align-2d",
         action="store_true",
         help="fit the 3D canonical pose as it is, instead of turning its bones to the 2D "
@@ -202,6 +212,7 @@ def conversion_config_from_args(args: argparse.Namespace, **own: object) -> Conv
         dataset_prior=dataset_prior_from_args(args, ConversionConfig()),
         align_2d=not args.no_align_2d,
         mediapipe_depth=args.mediapipe_depth,
+        dataset_offset_rounds=args.offset_rounds,
         max_residual_2d=args.max_residual_2d,
         max_residual_3d=args.max_residual_3d,
         chunk_size=args.chunk,

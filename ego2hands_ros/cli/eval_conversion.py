@@ -83,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="e2h-conv-") as tmp:
         for n, w in enumerate(args.workers):
             out = Path(args.out) / f"workers{w}" if args.out else Path(tmp) / f"w{w}"
-            for old in (out / "instances.jsonl", out / "pass1" / "instances.jsonl"):
+            olds = [out / "instances.jsonl", out / "pass1" / "instances.jsonl"]
+            olds += sorted(out.glob("offset_rounds/round*/instances.jsonl"))
+            for old in olds:
                 if args.out and old.exists():
                     old.unlink()  # a timing run converts everything again
             s = convert(

@@ -59,10 +59,12 @@ if TYPE_CHECKING:
     from ..core.types import CameraIntrinsics
     from ..distributed import EngineConfig
 
+MAX_OFFSET_ROUNDS = 10
 RECORDS = "instances.jsonl"
 SUMMARY = "conversion.json"
 PASS1 = "pass1"  # OUT/pass1/: a dataset-prior conversion's first pass (a conversion folder itself)
 PRIOR = "dataset_prior.json"
+ROUNDS = "offset_rounds"  # OUT/offset_rounds/roundN/: the joint-offset calibration's refits
 VERDICTS = "verdicts.json"
 REVIEW = "review"
 CANONICAL_SOURCES = ("network", "mediapipe", "fused", "given", "none")
@@ -115,6 +117,13 @@ class ConversionConfig:
         default shape, so their mean is less biased towards it (pass 2 then fits each hand).
     shape_sigma_rel: the shape prior's strength of a conversion without the dataset prior
         (None: ManoFitConfig's, 0.02).
+    dataset_offset_rounds: with the dataset prior and the open hand model, the rounds of the
+        dataset's joint-offset calibration (:mod:`~ego2hands_ros.core.manofit.offsets`): where
+        the dataset's annotators put the wrist and each finger's base joint relative to the
+        model's skeleton, estimated from all accepted hands' 2D residuals (pass 1's first), the
+        model's rest skeleton moved by them and every hand refitted; each round refines the
+        estimate from the last refit's residuals. 0 = off (pass 2 as before); with ``--mano``
+        it is skipped (MANO's joints come from its mesh).
     """
 
     canonical: str = "mediapipe"
@@ -134,6 +143,7 @@ class ConversionConfig:
     dataset_prior_sigma_rel: float = 0.04
     dataset_prior_pass1_sigma_rel: float = 0.005
     shape_sigma_rel: float | None = None
+    dataset_offset_rounds: int = 3
 
     def __post_init__(self) -> None:
         if self.canonical not in CANONICAL_SOURCES:
@@ -159,6 +169,14 @@ class ConversionConfig:
             raise InputError(f"mediapipe_depth must be in [0, 1], got {self.mediapipe_depth}")
         if self.chunk_size < 1:
             raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
+        if not (
+            isinstance(self.dataset_offset_rounds, int)
+            and 0 <= self.dataset_offset_rounds <= MAX_OFFSET_ROUNDS
+        ):
+            raise InputError(
+                f"dataset_offset_rounds must be an integer in 0..{MAX_OFFSET_ROUNDS}, got "
+                f"{self.dataset_offset_rounds!r}"
+            )
 
 
 @dataclass
@@ -644,17 +662,24 @@ class RefitWorker:
 
     A payload item is ``(instance, canonical pose as fitted in pass 1 or None, pass 1's notes,
     pass 1's CPU-ms)``; the canonical pose is reused (already aligned), so pass 2 costs only the
-    fit. ``prior`` (10,) is the dataset's mean shape, :func:`dataset_prior_mean`.
+    fit. ``prior`` (10,) is the dataset's mean shape, :func:`dataset_prior_mean`; ``offsets``
+    (6, 3) metres, the dataset's joint offsets (None: the model's own skeleton).
     """
 
     def __init__(
-        self, config: ConversionConfig, prior: np.ndarray, mano_path: str | None = None
+        self,
+        config: ConversionConfig,
+        prior: np.ndarray,
+        mano_path: str | None = None,
+        offsets: "np.ndarray | None" = None,
     ) -> None:
         from ..core.handmodel import default_hand_model, load_mano_model
         from ..core.manofit.shape import ShapeBasis
 
         self.config = config
         self.model = load_mano_model(mano_path) if mano_path else default_hand_model()
+        if offsets is not None:
+            self.model = self.model.with_joint_offsets(offsets)
         basis = ShapeBasis(self.model)
         fixed = basis.proportion_space()[1]
         # only the proportions: the uniform scale stays the default shape's, as in pass 1
@@ -779,10 +804,13 @@ def make_worker(config: ConversionConfig, mano_path: str | None = None) -> Conve
 
 
 def make_refit_worker(
-    config: ConversionConfig, prior: np.ndarray, mano_path: str | None = None
+    config: ConversionConfig,
+    prior: np.ndarray,
+    mano_path: str | None = None,
+    offsets: "np.ndarray | None" = None,
 ) -> RefitWorker:
     """Picklable factory of the second pass's worker (:class:`RefitWorker`)."""
-    return RefitWorker(config, prior, mano_path)
+    return RefitWorker(config, prior, mano_path, offsets)
 
 
 # ----------------------------------------------------------------------------------------- output
@@ -1062,7 +1090,10 @@ def _pass_one(
     """
     first = out / PASS1
     c1 = replace(
-        config, dataset_prior=False, shape_sigma_rel=config.dataset_prior_pass1_sigma_rel
+        config,
+        dataset_prior=False,
+        shape_sigma_rel=config.dataset_prior_pass1_sigma_rel,
+        dataset_offset_rounds=0,  # pass 1 is the same whatever the later rounds are
     )
     s1 = convert(loaded, first, c1, engine, mano_path, progress, False)
     recs = read_records(first)
@@ -1095,7 +1126,117 @@ def convert(
     With ``config.dataset_prior`` (and ``shape``) pass 1 runs first in ``OUT/pass1`` (resumable in
     the same way), its dataset prior goes to ``OUT/dataset_prior.json`` and pass 2's records to
     ``OUT/instances.jsonl``; records there made with another prior (or none) are converted again,
-    and so are records made with another configuration (:func:`config_id`).
+    and so are records made with another configuration (:func:`config_id`). With
+    ``config.dataset_offset_rounds`` > 0 (and the open model) the dataset's joint offsets are
+    calibrated first: the refits of rounds 1 .. N-1 go to ``OUT/offset_rounds/roundK`` (each
+    resumable), the last round's are pass 2's.
+    """
+    import time
+
+    out = Path(out_dir)
+    check_writable(out)
+    t_start = time.perf_counter()
+    if not (config.dataset_prior and config.shape):
+        return _convert_pass(loaded, out, config, engine, mano_path, progress, review, on_records)
+    prior, s1, recs1 = _pass_one(loaded, out, config, engine, mano_path, progress)
+    earlier, recs_prev = [s1], recs1
+    from ..core.manofit.offsets import MIN_OFFSET_HANDS, clip_offsets
+
+    rounds = config.dataset_offset_rounds if not mano_path else 0
+    offsets = np.zeros((6, 3)) if rounds else None
+    history: list[dict] = []
+    if mano_path and config.dataset_offset_rounds:
+        history.append({"skipped": "the MANO model's joints come from its mesh"})
+    for k in range(rounds):
+        update = _offset_update(loaded, recs_prev)
+        if update is None:
+            history.append(
+                {"round": k + 1, "skipped": f"fewer than {MIN_OFFSET_HANDS} accepted hands"}
+            )
+            break
+        offsets = clip_offsets(offsets + update)
+        history.append({"round": k + 1, "update_mm": round(1e3 * float(np.abs(update).max()), 3)})
+        prior = _with_offsets(prior, offsets, config)
+        if k == rounds - 1:
+            break
+        s = _convert_pass(
+            loaded,
+            out / ROUNDS / f"round{k + 1}",
+            config,
+            engine,
+            mano_path,
+            progress,
+            False,
+            None,
+            (prior, recs1, recs_prev),
+        )
+        earlier.append(s)
+        recs_prev = read_records(out / ROUNDS / f"round{k + 1}")
+    if history:
+        prior = dict(prior, offset_rounds=history)
+    write_json_atomic(out / PRIOR, prior)
+    return _convert_pass(
+        loaded,
+        out,
+        config,
+        engine,
+        mano_path,
+        progress,
+        review,
+        on_records,
+        (prior, recs1, recs_prev),
+        earlier,
+        t_start,
+    )
+
+
+def _offset_update(loaded: LoadResult, records: dict[str, dict]) -> "np.ndarray | None":
+    """Return the joint-offset update (6, 3) from the accepted fits of ``records`` (or None)."""
+    from ..core.manofit.offsets import estimate_joint_offsets
+
+    rows = []
+    for inst in loaded.instances:
+        r = records.get(inst.key)
+        if r and r.get("accepted") and r.get("fit") and r["fit"].get("joints"):
+            rows.append((inst, r["fit"]))
+    if not rows:
+        return None
+    return estimate_joint_offsets(
+        np.asarray([f["joints"] for _, f in rows], float),
+        np.stack([i.K for i, _ in rows]),
+        np.stack([i.keypoints for i, _ in rows]),
+        np.stack([i.confidence > 0 for i, _ in rows]),
+        np.asarray([f["global_orient"] for _, f in rows], float),
+        np.array([i.side == "left" for i, _ in rows]),
+    )
+
+
+def _with_offsets(prior: dict, offsets: np.ndarray, config: ConversionConfig) -> dict:
+    """``prior`` with the joint offsets (metres) and an id that covers them."""
+    off = [[round(float(v), 9) for v in row] for row in offsets]
+    fid = fingerprint([prior["mean"], config.dataset_prior_sigma_rel, off])
+    return dict(prior, offsets_m=off, id=fid)
+
+
+def _convert_pass(
+    loaded: LoadResult,
+    out: Path,
+    config: ConversionConfig,
+    engine: EngineConfig | None,
+    mano_path: str | None,
+    progress: bool,
+    review: bool,
+    on_records: Callable[[list[dict]], None] | None,
+    refit: "tuple[dict, dict[str, dict], dict[str, dict]] | None" = None,
+    earlier: "list[dict] | None" = None,
+    t_start: float | None = None,
+) -> dict:
+    """One pass over ``loaded`` into ``out`` (resumable): a conversion, or a refit.
+
+    ``refit`` = (prior, pass 1's records, the previous pass's records): refit every instance with
+    the prior (and its ``offsets_m``) from pass 1's canonical poses, adding the previous pass's
+    CPU time. ``earlier``: the summaries of the passes before (pass 1, offset rounds), whose rates
+    the summary combines; ``t_start``: when the whole conversion began (its elapsed time).
     """
     import time
 
@@ -1103,12 +1244,9 @@ def convert(
 
     from ..distributed import EngineConfig, map_unordered
 
-    out = Path(out_dir)
     check_writable(out)
-    t_start = time.perf_counter()
-    prior = s1 = None
-    if config.dataset_prior and config.shape:
-        prior, s1, recs1 = _pass_one(loaded, out, config, engine, mano_path, progress)
+    t_begin = time.perf_counter()
+    prior, recs1, recs_prev = refit if refit is not None else (None, None, None)
     fid = None if prior is None else prior["id"]
     cid = config_id(config, mano_path)
     load_rejected = {r["key"] for r in loaded.rejected}
@@ -1128,7 +1266,7 @@ def convert(
             total=len(loaded.instances) + len(loaded.rejected),
             initial=len(done),
             unit="hand",
-            desc="convert" if prior is None else "refit (dataset prior)",
+            desc="convert" if prior is None else f"refit ({out.name})",
             disable=not progress,
             file=None,
         )
@@ -1136,14 +1274,20 @@ def convert(
             factory = functools.partial(make_worker, config, mano_path)
             payloads = chunks(todo, config.chunk_size)
         else:
+            offsets = prior.get("offsets_m")
             factory = functools.partial(
-                make_refit_worker, config, np.asarray(prior["mean"]), mano_path
+                make_refit_worker,
+                config,
+                np.asarray(prior["mean"]),
+                mano_path,
+                None if offsets is None else np.asarray(offsets, float),
             )
             items = []
             for inst in todo:
                 r1 = recs1.get(inst.key, {})
                 notes = r1.get("notes") or []
-                items.append((inst, r1.get("canonical_3d"), notes, r1.get("cpu_ms")))
+                cpu = recs_prev.get(inst.key, r1).get("cpu_ms")
+                items.append((inst, r1.get("canonical_3d"), notes, cpu))
             payloads = chunks(items, config.chunk_size)
         t0 = time.perf_counter()
         cpu_ms = 0.0
@@ -1164,7 +1308,7 @@ def convert(
                 on_records(recs)
             bar.update(len(recs))
         end = time.perf_counter()
-        elapsed = end - (t0 if prior is None else t_start)
+        elapsed = end - (t_start if t_start is not None else (t0 if prior is None else t_begin))
         bar.close()
     finally:
         log.close()
@@ -1173,13 +1317,13 @@ def convert(
     steady = (
         after_first / (end - first) if first is not None and after_first and end > first else None
     )
-    if prior is not None and s1 is not None:
-        # both passes: one hand costs a pass-1 and a pass-2 time
-        rates = (s1.get("steady_instances_per_s"), steady)
+    if earlier:
+        # every pass: one hand costs a pass-1 time and each refit's
+        rates = [e.get("steady_instances_per_s") for e in earlier] + [steady]
         steady = 1.0 / sum(1.0 / v for v in rates) if all(rates) else None
         summary["dataset_prior"] = prior
         summary["pass1"] = {
-            k: s1.get(k)
+            k: earlier[0].get(k)
             for k in ("accepted_fraction", "converted_now", "elapsed_s", "steady_instances_per_s")
         }
     summary.update(

@@ -24,9 +24,37 @@ import torch
 from torch import nn
 
 from ..errors import InputError
-from ..joints import KEY_BONE, MANO_TIP_VERTICES
+from ..joints import FINGERS, KEY_BONE, MANO_TIP_VERTICES, NUM_KEYPOINTS, WRIST
 from .kinematics import NATIVE_TO_OP, KinematicsNP, forward_kinematics, local_rotations
 from .rotations import axis_angle_to_matrix
+
+#: Joint-offset groups (:meth:`HandModel.with_joint_offsets`): 0..4 the finger chains
+#: thumb..little, 5 the wrist.
+NUM_OFFSET_GROUPS = 6
+WRIST_GROUP = 5
+
+
+def joint_offset_groups() -> np.ndarray:
+    """(21,) int: the joint-offset group of each joint."""
+    g = np.full(NUM_KEYPOINTS, WRIST_GROUP, dtype=np.int64)
+    for f, chain in enumerate(FINGERS):
+        g[list(chain)] = f
+    g[WRIST] = WRIST_GROUP
+    return g
+
+
+def check_joint_offsets(offsets: object) -> np.ndarray:
+    """Return ``offsets`` as a (6, 3) float64 array of finite numbers, or raise InputError."""
+    try:
+        off = np.asarray(offsets, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"joint offsets must be 6 x 3 numbers: {err}") from err
+    if off.shape != (NUM_OFFSET_GROUPS, 3) or not np.isfinite(off).all():
+        raise InputError(
+            f"joint offsets must be {NUM_OFFSET_GROUPS} x 3 finite numbers (metres), got shape "
+            f"{off.shape}"
+        )
+    return off
 
 
 @dataclass
@@ -128,6 +156,37 @@ class HandModel(nn.Module):
             self.rest_joints_np(shape),
             self.rest_frames.detach().cpu().double().numpy(),
             self.hands_mean.detach().cpu().double().numpy(),
+        )
+
+    def with_joint_offsets(self, offsets: np.ndarray) -> "HandModel":
+        """Return a copy whose rest skeleton has each joint group translated (a convention).
+
+        ``offsets`` (6, 3) metres, hand frame (of a right hand; a left hand mirrors them with the
+        rest): the five finger chains thumb..little, each moved rigidly from its base joint to
+        its tip, and the wrist (:mod:`ego2hands_ros.core.manofit.offsets`). Bones and joint axes
+        stay, so a pose means the same. Shape 0 (the open model's uniform scale, joints x 5 % per
+        unit) scales the moved skeleton, offsets included, so a larger hand keeps the same
+        proportions (the shape stage holds the uniform scale along that direction); the other
+        shape directions stay. Joints-only models only: MANO's joints come from its mesh.
+        """
+        from .open_model import SHAPE_STEP
+
+        if self.has_mesh:
+            raise InputError(
+                "joint offsets need a joints-only hand model (the open model): MANO's joints "
+                "come from its mesh"
+            )
+        moved = check_joint_offsets(offsets)[joint_offset_groups()]
+        template = self.joint_template.detach().cpu().double().numpy() + moved
+        dirs = self.joint_shapedirs.detach().cpu().double().numpy().copy()
+        dirs[:, :, 0] += moved * SHAPE_STEP
+        return HandModel(
+            template,
+            dirs,
+            self.rest_frames.detach().cpu().double().numpy(),
+            self.hands_mean.detach().cpu().double().numpy(),
+            name=self.name,
+            pinky_coupling=self.pinky_coupling,
         )
 
     @staticmethod
