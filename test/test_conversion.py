@@ -304,7 +304,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
     common = [
         "--view", "ego", "--solver", "adam", "--no-shape", "--max-residual-2d", "0.3",
         "--max-residual-3d", "0.4", "--chunk", "5", "--address", "auto", "--limit", "7",
-        "--no-dataset-prior", "--mediapipe-depth", "0.25",
+        "--no-dataset-prior", "--mediapipe-depth", "0.25", "--offset-rounds", "1",
     ]  # fmt: skip
     for mod, argv in ((convert, ["x.json", "-o", "out"]), (eval_conversion, ["--data", "d"])):
         parser = argparse.ArgumentParser()
@@ -315,6 +315,7 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
         )  # fmt: skip
         assert (a.max_residual_2d, a.max_residual_3d) == (d.max_residual_2d, d.max_residual_3d)
         assert a.mediapipe_depth == d.mediapipe_depth == 0.5
+        assert a.offset_rounds == d.dataset_offset_rounds == 3
         assert d.dataset_prior is True
         assert _pack_args.dataset_prior_from_args(a, d) is True
         assert (
@@ -330,7 +331,8 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
         got = (b.view, b.solver, b.no_shape, b.chunk, b.address)
         assert got == ("ego", "adam", True, 5, "auto")
         assert (b.max_residual_2d, b.max_residual_3d, b.limit) == (0.3, 0.4, 7)
-        assert b.mediapipe_depth == 0.25
+        assert b.mediapipe_depth == 0.25 and b.offset_rounds == 1
+        assert _pack_args.conversion_config_from_args(b).dataset_offset_rounds == 1
         assert b.dataset_prior is False and _pack_args.dataset_prior_from_args(b, d) is False
 
 
@@ -344,6 +346,8 @@ def test_convert_and_eval_conversion_share_their_options() -> None:
         ["--mediapipe-depth", "-0.1"],
         ["--mediapipe-depth", "1.5"],
         ["--mediapipe-depth", "nan"],
+        ["--offset-rounds", "-1"],
+        ["--offset-rounds", "11"],
     ],
 )
 def test_bad_shared_option_values_give_one_error_line(

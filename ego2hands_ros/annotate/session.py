@@ -572,6 +572,26 @@ def _keypoints(raw) -> tuple[np.ndarray, np.ndarray]:
     return uv, conf
 
 
+def _conversion_model(folder: Path):
+    """Return the open model with the conversion's joint offsets (``dataset_prior.json``), or None.
+
+    A conversion with the dataset's joint offsets fitted its pass-2 hands with the moved
+    skeleton, so the page draws (and refits) them with it too.
+    """
+    path = folder / "dataset_prior.json"
+    if not path.exists():
+        return None
+    try:
+        offsets = json.loads(path.read_text()).get("offsets_m")
+    except (OSError, ValueError, AttributeError) as err:
+        raise InputError(f"{path}: not a readable dataset prior ({err})") from err
+    if offsets is None:
+        return None
+    from ..core.handmodel import default_hand_model
+
+    return default_hand_model().with_joint_offsets(offsets)
+
+
 def open_session(
     source: str | Path,
     out_dir: str | Path | None = None,
@@ -607,4 +627,6 @@ def open_session(
         from ..core.handmodel import load_mano_model
 
         model = load_mano_model(mano_path)
+    elif kind == "conversion":
+        model = _conversion_model(src)
     return Session(items, Path(out_dir) if out_dir else default_out, str(src), kind, model, hfov)
