@@ -149,7 +149,7 @@ def test_estimate_needs_enough_hands_and_consistent_arrays() -> None:
 
 
 def _dataset(n: int, noise: float, true: np.ndarray = TRUE) -> cv.LoadResult:
-    """Make n hands of the moved skeleton: exact 2D, canonical poses with Gaussian noise (key bones)."""
+    """Make n hands of the moved skeleton: exact 2D, canonical poses with noise (key bones)."""
     moved = default_hand_model().with_joint_offsets(true)
     loaded = cv.LoadResult()
     for i in range(n):
