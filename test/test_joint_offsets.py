@@ -110,13 +110,15 @@ def test_clip_offsets_keeps_each_group_within_the_limit() -> None:
     assert np.isclose(np.linalg.norm(c[0]), MAX_OFFSET_M) and np.allclose(c[4], off[4])
 
 
-def _residual_set(n: int, true: np.ndarray) -> tuple:
+def _residual_set(n: int, true: np.ndarray, fitted: np.ndarray | None = None) -> tuple:
     """Hands whose keypoints come from the moved skeleton, 'fitted' by the model's own.
 
     The 'fit' is the model's skeleton in the same pose, translated onto the true middle MCP (a
     fit's translation takes up a common shift).
     """
     base, moved = default_hand_model(), default_hand_model().with_joint_offsets(true)
+    if fitted is not None:
+        base = base.with_joint_offsets(fitted)
     rows = []
     for i in range(n):
         pose, orient, transl, left = _params(i)
@@ -127,9 +129,12 @@ def _residual_set(n: int, true: np.ndarray) -> tuple:
 
 
 def test_estimate_recovers_a_convention_from_the_residuals_it_leaves() -> None:
-    args = _residual_set(30, TRUE)
-    est = estimate_joint_offsets(*args)
+    est = estimate_joint_offsets(*_residual_set(30, TRUE))
     assert est is not None and np.allclose(est[2], 0.0)  # the gauge
+    # one step is damped by the ridge but points the true way; the rounds converge to it
+    assert (est * TRUE).sum() / (TRUE * TRUE).sum() > 0.5, np.round(est * 1e3, 2)
+    for _ in range(4):
+        est = est + estimate_joint_offsets(*_residual_set(30, TRUE, est))
     assert np.abs(est - TRUE).max() < 0.1 * np.abs(TRUE).max(), np.round(est * 1e3, 2)
     # no convention, no offsets; unlabelled joints are left out
     j, k, kp, lab, o, left = _residual_set(12, np.zeros((6, 3)))

@@ -43,8 +43,13 @@ GAUGE_GROUP = 2
 MIN_OFFSET_HANDS = 10
 #: An offset group moved by more than this (metres) is clipped: larger is not a convention.
 MAX_OFFSET_M = 0.02
-#: Ridge, relative to the mean diagonal of the normal matrix: conditioning only.
-_RIDGE = 1e-6
+#: Ridge, relative to the largest eigenvalue of the normal matrix. Directions that the hands'
+#: views leave weakly determined (offsets along the palm normal, which a fit can trade for a
+#: finger's flexion) are damped: estimated from a run of similar frames alone (the first half of
+#: ge2019_dev, a normal matrix 5x worse conditioned than the whole set's) the undamped offsets took
+#: up the 3D input's own pose errors and made the conversion worse out of sample (+0.031 cm), at
+#: 0.03 -0.002; on the whole set it costs 0.003 cm (docs/conversion.md).
+RIDGE_REL = 0.03
 
 
 def estimate_joint_offsets(
@@ -127,7 +132,7 @@ def estimate_joint_offsets(
         used += 1
     if used < MIN_OFFSET_HANDS:
         return None
-    ridge = _RIDGE * np.trace(normal) / len(cols)
+    ridge = RIDGE_REL * float(np.linalg.eigvalsh(normal)[-1])
     sol = np.linalg.solve(normal + ridge * np.eye(len(cols)), rhs)
     out = np.zeros((NUM_OFFSET_GROUPS, 3))
     out.reshape(-1)[cols] = sol
