@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.manofit.config import ManoFitConfig
 from ..core.handmodel.limits import FREE_AXES_NP, JOINT_NAMES, POSE_LOWER_NP, POSE_UPPER_NP
 from ..core.joints import BONES, KEYPOINT_NAMES, NUM_KEYPOINTS
 from ..core.types import CameraIntrinsics, HandSide
@@ -43,6 +44,10 @@ DEFAULT_TRANSL = (0.08, 0.05, 0.5)
 ORIENT_RANGE = (-3.1416, 3.1416)
 TRANSL_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (0.1, 3.0))
 AXIS_NAMES = ("twist", "side", "flex")
+
+#: The page's fits use its own model as it is (``joint_offsets`` 'none'): it draws with that model,
+#: and the joints a user places follow the page's skeleton, not MediaPipe's keypoint convention.
+FIT_CONFIG = ManoFitConfig(joint_offsets="none")
 
 
 @dataclass
@@ -400,6 +405,7 @@ class Session:
                 p["global_orient"],
                 p["transl"],
                 self.model,
+                FIT_CONFIG,
                 shape=p["shape"],
             )
         if not r.ok:
@@ -446,6 +452,7 @@ class Session:
                     [HandObservation(h.side, h.keypoints, np.ones(NUM_KEYPOINTS), c3)],
                     intr,
                     self.model,
+                    FIT_CONFIG,
                 )[0]
                 if not r.ok:
                     continue

@@ -282,7 +282,7 @@ def conversion(
     obs = [o for f in frames for o in f.observations]
     gts = [f.joints_gt[o.side] for f in frames for o in f.observations]
     t0 = time.perf_counter()
-    res = fit_unsupervised(obs, intr, model, ManoFitConfig(solver=solver))
+    res = fit_unsupervised(obs, intr, model, ManoFitConfig(solver=solver, joint_offsets="none"))
     dt = time.perf_counter() - t0
     conv = [_conversion_epe(r.joints, g) for r, g in zip(res, gts) if r.ok]
     return {
@@ -363,7 +363,8 @@ def run(args: argparse.Namespace) -> int:
         },
         "levels": {},
     }
-    base_cfg = ManoFitConfig(smoothing=False) if args.no_smoothing else ManoFitConfig()
+    # the keypoints are the model's own projections: its skeleton as it is (no joint offsets)
+    base_cfg = ManoFitConfig(smoothing=not args.no_smoothing, joint_offsets="none")
     configs = {
         "fast": base_cfg,
         "fast_true_shape": base_cfg,

@@ -57,6 +57,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mano", help="path to MANO_RIGHT.pkl (or its folder); default: the open hand model"
     )
     parser.add_argument(
+        "--joint-offsets",
+        default="none",
+        metavar="NAME_OR_FILE",
+        help="the open model's skeleton moved to the keypoints' convention: 'none' (default: "
+        "the model as it is, for annotated keypoints), 'mediapipe' (keypoints from MediaPipe, "
+        "as the pipeline's) or an `ego2hands calibrate offsets` JSON file",
+    )
+    parser.add_argument(
         "--side",
         choices=("left", "right"),
         default="right",
@@ -147,7 +155,7 @@ def _run_keypoints(args) -> int:
     intr = CameraIntrinsics.from_K(
         data["K"], int(data.get("width", 0) or 0), int(data.get("height", 0) or 0)
     )
-    cfg = ManoFitConfig(solver=args.solver)
+    cfg = ManoFitConfig(solver=args.solver, joint_offsets=args.joint_offsets)
     model = _model(args)
     out = []
     for n, h in enumerate(data["hands"]):
@@ -216,7 +224,7 @@ def _run_coco(args) -> int:
     inst = list(_coco_instances(data, args.side))
     if args.limit:
         inst = inst[: args.limit]
-    cfg = ManoFitConfig(solver=args.solver)
+    cfg = ManoFitConfig(solver=args.solver, joint_offsets=args.joint_offsets)
     model = _model(args)
     groups: dict[tuple[int, int], list[int]] = {}
     for n, (_, img_id, _, _) in enumerate(inst):

@@ -43,6 +43,7 @@ COMMANDS: dict[str, dict[str | None, str]] = {
         "soak": "ego2hands_ros.bench.soak",
     },
     "fit": {None: "ego2hands_ros.cli.fit"},
+    "calibrate": {"offsets": "ego2hands_ros.cli.calibrate_offsets"},
     "convert": {None: "ego2hands_ros.cli.convert"},
     "annotate": {None: "ego2hands_ros.cli.annotate"},
     "synth": {
@@ -70,6 +71,7 @@ GROUP_HELP = {
     "bag": "inspect, play, record and create MCAP bags",
     "bench": "benchmarks (medians; compare ratios from the same run)",
     "fit": "fit the hand model to 2D (+ optional 3D canonical) keypoints",
+    "calibrate": "calibrate the hand model to a keypoint source from real frames",
     "convert": (
         "2D->3D conversion of a COCO keypoint file with acceptance and a review sheet (Ray)"
     ),

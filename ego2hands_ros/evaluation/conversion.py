@@ -714,7 +714,14 @@ def fit_records(
     from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
     from ..core.types import CameraIntrinsics, HandSide
 
-    cfg = ManoFitConfig(solver=config.solver, min_joints=config.min_joints, shape_fit=config.shape)
+    # the instances' keypoints follow their dataset's convention, not MediaPipe's: the model as
+    # given (with the dataset's own joint offsets in pass 2, RefitWorker)
+    cfg = ManoFitConfig(
+        solver=config.solver,
+        min_joints=config.min_joints,
+        shape_fit=config.shape,
+        joint_offsets="none",
+    )
     if shape_prior is not None:
         cfg = replace(cfg, shape_sigma_rel=config.dataset_prior_sigma_rel)
     elif config.shape_sigma_rel is not None:

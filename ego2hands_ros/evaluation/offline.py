@@ -131,6 +131,9 @@ def run_pipeline_on_bag(
         seg = _try("segmentation", notes, lambda: _make_segmenter(seg_config))
     pose = _try("poses2d", notes, lambda: _make_pose(pose_config))
     canon = _try("canonical3d", notes, lambda: _make_canonical(canonical_config))
+    if isolated:
+        # ground-truth keypoints follow the model's own skeleton, not MediaPipe's convention
+        fit_config = _model_skeleton(fit_config)
     tracker = _try("tracks", notes, lambda: _make_tracker(fit_config))
     for stage, obj in (
         ("segmentation", seg),
@@ -271,6 +274,16 @@ def _make_canonical(cfg):
     from ..core.canonical3d import Canonical3DConfig, Canonical3DEstimator
 
     return Canonical3DEstimator(cfg if cfg is not None else Canonical3DConfig())
+
+
+def _model_skeleton(cfg):
+    """``cfg`` (or the default) with ``joint_offsets`` 'mediapipe' turned to 'none'."""
+    from dataclasses import replace
+
+    from ..core.manofit import ManoFitConfig
+
+    cfg = cfg if cfg is not None else ManoFitConfig()
+    return replace(cfg, joint_offsets="none") if cfg.joint_offsets == "mediapipe" else cfg
 
 
 def _make_tracker(cfg):

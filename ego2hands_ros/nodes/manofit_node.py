@@ -110,12 +110,14 @@ class ManoFitNode(StageNode):
         self.start()
 
     def build(self) -> None:
-        model = None
+        # None: the open model, which the tracker moves to the keypoints' convention
+        # (joint_offsets) on every (re)configuration; a MANO model is fitted as it is
+        self._model = None
         if self.mano_path:
             from ..core.handmodel import load_mano_model
 
-            model = load_mano_model(self.mano_path)
-        self.tracker = HandTracker(model, self.cfg)
+            self._model = load_mano_model(self.mano_path)
+        self.tracker = HandTracker(self._model, self.cfg)
         self.get_logger().info(
             f"manofit ready (solver {self.cfg.solver!r}, model {self.model_name!r})"
         )
@@ -166,7 +168,7 @@ class ManoFitNode(StageNode):
         """
         self.cfg = cfg
         if self.tracker is not None:
-            self.tracker = HandTracker(self.tracker.model, cfg)
+            self.tracker = HandTracker(self._model, cfg)
 
     def _update_image_subscription(self, active: bool | None = None) -> None:
         active = self.active if active is None else active

@@ -45,6 +45,13 @@ class ManoFitConfig:
     # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0  # a longer gap between stamps (or a stamp going back) restarts tracks
     hand_scale: float = 1.0  # hand size relative to the model's (depth scales with it)
+    # the open model's skeleton moved to the keypoints' convention (offsets.py): 'mediapipe'
+    # (the packaged calibration to MediaPipe's keypoints, stage 2's default backend), 'none' (the
+    # model as it is: keypoints of another convention, e.g. the model's own renders or a
+    # dataset's annotations), or a JSON file with 'offsets_m' (`ego2hands calibrate offsets`).
+    # It moves the default model that ManoFit builds; a model passed in explicitly (MANO, or
+    # HandModel.with_joint_offsets) is fitted as it is
+    joint_offsets: str = "mediapipe"
     translation_init: str = (
         "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
     )
@@ -157,6 +164,15 @@ class ManoFitConfig:
             )
         if not 1 <= self.min_joints <= 21:
             raise InputError(f"min_joints must be in 1..21, got {self.min_joints}")
+        if not isinstance(self.joint_offsets, str) or not self.joint_offsets:
+            raise InputError(
+                f"joint_offsets must be 'none', 'mediapipe' or a file path, got "
+                f"{self.joint_offsets!r}"
+            )
+        if self.joint_offsets not in ("none", "mediapipe"):  # the packaged file: when fitting
+            from .offsets import resolve_joint_offsets
+
+            resolve_joint_offsets(self.joint_offsets)  # a missing or malformed file: InputError
         if not 1 <= self.max_hands <= 8:
             raise InputError(f"max_hands must be in 1..8, got {self.max_hands}")
         if self.max_missed_frames < 0:

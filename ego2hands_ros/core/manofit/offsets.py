@@ -30,12 +30,19 @@ iteration: refit with the offsets, estimate again from the new residuals, add
 
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import InputError
 from ..handmodel.model import NUM_OFFSET_GROUPS, check_joint_offsets, joint_offset_groups
 from ..handmodel.rotations import axis_angle_to_matrix_np
 from ..joints import KEY_BONE, NUM_KEYPOINTS
+
+if TYPE_CHECKING:
+    from ..handmodel import HandModel
 
 #: The group held at 0 (the middle finger: the key bone's far end).
 GAUGE_GROUP = 2
@@ -144,3 +151,60 @@ def clip_offsets(offsets: np.ndarray) -> np.ndarray:
     off = check_joint_offsets(offsets)
     norm = np.linalg.norm(off, axis=1, keepdims=True)
     return off * np.minimum(1.0, MAX_OFFSET_M / np.maximum(norm, 1e-12))
+
+
+# ----------------------------------------------------------------------------- calibrated offsets
+#: The open model's skeleton calibrated to MediaPipe's keypoints (stage 2's default backend),
+#: made by ``ego2hands calibrate offsets`` on permissive real footage (see the file's
+#: ``sources`` and docs/real3d.md).
+MEDIAPIPE_OFFSETS_FILE = Path(__file__).resolve().parents[2] / "data" / "mediapipe_joint_offsets.json"
+#: ``ManoFitConfig.joint_offsets`` values that are not a file path.
+JOINT_OFFSETS_NAMES = ("none", "mediapipe")
+
+
+@functools.lru_cache(maxsize=16)
+def _read_offsets(path: str, mtime_ns: int) -> tuple[tuple[float, ...], ...]:
+    import json
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise InputError(f"joint offsets file {path}: not readable JSON ({err})") from err
+    if not isinstance(doc, dict) or "offsets_m" not in doc:
+        raise InputError(
+            f"joint offsets file {path}: no 'offsets_m' (6 x 3 metres; written by `ego2hands "
+            f"calibrate offsets`, or a conversion's dataset_prior.json)"
+        )
+    off = check_joint_offsets(doc["offsets_m"])
+    return tuple(tuple(float(v) for v in row) for row in off)
+
+
+def resolve_joint_offsets(value: str) -> np.ndarray | None:
+    """Return the (6, 3) offsets that ``ManoFitConfig.joint_offsets`` names, or None for 'none'.
+
+    'mediapipe': the packaged calibration (:data:`MEDIAPIPE_OFFSETS_FILE`); anything else is the
+    path of a JSON file with ``offsets_m`` (``ego2hands calibrate offsets``' output, or a
+    conversion's ``dataset_prior.json``). Raises InputError for a missing or malformed file.
+    """
+    if value == "none":
+        return None
+    path = MEDIAPIPE_OFFSETS_FILE if value == "mediapipe" else Path(str(value)).expanduser()
+    try:
+        mtime = path.stat().st_mtime_ns
+    except OSError as err:
+        raise InputError(
+            f"joint offsets {value!r}: {path} cannot be read ({err.strerror}); give 'none', "
+            f"'mediapipe' or the path of an `ego2hands calibrate offsets` JSON file"
+        ) from err
+    return np.array(_read_offsets(str(path), mtime))
+
+
+def apply_joint_offsets(model: "HandModel", value: str) -> "HandModel":
+    """Return ``model`` with the offsets ``value`` names (unchanged for 'none' or a MANO model).
+
+    MANO's joints come from its mesh, so its skeleton is left as it is.
+    """
+    off = resolve_joint_offsets(value)
+    if off is None or model.has_mesh:
+        return model
+    return model.with_joint_offsets(off)

@@ -65,7 +65,13 @@ class Solver:
     """Shared machinery of the tracker and the one-shot fits: the model, its skeleton, targets."""
 
     def __init__(self, model: HandModel | None, config: ManoFitConfig) -> None:
-        self.model = default_hand_model() if model is None else model
+        from .offsets import apply_joint_offsets
+
+        # the default (open) model is moved to the keypoints' convention (joint_offsets); a model
+        # given explicitly is fitted as it is (make one with HandModel.with_joint_offsets)
+        if model is None:
+            model = apply_joint_offsets(default_hand_model(), config.joint_offsets)
+        self.model = model
         self.config = config
         self.shape = np.zeros(10)
         self.kin = self.model.kinematics_np(self.shape)
