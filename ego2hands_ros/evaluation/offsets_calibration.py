@@ -20,10 +20,15 @@ import datetime
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.errors import InputError
+
+if TYPE_CHECKING:
+    from ..core.handmodel import HandModel
+    from ..core.manofit import HandFitResult
 
 
 @dataclass
@@ -108,7 +113,7 @@ def collect_hands(
     return hands, used
 
 
-def fit_hands(model, hands: Sequence[CalibrationHand]) -> list:
+def fit_hands(model: HandModel, hands: Sequence[CalibrationHand]) -> list[HandFitResult]:
     """Fit each hand alone (a fresh track: a (re)appearance fit) with ``model`` as it is."""
     from ..core.manofit import HandObservation, HandTracker, ManoFitConfig
     from ..core.types import CameraIntrinsics, HandSide
@@ -127,7 +132,7 @@ def fit_hands(model, hands: Sequence[CalibrationHand]) -> list:
 def calibrate(
     hands: Sequence[CalibrationHand],
     rounds: int = 3,
-    model=None,
+    model: HandModel | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> dict:
     """Estimate the joint offsets (``rounds`` refits); returns the calibration's JSON object.
@@ -189,4 +194,3 @@ def calibrate(
 def with_sources(result: dict, used: dict[str, int], every: int, hfov_deg: float) -> dict:
     """Record where the hands came from (frames used per source, the frame step, the FOV)."""
     return dict(result, sources=used, every=every, hfov_deg=hfov_deg)
-

@@ -157,7 +157,9 @@ def clip_offsets(offsets: np.ndarray) -> np.ndarray:
 #: The open model's skeleton calibrated to MediaPipe's keypoints (stage 2's default backend),
 #: made by ``ego2hands calibrate offsets`` on permissive real footage (see the file's
 #: ``sources`` and docs/real3d.md).
-MEDIAPIPE_OFFSETS_FILE = Path(__file__).resolve().parents[2] / "data" / "mediapipe_joint_offsets.json"
+MEDIAPIPE_OFFSETS_FILE = (
+    Path(__file__).resolve().parents[2] / "data" / "mediapipe_joint_offsets.json"
+)
 #: ``ManoFitConfig.joint_offsets`` values that are not a file path.
 JOINT_OFFSETS_NAMES = ("none", "mediapipe")
 
