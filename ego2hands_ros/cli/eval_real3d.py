@@ -71,6 +71,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="stage 1 also on the image turned by -DEG and +DEG, landmarks averaged (0 = no "
         "turns; default: SegmentationConfig's)",
     )
+    parser.add_argument(
+        "--joint-offsets",
+        default=None,
+        metavar="NAME_OR_FILE",
+        help="ManoFit's skeleton: 'none', 'mediapipe' (the packaged calibration to MediaPipe's "
+        "keypoints) or an `ego2hands calibrate offsets` file (default: ManoFitConfig's)",
+    )
     parser.add_argument("--every", type=int, default=1, help="use every N-th image (quick runs)")
     parser.add_argument("--limit", type=int, default=None, help="at most this many images per set")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -172,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..core.canonical3d import Canonical3DConfig
     from ..core.errors import InputError
+    from ..core.manofit import ManoFitConfig
     from ..core.mediapipe_hands import MAX_TTA_ANGLE
     from ..core.segmentation import SegmentationConfig
     from ..evaluation.real3d import Real3DPipeline, plot_pck, run_set, summarise
@@ -203,8 +211,11 @@ def run(args: argparse.Namespace) -> int:
         cfg = replace(cfg, view=args.view)
     if args.weights:
         cfg = replace(cfg, weights=str(args.weights))
+    fit_cfg = ManoFitConfig()
+    if args.joint_offsets is not None:
+        fit_cfg = replace(fit_cfg, joint_offsets=args.joint_offsets)  # a bad file: InputError
     runs = []
-    with Real3DPipeline(cfg, seg_config=seg_cfg) as pipe:
+    with Real3DPipeline(cfg, fit_config=fit_cfg, seg_config=seg_cfg) as pipe:
         for s in loaded:
 
             def progress(i: int, n: int, name: str = s.name) -> None:
@@ -230,6 +241,7 @@ def run(args: argparse.Namespace) -> int:
         "refine_passes": seg_cfg.refine_passes,
         "tta_flip": seg_cfg.tta_flip,
         "tta_angle": seg_cfg.tta_angle,
+        "joint_offsets": fit_cfg.joint_offsets,
         "every": args.every,
         "limit": args.limit,
     }

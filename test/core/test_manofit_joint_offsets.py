@@ -39,13 +39,14 @@ def test_the_packaged_calibration_is_valid_and_says_where_it_came_from() -> None
 
 
 def test_the_default_model_is_moved_and_a_given_model_is_kept() -> None:
-    moved = HandTracker(None, ManoFitConfig()).model.rest_joints_np()
-    plain = HandTracker(None, ManoFitConfig(joint_offsets="none")).model.rest_joints_np()
+    assert ManoFitConfig().joint_offsets == "none"  # opt-in (docs/real3d.md)
+    moved = HandTracker(None, ManoFitConfig(joint_offsets="mediapipe")).model.rest_joints_np()
+    plain = HandTracker(None, ManoFitConfig()).model.rest_joints_np()
     base = default_hand_model()
     assert np.allclose(plain, base.rest_joints_np())
     expect = base.with_joint_offsets(resolve_joint_offsets("mediapipe")).rest_joints_np()
     assert np.allclose(moved, expect) and not np.allclose(moved, plain)
-    given = HandTracker(base, ManoFitConfig()).model  # explicit: fitted as it is
+    given = HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model  # kept as it is
     assert given is base
 
 

@@ -45,13 +45,13 @@ class ManoFitConfig:
     # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0  # a longer gap between stamps (or a stamp going back) restarts tracks
     hand_scale: float = 1.0  # hand size relative to the model's (depth scales with it)
-    # the open model's skeleton moved to the keypoints' convention (offsets.py): 'mediapipe'
-    # (the packaged calibration to MediaPipe's keypoints, stage 2's default backend), 'none' (the
-    # model as it is: keypoints of another convention, e.g. the model's own renders or a
-    # dataset's annotations), or a JSON file with 'offsets_m' (`ego2hands calibrate offsets`).
-    # It moves the default model that ManoFit builds; a model passed in explicitly (MANO, or
-    # HandModel.with_joint_offsets) is fitted as it is
-    joint_offsets: str = "mediapipe"
+    # the open model's skeleton moved to the keypoints' convention (offsets.py): 'none' (the
+    # model as it is), 'mediapipe' (the packaged calibration to MediaPipe's keypoints, stage 2's
+    # default backend: on real photos better 3D, but on one HoloAssist clip it loses a hand at a
+    # crossing, so not the default; docs/real3d.md), or a JSON file with 'offsets_m'
+    # (`ego2hands calibrate offsets`). It moves the default model that ManoFit builds; a model
+    # passed in explicitly (MANO, or HandModel.with_joint_offsets) is fitted as it is
+    joint_offsets: str = "none"
     translation_init: str = (
         "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
     )
