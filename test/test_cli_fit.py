@@ -66,6 +66,13 @@ def test_fit_keypoints_json(tmp_path: Path, frame: SyntheticFrame) -> None:
         assert len(h["pose"]) == 45 and len(h["transl"]) == 3
     assert res[2]["residual_2d_px"] < 2.0
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
+    # --joint-offsets moves the skeleton (the fitted joints change); a bad file is one error line
+    moved = tmp_path / "moved.json"
+    argv = ["fit", "keypoints", str(src), "-o", str(moved)]
+    assert main([*argv, "--joint-offsets", "mediapipe"]) == 0
+    res2 = json.loads(moved.read_text())["hands"]
+    assert np.abs(np.array(res2[0]["joints"]) - np.array(res[0]["joints"])).max() > 1e-4
+    assert main([*argv, "--joint-offsets", str(tmp_path / "nope.json")]) == 1
 
 
 def test_fit_coco_file(

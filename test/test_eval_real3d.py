@@ -123,6 +123,9 @@ def test_cli_rejects_a_missing_folder_and_bad_options(
         assert main(["eval", "real3d", "--data", str(s), "--tta-angle", bad]) == 1
         err = capsys.readouterr().err
         assert err.startswith("error:") and "--tta-angle" in err and "Traceback" not in err
+    assert main(["eval", "real3d", "--data", str(s), "--joint-offsets", str(tmp_path / "x")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "joint offsets" in err and "Traceback" not in err
 
 
 def test_undecodable_and_missing_images_are_dropped_and_counted(

@@ -38,7 +38,7 @@ def test_the_packaged_calibration_is_valid_and_says_where_it_came_from() -> None
     assert '"data/*"' in (REPO / "setup.py").read_text()
 
 
-def test_the_default_model_is_moved_and_a_given_model_is_kept() -> None:
+def test_the_open_model_is_moved_only_when_asked() -> None:
     assert ManoFitConfig().joint_offsets == "none"  # opt-in (docs/real3d.md)
     moved = HandTracker(None, ManoFitConfig(joint_offsets="mediapipe")).model.rest_joints_np()
     plain = HandTracker(None, ManoFitConfig()).model.rest_joints_np()
@@ -46,8 +46,11 @@ def test_the_default_model_is_moved_and_a_given_model_is_kept() -> None:
     assert np.allclose(plain, base.rest_joints_np())
     expect = base.with_joint_offsets(resolve_joint_offsets("mediapipe")).rest_joints_np()
     assert np.allclose(moved, expect) and not np.allclose(moved, plain)
-    given = HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model  # kept as it is
-    assert given is base
+    given = HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model
+    assert np.allclose(given.rest_joints_np(), expect)  # a given open model is moved too
+    assert HandTracker(base, ManoFitConfig()).model is base
+    base.has_mesh = True  # a MANO model's joints come from its mesh: fitted as it is
+    assert HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model is base
 
 
 def test_a_calibration_file_is_read(tmp_path: Path) -> None:

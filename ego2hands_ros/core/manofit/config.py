@@ -49,8 +49,8 @@ class ManoFitConfig:
     # model as it is), 'mediapipe' (the packaged calibration to MediaPipe's keypoints, stage 2's
     # default backend: on real photos better 3D, but on one HoloAssist clip it loses a hand at a
     # crossing, so not the default; docs/real3d.md), or a JSON file with 'offsets_m'
-    # (`ego2hands calibrate offsets`). It moves the default model that ManoFit builds; a model
-    # passed in explicitly (MANO, or HandModel.with_joint_offsets) is fitted as it is
+    # (`ego2hands calibrate offsets`). It moves any joints-only model (the open one, also one
+    # passed in); MANO's joints come from its mesh, so a MANO model is fitted as it is
     joint_offsets: str = "none"
     translation_init: str = (
         "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)

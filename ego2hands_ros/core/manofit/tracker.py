@@ -67,11 +67,10 @@ class Solver:
     def __init__(self, model: HandModel | None, config: ManoFitConfig) -> None:
         from .offsets import apply_joint_offsets
 
-        # the default (open) model is moved to the keypoints' convention (joint_offsets); a model
-        # given explicitly is fitted as it is (make one with HandModel.with_joint_offsets)
-        if model is None:
-            model = apply_joint_offsets(default_hand_model(), config.joint_offsets)
-        self.model = model
+        # a joints-only model (the open one) is moved to the keypoints' convention
+        # (joint_offsets; 'none' keeps it); MANO's joints come from its mesh: kept
+        base = default_hand_model() if model is None else model
+        self.model = apply_joint_offsets(base, config.joint_offsets)
         self.config = config
         self.shape = np.zeros(10)
         self.kin = self.model.kinematics_np(self.shape)
