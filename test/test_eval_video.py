@@ -128,6 +128,8 @@ def test_frames_of_changing_size(tmp_path: Path) -> None:
 
 def test_bad_arguments(tmp_path: Path) -> None:
     _clean_error(_cli(str(tmp_path), "--hfov", "0"), "--hfov")
+    gif = _gif(tmp_path / "c.gif")
+    _clean_error(_cli(str(gif), "--joint-offsets", str(tmp_path / "absent.json")), "joint offsets")
 
 
 def _rec(n: int, hands: list[tuple[HandSide, int, float]]) -> FrameRecord:

@@ -38,6 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="ManoFitConfig.max_missed_frames (frames a missed hand is predicted)",
     )
+    parser.add_argument(
+        "--joint-offsets",
+        default=None,
+        metavar="NAME_OR_FILE",
+        help="ManoFit's skeleton: 'none', 'mediapipe' or an `ego2hands calibrate offsets` file "
+        "(default: ManoFitConfig's)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
@@ -55,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = ManoFitConfig()
     if args.max_missed_frames is not None:
         cfg = replace(cfg, max_missed_frames=args.max_missed_frames)
+    if args.joint_offsets is not None:
+        cfg = replace(cfg, joint_offsets=args.joint_offsets)  # a bad file: InputError
     reports = [
         run_video(
             c, cfg, hfov_deg=args.hfov, max_frames=args.max_frames, progress=not args.no_progress
