@@ -9,8 +9,7 @@ way on every hand of the dataset. The shape space cannot absorb that (its direct
 groups of bones; they do not move the index MCP towards the thumb), so a fit to exactly labelled
 2D keeps a residual at those joints, or bends the fingers to hide it. Over a whole dataset the
 residuals average out everything but the convention: each hand sees the offsets from another
-orientation,
-so their 3D values follow from the 2D residuals by linear least squares.
+orientation, so their 3D values follow from the 2D residuals by linear least squares.
 
 Model: each of six joint groups (the five finger chains thumb..little, each from its base joint to
 its tip, and the wrist) is translated rigidly in the rest template by ``offsets[g]`` (metres, hand
@@ -160,8 +159,6 @@ def clip_offsets(offsets: np.ndarray) -> np.ndarray:
 MEDIAPIPE_OFFSETS_FILE = (
     Path(__file__).resolve().parents[2] / "data" / "mediapipe_joint_offsets.json"
 )
-#: ``ManoFitConfig.joint_offsets`` values that are not a file path.
-JOINT_OFFSETS_NAMES = ("none", "mediapipe")
 
 
 @functools.lru_cache(maxsize=16)
