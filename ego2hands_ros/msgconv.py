@@ -418,6 +418,7 @@ def segmentation_msg(
                 landmarks=f.f32_seq(kp),
                 landmark_confidence=f.f32_seq(kc),
                 world_landmarks=f.f32_seq(_world_values(d.world_landmarks)),
+                landmark_depth=f.f32_seq(_depth_values(d.landmark_depth)),
             )
         )
     mask_msg = image_msg(f, label, hdr, "mono8") if label is not None else empty_image(f, hdr)
@@ -454,9 +455,31 @@ def segmentation_from_msg(msg: Any, with_masks: bool = True) -> list[HandDetecti
                 keypoints=_finite(kp.reshape(21, 2), "detection landmarks") if kp.size else None,
                 keypoint_confidence=kc if kc.size else None,
                 world_landmarks=_world_from(h.world_landmarks),
+                landmark_depth=_depth_from(h),
             )
         )
     return out
+
+
+def _depth_values(depth: np.ndarray | None) -> np.ndarray:
+    """(21,) landmark depths (or None) -> the 21 (or 0) values of a ``landmark_depth`` field."""
+    if depth is None:
+        return np.zeros(0, np.float32)
+    return np.asarray(depth, np.float32).reshape(21)
+
+
+def _depth_from(hand: Any) -> np.ndarray | None:
+    """Return a hand message's ``landmark_depth`` as (21,) or None.
+
+    Messages of bags recorded before the field existed (decoded with the bag's own schema) have no
+    such attribute: they read as None, like an empty field.
+    """
+    d = np.asarray(getattr(hand, "landmark_depth", ()), np.float64)
+    if d.size == 0:
+        return None
+    if d.size != 21:
+        raise InputError(f"landmark_depth must be 21 values, got {d.size}")
+    return _finite(d, "landmark depths")
 
 
 def _world_values(world: np.ndarray | None) -> np.ndarray:
@@ -505,6 +528,7 @@ def poses2d_msg(
                 heatmaps=f.f32_seq(np.zeros(0) if hm is None else hm),
                 crop_to_image=crop,
                 world_landmarks=f.f32_seq(_world_values(p.world_landmarks)),
+                landmark_depth=f.f32_seq(_depth_values(p.landmark_depth)),
             )
         )
     return f.cls("ego2hands_msgs/msg/HandPoses2D")(
@@ -552,6 +576,7 @@ def poses2d_from_msg(
                 crop_to_image=crop if np.any(crop) else None,
                 score=float(h.score),
                 world_landmarks=_world_from(h.world_landmarks),
+                landmark_depth=_depth_from(h),
             )
         )
     return out

@@ -121,7 +121,8 @@ def play(
                             )
                         )
                     )
-                pubs[raw.topic].publish(raw.data)  # raw CDR bytes: no conversion
+                # raw CDR bytes, converted only for a topic recorded with an older definition
+                pubs[raw.topic].publish(reader.current_cdr(raw))
                 counts[raw.topic] += 1
             loops += 1
             if not opts.loop:

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import yaml
 
 from ..core.errors import BagError
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 
 @dataclass
@@ -185,15 +188,22 @@ class BagReader:
                 raise BagError(f"{f}: read failed (truncated or corrupt?): {err!r}") from err
 
     def decoded(self, topics: list[str] | None = None) -> Iterator[tuple[RawMessage, object]]:
-        """Messages decoded with the project's typestore (rosbags objects)."""
-        from .typestore import get_typestore
+        """Messages decoded as the project's types (rosbags objects).
+
+        A topic recorded with an older definition of its type (the bag's schema differs) is
+        decoded with that definition and upgraded: the fields added since are at their defaults.
+        """
+        from .typestore import get_typestore, upgrade
 
         store = get_typestore()
         for raw in self.messages(topics):
             if raw.msgtype not in store.fielddefs:
                 raise BagError(f"unknown message type {raw.msgtype!r} on {raw.topic}")
+            own = self.store_for(raw.topic)
             try:
-                msg = store.deserialize_cdr(raw.data, raw.msgtype)
+                msg = own.deserialize_cdr(raw.data, raw.msgtype)
+                if own is not store:
+                    msg = upgrade(msg, raw.msgtype, store)
             except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
                 where = f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns"
                 raise BagError(
@@ -201,3 +211,34 @@ class BagReader:
                     f"schema?): {err}"
                 ) from err
             yield raw, msg
+
+    def store_for(self, topic: str) -> Typestore:
+        """Return the typestore that decodes ``topic`` as recorded (its own schema when older)."""
+        from .typestore import get_typestore, store_for_schema
+
+        info = self.topics.get(topic)
+        if info is None or info.encoding not in ("ros2msg", ""):
+            return get_typestore()
+        return store_for_schema(info.msgtype, info.msgdef)
+
+    def current_cdr(self, raw: RawMessage) -> bytes:
+        """``raw``'s bytes as today's definition of its type encodes them.
+
+        The bytes themselves for topics recorded with today's definitions; for an older one,
+        decoded with the bag's definition, upgraded and encoded again (so ``play`` publishes what
+        today's subscribers can read).
+        """
+        from .typestore import get_typestore, upgrade
+
+        store = get_typestore()
+        own = self.store_for(raw.topic)
+        if own is store:
+            return raw.data
+        try:
+            msg = upgrade(own.deserialize_cdr(raw.data, raw.msgtype), raw.msgtype, store)
+        except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
+            raise BagError(
+                f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns is not a valid "
+                f"{raw.msgtype} as the bag defines it: {err}"
+            ) from err
+        return bytes(store.serialize_cdr(msg, raw.msgtype))

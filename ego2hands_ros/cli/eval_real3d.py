@@ -72,6 +72,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "turns; default: SegmentationConfig's)",
     )
     parser.add_argument(
+        "--image-depth-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="stage 3: weight of MediaPipe's image-landmark depth blended into its world "
+        "landmarks' depth, 0 .. 1 (0 = world landmarks alone; default: Canonical3DConfig's)",
+    )
+    parser.add_argument(
         "--joint-offsets",
         default=None,
         metavar="NAME_OR_FILE",
@@ -158,7 +166,7 @@ def _save_records(path: Path, runs) -> None:
             out[f"{key}/K"] = r.gt.intrinsics.K
             if r.keypoints is not None:
                 out[f"{key}/kp2d"] = r.keypoints
-            for name in ("confidence", "world", "crop_ray"):
+            for name in ("confidence", "world", "depth", "crop_ray"):
                 if getattr(r, name) is not None:
                     out[f"{key}/{name}"] = getattr(r, name)
             if r.mp_world is not None:
@@ -211,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
         cfg = replace(cfg, view=args.view)
     if args.weights:
         cfg = replace(cfg, weights=str(args.weights))
+    if args.image_depth_weight is not None:
+        cfg = replace(cfg, image_depth_weight=args.image_depth_weight)  # outside 0..1: InputError
     fit_cfg = ManoFitConfig()
     if args.joint_offsets is not None:
         fit_cfg = replace(fit_cfg, joint_offsets=args.joint_offsets)  # a bad file: InputError
@@ -241,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
         "refine_passes": seg_cfg.refine_passes,
         "tta_flip": seg_cfg.tta_flip,
         "tta_angle": seg_cfg.tta_angle,
+        "image_depth_weight": cfg.image_depth_weight,
         "joint_offsets": fit_cfg.joint_offsets,
         "every": args.every,
         "limit": args.limit,

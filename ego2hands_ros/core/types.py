@@ -57,6 +57,9 @@ class HandDetection:
     keypoint_confidence: np.ndarray | None = None
     # (21, 3) metres, hand-centred, camera-aligned axes: MediaPipe's "world" landmarks, or None.
     world_landmarks: np.ndarray | None = None
+    # (21,) relative depth of each landmark in pixels of x's scale, larger = farther (MediaPipe's
+    # image-landmark z, wrist 0), or None.
+    landmark_depth: np.ndarray | None = None
 
 
 @dataclass
@@ -76,6 +79,9 @@ class HandPose2D:
     # (21, 3) metres, hand-centred: 3D landmarks of a backend that regresses them (MediaPipe), or
     # None.
     world_landmarks: np.ndarray | None = None
+    # (21,) relative keypoint depths in pixels of x's scale (as HandDetection.landmark_depth), or
+    # None.
+    landmark_depth: np.ndarray | None = None
 
 
 @dataclass

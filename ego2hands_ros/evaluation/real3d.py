@@ -74,6 +74,7 @@ class HandRecord:
     keypoints: np.ndarray | None = None  # (21, 2) stage-2 keypoints
     confidence: np.ndarray | None = None  # (21,) stage-2 keypoint confidences
     world: np.ndarray | None = None  # (21, 3) m, stage 2's MediaPipe world landmarks (refined)
+    depth: np.ndarray | None = None  # (21,) px, stage 2's MediaPipe image-landmark depth
     crop_ray: np.ndarray | None = None  # (3,) viewing ray through the hand crop's centre
     stage3: dict[str, np.ndarray] = field(default_factory=dict)  # source -> (21, 3) canonical
     stage3_used: dict[str, str] = field(default_factory=dict)  # source asked -> source given
@@ -193,6 +194,8 @@ class Real3DPipeline:
             r.confidence = np.asarray(poses[pi].confidence, float)
             if poses[pi].world_landmarks is not None:
                 r.world = np.asarray(poses[pi].world_landmarks, float)
+            if poses[pi].landmark_depth is not None:
+                r.depth = np.asarray(poses[pi].landmark_depth, float)
             r.crop_ray = _crop_ray(poses[pi], intr)
             for s in sources:
                 r.stage3[s] = np.asarray(canon[s][pi].joints, float)

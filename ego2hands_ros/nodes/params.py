@@ -105,6 +105,7 @@ RULES: dict[str, dict[str, Rule]] = {
         "min_confidence": UNIT,
         "input": Rule(choices=("keypoints", "heatmaps")),
         "source": Rule(choices=("network", "mediapipe", "fused")),
+        "image_depth_weight": UNIT,
     },
     "ManoFitConfig": {
         "solver": Rule(choices=("fast", "adam")),

@@ -30,3 +30,9 @@ float32[] landmark_confidence
 # in metres, row-major in the 21-point order, origin near the hand's centre (not camera space: only the
 # shape and orientation are meaningful), axes as the camera optical frame. Empty when the backend gives none.
 float32[] world_landmarks
+
+# Optional relative depth of each landmark from detectors that give one (MediaPipe's image-landmark z):
+# 21 values in pixels of the source image's x scale, row-major in the 21-point order, any origin
+# (MediaPipe's: the wrist), larger = farther from the camera. Stage 3 may blend it into the depth of
+# MediaPipe's world landmarks (Canonical3DConfig.image_depth_weight). Empty when the backend gives none.
+float32[] landmark_depth

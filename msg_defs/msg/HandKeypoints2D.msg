@@ -34,3 +34,8 @@ float64[6] crop_to_image
 # landmarks, as in HandDetection.world_landmarks): 63 values in metres, hand-centred, camera-aligned axes.
 # Stage 3 may use them as its canonical source. Empty when there are none.
 float32[] world_landmarks
+
+# Optional relative depth of each keypoint passed through from the 2D backend (as in
+# HandDetection.landmark_depth): 21 values in pixels of the source image's x scale, larger = farther.
+# Empty when there are none.
+float32[] landmark_depth

@@ -82,6 +82,18 @@ class Canonical3DConfig:
     world_ray: bool = (
         True  # rotate MediaPipe's world landmarks from the crop's viewing frame (crop ray)
     )
+    # 'mediapipe' and 'fused': weight of the image landmarks' relative depth (HandPose2D /
+    # HandKeypoints2D landmark_depth) in each joint's depth, against the world landmarks' (0: the
+    # world landmarks alone). Needs K; hands without the depth keep the world landmarks' own.
+    # Measured on ge2019_dev (docs/real3d.md, "Two MediaPipe depths"): ManoFit root-relative error
+    # 13.55 (0) -> 13.21 (0.25) -> 13.15 mm (0.5), camera-space 19.98 -> 19.94 -> 20.38 mm.
+    image_depth_weight: float = 0.25
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.image_depth_weight) <= 1.0:
+            raise InputError(
+                f"image_depth_weight must be in [0, 1], got {self.image_depth_weight}"
+            )
 
 
 def fuse_for_inference(net: Canonical3DNet) -> Canonical3DNet:

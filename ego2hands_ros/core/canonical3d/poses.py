@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..geometry.crop import crop_centres, heatmap_crop
 from ..types import CameraIntrinsics, HandPose2D, HandPose3DCanonical, HandSide
 from .backend import Canonical3DEstimator
-from .world import SOURCES, canonical_from_world, fuse, world_is_usable
+from .world import SOURCES, blend_image_depth, canonical_from_world, fuse, world_is_usable
 
 #: Crop scale used when a HandPose2D has no crop transform (same as stage 2's default).
 FALLBACK_CROP_SCALE = 1.25
@@ -49,6 +49,25 @@ def heatmap_frame(
     box = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max() + 1, pts[:, 1].max() + 1])
     crop = heatmap_crop(box, pose.side, crop_scale)
     return crop.to_crop(kp), crop.crop_to_image
+
+
+def _with_image_depth(
+    mp: np.ndarray, pose: HandPose2D, intrinsics: CameraIntrinsics | None, weight: float
+) -> np.ndarray:
+    """(1, 21, 3) MediaPipe pose with the image landmarks' depth blended in, when it can be.
+
+    Without K, without a landmark depth, or with one that cannot be lifted (a joint at or behind
+    the camera) the world landmarks' pose comes back as it is: the depth is a second measurement,
+    and dropping it leaves the hand's first.
+    """
+    if weight <= 0 or intrinsics is None or pose.landmark_depth is None:
+        return mp
+    try:
+        return blend_image_depth(mp[0], pose.keypoints, pose.landmark_depth, intrinsics.K, weight)[
+            None
+        ]
+    except InputError:
+        return mp
 
 
 def predict_canonical(
@@ -115,6 +134,7 @@ def predict_canonical_sources(
                 continue
             use_ray = ray is not None and estimator.config.world_ray
             mp = canonical_from_world(p.world_landmarks, ray[i : i + 1] if use_ray else None)
+            mp = _with_image_depth(mp, p, intrinsics, estimator.config.image_depth_weight)
             j = mp[0] if s == "mediapipe" else fuse(net[i : i + 1], mp)[0]
             hands.append(HandPose3DCanonical(p.side, j, conf_i, source=s))
         out[s] = hands

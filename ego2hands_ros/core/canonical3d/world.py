@@ -15,6 +15,10 @@ R network_j)``, with the weights measured on real data (:data:`FUSED_WEIGHTS`) a
 that best turns the network's pose onto MediaPipe's (the network's global orientation is the worse
 one on real images: 20 degrees median error on ge2019_dev against MediaPipe's 8; see
 docs/canonical3d.md).
+
+:func:`blend_image_depth` mixes MediaPipe's other depth, that of its image landmarks (a relative
+z per keypoint), into the world landmarks' depth: their errors correlate only 0.22 on ge2019_dev,
+so a blend of the two is the better depth (docs/real3d.md, "Two MediaPipe depths").
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import numpy as np
 from ..camera import ray_rotation_np
 from ..errors import InputError
 from ..geometry.align import rotate_onto
+from ..geometry.lifting import lift_relative_depth
 from ..joints import KEY_BONE, MIDDLE_MCP, NUM_KEYPOINTS
 
 SOURCES = ("network", "mediapipe", "fused")
@@ -81,6 +86,35 @@ def canonical_from_world(world: np.ndarray, ray: np.ndarray | None = None) -> np
     return out.astype(np.float32)
 
 
+def blend_image_depth(
+    canonical: np.ndarray,
+    keypoints: np.ndarray,
+    depth_px: np.ndarray,
+    K: np.ndarray,
+    weight: float,
+) -> np.ndarray:
+    """Blend the image landmarks' depth into one (21, 3) canonical pose in camera axes.
+
+    The keypoints are back-projected with their relative depths (``lift_relative_depth``: the
+    same frame as ``canonical``, middle MCP at 0, key bone 1); each joint's z becomes
+    ``(1 - weight) z_canonical + weight z_image`` (x and y stay the canonical pose's), and the pose
+    is renormalised. Returns (21, 3) float32.
+
+    Raises
+    ------
+    InputError
+        from ``lift_relative_depth`` (wrong shapes, non-finite values, singular K, a joint at or
+        behind the camera) or a weight outside [0, 1].
+
+    """
+    if not 0.0 <= float(weight) <= 1.0:
+        raise InputError(f"image depth weight must be in [0, 1], got {weight}")
+    image = lift_relative_depth(keypoints, depth_px, K)
+    out = np.array(canonical, np.float64).reshape(NUM_KEYPOINTS, 3)
+    out[:, 2] = (1.0 - weight) * out[:, 2] + weight * image[:, 2]
+    return _normalise(out[None])[0].astype(np.float32)
+
+
 def fuse(
     network: np.ndarray,
     mediapipe: np.ndarray,
@@ -101,4 +135,11 @@ def fuse(
     return _normalise(out).astype(np.float32)
 
 
-__all__ = ["SOURCES", "FUSED_WEIGHTS", "world_is_usable", "canonical_from_world", "fuse"]
+__all__ = [
+    "SOURCES",
+    "FUSED_WEIGHTS",
+    "world_is_usable",
+    "canonical_from_world",
+    "blend_image_depth",
+    "fuse",
+]

@@ -106,7 +106,7 @@ class MediaPipePose(PoseEstimator):
 
     def _landmarks_in_crop(
         self, image: np.ndarray, det: HandDetection
-    ) -> tuple[np.ndarray, float, np.ndarray] | None:
+    ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray] | None:
         c = self.config
         ct = square_crop_transform(det.box, c.fallback_crop_size, scale=c.fallback_crop_scale)
         hands = self._landmarker().detect(ct.warp(image))
@@ -120,7 +120,9 @@ class MediaPipePose(PoseEstimator):
                 float(np.linalg.norm(hd.keypoints.mean(0) - centre)),
             ),
         )
-        return ct.to_image(best.keypoints), best.score, best.world
+        # the relative depth is in crop pixels: the crop's scale takes it to image pixels
+        px = float(np.sqrt(abs(np.linalg.det(ct.crop_to_image[:, :2]))))
+        return ct.to_image(best.keypoints), best.score, best.world, best.depth * px
 
     def _estimate(self, image, dets, all_dets):
         c = self.config
@@ -141,12 +143,12 @@ class MediaPipePose(PoseEstimator):
                     float,
                 )
                 score = float(d.score)
-                world = d.world_landmarks
+                world, depth = d.world_landmarks, d.landmark_depth
             else:
                 found = self._landmarks_in_crop(image, d)
                 if found is None:
                     continue
-                kp, score, world = found
+                kp, score, world, depth = found
                 conf = np.full(21, score)
             ct = heatmap_crop(d.box, d.side, c.crop_scale)
             maps = (
@@ -163,6 +165,7 @@ class MediaPipePose(PoseEstimator):
                     crop_to_image=ct.crop_to_image,
                     score=score,
                     world_landmarks=world,
+                    landmark_depth=depth,
                 )
             )
         return out

@@ -155,6 +155,7 @@ class MediaPipeSegmenter(Segmenter):
                     keypoints=kp.copy(),
                     keypoint_confidence=np.full(21, hand.score),
                     world_landmarks=hand.world.copy(),
+                    landmark_depth=hand.depth.copy(),
                 )
             )
         return dets
