@@ -72,16 +72,28 @@ def test_exact_input_keeps_the_size(model: HandModel, frames: list[SyntheticFram
 def test_a_tilted_3d_input_no_longer_moves_the_depth(
     model: HandModel, frames: list[SyntheticFrame], axis: tuple[float, float, float]
 ) -> None:
-    """The 3D input 15 degrees out of the image plane: its depth error is removed by the stage."""
+    """The 3D input 15 degrees out of the image plane: its depth error is removed by the stage.
+
+    At each 3D weight of a new hand's fit: 0.25 (the default before stage 3 blended MediaPipe's two
+    depths; the tilt moves the depth by more than 8 mm there) and today's default.
+    """
     rot = axis_angle_to_matrix_np(np.radians(15.0) * np.array(axis))
-    err_on, err_off = [], []
-    for f in frames:
-        for cfg, errs in ((ManoFitConfig(), err_on), (OFF, err_off)):
-            for r in _fit(model, cfg, f, rot):
-                assert r.ok, r.message
-                errs.append(abs(r.joints[9, 2] - f.joints_gt[r.side][9, 2]))
-    assert max(err_on) < 0.004, err_on
-    assert max(err_off) > 0.008 and max(err_on) < 0.5 * max(err_off), (err_on, err_off)
+    for w3d, tilt_moves in ((0.25, 0.008), (ManoFitConfig().fast_w3d, 0.006)):
+        err_on, err_off = [], []
+        for f in frames:
+            for cfg, errs in (
+                (ManoFitConfig(fast_w3d=w3d), err_on),
+                (replace(OFF, fast_w3d=w3d), err_off),
+            ):
+                for r in _fit(model, cfg, f, rot):
+                    assert r.ok, r.message
+                    errs.append(abs(r.joints[9, 2] - f.joints_gt[r.side][9, 2]))
+        assert max(err_on) < 0.004, (w3d, err_on)
+        assert max(err_off) > tilt_moves and max(err_on) < 0.5 * max(err_off), (
+            w3d,
+            err_on,
+            err_off,
+        )
 
 
 def test_the_size_is_measured_once_per_track(

@@ -15,6 +15,12 @@ from ..types import HandPose2D, HandPose3DCanonical, HandSide
 SCALE_RANGE = (0.5, 2.0)
 
 
+#: ``fast_w3d`` of the 2D->3D conversion's fits and the annotation page's refits: the weight their
+#: figures were measured with (docs/conversion.md). Their 3D input is the conversion's own blend of
+#: MediaPipe's depths, not stage 3's, and the tracker's default (0.75) was not measured there.
+CONVERSION_FAST_W3D = 0.25
+
+
 @dataclass(frozen=True)
 class ManoFitConfig:
     """All thresholds, iteration counts and learning rates of both solvers (the defaults).
@@ -84,7 +90,11 @@ class ManoFitConfig:
     )
     smooth_d_cutoff_hz: float = 1.0  # cutoff of the speed estimate
     # --- fast solver (LM); weights are relative to squared pixels
-    fast_w3d: float = 0.25  # 3D canonical term: weight * (key bone in px)^2 per key-bone unit^2
+    # 3D canonical term of a new hand's fit: weight * (key bone in px)^2 per key-bone unit^2. 0.75
+    # since stage 3 blends MediaPipe's two depths, a better 3D input (ge2019_dev rr 13.21 at 0.25
+    # -> 12.85 mm, cs 19.94 -> 19.57; with the world landmarks alone 0.25 was best;
+    # docs/real3d.md); tracking frames use fast_w3d_track
+    fast_w3d: float = 0.75
     fast_w3d_track: float = (
         0.25  # the same while tracking (0 = pure 2D + L_reg as the paper's stage 4)
     )
