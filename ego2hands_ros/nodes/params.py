@@ -135,6 +135,7 @@ RULES: dict[str, dict[str, Rule]] = {
         "adam_init_depth_cm": Rule(range=(1.0, 1000.0)),
         "reinit_relative": Rule(range=(0.0, 100.0)),
         "lost_rms_rel": Rule(range=(0.0, 10.0)),
+        "keep_rms_rel": Rule(range=(0.0, 10.0)),
         "max_hands": Rule(range=(1, 8)),
         "associate_gate": Rule(range=(0.0, 100.0)),
         "duplicate_overlap": Rule(range=(0.0, 10.0)),

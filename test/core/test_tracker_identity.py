@@ -268,3 +268,91 @@ def test_lost_threshold_scales_with_the_hand_size(model: HandModel) -> None:
         tr = HandTracker(model, ManoFitConfig(lost_rms_rel=rel))
         states = [r.state for f in frames for r in tr.update(f.observations, zoom, f.stamp_ns)]
         assert ("lost" in states or "predicted" in states) == lost_expected, states
+
+
+def _edit_left(edit_kp, bad):
+    """Return an ``_run`` edit: the left hand's keypoints become ``edit_kp(kp, n)`` on ``bad``."""
+
+    def edit(n, obs):
+        if n not in bad:
+            return obs
+        return [
+            (
+                HandObservation(
+                    o.side, edit_kp(np.asarray(o.keypoints_2d, float), n), o.confidence
+                )
+                if o.side == L
+                else o
+            )
+            for o in obs
+        ]
+
+    return edit
+
+
+def test_a_roughly_explained_hand_keeps_its_track(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
+    """A hand fitted too roughly to publish for longer than max_missed_frames keeps its id.
+
+    The left hand's keypoints get 5 % (of the hand's size) noise for 8 frames, as an occluded hand
+    at a crossing: its fits (~5 % RMS) are rejected by a lost rule set to 3 % here, but they are
+    far below keep_rms_rel (13 %). Before keep_rms_rel every rejected fit counted as a miss: the
+    track was dropped after 3 frames and the hand came back with a new id.
+    """
+    rng = np.random.default_rng(3)
+    noise = {n: rng.normal(0.0, 0.05, (21, 2)) for n in range(10, 18)}
+
+    def rough(kp, n):
+        return kp + noise[n] * np.linalg.norm(kp.max(0) - kp.min(0))
+
+    edit = _edit_left(rough, noise)
+    cfg = ManoFitConfig(lost_rms_px=0.0, lost_rms_rel=0.03, max_missed_frames=3)
+    out = _run(HandTracker(model, cfg), seq, edit)
+    for n in noise:
+        r = out[n][L]
+        assert r.state == "predicted" and "track kept" in r.message, (n, r.message)
+        # the track follows the rough fits: its prediction stays on the moving hand
+        assert np.linalg.norm(r.joints[0] - seq[n].joints_gt[L][0]) < 0.03
+    assert out[18][L].state == "tracking"
+    assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
+    # the old rule (every rejection a miss): dropped after 3 frames, a new id when it fits again
+    old = _run(HandTracker(model, replace(cfg, keep_rms_rel=0.0)), seq, edit)
+    assert [L in old[n] for n in range(10, 18)] == [True] * 3 + [False] * 5
+    assert len(_ids(old, L)) == 2
+
+
+def test_keypoints_no_hand_explains_still_lose_the_track(
+    model: HandModel, seq: list[SyntheticFrame]
+) -> None:
+    """The left hand's keypoints scrambled (joints permuted, same place and spread): not a hand.
+
+    The fits (~27 % RMS of the hand's size) are above keep_rms_rel, so every frame counts as a
+    miss: the track is predicted from its last good fit (not moved to the garbage) for
+    max_missed_frames frames, then dropped; the hand back later gets a new id. Back within
+    those frames it keeps its id and is fitted from its prediction (no re-fit from scratch).
+    """
+    perm = np.random.default_rng(0).permutation(21)
+    cfg = ManoFitConfig(max_missed_frames=3)
+    for bad, kept in ((range(10, 13), True), (range(10, 17), False)):
+        out = _run(HandTracker(model, cfg), seq, _edit_left(lambda kp, n: kp[perm], bad))
+        for n in range(10, 13):
+            r = out[n][L]
+            assert r.state == "predicted" and "fit rejected" in r.message
+            assert f"{n - 9} of max_missed_frames=3" in r.message
+            assert np.linalg.norm(r.joints[0] - seq[n].joints_gt[L][0]) < 0.03
+        assert all(L not in out[n] for n in bad[3:])
+        back = out[bad[-1] + 1][L]
+        assert (len(_ids(out, L)) == 1) == kept and len(_ids(out, R)) == 1
+        if kept:
+            assert back.state == "tracking" and "from scratch" not in back.message, back.message
+        else:
+            assert back.state == "new"
+
+
+@pytest.mark.parametrize("value", [-0.1, float("nan"), float("inf")])
+def test_keep_rms_rel_must_be_a_fraction(value: float) -> None:
+    from ego2hands_ros.core.errors import InputError
+
+    with pytest.raises(InputError, match="keep_rms_rel"):
+        ManoFitConfig(keep_rms_rel=value)

@@ -43,6 +43,9 @@ class ManoFitConfig:
     lost_rms_rel: float = (
         0.08  # ... or above this fraction of the hand's size (box diagonal), if larger
     )
+    keep_rms_rel: float = 0.13  # a rejected fit below this 2D RMS / hand size keeps its track
+    # (the hand is in view, roughly explained: the track coasts and moves to that fit; measured:
+    # fits of real hands <= 0.10, keypoints no hand explains >= 0.16); above it a missed frame
     reinit_rms_px: float = (
         6.0  # above this a tracked hand is also re-fitted from scratch, best kept
     )
@@ -185,6 +188,8 @@ class ManoFitConfig:
             resolve_joint_offsets(self.joint_offsets)  # a missing or malformed file: InputError
         if not 1 <= self.max_hands <= 8:
             raise InputError(f"max_hands must be in 1..8, got {self.max_hands}")
+        if not (np.isfinite(self.keep_rms_rel) and self.keep_rms_rel >= 0):
+            raise InputError(f"keep_rms_rel must be >= 0, got {self.keep_rms_rel}")
         if self.max_missed_frames < 0:
             raise InputError(f"max_missed_frames must be >= 0, got {self.max_missed_frames}")
         if not 0.0 < self.side_decay <= 1.0:

@@ -16,9 +16,14 @@ the mean distance of their 2D keypoints to the prediction's projection, in hand 
 assignment, gate ``associate_gate``, widened per missed frame; with every track slot taken, a
 coasting track takes the remaining observation). A re-fit keeps the id; a hand the detector misses
 is published as 'predicted' for up to ``max_missed_frames`` frames and re-associated when it
-returns; a rejected fit (2D residual above ``lost_rms_px``, or above ``lost_rms_rel`` of the hand's
-size if that is larger) counts as a miss. Stamps going back or jumping by more than ``max_gap_s``
-restart all tracks.
+returns. A fit whose 2D residual is above ``lost_rms_px`` (or above ``lost_rms_rel`` of the
+hand's size if that is larger) is not published: the prediction is. Such a rejected fit still shows
+the track's hand when its residual is below ``keep_rms_rel`` of the hand's size (an occluded or
+crossing hand whose keypoints the model explains only roughly): the track is kept and its state
+moves to that fit, without counting a miss; above it (keypoints no hand explains) it counts as a
+miss. A track coasting after a miss or a rejected fit is fitted from its prediction (and from
+scratch when that fit drifts; the better one kept). Stamps going back or jumping by more than
+``max_gap_s`` restart all tracks.
 
 Side: every track accumulates evidence (log-odds, > 0 = right, decayed by ``side_decay`` per
 frame): the detector's handedness label (logit of its score, capped), and the egocentric priors
@@ -304,12 +309,13 @@ class HandTracker:
             if tr.smoother is not None:
                 tr.smoother.reset()
         prep = self._fit_inputs(observations, check, owner, intrinsics)
+        seen: dict[int, np.ndarray] = {}  # rejected fits that still show their track's hand
         for i in list(owner):
             if not prep.ok[i]:  # cannot happen for a checked observation; kept as a guard
                 results[i] = failed_result(prep.sides[i], prep.messages[i] or "not fitted")
                 del owner[i]
         try:
-            self._fit(prep, owner, intrinsics, stamp, results, t0)
+            self._fit(prep, owner, intrinsics, stamp, results, t0, seen)
         except Exception as err:  # numerical trouble must not escape into a ROS callback
             for i, tr in owner.items():
                 if results[i] is None:
@@ -328,13 +334,22 @@ class HandTracker:
             r = results[i]
             if r is not None and (r.ok or tr not in self._tracks):
                 continue
+            why = r.message if r is not None else "not fitted"
+            if i in seen:
+                # the hand is in view, its fit too rough to publish: the prediction is published,
+                # then the track moves to the fit (its next prediction and fit start there)
+                tr.missed = 0
+                results[i] = self._predicted(
+                    tr, intrinsics, stamp, f"fit rejected ({why}; below keep_rms_rel: track kept)"
+                )
+                tr.x, tr.last_stamp, tr.velocity = seen[i], stamp, None
+                continue
+            # the next measurement is fitted from the prediction (and from scratch if that drifts)
             tr.missed += 1
-            tr.refit = True
             if tr.missed > cfg.max_missed_frames or tr.track_id < 0:
                 if tr in self._tracks:
                     self._tracks.remove(tr)
                 continue
-            why = r.message if r is not None else "not fitted"
             results[i] = self._predicted(tr, intrinsics, stamp, f"fit rejected ({why})")
         out = [
             r if r is not None else failed_result(_side_of(o), "not fitted")
@@ -513,13 +528,13 @@ class HandTracker:
         self, tr: _Track, intr: CameraIntrinsics, stamp: int, why: str
     ) -> HandFitResult:
         x = self._predict_x(tr, stamp)
+        counted = f" ({tr.missed} of max_missed_frames={self.config.max_missed_frames})"
         r = HandFitResult(
             side=tr.side,
             track_id=tr.track_id,
             state="predicted",
             ok=True,
-            message=f"{why}: predicted ({tr.missed} of max_missed_frames="
-            f"{self.config.max_missed_frames})",
+            message=f"{why}: predicted" + (counted if tr.missed else ""),
             shape=self.solver.shape.copy(),
             pose=x[3:48].copy(),
             global_orient=x[0:3].copy(),
@@ -578,7 +593,13 @@ class HandTracker:
         stamp: int,
         results: list,
         t0: float,
+        seen: dict[int, np.ndarray],
     ) -> None:
+        """Fit the owned hands; set ``results[i]`` (accepted or rejected) per fitted hand.
+
+        ``seen`` receives the parameters of the rejected fits of established tracks whose
+        residual is below ``keep_rms_rel`` of the hand's size (the hand is still in view).
+        """
         cfg = self.config
         sv = self.solver
         if not owner:
@@ -702,6 +723,8 @@ class HandTracker:
                     f"2D residual {r.residual_2d_px:.1f} px above {lost_px:.1f} px "
                     f"(lost_rms_px={cfg.lost_rms_px}, lost_rms_rel={cfg.lost_rms_rel})"
                 )
+                if tr.track_id >= 0 and r.residual_2d_px <= cfg.keep_rms_rel * size:
+                    seen[i] = out_x[i].copy()
             if not r.ok:
                 results[i] = r  # the caller turns it into a prediction (or drops the track)
                 continue
