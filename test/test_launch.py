@@ -344,9 +344,10 @@ def test_run_options_reach_a_node(tmp_path: Path) -> None:
             tmp_path / "logs" / "canonical3d_node.log"
         ).read_text()
         fut = client.get_parameters(["min_confidence", "use_sim_time"])
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60  # a loaded machine can take long
         while not fut.done() and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
+        assert fut.done(), "no parameter reply within 60 s"
         vals = fut.result().values
         assert vals[0].double_value == 0.2 and vals[1].bool_value is True
     finally:

@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.manofit.config import CONVERSION_FAST_W3D, ManoFitConfig
+from ..core.manofit.config import ManoFitConfig
 from ..core.handmodel.limits import FREE_AXES_NP, JOINT_NAMES, POSE_LOWER_NP, POSE_UPPER_NP
 from ..core.joints import BONES, KEYPOINT_NAMES, NUM_KEYPOINTS
 from ..core.types import CameraIntrinsics, HandSide
@@ -46,9 +46,8 @@ TRANSL_RANGE = ((-1.0, 1.0), (-1.0, 1.0), (0.1, 3.0))
 AXIS_NAMES = ("twist", "side", "flex")
 
 #: The page's fits use its own model as it is (``joint_offsets`` 'none'): it draws with that model,
-#: and the joints a user places follow the page's skeleton, not MediaPipe's keypoint convention;
-#: refits of a conversion weigh its 3D input as the conversion did.
-FIT_CONFIG = ManoFitConfig(joint_offsets="none", fast_w3d=CONVERSION_FAST_W3D)
+#: and the joints a user places follow the page's skeleton, not MediaPipe's keypoint convention.
+FIT_CONFIG = ManoFitConfig(joint_offsets="none")
 
 
 @dataclass

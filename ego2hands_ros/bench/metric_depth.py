@@ -142,7 +142,9 @@ def _row(hands: list[_Hand], source: str, oracle: str) -> dict:
 
     base = default_hand_model()
     model_bones = _bones(base.rest_joints_np()).sum()
-    cfg = ManoFitConfig()
+    # the model's own skeleton: the oracle rows feed the ground truth's projections, and the
+    # figures in docs/manofit.md were measured so (joint_offsets was 'none' then)
+    cfg = ManoFitConfig(joint_offsets="none")
     rel, cs, root, rad = [], [], [], []
     for h in hands:
         intr = CameraIntrinsics.from_K(h.K, *h.size)

@@ -712,19 +712,15 @@ def fit_records(
     import time
 
     from ..core.manofit import HandObservation, ManoFitConfig, fit_unsupervised
-    from ..core.manofit.config import CONVERSION_FAST_W3D
     from ..core.types import CameraIntrinsics, HandSide
 
     # the instances' keypoints follow their dataset's convention, not MediaPipe's: the model as
     # given (with the dataset's own joint offsets in pass 2, RefitWorker)
-    # the 3D term's weight the conversion was measured with (docs/conversion.md; its 3D input is
-    # its own blend, not stage 3's, so the tracker's default of 0.75 was not measured here)
     cfg = ManoFitConfig(
         solver=config.solver,
         min_joints=config.min_joints,
         shape_fit=config.shape,
         joint_offsets="none",
-        fast_w3d=CONVERSION_FAST_W3D,
     )
     if shape_prior is not None:
         cfg = replace(cfg, shape_sigma_rel=config.dataset_prior_sigma_rel)

@@ -29,6 +29,10 @@ if TYPE_CHECKING:
     from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
 
 torch.set_num_threads(1)
+
+#: the synthetic keypoints follow the model's own skeleton, not MediaPipe's keypoint convention
+OWN = ManoFitConfig(joint_offsets="none")
+
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 
 
@@ -65,7 +69,7 @@ def test_init_translation_behind_camera_raises() -> None:
 
 def test_unsupervised_fit_noise_free(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[1]
-    res = fit_unsupervised(f.observations, K, model)
+    res = fit_unsupervised(f.observations, K, model, OWN)
     for r in res:
         assert r.ok and r.state == "new", r.message
         assert _epe(r.joints, f.joints_gt[r.side]) < 0.004
@@ -77,7 +81,7 @@ def test_unsupervised_fit_noise_free(model: HandModel, clean: list[SyntheticFram
 def test_left_hand_result_is_real_geometry(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[0]
     left = [o for o in f.observations if o.side == HandSide.LEFT][0]
-    r = fit_unsupervised([left], K, model)[0]
+    r = fit_unsupervised([left], K, model, OWN)[0]
     # a left hand's joints are reported unmirrored; the parameters describe the mirrored right hand
     assert r.joints[9, 0] < 0 and r.transl[0] > 0
     out = (
@@ -98,7 +102,7 @@ def test_left_hand_result_is_real_geometry(model: HandModel, clean: list[Synthet
 def test_unsupervised_without_canonical(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[2]
     obs = [HandObservation(o.side, o.keypoints_2d, o.confidence, None) for o in f.observations]
-    for r in fit_unsupervised(obs, K, model):
+    for r in fit_unsupervised(obs, K, model, OWN):
         assert r.ok and r.residual_2d_px < 3.0, r.message
 
 
@@ -114,7 +118,7 @@ def test_supervised_fit_with_subsets(model: HandModel, clean: list[SyntheticFram
         conf = np.zeros(21)
         conf[keep] = 1.0
         obs = HandObservation(o.side, o.keypoints_2d, conf, None)
-        r = fit_supervised(obs, K, init[3:48], init[0:3], init[48:51], model)
+        r = fit_supervised(obs, K, init[3:48], init[0:3], init[48:51], model, OWN)
         assert r.ok, r.message
         assert r.residual_2d_px < 2.0
     # all joints: the fit ends close to the truth
@@ -122,7 +126,7 @@ def test_supervised_fit_with_subsets(model: HandModel, clean: list[SyntheticFram
 
 
 def test_tracker_tracks_both_hands(model: HandModel, noisy: list[SyntheticFrame]) -> None:
-    tr = HandTracker(model)
+    tr = HandTracker(model, OWN)
     errs, ids = [], set()
     for n, f in enumerate(noisy):
         res = tr.update(f.observations, K, f.stamp_ns)
@@ -137,7 +141,7 @@ def test_tracker_tracks_both_hands(model: HandModel, noisy: list[SyntheticFrame]
 
 
 def test_tracker_loses_and_reinitialises(model: HandModel, noisy: list[SyntheticFrame]) -> None:
-    cfg = ManoFitConfig(max_missed_frames=1)
+    cfg = ManoFitConfig(joint_offsets="none", max_missed_frames=1)
     tr = HandTracker(model, cfg)
     f = noisy
     tr.update(f[0].observations, K, f[0].stamp_ns)
@@ -158,7 +162,9 @@ def test_tracker_loses_and_reinitialises(model: HandModel, noisy: list[Synthetic
 
 def test_adam_solver_reference(model: HandModel, clean: list[SyntheticFrame]) -> None:
     f = clean[0]
-    res = fit_unsupervised(f.observations, K, model, ManoFitConfig(solver="adam"))
+    res = fit_unsupervised(
+        f.observations, K, model, ManoFitConfig(joint_offsets="none", solver="adam")
+    )
     for r in res:
         assert r.ok, r.message
         assert _epe(r.joints, f.joints_gt[r.side]) < 0.02
@@ -171,7 +177,9 @@ def test_adam_tracker_keeps_solver_state(model: HandModel, clean: list[Synthetic
     leave more than its 6 px, and a re-fit would start a new state (the paper re-fits only on
     reappearance).
     """
-    tr = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
+    tr = HandTracker(
+        model, ManoFitConfig(joint_offsets="none", solver="adam", reinit_rms_px=float("inf"))
+    )
     first = tr.update(clean[0].observations, K, 0)
     assert all(r.ok and r.state == "new" for r in first), [r.message for r in first]
     assert all(t.adam_state for t in tr._tracks), "new tracks must carry their Adam state"
@@ -187,7 +195,7 @@ def test_adam_tracker_keeps_solver_state(model: HandModel, clean: list[Synthetic
 
 
 def test_bad_input_never_raises(model: HandModel, noisy: list[SyntheticFrame]) -> None:
-    tr = HandTracker(model)
+    tr = HandTracker(model, OWN)
     good = noisy[0].observations[1]
     nan = HandObservation(HandSide.LEFT, np.full((21, 2), np.nan), np.ones(21), None)
     inf = HandObservation(HandSide.RIGHT, np.full((21, 2), np.inf), None, None)
@@ -224,7 +232,7 @@ def test_hand_behind_the_camera(model: HandModel, clean: list[SyntheticFrame]) -
     j = f.joints_gt[o.side]
     behind = j * np.array([1.0, 1.0, -1.0])
     uv = K.project(behind)
-    tr = HandTracker(model)
+    tr = HandTracker(model, OWN)
     res = tr.update([HandObservation(o.side, uv, np.ones(21), o.canonical_3d)], K, 0)
     r = res[0]
     assert isinstance(r.ok, bool)
@@ -236,7 +244,7 @@ def test_hand_behind_the_camera(model: HandModel, clean: list[SyntheticFrame]) -
 
 def test_config_validation() -> None:
     with pytest.raises(InputError, match="solver"):
-        ManoFitConfig(solver="sgd")
+        ManoFitConfig(joint_offsets="none", solver="sgd")
 
 
 def test_adam_converged_schedule_tracks_accurately(
@@ -249,22 +257,26 @@ def test_adam_converged_schedule_tracks_accurately(
     """
     from ego2hands_ros.core.manofit.adam import converged_config
 
-    conv = HandTracker(model, converged_config())
-    pub = HandTracker(model, ManoFitConfig(solver="adam", reinit_rms_px=float("inf")))
+    conv = HandTracker(model, converged_config(OWN))
+    pub = HandTracker(
+        model, ManoFitConfig(joint_offsets="none", solver="adam", reinit_rms_px=float("inf"))
+    )
     for n, f in enumerate(clean[:2]):
         rc = conv.update(f.observations, K, n * 33_000_000)
         rp = pub.update(f.observations, K, n * 33_000_000)
     for r in rc:
         assert r.ok and r.state == "tracking", r.message
         assert _epe(r.joints, clean[1].joints_gt[r.side]) < 0.01
-    assert min(r.iterations for r in rc) == sum(ManoFitConfig().adam_iters_convert)
+    assert min(r.iterations for r in rc) == sum(
+        ManoFitConfig(joint_offsets="none").adam_iters_convert
+    )
     assert max(r.iterations for r in rp) < min(r.iterations for r in rc)
     assert all(t.adam_state for t in conv._tracks)
 
 
 def test_adam_schedule_is_checked() -> None:
     with pytest.raises(InputError, match="adam_schedule"):
-        ManoFitConfig(adam_schedule="fastest")
+        ManoFitConfig(joint_offsets="none", adam_schedule="fastest")
 
 
 def test_realistic_sequence(model: HandModel) -> None:

@@ -25,6 +25,10 @@ if TYPE_CHECKING:
     from ego2hands_ros.core.handmodel import HandModel
     from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
 
+
+#: the synthetic keypoints follow the model's own skeleton, not MediaPipe's keypoint convention
+OWN = ManoFitConfig(joint_offsets="none")
+
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 SIZE = 1.15  # the hands of these tests are 15 % larger than the model's default
 
@@ -114,8 +118,8 @@ def test_one_shot_fit_with_depth_gets_root_and_size(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
     obs, gt = _observations(seq[0])
-    with_d = fit_unsupervised(obs, K, model)
-    without = fit_unsupervised([_no_depth(o) for o in obs], K, model)
+    with_d = fit_unsupervised(obs, K, model, OWN)
+    without = fit_unsupervised([_no_depth(o) for o in obs], K, model, OWN)
     for r, r0 in zip(with_d, without):
         g = gt[r.side]
         assert r.ok, r.message
@@ -131,13 +135,13 @@ def test_depth_without_size_estimate_still_pulls_the_root(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
     obs, gt = _observations(seq[1])
-    cfg = ManoFitConfig(depth_fit_scale=False)
+    cfg = ManoFitConfig(joint_offsets="none", depth_fit_scale=False)
     for r in fit_unsupervised(obs, K, model, cfg):
         assert np.linalg.norm(r.joints[9] - gt[r.side][9]) < 0.02
 
 
 def test_tracking_with_depth(model: HandModel, seq: list[SyntheticFrame]) -> None:
-    tr = HandTracker(model)
+    tr = HandTracker(model, OWN)
     err = []
     for n, f in enumerate(seq):
         obs, gt = _observations(f, seed=n)
@@ -163,17 +167,17 @@ def test_unusable_depth_samples_are_dropped_not_fatal(
     model: HandModel, seq: list[SyntheticFrame], samples: np.ndarray | str, note: str
 ) -> None:
     obs, gt = _observations(seq[2], samples=samples)
-    plain = fit_unsupervised([_no_depth(o) for o in obs], K, model)
-    for r, r0 in zip(fit_unsupervised(obs, K, model), plain):
+    plain = fit_unsupervised([_no_depth(o) for o in obs], K, model, OWN)
+    for r, r0 in zip(fit_unsupervised(obs, K, model, OWN), plain):
         assert r.ok and note in r.message
         assert np.allclose(r.joints, r0.joints)  # the same fit as without depth
 
 
 def test_bad_depth_settings_are_rejected() -> None:
     with pytest.raises(InputError, match="fast_w_depth"):
-        ManoFitConfig(fast_w_depth=-1.0)
+        ManoFitConfig(joint_offsets="none", fast_w_depth=-1.0)
     with pytest.raises(InputError, match="depth_min_joints"):
-        ManoFitConfig(depth_min_joints=0)
+        ManoFitConfig(joint_offsets="none", depth_min_joints=0)
 
 
 def test_depth_messages_decode_both_encodings_and_byte_orders() -> None:

@@ -38,17 +38,18 @@ def test_the_packaged_calibration_is_valid_and_says_where_it_came_from() -> None
     assert '"data/*"' in (REPO / "setup.py").read_text()
 
 
-def test_the_open_model_is_moved_only_when_asked() -> None:
-    assert ManoFitConfig().joint_offsets == "none"  # opt-in (docs/real3d.md)
-    moved = HandTracker(None, ManoFitConfig(joint_offsets="mediapipe")).model.rest_joints_np()
-    plain = HandTracker(None, ManoFitConfig()).model.rest_joints_np()
+def test_the_open_model_is_moved_by_default_and_kept_with_none() -> None:
+    # the default: stage 2's default keypoints are MediaPipe's (docs/real3d.md)
+    assert ManoFitConfig().joint_offsets == "mediapipe"
+    moved = HandTracker(None, ManoFitConfig()).model.rest_joints_np()
+    plain = HandTracker(None, ManoFitConfig(joint_offsets="none")).model.rest_joints_np()
     base = default_hand_model()
     assert np.allclose(plain, base.rest_joints_np())
     expect = base.with_joint_offsets(resolve_joint_offsets("mediapipe")).rest_joints_np()
     assert np.allclose(moved, expect) and not np.allclose(moved, plain)
     given = HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model
     assert np.allclose(given.rest_joints_np(), expect)  # a given open model is moved too
-    assert HandTracker(base, ManoFitConfig()).model is base
+    assert HandTracker(base, ManoFitConfig(joint_offsets="none")).model is base
     base.has_mesh = True  # a MANO model's joints come from its mesh: fitted as it is
     assert HandTracker(base, ManoFitConfig(joint_offsets="mediapipe")).model is base
 

@@ -64,14 +64,14 @@ def test_kinematics_scale_jacobian_matches_finite_differences(model: HandModel) 
 def test_hand_scale_sets_the_depth(model: HandModel, frame: SyntheticFrame, solver: str) -> None:
     s = 1.15
     obs, gt = _scaled(frame, s)
-    right = ManoFitConfig(solver=solver, hand_scale=s)
+    right = ManoFitConfig(joint_offsets="none", solver=solver, hand_scale=s)
     for r in fit_unsupervised(obs, K, model, right):
         assert r.ok, r.message
         assert np.linalg.norm(r.joints[9] - gt[r.side][9]) < 0.006
         assert abs(np.linalg.norm(r.joints[0] - r.joints[9]) / model.key_bone_length() - s) < 0.02
         assert r.hand_scale == s and r.residual_3d < 0.02
     # the default size puts the same image 1/1.15 as far away: a 13 % depth error
-    for r in fit_unsupervised(obs, K, model, ManoFitConfig(solver=solver)):
+    for r in fit_unsupervised(obs, K, model, ManoFitConfig(joint_offsets="none", solver=solver)):
         z = gt[r.side][9, 2]
         assert r.joints[9, 2] < z * 0.93
 
@@ -82,7 +82,7 @@ def test_robust_2d_loss_resists_an_outlier_joint(model: HandModel, frame: Synthe
     bad = o.keypoints_2d.copy()
     bad[8] += [80.0, -60.0]  # the index tip 100 px off
     obs = [HandObservation(o.side, bad, np.ones(21), o.canonical_3d)]
-    cfg = ManoFitConfig()
+    cfg = ManoFitConfig(joint_offsets="none")
     ls = fit_unsupervised(obs, K, model, cfg)[0]
     rb = fit_unsupervised(obs, K, model, replace(cfg, fast_robust_px=5.0))[0]
     others = [k for k in range(21) if k not in (7, 8)]

@@ -63,7 +63,7 @@ def hands(model: HandModel) -> list[tuple[HandObservation, np.ndarray]]:
 def test_shape_jacobian_matches_finite_differences(
     model: HandModel, basis: sh.ShapeBasis, hands: list
 ) -> None:
-    cfg = ManoFitConfig()
+    cfg = ManoFitConfig(joint_offsets="none")
     obs, j = hands[3]  # a left hand: parameters and prepared keypoints in mirrored geometry
     prep = prepare([obs], K, cfg)
     x = fit_unsupervised([obs], K, model, cfg)[0]
@@ -107,7 +107,7 @@ def test_shape_fit_recovers_a_non_default_shape(
     err_default = np.abs(_bone_ratios(basis, np.zeros(10)) - _bone_ratios(basis, TRUE_SHAPE))
     rows = {False: [], True: []}
     for fit_shape in (False, True):
-        cfg = ManoFitConfig(shape_fit=fit_shape)
+        cfg = ManoFitConfig(joint_offsets="none", shape_fit=fit_shape)
         for obs, j in hands:
             r = fit_unsupervised([obs], K, model, cfg)[0]
             assert r.ok, r.message
@@ -132,7 +132,7 @@ def test_shape_fit_leaves_a_default_hand_near_shape_zero(
     rng = np.random.default_rng(5)
     params = _motion(rng, np.arange(3) * 0.4, 1.0)
     joints = _joints(model, params, np.zeros(10))
-    cfg = ManoFitConfig(shape_fit=True)
+    cfg = ManoFitConfig(joint_offsets="none", shape_fit=True)
     for side in (HandSide.LEFT, HandSide.RIGHT):
         for j in joints[side]:
             obs = HandObservation(side, K.project(j), np.ones(21), _canonical(j))
@@ -144,7 +144,7 @@ def test_shape_fit_leaves_a_default_hand_near_shape_zero(
 
 
 def test_shape_fit_without_canonical_and_bad_input(model: HandModel, hands: list) -> None:
-    cfg = ManoFitConfig(shape_fit=True)
+    cfg = ManoFitConfig(joint_offsets="none", shape_fit=True)
     obs, j = hands[0]
     r = fit_unsupervised([HandObservation(obs.side, obs.keypoints_2d)], K, model, cfg)[0]
     assert r.ok and np.all(np.isfinite(r.shape)) and np.abs(r.shape).max() <= cfg.shape_max_abs
@@ -159,10 +159,18 @@ def test_supervised_fit_keeps_a_given_shape(model: HandModel, hands: list, solve
     from ego2hands_ros.core.manofit import fit_supervised
 
     obs, j = hands[8]
-    cfg = ManoFitConfig(shape_fit=True)
+    cfg = ManoFitConfig(joint_offsets="none", shape_fit=True)
     start = fit_unsupervised([obs], K, model, cfg)[0]
     moved = start.transl + np.array([0.004, -0.003, 0.0])
-    args = (obs, K, start.pose, start.global_orient, moved, model, ManoFitConfig(solver=solver))
+    args = (
+        obs,
+        K,
+        start.pose,
+        start.global_orient,
+        moved,
+        model,
+        ManoFitConfig(joint_offsets="none", solver=solver),
+    )
     kept = fit_supervised(*args, shape=start.shape)
     np.testing.assert_array_equal(kept.shape, start.shape)
     default = fit_supervised(*args)

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 torch.set_num_threads(1)
 K = CameraIntrinsics.estimate(640, 480, 70.0)
-OFF = ManoFitConfig(fast_iters_size=0)
+OFF = ManoFitConfig(joint_offsets="none", fast_iters_size=0)
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_aligned_target_is_the_target_rotated_onto_the_fit() -> None:
 
 
 def test_exact_input_keeps_the_size(model: HandModel, frames: list[SyntheticFrame]) -> None:
-    for r in _fit(model, ManoFitConfig(), frames[0], np.eye(3)):
+    for r in _fit(model, ManoFitConfig(joint_offsets="none"), frames[0], np.eye(3)):
         assert r.ok and abs(r.hand_scale - 1.0) < 0.01, r.hand_scale
 
 
@@ -72,28 +72,16 @@ def test_exact_input_keeps_the_size(model: HandModel, frames: list[SyntheticFram
 def test_a_tilted_3d_input_no_longer_moves_the_depth(
     model: HandModel, frames: list[SyntheticFrame], axis: tuple[float, float, float]
 ) -> None:
-    """The 3D input 15 degrees out of the image plane: its depth error is removed by the stage.
-
-    At each 3D weight of a new hand's fit: 0.25 (the default before stage 3 blended MediaPipe's two
-    depths; the tilt moves the depth by more than 8 mm there) and today's default.
-    """
+    """The 3D input 15 degrees out of the image plane: its depth error is removed by the stage."""
     rot = axis_angle_to_matrix_np(np.radians(15.0) * np.array(axis))
-    for w3d, tilt_moves in ((0.25, 0.008), (ManoFitConfig().fast_w3d, 0.006)):
-        err_on, err_off = [], []
-        for f in frames:
-            for cfg, errs in (
-                (ManoFitConfig(fast_w3d=w3d), err_on),
-                (replace(OFF, fast_w3d=w3d), err_off),
-            ):
-                for r in _fit(model, cfg, f, rot):
-                    assert r.ok, r.message
-                    errs.append(abs(r.joints[9, 2] - f.joints_gt[r.side][9, 2]))
-        assert max(err_on) < 0.004, (w3d, err_on)
-        assert max(err_off) > tilt_moves and max(err_on) < 0.5 * max(err_off), (
-            w3d,
-            err_on,
-            err_off,
-        )
+    err_on, err_off = [], []
+    for f in frames:
+        for cfg, errs in ((ManoFitConfig(joint_offsets="none"), err_on), (OFF, err_off)):
+            for r in _fit(model, cfg, f, rot):
+                assert r.ok, r.message
+                errs.append(abs(r.joints[9, 2] - f.joints_gt[r.side][9, 2]))
+    assert max(err_on) < 0.004, err_on
+    assert max(err_off) > 0.008 and max(err_on) < 0.5 * max(err_off), (err_on, err_off)
 
 
 def test_the_size_is_measured_once_per_track(
@@ -101,7 +89,7 @@ def test_the_size_is_measured_once_per_track(
 ) -> None:
     """Measured when a hand appears; tracked frames keep it; sides and hands are unchanged."""
     rot = axis_angle_to_matrix_np(np.radians(15.0) * np.array([1.0, 0.0, 0.0]))
-    on, off = HandTracker(model, ManoFitConfig()), HandTracker(model, OFF)
+    on, off = HandTracker(model, ManoFitConfig(joint_offsets="none")), HandTracker(model, OFF)
     first: dict = {}
     for n, f in enumerate(frames):
         res_on = on.update(_observations(f, rot), K, f.stamp_ns)
@@ -127,8 +115,10 @@ def test_2d_the_fit_cannot_explain_gives_no_size(
         kp = o.keypoints_2d
         noise = rng.normal(0.0, 0.06 * np.linalg.norm(kp.max(0) - kp.min(0)), kp.shape)
         obs.append(HandObservation(o.side, kp + noise, np.ones(21), o.canonical_3d @ rot.T, 0.99))
-    kept = HandTracker(model, ManoFitConfig()).update(obs, K, 0)
-    loose = HandTracker(model, ManoFitConfig(size_max_rms_rel=10.0)).update(obs, K, 0)
+    kept = HandTracker(model, ManoFitConfig(joint_offsets="none")).update(obs, K, 0)
+    loose = HandTracker(model, ManoFitConfig(joint_offsets="none", size_max_rms_rel=10.0)).update(
+        obs, K, 0
+    )
     assert all(r.ok and r.hand_scale == 1.0 for r in kept)
     assert all(r.ok and r.hand_scale != 1.0 for r in loose)  # measured without the limit
 
@@ -139,7 +129,7 @@ def test_a_hand_without_3d_input_is_left_as_it_is(
     f = frames[0]
     obs = [HandObservation(o.side, o.keypoints_2d, np.ones(21), None) for o in f.observations]
     for a, b in zip(
-        HandTracker(model, ManoFitConfig()).update(obs, K, 0),
+        HandTracker(model, ManoFitConfig(joint_offsets="none")).update(obs, K, 0),
         HandTracker(model, OFF).update(obs, K, 0),
     ):
         assert a.ok and a.hand_scale == 1.0 and np.array_equal(a.joints, b.joints)
@@ -158,4 +148,4 @@ def test_a_hand_without_3d_input_is_left_as_it_is(
 )
 def test_bad_size_stage_settings_are_rejected(kw: dict) -> None:
     with pytest.raises(InputError, match=next(iter(kw))):
-        replace(ManoFitConfig(), **kw)
+        replace(ManoFitConfig(joint_offsets="none"), **kw)

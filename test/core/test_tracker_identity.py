@@ -27,6 +27,10 @@ if TYPE_CHECKING:
     from ego2hands_ros.core.manofit.synthetic import SyntheticFrame
 
 torch.set_num_threads(1)
+
+#: the synthetic keypoints follow the model's own skeleton, not MediaPipe's keypoint convention
+OWN = ManoFitConfig(joint_offsets="none")
+
 K = CameraIntrinsics.estimate(640, 480, 70.0)
 L, R = HandSide.LEFT, HandSide.RIGHT
 
@@ -67,7 +71,7 @@ def _ids(out, side):
 
 
 def test_both_hands_keep_one_id_each(model: HandModel, seq: list[SyntheticFrame]) -> None:
-    out = _run(HandTracker(model), seq)
+    out = _run(HandTracker(model, OWN), seq)
     assert all(len(per) == 2 for per in out)
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1 and _ids(out, L) != _ids(out, R)
     assert all(per[s].side == s for per in out for s in (L, R))
@@ -76,7 +80,7 @@ def test_both_hands_keep_one_id_each(model: HandModel, seq: list[SyntheticFrame]
 def test_missed_frames_are_predicted_and_reassociated(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
-    cfg = ManoFitConfig(max_missed_frames=3)
+    cfg = ManoFitConfig(joint_offsets="none", max_missed_frames=3)
     miss = range(10, 13)  # 3 frames without the left hand
     out = _run(
         HandTracker(model, cfg),
@@ -95,7 +99,7 @@ def test_missed_frames_are_predicted_and_reassociated(
 def test_hand_leaving_longer_than_n_gets_a_new_id(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
-    cfg = ManoFitConfig(max_missed_frames=2)
+    cfg = ManoFitConfig(joint_offsets="none", max_missed_frames=2)
     gone = range(10, 20)
     tr = HandTracker(model, cfg)
     out = _run(tr, seq, lambda n, obs: [o for o in obs if n not in gone or o.side == R])
@@ -117,7 +121,7 @@ def test_one_wrong_handedness_frame_changes_nothing(
             return [_relabel(o, L, 0.99) if o.side == R else o for o in obs]
         return obs
 
-    out = _run(HandTracker(model), seq, swap)
+    out = _run(HandTracker(model, OWN), seq, swap)
     assert all(per[s].side == s for per in out for s in (L, R))
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
     # the swapped frame is still fitted as the track's side (measured, not predicted)
@@ -127,7 +131,7 @@ def test_one_wrong_handedness_frame_changes_nothing(
 def test_both_labelled_the_same_side_get_different_sides(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
-    out = _run(HandTracker(model), seq, lambda n, obs: [_relabel(o, R, 0.9) for o in obs])
+    out = _run(HandTracker(model, OWN), seq, lambda n, obs: [_relabel(o, R, 0.9) for o in obs])
     assert all(len(per) == 2 and per[L].side != per[R].side for per in out)
     # the egocentric priors (image position, finger direction) decide which is which
     assert all(per[s].side == s for per in out[5:] for s in (L, R))
@@ -136,7 +140,7 @@ def test_both_labelled_the_same_side_get_different_sides(
 def test_a_wrong_label_from_the_first_frame_is_corrected(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
-    cfg = ManoFitConfig()
+    cfg = ManoFitConfig(joint_offsets="none")
     out = _run(
         HandTracker(model, cfg),
         seq[:12],
@@ -193,7 +197,7 @@ def test_crossing_hands_keep_their_ids(model: HandModel) -> None:
         return [_relabel(o, HandSide(1 - o.side), 0.8) for o in obs] if 18 <= n <= 21 else obs
 
     for edit in (lambda n, obs: obs, confuse):
-        out = _run(HandTracker(model), frames, edit)
+        out = _run(HandTracker(model, OWN), frames, edit)
         assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1 and _ids(out, L) != _ids(out, R)
         assert all(per[s].side == s for per in out for s in per)
         assert sum(len(per) for per in out) >= 2 * len(frames) - 2
@@ -201,7 +205,12 @@ def test_crossing_hands_keep_their_ids(model: HandModel) -> None:
 
 def test_refit_keeps_the_id(model: HandModel, seq: list[SyntheticFrame]) -> None:
     # every tracked frame is also fitted from scratch (and the better one kept): ids never change
-    out = _run(HandTracker(model, ManoFitConfig(reinit_rms_px=0.0, reinit_relative=0.0)), seq[:10])
+    out = _run(
+        HandTracker(
+            model, ManoFitConfig(joint_offsets="none", reinit_rms_px=0.0, reinit_relative=0.0)
+        ),
+        seq[:10],
+    )
     assert len(_ids(out, L)) == 1 and len(_ids(out, R)) == 1
     assert all(per[s].state == "tracking" for per in out[1:] for s in (L, R))
 
@@ -209,7 +218,7 @@ def test_refit_keeps_the_id(model: HandModel, seq: list[SyntheticFrame]) -> None
 def test_side_confidence_and_predicted_state_are_published(
     model: HandModel, seq: list[SyntheticFrame]
 ) -> None:
-    tr = HandTracker(model)
+    tr = HandTracker(model, OWN)
     res = tr.update(seq[0].observations, K, seq[0].stamp_ns)
     assert all(0.5 < r.side_confidence <= 1.0 for r in res)
     res = tr.update([], K, seq[1].stamp_ns)
@@ -220,7 +229,7 @@ def test_smoothing_reduces_jitter(model: HandModel) -> None:
     still = two_hand_sequence(model, 40, K, seed=2, sigma_px=2.0, sigma_3d=0.05, amplitude=0.0)
     spread = {}
     for on in (False, True):
-        tr = HandTracker(model, ManoFitConfig(smoothing=on))
+        tr = HandTracker(model, ManoFitConfig(joint_offsets="none", smoothing=on))
         w = np.array(
             [
                 [r.joints[0] for r in tr.update(f.observations, K, f.stamp_ns) if r.side == R][0]
@@ -264,8 +273,11 @@ def test_lost_threshold_scales_with_the_hand_size(model: HandModel) -> None:
     """
     zoom = CameraIntrinsics(1500.0, 1500.0, 320.0, 240.0, 640, 480)
     frames = two_hand_sequence(model, 8, zoom, seed=1, sigma_px=12.0, sigma_3d=0.05, amplitude=0.2)
-    for rel, lost_expected in ((ManoFitConfig().lost_rms_rel, False), (0.0, True)):
-        tr = HandTracker(model, ManoFitConfig(lost_rms_rel=rel))
+    for rel, lost_expected in (
+        (ManoFitConfig(joint_offsets="none").lost_rms_rel, False),
+        (0.0, True),
+    ):
+        tr = HandTracker(model, ManoFitConfig(joint_offsets="none", lost_rms_rel=rel))
         states = [r.state for f in frames for r in tr.update(f.observations, zoom, f.stamp_ns)]
         assert ("lost" in states or "predicted" in states) == lost_expected, states
 
@@ -307,7 +319,9 @@ def test_a_roughly_explained_hand_keeps_its_track(
         return kp + noise[n] * np.linalg.norm(kp.max(0) - kp.min(0))
 
     edit = _edit_left(rough, noise)
-    cfg = ManoFitConfig(lost_rms_px=0.0, lost_rms_rel=0.03, max_missed_frames=3)
+    cfg = ManoFitConfig(
+        joint_offsets="none", lost_rms_px=0.0, lost_rms_rel=0.03, max_missed_frames=3
+    )
     out = _run(HandTracker(model, cfg), seq, edit)
     for n in noise:
         r = out[n][L]
@@ -333,7 +347,7 @@ def test_keypoints_no_hand_explains_still_lose_the_track(
     those frames it keeps its id and is fitted from its prediction (no re-fit from scratch).
     """
     perm = np.random.default_rng(0).permutation(21)
-    cfg = ManoFitConfig(max_missed_frames=3)
+    cfg = ManoFitConfig(joint_offsets="none", max_missed_frames=3)
     for bad, kept in ((range(10, 13), True), (range(10, 17), False)):
         out = _run(HandTracker(model, cfg), seq, _edit_left(lambda kp, n: kp[perm], bad))
         for n in range(10, 13):
@@ -355,4 +369,4 @@ def test_keep_rms_rel_must_be_a_fraction(value: float) -> None:
     from ego2hands_ros.core.errors import InputError
 
     with pytest.raises(InputError, match="keep_rms_rel"):
-        ManoFitConfig(keep_rms_rel=value)
+        ManoFitConfig(joint_offsets="none", keep_rms_rel=value)

@@ -86,7 +86,8 @@ class Canonical3DConfig:
     # HandKeypoints2D landmark_depth) in each joint's depth, against the world landmarks' (0: the
     # world landmarks alone). Needs K; hands without the depth keep the world landmarks' own.
     # Measured on ge2019_dev (docs/real3d.md, "Two MediaPipe depths"): ManoFit root-relative error
-    # 13.55 (0) -> 13.21 (0.25) -> 13.15 mm (0.5), camera-space 19.98 -> 19.94 -> 20.38 mm.
+    # 13.55 (0) -> 13.21 (0.25) -> 13.15 mm (0.5), camera-space 19.98 -> 19.94 -> 20.38 mm; on
+    # HoloAssist video 0.5 made gopro's tracks jitter more (5.9 -> 8.0 mm), 0.25 none of them.
     image_depth_weight: float = 0.25
 
     def __post_init__(self) -> None:

@@ -15,12 +15,6 @@ from ..types import HandPose2D, HandPose3DCanonical, HandSide
 SCALE_RANGE = (0.5, 2.0)
 
 
-#: ``fast_w3d`` of the 2D->3D conversion's fits and the annotation page's refits: the weight their
-#: figures were measured with (docs/conversion.md). Their 3D input is the conversion's own blend of
-#: MediaPipe's depths, not stage 3's, and the tracker's default (0.75) was not measured there.
-CONVERSION_FAST_W3D = 0.25
-
-
 @dataclass(frozen=True)
 class ManoFitConfig:
     """All thresholds, iteration counts and learning rates of both solvers (the defaults).
@@ -54,13 +48,15 @@ class ManoFitConfig:
     # this many it is published as 'predicted' (constant velocity)
     max_gap_s: float = 1.0  # a longer gap between stamps (or a stamp going back) restarts tracks
     hand_scale: float = 1.0  # hand size relative to the model's (depth scales with it)
-    # the open model's skeleton moved to the keypoints' convention (offsets.py): 'none' (the
-    # model as it is), 'mediapipe' (the packaged calibration to MediaPipe's keypoints, stage 2's
-    # default backend: on real photos better 3D, but on one HoloAssist clip it loses a hand at a
-    # crossing, so not the default; docs/real3d.md), or a JSON file with 'offsets_m'
-    # (`ego2hands calibrate offsets`). It moves any joints-only model (the open one, also one
-    # passed in); MANO's joints come from its mesh, so a MANO model is fitted as it is
-    joint_offsets: str = "none"
+    # the open model's skeleton moved to the keypoints' convention (offsets.py): 'mediapipe' (the
+    # packaged calibration to MediaPipe's keypoints, stage 2's default backend; the default since
+    # keep_rms_rel holds HoloAssist's crossings: ge2019_dev rr 13.21 -> 12.74, cs 19.94 -> 16.50
+    # mm; docs/real3d.md), 'none' (the model as it is: for keypoints in the model's own
+    # convention, e.g. synthetic or ground-truth projections, or another 2D backend), or a JSON
+    # file with 'offsets_m' (`ego2hands calibrate offsets`). It moves any joints-only model (the
+    # open one, also one passed in); MANO's joints come from its mesh, so a MANO model is fitted
+    # as it is
+    joint_offsets: str = "mediapipe"
     translation_init: str = (
         "projection"  # 'projection' (paper, Lin et al. 2019) or 'linear' (least squares)
     )
@@ -93,11 +89,11 @@ class ManoFitConfig:
     )
     smooth_d_cutoff_hz: float = 1.0  # cutoff of the speed estimate
     # --- fast solver (LM); weights are relative to squared pixels
-    # 3D canonical term of a new hand's fit: weight * (key bone in px)^2 per key-bone unit^2. 0.75
-    # since stage 3 blends MediaPipe's two depths, a better 3D input (ge2019_dev rr 13.21 at 0.25
-    # -> 12.85 mm, cs 19.94 -> 19.57; with the world landmarks alone 0.25 was best;
-    # docs/real3d.md); tracking frames use fast_w3d_track
-    fast_w3d: float = 0.75
+    # 3D canonical term: weight * (key bone in px)^2 per key-bone unit^2. 0.75 would lower
+    # ge2019_dev's rr 13.21 -> 12.85 mm with stage 3's blended depth, but makes tracks on real
+    # video jitter more (HoloAssist rashult 6.1 -> 10.9 mm, even on new hands only;
+    # docs/real3d.md), so it stays 0.25
+    fast_w3d: float = 0.25
     fast_w3d_track: float = (
         0.25  # the same while tracking (0 = pure 2D + L_reg as the paper's stage 4)
     )
