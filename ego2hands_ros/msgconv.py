@@ -455,7 +455,7 @@ def segmentation_from_msg(msg: Any, with_masks: bool = True) -> list[HandDetecti
                 keypoints=_finite(kp.reshape(21, 2), "detection landmarks") if kp.size else None,
                 keypoint_confidence=kc if kc.size else None,
                 world_landmarks=_world_from(h.world_landmarks),
-                landmark_depth=_depth_from(h),
+                landmark_depth=_depth_from(h.landmark_depth),
             )
         )
     return out
@@ -468,13 +468,12 @@ def _depth_values(depth: np.ndarray | None) -> np.ndarray:
     return np.asarray(depth, np.float32).reshape(21)
 
 
-def _depth_from(hand: Any) -> np.ndarray | None:
-    """Return a hand message's ``landmark_depth`` as (21,) or None.
+def _depth_from(values: Any) -> np.ndarray | None:
+    """Return the values of a ``landmark_depth`` field as (21,), or None when it is empty.
 
-    Messages of bags recorded before the field existed (decoded with the bag's own schema) have no
-    such attribute: they read as None, like an empty field.
+    (Bags recorded before the field existed are upgraded by the reader: the field is empty.)
     """
-    d = np.asarray(getattr(hand, "landmark_depth", ()), np.float64)
+    d = np.asarray(values, np.float64)
     if d.size == 0:
         return None
     if d.size != 21:
@@ -576,7 +575,7 @@ def poses2d_from_msg(
                 crop_to_image=crop if np.any(crop) else None,
                 score=float(h.score),
                 world_landmarks=_world_from(h.world_landmarks),
-                landmark_depth=_depth_from(h),
+                landmark_depth=_depth_from(h.landmark_depth),
             )
         )
     return out

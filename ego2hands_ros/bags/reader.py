@@ -193,17 +193,14 @@ class BagReader:
         A topic recorded with an older definition of its type (the bag's schema differs) is
         decoded with that definition and upgraded: the fields added since are at their defaults.
         """
-        from .typestore import get_typestore, upgrade
+        from .typestore import get_typestore
 
         store = get_typestore()
         for raw in self.messages(topics):
             if raw.msgtype not in store.fielddefs:
                 raise BagError(f"unknown message type {raw.msgtype!r} on {raw.topic}")
-            own = self.store_for(raw.topic)
             try:
-                msg = own.deserialize_cdr(raw.data, raw.msgtype)
-                if own is not store:
-                    msg = upgrade(msg, raw.msgtype, store)
+                msg = self._as_today(raw, store)
             except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
                 where = f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns"
                 raise BagError(
@@ -221,6 +218,14 @@ class BagReader:
             return get_typestore()
         return store_for_schema(info.msgtype, info.msgdef)
 
+    def _as_today(self, raw: RawMessage, store: Typestore) -> object:
+        """``raw`` decoded with its topic's definition, as today's type (``store``'s)."""
+        from .typestore import upgrade
+
+        own = self.store_for(raw.topic)
+        msg = own.deserialize_cdr(raw.data, raw.msgtype)
+        return msg if own is store else upgrade(msg, raw.msgtype, store)
+
     def current_cdr(self, raw: RawMessage) -> bytes:
         """``raw``'s bytes as today's definition of its type encodes them.
 
@@ -228,14 +233,13 @@ class BagReader:
         decoded with the bag's definition, upgraded and encoded again (so ``play`` publishes what
         today's subscribers can read).
         """
-        from .typestore import get_typestore, upgrade
+        from .typestore import get_typestore
 
         store = get_typestore()
-        own = self.store_for(raw.topic)
-        if own is store:
+        if self.store_for(raw.topic) is store:
             return raw.data
         try:
-            msg = upgrade(own.deserialize_cdr(raw.data, raw.msgtype), raw.msgtype, store)
+            msg = self._as_today(raw, store)
         except Exception as err:  # noqa: BLE001 - SerdeError, struct.error, ... on bad CDR
             raise BagError(
                 f"{self.path}: message on {raw.topic} at {raw.log_time_ns} ns is not a valid "

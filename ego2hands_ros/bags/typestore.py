@@ -32,19 +32,26 @@ def msg_dirs() -> list[Path]:
     return [d for d in dirs if d.is_dir()]
 
 
-@functools.lru_cache(maxsize=1)
-def get_typestore() -> Typestore:
-    """Return the Jazzy typestore with every ego2hands_msgs type registered (cached)."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore as _get
+def _project_types() -> dict:
+    """Today's ego2hands_msgs definitions, parsed from the first of :func:`msg_dirs`."""
+    from rosbags.typesys import get_types_from_msg
 
-    store = _get(Stores.ROS2_JAZZY)
     dirs = msg_dirs()
     if not dirs:
         raise BagError("ego2hands_msgs .msg files not found: reinstall with `make setup`")
     types: dict = {}
     for path in sorted(dirs[0].glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"ego2hands_msgs/msg/{path.stem}"))
-    store.register(types)
+    return types
+
+
+@functools.lru_cache(maxsize=1)
+def get_typestore() -> Typestore:
+    """Return the Jazzy typestore with every ego2hands_msgs type registered (cached)."""
+    from rosbags.typesys import Stores, get_typestore as _get
+
+    store = _get(Stores.ROS2_JAZZY)
+    store.register(_project_types())
     return store
 
 
@@ -68,11 +75,7 @@ def store_for_schema(msgtype: str, msgdef: str) -> Typestore:
     if all(store.fielddefs.get(name, defs) == defs for name, defs in types.items()):
         return store
     old = _get(Stores.ROS2_JAZZY)
-    own: dict = {}
-    for path in sorted(msg_dirs()[0].glob("*.msg")):
-        own.update(get_types_from_msg(path.read_text(), f"ego2hands_msgs/msg/{path.stem}"))
-    own.update(types)  # the bag's definitions win
-    old.register(own)
+    old.register({**_project_types(), **types})  # the bag's definitions win
     return old
 
 
@@ -83,10 +86,6 @@ def upgrade(msg: object, msgtype: str, store: Typestore) -> object:
     only today's has get their defaults: 0, '', False, empty sequences, zeroed fixed arrays.
     ``store`` is today's (:func:`get_typestore`).
     """
-    return _upgrade(msg, msgtype, store)
-
-
-def _upgrade(msg: object, msgtype: str, store: Typestore) -> object:
     _, fields = store.fielddefs[msgtype]
     values = {}
     for name, desc in fields:
@@ -103,9 +102,9 @@ def _convert(value: object, desc: tuple, store: Typestore) -> object:
 
     kind, args = desc
     if kind == Nodetype.NAME:
-        return _upgrade(value, args, store)
+        return upgrade(value, args, store)
     if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE) and args[0][0] == Nodetype.NAME:
-        return [_upgrade(v, args[0][1], store) for v in value]  # type: ignore[attr-defined]
+        return [upgrade(v, args[0][1], store) for v in value]  # type: ignore[attr-defined]
     return value
 
 
